@@ -1,0 +1,37 @@
+# csgcheck: `make test` (setup, then the test suite) and `make report` (the cross-check report).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+DEBIAN_PACKAGES := povray povray-includes openscad xvfb xauth pocl-opencl-icd ocl-icd-libopencl1 clinfo
+JOBS ?= 2
+
+.PHONY: setup system venv test lint format report bench clean
+
+setup: system venv
+
+system:
+	@tools/ensure-debian-packages.sh $(DEBIAN_PACKAGES)
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: requirements.txt pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps -e .
+	@touch $@
+
+test: setup
+	$(PY) -m ruff check .
+	$(PY) -m pytest -n $(JOBS) -q
+
+lint: venv
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: venv
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
+
+clean:
+	rm -rf $(VENV) reports/*/ .pytest_cache

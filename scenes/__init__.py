@@ -1,0 +1,53 @@
+"""The scene model, the ``.RT`` reader and writer, and the bundled scene library.
+
+>>> import scenes
+>>> scene = scenes.load("goruntu1")
+>>> scene.observer.rotate
+-25.0
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .camera import Camera, pixel_window
+from .errors import SceneError
+from .model import Scene
+from .rt_reader import read, read_text
+from .rt_writer import write, write_text
+
+LIBRARY = Path(__file__).resolve().parent
+
+__all__ = [
+    "Camera",
+    "Scene",
+    "SceneError",
+    "bundled",
+    "load",
+    "pixel_window",
+    "read",
+    "read_text",
+    "resolve",
+    "write",
+    "write_text",
+]
+
+
+def bundled() -> list[str]:
+    """Names of the bundled scenes (``scenes/*.rt``), sorted."""
+    return sorted(p.stem for p in LIBRARY.glob("*.rt"))
+
+
+def load(name: str) -> Scene:
+    """Load a bundled scene by name, e.g. ``load("goruntu1")``."""
+    path = LIBRARY / f"{name}.rt"
+    if not path.is_file():
+        raise SceneError(f"no bundled scene '{name}', expected one of: {', '.join(bundled())}", name)
+    return read(path)
+
+
+def resolve(spec: str) -> Scene:
+    """A scene from a command-line argument: a ``.rt`` file path, or a bundled scene's name."""
+    if Path(spec).suffix.lower() == ".rt" or "/" in spec or Path(spec).is_file():
+        return read(spec)
+    return load(spec)

@@ -1,0 +1,28 @@
+"""The one error a user's scene file can cause."""
+
+from __future__ import annotations
+
+
+class SceneError(ValueError):
+    """A scene file that is not valid ``.RT``.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong: the key, the value found and what was expected.
+    path : str
+        The file (``<string>`` for text not read from a file).
+    line, column : int
+        1-based position of the offending token (column 1 for a whole line).
+
+    Notes
+    -----
+    ``str(error)`` is the one line the CLI prints: ``path:line:column: message``.
+    """
+
+    def __init__(self, message: str, path: str = "<string>", line: int = 1, column: int = 1):
+        self.message = message
+        self.path = path
+        self.line = line
+        self.column = column
+        super().__init__(f"{path}:{line}:{column}: {message}")
