@@ -1,0 +1,119 @@
+"""``csgcheck render SCENE``: the reference renderer to a PNG (and AOVs to an .npz)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from reference_renderer import raycast as reference
+from reference_renderer.build import BuildError, OpenCLUnavailableError
+from reference_renderer.program import ProgramError
+from scenes import images
+
+from ..errors import UsageError
+from .common import load_scene, size_arg
+
+
+def default_output(scene, spec: str) -> Path:
+    """OUTFILE with a .png suffix, else the scene's name; in the current directory."""
+    name = scene.resolution.outfile or f"{scene.name}.png"
+    return Path(Path(name).stem.lower() + ".png") if scene.resolution.outfile else Path(name)
+
+
+class _Bar:
+    """A one-line progress bar on stderr for renders of many rows."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.enabled:
+            filled = 30 * done // total
+            print(
+                f"\rrendering [{'#' * filled}{'.' * (30 - filled)}] {done}/{total} rows",
+                end="",
+                file=sys.stderr,
+            )
+            if done == total:
+                print(file=sys.stderr)
+
+
+def save_aov(path: Path, result: reference.RenderResult) -> None:
+    """The AOVs as an .npz (written atomically)."""
+    tmp = path.with_name(f".{path.name}.tmp.npz")
+    np.savez_compressed(
+        tmp,
+        prim=result.prim,
+        surface=result.surface,
+        depth=result.depth,
+        normal=result.normal,
+        colour=result.colour,
+    )
+    tmp.replace(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    out = Path(args.output) if args.output else default_output(scene, args.scene)
+    size = args.size or (scene.resolution.xres, scene.resolution.yres)
+    try:
+        result = reference.render(
+            scene,
+            size=size,
+            precision=args.precision,
+            samples=args.samples,
+            specular=args.specular,
+            relative_tolerance=args.csg_tolerance,
+            device=args.device,
+            progress=_Bar(size[0] * size[1] * args.samples**2 > 2_000_000),
+        )
+    except (OpenCLUnavailableError, ProgramError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    except BuildError as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+    images.write(out, images.quantize(result.colour, 16 if args.sixteen else 8))
+    if args.aov:
+        save_aov(Path(args.aov), result)
+    w, h = size
+    print(
+        f"{out}: {w}x{h} {args.precision} {args.samples}x{args.samples} spp, "
+        f"{result.seconds:.3f} s ({w * h / result.seconds / 1e6:.2f} Mpixel/s), "
+        f"build {'cached' if result.cached else f'{result.build_seconds:.2f} s'}, {result.device}"
+        + (f"; AOVs {args.aov}" if args.aov else "")
+    )
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render",
+        help="render a scene with the reference renderer",
+        description="Render SCENE (a .rt file or a bundled name) with the thesis algorithm on OpenCL "
+        "(PoCL). Linear colour clamped to [0, 1], no gamma.",
+        epilog="example: csgcheck render scenes/goruntu1.rt -o g1.png --size 640x400 --aov g1.npz",
+    )
+    p.add_argument("scene", metavar="SCENE")
+    p.add_argument("-o", "--output", help="PNG to write (default: OUTFILE with .png, lower case)")
+    p.add_argument("--size", type=size_arg, help="WxH (default: the scene's XRES x YRES)")
+    p.add_argument("--precision", choices=reference.PRECISIONS, default="fp32")
+    p.add_argument("--samples", type=int, default=1, help="N for N x N stratified samples per pixel (1..16)")
+    p.add_argument(
+        "--specular",
+        choices=reference.SPECULARS,
+        default="thesis",
+        help="thesis: cut at N.H <= 0.6 (default); blinn: no cut, as POV-Ray",
+    )
+    p.add_argument(
+        "--csg-tolerance",
+        type=float,
+        default=None,
+        metavar="REL",
+        help="CSG tolerance relative to the scene size (default 1e-6 fp32, 1e-9 fp64; 0 = off)",
+    )
+    p.add_argument("--16bit", dest="sixteen", action="store_true", help="16-bit PNG")
+    p.add_argument("--aov", metavar="NPZ", help="also write the AOVs (prim, surface, depth, normal, colour)")
+    p.add_argument("--device", metavar="P:D", help="OpenCL platform:device indices (default PoCL CPU)")
+    p.set_defaults(run=run)

@@ -1,0 +1,150 @@
+"""Building the kernel: the OpenCL context, the scene-specialised source and an on-disk
+cache of built programs keyed by a hash of the source and its defines.
+
+Habit from PyOpenCL: one function makes every ``-D`` define (here written into the
+source itself, so the hash covers them); a failed build says its options and where the
+source was saved.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
+INSTALL_HINT = (
+    "no OpenCL platform found: install PoCL's CPU device (Debian: apt-get install pocl-opencl-icd "
+    "ocl-icd-libopencl1; `make setup` does it) and check with `clinfo -l`"
+)
+
+
+class OpenCLUnavailableError(RuntimeError):
+    """No usable OpenCL platform or device; the message says what to install."""
+
+
+class BuildError(RuntimeError):
+    """The kernel did not compile; the message names the options and the saved source."""
+
+
+def cache_dir() -> Path:
+    """Where built programs are kept: ``$CSGCHECK_CACHE`` or ``~/.cache/csgcheck/kernels``."""
+    root = os.environ.get("CSGCHECK_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "csgcheck", "kernels"
+    )
+    return Path(root)
+
+
+def source(defines: dict[str, str], files: list[str]) -> str:
+    """The complete kernel source: the defines, then each file (headers inlined)."""
+    lines = [f"#define {k} {v}" for k, v in sorted(defines.items())]
+    parts = ["\n".join(lines)]
+    for name in files:
+        parts.append(f"/* ---- {name} ---- */\n" + (KERNEL_DIR / name).read_text())
+    return "\n".join(parts) + "\n"
+
+
+@dataclass
+class Device:
+    """An OpenCL context with one device and its queue."""
+
+    context: object
+    device: object
+    queue: object
+
+    @property
+    def description(self) -> str:
+        d = self.device
+        version = d.platform.version.split()
+        return f"{d.platform.name} {version[1] if len(version) > 1 else ''}: {d.name}"
+
+
+_lock = threading.Lock()
+_devices: dict[str, Device] = {}
+_programs: dict[tuple[str, str], object] = {}
+
+
+def get_device(spec: str | None = None) -> Device:
+    """The OpenCL device: ``spec`` is ``PLATFORM:DEVICE`` indices (default: PoCL's CPU,
+    else the first device). Raises :class:`OpenCLUnavailableError` with what to install."""
+    key = spec or ""
+    with _lock:
+        if key in _devices:
+            return _devices[key]
+        try:
+            import pyopencl as cl
+        except ImportError as exc:  # pragma: no cover - the venv always has it
+            raise OpenCLUnavailableError(f"pyopencl is not installed ({exc}); run `make setup`") from None
+        try:
+            platforms = cl.get_platforms()
+        except cl.Error:
+            platforms = []
+        if not platforms:
+            raise OpenCLUnavailableError(INSTALL_HINT)
+        if spec:
+            try:
+                pi, di = (int(x) for x in spec.split(":"))
+                dev = platforms[pi].get_devices()[di]
+            except (ValueError, IndexError, cl.Error):
+                listing = "; ".join(
+                    f"{i}:{j} {d.name}"
+                    for i, p in enumerate(platforms)
+                    for j, d in enumerate(p.get_devices())
+                )
+                raise OpenCLUnavailableError(
+                    f"no OpenCL device '{spec}', expected PLATFORM:DEVICE, one of: {listing}"
+                ) from None
+        else:
+            pocl = [p for p in platforms if "Portable Computing Language" in p.name]
+            dev = (pocl or platforms)[0].get_devices()[0]
+        ctx = cl.Context([dev])
+        device = Device(ctx, dev, cl.CommandQueue(ctx))
+        _devices[key] = device
+        return device
+
+
+def build(device: Device, src: str) -> tuple[object, bool]:
+    """The built program for ``src`` and whether it came from a cache (memory or disk)."""
+    import pyopencl as cl
+
+    digest = hashlib.sha256(
+        (device.device.name + "\0" + device.device.platform.version + "\0" + src).encode()
+    ).hexdigest()
+    mem_key = (str(id(device.context)), digest)
+    with _lock:
+        if mem_key in _programs:
+            return _programs[mem_key], True
+    path = cache_dir() / f"{digest}.bin"
+    program, cached = None, False
+    if path.is_file():
+        try:
+            program = cl.Program(device.context, [device.device], [path.read_bytes()]).build()
+            cached = True
+        except cl.Error:
+            program = None
+    if program is None:
+        try:
+            program = cl.Program(device.context, src).build(options=["-cl-std=CL1.2"])
+        except cl.Error as exc:
+            saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
+            saved.write_text(src)
+            raise BuildError(
+                f"kernel build failed (options -cl-std=CL1.2, source saved as {saved}):\n{exc}"
+            ) from None
+        _store(path, program.get_info(cl.program_info.BINARIES)[0])
+    with _lock:
+        _programs[mem_key] = program
+    return program, cached
+
+
+def _store(path: Path, binary: bytes) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(binary)
+        tmp.replace(path)
+    except OSError:
+        pass  # a read-only cache only costs a rebuild

@@ -1,0 +1,275 @@
+/* csg.cl: per-ray CSG classification (thesis ch. 5).
+ *
+ * Every node returns its span list: the sorted, disjoint intervals of the ray line
+ * inside the solid, each end with the surface it lies on (T_LIST, IO_LIST and THR_SRF
+ * of the thesis in one). COMBINE merges two children's lists by Table 5.1, then
+ * regularises the result: ends closer than CSG_TOL are fused and spans thinner than
+ * CSG_TOL vanish (the closure of the interior; thesis.md 4, project reading).
+ *
+ * The host flattens the tree into a postfix program of int4 instructions:
+ *   LEAF  (prim)                    push the primitive's span list (0 or 1 span)
+ *   UNION / INTER / DIFF            pop B, pop A, push A op B
+ *   BEGIN (bound, after, skip)      if the ray misses the node's bounding box within the
+ *                                   window, or skip is set and the list on top is empty
+ *                                   (right operand of * or -), push an empty list and
+ *                                   jump to after
+ *   ROOT                            the list on top is a top-level solid: use it, pop it
+ * Requires MAX_STACK (lists on the stack) and SPAN_CAP (spans on it) from the host.
+ */
+
+#define OP_LEAF 0
+#define OP_UNION 1
+#define OP_INTER 2
+#define OP_DIFF 3
+#define OP_BEGIN 4
+#define OP_ROOT 5
+
+#define K_SPHERE 0
+#define K_BOX 1
+#define K_CYLINDER 2
+#define K_CONE 3
+#define K_HALFSPACE 4
+#define K_POLYGON 5
+
+typedef struct {
+    __global const int4 *prog;
+    int prog_len;
+    __global const int *kinds;
+    __global const int *offsets;
+    __global const real *data;
+    __global const real *bounds;
+    __global const int *polys;
+    int n_polys;
+    real tol;
+} Geometry;
+
+typedef struct {
+    real t0[SPAN_CAP], t1[SPAN_CAP];
+    int c0[SPAN_CAP], c1[SPAN_CAP];
+    int start[MAX_STACK + 1];
+    int depth;
+} SpanStack;
+
+/* The span of one primitive; returns 0 on a miss. */
+inline int leaf_span(const Geometry *g, int prim, real3 o, real3 d,
+                     real *t0, real *t1, int *c0, int *c1) {
+    __global const real *s = g->data + g->offsets[prim];
+    int f0 = 0, f1 = 0, hit = 0;
+    *t0 = R(0.0);
+    *t1 = R(0.0);
+    switch (g->kinds[prim]) {
+#ifdef HAS_SPHERE
+    case K_SPHERE: hit = sphere_span(s, o, d, t0, t1); break;
+#endif
+#ifdef HAS_BOX
+    case K_BOX: hit = box_span(s, o, d, t0, t1, &f0, &f1); break;
+#endif
+#ifdef HAS_CYLINDER
+    case K_CYLINDER: hit = cylinder_span(s, o, d, t0, t1, &f0, &f1); break;
+#endif
+#ifdef HAS_CONE
+    case K_CONE: hit = cone_span(s, o, d, t0, t1, &f0, &f1); break;
+#endif
+#ifdef HAS_HALFSPACE
+    case K_HALFSPACE: hit = halfspace_span(s, o, d, t0, t1); break;
+#endif
+    default: break;
+    }
+    *c0 = isinf(*t0) ? NO_SURFACE : CODE(prim, f0);
+    *c1 = isinf(*t1) ? NO_SURFACE : CODE(prim, f1);
+    return hit;
+}
+
+/* Outward normal of the surface named by code at point p (flipped for the right
+ * operand of a difference). */
+inline real3 surface_normal(const Geometry *g, int code, real3 p) {
+    int prim = CODE_PRIM(code), surf = CODE_SURF(code);
+    __global const real *s = g->data + g->offsets[prim];
+    real3 n = (real3)(R(0.0), R(0.0), R(1.0));
+    switch (g->kinds[prim]) {
+#ifdef HAS_SPHERE
+    case K_SPHERE: n = sphere_normal(s, p, surf); break;
+#endif
+#ifdef HAS_BOX
+    case K_BOX: n = box_normal(s, p, surf); break;
+#endif
+#ifdef HAS_CYLINDER
+    case K_CYLINDER: n = cylinder_normal(s, p, surf); break;
+#endif
+#ifdef HAS_CONE
+    case K_CONE: n = cone_normal(s, p, surf); break;
+#endif
+#if defined(HAS_HALFSPACE) || defined(HAS_POLYGON)
+    case K_HALFSPACE:
+    case K_POLYGON: n = halfspace_normal(s, p, surf); break;
+#endif
+    default: break;
+    }
+#ifdef FAULT_NO_DIFF_FLIP
+    return n;
+#else
+    return CODE_FLIP(code) ? -n : n;
+#endif
+}
+
+/* Table 5.1: is a point in the combined solid, given whether it is in A and in B. */
+inline int table_5_1(int op, int in_a, int in_b) {
+#ifdef FAULT_SWAP_UNION_INTER
+    if (op == OP_UNION) op = OP_INTER; else if (op == OP_INTER) op = OP_UNION;
+#endif
+    if (op == OP_UNION) return in_a || in_b;
+    if (op == OP_INTER) return in_a && in_b;
+    return in_a && !in_b;
+}
+
+/* COMBINE (thesis 5): merge lists A = [a, a + na) and B = [b, b + nb) by op into
+ * [o, ...); returns the count. Ends are visited in order (A first on ties); the state
+ * of the result is Table 5.1 of the states of A and B; a span that would start within
+ * tol of the previous one's end continues it (no seam), and spans no longer than tol
+ * are dropped (no sliver). */
+inline int combine(SpanStack *st, int op, int a, int na, int b, int nb, int o, real tol) {
+    int i = 0, j = 0, n = 0;
+    int in_a = 0, in_b = 0, in_r = 0;
+    int ea = 2 * na, eb = 2 * nb;
+    while (i < ea || j < eb) {
+        real ta = BIG, tb = BIG;
+        if (i < ea) ta = (i & 1) ? st->t1[a + (i >> 1)] : st->t0[a + (i >> 1)];
+        if (j < eb) tb = (j & 1) ? st->t1[b + (j >> 1)] : st->t0[b + (j >> 1)];
+        real t;
+        int code;
+        if (j >= eb || (i < ea && ta <= tb)) {
+            t = ta;
+            code = (i & 1) ? st->c1[a + (i >> 1)] : st->c0[a + (i >> 1)];
+            in_a = !(i & 1);
+            ++i;
+        } else {
+            t = tb;
+            code = (j & 1) ? st->c1[b + (j >> 1)] : st->c0[b + (j >> 1)];
+            if (op == OP_DIFF && code != NO_SURFACE) code ^= 1; /* thesis 5: normals flip */
+            in_b = !(j & 1);
+            ++j;
+        }
+        int r = table_5_1(op, in_a, in_b);
+        if (r == in_r) continue;
+        in_r = r;
+        if (r) {
+            if (n > 0 && t - st->t1[o + n - 1] < tol) {
+                --n; /* fuse: the previous span goes on */
+            } else {
+                st->t0[o + n] = t;
+                st->c0[o + n] = code;
+            }
+        } else {
+            st->t1[o + n] = t;
+            st->c1[o + n] = code;
+            ++n;
+        }
+    }
+    /* drop slivers */
+    int m = 0;
+    for (int k = 0; k < n; ++k) {
+        if (st->t1[o + k] - st->t0[o + k] > tol) {
+            st->t0[o + m] = st->t0[o + k]; st->t1[o + m] = st->t1[o + k];
+            st->c0[o + m] = st->c0[o + k]; st->c1[o + m] = st->c1[o + k];
+            ++m;
+        }
+    }
+    return m;
+}
+
+/* Slab test of the ray against a node's bounding box within the window [lo, hi]. */
+inline int hits_bounds(__global const real *bb, real3 o, real3 d, real lo, real hi) {
+    real oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
+    for (int k = 0; k < 3; ++k) {
+        real mn = bb[k], mx = bb[3 + k];
+        if (dd[k] == R(0.0)) {
+            if (oo[k] < mn || oo[k] > mx) return 0;
+            continue;
+        }
+        real ta = (mn - oo[k]) / dd[k], tb = (mx - oo[k]) / dd[k];
+        lo = fmax(lo, fmin(ta, tb));
+        hi = fmin(hi, fmax(ta, tb));
+        if (lo > hi) return 0;
+    }
+    return 1;
+}
+
+#define MODE_NEAREST 0
+#define MODE_ANY 1
+#define MODE_SPANS 2 /* tests: stop at the first top-level solid, leave its list on the stack */
+
+/* Run the CSG program along the ray. MODE_NEAREST: the first span end beyond tmin and
+ * before *best over every top-level solid goes into *best, *best_code. MODE_ANY:
+ * returns 1 as soon as a top-level solid has a span overlapping (tmin, *best). */
+inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
+                       real *best, int *best_code, int mode) {
+    st->depth = 0;
+    st->start[0] = 0;
+    int pc = 0;
+    while (pc < g->prog_len) {
+        int4 ins = g->prog[pc];
+        int top = st->start[st->depth];
+        switch (ins.x) {
+        case OP_LEAF: {
+            real t0, t1; int c0, c1;
+            int n = leaf_span(g, ins.y, o, d, &t0, &t1, &c0, &c1);
+            if (n) { st->t0[top] = t0; st->t1[top] = t1; st->c0[top] = c0; st->c1[top] = c1; }
+            st->start[++st->depth] = top + n;
+            ++pc;
+            break;
+        }
+        case OP_BEGIN: {
+            int skip = ins.w && st->depth > 0 && st->start[st->depth - 1] == top;
+            if (skip || !hits_bounds(g->bounds + 6 * ins.y, o, d, tmin, *best)) {
+                st->start[++st->depth] = top; /* empty list */
+                pc = ins.z;
+            } else {
+                ++pc;
+            }
+            break;
+        }
+        case OP_ROOT: {
+            int first = st->start[st->depth - 1];
+            if (mode == MODE_SPANS) return top - first;
+            for (int k = first; k < top; ++k) {
+                if (mode == MODE_ANY) {
+                    if (st->t1[k] > tmin && st->t0[k] < *best) return 1;
+                    continue;
+                }
+                real t = st->t0[k];
+                int c = st->c0[k];
+                if (!(t > tmin)) { t = st->t1[k]; c = st->c1[k]; } /* the ray starts inside */
+                if (t > tmin && t < *best && c != NO_SURFACE) { *best = t; *best_code = c; break; }
+                if (t > tmin) break;
+            }
+            st->depth = 0;
+            ++pc;
+            break;
+        }
+        default: { /* UNION, INTER, DIFF */
+            int a = st->start[st->depth - 2], b = st->start[st->depth - 1];
+            int n = combine(st, ins.x, a, b - a, b, top - b, top, g->tol);
+            for (int k = 0; k < n; ++k) {
+                st->t0[a + k] = st->t0[top + k]; st->t1[a + k] = st->t1[top + k];
+                st->c0[a + k] = st->c0[top + k]; st->c1[a + k] = st->c1[top + k];
+            }
+            --st->depth;
+            st->start[st->depth] = a + n;
+            ++pc;
+            break;
+        }
+        }
+    }
+#ifdef HAS_POLYGON
+    for (int k = 0; k < g->n_polys; ++k) {
+        int prim = g->polys[k];
+        real t;
+        if (polygon_hit(g->data + g->offsets[prim], o, d, tmin, *best, &t)) {
+            if (mode == MODE_ANY) return 1;
+            *best = t;
+            *best_code = CODE(prim, 0);
+        }
+    }
+#endif
+    return 0;
+}

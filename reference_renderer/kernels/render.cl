@@ -1,0 +1,141 @@
+/* render.cl: TRACERAY (thesis 1 and the appendix) and the per-pixel kernel.
+ *
+ * One work item per pixel of the XRANGE x YRANGE window; SAMPLES x SAMPLES
+ * stratified samples per pixel, box filtered (one sample: the pixel centre).
+ * The ray tree of the thesis is followed iteratively: colour = sum over the levels of
+ * REFLWGT^k * LOCLWGT * local_k, stopped at RDEPTH, when every channel of the weight
+ * (MAXWGT * REFLWGT^k) is below MINWGT, at a lamp or on a miss (black background).
+ */
+
+typedef struct {
+    real t;
+    int code; /* surface code, or -2 - lamp for a lamp, NO_SURFACE for a miss */
+} Hit;
+
+inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, real3 o, real3 d) {
+    Hit h;
+    h.t = BIG;
+    h.code = NO_SURFACE;
+    run_program(g, st, o, d, R(0.0), &h.t, &h.code, MODE_NEAREST);
+#ifdef HAS_LAMPS
+    /* lamps are spheres in the scene, visible to every traced ray (thesis 3) */
+    for (int k = 0; k < li->n_lamps; ++k) {
+        real t0, t1;
+        if (sphere_span(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1)) {
+            real t = t0 > R(0.0) ? t0 : t1;
+            if (t > R(0.0) && t < h.t) { h.t = t; h.code = -2 - k; }
+        }
+    }
+#endif
+    return h;
+}
+
+/* The hit point, on the plane exactly for half-spaces. */
+inline real3 hit_point(const Geometry *g, real3 o, real3 d, Hit h) {
+    real3 p = o + h.t * d;
+#ifdef HAS_HALFSPACE
+    int prim = CODE_PRIM(h.code);
+    if (g->kinds[prim] == K_HALFSPACE) p = halfspace_snap(g->data + g->offsets[prim], p);
+#endif
+    return p;
+}
+
+inline real3 camera_ray(__constant real *P, real px, real py) {
+    real x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
+    real y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
+    return normalize(P[P_FLENGTH] * cload3(P + P_FORWARD) + x * cload3(P + P_RIGHT) + y * cload3(P + P_UP));
+}
+
+inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real3 o, real3 d, Hit *first,
+                      real3 *first_normal) {
+    __constant real *P = li->params;
+    real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
+    real3 through = (real3)(R(1.0), R(1.0), R(1.0));
+    real3 weight = cload3(P + P_MAXWGT);
+    for (int depth = 1; depth <= RDEPTH; ++depth) {
+        Hit h = nearest_hit(g, st, li, o, d);
+        if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); }
+        if (h.code == NO_SURFACE) break;
+        if (h.code <= -2) { /* a lamp: its intensity, no reflection (DistEffect 0) */
+            colour += through * cload3(P + P_LOCLWGT) * load3(li->lamps + LAMP_STRIDE * (-2 - h.code) + L_INTENS);
+            break;
+        }
+        real3 p = hit_point(g, o, d, h);
+        real3 n = surface_normal(g, h.code, p);
+#ifdef FAULT_INWARD_NORMALS
+        n = -n;
+#endif
+        if (depth == 1) *first_normal = n;
+        colour += through * cload3(P + P_LOCLWGT) * local_colour(g, st, li, CODE_PRIM(h.code), p, n, d, o, h.t);
+#ifdef HAS_REFLECTION
+        if (!reflect_step(P, depth, p, n, h.t, &o, &d, &through, &weight)) break;
+#else
+        break;
+#endif
+    }
+    return colour;
+}
+
+inline uint hash3(uint a, uint b, uint c) {
+    uint h = a * 0x8da6b343u ^ b * 0xd8163841u ^ c * 0xcb1ab31fu;
+    h ^= h >> 16; h *= 0x7feb352du; h ^= h >> 15; h *= 0x846ca68bu; h ^= h >> 16;
+    return h;
+}
+
+__kernel void render(__constant real *params, __global const int4 *prog, int prog_len,
+                     __global const int *kinds, __global const int *offsets, __global const real *data,
+                     __global const real *bounds, __global const int *polys, int n_polys,
+                     __global const real *mats, __global const real *lamps, int n_lamps,
+                     int i0, int j0, int win_w, int win_h,
+                     __global float *colour_out, __global int *prim_out, __global int *surf_out,
+                     __global float *depth_out, __global float *normal_out) {
+    int wi = get_global_id(0), wj = get_global_id(1);
+    if (wi >= win_w || wj >= win_h) return;
+    int i = i0 + wi, j = j0 + wj;
+    Geometry g = {prog, prog_len, kinds, offsets, data, bounds, polys, n_polys, params[P_CSG_TOL]};
+    Lighting li = {params, mats, lamps, n_lamps};
+    SpanStack st;
+    real3 eye = cload3(params + P_EYE);
+#ifdef FAULT_CAMERA_SHIFT
+    i += 1;
+#endif
+    real3 sum = (real3)(R(0.0), R(0.0), R(0.0));
+    Hit first;
+    real3 first_n;
+#if SAMPLES == 1
+    sum = traceray(&g, &st, &li, eye, camera_ray(params, (real)i + R(0.5), (real)j + R(0.5)), &first, &first_n);
+#else
+    for (int sy = 0; sy < SAMPLES; ++sy)
+        for (int sx = 0; sx < SAMPLES; ++sx) {
+            uint h = hash3((uint)i, (uint)j, (uint)(sy * SAMPLES + sx));
+            real jx = (real)(h & 0xffffu) / R(65536.0), jy = (real)(h >> 16) / R(65536.0);
+            real px = (real)i + ((real)sx + jx) / (real)SAMPLES;
+            real py = (real)j + ((real)sy + jy) / (real)SAMPLES;
+            Hit hs;
+            real3 ns;
+            sum += traceray(&g, &st, &li, eye, camera_ray(params, px, py), &hs, &ns);
+        }
+    sum /= (real)(SAMPLES * SAMPLES);
+    /* the AOVs come from the ray through the pixel centre */
+    {
+        real3 d = camera_ray(params, (real)i + R(0.5), (real)j + R(0.5));
+        first = nearest_hit(&g, &st, &li, eye, d);
+        first_n = (real3)(R(0.0), R(0.0), R(0.0));
+        if (first.code >= 0) first_n = surface_normal(&g, first.code, hit_point(&g, eye, d, first));
+    }
+#endif
+    int k = wj * win_w + wi;
+    colour_out[3 * k + 0] = (float)sum.x;
+    colour_out[3 * k + 1] = (float)sum.y;
+    colour_out[3 * k + 2] = (float)sum.z;
+    if (first.code == NO_SURFACE) {
+        prim_out[k] = -1; surf_out[k] = 0; depth_out[k] = 0.0f;
+    } else if (first.code <= -2) {
+        prim_out[k] = -2; surf_out[k] = -2 - first.code; depth_out[k] = (float)first.t;
+    } else {
+        prim_out[k] = CODE_PRIM(first.code); surf_out[k] = CODE_SURF(first.code); depth_out[k] = (float)first.t;
+    }
+    normal_out[3 * k + 0] = (float)first_n.x;
+    normal_out[3 * k + 1] = (float)first_n.y;
+    normal_out[3 * k + 2] = (float)first_n.z;
+}

@@ -1,0 +1,110 @@
+/* shade.cl: the local colour GETLOCLCOL (thesis ch. 3, 4 and the appendix), read as
+ * intended (thesis.md 3): outward normals, L from the point to the lamp, shadow feelers
+ * towards the lamp, Blinn's half vector H = normalize(L - dir).
+ *
+ *   ambient   AMBIENT * AMBRFL * tile
+ *   per lamp  lit when the feeler reaches the lamp's sphere unobstructed and N.L > 0:
+ *             diffuse  (N.L) * DIFRFL * tile * INTENS
+ *             specular (N.H)^GLOSS * SPCRFL * INTENS when N.H > SPECULAR_CUT
+ *             (0.6 for --specular thesis, 0 for --specular blinn)
+ * tile is TILE1 or TILE2 for a CHECKER material (project reading: a 3-D checker of
+ * cubes of side 1/TILE, TILE1 where the index sum is even), white otherwise.
+ */
+
+/* per-primitive material record, stride MAT_STRIDE */
+#define M_AMB 0
+#define M_DIF 3
+#define M_SPC 6
+#define M_GLOSS 9
+#define M_CHECKER 10
+#define M_TILE1 11
+#define M_TILE2 14
+#define M_TILE 17
+#define MAT_STRIDE 18
+
+/* per-lamp record, stride LAMP_STRIDE */
+#define L_LOC 0
+#define L_RADIUS 3
+#define L_INTENS 4
+#define LAMP_STRIDE 7
+
+typedef struct {
+    __constant real *params;
+    __global const real *mats;
+    __global const real *lamps;
+    int n_lamps;
+} Lighting;
+
+inline real3 tile_colour(__global const real *m, real3 p) {
+#ifdef HAS_CHECKER
+    if (m[M_CHECKER] != R(0.0)) {
+        real3 q = floor(p * m[M_TILE]);
+        int parity = ((int)(q.x + q.y + q.z)) & 1;
+#ifdef FAULT_CHECKER_PARITY
+        parity ^= 1;
+#endif
+        return parity ? load3(m + M_TILE2) : load3(m + M_TILE1);
+    }
+#endif
+    return (real3)(R(1.0), R(1.0), R(1.0));
+}
+
+/* A secondary ray's origin moved off the surface by the error bound of the hit point
+ * (pbrt-v4 OffsetRayOrigin), then one more ulp away from it (RT Gems ch. 6,
+ * Waechter and Binder), instead of a fixed epsilon. err_scale * (|o| + |t d| + |p|)
+ * bounds the rounding error of p = o + t d per component; offset_abs (a tiny fraction
+ * of the scene's size) covers coordinates near zero. */
+inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offset_abs) {
+#ifdef FAULT_NO_OFFSET
+    return p;
+#else
+    real3 err = (R(64.0) * REAL_EPS) * (fabs(o) + fabs(t * d) + fabs(p)) + offset_abs;
+    real3 q = p + dot(fabs(n), err) * n;
+    q.x = nextafter(q.x, n.x > R(0.0) ? BIG : -BIG);
+    q.y = nextafter(q.y, n.y > R(0.0) ? BIG : -BIG);
+    q.z = nextafter(q.z, n.z > R(0.0) ? BIG : -BIG);
+    return q;
+#endif
+}
+
+inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
+                          real3 n, real3 dir, real3 ray_o, real t) {
+    __global const real *m = li->mats + MAT_STRIDE * prim;
+    real3 tile = tile_colour(m, p);
+    real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
+#ifndef FAULT_NO_AMBIENT
+    colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;
+#endif
+#ifdef HAS_LAMPS
+    real3 origin = offset_origin(p, n, ray_o, t, dir, li->params[P_OFFSET_ABS]);
+    for (int k = 0; k < li->n_lamps; ++k) {
+        __global const real *lamp = li->lamps + LAMP_STRIDE * k;
+        real3 to_lamp = load3(lamp + L_LOC) - p;
+        real dist = length(to_lamp);
+        real3 l = to_lamp / dist;
+        real cosang = dot(n, l);
+        if (!(cosang > R(0.0))) continue;
+#if defined(HAS_SHADOWS) && !defined(FAULT_NO_SHADOWS)
+        /* shadow feeler: lit if it reaches the lamp's sphere unobstructed */
+        real reach = length(load3(lamp + L_LOC) - origin) - lamp[L_RADIUS];
+        int code;
+        if (reach > R(0.0) &&
+            run_program(g, st, origin, normalize(load3(lamp + L_LOC) - origin), R(0.0), &reach, &code,
+                        MODE_ANY))
+            continue;
+#endif
+        real3 intens = load3(lamp + L_INTENS);
+        colour += cosang * load3(m + M_DIF) * tile * intens;
+        real3 h = normalize(l - dir);
+        real index = dot(n, h);
+        if (index > (real)SPECULAR_CUT) {
+            real gloss = m[M_GLOSS];
+#ifdef FAULT_GLOSS_PLUS_ONE
+            gloss += R(1.0);
+#endif
+            colour += pow(index, gloss) * load3(m + M_SPC) * intens;
+        }
+    }
+#endif
+    return colour;
+}

@@ -1,0 +1,454 @@
+"""The scene made into what the kernel reads: primitive records, the postfix CSG program
+with bounding boxes, materials, lamps, parameters and the defines that specialise the
+kernel to the scene (only the primitive kinds and features it uses are compiled in).
+
+References
+----------
+Thesis ch. 5 (CSG by span lists, bottom-up COMBINE), its conclusion (bounding volumes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from scenes import Camera, Scene, csg
+from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
+
+#: Most leaves in one top-level CSG tree: spans per ray grow with it (private memory).
+MAX_LEAVES = 1024
+#: Largest number of primitives in a scene.
+MAX_PRIMITIVES = 1 << 20
+
+KINDS = {"SPHERE": 0, "BOX": 1, "CYLINDER": 2, "CONE": 3, "GROUND": 4, "PLANE": 4, "POLYGON": 5}
+OP_LEAF, OP_UNION, OP_INTER, OP_DIFF, OP_BEGIN, OP_ROOT = range(6)
+OPS = {"+": OP_UNION, "*": OP_INTER, "-": OP_DIFF}
+
+#: Faults that can be planted for the harness's self-test (issue 5); never set normally.
+KERNEL_FAULTS = {
+    "swap-union-intersection": "FAULT_SWAP_UNION_INTER",
+    "no-difference-flip": "FAULT_NO_DIFF_FLIP",
+    "inward-normals": "FAULT_INWARD_NORMALS",
+    "camera-shift": "FAULT_CAMERA_SHIFT",
+    "no-shadows": "FAULT_NO_SHADOWS",
+    "no-offset": "FAULT_NO_OFFSET",
+    "gloss-plus-one": "FAULT_GLOSS_PLUS_ONE",
+    "no-ambient": "FAULT_NO_AMBIENT",
+    "checker-parity": "FAULT_CHECKER_PARITY",
+    "naive-sphere": "FAULT_NAIVE_SPHERE",
+}
+HOST_FAULTS = ("cone-apex-base-swap", "box-v2-v3-swap", "csg-tolerance-zero")
+FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS)
+
+#: Default CSG tolerance relative to the scene's size, per precision.
+DEFAULT_RELATIVE_TOLERANCE = {"fp32": 1e-6, "fp64": 1e-9}
+#: The rounding-noise part of the tolerance, in units of the precision's epsilon times
+#: the coordinates' magnitude.
+NOISE_ULPS = 64
+EPSILON = {"fp32": float(np.finfo(np.float32).eps), "fp64": float(np.finfo(np.float64).eps)}
+
+# Layout of the parameter block (indices become P_* defines).
+PARAM_LAYOUT = (
+    ("EYE", 3),
+    ("FORWARD", 3),
+    ("RIGHT", 3),
+    ("UP", 3),
+    ("FLENGTH", 1),
+    ("PLANE_W", 1),
+    ("PLANE_H", 1),
+    ("IMG_W", 1),
+    ("IMG_H", 1),
+    ("AMBIENT", 3),
+    ("LOCLWGT", 3),
+    ("REFLWGT", 3),
+    ("MINWGT", 3),
+    ("MAXWGT", 3),
+    ("CSG_TOL", 1),
+    ("OFFSET_ABS", 1),
+)
+
+
+def _param_offsets() -> dict[str, int]:
+    out, k = {}, 0
+    for name, n in PARAM_LAYOUT:
+        out[name] = k
+        k += n
+    return out
+
+
+PARAM_OFFSETS = _param_offsets()
+PARAM_COUNT = sum(n for _, n in PARAM_LAYOUT)
+
+
+class ProgramError(ValueError):
+    """A scene the kernel cannot take (too large): the message says what and the limit."""
+
+
+# ------------------------------------------------------------------ geometry per kind
+def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Robust u, v perpendicular to unit ``axis``: u = normalize(a x axis) with a the
+    unit vector of the smallest |axis_i| (the same frame the translators use)."""
+    a = np.zeros(3)
+    a[int(np.argmin(np.abs(axis)))] = 1.0
+    u = np.cross(a, axis)
+    u /= np.linalg.norm(u)
+    return u, np.cross(axis, u)
+
+
+def axial_frame(p: Cone | Cylinder, faults: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
+    """Base centre, u, v, w (unit axis from the base towards the top or apex) of a cone or cylinder."""
+    w = np.array(p.axis)
+    if isinstance(p, Cone):
+        base = np.array(p.base_centre)
+        if "cone-apex-base-swap" in faults:
+            base, w = np.array(p.loc, float), -w
+    else:
+        base = np.array(p.loc, float)
+    u, v = _frame(w)
+    return base, u, v, w
+
+
+def primitive_record(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
+    """The kernel's data record of one primitive (layouts in kernels/<kind>.cl)."""
+    if isinstance(p, Sphere):
+        return np.array([*p.loc, p.radius])
+    if isinstance(p, Box):
+        v2, v3 = (p.v3, p.v2) if "box-v2-v3-swap" in faults else (p.v2, p.v3)
+        world_from_box = np.array([p.v1, v2, v3], float).T
+        box_from_world = np.linalg.inv(world_from_box)
+        return np.concatenate([p.loc, box_from_world.ravel()])
+    if isinstance(p, (Cone, Cylinder)):
+        base, u, v, w = axial_frame(p, faults)
+        return np.concatenate([base, u, v, w, [p.radius, p.height]])
+    if isinstance(p, Ground):
+        return np.array([0.0, 0.0, 1.0, 0.0])
+    if isinstance(p, Plane):
+        return np.array([*p.normal, p.offset])
+    if isinstance(p, Polygon):
+        return _polygon_record(p)
+    raise TypeError(f"unknown primitive {p!r}")
+
+
+def _polygon_record(p: Polygon) -> np.ndarray:
+    verts = np.array(p.vertices, float)
+    n = np.zeros(3)
+    for a, b in zip(verts, np.roll(verts, -1, axis=0)):  # Newell's normal
+        n += np.array(
+            [(a[1] - b[1]) * (a[2] + b[2]), (a[2] - b[2]) * (a[0] + b[0]), (a[0] - b[0]) * (a[1] + b[1])]
+        )
+    n /= np.linalg.norm(n)
+    d = -float(n @ verts.mean(axis=0))
+    drop = int(np.argmax(np.abs(n)))
+    keep = [k for k in range(3) if k != drop]
+    return np.concatenate([n, [d, drop, len(verts)], verts[:, keep].ravel()])
+
+
+def primitive_bounds(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
+    """Axis-aligned bounding box ``(min xyz, max xyz)``; infinite for half-spaces."""
+    inf = math.inf
+    if isinstance(p, Sphere):
+        c = np.array(p.loc)
+        return np.concatenate([c - p.radius, c + p.radius])
+    if isinstance(p, Box):
+        v = np.array([p.v1, p.v2, p.v3], float)
+        corners = np.array(p.loc) + np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)]) @ v
+        return np.concatenate([corners.min(0), corners.max(0)])
+    if isinstance(p, (Cone, Cylinder)):
+        base, _, _, w = axial_frame(p, faults)
+        ext = p.radius * np.sqrt(np.maximum(0.0, 1.0 - w * w))
+        top = base + p.height * w
+        lo = np.minimum(base - ext, top if isinstance(p, Cone) else top - ext)
+        hi = np.maximum(base + ext, top if isinstance(p, Cone) else top + ext)
+        return np.concatenate([lo, hi])
+    if isinstance(p, Ground):
+        return np.array([-inf, -inf, -inf, inf, inf, 0.0])
+    if isinstance(p, Polygon):
+        v = np.array(p.vertices, float)
+        return np.concatenate([v.min(0), v.max(0)])
+    return np.array([-inf, -inf, -inf, inf, inf, inf])
+
+
+def scene_extent(scene: Scene) -> tuple[float, float]:
+    """``(size, magnitude)``: the diagonal of the finite primitives' bounds, and the
+    largest coordinate magnitude of them and the eye (for the rounding-noise term)."""
+    boxes = [primitive_bounds(p) for p in scene.primitives]
+    finite = [b for b in boxes if np.all(np.isfinite(b))]
+    eye = np.abs(np.array(scene.observer.obspos))
+    if not finite:
+        return max(1.0, float(eye.max())), float(eye.max())
+    lo = np.min([b[:3] for b in finite], axis=0)
+    hi = np.max([b[3:] for b in finite], axis=0)
+    size = float(np.linalg.norm(hi - lo)) or 1.0
+    magnitude = max(float(eye.max()), float(np.abs(lo).max()), float(np.abs(hi).max()))
+    return size, magnitude
+
+
+def csg_tolerance(scene: Scene, precision: str, relative: float | None = None) -> float:
+    """The CSG tolerance in scene units: ``relative * size + NOISE_ULPS * eps * (magnitude + size)``.
+
+    Ends of spans closer than this are fused and spans thinner than this vanish.
+    ``relative`` defaults to :data:`DEFAULT_RELATIVE_TOLERANCE`; 0 turns
+    regularisation off altogether.
+    """
+    rel = DEFAULT_RELATIVE_TOLERANCE[precision] if relative is None else relative
+    if rel == 0:
+        return 0.0
+    size, magnitude = scene_extent(scene)
+    return rel * size + NOISE_ULPS * EPSILON[precision] * (magnitude + size)
+
+
+# ------------------------------------------------------------------ the CSG program
+@dataclass
+class CsgProgram:
+    """Postfix instructions ``(op, a, b, c)``, node bounds and the stack sizes they need."""
+
+    instructions: list[tuple[int, int, int, int]] = field(default_factory=list)
+    bounds: list[np.ndarray] = field(default_factory=list)
+    max_stack: int = 1
+    span_cap: int = 1
+    max_leaves: int = 0
+
+
+def _node_bounds(tree: csg.Tree, leaf_bounds: list[np.ndarray]) -> np.ndarray:
+    if isinstance(tree, csg.Leaf):
+        return leaf_bounds[tree.index]
+    a, b = _node_bounds(tree.left, leaf_bounds), _node_bounds(tree.right, leaf_bounds)
+    if tree.op == "+":
+        return np.concatenate([np.minimum(a[:3], b[:3]), np.maximum(a[3:], b[3:])])
+    if tree.op == "*":
+        return np.concatenate([np.maximum(a[:3], b[:3]), np.minimum(a[3:], b[3:])])
+    return a
+
+
+def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], pad: float) -> CsgProgram:
+    """Flatten the forest to postfix with BEGIN guards (bounding boxes and early outs).
+
+    Every inner node gets a BEGIN with its bounding box; the right operand of an
+    intersection or difference gets one that also skips it when the left list is empty.
+    """
+    prog = CsgProgram()
+
+    def emit(tree: csg.Tree, skip_if_empty: bool) -> None:
+        guard = isinstance(tree, csg.Node) or skip_if_empty
+        at = len(prog.instructions)
+        if guard:
+            bb = _node_bounds(tree, leaf_bounds).copy()
+            bb[:3] -= pad
+            bb[3:] += pad
+            prog.bounds.append(bb)
+            prog.instructions.append((OP_BEGIN, len(prog.bounds) - 1, -1, int(skip_if_empty)))
+        if isinstance(tree, csg.Leaf):
+            prog.instructions.append((OP_LEAF, tree.index, 0, 0))
+        else:
+            emit(tree.left, False)
+            emit(tree.right, tree.op in "*-")
+            prog.instructions.append((OPS[tree.op], 0, 0, 0))
+        if guard:
+            op, a, _, c = prog.instructions[at]
+            prog.instructions[at] = (op, a, len(prog.instructions), c)
+
+    for tree in trees:
+        leaves = sum(1 for _ in csg.leaves(tree))
+        if leaves > MAX_LEAVES:
+            raise ProgramError(
+                f"CSG tree {tree.name} has {leaves} leaves, at most {MAX_LEAVES} are supported"
+            )
+        prog.max_leaves = max(prog.max_leaves, leaves)
+        emit(tree, False)
+        prog.instructions.append((OP_ROOT, 0, 0, 0))
+    prog.max_stack, prog.span_cap = _stack_needs(prog.instructions)
+    if not prog.bounds:
+        prog.bounds.append(np.zeros(6))
+    return prog
+
+
+def _stack_needs(instructions: list[tuple[int, int, int, int]]) -> tuple[int, int]:
+    """Most lists on the stack and most spans (a list of a subtree with L leaves holds at
+    most L spans; COMBINE writes its result above the top before moving it down)."""
+    stack: list[int] = []
+    most_lists, most_spans = 1, 1
+    for op, *_ in instructions:
+        if op == OP_LEAF:
+            stack.append(1)
+        elif op in (OP_UNION, OP_INTER, OP_DIFF):
+            b, a = stack.pop(), stack.pop()
+            most_spans = max(most_spans, sum(stack) + 2 * (a + b))
+            stack.append(a + b)
+        elif op == OP_ROOT:
+            stack.clear()
+        most_lists = max(most_lists, len(stack))
+        most_spans = max(most_spans, sum(stack))
+    return most_lists, most_spans
+
+
+# ------------------------------------------------------------------ the whole package
+@dataclass
+class Packed:
+    """Everything the kernel is given for one scene and set of options."""
+
+    defines: dict[str, str]
+    params: np.ndarray
+    program: np.ndarray
+    kinds: np.ndarray
+    offsets: np.ndarray
+    data: np.ndarray
+    bounds: np.ndarray
+    polys: np.ndarray
+    mats: np.ndarray
+    lamps: np.ndarray
+    n_lamps: int
+    tolerance: float
+    window: tuple[int, int, int, int]
+    size: tuple[int, int]
+
+
+def _material_record(scene: Scene, name: str) -> list[float]:
+    m = scene.material(name)
+    rec = [*m.ambrfl, *m.difrfl, *m.spcrfl, m.gloss]
+    if m.check is not None:
+        rec += [1.0, *m.check.tile1, *m.check.tile2, m.check.tile]
+    else:
+        rec += [0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    return rec
+
+
+def pack(
+    scene: Scene,
+    size: tuple[int, int] | None = None,
+    precision: str = "fp32",
+    samples: int = 1,
+    specular: str = "thesis",
+    relative_tolerance: float | None = None,
+    faults: frozenset[str] = frozenset(),
+) -> Packed:
+    """Pack ``scene`` for the kernel; see :func:`reference_renderer.raycast.render` for the options."""
+    from scenes import pixel_window
+
+    if len(scene.primitives) > MAX_PRIMITIVES:
+        raise ProgramError(f"scene has {len(scene.primitives)} primitives, at most {MAX_PRIMITIVES}")
+    unknown = set(faults) - set(FAULTS)
+    if unknown:
+        raise ProgramError(f"unknown fault {sorted(unknown)[0]!r}, expected one of {', '.join(FAULTS)}")
+    cam = Camera.from_scene(scene, size)
+    dtype = np.float64 if precision == "fp64" else np.float32
+    rel = 0.0 if "csg-tolerance-zero" in faults else relative_tolerance
+    tol = csg_tolerance(scene, precision, rel)
+    scene_size, _ = scene_extent(scene)
+
+    records = [primitive_record(p, faults) for p in scene.primitives]
+    offsets = np.cumsum([0] + [len(r) for r in records[:-1]]).astype(np.int32)
+    data = np.concatenate(records) if records else np.zeros(1)
+    kinds = np.array([KINDS[p.kind] for p in scene.primitives] or [0], np.int32)
+    trees = csg.forest(scene)
+    solids = tuple(
+        t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON")
+    )
+    polys = [
+        t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"
+    ]
+    leaf_bounds = [primitive_bounds(p, faults) for p in scene.primitives]
+    prog = compile_program(solids, leaf_bounds, pad=max(tol, 1e-12 * scene_size))
+
+    used = {p.kind for p in scene.primitives}
+    defines = {
+        "SAMPLES": str(samples),
+        "RDEPTH": str(scene.environment.rdepth),
+        "SPECULAR_CUT": "0.6" if specular == "thesis" else "0.0",
+        "MAX_STACK": str(prog.max_stack),
+        "SPAN_CAP": str(prog.span_cap),
+    }
+    if precision == "fp64":
+        defines["REAL_DOUBLE"] = "1"
+    for kind, flag in (
+        ("SPHERE", "HAS_SPHERE"),
+        ("BOX", "HAS_BOX"),
+        ("CYLINDER", "HAS_CYLINDER"),
+        ("CONE", "HAS_CONE"),
+    ):
+        if kind in used:
+            defines[flag] = "1"
+    if used & {"GROUND", "PLANE"}:
+        defines["HAS_HALFSPACE"] = "1"
+    if polys:
+        defines["HAS_POLYGON"] = "1"
+    if scene.lamps:
+        defines["HAS_LAMPS"] = "1"
+        defines["HAS_SHADOWS"] = "1"
+    if scene.environment.rdepth > 1:
+        defines["HAS_REFLECTION"] = "1"
+    if any(m.texture == "CHECKER" for m in scene.materials):
+        defines["HAS_CHECKER"] = "1"
+    for fault in faults:
+        if fault in KERNEL_FAULTS:
+            defines[KERNEL_FAULTS[fault]] = "1"
+    for name, k in PARAM_OFFSETS.items():
+        defines[f"P_{name}"] = str(k)
+
+    env = scene.environment
+    params = np.zeros(PARAM_COUNT)
+    values = {
+        "EYE": cam.eye,
+        "FORWARD": cam.forward,
+        "RIGHT": cam.right,
+        "UP": cam.up,
+        "FLENGTH": cam.flength,
+        "PLANE_W": cam.width,
+        "PLANE_H": cam.height,
+        "IMG_W": cam.xres,
+        "IMG_H": cam.yres,
+        "AMBIENT": scene.ambient.intens,
+        "LOCLWGT": env.loclwgt,
+        "REFLWGT": env.reflwgt,
+        "MINWGT": env.minwgt,
+        "MAXWGT": env.maxwgt,
+        "CSG_TOL": tol,
+        "OFFSET_ABS": 4.0 * EPSILON[precision] * scene_size,
+    }
+    for name, n in PARAM_LAYOUT:
+        params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]
+
+    mats = np.array([_material_record(scene, p.matl) for p in scene.primitives] or [[0.0] * 18])
+    lamps = np.array([[*lp.loc, lp.radius, *lp.intens] for lp in scene.lamps] or [[0.0] * 7])
+    program = np.array(prog.instructions or [(OP_ROOT, 0, 0, 0)], np.int32).reshape(-1, 4)
+    return Packed(
+        defines=defines,
+        params=params.astype(dtype),
+        program=program,
+        kinds=kinds,
+        offsets=offsets,
+        data=data.astype(dtype),
+        bounds=np.array(prog.bounds).astype(dtype),
+        polys=np.array(polys or [0], np.int32),
+        mats=mats.astype(dtype),
+        lamps=lamps.astype(dtype),
+        n_lamps=len(scene.lamps),
+        tolerance=tol,
+        window=pixel_window(scene.resolution, (cam.xres, cam.yres)),
+        size=(cam.xres, cam.yres),
+    )
+
+
+def kernel_files(defines: dict[str, str]) -> list[str]:
+    """The kernel source files, in order, for a set of defines (only what the scene uses)."""
+    files = ["real.h"]
+    if "HAS_SPHERE" in defines or "HAS_LAMPS" in defines:
+        files.append("sphere.cl")
+    if "HAS_BOX" in defines:
+        files.append("box.cl")
+    if "HAS_CYLINDER" in defines or "HAS_CONE" in defines:
+        files.append("axial.cl")
+    if "HAS_CYLINDER" in defines:
+        files.append("cylinder.cl")
+    if "HAS_CONE" in defines:
+        files.append("cone.cl")
+    if "HAS_HALFSPACE" in defines or "HAS_POLYGON" in defines:
+        files.append("halfspace.cl")
+    if "HAS_POLYGON" in defines:
+        files.append("polygon.cl")
+    files += ["csg.cl", "shade.cl"]
+    if "HAS_REFLECTION" in defines:
+        files.append("reflect.cl")
+    files.append("render.cl")
+    return files

@@ -1,0 +1,192 @@
+"""Rendering a scene model to arrays: the Python API the harness uses (no disk I/O).
+
+>>> import scenes
+>>> from reference_renderer import render
+>>> result = render(scenes.load("goruntu1"), size=(64, 40))
+>>> result.colour.shape, result.prim.shape
+((40, 64, 3), (40, 64))
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from scenes import Scene
+
+from . import build, program
+
+PRECISIONS = ("fp32", "fp64")
+SPECULARS = ("thesis", "blinn")
+MAX_SAMPLES = 16
+#: Rows per kernel launch on long renders (for the progress callback).
+BAND_ROWS = 64
+
+
+@dataclass
+class RenderResult:
+    """A render and its AOVs (arrays are full-image; outside the XRANGE x YRANGE window
+    colour is black and ``prim`` is -1).
+
+    Attributes
+    ----------
+    colour : (H, W, 3) float32
+        Linear colour, not clamped.
+    prim : (H, W) int32
+        Index in ``Scene.primitives`` of the visible primitive; -1 background, -2 a lamp.
+    surface : (H, W) int32
+        Surface within the primitive (box face 2i / 2i + 1 for a_i = 0 / 1; cylinder
+        side 0, base 1, top 2; cone side 0, base 1), or the lamp's index.
+    depth : (H, W) float32
+        Ray parameter t of the visible hit (distance from the eye); 0 for background.
+    normal : (H, W, 3) float32
+        Outward normal of the visible surface (flipped for a difference's right
+        operand); 0 for background and lamps.
+    """
+
+    colour: np.ndarray
+    prim: np.ndarray
+    surface: np.ndarray
+    depth: np.ndarray
+    normal: np.ndarray
+    precision: str
+    samples: int
+    tolerance: float
+    seconds: float
+    build_seconds: float
+    cached: bool
+    device: str
+    defines: dict[str, str] = field(default_factory=dict)
+
+
+def _check(precision: str, samples: int, specular: str) -> None:
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision '{precision}', expected one of {', '.join(PRECISIONS)}")
+    if specular not in SPECULARS:
+        raise ValueError(f"specular '{specular}', expected one of {', '.join(SPECULARS)}")
+    if not 1 <= samples <= MAX_SAMPLES:
+        raise ValueError(f"samples {samples}, expected 1 to {MAX_SAMPLES}")
+
+
+def kernel_source(packed: program.Packed) -> str:
+    """The specialised OpenCL source for a packed scene."""
+    return build.source(packed.defines, program.kernel_files(packed.defines))
+
+
+def render(
+    scene: Scene,
+    size: tuple[int, int] | None = None,
+    precision: str = "fp32",
+    samples: int = 1,
+    specular: str = "thesis",
+    relative_tolerance: float | None = None,
+    device: str | None = None,
+    faults: Iterable[str] = (),
+    progress: Callable[[int, int], None] | None = None,
+) -> RenderResult:
+    """Render ``scene`` with the thesis algorithm on OpenCL.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene model.
+    size : (width, height), optional
+        Pixel grid; default the scene's XRES x YRES (same framing either way).
+    precision : {"fp32", "fp64"}
+        The kernel's real type.
+    samples : int
+        N for N x N stratified samples per pixel (box filter); 1 is the pixel centre.
+    specular : {"thesis", "blinn"}
+        With the thesis's cut at N.H <= 0.6, or plain Blinn (what POV-Ray computes).
+    relative_tolerance : float, optional
+        CSG tolerance relative to the scene size (see :func:`program.csg_tolerance`).
+    device : str, optional
+        ``PLATFORM:DEVICE`` indices; default PoCL's CPU device.
+    faults : iterable of str
+        Planted faults for the harness's self-test (:data:`program.FAULTS`).
+    progress : callable, optional
+        Called with (rows done, rows total) after each band of rows.
+
+    Returns
+    -------
+    RenderResult
+    """
+    import pyopencl as cl
+
+    _check(precision, samples, specular)
+    dev = build.get_device(device)
+    packed = program.pack(scene, size, precision, samples, specular, relative_tolerance, frozenset(faults))
+    t_build = time.perf_counter()
+    prog, cached = build.build(dev, kernel_source(packed))
+    build_seconds = time.perf_counter() - t_build
+    t0 = time.perf_counter()
+    out = _run(cl, dev, prog, packed, progress)
+    seconds = time.perf_counter() - t0
+    return RenderResult(
+        *out,
+        precision=precision,
+        samples=samples,
+        tolerance=packed.tolerance,
+        seconds=seconds,
+        build_seconds=build_seconds,
+        cached=cached,
+        device=dev.description,
+        defines=packed.defines,
+    )
+
+
+def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple[np.ndarray, ...]:
+    ctx, queue = dev.context, dev.queue
+    mf = cl.mem_flags
+    w, h = packed.size
+    i0, i1, j0, j1 = packed.window
+    ww, wh = i1 - i0, j1 - j0
+
+    def buf(a: np.ndarray):
+        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
+
+    inputs = [
+        buf(packed.params),
+        buf(packed.program),
+        np.int32(len(packed.program)),
+        buf(packed.kinds),
+        buf(packed.offsets),
+        buf(packed.data),
+        buf(packed.bounds.reshape(-1)),
+        buf(packed.polys),
+        np.int32(len(packed.polys) if "HAS_POLYGON" in packed.defines else 0),
+        buf(packed.mats.reshape(-1)),
+        buf(packed.lamps.reshape(-1)),
+        np.int32(packed.n_lamps),
+    ]
+    colour = np.zeros((wh, ww, 3), np.float32)
+    prim = np.full((wh, ww), -1, np.int32)
+    surf = np.zeros((wh, ww), np.int32)
+    depth = np.zeros((wh, ww), np.float32)
+    normal = np.zeros((wh, ww, 3), np.float32)
+    host = (colour, prim, surf, depth, normal)
+    kernel = cl.Kernel(prog, "render")
+    band = wh if progress is None else BAND_ROWS
+    for r0 in range(0, wh, band):
+        rows = min(band, wh - r0)
+        outs = [cl.Buffer(ctx, mf.WRITE_ONLY, a[r0 : r0 + rows].nbytes) for a in host]
+        kernel.set_args(*inputs, np.int32(i0), np.int32(j0 + r0), np.int32(ww), np.int32(rows), *outs)
+        cl.enqueue_nd_range_kernel(queue, kernel, (ww, rows), None)
+        for a, b in zip(host, outs):
+            cl.enqueue_copy(queue, a[r0 : r0 + rows], b)
+        queue.finish()
+        if progress is not None:
+            progress(r0 + rows, wh)
+    full = (
+        np.zeros((h, w, 3), np.float32),
+        np.full((h, w), -1, np.int32),
+        np.zeros((h, w), np.int32),
+        np.zeros((h, w), np.float32),
+        np.zeros((h, w, 3), np.float32),
+    )
+    for f, a in zip(full, host):
+        f[j0:j1, i0:i1] = a
+    return full
