@@ -35,3 +35,6 @@ format: venv
 
 clean:
 	rm -rf $(VENV) reports/*/ .pytest_cache
+
+bench: setup
+	$(PY) benchmarks/render_speed.py

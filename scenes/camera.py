@@ -82,6 +82,22 @@ class Camera:
         f, r, u = self.forward, self.right, self.up
         return _unit(tuple(self.flength * f[k] + x * r[k] + y * u[k] for k in range(3)))  # type: ignore[arg-type]
 
+    def ray_directions(self, offset: tuple[float, float] = (0.5, 0.5)):
+        """Unit directions of the rays through every pixel, an ``(yres, xres, 3)`` float64
+        array; ``offset`` is the position within the pixel (the centre by default)."""
+        import numpy as np
+
+        px = np.arange(self.xres) + offset[0]
+        py = np.arange(self.yres) + offset[1]
+        x = (px / self.xres - 0.5) * self.width
+        y = (0.5 - py / self.yres) * self.height
+        d = (
+            self.flength * np.array(self.forward)[None, None, :]
+            + x[None, :, None] * np.array(self.right)[None, None, :]
+            + y[:, None, None] * np.array(self.up)[None, None, :]
+        )
+        return d / np.linalg.norm(d, axis=2, keepdims=True)
+
     def project(self, point: Vec3) -> tuple[float, float, float]:
         """Continuous pixel position ``(px, py)`` of ``point`` and its depth along ``forward``."""
         d = tuple(point[k] - self.eye[k] for k in range(3))

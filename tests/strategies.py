@@ -124,3 +124,32 @@ def scenes_(draw) -> Scene:
         prims,
         tuple(lines),
     )
+
+
+def simple_scene(
+    primitives,
+    *,
+    materials=None,
+    lamps=(),
+    csg=(),
+    obspos=(0.0, -500.0, 0.0),
+    rotate=0.0,
+    tilt=0.0,
+    flength=3.5,
+    size=(160, 100),
+    ambient=(0.2, 0.2, 0.2),
+    rdepth=1,
+    loclwgt=(1.0, 1.0, 1.0),
+) -> Scene:
+    """A hand-made scene for renderer tests (camera on -y looking along +y by default)."""
+    mats = materials or (Material("M", "DUZ", (0.1, 0.1, 0.1), (0.7, 0.5, 0.3), (0.3, 0.3, 0.3), 8.0),)
+    return Scene(
+        Resolution(*size),
+        Environment(loclwgt, (0.2, 0.2, 0.2), (0.03, 0.03, 0.03), (1.0, 1.0, 1.0), rdepth),
+        Observer(flength, obspos, rotate, tilt),
+        AmbientLight(ambient),
+        tuple(mats),
+        tuple(lamps),
+        tuple(primitives),
+        tuple(csg),
+    )

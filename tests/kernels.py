@@ -1,0 +1,115 @@
+"""Host side of the test-only kernels in reference_renderer/kernels/debug.cl."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from reference_renderer import build, program
+from scenes import Scene
+
+PAIR_SPANS = 8
+OP_CODES = {"+": program.OP_UNION, "*": program.OP_INTER, "-": program.OP_DIFF}
+
+
+def _dtype(precision: str):
+    return np.float64 if precision == "fp64" else np.float32
+
+
+def _program(defines: dict[str, str], files: list[str]):
+    dev = build.get_device()
+    prog, _ = build.build(dev, build.source(defines, files))
+    return dev, prog
+
+
+def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9):
+    """Run the kernel's COMBINE on ``pairs`` of (op, A, B) with A, B lists of
+    (t0, c0, t1, c1); returns the result lists in the same form."""
+    defines = {"MAX_STACK": "2", "SPAN_CAP": str(4 * PAIR_SPANS), "PAIR_SPANS": str(PAIR_SPANS)}
+    defines.update({f"P_{k}": str(v) for k, v in program.PARAM_OFFSETS.items()})
+    if precision == "fp64":
+        defines["REAL_DOUBLE"] = "1"
+    dev, prog = _program(defines, ["real.h", "csg.cl", "debug.cl"])
+    n = len(pairs)
+    dt = _dtype(precision)
+    ops = np.array([OP_CODES[op] for op, _, _ in pairs], np.int32)
+    na = np.array([len(a) for _, a, _ in pairs], np.int32)
+    nb = np.array([len(b) for _, _, b in pairs], np.int32)
+    a_t = np.zeros((n, PAIR_SPANS, 2), dt)
+    b_t = np.zeros((n, PAIR_SPANS, 2), dt)
+    a_c = np.zeros((n, PAIR_SPANS, 2), np.int32)
+    b_c = np.zeros((n, PAIR_SPANS, 2), np.int32)
+    for k, (_, a, b) in enumerate(pairs):
+        for arr_t, arr_c, lst in ((a_t, a_c, a), (b_t, b_c, b)):
+            for i, (t0, c0, t1, c1) in enumerate(lst):
+                arr_t[k, i] = (t0, t1)
+                arr_c[k, i] = (c0, c1)
+    ctx, q, mf = dev.context, dev.queue, cl.mem_flags
+
+    def buf(x):
+        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(x))
+
+    n_out = np.zeros(n, np.int32)
+    o_t = np.zeros((n, 2 * PAIR_SPANS, 2), dt)
+    o_c = np.zeros((n, 2 * PAIR_SPANS, 2), np.int32)
+    outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
+    kern = cl.Kernel(prog, "combine_pairs")
+    inputs = [buf(x) for x in (ops, na, nb, a_t, a_c, b_t, b_c)]  # kept alive until finish()
+    kern.set_args(*inputs, dt(tol), *outs)
+    cl.enqueue_nd_range_kernel(q, kern, (n,), None)
+    for host, dev_buf in zip((n_out, o_t, o_c), outs):
+        cl.enqueue_copy(q, host, dev_buf)
+    q.finish()
+    return [
+        [
+            (float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1]))
+            for i in range(n_out[k])
+        ]
+        for k in range(n)
+    ]
+
+
+def root_spans(
+    scene: Scene,
+    origins: np.ndarray,
+    directions: np.ndarray,
+    precision: str = "fp64",
+    tmin: float = -np.inf,
+    relative_tolerance: float | None = None,
+):
+    """The span list of the scene's first top-level solid along each ray (t0, c0, t1, c1)."""
+    packed = program.pack(scene, precision=precision, relative_tolerance=relative_tolerance)
+    defines = dict(packed.defines, PAIR_SPANS=str(PAIR_SPANS))
+    dev, prog = _program(defines, program.kernel_files(packed.defines) + ["debug.cl"])
+    dt = _dtype(precision)
+    rays = np.concatenate([origins, directions], axis=1).astype(dt)
+    n = len(rays)
+    cap = int(packed.defines["SPAN_CAP"])
+    ctx, q, mf = dev.context, dev.queue, cl.mem_flags
+
+    def buf(x):
+        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(x))
+
+    n_out = np.zeros(n, np.int32)
+    o_t = np.zeros((n, cap, 2), dt)
+    o_c = np.zeros((n, cap, 2), np.int32)
+    outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
+    kern = cl.Kernel(prog, "root_spans")
+    inputs = [buf(x) for x in (packed.params, packed.program)]  # kept alive until finish()
+    inputs += [np.int32(len(packed.program))]
+    inputs += [
+        buf(x)
+        for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1), rays.reshape(-1))
+    ]
+    kern.set_args(*inputs, dt(tmin), *outs)
+    cl.enqueue_nd_range_kernel(q, kern, (n,), None)
+    for host, dev_buf in zip((n_out, o_t, o_c), outs):
+        cl.enqueue_copy(q, host, dev_buf)
+    q.finish()
+    return [
+        [
+            (float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1]))
+            for i in range(n_out[k])
+        ]
+        for k in range(n)
+    ]

@@ -1,0 +1,167 @@
+"""The reference renderer on the bundled scenes: precision agreement, finiteness, the
+scene-specialised program, its cache, and the render command."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import scenes
+from harness.cli import main
+from reference_renderer import build, program, raycast, render
+from scenes import images
+from scenes.model import Lamp, Resolution, Sphere
+
+from .strategies import simple_scene
+
+SIZE = (640, 400)
+
+
+def edge_band(ids: np.ndarray) -> np.ndarray:
+    """Pixels with an 8-neighbour of another ID: the one-pixel band around every edge."""
+    p = np.pad(ids, 1, mode="edge")
+    h, w = ids.shape
+    band = np.zeros(ids.shape, bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            band |= p[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] != ids
+    return band
+
+
+@pytest.fixture(scope="module")
+def renders():
+    out = {}
+    for name in scenes.bundled():
+        s = scenes.load(name)
+        out[name] = {p: render(s, size=SIZE, precision=p) for p in ("fp32", "fp64")}
+    return out
+
+
+@pytest.mark.parametrize("name", scenes.bundled())
+def test_fp32_and_fp64_id_maps_agree_off_the_edge_band(renders, name):
+    r32, r64 = renders[name]["fp32"], renders[name]["fp64"]
+    differ = r32.prim != r64.prim
+    assert not np.any(differ & ~edge_band(r64.prim)), "fp32/fp64 IDs differ away from an edge"
+    assert differ.sum() <= 1e-3 * differ.size  # measured: 0 to 3 pixels of 256000
+    colour = np.abs(r32.colour - r64.colour).max(axis=2) > 2 / 255
+    assert colour.sum() <= 1e-3 * colour.size  # measured: 13-14 pixels (far checker edges)
+
+
+@pytest.mark.parametrize("name", scenes.bundled())
+def test_no_nan_or_inf(renders, name):
+    for r in renders[name].values():
+        for arr in (r.colour, r.depth, r.normal):
+            assert np.all(np.isfinite(arr))
+        assert r.prim.min() >= -2 and r.prim.max() < len(scenes.load(name).primitives)
+
+
+def test_scene1_shows_its_primitives(renders):
+    s = scenes.load("goruntu1")
+    seen = {s.primitives[i].name for i in np.unique(renders["goruntu1"]["fp64"].prim) if i >= 0}
+    # P6 is only a cut (its surfaces appear flipped inside the gate); P7 hides under the lintel
+    assert {"P10", "P1", "P3", "P4", "P9", "P5", "P8", "P6"} <= seen
+
+
+def test_normals_face_the_eye(renders):
+    for name in scenes.bundled():
+        r = renders[name]["fp64"]
+        cam = scenes.Camera.from_scene(scenes.load(name), SIZE)
+        d = cam.ray_directions()
+        hit = r.prim >= 0
+        facing = np.sum(d * r.normal, axis=2)[hit]
+        assert np.mean(facing < 0) > 0.999, name
+
+
+def test_sphere_only_program_has_no_box_cone_or_reflection_code():
+    scene = simple_scene(
+        [Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], lamps=[Lamp((0, -100, 100), 5, (1, 1, 1))]
+    )
+    packed = program.pack(scene)
+    src = raycast.kernel_source(packed)
+    # no definition of another kind's intersection or of the reflection step is compiled
+    for absent in (
+        "int box_span(",
+        "int cone_span(",
+        "int cylinder_span(",
+        "int halfspace_span(",
+        "int reflect_step(",
+    ):
+        assert absent not in src, absent
+    assert "int sphere_span(" in src
+    for flag in ("HAS_BOX", "HAS_CONE", "HAS_CYLINDER", "HAS_HALFSPACE", "HAS_REFLECTION", "HAS_CHECKER"):
+        assert flag not in packed.defines
+    reflective = simple_scene([Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], rdepth=3)
+    assert "int reflect_step(" in raycast.kernel_source(program.pack(reflective))
+
+
+def test_scene1_program_has_its_kinds():
+    packed = program.pack(scenes.load("goruntu1"))
+    for flag in ("HAS_SPHERE", "HAS_BOX", "HAS_CONE", "HAS_HALFSPACE", "HAS_CHECKER", "HAS_SHADOWS"):
+        assert flag in packed.defines
+    assert "HAS_CYLINDER" not in packed.defines and "HAS_REFLECTION" not in packed.defines
+
+
+def test_programs_are_cached_on_disk(tmp_path, monkeypatch):
+    monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))
+    scene = simple_scene([Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], size=(16, 10))
+    first = render(scene, relative_tolerance=3e-7)  # a tolerance no other test uses: a new program
+    assert list(tmp_path.glob("*.bin"))
+    monkeypatch.setattr(build, "_programs", {})
+    again = render(scene, relative_tolerance=3e-7)
+    assert again.cached
+    assert np.array_equal(first.prim, again.prim)
+
+
+def test_window_outside_xrange_yrange_is_black():
+    s = scenes.load("goruntu2")
+    s = type(s)(
+        Resolution(320, 200, None, 1.0, 1.0, (0.25, 0.75), (0.5, 1.0)),
+        *[
+            getattr(s, f)
+            for f in ("environment", "observer", "ambient", "materials", "lamps", "primitives", "csg")
+        ],
+    )
+    r = render(s)
+    full = render(scenes.load("goruntu2"))
+    assert np.all(r.colour[:100] == 0) and np.all(r.prim[:, :80] == -1) and np.all(r.prim[:, 240:] == -1)
+    assert np.array_equal(r.colour[100:, 80:240], full.colour[100:, 80:240])
+
+
+def test_samples_smooth_edges_but_keep_flat_areas():
+    s = scenes.load("goruntu2")
+    one, four = render(s, size=(160, 100)), render(s, size=(160, 100), samples=4)
+    assert np.array_equal(one.prim, four.prim)  # AOVs from the pixel centre
+    levels_one = len(np.unique(one.colour[..., 1]))
+    levels_four = len(np.unique(four.colour[..., 1]))
+    assert levels_four > levels_one
+    assert np.mean(np.abs(one.colour - four.colour)) < 0.02
+
+
+def test_render_command_writes_png_and_aov(tmp_path, capsys):
+    out, aov = tmp_path / "g1.png", tmp_path / "g1.npz"
+    assert main(["render", "goruntu1", "-o", str(out), "--size", "160x100", "--aov", str(aov)]) == 0
+    img = images.read(out)
+    assert img.shape == (100, 160, 3) and img.dtype == np.uint8 and img.max() > 100
+    data = np.load(aov)
+    assert data["prim"].shape == (100, 160) and data["normal"].shape == (100, 160, 3)
+    assert set(np.unique(data["prim"])) >= {-1, 0}
+    assert "Mpixel/s" in capsys.readouterr().out
+    out16 = tmp_path / "g1_16.png"
+    assert (
+        main(
+            ["render", str(scenes.LIBRARY / "goruntu1.rt"), "-o", str(out16), "--size", "160x100", "--16bit"]
+        )
+        == 0
+    )
+    img16 = images.read(out16)
+    assert img16.dtype == np.uint16
+    assert np.max(np.abs(img16.astype(float) / 257 - img.astype(float))) <= 1.0
+
+
+def test_render_command_errors_are_one_line(tmp_path, capsys):
+    assert main(["render", "goruntu1", "--samples", "99", "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "samples 99" in err
+    assert not (tmp_path / "x.png").exists()
+    assert main(["render", "goruntu1", "--size", "0x5"]) == 2
+    assert main(["render", str(tmp_path / "missing.rt")]) == 2
