@@ -211,43 +211,83 @@ class CsgProgram:
     max_leaves: int = 0
 
 
-def _node_bounds(tree: csg.Tree, leaf_bounds: list[np.ndarray]) -> np.ndarray:
-    if isinstance(tree, csg.Leaf):
-        return leaf_bounds[tree.index]
-    a, b = _node_bounds(tree.left, leaf_bounds), _node_bounds(tree.right, leaf_bounds)
-    if tree.op == "+":
+def _node_bounds_of(n: csg.Node, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Bounding box of a node from its operands': union or intersection of the boxes, or
+    the left one for a difference."""
+    if n.op == "+":
         return np.concatenate([np.minimum(a[:3], b[:3]), np.maximum(a[3:], b[3:])])
-    if tree.op == "*":
+    if n.op == "*":
         return np.concatenate([np.maximum(a[:3], b[:3]), np.minimum(a[3:], b[3:])])
     return a
+
+
+def split_top_unions(trees: tuple[csg.Tree, ...]) -> tuple[csg.Tree, ...]:
+    """The top-level solids with every union at the top split into its operands.
+
+    The picture is the union of its top-level solids, so a root that is itself a union
+    adds nothing but a bigger bounding box (scene 1's C10 = C9 + ground is unbounded):
+    its operands are traced as separate solids, each with its own box. Exact for rays
+    that start outside every solid (all rays here: eye rays and offset secondary rays).
+    """
+    out: list[csg.Tree] = []
+    stack = list(reversed(trees))
+    while stack:
+        t = stack.pop()
+        if isinstance(t, csg.Node) and t.op == "+":
+            stack += [t.right, t.left]
+        else:
+            out.append(t)
+    return tuple(out)
 
 
 def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], pad: float) -> CsgProgram:
     """Flatten the forest to postfix with BEGIN guards (bounding boxes and early outs).
 
-    Every inner node gets a BEGIN with its bounding box; the right operand of an
-    intersection or difference gets one that also skips it when the left list is empty.
+    An inner node gets a BEGIN with its bounding box unless the box is the one already
+    tested by an enclosing guard (a difference chain shares its first operand's box);
+    the right operand of an intersection or difference gets one that also skips it
+    when the left list is empty.
     """
     prog = CsgProgram()
+    unbounded = np.array([-math.inf] * 3 + [math.inf] * 3)
 
-    def emit(tree: csg.Tree, skip_if_empty: bool) -> None:
-        guard = isinstance(tree, csg.Node) or skip_if_empty
-        at = len(prog.instructions)
-        if guard:
-            bb = _node_bounds(tree, leaf_bounds).copy()
+    def emit(root: csg.Tree) -> None:
+        bounds: dict[int, np.ndarray] = {}
+        for n in csg.postorder(root):
+            if isinstance(n, csg.Leaf):
+                bounds[id(n)] = leaf_bounds[n.index]
+            else:
+                bounds[id(n)] = _node_bounds_of(n, bounds[id(n.left)], bounds[id(n.right)])
+        # work items: ("enter", tree, skip_if_empty, enclosing box) or ("close", op, guard index)
+        work: list[tuple] = [("enter", root, False, unbounded)]
+        while work:
+            item = work.pop()
+            if item[0] == "close":
+                _, op, at = item
+                if op is not None:
+                    prog.instructions.append((OPS[op], 0, 0, 0))
+                if at is not None:
+                    code, a, _, c = prog.instructions[at]
+                    prog.instructions[at] = (code, a, len(prog.instructions), c)
+                continue
+            _, tree, skip_if_empty, enclosing = item
+            bb = bounds[id(tree)].copy()
             bb[:3] -= pad
             bb[3:] += pad
-            prog.bounds.append(bb)
-            prog.instructions.append((OP_BEGIN, len(prog.bounds) - 1, -1, int(skip_if_empty)))
-        if isinstance(tree, csg.Leaf):
-            prog.instructions.append((OP_LEAF, tree.index, 0, 0))
-        else:
-            emit(tree.left, False)
-            emit(tree.right, tree.op in "*-")
-            prog.instructions.append((OPS[tree.op], 0, 0, 0))
-        if guard:
-            op, a, _, c = prog.instructions[at]
-            prog.instructions[at] = (op, a, len(prog.instructions), c)
+            guard = skip_if_empty or (isinstance(tree, csg.Node) and not np.array_equal(bb, enclosing))
+            at = None
+            if guard:
+                prog.bounds.append(bb)
+                at = len(prog.instructions)
+                prog.instructions.append((OP_BEGIN, len(prog.bounds) - 1, -1, int(skip_if_empty)))
+                enclosing = bb
+            if isinstance(tree, csg.Leaf):
+                prog.instructions.append((OP_LEAF, tree.index, 0, 0))
+                work.append(("close", None, at))
+            else:
+                work.append(("close", tree.op, at))
+                work.append(("enter", tree.right, tree.op in "*-", enclosing))
+                work.append(("enter", tree.left, False, enclosing))
 
     for tree in trees:
         leaves = sum(1 for _ in csg.leaves(tree))
@@ -256,7 +296,7 @@ def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], 
                 f"CSG tree {tree.name} has {leaves} leaves, at most {MAX_LEAVES} are supported"
             )
         prog.max_leaves = max(prog.max_leaves, leaves)
-        emit(tree, False)
+        emit(tree)
         prog.instructions.append((OP_ROOT, 0, 0, 0))
     prog.max_stack, prog.span_cap = _stack_needs(prog.instructions)
     if not prog.bounds:
@@ -349,7 +389,7 @@ def pack(
         t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"
     ]
     leaf_bounds = [primitive_bounds(p, faults) for p in scene.primitives]
-    prog = compile_program(solids, leaf_bounds, pad=max(tol, 1e-12 * scene_size))
+    prog = compile_program(split_top_unions(solids), leaf_bounds, pad=max(tol, 1e-12 * scene_size))
 
     used = {p.kind for p in scene.primitives}
     defines = {

@@ -139,11 +139,12 @@ def render(
 
 
 def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple[np.ndarray, ...]:
+    """Launch the kernel over the window in bands of rows; it writes straight into the
+    full-image host arrays (USE_HOST_PTR: no copies on a CPU device)."""
     ctx, queue = dev.context, dev.queue
     mf = cl.mem_flags
     w, h = packed.size
     i0, i1, j0, j1 = packed.window
-    ww, wh = i1 - i0, j1 - j0
 
     def buf(a: np.ndarray):
         return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
@@ -162,24 +163,6 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple
         buf(packed.lamps.reshape(-1)),
         np.int32(packed.n_lamps),
     ]
-    colour = np.zeros((wh, ww, 3), np.float32)
-    prim = np.full((wh, ww), -1, np.int32)
-    surf = np.zeros((wh, ww), np.int32)
-    depth = np.zeros((wh, ww), np.float32)
-    normal = np.zeros((wh, ww, 3), np.float32)
-    host = (colour, prim, surf, depth, normal)
-    kernel = cl.Kernel(prog, "render")
-    band = wh if progress is None else BAND_ROWS
-    for r0 in range(0, wh, band):
-        rows = min(band, wh - r0)
-        outs = [cl.Buffer(ctx, mf.WRITE_ONLY, a[r0 : r0 + rows].nbytes) for a in host]
-        kernel.set_args(*inputs, np.int32(i0), np.int32(j0 + r0), np.int32(ww), np.int32(rows), *outs)
-        cl.enqueue_nd_range_kernel(queue, kernel, (ww, rows), None)
-        for a, b in zip(host, outs):
-            cl.enqueue_copy(queue, a[r0 : r0 + rows], b)
-        queue.finish()
-        if progress is not None:
-            progress(r0 + rows, wh)
     full = (
         np.zeros((h, w, 3), np.float32),
         np.full((h, w), -1, np.int32),
@@ -187,6 +170,20 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple
         np.zeros((h, w), np.float32),
         np.zeros((h, w, 3), np.float32),
     )
-    for f, a in zip(full, host):
-        f[j0:j1, i0:i1] = a
+    outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=a) for a in full]
+    kernel = cl.Kernel(prog, "render")
+    rows_total = j1 - j0
+    band = rows_total if progress is None else BAND_ROWS
+    for r0 in range(0, rows_total, band):
+        rows = min(band, rows_total - r0)
+        kernel.set_args(
+            *inputs, np.int32(i0), np.int32(j0 + r0), np.int32(i1 - i0), np.int32(rows), np.int32(w), *outs
+        )
+        cl.enqueue_nd_range_kernel(queue, kernel, (i1 - i0, rows), None)
+        queue.finish()
+        if progress is not None:
+            progress(r0 + rows, rows_total)
+    for b, a in zip(outs, full):  # make the host copies current (a no-op on PoCL's CPU device)
+        cl.enqueue_map_buffer(queue, b, cl.map_flags.READ, 0, a.shape, a.dtype)[0].base.release()
+    queue.finish()
     return full

@@ -7,8 +7,9 @@ it.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import TypeVar
 
 from .model import Operator, Scene
 
@@ -21,7 +22,7 @@ class Leaf:
     name: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Node:
     """An inner solid ``left op right`` named by a CSG line's ``NAME3``."""
 
@@ -32,22 +33,41 @@ class Node:
 
 
 Tree = Leaf | Node
+T = TypeVar("T")
+
+
+def postorder(tree: Tree) -> Iterator[Tree]:
+    """Every node, children before parents, left before right (iterative: trees of
+    thousands of levels are fine)."""
+    stack: list[tuple[Tree, bool]] = [(tree, False)]
+    while stack:
+        node, expanded = stack.pop()
+        if isinstance(node, Leaf) or expanded:
+            yield node
+        else:
+            stack += [(node, True), (node.right, False), (node.left, False)]
+
+
+def fold(tree: Tree, leaf: Callable[[Leaf], T], node: Callable[[Node, T, T], T]) -> T:
+    """Combine bottom-up: ``leaf(l)`` at leaves, ``node(n, left, right)`` at inner nodes."""
+    values: list[T] = []
+    for n in postorder(tree):
+        if isinstance(n, Leaf):
+            values.append(leaf(n))
+        else:
+            right = values.pop()
+            values.append(node(n, values.pop(), right))
+    return values[0]
 
 
 def depth(tree: Tree) -> int:
     """Number of operator levels: a leaf has depth 0."""
-    if isinstance(tree, Leaf):
-        return 0
-    return 1 + max(depth(tree.left), depth(tree.right))
+    return fold(tree, lambda _: 0, lambda _, a, b: 1 + max(a, b))
 
 
 def leaves(tree: Tree) -> Iterator[Leaf]:
     """The leaves left to right."""
-    if isinstance(tree, Leaf):
-        yield tree
-    else:
-        yield from leaves(tree.left)
-        yield from leaves(tree.right)
+    return (n for n in postorder(tree) if isinstance(n, Leaf))
 
 
 def forest(scene: Scene) -> tuple[Tree, ...]:
@@ -60,13 +80,29 @@ def forest(scene: Scene) -> tuple[Tree, ...]:
     lines = {line.result: line for line in scene.csg}
     index = {p.name: i for i, p in enumerate(scene.primitives)}
     used = {line.left for line in scene.csg} | {line.right for line in scene.csg}
+    built: dict[str, Tree] = {}
 
-    def build(name: str, klass: str) -> Tree:
-        if klass == "P":
-            return Leaf(index[name], name)
-        line = lines[name]
-        return Node(line.op, build(line.left, line.left_class), build(line.right, line.right_class), name)
+    def operand(name: str, klass: str) -> Tree:
+        return Leaf(index[name], name) if klass == "P" else built[name]
 
-    roots: list[Tree] = [build(line.result, "C") for line in scene.csg if line.result not in used]
+    # build each complex solid after its operands (iteratively; the lines may come in any order)
+    for root in (line.result for line in scene.csg if line.result not in used):
+        stack = [root]
+        while stack:
+            name = stack[-1]
+            line = lines[name]
+            missing = [
+                n
+                for n, c in ((line.left, line.left_class), (line.right, line.right_class))
+                if c == "C" and n not in built
+            ]
+            if missing:
+                stack += missing
+                continue
+            stack.pop()
+            built[name] = Node(
+                line.op, operand(line.left, line.left_class), operand(line.right, line.right_class), name
+            )
+    roots: list[Tree] = [built[line.result] for line in scene.csg if line.result not in used]
     roots += [Leaf(i, p.name) for i, p in enumerate(scene.primitives) if p.name not in used]
     return tuple(roots)

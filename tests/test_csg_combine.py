@@ -161,7 +161,12 @@ def test_box_union_box_sharing_a_face_leaves_no_seam():
     a, _ = _tilted_boxes(23.0)
     # B is A moved by its own V2: they share A's back face a_2 = 1
     b = Box(tuple(a.loc[k] + a.v2[k] for k in range(3)), a.v1, a.v2, a.v3, "M", "B")
-    scene = simple_scene([a, b], csg=[CsgLine("A", "P", "B", "P", "+", "C")])
+    # (A + B) * BIG: a root that is not itself a union, so the union is evaluated per ray
+    big = Box(
+        (-1000.0, -1000.0, -1000.0), (3000.0, 0.0, 0.0), (0.0, 3000.0, 0.0), (0.0, 0.0, 3000.0), "M", "BIG"
+    )
+    lines = [CsgLine("A", "P", "B", "P", "+", "C"), CsgLine("C", "C", "BIG", "P", "*", "D")]
+    scene = simple_scene([a, b, big], csg=lines)
     rng = np.random.default_rng(11)
     n = 3000
     frac = rng.uniform(0.05, 0.95, (n, 2))

@@ -165,3 +165,13 @@ def test_render_command_errors_are_one_line(tmp_path, capsys):
     assert not (tmp_path / "x.png").exists()
     assert main(["render", "goruntu1", "--size", "0x5"]) == 2
     assert main(["render", str(tmp_path / "missing.rt")]) == 2
+
+
+def test_top_level_unions_are_split_into_bounded_solids():
+    s = scenes.load("goruntu1")
+    roots = program.split_top_unions(scenes.csg.forest(s))
+    assert [t.name for t in roots] == ["C9", "P10", "P1", "P3", "P4", "P7"]
+    packed = program.pack(s)
+    # every BEGIN guard of C9's chain of differences shares P9's box: one guard, not three
+    begins = [ins for ins in packed.program if ins[0] == program.OP_BEGIN and ins[3] == 0]
+    assert len(begins) == 1

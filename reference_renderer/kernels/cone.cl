@@ -27,7 +27,7 @@ inline int cone_span(__global const real *s, real3 o, real3 d, real *t0, real *t
         } else if (disc > R(0.0)) {
             real r0, r1;
             stable_roots(a, b, c, disc, &r0, &r1);
-            hi0 = r0; lo1 = r1; /* (-inf, r0] and [r1, inf): one per nappe */
+            hi0 = r0; lo1 = r1; hi1 = BIG; /* (-inf, r0] and [r1, inf): one per nappe */
         } /* else inside the double cone everywhere along the line */
     }
     /* the slab 0 <= z <= h keeps one nappe: take the piece that overlaps it */

@@ -86,7 +86,7 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
                      __global const int *kinds, __global const int *offsets, __global const real *data,
                      __global const real *bounds, __global const int *polys, int n_polys,
                      __global const real *mats, __global const real *lamps, int n_lamps,
-                     int i0, int j0, int win_w, int win_h,
+                     int i0, int j0, int win_w, int win_h, int stride,
                      __global float *colour_out, __global int *prim_out, __global int *surf_out,
                      __global float *depth_out, __global float *normal_out) {
     int wi = get_global_id(0), wj = get_global_id(1);
@@ -96,20 +96,21 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     Lighting li = {params, mats, lamps, n_lamps};
     SpanStack st;
     real3 eye = cload3(params + P_EYE);
+    int pi = i;
 #ifdef FAULT_CAMERA_SHIFT
-    i += 1;
+    pi += 1;
 #endif
     real3 sum = (real3)(R(0.0), R(0.0), R(0.0));
     Hit first;
     real3 first_n;
 #if SAMPLES == 1
-    sum = traceray(&g, &st, &li, eye, camera_ray(params, (real)i + R(0.5), (real)j + R(0.5)), &first, &first_n);
+    sum = traceray(&g, &st, &li, eye, camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5)), &first, &first_n);
 #else
     for (int sy = 0; sy < SAMPLES; ++sy)
         for (int sx = 0; sx < SAMPLES; ++sx) {
             uint h = hash3((uint)i, (uint)j, (uint)(sy * SAMPLES + sx));
             real jx = (real)(h & 0xffffu) / R(65536.0), jy = (real)(h >> 16) / R(65536.0);
-            real px = (real)i + ((real)sx + jx) / (real)SAMPLES;
+            real px = (real)pi + ((real)sx + jx) / (real)SAMPLES;
             real py = (real)j + ((real)sy + jy) / (real)SAMPLES;
             Hit hs;
             real3 ns;
@@ -118,13 +119,13 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     sum /= (real)(SAMPLES * SAMPLES);
     /* the AOVs come from the ray through the pixel centre */
     {
-        real3 d = camera_ray(params, (real)i + R(0.5), (real)j + R(0.5));
+        real3 d = camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5));
         first = nearest_hit(&g, &st, &li, eye, d);
         first_n = (real3)(R(0.0), R(0.0), R(0.0));
         if (first.code >= 0) first_n = surface_normal(&g, first.code, hit_point(&g, eye, d, first));
     }
 #endif
-    int k = wj * win_w + wi;
+    int k = j * stride + i;
     colour_out[3 * k + 0] = (float)sum.x;
     colour_out[3 * k + 1] = (float)sum.y;
     colour_out[3 * k + 2] = (float)sum.z;

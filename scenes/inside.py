@@ -1,0 +1,65 @@
+"""Point membership of primitives and CSG trees, vectorised over points (numpy, fp64).
+
+The reference definition of each solid, independent of any ray caster: used to check
+span lists, to estimate CSG volumes by Monte Carlo and by the metamorphic checks.
+Boundaries count as inside (closed solids).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import csg
+from .model import Box, Cone, Cylinder, Ground, Plane, Polygon, Primitive, Scene, Sphere
+
+
+def _axial(p: Cone | Cylinder) -> tuple[np.ndarray, np.ndarray]:
+    axis = np.array(p.axis)
+    base = np.array(p.base_centre if isinstance(p, Cone) else p.loc, float)
+    return base, axis
+
+
+def inside_primitive(p: Primitive, pts: np.ndarray) -> np.ndarray:
+    """Boolean mask of the ``(N, 3)`` points inside primitive ``p`` (polygons: none)."""
+    pts = np.asarray(pts, float)
+    if isinstance(p, Sphere):
+        return np.sum((pts - np.array(p.loc)) ** 2, axis=1) <= p.radius**2
+    if isinstance(p, Box):
+        m = np.array([p.v1, p.v2, p.v3], float).T
+        abc = np.linalg.solve(m, (pts - np.array(p.loc)).T).T
+        return np.all((abc >= 0) & (abc <= 1), axis=1)
+    if isinstance(p, (Cone, Cylinder)):
+        base, axis = _axial(p)
+        rel = pts - base
+        z = rel @ axis
+        r2 = np.sum(rel * rel, axis=1) - z * z
+        if isinstance(p, Cylinder):
+            return (z >= 0) & (z <= p.height) & (r2 <= p.radius**2)
+        radius = p.radius * (p.height - z) / p.height
+        return (z >= 0) & (z <= p.height) & (r2 <= radius * radius)
+    if isinstance(p, Ground):
+        return pts[:, 2] <= 0
+    if isinstance(p, Plane):
+        return pts @ np.array(p.normal) + p.offset <= 0
+    if isinstance(p, Polygon):
+        return np.zeros(len(pts), bool)
+    raise TypeError(f"unknown primitive {p!r}")
+
+
+def inside_tree(scene: Scene, tree: csg.Tree, pts: np.ndarray) -> np.ndarray:
+    """Membership in a CSG tree (Table 5.1 pointwise)."""
+    ops = {"+": np.logical_or, "*": np.logical_and, "-": lambda a, b: a & ~b}
+    return csg.fold(
+        tree,
+        lambda leaf: inside_primitive(scene.primitives[leaf.index], pts),
+        lambda node, a, b: ops[node.op](a, b),
+    )
+
+
+def inside_scene(scene: Scene, pts: np.ndarray) -> np.ndarray:
+    """Membership in the scene: the union of its top-level solids."""
+    pts = np.asarray(pts, float)
+    out = np.zeros(len(pts), bool)
+    for tree in csg.forest(scene):
+        out |= inside_tree(scene, tree, pts)
+    return out
