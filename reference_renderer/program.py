@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from scenes import Camera, Scene, csg
+from scenes.geometry import axial_frame, primitive_bounds, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
 #: Most leaves in one top-level CSG tree: spans per ray grow with it (private memory).
@@ -87,27 +88,8 @@ class ProgramError(ValueError):
 
 
 # ------------------------------------------------------------------ geometry per kind
-def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Robust u, v perpendicular to unit ``axis``: u = normalize(a x axis) with a the
-    unit vector of the smallest |axis_i| (the same frame the translators use)."""
-    a = np.zeros(3)
-    a[int(np.argmin(np.abs(axis)))] = 1.0
-    u = np.cross(a, axis)
-    u /= np.linalg.norm(u)
-    return u, np.cross(axis, u)
-
-
-def axial_frame(p: Cone | Cylinder, faults: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
-    """Base centre, u, v, w (unit axis from the base towards the top or apex) of a cone or cylinder."""
-    w = np.array(p.axis)
-    if isinstance(p, Cone):
-        base = np.array(p.base_centre)
-        if "cone-apex-base-swap" in faults:
-            base, w = np.array(p.loc, float), -w
-    else:
-        base = np.array(p.loc, float)
-    u, v = _frame(w)
-    return base, u, v, w
+def axial_record_frame(p: Cone | Cylinder, faults: frozenset[str]) -> tuple[np.ndarray, ...]:
+    return axial_frame(p, "cone-apex-base-swap" in faults)
 
 
 def primitive_record(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
@@ -120,7 +102,7 @@ def primitive_record(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
         box_from_world = np.linalg.inv(world_from_box)
         return np.concatenate([p.loc, box_from_world.ravel()])
     if isinstance(p, (Cone, Cylinder)):
-        base, u, v, w = axial_frame(p, faults)
+        base, u, v, w = axial_record_frame(p, faults)
         return np.concatenate([base, u, v, w, [p.radius, p.height]])
     if isinstance(p, Ground):
         return np.array([0.0, 0.0, 1.0, 0.0])
@@ -143,46 +125,6 @@ def _polygon_record(p: Polygon) -> np.ndarray:
     drop = int(np.argmax(np.abs(n)))
     keep = [k for k in range(3) if k != drop]
     return np.concatenate([n, [d, drop, len(verts)], verts[:, keep].ravel()])
-
-
-def primitive_bounds(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
-    """Axis-aligned bounding box ``(min xyz, max xyz)``; infinite for half-spaces."""
-    inf = math.inf
-    if isinstance(p, Sphere):
-        c = np.array(p.loc)
-        return np.concatenate([c - p.radius, c + p.radius])
-    if isinstance(p, Box):
-        v = np.array([p.v1, p.v2, p.v3], float)
-        corners = np.array(p.loc) + np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)]) @ v
-        return np.concatenate([corners.min(0), corners.max(0)])
-    if isinstance(p, (Cone, Cylinder)):
-        base, _, _, w = axial_frame(p, faults)
-        ext = p.radius * np.sqrt(np.maximum(0.0, 1.0 - w * w))
-        top = base + p.height * w
-        lo = np.minimum(base - ext, top if isinstance(p, Cone) else top - ext)
-        hi = np.maximum(base + ext, top if isinstance(p, Cone) else top + ext)
-        return np.concatenate([lo, hi])
-    if isinstance(p, Ground):
-        return np.array([-inf, -inf, -inf, inf, inf, 0.0])
-    if isinstance(p, Polygon):
-        v = np.array(p.vertices, float)
-        return np.concatenate([v.min(0), v.max(0)])
-    return np.array([-inf, -inf, -inf, inf, inf, inf])
-
-
-def scene_extent(scene: Scene) -> tuple[float, float]:
-    """``(size, magnitude)``: the diagonal of the finite primitives' bounds, and the
-    largest coordinate magnitude of them and the eye (for the rounding-noise term)."""
-    boxes = [primitive_bounds(p) for p in scene.primitives]
-    finite = [b for b in boxes if np.all(np.isfinite(b))]
-    eye = np.abs(np.array(scene.observer.obspos))
-    if not finite:
-        return max(1.0, float(eye.max())), float(eye.max())
-    lo = np.min([b[:3] for b in finite], axis=0)
-    hi = np.max([b[3:] for b in finite], axis=0)
-    size = float(np.linalg.norm(hi - lo)) or 1.0
-    magnitude = max(float(eye.max()), float(np.abs(lo).max()), float(np.abs(hi).max()))
-    return size, magnitude
 
 
 def csg_tolerance(scene: Scene, precision: str, relative: float | None = None) -> float:
@@ -388,7 +330,7 @@ def pack(
     polys = [
         t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"
     ]
-    leaf_bounds = [primitive_bounds(p, faults) for p in scene.primitives]
+    leaf_bounds = [primitive_bounds(p, "cone-apex-base-swap" in faults) for p in scene.primitives]
     prog = compile_program(split_top_unions(solids), leaf_bounds, pad=max(tol, 1e-12 * scene_size))
 
     used = {p.kind for p in scene.primitives}

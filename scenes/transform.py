@@ -104,7 +104,9 @@ def similarity(scene: Scene, scale: float = 1.0, shift=(0.0, 0.0, 0.0)) -> Scene
         if isinstance(p, Plane):
             n = p.coef[:3]
             # n.(p - shift)/scale + D <= 0  <=>  n.p + (D scale - n.shift) <= 0
-            return dataclasses.replace(p, coef=(*n, p.coef[3] * scale - sum(n[k] * shift[k] for k in range(3))))
+            return dataclasses.replace(
+                p, coef=(*n, p.coef[3] * scale - sum(n[k] * shift[k] for k in range(3)))
+            )
         return dataclasses.replace(p, vertices=tuple(_affine_point(v, scale, shift) for v in p.vertices))
 
     lamps = tuple(
@@ -112,9 +114,15 @@ def similarity(scene: Scene, scale: float = 1.0, shift=(0.0, 0.0, 0.0)) -> Scene
     )
     obs = dataclasses.replace(scene.observer, obspos=_affine_point(scene.observer.obspos, scale, shift))
     checkers = tuple(
-        dataclasses.replace(m, check=dataclasses.replace(m.check, tile=m.check.tile / scale)) if m.check else m
+        dataclasses.replace(m, check=dataclasses.replace(m.check, tile=m.check.tile / scale))
+        if m.check
+        else m
         for m in scene.materials
     )
     return dataclasses.replace(
-        scene, observer=obs, lamps=lamps, primitives=tuple(prim(p) for p in scene.primitives), materials=checkers
+        scene,
+        observer=obs,
+        lamps=lamps,
+        primitives=tuple(prim(p) for p in scene.primitives),
+        materials=checkers,
     )

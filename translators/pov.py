@@ -54,11 +54,15 @@ def id_colour(value: int) -> tuple[float, float, float]:
     return ((value & 255) / 255.0, ((value >> 8) & 255) / 255.0, (value >> 16) / 255.0)
 
 
-def decode_ids(rgb) -> "object":
+def decode_ids(rgb) -> object:
     """Primitive indices from an ID-mode image ``(H, W, 3)`` uint8: -1 background, -2 lamps."""
     import numpy as np
 
-    v = rgb[..., 0].astype(np.int64) | (rgb[..., 1].astype(np.int64) << 8) | (rgb[..., 2].astype(np.int64) << 16)
+    v = (
+        rgb[..., 0].astype(np.int64)
+        | (rgb[..., 1].astype(np.int64) << 8)
+        | (rgb[..., 2].astype(np.int64) << 16)
+    )
     out = v - 1
     out[v == 0] = -1
     out[v > LAMP_ID - 4096] = -2
@@ -105,8 +109,10 @@ def shaded_texture(scene: Scene, material: Material) -> str:
     reflection = f" reflection {{ rgb {vector(refl)} }}" if effective_depth(scene) > 1 else ""
     return "\n".join(
         [
-            f"    texture {{ pigment {{ rgb 0 }} finish {{ ambient 0 diffuse 0 specular 4 roughness {number(roughness)} }} }}",
-            f"    texture {{ pigment {{ rgbf <{', '.join(number(x) for x in spec)}, 1> }} finish {{ ambient 0 diffuse 0 }} }}",
+            "    texture { pigment { rgb 0 } "
+            f"finish {{ ambient 0 diffuse 0 specular 4 roughness {number(roughness)} }} }}",
+            f"    texture {{ pigment {{ rgbf <{', '.join(number(x) for x in spec)}, 1> }} "
+            "finish { ambient 0 diffuse 0 } }",
             f"    texture {{ {layered(material.difrfl)} finish {{ ambient 0 diffuse 4 }} }}",
             f"    texture {{ {layered(material.ambrfl)} finish {{ ambient 2 diffuse 0{reflection} }} }}",
         ]
@@ -115,7 +121,8 @@ def shaded_texture(scene: Scene, material: Material) -> str:
 
 def id_texture(value: int) -> str:
     """Flat emission colour naming ``value`` (ID mode)."""
-    return f"    texture {{ pigment {{ rgb {vector(id_colour(value))} }} finish {{ ambient 0 diffuse 0 emission 1 }} }}"
+    colour = vector(id_colour(value))
+    return f"    texture {{ pigment {{ rgb {colour} }} finish {{ ambient 0 diffuse 0 emission 1 }} }}"
 
 
 def _shape(p: Primitive) -> str:
@@ -168,10 +175,12 @@ def _deviations(scene: Scene, mode: str, cam: Camera) -> list[str]:
             "compare with the reference at --specular blinn"
         )
     if any(m.gloss == 0 and max(m.spcrfl) > 0 for m in scene.materials):
-        out.append(f"gloss-zero: GLOSS 0 is written as roughness {ROUGHNESS_FOR_ZERO_GLOSS:g} (N.H)^1e-10, not 1")
-    from scenes.inside import inside_scene
-
+        out.append(
+            f"gloss-zero: GLOSS 0 is written as roughness {ROUGHNESS_FOR_ZERO_GLOSS:g} (N.H)^1e-10, not 1"
+        )
     import numpy as np
+
+    from scenes.inside import inside_scene
 
     for k, lp in enumerate(scene.lamps):
         if inside_scene(scene, np.array([lp.loc]))[0]:
@@ -210,7 +219,7 @@ def translate(
     """
     if mode not in MODES:
         raise ValueError(f"mode '{mode}', expected one of {', '.join(MODES)}")
-    from reference_renderer.program import scene_extent
+    from scenes.geometry import scene_extent
 
     if nudge:
         scene = transform.nudge(scene, nudge, scene_extent(scene)[0])
@@ -258,10 +267,13 @@ def _lights(scene: Scene, mode: str) -> list[str]:
             out.append(
                 f"light_source {{ {vector(lp.loc)} color rgb {vector(lp.intens)}\n"
                 f"  looks_like {{ sphere {{ <0, 0, 0>, {number(lp.radius)} no_shadow "
-                f"texture {{ pigment {{ rgb 1 }} finish {{ ambient 0 diffuse 0 emission {vector(glow)} }} }} }} }}\n}}"
+                "texture { pigment { rgb 1 } "
+                f"finish {{ ambient 0 diffuse 0 emission {vector(glow)} }} }} }} }}\n}}"
             )
         else:
-            out.append(f"sphere {{ {vector(lp.loc)}, {number(lp.radius)} no_shadow\n{id_texture(LAMP_ID - k)}\n}}")
+            out.append(
+                f"sphere {{ {vector(lp.loc)}, {number(lp.radius)} no_shadow\n{id_texture(LAMP_ID - k)}\n}}"
+            )
     return out
 
 
@@ -272,7 +284,11 @@ def _object(scene: Scene, tree: csg.Tree, mode: str) -> str:
     for node in csg.postorder(tree):
         if isinstance(node, csg.Leaf):
             p = scene.primitives[node.index]
-            tex = shaded_texture(scene, scene.material(p.matl)) if mode == "shaded" else id_texture(node.index + 1)
+            tex = (
+                shaded_texture(scene, scene.material(p.matl))
+                if mode == "shaded"
+                else id_texture(node.index + 1)
+            )
             text[id(node)] = f"{_shape(p)} // {comment_text(p.name)}\n{tex}\n}}"
         else:
             body = text.pop(id(node.left)) + "\n" + text.pop(id(node.right))
