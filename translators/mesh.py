@@ -1,0 +1,209 @@
+"""``.RT`` scene to manifold3d meshes: the same CSG with the same matrices and segment
+counts as the OpenSCAD translator, each primitive ``as_original()`` so that every output
+triangle names its primitive (openscad-manifold.md).
+
+Half-spaces (the ground, PLANEs) become finite slabs sized to what the camera sees:
+a square of half-side ``R`` about the eye's foot, where ``R`` puts everything beyond it
+within half a pixel of the horizon, and as thick as the scene is large. Polygons become
+thin planar prisms (a surface has no volume; they are kept out of the CSG, as in the
+reference renderer).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from scenes import Camera, Scene, csg
+from scenes.geometry import axial_frame, frame, scene_extent
+from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Primitive, Sphere
+
+from .tessellation import DEFAULT_TOLERANCE_PX, Tessellation, tessellate
+
+EXPORT_FORMATS = ("stl", "obj", "glb", "3mf")
+
+
+@dataclass(frozen=True)
+class Slab:
+    """A half-space made finite: the parallelepiped ``loc + a v1 + b v2 + c v3``."""
+
+    loc: tuple[float, float, float]
+    v1: tuple[float, float, float]
+    v2: tuple[float, float, float]
+    v3: tuple[float, float, float]
+
+
+def horizon_radius(cam: Camera, height: float, tol_px: float = 0.5) -> float:
+    """Distance beyond which a plane ``height`` below the eye lies within ``tol_px`` of
+    the horizon on screen."""
+    pixel_angle = 2.0 * math.atan(0.5 * cam.height / cam.flength) / cam.yres
+    return max(height, 1e-9) / math.tan(tol_px * pixel_angle)
+
+
+def half_space_slab(scene: Scene, p: Ground | Plane, cam: Camera, max_radius: float | None = None) -> Slab:
+    """The finite slab standing in for a half-space (see the module docstring)."""
+    size, _ = scene_extent(scene)
+    n = np.array([0.0, 0.0, 1.0]) if isinstance(p, Ground) else np.array(p.normal)
+    offset = 0.0 if isinstance(p, Ground) else p.offset
+    eye = np.array(cam.eye)
+    height = abs(float(n @ eye + offset))
+    radius = horizon_radius(cam, height) + size
+    if max_radius is not None:
+        radius = min(radius, max_radius)
+    u, v = frame(n)
+    foot = eye - (n @ eye + offset) * n  # the eye's foot on the plane
+    thick = 2.0 * size
+    loc = foot - radius * u - radius * v - thick * n
+    return Slab(tuple(loc), tuple(2 * radius * u), tuple(2 * radius * v), tuple(thick * n))
+
+
+def primitive_matrix(p: Primitive, slab: Slab | None = None) -> np.ndarray:
+    """The 3x4 matrix ``[M | t]`` taking the unit primitive (``cube(1)``, a unit-height
+    cylinder or cone along z from the origin) to ``p``."""
+    if isinstance(p, Box) or slab is not None:
+        b = slab or p
+        return np.column_stack([b.v1, b.v2, b.v3, b.loc])
+    if isinstance(p, (Cone, Cylinder)):
+        base, u, v, w = axial_frame(p)
+        return np.column_stack([u, v, w, base])
+    raise TypeError(f"{p.kind} has no unit-primitive matrix")
+
+
+def polygon_frame(p: Polygon) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """The 3x4 matrix from the polygon's plane frame (u, v, unit normal, first vertex) and
+    its vertices in that frame: a polygon becomes a thin prism extruded along z."""
+    verts = np.array(p.vertices, float)
+    n = np.zeros(3)
+    for a, b in zip(verts, np.roll(verts, -1, axis=0), strict=True):
+        n += np.cross(a, b)
+    n /= np.linalg.norm(n)
+    u, v = frame(n)
+    pts = [(float((q - verts[0]) @ u), float((q - verts[0]) @ v)) for q in verts]
+    return np.column_stack([u, v, n, verts[0]]), pts
+
+
+def polygon_thickness(scene: Scene) -> float:
+    """Thickness of the prism standing in for a polygon surface."""
+    return 1e-6 * scene_extent(scene)[0]
+
+
+def _polygon_prism(p: Polygon, thickness: float):
+    import manifold3d as m3
+
+    mat, pts = polygon_frame(p)
+    section = m3.CrossSection([pts], m3.FillRule.EvenOdd)
+    return m3.Manifold.extrude(section, thickness).translate((0.0, 0.0, -thickness / 2)).transform(mat)
+
+
+@dataclass
+class MeshScene:
+    """The scene's solids as manifolds with provenance, ready to mesh and export."""
+
+    solids: list = field(default_factory=list)
+    original_ids: dict[int, int] = field(default_factory=dict)  # manifold original id -> primitive
+    tessellation: list[Tessellation | None] = field(default_factory=list)
+    slabs: dict[int, Slab] = field(default_factory=dict)
+
+    def union(self):
+        """All top-level solids as one manifold."""
+        import manifold3d as m3
+
+        return m3.Manifold.batch_boolean(self.solids, m3.OpType.Add) if self.solids else m3.Manifold()
+
+
+def build(
+    scene: Scene,
+    tol_px: float = DEFAULT_TOLERANCE_PX,
+    size: tuple[int, int] | None = None,
+    max_slab_radius: float | None = None,
+) -> MeshScene:
+    """manifold3d CSG of the scene with every primitive tagged by ``as_original()``."""
+    import manifold3d as m3
+
+    cam = Camera.from_scene(scene, size)
+    out = MeshScene(tessellation=tessellate(scene, tol_px, size))
+    leaf_cache: dict[int, object] = {}
+
+    def leaf(i: int):
+        p = scene.primitives[i]
+        tess = out.tessellation[i]
+        if isinstance(p, Sphere):
+            m = m3.Manifold.sphere(p.radius, tess.segments).translate(p.loc)
+        elif isinstance(p, Box):
+            m = m3.Manifold.cube((1.0, 1.0, 1.0)).transform(primitive_matrix(p))
+        elif isinstance(p, (Cone, Cylinder)):
+            top = p.radius if isinstance(p, Cylinder) else 0.0
+            m = m3.Manifold.cylinder(p.height, p.radius, top, tess.segments).transform(primitive_matrix(p))
+        elif isinstance(p, (Ground, Plane)):
+            slab = half_space_slab(scene, p, cam, max_slab_radius)
+            out.slabs[i] = slab
+            m = m3.Manifold.cube((1.0, 1.0, 1.0)).transform(primitive_matrix(p, slab))
+        else:
+            m = _polygon_prism(p, polygon_thickness(scene))
+        m = m.as_original()
+        out.original_ids[m.original_id()] = i
+        return m
+
+    ops = {"+": lambda a, b: a + b, "*": lambda a, b: a ^ b, "-": lambda a, b: a - b}
+    for tree in csg.forest(scene):
+
+        def make_leaf(node: csg.Leaf):
+            if node.index not in leaf_cache:
+                leaf_cache[node.index] = leaf(node.index)
+            return leaf_cache[node.index]
+
+        out.solids.append(csg.fold(tree, make_leaf, lambda node, a, b: ops[node.op](a, b)))
+    return out
+
+
+@dataclass
+class TriangleMesh:
+    """Vertices (float64), triangles and the primitive index of every triangle."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    primitive: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return len(self.triangles)
+
+
+def triangles(ms: MeshScene) -> TriangleMesh:
+    """The union's mesh with each triangle's primitive (from ``run_original_id``)."""
+    mesh = ms.union().to_mesh64()
+    verts = np.asarray(mesh.vert_properties, float)[:, :3]
+    tris = np.asarray(mesh.tri_verts, np.int64).reshape(-1, 3)
+    prim = np.full(len(tris), -1, np.int32)
+    run_index = np.asarray(mesh.run_index, np.int64) // 3
+    for k, oid in enumerate(np.asarray(mesh.run_original_id)):
+        prim[run_index[k] : run_index[k + 1]] = ms.original_ids.get(int(oid), -1)
+    return TriangleMesh(verts, tris, prim)
+
+
+def export(mesh: TriangleMesh, path: str | Path, fmt: str | None = None) -> None:
+    """Write the mesh as STL, OBJ, GLB or 3MF (trimesh), atomically; GLB and 3MF keep a
+    per-primitive face colour."""
+    import trimesh
+
+    p = Path(path)
+    fmt = (fmt or p.suffix.lstrip(".")).lower()
+    if fmt not in EXPORT_FORMATS:
+        raise ValueError(f"format '{fmt}', expected one of {', '.join(EXPORT_FORMATS)}")
+    tm = trimesh.Trimesh(mesh.vertices, mesh.triangles, process=False)
+    if fmt in ("glb", "3mf", "obj"):
+        palette = _palette(int(mesh.primitive.max(initial=0)) + 1)
+        tm.visual.face_colors = (palette[np.maximum(mesh.primitive, 0)] * 255).astype(np.uint8)
+    data = tm.export(file_type=fmt)
+    tmp = p.with_name(f".{p.name}.tmp")
+    tmp.write_bytes(data if isinstance(data, bytes) else data.encode())
+    tmp.replace(p)
+
+
+def _palette(n: int) -> np.ndarray:
+    from .scad import palette
+
+    return np.array([(*c, 1.0) for c in palette(n)])

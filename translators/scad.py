@@ -1,0 +1,220 @@
+"""``.RT`` scene to an OpenSCAD 2021.01 program: the same CSG tree with ``multmatrix``
+frames, tessellation from each primitive's size on screen, a distinct ``color()`` per
+primitive (channels <= 0.8: the preview's shading ``colour * (0.2 + |n.l|)`` never
+clips, so a pixel's chromaticity names its primitive), and the camera passed as
+``$vpt/$vpr/$vpd/$vpf`` for a preview PNG matched to the scene camera
+(openscad-manifold.md).
+
+Spheres are written as the very polyhedron manifold3d makes (OpenSCAD's own spheres
+have flat caps), cylinders and cones as ``cylinder()`` under the same matrix and
+``$fn`` as the manifold translator, half-spaces as the same finite slabs. Lamps are
+spheres of a reserved grey.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from scenes import Camera, Scene, csg
+from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
+
+from . import mesh as meshes
+from .escape import array, comment_text, number
+from .pov import comment_text_line
+from .tessellation import DEFAULT_TOLERANCE_PX, Tessellation
+
+#: Cornfield, OpenSCAD's default colour scheme: background colour of a preview.
+BACKGROUND = (255, 255, 229)
+LAMP_COLOUR = (0.5, 0.5, 0.5)
+MAX_DECODABLE = 48
+
+
+def palette(n: int) -> list[tuple[float, float, float]]:
+    """``n`` colours of distinct chromaticity, every channel <= 0.8, none grey."""
+    out = []
+    for k in range(n):
+        hue = (k * 0.618033988749895) % 1.0
+        sat = (1.0, 0.55)[(k // 12) % 2]
+        out.append(tuple(0.8 * c for c in colorsys.hsv_to_rgb(hue, sat, 1.0)))
+    return out
+
+
+def decode_preview(rgb: np.ndarray, n: int) -> np.ndarray:
+    """Primitive indices from an OpenSCAD preview ``(H, W, 3)`` uint8: nearest palette
+    chromaticity; -1 background, -2 a lamp."""
+    colours = np.array(palette(n) + [LAMP_COLOUR])
+    chroma = colours / colours.sum(axis=1, keepdims=True)
+    px = rgb.reshape(-1, 3).astype(float)
+    s = px.sum(axis=1, keepdims=True)
+    pc = px / np.maximum(s, 1)
+    d = ((pc[:, None, :] - chroma[None, :, :]) ** 2).sum(axis=2)
+    idx = np.argmin(d, axis=1).astype(np.int32)
+    idx[idx == n] = -2
+    idx[np.all(px == BACKGROUND, axis=1)] = -1
+    return idx.reshape(rgb.shape[:2])
+
+
+@dataclass
+class ScadTranslation:
+    """The program, the command-line definitions that set its camera, and notes."""
+
+    text: str
+    camera_args: list[str]
+    deviations: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    tessellation: list[Tessellation | None] = field(default_factory=list)
+
+
+def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
+    """OpenSCAD's camera for the scene camera: ``$vpt`` a point ``dist`` ahead on the
+    view axis (so near = 0.1 dist and far = 100 dist hold the scene), ``$vpr``,
+    ``$vpd``, ``$vpf`` (vertical field of view)."""
+    cam = Camera.from_scene(scene, size)
+    nearest = _nearest_visible(scene, cam)
+    dist = 5.0 * nearest
+    centre = tuple(cam.eye[k] + dist * cam.forward[k] for k in range(3))
+    d = tuple(cam.eye[k] - centre[k] for k in range(3))
+    rx = math.degrees(math.acos(max(-1.0, min(1.0, d[2] / dist))))
+    rz = math.degrees(math.atan2(d[0], -d[1]))
+    return {
+        "vpt": centre,
+        "vpr": (rx, 0.0, rz),
+        "vpd": dist,
+        "vpf": cam.vertical_fov_degrees,
+        "far": 100 * dist,
+    }
+
+
+def _nearest_visible(scene: Scene, cam: Camera) -> float:
+    """A lower bound on the distance of the nearest thing in view (bounding spheres of the
+    finite primitives; the ground below the frustum's bottom edge)."""
+    from scenes.geometry import primitive_bounds
+
+    best = math.inf
+    for p in scene.primitives:
+        b = primitive_bounds(p)
+        if np.all(np.isfinite(b)):
+            c, r = (b[:3] + b[3:]) / 2, np.linalg.norm(b[3:] - b[:3]) / 2
+            best = min(best, max(float(np.linalg.norm(np.array(cam.eye) - c) - r), 1e-3 * r))
+        elif isinstance(p, Ground):
+            low = cam.ray_direction(cam.xres / 2, cam.yres)
+            if low[2] < 0:
+                best = min(best, abs(cam.eye[2]) / -low[2])
+            else:
+                best = min(best, abs(cam.eye[2]) + 1.0)
+    return best if math.isfinite(best) else 1.0
+
+
+def translate(
+    scene: Scene,
+    tol_px: float = DEFAULT_TOLERANCE_PX,
+    size: tuple[int, int] | None = None,
+    nudge: float = 0.0,
+) -> ScadTranslation:
+    """The OpenSCAD program for ``scene`` (tessellated for ``size``, default XRES x YRES)."""
+    from scenes import transform
+    from scenes.geometry import scene_extent
+
+    if nudge:
+        scene = transform.nudge(scene, nudge, scene_extent(scene)[0])
+    vp = view(scene, size)
+    ms = meshes.build(scene, tol_px, size, max_slab_radius=0.9 * float(vp["far"]))
+    colours = palette(len(scene.primitives))
+    deviations = []
+    res = scene.resolution
+    if res.xpitch != res.ypitch:
+        deviations.append("pitch: OpenSCAD's preview has square pixels; XPITCH != YPITCH distorts it")
+    if len(scene.primitives) > MAX_DECODABLE:
+        deviations.append(f"colours: more than {MAX_DECODABLE} primitives cannot be told apart by colour")
+    notes = [
+        f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side {np.linalg.norm(s.v1) / 2:.4g}"
+        for i, s in ms.slabs.items()
+    ]
+    lines = [
+        f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
+        + (f", nudge {number(nudge)}" if nudge else ""),
+        "// preview: openscad -o out.png --imgsize=W,H " + " ".join(_camera_args(vp)) + " this.scad",
+    ]
+    lines += [f"// deviation: {comment_text_line(d)}" for d in deviations]
+    lines += [f"// note: {comment_text_line(n)}" for n in notes]
+    for i, t in enumerate(ms.tessellation):
+        if t is not None:
+            name = comment_text(scene.primitives[i].name)
+            lines.append(f"// {name}: {t.segments} segments, deviation {t.deviation_px:.3g} px")
+    for tree in csg.forest(scene):
+        lines.append(_object(scene, tree, ms, colours))
+    for k, lp in enumerate(scene.lamps):
+        lines.append(f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}")
+    return ScadTranslation("\n".join(lines) + "\n", _camera_args(vp), deviations, notes, ms.tessellation)
+
+
+def _camera_args(vp: dict[str, object]) -> list[str]:
+    return [
+        "-D",
+        f"$vpt={array(vp['vpt'])}",
+        "-D",
+        f"$vpr={array(vp['vpr'])}",
+        "-D",
+        f"$vpd={number(vp['vpd'])}",
+        "-D",
+        f"$vpf={number(vp['vpf'])}",
+    ]
+
+
+def _matrix(m: np.ndarray) -> str:
+    rows = [*m.tolist(), [0.0, 0.0, 0.0, 1.0]]
+    return "[" + ", ".join(array(r) for r in rows) + "]"
+
+
+def _sphere_polyhedron(centre, radius: float, segments: int) -> str:
+    import manifold3d as m3
+
+    mesh = m3.Manifold.sphere(radius, segments).to_mesh64()
+    v = np.asarray(mesh.vert_properties, float)[:, :3] + np.array(centre)
+    f = np.asarray(mesh.tri_verts, np.int64).reshape(-1, 3)
+    pts = ", ".join(array(p) for p in v)
+    # OpenSCAD wants faces clockwise seen from outside: reverse manifold's CCW order
+    faces = ", ".join(f"[{c}, {b}, {a}]" for a, b, c in f)
+    return f"polyhedron(points=[{pts}], faces=[{faces}]);"
+
+
+def _leaf(scene: Scene, i: int, ms: meshes.MeshScene, colours) -> str:
+    p = scene.primitives[i]
+    head = f"color({array(colours[i])}) // {comment_text(p.name)}\n"
+    t = ms.tessellation[i]
+    if isinstance(p, Sphere):
+        return head + _sphere_polyhedron(p.loc, p.radius, t.segments)
+    if isinstance(p, Box):
+        return head + f"multmatrix({_matrix(meshes.primitive_matrix(p))}) cube(1);"
+    if isinstance(p, (Cone, Cylinder)):
+        top = p.radius if isinstance(p, Cylinder) else 0.0
+        return head + (
+            f"multmatrix({_matrix(meshes.primitive_matrix(p))}) "
+            f"cylinder(h={number(p.height)}, r1={number(p.radius)}, r2={number(top)}, $fn={t.segments});"
+        )
+    if isinstance(p, (Ground, Plane)):
+        return head + f"multmatrix({_matrix(meshes.primitive_matrix(p, ms.slabs[i]))}) cube(1);"
+    assert isinstance(p, Polygon)
+    mat, pts = meshes.polygon_frame(p)
+    thick = meshes.polygon_thickness(scene)
+    pts2 = ", ".join(f"[{number(a)}, {number(b)}]" for a, b in pts)
+    return head + (
+        f"multmatrix({_matrix(mat)}) translate([0, 0, {number(-thick / 2)}]) "
+        f"linear_extrude(height={number(thick)}) polygon([{pts2}]);"
+    )
+
+
+def _object(scene: Scene, tree: csg.Tree, ms: meshes.MeshScene, colours) -> str:
+    words = {"+": "union()", "*": "intersection()", "-": "difference()"}
+    text: dict[int, str] = {}
+    for node in csg.postorder(tree):
+        if isinstance(node, csg.Leaf):
+            text[id(node)] = _leaf(scene, node.index, ms, colours)
+        else:
+            body = text.pop(id(node.left)) + "\n" + text.pop(id(node.right))
+            text[id(node)] = f"{words[node.op]} {{ // {comment_text(node.name)}\n{body}\n}}"
+    return text[id(tree)]
