@@ -4,7 +4,8 @@ triangle names its primitive (openscad-manifold.md).
 
 Half-spaces (the ground, PLANEs) become finite slabs sized to what the camera sees:
 a square of half-side ``R`` about the eye's foot, where ``R`` puts everything beyond it
-within half a pixel of the horizon, and as thick as the scene is large. Polygons become
+within 0.02 pixel of the horizon, and twice as thick as the scene is large. OpenSCAD's
+far clipping plane may cut its slab shorter (``max_slab_radius``). Polygons become
 thin planar prisms (a surface has no volume; they are kept out of the CSG, as in the
 reference renderer).
 """
@@ -36,7 +37,11 @@ class Slab:
     v3: tuple[float, float, float]
 
 
-def horizon_radius(cam: Camera, height: float, tol_px: float = 0.5) -> float:
+#: Everything of a half-space beyond its slab lies within this many pixels of the horizon.
+HORIZON_TOLERANCE_PX = 0.02
+
+
+def horizon_radius(cam: Camera, height: float, tol_px: float = HORIZON_TOLERANCE_PX) -> float:
     """Distance beyond which a plane ``height`` below the eye lies within ``tol_px`` of
     the horizon on screen."""
     pixel_angle = 2.0 * math.atan(0.5 * cam.height / cam.flength) / cam.yres

@@ -71,11 +71,12 @@ class ScadTranslation:
 
 def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
     """OpenSCAD's camera for the scene camera: ``$vpt`` a point ``dist`` ahead on the
-    view axis (so near = 0.1 dist and far = 100 dist hold the scene), ``$vpr``,
-    ``$vpd``, ``$vpf`` (vertical field of view)."""
+    view axis, ``$vpr``, ``$vpd``, ``$vpf`` (vertical field of view). OpenSCAD clips at
+    near = 0.1 dist and far = 100 dist: dist = 9 x (a lower bound on the nearest thing in
+    view) puts the near plane just short of it and the far plane as far out as it goes."""
     cam = Camera.from_scene(scene, size)
     nearest = _nearest_visible(scene, cam)
-    dist = 5.0 * nearest
+    dist = 9.0 * nearest
     centre = tuple(cam.eye[k] + dist * cam.forward[k] for k in range(3))
     d = tuple(cam.eye[k] - centre[k] for k in range(3))
     rx = math.degrees(math.acos(max(-1.0, min(1.0, d[2] / dist))))
@@ -101,11 +102,9 @@ def _nearest_visible(scene: Scene, cam: Camera) -> float:
             c, r = (b[:3] + b[3:]) / 2, np.linalg.norm(b[3:] - b[:3]) / 2
             best = min(best, max(float(np.linalg.norm(np.array(cam.eye) - c) - r), 1e-3 * r))
         elif isinstance(p, Ground):
-            low = cam.ray_direction(cam.xres / 2, cam.yres)
-            if low[2] < 0:
-                best = min(best, abs(cam.eye[2]) / -low[2])
-            else:
-                best = min(best, abs(cam.eye[2]) + 1.0)
+            low = cam.ray_direction(cam.xres / 2, cam.yres)  # the bottom edge of the view
+            reach = abs(cam.eye[2]) / -low[2] if low[2] < 0 else abs(cam.eye[2]) + 1.0
+            best = min(best, reach)
     return best if math.isfinite(best) else 1.0
 
 
@@ -131,8 +130,9 @@ def translate(
     if len(scene.primitives) > MAX_DECODABLE:
         deviations.append(f"colours: more than {MAX_DECODABLE} primitives cannot be told apart by colour")
     notes = [
-        f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side {np.linalg.norm(s.v1) / 2:.4g}"
-        for i, s in ms.slabs.items()
+        f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side "
+        f"{np.linalg.norm(slab.v1) / 2:.4g}"
+        for i, slab in ms.slabs.items()
     ]
     lines = [
         f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"

@@ -1,5 +1,5 @@
 """One module per ``csgcheck`` subcommand; each has ``add_parser(subparsers)``."""
 
-from . import render_cmd, scenes_cmd, validate
+from . import convert_cmd, render_cmd, scenes_cmd, validate
 
-COMMANDS = (validate, scenes_cmd, render_cmd)
+COMMANDS = (validate, scenes_cmd, render_cmd, convert_cmd)

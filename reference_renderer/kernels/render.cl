@@ -62,6 +62,10 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
         }
         real3 p = hit_point(g, o, d, h);
         real3 n = surface_normal(g, h.code, p);
+#ifdef HAS_POLYGON
+        /* a polygon is a two-sided surface: it faces the ray that hits it (as in POV-Ray) */
+        if (g->kinds[CODE_PRIM(h.code)] == K_POLYGON && dot(n, d) > R(0.0)) n = -n;
+#endif
 #ifdef FAULT_INWARD_NORMALS
         n = -n;
 #endif
@@ -122,7 +126,12 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
         real3 d = camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5));
         first = nearest_hit(&g, &st, &li, eye, d);
         first_n = (real3)(R(0.0), R(0.0), R(0.0));
-        if (first.code >= 0) first_n = surface_normal(&g, first.code, hit_point(&g, eye, d, first));
+        if (first.code >= 0) {
+            first_n = surface_normal(&g, first.code, hit_point(&g, eye, d, first));
+#ifdef HAS_POLYGON
+            if (g.kinds[CODE_PRIM(first.code)] == K_POLYGON && dot(first_n, d) > R(0.0)) first_n = -first_n;
+#endif
+        }
     }
 #endif
     int k = j * stride + i;

@@ -1,0 +1,144 @@
+"""``csgcheck convert SCENE --to FORMAT``: a scene as POV-Ray SDL, an OpenSCAD program or a
+manifold3d mesh, optionally rendered by the real tool."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from scenes import images
+from translators import mesh, meshcast, pov, scad, tools
+
+from ..errors import UsageError
+from .common import load_scene, size_arg
+
+FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def id_picture(prim: np.ndarray, n: int) -> np.ndarray:
+    """A false-colour picture of an ID map (the OpenSCAD palette; lamps grey, background black)."""
+    colours = np.array([*scad.palette(max(n, 1)), scad.LAMP_COLOUR, (0.0, 0.0, 0.0)])
+    idx = np.where(prim >= 0, prim, np.where(prim == -2, len(colours) - 2, len(colours) - 1))
+    return images.quantize(colours[idx] / 0.8)
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    fmt = args.to
+    out = Path(args.output) if args.output else Path(f"{scene.name}.{fmt}")
+    size = args.size or (scene.resolution.xres, scene.resolution.yres)
+    report: dict[str, object] = {"scene": scene.name, "format": fmt, "output": str(out), "size": list(size)}
+    try:
+        if fmt == "pov":
+            tr = pov.translate(scene, args.mode, size, args.nudge)
+            report.update(mode=args.mode, deviations=tr.deviations, notes=tr.notes)
+            _refuse_if_strict(args, tr.deviations)
+            rendered = tools.run_povray(tr.text, size, scene.name) if args.render else None
+            _write_text(out, tr.text)
+            if rendered is not None:
+                png = out.with_suffix(".png")
+                images.write(png, (rendered.image.astype(np.uint32) * 255 // 65535).astype(np.uint8))
+                report.update(
+                    rendered=str(png),
+                    trace_seconds=rendered.trace_seconds,
+                    wall_seconds=rendered.wall_seconds,
+                )
+        elif fmt == "scad":
+            tr = scad.translate(scene, args.tolerance_px, size, args.nudge)
+            report.update(
+                deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation)
+            )
+            _refuse_if_strict(args, tr.deviations)
+            rendered = None
+            if args.render:
+                rendered = tools.run_openscad(
+                    tr.text, "out.png", scene.name, [f"--imgsize={size[0]},{size[1]}", *tr.camera_args]
+                )
+            _write_text(out, tr.text)
+            if rendered is not None:
+                png = out.with_suffix(".png")
+                tmp = png.with_name(f".{png.name}.tmp")
+                tmp.write_bytes(rendered[0])
+                tmp.replace(png)
+                report.update(rendered=str(png), wall_seconds=rendered[1])
+        else:
+            ms = mesh.build(scene, args.tolerance_px, size)
+            tm = mesh.triangles(ms)
+            report.update(triangles=tm.count, tessellation=_tess(scene, ms.tessellation), deviations=[])
+            mesh.export(tm, out, fmt)
+            if args.render:
+                cast = meshcast.cast(scene, tm, size)
+                png = out.with_suffix(".png")
+                images.write(png, id_picture(cast.prim, len(scene.primitives)))
+                report.update(rendered=str(png), trace_seconds=cast.trace_seconds)
+    except tools.ToolError as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+    if args.json:
+        json.dump(report, sys.stdout, indent=2)
+        print()
+    else:
+        extra = f"; rendered {report['rendered']}" if "rendered" in report else ""
+        devs = report.get("deviations") or []
+        print(f"{out}: {scene.name} as {fmt}" + (f", {len(devs)} deviation(s)" if devs else "") + extra)
+        for d in devs:
+            print(f"  deviation: {d}")
+    return 0
+
+
+def _tess(scene, tess) -> list[dict[str, object]]:
+    return [
+        {
+            "primitive": scene.primitives[i].name,
+            "segments": t.segments,
+            "deviation_px": round(t.deviation_px, 4),
+        }
+        for i, t in enumerate(tess)
+        if t is not None
+    ]
+
+
+def _refuse_if_strict(args: argparse.Namespace, deviations: list[str]) -> None:
+    if args.strict and deviations:
+        names = ", ".join(d.split(":", 1)[0] for d in deviations)
+        raise UsageError(f"--strict: the translation deviates from the scene ({names}); nothing written")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "convert",
+        help="translate a scene to POV-Ray, OpenSCAD or a mesh",
+        description="Translate SCENE to POV-Ray SDL (pov), an OpenSCAD program (scad) or a manifold3d mesh "
+        "(stl, obj, glb, 3mf). Deviations (what the target cannot express) are listed; --strict refuses them.",
+        epilog="example: csgcheck convert goruntu2 --to pov -o g2.pov --render",
+    )
+    p.add_argument("scene", metavar="SCENE")
+    p.add_argument("--to", required=True, choices=FORMATS)
+    p.add_argument("-o", "--output", help="file to write (default SCENE.FORMAT)")
+    p.add_argument("--mode", choices=pov.MODES, default="shaded", help="POV-Ray: shaded (default) or id")
+    p.add_argument("--size", type=size_arg, help="WxH (default the scene's XRES x YRES)")
+    p.add_argument(
+        "--tolerance-px", type=float, default=0.25, help="surface deviation allowed on screen, pixels"
+    )
+    p.add_argument(
+        "--nudge",
+        type=float,
+        default=0.0,
+        metavar="EPS",
+        help="grow subtracted/intersected operands by EPS of the scene size",
+    )
+    p.add_argument(
+        "--render", action="store_true", help="also run the tool (or the mesh caster) and write a PNG"
+    )
+    p.add_argument("--json", action="store_true", help="print what was done as JSON")
+    p.add_argument("--strict", action="store_true", help="refuse to write a translation with deviations")
+    p.set_defaults(run=run)
