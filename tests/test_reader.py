@@ -10,8 +10,8 @@ from scenes import csg
 from scenes.model import Box, Cone, Ground, Sphere
 
 
-def test_bundled_scenes_are_the_three_thesis_scenes():
-    assert scenes.bundled()[:3] == ["goruntu1", "goruntu2", "goruntu3"]
+def test_bundled_scenes_include_the_three_thesis_scenes():
+    assert {"goruntu1", "goruntu2", "goruntu3", "features"} <= set(scenes.bundled())
 
 
 def test_scene1_tree_and_standalone_primitives():

@@ -118,7 +118,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "convert",
         help="translate a scene to POV-Ray, OpenSCAD or a mesh",
         description="Translate SCENE to POV-Ray SDL (pov), an OpenSCAD program (scad) or a manifold3d mesh "
-        "(stl, obj, glb, 3mf). Deviations (what the target cannot express) are listed; --strict refuses them.",
+        "(stl, obj, glb, 3mf). Deviations (what the target cannot express) are listed; "
+        "--strict refuses them.",
         epilog="example: csgcheck convert goruntu2 --to pov -o g2.pov --render",
     )
     p.add_argument("scene", metavar="SCENE")
