@@ -124,8 +124,10 @@ def build(
     tol_px: float = DEFAULT_TOLERANCE_PX,
     size: tuple[int, int] | None = None,
     max_slab_radius: float | None = None,
+    trees: tuple[csg.Tree, ...] | None = None,
 ) -> MeshScene:
-    """manifold3d CSG of the scene with every primitive tagged by ``as_original()``."""
+    """manifold3d CSG of the scene (or of ``trees``, default its top-level solids) with
+    every primitive tagged by ``as_original()``."""
     import manifold3d as m3
 
     cam = Camera.from_scene(scene, size)
@@ -153,7 +155,7 @@ def build(
         return m
 
     ops = {"+": lambda a, b: a + b, "*": lambda a, b: a ^ b, "-": lambda a, b: a - b}
-    for tree in csg.forest(scene):
+    for tree in csg.forest(scene) if trees is None else trees:
 
         def make_leaf(node: csg.Leaf):
             if node.index not in leaf_cache:

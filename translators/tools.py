@@ -68,7 +68,9 @@ def _run(
         err = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else (exc.stderr or "")
         raise ToolError(tool, scene, f"timed out after {timeout:g} s", err) from None
     except OSError as exc:
-        raise ToolMissingError(tool, scene, f"cannot run {cmd[0]}: {exc.strerror}") from None
+        raise ToolMissingError(
+            tool, scene, f"cannot run {cmd[0]} ({exc.strerror}); install the Debian package {PACKAGES[tool]}"
+        ) from None
     return proc, time.perf_counter() - t0
 
 
