@@ -90,9 +90,7 @@ def get_device(spec: str | None = None) -> Device:
                 dev = platforms[pi].get_devices()[di]
             except (ValueError, IndexError, cl.Error):
                 listing = "; ".join(
-                    f"{i}:{j} {d.name}"
-                    for i, p in enumerate(platforms)
-                    for j, d in enumerate(p.get_devices())
+                    f"{i}:{j} {d.name}" for i, p in enumerate(platforms) for j, d in enumerate(p.get_devices())
                 )
                 raise OpenCLUnavailableError(
                     f"no OpenCL device '{spec}', expected PLATFORM:DEVICE, one of: {listing}"
@@ -131,9 +129,7 @@ def build(device: Device, src: str) -> tuple[object, bool]:
         except cl.Error as exc:
             saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
             saved.write_text(src)
-            raise BuildError(
-                f"kernel build failed (options -cl-std=CL1.2, source saved as {saved}):\n{exc}"
-            ) from None
+            raise BuildError(f"kernel build failed (options -cl-std=CL1.2, source saved as {saved}):\n{exc}") from None
         _store(path, program.get_info(cl.program_info.BINARIES)[0])
     with _lock:
         _programs[mem_key] = program

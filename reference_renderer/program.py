@@ -27,20 +27,25 @@ KINDS = {"SPHERE": 0, "BOX": 1, "CYLINDER": 2, "CONE": 3, "GROUND": 4, "PLANE": 
 OP_LEAF, OP_UNION, OP_INTER, OP_DIFF, OP_BEGIN, OP_ROOT = range(6)
 OPS = {"+": OP_UNION, "*": OP_INTER, "-": OP_DIFF}
 
-#: Faults that can be planted for the harness's self-test (issue 5); never set normally.
+#: Faults that can be planted for the harness's self-test; never set normally. The
+#: shadow and ambient switches double as the harness's term switches (TERMS).
 KERNEL_FAULTS = {
     "swap-union-intersection": "FAULT_SWAP_UNION_INTER",
     "no-difference-flip": "FAULT_NO_DIFF_FLIP",
     "inward-normals": "FAULT_INWARD_NORMALS",
     "camera-shift": "FAULT_CAMERA_SHIFT",
-    "no-shadows": "FAULT_NO_SHADOWS",
+    "no-shadows": "NO_SHADOWS",
     "no-offset": "FAULT_NO_OFFSET",
     "gloss-plus-one": "FAULT_GLOSS_PLUS_ONE",
-    "no-ambient": "FAULT_NO_AMBIENT",
+    "no-ambient": "NO_AMBIENT",
     "checker-parity": "FAULT_CHECKER_PARITY",
     "naive-sphere": "FAULT_NAIVE_SPHERE",
 }
 HOST_FAULTS = ("cone-apex-base-swap", "box-v2-v3-swap", "csg-tolerance-zero")
+#: The twelve faults of the harness's self-test (naive-sphere belongs to the stability study).
+SELF_TEST_FAULTS = tuple(f for f in (*KERNEL_FAULTS, *HOST_FAULTS) if f != "naive-sphere")
+#: Shading terms the harness can switch off to attribute a disagreement (kernel defines).
+TERMS = {"shadows": "NO_SHADOWS", "ambient": "NO_AMBIENT"}
 FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS)
 
 #: Default CSG tolerance relative to the scene's size, per precision.
@@ -97,7 +102,10 @@ def primitive_record(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
     if isinstance(p, Sphere):
         return np.array([*p.loc, p.radius])
     if isinstance(p, Box):
-        v2, v3 = (p.v3, p.v2) if "box-v2-v3-swap" in faults else (p.v2, p.v3)
+        v2, v3 = p.v2, p.v3
+        if "box-v2-v3-swap" in faults:  # the lengths of V2 and V3 swapped, directions kept
+            n2, n3 = np.linalg.norm(v2), np.linalg.norm(v3)
+            v2, v3 = np.array(v2) * (n3 / n2), np.array(v3) * (n2 / n3)
         world_from_box = np.array([p.v1, v2, v3], float).T
         box_from_world = np.linalg.inv(world_from_box)
         return np.concatenate([p.loc, box_from_world.ravel()])
@@ -117,9 +125,7 @@ def _polygon_record(p: Polygon) -> np.ndarray:
     verts = np.array(p.vertices, float)
     n = np.zeros(3)
     for a, b in zip(verts, np.roll(verts, -1, axis=0)):  # Newell's normal
-        n += np.array(
-            [(a[1] - b[1]) * (a[2] + b[2]), (a[2] - b[2]) * (a[0] + b[0]), (a[0] - b[0]) * (a[1] + b[1])]
-        )
+        n += np.array([(a[1] - b[1]) * (a[2] + b[2]), (a[2] - b[2]) * (a[0] + b[0]), (a[0] - b[0]) * (a[1] + b[1])])
     n /= np.linalg.norm(n)
     d = -float(n @ verts.mean(axis=0))
     drop = int(np.argmax(np.abs(n)))
@@ -234,9 +240,7 @@ def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], 
     for tree in trees:
         leaves = sum(1 for _ in csg.leaves(tree))
         if leaves > MAX_LEAVES:
-            raise ProgramError(
-                f"CSG tree {tree.name} has {leaves} leaves, at most {MAX_LEAVES} are supported"
-            )
+            raise ProgramError(f"CSG tree {tree.name} has {leaves} leaves, at most {MAX_LEAVES} are supported")
         prog.max_leaves = max(prog.max_leaves, leaves)
         emit(tree)
         prog.instructions.append((OP_ROOT, 0, 0, 0))
@@ -304,6 +308,7 @@ def pack(
     specular: str = "thesis",
     relative_tolerance: float | None = None,
     faults: frozenset[str] = frozenset(),
+    terms_off: frozenset[str] = frozenset(),
 ) -> Packed:
     """Pack ``scene`` for the kernel; see :func:`reference_renderer.raycast.render` for the options."""
     from scenes import pixel_window
@@ -324,12 +329,8 @@ def pack(
     data = np.concatenate(records) if records else np.zeros(1)
     kinds = np.array([KINDS[p.kind] for p in scene.primitives] or [0], np.int32)
     trees = csg.forest(scene)
-    solids = tuple(
-        t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON")
-    )
-    polys = [
-        t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"
-    ]
+    solids = tuple(t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"))
+    polys = [t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"]
     leaf_bounds = [primitive_bounds(p, "cone-apex-base-swap" in faults) for p in scene.primitives]
     prog = compile_program(split_top_unions(solids), leaf_bounds, pad=max(tol, 1e-12 * scene_size))
 
@@ -365,6 +366,10 @@ def pack(
     for fault in faults:
         if fault in KERNEL_FAULTS:
             defines[KERNEL_FAULTS[fault]] = "1"
+    for term in terms_off:
+        if term not in TERMS:
+            raise ProgramError(f"unknown term {term!r}, expected one of {', '.join(TERMS)}")
+        defines[TERMS[term]] = "1"
     for name, k in PARAM_OFFSETS.items():
         defines[f"P_{name}"] = str(k)
 

@@ -86,6 +86,7 @@ def render(
     device: str | None = None,
     faults: Iterable[str] = (),
     progress: Callable[[int, int], None] | None = None,
+    terms_off: Iterable[str] = (),
 ) -> RenderResult:
     """Render ``scene`` with the thesis algorithm on OpenCL.
 
@@ -109,6 +110,9 @@ def render(
         Planted faults for the harness's self-test (:data:`program.FAULTS`).
     progress : callable, optional
         Called with (rows done, rows total) after each band of rows.
+    terms_off : iterable of str
+        Shading terms left out (:data:`program.TERMS`: "shadows", "ambient"), for the
+        harness's attribution of a disagreement to a term.
 
     Returns
     -------
@@ -118,7 +122,9 @@ def render(
 
     _check(precision, samples, specular)
     dev = build.get_device(device)
-    packed = program.pack(scene, size, precision, samples, specular, relative_tolerance, frozenset(faults))
+    packed = program.pack(
+        scene, size, precision, samples, specular, relative_tolerance, frozenset(faults), frozenset(terms_off)
+    )
     t_build = time.perf_counter()
     prog, cached = build.build(dev, kernel_source(packed))
     build_seconds = time.perf_counter() - t_build
@@ -176,9 +182,7 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple
     band = rows_total if progress is None else BAND_ROWS
     for r0 in range(0, rows_total, band):
         rows = min(band, rows_total - r0)
-        kernel.set_args(
-            *inputs, np.int32(i0), np.int32(j0 + r0), np.int32(i1 - i0), np.int32(rows), np.int32(w), *outs
-        )
+        kernel.set_args(*inputs, np.int32(i0), np.int32(j0 + r0), np.int32(i1 - i0), np.int32(rows), np.int32(w), *outs)
         cl.enqueue_nd_range_kernel(queue, kernel, (i1 - i0, rows), None)
         queue.finish()
         if progress is not None:

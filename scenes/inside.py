@@ -25,8 +25,8 @@ def inside_primitive(p: Primitive, pts: np.ndarray) -> np.ndarray:
     if isinstance(p, Sphere):
         return np.sum((pts - np.array(p.loc)) ** 2, axis=1) <= p.radius**2
     if isinstance(p, Box):
-        m = np.array([p.v1, p.v2, p.v3], float).T
-        abc = np.linalg.solve(m, (pts - np.array(p.loc)).T).T
+        box_from_world = np.linalg.inv(np.array([p.v1, p.v2, p.v3], float).T)
+        abc = (pts - np.array(p.loc)) @ box_from_world.T
         return np.all((abc >= 0) & (abc <= 1), axis=1)
     if isinstance(p, (Cone, Cylinder)):
         base, axis = _axial(p)
@@ -63,3 +63,40 @@ def inside_scene(scene: Scene, pts: np.ndarray) -> np.ndarray:
     for tree in csg.forest(scene):
         out |= inside_tree(scene, tree, pts)
     return out
+
+
+def surface_distance(p: Primitive, pts: np.ndarray) -> np.ndarray:
+    """Approximate distance from each point to the surface of ``p``: exact on and near a
+    face (the largest signed face-plane distance, or the radial distance for spheres,
+    cylinders and cones), used to tell whether two primitives' surfaces coincide."""
+    pts = np.asarray(pts, float)
+    if isinstance(p, Sphere):
+        return np.abs(np.linalg.norm(pts - np.array(p.loc), axis=1) - p.radius)
+    if isinstance(p, Box):
+        m = np.array([p.v1, p.v2, p.v3], float).T
+        rows = np.linalg.inv(m)
+        abc = (pts - np.array(p.loc)) @ rows.T
+        scale = np.linalg.norm(rows, axis=1)
+        sd = np.maximum(-abc, abc - 1) / scale
+        return np.abs(sd.max(axis=1))
+    if isinstance(p, (Cone, Cylinder)):
+        base, axis = _axial(p)
+        rel = pts - base
+        z = rel @ axis
+        r = np.sqrt(np.maximum(np.sum(rel * rel, axis=1) - z * z, 0.0))
+        if isinstance(p, Cylinder):
+            side = r - p.radius
+        else:
+            cos_half = p.height / np.hypot(p.radius, p.height)
+            side = (r - p.radius * (p.height - z) / p.height) * cos_half
+        return np.abs(np.maximum.reduce([side, -z, z - p.height]))
+    if isinstance(p, Ground):
+        return np.abs(pts[:, 2])
+    if isinstance(p, Plane):
+        return np.abs(pts @ np.array(p.normal) + p.offset)
+    if isinstance(p, Polygon):
+        v = np.array(p.vertices, float)
+        n = np.cross(v[1] - v[0], v[2] - v[0])
+        n /= np.linalg.norm(n)
+        return np.abs((pts - v[0]) @ n)
+    raise TypeError(f"unknown primitive {p!r}")

@@ -159,9 +159,7 @@ class _Reader:
                 block.rows.append(toks)
                 continue
             if len(toks) == 1 and first.text.isalpha() and first.text.isupper():
-                raise self.error(
-                    first, f"unknown block '{first.text}', expected one of {', '.join(BLOCKS)} or END"
-                )
+                raise self.error(first, f"unknown block '{first.text}', expected one of {', '.join(BLOCKS)} or END")
             if len(toks) < 2 or toks[1].text != "=":
                 raise self.error(first, f"found '{' '.join(t.text for t in toks)}', expected KEY = VALUE")
             if first.text == "=":
@@ -278,9 +276,7 @@ SPECS: dict[str, dict[str, KeySpec]] = {
     "GROUND": _spec(*_SOLID_TAIL),
     "SPHERE": _spec(("LOC", 3, ANY), ("RADIUS", 1, POSITIVE), *_SOLID_TAIL),
     "BOX": _spec(("LOC", 3, ANY), ("V1", 3, ANY), ("V2", 3, ANY), ("V3", 3, ANY), *_SOLID_TAIL),
-    "CONE": _spec(
-        ("LOC", 3, ANY), ("DIRECT", 3, ANY), ("RADIUS", 1, POSITIVE), ("HEIGHT", 1, POSITIVE), *_SOLID_TAIL
-    ),
+    "CONE": _spec(("LOC", 3, ANY), ("DIRECT", 3, ANY), ("RADIUS", 1, POSITIVE), ("HEIGHT", 1, POSITIVE), *_SOLID_TAIL),
     "PLANE": _spec(("COEF", 4, ANY), *_SOLID_TAIL),
     "POLYGON": _spec(("VERTEX", 3, ANY, True, None, True), *_SOLID_TAIL),
 }
@@ -295,9 +291,7 @@ def _values(r: _Reader, block: Block) -> tuple[dict[str, Any], dict[str, Entry]]
     for entry in block.entries:
         key = entry.key.text
         if key not in spec:
-            raise r.error(
-                entry.key, f"unknown key '{key}' in {block.name.text}, expected one of {', '.join(spec)}"
-            )
+            raise r.error(entry.key, f"unknown key '{key}' in {block.name.text}, expected one of {', '.join(spec)}")
         ks = spec[key]
         if key in where and not ks.repeated:
             raise r.error(entry.key, f"{key}: given twice in this {block.name.text} block, expected once")
@@ -328,11 +322,7 @@ def _norm3(v: tuple[float, ...]) -> float:
 
 
 def _det(a: tuple[float, ...], b: tuple[float, ...], c: tuple[float, ...]) -> float:
-    return (
-        a[0] * (b[1] * c[2] - b[2] * c[1])
-        - a[1] * (b[0] * c[2] - b[2] * c[0])
-        + a[2] * (b[0] * c[1] - b[1] * c[0])
-    )
+    return a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])
 
 
 def _check_block(r: _Reader, kind: str, v: dict[str, Any], where: dict[str, Entry]) -> None:
@@ -341,9 +331,7 @@ def _check_block(r: _Reader, kind: str, v: dict[str, Any], where: dict[str, Entr
         for key in ("XRANGE", "YRANGE"):
             a, b = v[key.lower()]
             if key in where and not a < b:
-                raise r.error(
-                    where[key].values[0], f"{key}: found '{a:g} {b:g}', expected a < b (a non-empty range)"
-                )
+                raise r.error(where[key].values[0], f"{key}: found '{a:g} {b:g}', expected a < b (a non-empty range)")
     elif kind == "BOX":
         lengths = _norm3(v["v1"]) * _norm3(v["v2"]) * _norm3(v["v3"])
         if not abs(_det(v["v1"], v["v2"], v["v3"])) >= BOX_DEGENERACY * lengths or lengths == 0:
@@ -364,9 +352,7 @@ def _check_block(r: _Reader, kind: str, v: dict[str, Any], where: dict[str, Entr
 
 def _check_polygon(r: _Reader, vertices: list[tuple[float, float, float]], last: Entry) -> None:
     if not 3 <= len(vertices) <= MAX_POLYGON_VERTICES:
-        raise r.error(
-            last.key, f"VERTEX: found {len(vertices)} vertices, expected 3 to {MAX_POLYGON_VERTICES}"
-        )
+        raise r.error(last.key, f"VERTEX: found {len(vertices)} vertices, expected 3 to {MAX_POLYGON_VERTICES}")
     # Newell's normal: robust for any simple polygon.
     n = [0.0, 0.0, 0.0]
     for (x0, y0, z0), (x1, y1, z1) in zip(vertices, vertices[1:] + vertices[:1]):
@@ -381,9 +367,7 @@ def _check_polygon(r: _Reader, vertices: list[tuple[float, float, float]], last:
     for p in vertices:
         off = sum(unit[k] * (p[k] - vertices[0][k]) for k in range(3))
         if abs(off) > POLYGON_PLANARITY * size:
-            raise r.error(
-                last.key, f"POLYGON: a vertex lies {abs(off):g} off the polygon's plane, expected planar"
-            )
+            raise r.error(last.key, f"POLYGON: a vertex lies {abs(off):g} off the polygon's plane, expected planar")
 
 
 def _build_primitive(kind: str, v: dict[str, Any]):
@@ -444,9 +428,7 @@ def _assemble(r: _Reader, blocks: list[Block], end: Token) -> _Parts:
             pending_checker = _add_material(r, parts, values, where)
         elif kind == "CHECK":
             if not parts.materials or parts.materials[-1].texture != "CHECKER" or parts.materials[-1].check:
-                raise r.error(
-                    block.name, "CHECK block not right after a CHECKER material, expected none here"
-                )
+                raise r.error(block.name, "CHECK block not right after a CHECKER material, expected none here")
             last = parts.materials[-1]
             check = Checker(values["tile1"], values["tile2"], values["tile"])
             parts.materials[-1] = Material(
@@ -473,9 +455,7 @@ def _add_material(r: _Reader, parts: _Parts, v: dict[str, Any], where: dict[str,
     name = v["type"]
     if name in parts.material_tokens:
         first = parts.material_tokens[name]
-        raise r.error(
-            where["TYPE"].values[0], f"TYPE: material '{name}' defined twice (first at line {first.line})"
-        )
+        raise r.error(where["TYPE"].values[0], f"TYPE: material '{name}' defined twice (first at line {first.line})")
     parts.material_tokens[name] = where["TYPE"].values[0]
     material = Material(name, v["texture"], v["ambrfl"], v["difrfl"], v["spcrfl"], v["gloss"])
     parts.materials.append(material)
@@ -488,9 +468,7 @@ def _add_primitive(r: _Reader, parts: _Parts, kind: str, v: dict[str, Any], wher
         first = parts.name_tokens[v["name"]]
         raise r.error(name_tok, f"NAME: '{v['name']}' is already the name of a solid at line {first.line}")
     if v["name"] in ("P", "C") or v["name"] in ("+", "*", "-"):
-        raise r.error(
-            name_tok, f"NAME: found '{v['name']}', expected a name that is not a CSG class or operator"
-        )
+        raise r.error(name_tok, f"NAME: found '{v['name']}', expected a name that is not a CSG class or operator")
     parts.name_tokens[v["name"]] = name_tok
     parts.matl_uses.append(where["MATL"].values[0])
     parts.primitives.append(_build_primitive(kind, v))
@@ -511,9 +489,7 @@ def _csg_lines(r: _Reader, parts: _Parts) -> list[CsgLine]:
             )
         res = row[5]
         if res.text in kinds:
-            raise r.error(
-                res, f"CSG: result name '{res.text}' is already a primitive's name, expected a new name"
-            )
+            raise r.error(res, f"CSG: result name '{res.text}' is already a primitive's name, expected a new name")
         if res.text in complex_names:
             raise r.error(
                 res,
@@ -525,9 +501,7 @@ def _csg_lines(r: _Reader, parts: _Parts) -> list[CsgLine]:
     for row in rows:
         n1, c1, n2, c2, op, res = row
         if op.text not in ("+", "*", "-"):
-            raise r.error(
-                op, f"CSG: operator '{op.text}', expected + (union), * (intersection) or - (difference)"
-            )
+            raise r.error(op, f"CSG: operator '{op.text}', expected + (union), * (intersection) or - (difference)")
         for name, klass in ((n1, c1), (n2, c2)):
             _check_operand(r, name, klass, kinds, complex_names, parent)
             parent[name.text] = name
@@ -538,26 +512,18 @@ def _csg_lines(r: _Reader, parts: _Parts) -> list[CsgLine]:
 
 def _check_operand(r, name: Token, klass: Token, kinds, complex_names, parent) -> None:
     if klass.text not in ("P", "C"):
-        raise r.error(
-            klass, f"CSG: class '{klass.text}' for {name.text}, expected P (primitive) or C (complex)"
-        )
+        raise r.error(klass, f"CSG: class '{klass.text}' for {name.text}, expected P (primitive) or C (complex)")
     if name.text in kinds:
         actual = "P"
         if kinds[name.text] == "POLYGON":
-            raise r.error(
-                name, f"CSG: '{name.text}' is a POLYGON, a surface and not a solid, expected a solid"
-            )
+            raise r.error(name, f"CSG: '{name.text}' is a POLYGON, a surface and not a solid, expected a solid")
     elif name.text in complex_names:
         actual = "C"
     else:
-        raise r.error(
-            name, f"CSG: '{name.text}' is not defined, expected a primitive NAME or an earlier result"
-        )
+        raise r.error(name, f"CSG: '{name.text}' is not defined, expected a primitive NAME or an earlier result")
     if klass.text != actual:
         what = "a primitive" if actual == "P" else "a complex solid"
-        raise r.error(
-            klass, f"CSG: class '{klass.text}' for {name.text}, but it is {what}, expected {actual}"
-        )
+        raise r.error(klass, f"CSG: class '{klass.text}' for {name.text}, but it is {what}, expected {actual}")
     if name.text in parent:
         first = parent[name.text]
         raise r.error(
@@ -568,8 +534,7 @@ def _check_operand(r, name: Token, klass: Token, kinds, complex_names, parent) -
 
 def _check_acyclic(r: _Reader, lines: list[CsgLine], tokens: dict[str, Token]) -> None:
     children = {
-        ln.result: [n for n, c in ((ln.left, ln.left_class), (ln.right, ln.right_class)) if c == "C"]
-        for ln in lines
+        ln.result: [n for n, c in ((ln.left, ln.left_class), (ln.right, ln.right_class)) if c == "C"] for ln in lines
     }
     state: dict[str, int] = {}
     for start in children:
@@ -642,7 +607,5 @@ def read(path: str | Path) -> Scene:
     try:
         data = p.read_bytes()
     except OSError as exc:
-        raise SceneError(
-            f"cannot read the file ({exc.strerror}), expected a readable .RT file", str(p)
-        ) from None
+        raise SceneError(f"cannot read the file ({exc.strerror}), expected a readable .RT file", str(p)) from None
     return read_text(data, str(p))

@@ -104,19 +104,13 @@ def similarity(scene: Scene, scale: float = 1.0, shift=(0.0, 0.0, 0.0)) -> Scene
         if isinstance(p, Plane):
             n = p.coef[:3]
             # n.(p - shift)/scale + D <= 0  <=>  n.p + (D scale - n.shift) <= 0
-            return dataclasses.replace(
-                p, coef=(*n, p.coef[3] * scale - sum(n[k] * shift[k] for k in range(3)))
-            )
+            return dataclasses.replace(p, coef=(*n, p.coef[3] * scale - sum(n[k] * shift[k] for k in range(3))))
         return dataclasses.replace(p, vertices=tuple(_affine_point(v, scale, shift) for v in p.vertices))
 
-    lamps = tuple(
-        Lamp(_affine_point(lp.loc, scale, shift), lp.radius * scale, lp.intens) for lp in scene.lamps
-    )
+    lamps = tuple(Lamp(_affine_point(lp.loc, scale, shift), lp.radius * scale, lp.intens) for lp in scene.lamps)
     obs = dataclasses.replace(scene.observer, obspos=_affine_point(scene.observer.obspos, scale, shift))
     checkers = tuple(
-        dataclasses.replace(m, check=dataclasses.replace(m.check, tile=m.check.tile / scale))
-        if m.check
-        else m
+        dataclasses.replace(m, check=dataclasses.replace(m.check, tile=m.check.tile / scale)) if m.check else m
         for m in scene.materials
     )
     return dataclasses.replace(

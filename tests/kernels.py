@@ -61,10 +61,7 @@ def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9):
         cl.enqueue_copy(q, host, dev_buf)
     q.finish()
     return [
-        [
-            (float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1]))
-            for i in range(n_out[k])
-        ]
+        [(float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1])) for i in range(n_out[k])]
         for k in range(n)
     ]
 
@@ -97,19 +94,13 @@ def root_spans(
     kern = cl.Kernel(prog, "root_spans")
     inputs = [buf(x) for x in (packed.params, packed.program)]  # kept alive until finish()
     inputs += [np.int32(len(packed.program))]
-    inputs += [
-        buf(x)
-        for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1), rays.reshape(-1))
-    ]
+    inputs += [buf(x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1), rays.reshape(-1))]
     kern.set_args(*inputs, dt(tmin), *outs)
     cl.enqueue_nd_range_kernel(q, kern, (n,), None)
     for host, dev_buf in zip((n_out, o_t, o_c), outs):
         cl.enqueue_copy(q, host, dev_buf)
     q.finish()
     return [
-        [
-            (float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1]))
-            for i in range(n_out[k])
-        ]
+        [(float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1])) for i in range(n_out[k])]
         for k in range(n)
     ]

@@ -96,9 +96,7 @@ def scenes_(draw) -> Scene:
     """A valid scene with random primitives and a random CSG forest over its solids."""
     mat_names = draw(st.lists(names, min_size=1, max_size=3, unique=True))
     mats = tuple(draw(materials(n)) for n in mat_names)
-    kinds = draw(
-        st.lists(st.sampled_from(["SPHERE", "BOX", "CONE", "CYLINDER", "PLANE", "POLYGON"]), max_size=8)
-    )
+    kinds = draw(st.lists(st.sampled_from(["SPHERE", "BOX", "CONE", "CYLINDER", "PLANE", "POLYGON"]), max_size=8))
     if draw(st.booleans()):
         kinds = ["GROUND", *kinds]
     prims = tuple(draw(primitive(k, f"P{i}", draw(st.sampled_from(mat_names)))) for i, k in enumerate(kinds))

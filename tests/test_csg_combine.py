@@ -48,8 +48,7 @@ def span_pair(rng: random.Random):
         b = [(t0, c0 + 16000, t1, c1 + 16000) for t0, c0, t1, c1 in a]
     elif how == "nested" and a and all(math.isfinite(s[0]) and math.isfinite(s[2]) for s in a):
         b = [
-            (t0 + (t1 - t0) / 4, 4096 + 32 * i, t1 - (t1 - t0) / 4, 4098 + 32 * i)
-            for i, (t0, _, t1, _) in enumerate(a)
+            (t0 + (t1 - t0) / 4, 4096 + 32 * i, t1 - (t1 - t0) / 4, 4098 + 32 * i) for i, (t0, _, t1, _) in enumerate(a)
         ]
     elif how == "shifted":
         d = rng.choice(NUDGES[1:] + [0.5, 1.0])
@@ -117,9 +116,7 @@ def _tilted_boxes(angle_deg: float):
 
     a = Box((0.0, 0.0, 0.0), rot((100.0, 0.0, 0.0)), rot((0.0, 100.0, 0.0)), (0.0, 0.0, 100.0), "M", "A")
     loc_b = rot((25.0, 0.0, 0.0))
-    b = Box(
-        (loc_b[0], loc_b[1], 25.0), rot((50.0, 0.0, 0.0)), rot((0.0, 50.0, 0.0)), (0.0, 0.0, 50.0), "M", "B"
-    )
+    b = Box((loc_b[0], loc_b[1], 25.0), rot((50.0, 0.0, 0.0)), rot((0.0, 50.0, 0.0)), (0.0, 0.0, 50.0), "M", "B")
     return a, b
 
 
@@ -162,20 +159,13 @@ def test_box_union_box_sharing_a_face_leaves_no_seam():
     # B is A moved by its own V2: they share A's back face a_2 = 1
     b = Box(tuple(a.loc[k] + a.v2[k] for k in range(3)), a.v1, a.v2, a.v3, "M", "B")
     # (A + B) * BIG: a root that is not itself a union, so the union is evaluated per ray
-    big = Box(
-        (-1000.0, -1000.0, -1000.0), (3000.0, 0.0, 0.0), (0.0, 3000.0, 0.0), (0.0, 0.0, 3000.0), "M", "BIG"
-    )
+    big = Box((-1000.0, -1000.0, -1000.0), (3000.0, 0.0, 0.0), (0.0, 3000.0, 0.0), (0.0, 0.0, 3000.0), "M", "BIG")
     lines = [CsgLine("A", "P", "B", "P", "+", "C"), CsgLine("C", "C", "BIG", "P", "*", "D")]
     scene = simple_scene([a, b, big], csg=lines)
     rng = np.random.default_rng(11)
     n = 3000
     frac = rng.uniform(0.05, 0.95, (n, 2))
-    start = (
-        np.array(a.loc)
-        + frac[:, :1] * np.array(a.v1)
-        + frac[:, 1:] * np.array(a.v3)
-        - 50 * np.array(a.v2) / 100
-    )
+    start = np.array(a.loc) + frac[:, :1] * np.array(a.v1) + frac[:, 1:] * np.array(a.v3) - 50 * np.array(a.v2) / 100
     end = (
         np.array(b.loc)
         + frac[:, ::-1][:, :1] * np.array(a.v1)

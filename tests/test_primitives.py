@@ -169,9 +169,7 @@ def test_plane_half_space_and_polygon_surface():
     # a PLANE y <= 100 cuts a sphere in half; a square POLYGON floats in front
     plane = Plane((0.0, 2.0, 0.0, -200.0), "M", "CUT")  # 2y - 200 <= 0, normalised to y <= 100
     sphere = Sphere((0.0, 100.0, 0.0), 60.0, "M", "S")
-    square = Polygon(
-        ((-80.0, 0.0, 10.0), (-40.0, 0.0, 10.0), (-40.0, 0.0, 50.0), (-80.0, 0.0, 50.0)), "M", "Q"
-    )
+    square = Polygon(((-80.0, 0.0, 10.0), (-40.0, 0.0, 10.0), (-40.0, 0.0, 50.0), (-80.0, 0.0, 50.0)), "M", "Q")
     s = simple_scene([sphere, plane, square], csg=[CsgLine("S", "P", "CUT", "P", "-", "HALF")])
     r = render(s, precision="fp64", size=(320, 200))
     cam = Camera.from_scene(s, (320, 200))
@@ -185,13 +183,9 @@ def test_plane_half_space_and_polygon_surface():
     u0, v0, _ = cam.project((-80.0, 0.0, 50.0))
     u1, v1, _ = cam.project((-40.0, 0.0, 10.0))
     inside = np.zeros_like(quad)
-    inside[math.ceil(v0 - 0.5) : math.floor(v1 - 0.5) + 1, math.ceil(u0 - 0.5) : math.floor(u1 - 0.5) + 1] = (
-        True
-    )
+    inside[math.ceil(v0 - 0.5) : math.floor(v1 - 0.5) + 1, math.ceil(u0 - 0.5) : math.floor(u1 - 0.5) + 1] = True
     band = np.zeros_like(quad)
-    band[math.floor(v0 - 0.5) : math.ceil(v1 - 0.5) + 1, math.floor(u0 - 0.5) : math.ceil(u1 - 0.5) + 1] = (
-        True
-    )
+    band[math.floor(v0 - 0.5) : math.ceil(v1 - 0.5) + 1, math.floor(u0 - 0.5) : math.ceil(u1 - 0.5) + 1] = True
     assert np.all(quad[inside]) and not np.any(quad & ~band)
 
 

@@ -84,10 +84,7 @@ def test_validate_summaries(capsys):
         "camera 320x200 eye (450, -850, 300) forward (-0.4185, 0.8975, -0.1392) vfov 31.89 deg"
     )
     assert "CSG root C7 depth 6 over P1, P2, P3, P4, P5, P6, P7, P10; standalone none" in lines[1]
-    assert (
-        "7 primitives (1 ground, 4 box, 2 sphere); CSG root C6 depth 6 over P3, P2, P1, P4, P5, P6, P10"
-        in lines[2]
-    )
+    assert "7 primitives (1 ground, 4 box, 2 sphere); CSG root C6 depth 6 over P3, P2, P1, P4, P5, P6, P10" in lines[2]
 
 
 def test_scenes_command_lists_bundled(capsys):

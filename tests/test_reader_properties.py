@@ -50,9 +50,7 @@ def mutated(draw) -> bytes:
         words = text.split(" ")
         for _ in range(draw(st.integers(1, 4))):
             i = draw(st.integers(0, len(words) - 1))
-            words[i] = draw(
-                st.sampled_from(["nan", "inf", "-1", "0", "1e400", "1e-400", "P1", "C", "=", "", "9" * 40])
-            )
+            words[i] = draw(st.sampled_from(["nan", "inf", "-1", "0", "1e400", "1e-400", "P1", "C", "=", "", "9" * 40]))
         return " ".join(words).encode()
     chars = list(text)
     for _ in range(draw(st.integers(1, 8))):

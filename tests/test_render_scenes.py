@@ -73,9 +73,7 @@ def test_normals_face_the_eye(renders):
 
 
 def test_sphere_only_program_has_no_box_cone_or_reflection_code():
-    scene = simple_scene(
-        [Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], lamps=[Lamp((0, -100, 100), 5, (1, 1, 1))]
-    )
+    scene = simple_scene([Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], lamps=[Lamp((0, -100, 100), 5, (1, 1, 1))])
     packed = program.pack(scene)
     src = raycast.kernel_source(packed)
     # no definition of another kind's intersection or of the reflection step is compiled
@@ -116,10 +114,7 @@ def test_window_outside_xrange_yrange_is_black():
     s = scenes.load("goruntu2")
     s = type(s)(
         Resolution(320, 200, None, 1.0, 1.0, (0.25, 0.75), (0.5, 1.0)),
-        *[
-            getattr(s, f)
-            for f in ("environment", "observer", "ambient", "materials", "lamps", "primitives", "csg")
-        ],
+        *[getattr(s, f) for f in ("environment", "observer", "ambient", "materials", "lamps", "primitives", "csg")],
     )
     r = render(s)
     full = render(scenes.load("goruntu2"))
@@ -147,12 +142,7 @@ def test_render_command_writes_png_and_aov(tmp_path, capsys):
     assert set(np.unique(data["prim"])) >= {-1, 0}
     assert "Mpixel/s" in capsys.readouterr().out
     out16 = tmp_path / "g1_16.png"
-    assert (
-        main(
-            ["render", str(scenes.LIBRARY / "goruntu1.rt"), "-o", str(out16), "--size", "160x100", "--16bit"]
-        )
-        == 0
-    )
+    assert main(["render", str(scenes.LIBRARY / "goruntu1.rt"), "-o", str(out16), "--size", "160x100", "--16bit"]) == 0
     img16 = images.read(out16)
     assert img16.dtype == np.uint16
     assert np.max(np.abs(img16.astype(float) / 257 - img.astype(float))) <= 1.0

@@ -97,9 +97,7 @@ def test_shading_equals_hand_computed_colours(precision, tol, specular, cut):
     inside = _exact_inside(cam) & ~_band(_exact_inside(cam))
     chosen = {
         "highlight": np.unravel_index(np.argmax(np.where(inside, index, -1)), index.shape),
-        "below the cut": np.unravel_index(
-            np.argmin(np.where(inside & (index > 0.45), index, 9)), index.shape
-        ),
+        "below the cut": np.unravel_index(np.argmin(np.where(inside & (index > 0.45), index, 9)), index.shape),
         "unlit": np.unravel_index(np.argmin(np.where(inside, cos, 9)), cos.shape),
         "terminator": np.unravel_index(np.argmin(np.where(inside & (cos > 0), cos, 9)), cos.shape),
     }

@@ -135,13 +135,9 @@ def test_small_sphere_centroid_within_half_a_pixel_everywhere():
     )
     want = Camera.from_scene(s).project(dot.loc)[:2]
     ref = render(s, precision="fp64").prim == 0
-    pov_ids = pov.decode_ids(
-        (tools.run_povray(pov.translate(s, "id").text, SIZE).image >> 8).astype(np.uint8)
-    )
+    pov_ids = pov.decode_ids((tools.run_povray(pov.translate(s, "id").text, SIZE).image >> 8).astype(np.uint8))
     tr = scad.translate(s, size=SIZE)
-    png, _, _ = tools.run_openscad(
-        tr.text, "out.png", "dot", [f"--imgsize={SIZE[0]},{SIZE[1]}", *tr.camera_args]
-    )
+    png, _, _ = tools.run_openscad(tr.text, "out.png", "dot", [f"--imgsize={SIZE[0]},{SIZE[1]}", *tr.camera_args])
     scad_ids = scad.decode_preview(np.asarray(Image.open(BytesIO(png)).convert("RGB")), 1)
     cast = meshcast.cast(s, mesh.triangles(mesh.build(s, size=SIZE)), SIZE).prim
     for label, m in (
@@ -157,9 +153,7 @@ def test_small_sphere_centroid_within_half_a_pixel_everywhere():
 def _agreement(name: str) -> dict[str, float]:
     s = scenes.load(name)
     ref = render(s, size=SIZE, precision="fp64", specular="blinn")
-    pov_id = pov.decode_ids(
-        (tools.run_povray(pov.translate(s, "id").text, SIZE, name).image >> 8).astype(np.uint8)
-    )
+    pov_id = pov.decode_ids((tools.run_povray(pov.translate(s, "id").text, SIZE, name).image >> 8).astype(np.uint8))
     shaded = tools.run_povray(pov.translate(s, "shaded").text, SIZE, name).image / 65535.0
     cast = meshcast.cast(s, mesh.triangles(mesh.build(s, size=SIZE)), SIZE).prim
     return {
@@ -230,9 +224,7 @@ def test_missing_failing_hanging_and_blank_tools(tmp_path, monkeypatch):
         with pytest.raises(tools.ToolMissingError, match="Debian package povray"):
             tools.run_povray("#version 3.7;", (8, 8), "x")
     with pytest.raises(tools.ToolError, match=r"povray failed on broken: exit code 1") as info:
-        tools.run_povray(
-            "#version 3.7;\nsphere { <0,0,0> 1 pigment { rgb 1 } }\nthis is not sdl\n", (8, 8), "broken"
-        )
+        tools.run_povray("#version 3.7;\nsphere { <0,0,0> 1 pigment { rgb 1 } }\nthis is not sdl\n", (8, 8), "broken")
     assert "Parse Error" in str(info.value)
     hang = tmp_path / "hang.sh"
     hang.write_text("#!/bin/sh\nsleep 30\n")
@@ -242,9 +234,7 @@ def test_missing_failing_hanging_and_blank_tools(tmp_path, monkeypatch):
         with pytest.raises(tools.ToolError, match="timed out after 1 s"):
             tools.run_povray("#version 3.7;", (8, 8), "x", timeout=1)
     with pytest.raises(tools.ToolError, match="blank image|empty result"):
-        tools.run_openscad(
-            "difference() { cube(1); cube(3, center=true); }", "out.png", "empty", ["--imgsize=32,32"]
-        )
+        tools.run_openscad("difference() { cube(1); cube(3, center=true); }", "out.png", "empty", ["--imgsize=32,32"])
     with pytest.raises(tools.ToolError, match="openscad failed on typo: exit code 1"):
         tools.run_openscad("cube(1;", "out.png", "typo", ["--imgsize=32,32"])
 

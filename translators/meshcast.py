@@ -52,9 +52,7 @@ def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, 
     ng = hit["Ng"].astype(np.float64)
     ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
     normal = np.where((tri >= 0)[:, None], ng, 0.0).astype(np.float32)
-    return MeshCast(
-        prim.reshape(h, w), depth.reshape(h, w), normal.reshape(h, w, 3), t1 - t0, t2 - t1, len(tris)
-    )
+    return MeshCast(prim.reshape(h, w), depth.reshape(h, w), normal.reshape(h, w, 3), t1 - t0, t2 - t1, len(tris))
 
 
 def _with_lamps(scene: Scene, verts, tris, labels):

@@ -58,11 +58,7 @@ def decode_ids(rgb) -> object:
     """Primitive indices from an ID-mode image ``(H, W, 3)`` uint8: -1 background, -2 lamps."""
     import numpy as np
 
-    v = (
-        rgb[..., 0].astype(np.int64)
-        | (rgb[..., 1].astype(np.int64) << 8)
-        | (rgb[..., 2].astype(np.int64) << 16)
-    )
+    v = rgb[..., 0].astype(np.int64) | (rgb[..., 1].astype(np.int64) << 8) | (rgb[..., 2].astype(np.int64) << 16)
     out = v - 1
     out[v == 0] = -1
     out[v > LAMP_ID - 4096] = -2
@@ -175,9 +171,7 @@ def _deviations(scene: Scene, mode: str, cam: Camera) -> list[str]:
             "compare with the reference at --specular blinn"
         )
     if any(m.gloss == 0 and max(m.spcrfl) > 0 for m in scene.materials):
-        out.append(
-            f"gloss-zero: GLOSS 0 is written as roughness {ROUGHNESS_FOR_ZERO_GLOSS:g} (N.H)^1e-10, not 1"
-        )
+        out.append(f"gloss-zero: GLOSS 0 is written as roughness {ROUGHNESS_FOR_ZERO_GLOSS:g} (N.H)^1e-10, not 1")
     import numpy as np
 
     from scenes.inside import inside_scene
@@ -193,9 +187,7 @@ def _notes(scene: Scene, cam: Camera) -> list[str]:
     if any(isinstance(p, (Ground, Plane)) for p in scene.primitives):
         height = abs(cam.eye[2]) if any(isinstance(p, Ground) for p in scene.primitives) else 1.0
         px = math.atan(height / POV_MAX_DISTANCE) * cam.yres / (2 * math.atan(cam.height / 2 / cam.flength))
-        notes.append(
-            f"plane hits beyond {POV_MAX_DISTANCE:g} are dropped by POV-Ray: the horizon band is {px:.3g} px"
-        )
+        notes.append(f"plane hits beyond {POV_MAX_DISTANCE:g} are dropped by POV-Ray: the horizon band is {px:.3g} px")
     return notes
 
 
@@ -271,9 +263,7 @@ def _lights(scene: Scene, mode: str) -> list[str]:
                 f"finish {{ ambient 0 diffuse 0 emission {vector(glow)} }} }} }} }}\n}}"
             )
         else:
-            out.append(
-                f"sphere {{ {vector(lp.loc)}, {number(lp.radius)} no_shadow\n{id_texture(LAMP_ID - k)}\n}}"
-            )
+            out.append(f"sphere {{ {vector(lp.loc)}, {number(lp.radius)} no_shadow\n{id_texture(LAMP_ID - k)}\n}}")
     return out
 
 
@@ -284,11 +274,7 @@ def _object(scene: Scene, tree: csg.Tree, mode: str) -> str:
     for node in csg.postorder(tree):
         if isinstance(node, csg.Leaf):
             p = scene.primitives[node.index]
-            tex = (
-                shaded_texture(scene, scene.material(p.matl))
-                if mode == "shaded"
-                else id_texture(node.index + 1)
-            )
+            tex = shaded_texture(scene, scene.material(p.matl)) if mode == "shaded" else id_texture(node.index + 1)
             text[id(node)] = f"{_shape(p)} // {comment_text(p.name)}\n{tex}\n}}"
         else:
             body = text.pop(id(node.left)) + "\n" + text.pop(id(node.right))

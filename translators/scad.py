@@ -130,8 +130,7 @@ def translate(
     if len(scene.primitives) > MAX_DECODABLE:
         deviations.append(f"colours: more than {MAX_DECODABLE} primitives cannot be told apart by colour")
     notes = [
-        f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side "
-        f"{np.linalg.norm(slab.v1) / 2:.4g}"
+        f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side {np.linalg.norm(slab.v1) / 2:.4g}"
         for i, slab in ms.slabs.items()
     ]
     lines = [

@@ -50,20 +50,14 @@ def find(tool: str) -> str:
     override = os.environ.get(f"CSGCHECK_{tool.upper().replace('-', '_')}")
     path = override or shutil.which(tool)
     if not path:
-        raise ToolMissingError(
-            tool, "-", f"'{tool}' is not installed; install the Debian package {PACKAGES[tool]}"
-        )
+        raise ToolMissingError(tool, "-", f"'{tool}' is not installed; install the Debian package {PACKAGES[tool]}")
     return path
 
 
-def _run(
-    cmd: list[str], tool: str, scene: str, timeout: float, cwd: str
-) -> tuple[subprocess.CompletedProcess, float]:
+def _run(cmd: list[str], tool: str, scene: str, timeout: float, cwd: str) -> tuple[subprocess.CompletedProcess, float]:
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run(
-            cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd, stdin=subprocess.DEVNULL
-        )
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd, stdin=subprocess.DEVNULL)
     except subprocess.TimeoutExpired as exc:
         err = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else (exc.stderr or "")
         raise ToolError(tool, scene, f"timed out after {timeout:g} s", err) from None
@@ -120,9 +114,7 @@ def run_povray(
         except ValueError as exc:
             raise ToolError("povray", scene, f"unreadable output ({exc})", proc.stderr) from None
     if img.shape[:2] != (size[1], size[0]):
-        raise ToolError(
-            "povray", scene, f"output is {img.shape[1]}x{img.shape[0]}, expected {size[0]}x{size[1]}"
-        )
+        raise ToolError("povray", scene, f"output is {img.shape[1]}x{img.shape[0]}, expected {size[0]}x{size[1]}")
     return ToolRun(img, wall, trace_seconds(proc.stderr), proc.stderr, cmd)
 
 
@@ -179,7 +171,5 @@ def run_openscad(
 
         img = np.asarray(Image.open(BytesIO(data)).convert("RGB"))
         if np.all(img == img[0, 0]):
-            raise ToolError(
-                "openscad", scene, "blank image (one colour everywhere) with exit code 0", proc.stderr
-            )
+            raise ToolError("openscad", scene, "blank image (one colour everywhere) with exit code 0", proc.stderr)
     return data, wall, proc.stderr

@@ -55,9 +55,7 @@ def run(args: argparse.Namespace) -> int:
                 )
         elif fmt == "scad":
             tr = scad.translate(scene, args.tolerance_px, size, args.nudge)
-            report.update(
-                deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation)
-            )
+            report.update(deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation))
             _refuse_if_strict(args, tr.deviations)
             rendered = None
             if args.render:
@@ -127,9 +125,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", help="file to write (default SCENE.FORMAT)")
     p.add_argument("--mode", choices=pov.MODES, default="shaded", help="POV-Ray: shaded (default) or id")
     p.add_argument("--size", type=size_arg, help="WxH (default the scene's XRES x YRES)")
-    p.add_argument(
-        "--tolerance-px", type=float, default=0.25, help="surface deviation allowed on screen, pixels"
-    )
+    p.add_argument("--tolerance-px", type=float, default=0.25, help="surface deviation allowed on screen, pixels")
     p.add_argument(
         "--nudge",
         type=float,
@@ -137,9 +133,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="EPS",
         help="grow subtracted/intersected operands by EPS of the scene size",
     )
-    p.add_argument(
-        "--render", action="store_true", help="also run the tool (or the mesh caster) and write a PNG"
-    )
+    p.add_argument("--render", action="store_true", help="also run the tool (or the mesh caster) and write a PNG")
     p.add_argument("--json", action="store_true", help="print what was done as JSON")
     p.add_argument("--strict", action="store_true", help="refuse to write a translation with deviations")
     p.set_defaults(run=run)

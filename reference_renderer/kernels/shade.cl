@@ -72,7 +72,7 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
     __global const real *m = li->mats + MAT_STRIDE * prim;
     real3 tile = tile_colour(m, p);
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
-#ifndef FAULT_NO_AMBIENT
+#ifndef NO_AMBIENT
     colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;
 #endif
 #ifdef HAS_LAMPS
@@ -84,7 +84,7 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
         real3 l = to_lamp / dist;
         real cosang = dot(n, l);
         if (!(cosang > R(0.0))) continue;
-#if defined(HAS_SHADOWS) && !defined(FAULT_NO_SHADOWS)
+#if defined(HAS_SHADOWS) && !defined(NO_SHADOWS)
         /* shadow feeler: lit if it reaches the lamp's sphere unobstructed */
         real reach = length(load3(lamp + L_LOC) - origin) - lamp[L_RADIUS];
         int code;

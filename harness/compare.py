@@ -1,0 +1,316 @@
+"""One scene rendered every way and compared: classification (ID maps) against each
+other renderer, shading against POV-Ray, flags with diagnoses."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from reference_renderer import render
+from scenes import Scene
+
+from . import diagnose, metrics
+from .flags import (
+    EDGE_BAND_RATE,
+    MIN_AREA,
+    SCATTER_RATE,
+    SHADING_THRESHOLD,
+    Flag,
+    bounding_box,
+    edge_band,
+    far_band,
+    regions,
+    sides,
+    tessellation_band,
+)
+from .renderers import LABELS, RENDERERS, Output, run_mesh, run_pov, run_scad
+
+
+@dataclass
+class Classification:
+    """Reference ID map against one other renderer's."""
+
+    renderer: str
+    agreement: float
+    silhouette_iou: float
+    predicted_share: float
+    edge_band_rate: float
+    mismatch: np.ndarray = field(repr=False)
+    predicted: np.ndarray = field(repr=False)
+
+
+@dataclass
+class Shading:
+    """Reference colour against POV-Ray's (IDs agreeing or not)."""
+
+    ssim: float
+    flip: float
+    stats: dict[str, float]
+    ssim_map: np.ndarray = field(repr=False)
+    flip_map: np.ndarray = field(repr=False)
+    diff_map: np.ndarray = field(repr=False)
+
+
+@dataclass
+class Comparison:
+    """Everything known about one scene after a comparison."""
+
+    scene: Scene
+    size: tuple[int, int]
+    precision: str
+    ref: object
+    outputs: dict[str, Output]
+    classification: dict[str, Classification] = field(default_factory=dict)
+    shading: Shading | None = None
+    flags: list[Flag] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def failures(self) -> dict[str, str]:
+        """Renderers that could not run, with why."""
+        return {k: o.error for k, o in self.outputs.items() if o.error}
+
+    @property
+    def unexplained(self) -> list[Flag]:
+        return [f for f in self.flags if not f.explained]
+
+    @property
+    def status(self) -> str:
+        """``agree``, ``explained``, ``unexplained`` or ``renderer failed``."""
+        if self.failures:
+            return "renderer failed"
+        if self.unexplained:
+            return "unexplained"
+        return "explained" if self.flags else "agree"
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "scene": self.scene.name,
+            "size": list(self.size),
+            "precision": self.precision,
+            "status": self.status,
+            "failures": self.failures,
+            "classification": {
+                k: {
+                    "agreement": c.agreement,
+                    "silhouette_iou": c.silhouette_iou,
+                    "predicted_share": c.predicted_share,
+                    "edge_band_rate": c.edge_band_rate,
+                }
+                for k, c in self.classification.items()
+            },
+            "shading": None
+            if self.shading is None
+            else {
+                "ssim": self.shading.ssim,
+                "flip": self.shading.flip,
+                **{f"absdiff_{k}": v for k, v in self.shading.stats.items()},
+            },
+            "flags": [f.to_json() for f in self.flags],
+            "timings": self.timings,
+        }
+
+
+class OutsideRenders:
+    """POV-Ray, mesh and OpenSCAD outputs of one scene, computed once (plain and nudged):
+    they do not depend on the reference renderer, so a self-test reuses them."""
+
+    def __init__(self, scene: Scene, size, tol_px: float = 0.25, timeout: float = 300):
+        self.scene, self.size, self.tol_px, self.timeout = scene, size, tol_px, timeout
+        self._cache: dict[tuple[str, float, bool], Output] = {}
+
+    def get(self, name: str, nudge: float = 0.0, shaded: bool = False) -> Output:
+        key = (name, nudge, shaded and name == "pov")
+        if key not in self._cache:
+            if name == "pov":
+                out = run_pov(self.scene, self.size, nudge, shaded=shaded, timeout=self.timeout)
+            elif name == "mesh":
+                out = run_mesh(self.scene, self.size, self.tol_px, nudge)
+            elif name == "scad":
+                out = run_scad(self.scene, self.size, self.tol_px, nudge, timeout=self.timeout)
+            else:
+                raise ValueError(f"renderer '{name}', expected one of {', '.join(RENDERERS[1:])}")
+            self._cache[key] = out
+        return self._cache[key]
+
+
+def compare(
+    scene: Scene,
+    size: tuple[int, int] | None = None,
+    renderers: Iterable[str] = RENDERERS,
+    precision: str = "fp64",
+    faults: Iterable[str] = (),
+    outside: OutsideRenders | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Comparison:
+    """Render ``scene`` every way at one size and compare (see the module docstring)."""
+    size = size or (scene.resolution.xres, scene.resolution.yres)
+    names = [r for r in renderers if r != "ref"]
+    outside = outside or OutsideRenders(scene, size)
+    faults = tuple(faults)
+    tick = progress or (lambda _: None)
+    t0 = time.perf_counter()
+    ref = render(scene, size=size, precision=precision, faults=faults)
+    cmp = Comparison(scene, size, precision, ref, {}, timings={"ref": time.perf_counter() - t0})
+    tick("ref")
+    for name in names:
+        out = outside.get(name, shaded=True)
+        cmp.outputs[name] = out
+        cmp.timings[name] = out.seconds
+        tick(name)
+    for name in names:
+        out = cmp.outputs[name]
+        if out.ok and out.ids is not None:
+            _classify(cmp, name, out, outside)
+    pov = cmp.outputs.get("pov")
+    if pov is not None and pov.ok and pov.colour is not None:
+        _shade(cmp, pov, faults, outside)
+    cmp.timings["total"] = time.perf_counter() - t0
+    return cmp
+
+
+def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) -> None:
+    scene, ref = cmp.scene, cmp.ref
+    mismatch = ref.prim != out.ids
+    band = edge_band(ref.prim)
+    tess = tessellation_band(scene, ref.prim, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
+    far = far_band(ref.prim, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
+    predicted = band | tess | far
+    region_flags = _region_flags(cmp, "classification", name, mismatch & ~predicted, out.ids, LABELS[name])
+    # the band's share of disagreement, away from the flagged regions (they have their own edges)
+    near_flags = np.zeros_like(band)
+    for f in region_flags:
+        near_flags |= f.mask
+    if near_flags.any():
+        near_flags = ndimage.binary_dilation(near_flags, iterations=3)
+    plain_band = band & ~tess & ~far & ~near_flags
+    rate = float((mismatch & plain_band).sum() / max(plain_band.sum(), 1))
+    cmp.classification[name] = Classification(
+        name,
+        metrics.id_agreement(ref.prim, out.ids),
+        metrics.silhouette_iou(ref.prim, out.ids),
+        float((mismatch & predicted).sum() / max(mismatch.sum(), 1)),
+        rate,
+        mismatch,
+        predicted,
+    )
+    label = LABELS[name]
+    nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, diagnose.NUDGE))  # noqa: E731
+    for flag in region_flags:
+        if flag.kind == "region":
+            diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged)
+        cmp.flags.append(flag)
+    if rate > EDGE_BAND_RATE:
+        m = mismatch & plain_band
+        flag = Flag(
+            "classification",
+            name,
+            "edge-band",
+            int(m.sum()),
+            bounding_box(m),
+            sides(scene, m, ref.prim, ref.surface, out.ids, label),
+            mask=m,
+            detail=f"{100 * rate:.1f} % of the one-pixel edge band disagrees (at most "
+            f"{100 * EDGE_BAND_RATE:.0f} % expected): edges have moved",
+        )
+        cmp.flags.append(flag)
+
+
+def _region_flags(cmp: Comparison, category: str, name: str, mask: np.ndarray, other_ids, label: str) -> list[Flag]:
+    ref, scene = cmp.ref, cmp.scene
+    out: list[Flag] = []
+    small = np.zeros_like(mask)
+    for region in regions(mask):
+        area = int(region.sum())
+        if area < MIN_AREA:
+            small |= region
+            continue
+        out.append(
+            Flag(
+                category,
+                name,
+                "region",
+                area,
+                bounding_box(region),
+                sides(scene, region, ref.prim, ref.surface, other_ids, label),
+                mask=region,
+            )
+        )
+    if small.sum() > SCATTER_RATE * mask.size:
+        out.append(
+            Flag(
+                category,
+                name,
+                "scattered",
+                int(small.sum()),
+                bounding_box(small),
+                sides(scene, small, ref.prim, ref.surface, other_ids, label),
+                mask=small,
+                detail=f"{int(small.sum())} isolated pixels (more than {100 * SCATTER_RATE:.2f} % of the image)",
+            )
+        )
+    return out
+
+
+def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: OutsideRenders) -> None:
+    """Shading against POV-Ray, where the IDs agree: each mismatching pixel is first tried
+    against the specular cut (the reference at blinn), then against coincident surfaces
+    (POV-Ray nudged), and what is left is attributed to a term."""
+    ref, scene = cmp.ref, cmp.scene
+    ssim, ssim_map = metrics.ssim(ref.colour, pov.colour)
+    flip, flip_map = metrics.flip(ref.colour, pov.colour)
+    diff = np.abs(np.clip(ref.colour, 0, 1) - pov.colour).max(axis=2)
+    cmp.shading = Shading(
+        ssim, flip, metrics.abs_diff_stats(ref.colour, pov.colour, SHADING_THRESHOLD), ssim_map, flip_map, diff
+    )
+    mask = (ref.prim == pov.ids) & ~edge_band(ref.prim) & (diff > SHADING_THRESHOLD)
+    if not mask.any():
+        return
+    label = LABELS["pov"]
+
+    def close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) <= SHADING_THRESHOLD
+
+    blinn = render(scene, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn").colour
+    spec = mask & close(blinn, pov.colour)
+    rest = mask & ~spec
+    coincident = np.zeros_like(mask)
+    if rest.any():
+        nudged = outside.get("pov", diagnose.NUDGE, shaded=True)
+        if nudged.ok and nudged.colour is not None:
+            coincident = rest & close(blinn, nudged.colour) & ~close(pov.colour, nudged.colour)
+            rest &= ~coincident
+    for sub, diagnosis, detail in (
+        (
+            spec,
+            "specular cut",
+            "the reference at --specular blinn agrees: the thesis's cut at N.H <= 0.6, "
+            "which POV-Ray cannot express (the translation's documented deviation)",
+        ),
+        (
+            coincident,
+            "coincident surfaces in shadow rays",
+            f"POV-Ray with --nudge {diagnose.NUDGE:g} agrees: shadow feelers pass coincident faces differently",
+        ),
+    ):
+        for flag in _region_flags(cmp, "shading", "pov", sub, pov.ids, label):
+            flag.diagnosis, flag.explained, flag.detail = diagnosis, True, detail
+            cmp.flags.append(flag)
+    flags = _region_flags(cmp, "shading", "pov", rest, pov.ids, label)
+    if not flags:
+        return
+    variants = {}
+    for term, opts in diagnose.term_variants(scene).items():
+        opts = dict(opts)
+        s = opts.pop("scene", scene)
+        variants[term] = render(
+            s, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn", **opts
+        ).colour
+    selective = diagnose.selective_terms(blinn, variants, ref.prim != -1)
+    for flag in flags:
+        diagnose.diagnose_shading(flag, blinn, pov.colour, variants, selective)
+        cmp.flags.append(flag)

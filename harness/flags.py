@@ -1,0 +1,155 @@
+"""Flags: connected regions where two renderers disagree, after discounting what is
+predicted.
+
+Predicted, per pixel, for a classification (ID map) comparison:
+
+- the one-pixel silhouette band: pixels with an 8-neighbour of another ID in the
+  reference's map (an edge may fall either side of a pixel centre);
+- the tessellation band of a mesh renderer: within ``ceil(d) + 1`` pixels of an edge
+  of a curved primitive whose tessellation deviates by ``d`` pixels (its sagitta);
+- the far band: a half-space seen beyond the reach of the finite slab standing in for
+  it (OpenSCAD's far clipping plane).
+
+What is left is grouped into regions (8-connected after closing gaps of two pixels, so
+speckles on a shared face make one region); each becomes a :class:`Flag`. A band may
+also hide a systematic error (a camera off by a pixel moves every edge), so the share
+of mismatching pixels inside the plain one-pixel band is checked against
+:data:`EDGE_BAND_RATE`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from scenes import Scene
+
+#: Largest share of the one-pixel edge band that may disagree before a systematic edge
+#: shift is flagged (clean renders measured at 0-3 %; a one-pixel camera shift gives >15 %).
+EDGE_BAND_RATE = 0.08
+#: Regions smaller than this many pixels are counted, not flagged, unless there are many.
+MIN_AREA = 3
+#: Scattered small mismatches are flagged together above this share of the image.
+SCATTER_RATE = 5e-4
+#: Colour difference (largest channel, linear) that counts as a shading disagreement.
+SHADING_THRESHOLD = 2 / 255
+CURVED = ("SPHERE", "CYLINDER", "CONE")
+
+
+@dataclass
+class Flag:
+    """One disagreement: what, where, between which primitives, and why."""
+
+    category: str  # "classification" or "shading"
+    renderer: str
+    kind: str  # "region", "edge-band" or "scattered"
+    area: int
+    box: tuple[int, int, int, int]  # x0, y0, x1, y1 inclusive
+    sides: list[dict[str, object]] = field(default_factory=list)
+    diagnosis: str = "unexplained"
+    explained: bool = False
+    detail: str = ""
+    mask: np.ndarray | None = field(default=None, repr=False)
+
+    def key(self) -> str:
+        """Identity for baseline comparison: renderer, category, diagnosis, main primitives."""
+        top = self.sides[0] if self.sides else {}
+        return f"{self.renderer}/{self.category}/{self.diagnosis}/{top.get('reference', '')}|{top.get('other', '')}"
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "category": self.category,
+            "renderer": self.renderer,
+            "kind": self.kind,
+            "area": self.area,
+            "box": list(self.box),
+            "sides": self.sides,
+            "diagnosis": self.diagnosis,
+            "explained": self.explained,
+            "detail": self.detail,
+            "key": self.key(),
+        }
+
+
+def edge_band(ids: np.ndarray) -> np.ndarray:
+    """Pixels with an 8-neighbour of another ID."""
+    p = np.pad(ids, 1, mode="edge")
+    h, w = ids.shape
+    band = np.zeros(ids.shape, bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dx or dy:
+                band |= p[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] != ids
+    return band
+
+
+def tessellation_band(
+    scene: Scene, ref_ids: np.ndarray, other_ids: np.ndarray, deviation_px: dict[int, float]
+) -> np.ndarray:
+    """Pixels near an edge of a tessellated curved primitive, ``ceil(d) + 1`` wide."""
+    out = np.zeros(ref_ids.shape, bool)
+    edges = edge_band(ref_ids)
+    for i, dev in deviation_px.items():
+        if scene.primitives[i].kind not in CURVED:
+            continue
+        near = edges & ((ref_ids == i) | (other_ids == i) | ndimage.binary_dilation(ref_ids == i))
+        if near.any():
+            out |= ndimage.binary_dilation(near, iterations=math.ceil(dev) + 1)
+    return out
+
+
+def far_band(ref_ids: np.ndarray, ref_depth: np.ndarray, slab_radius: dict[int, float]) -> np.ndarray:
+    """Pixels where the reference sees a half-space farther than its slab reaches."""
+    out = np.zeros(ref_ids.shape, bool)
+    for i, radius in slab_radius.items():
+        out |= (ref_ids == i) & (ref_depth > 0.98 * radius)
+    return ndimage.binary_dilation(out, iterations=1) if out.any() else out
+
+
+def regions(mask: np.ndarray) -> list[np.ndarray]:
+    """Connected regions of ``mask`` (gaps of up to two pixels closed), largest first."""
+    if not mask.any():
+        return []
+    labels, n = ndimage.label(ndimage.binary_dilation(mask, iterations=2), structure=np.ones((3, 3)))
+    out = [mask & (labels == k) for k in range(1, n + 1)]
+    return sorted((r for r in out if r.any()), key=lambda r: -int(r.sum()))
+
+
+def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    ys, xs = np.nonzero(mask)
+    return int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())
+
+
+SURFACES = {
+    "BOX": lambda s: f"box face a{s // 2 + 1}={s % 2}",
+    "CYLINDER": lambda s: ("cylinder side", "cylinder base", "cylinder top")[s] if s < 3 else "cylinder",
+    "CONE": lambda s: ("cone side", "cone base")[s] if s < 2 else "cone",
+}
+
+
+def describe(scene: Scene, prim: int, surface: int | None = None) -> str:
+    """``P6 (box face a2=0)``, ``P1 (sphere)``, ``background`` or ``a lamp``."""
+    if prim == -1:
+        return "background"
+    if prim == -2:
+        return "a lamp"
+    if not 0 <= prim < len(scene.primitives):
+        return f"unknown id {prim}"
+    p = scene.primitives[prim]
+    what = SURFACES.get(p.kind, lambda s: p.kind.lower())(surface) if surface is not None else p.kind.lower()
+    return f"{p.name} ({what})"
+
+
+def sides(scene: Scene, region: np.ndarray, ref_ids, ref_surface, other_ids, label: str, top: int = 3):
+    """The most common (reference surface, other renderer's primitive) pairs in a region."""
+    pairs: dict[tuple[int, int, int], int] = {}
+    for a, s, b in zip(ref_ids[region].tolist(), ref_surface[region].tolist(), other_ids[region].tolist(), strict=True):
+        pairs[(a, s if a >= 0 else 0, b)] = pairs.get((a, s if a >= 0 else 0, b), 0) + 1
+    ranked = sorted(pairs.items(), key=lambda kv: -kv[1])[:top]
+    return [
+        {"reference": describe(scene, a, s), "other": describe(scene, b), "renderer": label, "pixels": n}
+        for (a, s, b), n in ranked
+    ]
