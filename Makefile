@@ -3,7 +3,7 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-DEBIAN_PACKAGES := povray povray-includes openscad xvfb xauth pocl-opencl-icd ocl-icd-libopencl1 clinfo
+DEBIAN_PACKAGES := povray povray-includes openscad xvfb xauth pocl-opencl-icd ocl-icd-libopencl1 clinfo chromium
 JOBS ?= 2
 
 .PHONY: setup system venv test lint format report bench clean
@@ -38,3 +38,6 @@ clean:
 
 bench: setup
 	$(PY) benchmarks/render_speed.py
+
+report: setup
+	$(PY) -m harness report -o reports --jobs $(JOBS)

@@ -119,7 +119,7 @@ class OutsideRenders:
     """POV-Ray, mesh and OpenSCAD outputs of one scene, computed once (plain and nudged):
     they do not depend on the reference renderer, so a self-test reuses them."""
 
-    def __init__(self, scene: Scene, size, tol_px: float = 0.25, timeout: float = 300):
+    def __init__(self, scene: Scene, size, tol_px: float = 0.25, timeout: float | None = None):
         self.scene, self.size, self.tol_px, self.timeout = scene, size, tol_px, timeout
         self._cache: dict[tuple[str, float, bool], Output] = {}
 

@@ -38,10 +38,11 @@ class Output:
 
 
 def run_pov(
-    scene: Scene, size: tuple[int, int], nudge: float = 0.0, shaded: bool = True, timeout: float = 300
+    scene: Scene, size: tuple[int, int], nudge: float = 0.0, shaded: bool = True, timeout: float | None = None
 ) -> Output:
     """POV-Ray's ID pass (and its shaded render) of ``scene``."""
     out = Output("pov")
+    timeout = timeout or tools.DEFAULT_TIMEOUT
     t0 = time.perf_counter()
     try:
         run = tools.run_povray(pov.translate(scene, "id", size, nudge).text, size, scene.name, timeout=timeout)
@@ -78,12 +79,13 @@ def run_mesh(scene: Scene, size: tuple[int, int], tol_px: float = 0.25, nudge: f
 
 
 def run_scad(
-    scene: Scene, size: tuple[int, int], tol_px: float = 0.25, nudge: float = 0.0, timeout: float = 300
+    scene: Scene, size: tuple[int, int], tol_px: float = 0.25, nudge: float = 0.0, timeout: float | None = None
 ) -> Output:
     """OpenSCAD's preview of ``scene``, decoded to primitive indices."""
     from PIL import Image
 
     out = Output("scad")
+    timeout = timeout or tools.DEFAULT_TIMEOUT
     t0 = time.perf_counter()
     try:
         tr = scad.translate(scene, tol_px, size, nudge)

@@ -18,7 +18,8 @@ from scenes import images
 
 #: Debian packages that provide each tool.
 PACKAGES = {"povray": "povray", "openscad": "openscad", "xvfb-run": "xvfb (and xauth)"}
-DEFAULT_TIMEOUT = 300.0
+#: Seconds before a tool run is abandoned (``$CSGCHECK_TOOL_TIMEOUT`` overrides).
+DEFAULT_TIMEOUT = float(os.environ.get("CSGCHECK_TOOL_TIMEOUT", "300"))
 
 
 class ToolError(RuntimeError):
@@ -118,18 +119,27 @@ def run_povray(
     return ToolRun(img, wall, trace_seconds(proc.stderr), proc.stderr, cmd)
 
 
+def _version(tool: str, label: str, pattern: str) -> str:
+    try:
+        proc = subprocess.run(
+            [find(tool), "--version"], capture_output=True, text=True, timeout=min(10.0, DEFAULT_TIMEOUT)
+        )
+    except ToolMissingError:
+        return f"{label} missing"
+    except (subprocess.SubprocessError, OSError):
+        return f"{label} (did not answer --version)"
+    m = re.search(pattern, proc.stdout + proc.stderr)
+    return f"{label} {m.group(1)}" if m else f"{label} (unknown version)"
+
+
 def povray_version() -> str:
-    """``POV-Ray 3.7.0.10`` or similar."""
-    proc = subprocess.run([find("povray"), "--version"], capture_output=True, text=True, timeout=30)
-    m = re.search(r"POV-Ray\s+([0-9.]+\S*)", proc.stdout + proc.stderr)
-    return f"POV-Ray {m.group(1)}" if m else "POV-Ray (unknown version)"
+    """``POV-Ray 3.7.0.10`` or similar (``missing``, or a note when it does not answer)."""
+    return _version("povray", "POV-Ray", r"POV-Ray\s+([0-9.]+\S*)")
 
 
 def openscad_version() -> str:
     """``OpenSCAD 2021.01`` or similar."""
-    proc = subprocess.run([find("openscad"), "--version"], capture_output=True, text=True, timeout=30)
-    m = re.search(r"version\s+(\S+)", proc.stdout + proc.stderr)
-    return f"OpenSCAD {m.group(1)}" if m else "OpenSCAD (unknown version)"
+    return _version("openscad", "OpenSCAD", r"version\s+(\S+)")
 
 
 def run_openscad(

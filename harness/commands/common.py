@@ -28,3 +28,14 @@ def require(condition: bool, message: str) -> None:
     """Raise a UsageError (exit 2, one line) unless ``condition``."""
     if not condition:
         raise UsageError(message)
+
+
+def renderers_arg(text: str) -> list[str]:
+    """``ref,pov,scad,mesh`` (a subset; the reference is always included)."""
+    from ..renderers import RENDERERS
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in RENDERERS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown renderer '{bad[0]}', expected some of {','.join(RENDERERS)}")
+    return ["ref", *[n for n in names if n != "ref"]]

@@ -1,0 +1,61 @@
+"""``csgcheck compare SCENE``: render one scene every way, compare, flag and explain."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ..compare import compare
+from ..renderers import LABELS, RENDERERS
+from ..report import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
+from .common import load_scene, renderers_arg, size_arg
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    cmp = compare(scene, args.size, args.renderers, args.precision)
+    if args.out:
+        write_scene(cmp, Path(args.out))
+    if args.json:
+        print(json.dumps(cmp.to_json(), indent=2))
+    else:
+        print(f"{scene.name} at {cmp.size[0]}x{cmp.size[1]}: {cmp.status}")
+        for r, c in cmp.classification.items():
+            print(f"  {LABELS[r]:<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}")
+        if cmp.shading:
+            s = cmp.shading
+            print(f"  shading vs POV-Ray: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
+        for r, e in cmp.failures.items():
+            print(f"  {LABELS[r]} FAILED: {e.splitlines()[0]}")
+        for k, f in enumerate(cmp.flags, 1):
+            side = f.sides[0] if f.sides else {}
+            print(
+                f"  flag {k}: {f.category} vs {LABELS[f.renderer]}, {f.area} px at {f.box}: "
+                f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis}"
+                + ("" if f.explained else " (UNEXPLAINED)")
+            )
+        if args.out:
+            print(f"  pictures and page: {Path(args.out) / 'index.html'}")
+    if cmp.unexplained:
+        return EXIT_FAIL
+    return EXIT_RENDERER if cmp.failures else EXIT_OK
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "compare",
+        help="compare one scene across renderers",
+        description="Render SCENE with each renderer at one size, compare (SSIM, FLIP, ID agreement), flag the "
+        "disagreements and diagnose them. Exit 0 agree/explained, 1 unexplained, 2 usage, 3 a renderer failed.",
+        epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1",
+    )
+    p.add_argument("scene", metavar="SCENE")
+    p.add_argument("--size", type=size_arg)
+    p.add_argument(
+        "--renderers", type=renderers_arg, default=list(RENDERERS), help="comma-separated subset of ref,pov,scad,mesh"
+    )
+    p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64")
+    p.add_argument("--out", metavar="DIR", help="write the pictures, maps and a page there")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.set_defaults(run=run)

@@ -1,0 +1,281 @@
+"""The regression report: per scene pictures, difference maps and flags, an index over
+scenes, a JSON summary beside it, and the comparison with a stored baseline.
+
+Exit codes (like OpenImageIO's ``idiff``): 0 everything agrees or is explained, 1 an
+unexplained flag, a failed metamorphic check or a regression against the baseline, 2 a
+usage or scene error, 3 a renderer could not run (the report is still written).
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from scenes import images
+
+from .compare import Comparison
+from .renderers import LABELS
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+#: A metric counts as worse than the baseline beyond these margins.
+REGRESSION_MARGINS = {"agreement": 1e-3, "ssim": 5e-3, "flip": 5e-3}
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_RENDERER = 0, 1, 2, 3
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write a file through a temporary name in the same folder and rename it into place."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    if isinstance(data, str):
+        tmp.write_text(data, encoding="utf-8")
+    else:
+        tmp.write_bytes(data)
+    tmp.replace(path)
+
+
+def _env():
+    import jinja2
+
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=jinja2.select_autoescape(["html"])
+    )
+
+
+# ------------------------------------------------------------------ pictures
+def _palette(n: int) -> np.ndarray:
+    from translators.scad import LAMP_COLOUR, palette
+
+    return np.array([*(np.array(palette(max(n, 1))) / 0.8), LAMP_COLOUR, (0.0, 0.0, 0.0)])
+
+
+def id_picture(ids: np.ndarray, n: int) -> np.ndarray:
+    """False colours for an ID map (background black, lamps grey)."""
+    pal = _palette(n)
+    idx = np.where(ids >= 0, ids, np.where(ids == -2, len(pal) - 2, len(pal) - 1))
+    return pal[np.minimum(idx, len(pal) - 1)]
+
+
+def _outline(img: np.ndarray, flags, scale: int) -> np.ndarray:
+    """``img`` enlarged ``scale`` times with every flag's box drawn (red unexplained,
+    amber explained) and numbered."""
+    from PIL import Image, ImageDraw
+
+    big = Image.fromarray(images.quantize(img)).resize((img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST)
+    draw = ImageDraw.Draw(big)
+    for k, f in enumerate(flags, 1):
+        x0, y0, x1, y1 = f.box
+        colour = (255, 176, 0) if f.explained else (255, 40, 40)
+        draw.rectangle([x0 * scale - 1, y0 * scale - 1, (x1 + 1) * scale, (y1 + 1) * scale], outline=colour, width=2)
+        draw.text((x0 * scale + 2, y0 * scale + 1), str(k), fill=colour)
+    return np.asarray(big)
+
+
+def _heat(values: np.ndarray, top: float) -> np.ndarray:
+    """0 black to ``top`` white through red and yellow."""
+    v = np.clip(values / top, 0, 1)[..., None]
+    return np.concatenate([np.clip(3 * v, 0, 1), np.clip(3 * v - 1, 0, 1), np.clip(3 * v - 2, 0, 1)], axis=2)
+
+
+def _id_diff(cmp: Comparison, name: str) -> np.ndarray:
+    """Agreeing pixels dark grey, predicted mismatches blue, flagged mismatches red/amber."""
+    c = cmp.classification[name]
+    out = np.full(c.mismatch.shape + (3,), 0.12)
+    out[c.mismatch & c.predicted] = (0.3, 0.5, 1.0)
+    for f in cmp.flags:
+        if f.renderer == name and f.category == "classification" and f.mask is not None:
+            out[f.mask] = (1.0, 0.7, 0.0) if f.explained else (1.0, 0.15, 0.15)
+    return out
+
+
+@dataclass
+class Picture:
+    file: str
+    caption: str
+    width: int
+
+
+def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, object]:
+    """The scene's pictures and page; returns the scene's JSON summary."""
+    folder.mkdir(parents=True, exist_ok=True)
+    n = len(cmp.scene.primitives)
+    scale = 2 if cmp.size[0] <= 480 else 1
+    w = min(480, cmp.size[0] * scale)  # shown at up to 480 px wide: two or three a row
+    pics: list[Picture] = []
+
+    def save(name: str, img: np.ndarray, caption: str, outline: bool = False) -> None:
+        data = _outline(img, [f for f in cmp.flags if f.mask is not None], scale) if outline else None
+        if data is None:
+            from PIL import Image
+
+            data = np.asarray(
+                Image.fromarray(images.quantize(img)).resize(
+                    (img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST
+                )
+            )
+        images.write(folder / f"{name}.png", data.astype(np.uint8))
+        pics.append(Picture(f"{name}.png", caption, w))
+
+    ref = cmp.ref
+    # the index page's thumbnail: the plain reference picture
+    images.write(folder / "ref.png", images.quantize(ref.colour))
+    save("ref_flags", ref.colour, "Reference renderer (thesis specular), flagged regions outlined and numbered", True)
+    save("ref_ids", id_picture(ref.prim, n), "Reference: visible primitive per pixel")
+    for name in ("pov", "mesh", "scad"):
+        out = cmp.outputs.get(name)
+        if out is None or not out.ok:
+            continue
+        if name == "pov" and out.colour is not None:
+            save("pov", out.colour, "POV-Ray, shaded (linear 16-bit)")
+        if name == "scad" and out.colour is not None:
+            save("scad", out.colour, "OpenSCAD preview (colours name primitives)")
+        if out.ids is not None:
+            save(f"{name}_ids", id_picture(out.ids, n), f"{LABELS[name]}: visible primitive per pixel")
+        if name in cmp.classification:
+            save(
+                f"{name}_iddiff",
+                _id_diff(cmp, name),
+                f"ID disagreement with {LABELS[name]}: blue predicted, red flagged, amber explained",
+            )
+    if cmp.shading is not None:
+        save(
+            "absdiff", _heat(cmp.shading.diff_map, 0.1), "|reference − POV-Ray| (largest channel; white = 0.1 or more)"
+        )
+        save("ssim", _heat(1 - cmp.shading.ssim_map, 0.5), "1 − SSIM map (white = 0.5 or more)")
+        save("flip", _heat(cmp.shading.flip_map, 1.0), "FLIP error map")
+    summary = cmp.to_json()
+    summary["metamorphic"] = [m.to_json() for m in metamorphic] if metamorphic is not None else None
+    page = (
+        _env()
+        .get_template("scene.html")
+        .render(
+            name=cmp.scene.name,
+            size=cmp.size,
+            precision=cmp.precision,
+            status=cmp.status,
+            status_class=_status_class(cmp.status),
+            failures=cmp.failures,
+            labels=LABELS,
+            pictures=pics,
+            flags=[f.to_json() for f in cmp.flags],
+            classification=cmp.classification,
+            shading=summary["shading"],
+            timings=cmp.timings,
+            metamorphic=summary["metamorphic"],
+        )
+    )
+    write_atomic(folder / "index.html", page)
+    write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
+    return summary
+
+
+def _status_class(status: str) -> str:
+    return {"agree": "agree", "explained": "explained"}.get(status, "unexplained")
+
+
+# ------------------------------------------------------------------ baseline
+def regressions(current: dict[str, object], baseline: dict[str, object]) -> list[str]:
+    """What got worse since the baseline: metrics beyond their margins, new flags, new failures."""
+    out = []
+    base_scenes = {s["scene"]: s for s in baseline.get("scenes", [])}
+    for s in current["scenes"]:
+        b = base_scenes.get(s["scene"])
+        if b is None:
+            continue
+        name = s["scene"]
+        for r, c in s["classification"].items():
+            old = b.get("classification", {}).get(r)
+            if old and c["agreement"] < old["agreement"] - REGRESSION_MARGINS["agreement"]:
+                out.append(
+                    f"{name}: ID agreement with {LABELS[r]} fell from {old['agreement']:.4f} to {c['agreement']:.4f}"
+                )
+        if s.get("shading") and b.get("shading"):
+            if s["shading"]["ssim"] < b["shading"]["ssim"] - REGRESSION_MARGINS["ssim"]:
+                out.append(f"{name}: SSIM fell from {b['shading']['ssim']:.4f} to {s['shading']['ssim']:.4f}")
+            if s["shading"]["flip"] > b["shading"]["flip"] + REGRESSION_MARGINS["flip"]:
+                out.append(f"{name}: FLIP rose from {b['shading']['flip']:.4f} to {s['shading']['flip']:.4f}")
+        old_keys = {f["key"] for f in b.get("flags", [])}
+        for f in s["flags"]:
+            if f["key"] not in old_keys:
+                out.append(f"{name}: new flag {f['key']} ({f['area']} pixels, {f['diagnosis']})")
+        for r in s["failures"]:
+            if r not in b.get("failures", {}):
+                out.append(f"{name}: {LABELS[r]} failed ({s['failures'][r].splitlines()[0]})")
+    return out
+
+
+# ------------------------------------------------------------------ the whole report
+@dataclass
+class ReportResult:
+    exit_code: int
+    summary: dict[str, object]
+    index: Path
+    regressions: list[str] = field(default_factory=list)
+
+
+def exit_code(scene_summaries: list[dict[str, object]], regress: list[str]) -> int:
+    """0, 1 or 3 as in the module docstring."""
+    bad = any(s["status"] == "unexplained" for s in scene_summaries)
+    bad |= any(m and not all(x["ok"] for x in m) for m in (s.get("metamorphic") for s in scene_summaries))
+    if bad or regress:
+        return EXIT_FAIL
+    if any(s["failures"] for s in scene_summaries):
+        return EXIT_RENDERER
+    return EXIT_OK
+
+
+def write_index(
+    folder: Path, scene_summaries: list[dict[str, object]], info: dict[str, str], baseline=None
+) -> ReportResult:
+    """The index page and ``summary.json``, with the baseline comparison."""
+    summary = {"generated": info["generated"], "tools": info["tools"], "scenes": scene_summaries}
+    regress = regressions(summary, baseline) if baseline else []
+    code = exit_code(scene_summaries, regress)
+    summary["regressions"] = regress
+    summary["exit_code"] = code
+    rows = []
+    for s in scene_summaries:
+        flags = s["flags"]
+        meta = s.get("metamorphic")
+        rows.append(
+            {
+                "name": s["scene"],
+                "status": s["status"],
+                "status_class": _status_class(s["status"]),
+                "agreement": {r: f"{100 * c['agreement']:.3f} %" for r, c in s["classification"].items()},
+                "ssim": f"{s['shading']['ssim']:.4f}" if s.get("shading") else "—",
+                "flip": f"{s['shading']['flip']:.4f}" if s.get("shading") else "—",
+                "explained": sum(1 for f in flags if f["explained"]),
+                "unexplained": sum(1 for f in flags if not f["explained"]),
+                "metamorphic": "—" if meta is None else ("all agree" if all(m["ok"] for m in meta) else "differs"),
+                "metamorphic_class": "" if meta is None else ("agree" if all(m["ok"] for m in meta) else "unexplained"),
+                "seconds": f"{s['timings'].get('total', 0):.1f}",
+            }
+        )
+    overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed"}[code]
+    page = (
+        _env()
+        .get_template("index.html")
+        .render(
+            generated=info["generated"],
+            tools=info["tools"],
+            precision=info["precision"],
+            device=info["device"],
+            scenes=rows,
+            regressions=regress,
+            overall=overall,
+            overall_class="agree" if code == EXIT_OK else "unexplained",
+            exit_code=code,
+        )
+    )
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomic(folder / "index.html", page)
+    write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
+    return ReportResult(code, summary, folder / "index.html", regress)
+
+
+def now() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")

@@ -1,0 +1,243 @@
+"""The harness: clean renders have no unexplained flag, the thesis scenes' coincident faces
+are diagnosed, every planted fault is caught in the right category, and the report is
+written, viewable and honest about failing tools and regressions."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import scenes
+from harness import metamorphic
+from harness.cli import main
+from harness.compare import OutsideRenders, compare
+from reference_renderer.program import SELF_TEST_FAULTS
+
+SIZE = (320, 200)
+CLASSIFICATION_FAULTS = {
+    "swap-union-intersection",
+    "camera-shift",
+    "cone-apex-base-swap",
+    "box-v2-v3-swap",
+    "csg-tolerance-zero",
+}
+
+
+@pytest.fixture(scope="module")
+def outside():
+    return {n: OutsideRenders(scenes.load(n), SIZE) for n in scenes.bundled()}
+
+
+@pytest.fixture(scope="module")
+def clean(outside):
+    return {n: compare(scenes.load(n), SIZE, outside=outside[n]) for n in scenes.bundled()}
+
+
+def test_there_are_twelve_planted_faults():
+    assert len(SELF_TEST_FAULTS) == 12
+
+
+@pytest.mark.parametrize("name", scenes.bundled())
+def test_clean_renderer_has_no_unexplained_flag(clean, name):
+    cmp = clean[name]
+    assert not cmp.failures
+    assert [f.to_json() for f in cmp.unexplained] == []
+    assert cmp.status in ("agree", "explained")
+
+
+def test_scene1_p6_in_p9_is_flagged_as_coincident_surfaces(clean):
+    flags = [f for f in clean["goruntu1"].flags if f.category == "classification" and f.renderer == "pov"]
+    assert flags and all(f.diagnosis == "coincident surfaces" and f.explained for f in flags)
+    assert "P6 and P9 coincide" in flags[0].detail
+    assert any("P6" in s["reference"] or "P6" in s["other"] for s in flags[0].sides)
+
+
+def test_scene3_shared_faces_are_flagged_as_coincident_surfaces(clean):
+    flags = [f for f in clean["goruntu3"].flags if f.category == "classification"]
+    assert flags and all(f.diagnosis == "coincident surfaces" for f in flags)
+    pairs = " ".join(f.detail for f in flags)
+    for box in ("P1", "P4", "P5"):  # each shares y = -70 and y = 230 with the block P3
+        assert re.search(rf"\b(P3 and {box}|{box} and P3)\b", pairs), box
+
+
+def test_scenes_without_coincident_faces_have_no_classification_flag(clean):
+    for name in ("goruntu2", "features"):
+        assert [f for f in clean[name].flags if f.category == "classification"] == []
+
+
+def test_specular_cut_is_the_explained_shading_flag(clean):
+    for name in ("goruntu1", "goruntu2", "goruntu3"):
+        shading = [f for f in clean[name].flags if f.category == "shading"]
+        assert any(f.diagnosis == "specular cut" for f in shading)
+
+
+@pytest.mark.parametrize("fault", SELF_TEST_FAULTS)
+def test_planted_fault_is_flagged_in_its_category(outside, fault):
+    expected = "classification" if fault in CLASSIFICATION_FAULTS else "shading"
+    caught = set()
+    for name in scenes.bundled():
+        cmp = compare(scenes.load(name), SIZE, faults=[fault], outside=outside[name])
+        caught |= {f.category for f in cmp.unexplained}
+    assert expected in caught, (fault, caught)
+
+
+def test_metamorphic_checks_pass_and_have_teeth():
+    s = scenes.load("goruntu2")
+    results = metamorphic.check(s, (160, 100))
+    assert {r.name for r in results} == set(metamorphic.TRANSFORMS)
+    assert all(r.ok for r in results), metamorphic.describe(results)
+    # moving the scene without its eye is not an invariant: it must be caught
+    moved = metamorphic.move(s).scene
+    import dataclasses
+
+    broken = metamorphic.Transformed(dataclasses.replace(moved, observer=s.observer), list(range(len(s.primitives))))
+    saved = dict(metamorphic.TRANSFORMS)
+    try:
+        metamorphic.TRANSFORMS.clear()
+        metamorphic.TRANSFORMS["broken"] = lambda _: broken
+        (bad,) = metamorphic.check(s, (160, 100))
+    finally:
+        metamorphic.TRANSFORMS.clear()
+        metamorphic.TRANSFORMS.update(saved)
+    assert not bad.ok and bad.outside_band > 1000
+
+
+def test_metamorphic_command(capsys):
+    assert main(["metamorphic", "goruntu2", "--size", "160x100"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("agrees") == len(metamorphic.TRANSFORMS)
+
+
+def test_compare_command(tmp_path, capsys):
+    assert main(["compare", "goruntu1", "--out", str(tmp_path / "g1"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "explained"
+    assert {"pov", "mesh", "scad"} == set(data["classification"])
+    assert any(f["diagnosis"] == "coincident surfaces" for f in data["flags"])
+    assert (tmp_path / "g1" / "index.html").is_file() and (tmp_path / "g1" / "pov_iddiff.png").is_file()
+    assert main(["compare", "goruntu2", "--renderers", "ref,mesh"]) == 0
+    assert "ID agreement" in capsys.readouterr().out
+    assert main(["compare", "goruntu2", "--renderers", "ref,nope"]) == 2
+
+
+def _report(args, env=None, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "harness", "report", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, **(env or {})},
+        cwd=cwd,
+    )
+
+
+def _chromium(url: str, *args: str) -> subprocess.CompletedProcess:
+    exe = shutil.which("chromium")
+    assert exe, "Debian package chromium is needed (make setup installs it)"
+    flags = [
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--hide-scrollbars",
+        "--window-size=1300,1800",
+        "--virtual-time-budget=5000",
+    ]
+    return subprocess.run([exe, *flags, *args, url], capture_output=True, text=True, timeout=120)
+
+
+def test_report_opens_in_chromium_with_every_image(tmp_path):
+    out = tmp_path / "rep"
+    proc = _report(["goruntu1", "goruntu2", "-o", str(out), "--jobs", "2"])
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [s["scene"] for s in summary["scenes"]] == ["goruntu1", "goruntu2"] and summary["exit_code"] == 0
+    for page in (out / "index.html", out / "goruntu1" / "index.html"):
+        prof = tmp_path / f"profile-{page.parent.name}"
+        dom = _chromium(page.as_uri(), f"--user-data-dir={prof}", "--dump-dom").stdout
+        n = int(re.search(r'data-images="(\d+)"', dom).group(1))
+        assert n >= 2 and 'data-broken-images="0"' in dom, page
+        shot = tmp_path / f"{page.parent.name}.png"
+        _chromium(page.as_uri(), f"--user-data-dir={prof}", f"--screenshot={shot}")
+        img = np.asarray(Image.open(shot).convert("RGB"))
+        assert img.shape[0] > 500 and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+    page = (out / "goruntu1" / "index.html").read_text()
+    assert "coincident surfaces" in page and "specular cut" in page
+
+
+def test_baseline_regressions_fail_the_run(tmp_path):
+    out, base = tmp_path / "rep", tmp_path / "baseline.json"
+    args = ["goruntu2", "-o", str(out), "--size", "160x100", "--renderers", "ref,pov,mesh"]
+    assert _report([*args, "--baseline", str(base), "--update-baseline"]).returncode == 0
+    assert _report([*args, "--baseline", str(base)]).returncode == 0
+    data = json.loads(base.read_text())
+    data["scenes"][0]["classification"]["mesh"]["agreement"] = 1.0 + 0.01  # pretend it used to be better
+    data["scenes"][0]["flags"] = []  # and had no flags
+    base.write_text(json.dumps(data))
+    proc = _report([*args, "--baseline", str(base)])
+    assert proc.returncode == 1
+    assert "ID agreement with mesh" in proc.stdout and "new flag pov/shading/specular cut" in proc.stdout
+    assert "Regressions against the baseline" in (out / "index.html").read_text()
+    assert _report([*args, "--baseline", str(tmp_path / "missing.json")]).returncode == 2
+
+
+@pytest.mark.parametrize("failure", ["missing", "crashing", "hanging", "blank"])
+def test_failing_tools_still_yield_the_report(tmp_path, failure):
+    fake = tmp_path / "tool.sh"
+    body = {
+        "missing": None,
+        "crashing": "#!/bin/sh\necho 'Segmentation fault' >&2\nexit 139\n",
+        "hanging": "#!/bin/sh\nsleep 60\n",
+        "blank": None,
+    }[failure]
+    env = {"CSGCHECK_TOOL_TIMEOUT": "3"}
+    if failure == "missing":
+        env["CSGCHECK_POVRAY"] = str(tmp_path / "no-povray")
+    elif failure == "blank":
+        # an OpenSCAD that "succeeds" with a one-colour picture
+        blank = tmp_path / "blank.png"
+        Image.new("RGB", (160, 100), (255, 255, 229)).save(blank)
+        fake.write_text(f'#!/bin/sh\nout="$2"\ncp {blank} "$out"\nexit 0\n')
+        fake.chmod(0o755)
+        env["CSGCHECK_OPENSCAD"] = str(fake)
+    else:
+        fake.write_text(body)
+        fake.chmod(0o755)
+        env["CSGCHECK_POVRAY"] = str(fake)
+    out = tmp_path / "rep"
+    proc = _report(["goruntu2", "-o", str(out), "--size", "160x100"], env=env)
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    (scene,) = summary["scenes"]
+    tool = "scad" if failure == "blank" else "pov"
+    assert tool in scene["failures"]
+    want = {
+        "missing": "Debian package povray",
+        "crashing": "exit code 139",
+        "hanging": "timed out",
+        "blank": "blank image",
+    }
+    assert want[failure] in scene["failures"][tool]
+    assert "Renderers that failed" in (out / "goruntu2" / "index.html").read_text()
+    assert "mesh" in scene["classification"]  # the others still ran
+
+
+def test_bad_scene_is_a_usage_error_and_writes_nothing(tmp_path):
+    out = tmp_path / "rep"
+    bad = Path(__file__).parent / "malformed" / "negative_radius.rt"
+    proc = _report([str(bad), "-o", str(out)])
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "RADIUS: found '-90'" in proc.stderr and not out.exists()
