@@ -38,6 +38,7 @@ clean:
 
 bench: setup
 	$(PY) benchmarks/render_speed.py
+	$(PY) benchmarks/bench.py
 
 report: setup
 	$(PY) -m harness report -o reports --jobs $(JOBS)

@@ -256,6 +256,10 @@ def write_index(
             }
         )
     overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed"}[code]
+    studies = [
+        {"href": f"{p.parent.name}/index.html", "name": p.parent.name}
+        for p in sorted(folder.glob("tradeoff-*/index.html")) + sorted(folder.glob("stress-*/index.html"))
+    ]
     page = (
         _env()
         .get_template("index.html")
@@ -269,6 +273,7 @@ def write_index(
             overall=overall,
             overall_class="agree" if code == EXIT_OK else "unexplained",
             exit_code=code,
+            studies=studies,
         )
     )
     folder.mkdir(parents=True, exist_ok=True)

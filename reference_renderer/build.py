@@ -22,6 +22,10 @@ INSTALL_HINT = (
 )
 
 
+#: Extra OpenCL build options for experiments (``$CSGCHECK_CL_OPTIONS``); part of the cache key.
+EXTRA_OPTIONS = os.environ.get("CSGCHECK_CL_OPTIONS", "").split()
+
+
 class OpenCLUnavailableError(RuntimeError):
     """No usable OpenCL platform or device; the message says what to install."""
 
@@ -108,8 +112,9 @@ def build(device: Device, src: str) -> tuple[object, bool]:
     """The built program for ``src`` and whether it came from a cache (memory or disk)."""
     import pyopencl as cl
 
+    options = ["-cl-std=CL1.2", *EXTRA_OPTIONS]
     digest = hashlib.sha256(
-        (device.device.name + "\0" + device.device.platform.version + "\0" + src).encode()
+        "\0".join([device.device.name, device.device.platform.version, " ".join(options), src]).encode()
     ).hexdigest()
     mem_key = (str(id(device.context)), digest)
     with _lock:
@@ -125,11 +130,13 @@ def build(device: Device, src: str) -> tuple[object, bool]:
             program = None
     if program is None:
         try:
-            program = cl.Program(device.context, src).build(options=["-cl-std=CL1.2"])
+            program = cl.Program(device.context, src).build(options=options)
         except cl.Error as exc:
             saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
             saved.write_text(src)
-            raise BuildError(f"kernel build failed (options -cl-std=CL1.2, source saved as {saved}):\n{exc}") from None
+            raise BuildError(
+                f"kernel build failed (options {' '.join(options)}, source saved as {saved}):\n{exc}"
+            ) from None
         _store(path, program.get_info(cl.program_info.BINARIES)[0])
     with _lock:
         _programs[mem_key] = program

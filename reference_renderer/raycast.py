@@ -71,9 +71,14 @@ def _check(precision: str, samples: int, specular: str) -> None:
         raise ValueError(f"samples {samples}, expected 1 to {MAX_SAMPLES}")
 
 
-def kernel_source(packed: program.Packed) -> str:
-    """The specialised OpenCL source for a packed scene."""
-    return build.source(packed.defines, program.kernel_files(packed.defines))
+def kernel_source(packed: program.Packed, extra_files: tuple[str, ...] = ()) -> str:
+    """The specialised OpenCL source for a packed scene: the kernel files it needs, with the
+    scene's generated tracer after csg.cl (``extra_files``: test kernels appended)."""
+    files = program.kernel_files(packed.defines)
+    cut = files.index("csg.cl") + 1
+    head = build.source(packed.defines, files[:cut])
+    tail = build.source({}, [*files[cut:], *extra_files])
+    return head + packed.scene_code + tail
 
 
 def render(
@@ -87,6 +92,7 @@ def render(
     faults: Iterable[str] = (),
     progress: Callable[[int, int], None] | None = None,
     terms_off: Iterable[str] = (),
+    aovs: bool = True,
 ) -> RenderResult:
     """Render ``scene`` with the thesis algorithm on OpenCL.
 
@@ -113,6 +119,9 @@ def render(
     terms_off : iterable of str
         Shading terms left out (:data:`program.TERMS`: "shadows", "ambient"), for the
         harness's attribution of a disagreement to a term.
+    aovs : bool
+        Write the AOVs (default); without them only the colour is written (``prim`` is
+        then all -1 and the other AOVs zero), as a picture-only renderer would.
 
     Returns
     -------
@@ -123,13 +132,13 @@ def render(
     _check(precision, samples, specular)
     dev = build.get_device(device)
     packed = program.pack(
-        scene, size, precision, samples, specular, relative_tolerance, frozenset(faults), frozenset(terms_off)
+        scene, size, precision, samples, specular, relative_tolerance, frozenset(faults), frozenset(terms_off), aovs
     )
     t_build = time.perf_counter()
     prog, cached = build.build(dev, kernel_source(packed))
     build_seconds = time.perf_counter() - t_build
     t0 = time.perf_counter()
-    out = _run(cl, dev, prog, packed, progress)
+    out = _run(cl, dev, prog, packed, progress, aovs)
     seconds = time.perf_counter() - t0
     return RenderResult(
         *out,
@@ -144,7 +153,7 @@ def render(
     )
 
 
-def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple[np.ndarray, ...]:
+def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bool = True) -> tuple[np.ndarray, ...]:
     """Launch the kernel over the window in bands of rows; it writes straight into the
     full-image host arrays (USE_HOST_PTR: no copies on a CPU device)."""
     ctx, queue = dev.context, dev.queue
@@ -158,7 +167,7 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple
     inputs = [
         buf(packed.params),
         buf(packed.program),
-        np.int32(len(packed.program)),
+        np.int32(packed.program_length),
         buf(packed.kinds),
         buf(packed.offsets),
         buf(packed.data),
@@ -169,12 +178,13 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple
         buf(packed.lamps.reshape(-1)),
         np.int32(packed.n_lamps),
     ]
+    aov_shape = (h, w) if aovs else (1, 1)
     full = (
         np.zeros((h, w, 3), np.float32),
-        np.full((h, w), -1, np.int32),
-        np.zeros((h, w), np.int32),
-        np.zeros((h, w), np.float32),
-        np.zeros((h, w, 3), np.float32),
+        np.full(aov_shape, -1, np.int32),
+        np.zeros(aov_shape, np.int32),
+        np.zeros(aov_shape, np.float32),
+        np.zeros((*aov_shape, 3), np.float32),
     )
     outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=a) for a in full]
     kernel = cl.Kernel(prog, "render")
@@ -190,4 +200,12 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress) -> tuple
     for b, a in zip(outs, full):  # make the host copies current (a no-op on PoCL's CPU device)
         cl.enqueue_map_buffer(queue, b, cl.map_flags.READ, 0, a.shape, a.dtype)[0].base.release()
     queue.finish()
+    if not aovs:
+        full = (
+            full[0],
+            np.full((h, w), -1, np.int32),
+            np.zeros((h, w), np.int32),
+            np.zeros((h, w), np.float32),
+            np.zeros((h, w, 3), np.float32),
+        )
     return full

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
-from reference_renderer import build, program
+from reference_renderer import build, program, raycast
 from scenes import Scene
 
 PAIR_SPANS = 8
@@ -76,8 +76,9 @@ def root_spans(
 ):
     """The span list of the scene's first top-level solid along each ray (t0, c0, t1, c1)."""
     packed = program.pack(scene, precision=precision, relative_tolerance=relative_tolerance)
-    defines = dict(packed.defines, PAIR_SPANS=str(PAIR_SPANS))
-    dev, prog = _program(defines, program.kernel_files(packed.defines) + ["debug.cl"])
+    packed.defines["PAIR_SPANS"] = str(PAIR_SPANS)
+    dev = build.get_device()
+    prog, _ = build.build(dev, raycast.kernel_source(packed, ("debug.cl",)))
     dt = _dtype(precision)
     rays = np.concatenate([origins, directions], axis=1).astype(dt)
     n = len(rays)
@@ -93,7 +94,7 @@ def root_spans(
     outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
     kern = cl.Kernel(prog, "root_spans")
     inputs = [buf(x) for x in (packed.params, packed.program)]  # kept alive until finish()
-    inputs += [np.int32(len(packed.program))]
+    inputs += [np.int32(packed.program_length)]
     inputs += [buf(x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1), rays.reshape(-1))]
     kern.set_args(*inputs, dt(tmin), *outs)
     cl.enqueue_nd_range_kernel(q, kern, (n,), None)

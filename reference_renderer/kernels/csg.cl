@@ -198,68 +198,57 @@ inline int hits_bounds(__global const real *bb, real3 o, real3 d, real lo, real 
 #define MODE_ANY 1
 #define MODE_SPANS 2 /* tests: stop at the first top-level solid, leave its list on the stack */
 
-/* Run the CSG program along the ray. MODE_NEAREST: the first span end beyond tmin and
- * before *best over every top-level solid goes into *best, *best_code. MODE_ANY:
- * returns 1 as soon as a top-level solid has a span overlapping (tmin, *best). */
-inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
-                       real *best, int *best_code, int mode) {
-    st->depth = 0;
-    st->start[0] = 0;
-    int pc = 0;
-    while (pc < g->prog_len) {
-        int4 ins = g->prog[pc];
-        int top = st->start[st->depth];
-        switch (ins.x) {
-        case OP_LEAF: {
-            real t0, t1; int c0, c1;
-            int n = leaf_span(g, ins.y, o, d, &t0, &t1, &c0, &c1);
-            if (n) { st->t0[top] = t0; st->t1[top] = t1; st->c0[top] = c0; st->c1[top] = c1; }
-            st->start[++st->depth] = top + n;
-            ++pc;
-            break;
-        }
-        case OP_BEGIN: {
-            int skip = ins.w && st->depth > 0 && st->start[st->depth - 1] == top;
-            if (skip || !hits_bounds(g->bounds + 6 * ins.y, o, d, tmin, *best)) {
-                st->start[++st->depth] = top; /* empty list */
-                pc = ins.z;
-            } else {
-                ++pc;
-            }
-            break;
-        }
-        case OP_ROOT: {
-            int first = st->start[st->depth - 1];
-            if (mode == MODE_SPANS) return top - first;
-            for (int k = first; k < top; ++k) {
-                if (mode == MODE_ANY) {
-                    if (st->t1[k] > tmin && st->t0[k] < *best) return 1;
-                    continue;
-                }
-                real t = st->t0[k];
-                int c = st->c0[k];
-                if (!(t > tmin)) { t = st->t1[k]; c = st->c1[k]; } /* the ray starts inside */
-                if (t > tmin && t < *best && c != NO_SURFACE) { *best = t; *best_code = c; break; }
-                if (t > tmin) break;
-            }
-            st->depth = 0;
-            ++pc;
-            break;
-        }
-        default: { /* UNION, INTER, DIFF */
-            int a = st->start[st->depth - 2], b = st->start[st->depth - 1];
-            int n = combine(st, ins.x, a, b - a, b, top - b, top, g->tol);
-            for (int k = 0; k < n; ++k) {
-                st->t0[a + k] = st->t0[top + k]; st->t1[a + k] = st->t1[top + k];
-                st->c0[a + k] = st->c0[top + k]; st->c1[a + k] = st->c1[top + k];
-            }
-            --st->depth;
-            st->start[st->depth] = a + n;
-            ++pc;
-            break;
-        }
-        }
+/* Stack operations shared by the interpreter below and the scene's generated code. */
+inline void push_span(SpanStack *st, int hit, real t0, real t1, int c0, int c1) {
+    int top = st->start[st->depth];
+    if (hit) { st->t0[top] = t0; st->t1[top] = t1; st->c0[top] = c0; st->c1[top] = c1; }
+    st->start[++st->depth] = top + (hit ? 1 : 0);
+}
+
+inline void push_empty(SpanStack *st) { st->start[st->depth + 1] = st->start[st->depth]; ++st->depth; }
+
+inline int top_empty(const SpanStack *st) {
+    return st->depth > 0 && st->start[st->depth - 1] == st->start[st->depth];
+}
+
+/* Pop B and A, push A op B (Table 5.1). */
+inline void combine_top(SpanStack *st, int op, real tol) {
+    int top = st->start[st->depth];
+    int a = st->start[st->depth - 2], b = st->start[st->depth - 1];
+    int n = combine(st, op, a, b - a, b, top - b, top, tol);
+    for (int k = 0; k < n; ++k) {
+        st->t0[a + k] = st->t0[top + k]; st->t1[a + k] = st->t1[top + k];
+        st->c0[a + k] = st->c0[top + k]; st->c1[a + k] = st->c1[top + k];
     }
+    --st->depth;
+    st->start[st->depth] = a + n;
+}
+
+/* One span of a top-level solid: MODE_ANY: does it overlap (tmin, *best)? MODE_NEAREST:
+ * is its first end beyond tmin nearer than *best (then it is recorded)? Returns 1 for a
+ * MODE_ANY overlap, 2 when the search of this solid's spans can stop, 0 to go on. */
+inline int root_span(real t0, real t1, int c0, int c1, real tmin, real *best, int *best_code, int mode) {
+    if (mode == MODE_ANY) return (t1 > tmin && t0 < *best) ? 1 : 0;
+    real t = t0;
+    int c = c0;
+    if (!(t > tmin)) { t = t1; c = c1; } /* the ray starts inside */
+    if (t > tmin && t < *best && c != NO_SURFACE) { *best = t; *best_code = c; return 2; }
+    return (t > tmin) ? 2 : 0;
+}
+
+/* The list on top is a top-level solid: check its spans and pop it; 1 for a MODE_ANY hit. */
+inline int root_done(SpanStack *st, real tmin, real *best, int *best_code, int mode) {
+    int first = st->start[st->depth - 1], top = st->start[st->depth];
+    for (int k = first; k < top; ++k) {
+        int r = root_span(st->t0[k], st->t1[k], st->c0[k], st->c1[k], tmin, best, best_code, mode);
+        if (r == 1) return 1;
+        if (r == 2) break;
+    }
+    st->depth = 0;
+    return 0;
+}
+
+inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *best, int *best_code, int mode) {
 #ifdef HAS_POLYGON
     for (int k = 0; k < g->n_polys; ++k) {
         int prim = g->polys[k];
@@ -272,4 +261,46 @@ inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real 
     }
 #endif
     return 0;
+}
+
+/* Run the CSG program along the ray (the interpreter: the tests' kernels use it; renders
+ * use the scene's generated straight-line version, trace_scene). MODE_NEAREST: the first
+ * span end beyond tmin and before *best over every top-level solid goes into *best,
+ * *best_code. MODE_ANY: returns 1 as soon as a top-level solid has a span overlapping
+ * (tmin, *best). */
+inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
+                       real *best, int *best_code, int mode) {
+    st->depth = 0;
+    st->start[0] = 0;
+    int pc = 0;
+    while (pc < g->prog_len) {
+        int4 ins = g->prog[pc];
+        switch (ins.x) {
+        case OP_LEAF: {
+            real t0, t1; int c0, c1;
+            int hit = leaf_span(g, ins.y, o, d, &t0, &t1, &c0, &c1);
+            push_span(st, hit, t0, t1, c0, c1);
+            ++pc;
+            break;
+        }
+        case OP_BEGIN:
+            if ((ins.w && top_empty(st)) || !hits_bounds(g->bounds + 6 * ins.y, o, d, tmin, *best)) {
+                push_empty(st);
+                pc = ins.z;
+            } else {
+                ++pc;
+            }
+            break;
+        case OP_ROOT:
+            if (mode == MODE_SPANS) return st->start[st->depth] - st->start[st->depth - 1];
+            if (root_done(st, tmin, best, best_code, mode)) return 1;
+            ++pc;
+            break;
+        default: /* UNION, INTER, DIFF */
+            combine_top(st, ins.x, g->tol);
+            ++pc;
+            break;
+        }
+    }
+    return polygons_hit(g, o, d, tmin, best, best_code, mode);
 }

@@ -16,7 +16,7 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
     Hit h;
     h.t = BIG;
     h.code = NO_SURFACE;
-    run_program(g, st, o, d, R(0.0), &h.t, &h.code, MODE_NEAREST);
+    trace_scene(g, st, o, d, R(0.0), &h.t, &h.code, MODE_NEAREST);
 #ifdef HAS_LAMPS
     /* lamps are spheres in the scene, visible to every traced ray (thesis 3) */
     for (int k = 0; k < li->n_lamps; ++k) {
@@ -138,6 +138,7 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     colour_out[3 * k + 0] = (float)sum.x;
     colour_out[3 * k + 1] = (float)sum.y;
     colour_out[3 * k + 2] = (float)sum.z;
+#ifndef NO_AOV
     if (first.code == NO_SURFACE) {
         prim_out[k] = -1; surf_out[k] = 0; depth_out[k] = 0.0f;
     } else if (first.code <= -2) {
@@ -148,4 +149,5 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     normal_out[3 * k + 0] = (float)first_n.x;
     normal_out[3 * k + 1] = (float)first_n.y;
     normal_out[3 * k + 2] = (float)first_n.z;
+#endif
 }

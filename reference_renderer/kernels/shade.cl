@@ -89,7 +89,7 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
         real reach = length(load3(lamp + L_LOC) - origin) - lamp[L_RADIUS];
         int code;
         if (reach > R(0.0) &&
-            run_program(g, st, origin, normalize(load3(lamp + L_LOC) - origin), R(0.0), &reach, &code,
+            trace_scene(g, st, origin, normalize(load3(lamp + L_LOC) - origin), R(0.0), &reach, &code,
                         MODE_ANY))
             continue;
 #endif

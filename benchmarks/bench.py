@@ -1,0 +1,189 @@
+"""Speed side by side, printed as ratios (``make bench``).
+
+1. The reference renderer against POV-Ray on every thesis scene at 1920x1200: pixel rates
+   from POV-Ray's own trace time (its start-up does not count) and from its wall time; ours
+   from the render call with the program built and cached, transfers included (colour
+   only, as POV-Ray, and with the AOVs).
+2. manifold3d + Embree against OpenSCAD's CGAL render at the same tessellation.
+3. Cost against primitive count (10, 100, 1000 in a deep CSG tree and in a flat union) and
+   against resolution, POV-Ray beside it.
+4. The kernel's arithmetic rate (a static count of floating-point operations per ray
+   over the generated tracer) against this machine's peak.
+
+Every figure is a median of repeated runs; the machine is shared and noisy.
+Usage: ``.venv/bin/python benchmarks/bench.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import scenes  # noqa: E402
+from benchmarks.machine import describe  # noqa: E402
+from reference_renderer import render  # noqa: E402
+from scenes.model import Box, CsgLine, Material, Sphere  # noqa: E402
+from translators import mesh, meshcast, pov, scad, tools  # noqa: E402
+
+
+def median_time(fn, repeats: int) -> float:
+    return statistics.median(fn() for _ in range(repeats))
+
+
+def ours(scene, size, precision: str, repeats: int, aovs: bool = False) -> float:
+    render(scene, size=size, precision=precision, aovs=aovs)  # build and cache, warm PoCL
+    return median_time(lambda: render(scene, size=size, precision=precision, aovs=aovs).seconds, repeats)
+
+
+def povray(scene, size, repeats: int) -> tuple[float, float]:
+    src = pov.translate(scene, "shaded", size).text
+    runs = [tools.run_povray(src, size, scene.name) for _ in range(repeats)]
+    return statistics.median(r.trace_seconds for r in runs), statistics.median(r.wall_seconds for r in runs)
+
+
+def section_povray(repeats: int, size=(1920, 1200)) -> None:
+    px = size[0] * size[1]
+    print(
+        f"\n1. reference renderer vs {tools.povray_version()} at {size[0]}x{size[1]} (Mpixel/s; ratio = ours / POV-Ray)"
+    )
+    print(
+        f"{'scene':<10} {'POV trace':>10} {'POV wall':>9} {'fp32':>8} {'fp64':>8} {'fp32+AOV':>9} "
+        f"{'fp32/trace':>11} {'fp64/trace':>11} {'fp32/wall':>10}"
+    )
+    for name in ("goruntu1", "goruntu2", "goruntu3"):
+        s = scenes.load(name)
+        trace, wall = povray(s, size, repeats)
+        f32, f64 = ours(s, size, "fp32", repeats), ours(s, size, "fp64", repeats)
+        f32a = ours(s, size, "fp32", repeats, aovs=True)
+        rate = lambda t: px / t / 1e6  # noqa: E731
+        print(
+            f"{name:<10} {rate(trace):10.2f} {rate(wall):9.2f} {rate(f32):8.2f} {rate(f64):8.2f} {rate(f32a):9.2f} "
+            f"{trace / f32:10.1f}x {trace / f64:10.1f}x {wall / f32:9.1f}x"
+        )
+
+
+_CGAL_TIME = re.compile(r"Total rendering time:\s*(\d+):(\d+):([0-9.]+)")
+
+
+def section_mesh(tol_px: float, size=(320, 200)) -> None:
+    print(
+        f"\n2. manifold3d + Embree vs {tools.openscad_version()} CGAL render, same tessellation ({tol_px} px at "
+        f"{size[0]}x{size[1]}); CGAL time as OpenSCAD reports it"
+    )
+    print(
+        f"{'scene':<10} {'triangles':>9} {'manifold':>9} {'+Embree':>8} {'CGAL':>8} {'CGAL/manifold':>14} {'CGAL/(m+E)':>11}"
+    )
+    for name in ("goruntu1", "goruntu2", "goruntu3", "features"):
+        s = scenes.load(name)
+        t0 = time.perf_counter()
+        ms = mesh.build(s, tol_px, size)
+        tm = mesh.triangles(ms)
+        t1 = time.perf_counter()
+        cast = meshcast.cast(s, tm, size)
+        t2 = t1 - t0 + cast.build_seconds + cast.trace_seconds
+        tr = scad.translate(s, tol_px, size)
+        _, wall, err = tools.run_openscad(tr.text, "out.stl", name, ["--export-format", "binstl"], timeout=900)
+        m = _CGAL_TIME.search(err)
+        cgal = int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3)) if m else wall
+        print(
+            f"{name:<10} {tm.count:9d} {t1 - t0:8.3f}s {t2:7.3f}s {cgal:7.2f}s {cgal / (t1 - t0):13.0f}x {cgal / t2:10.0f}x"
+        )
+
+
+def _many(n: int, deep: bool) -> scenes.Scene:
+    """n spheres: a flat union (standalone), or a deep tree (a slab minus a chain of spheres)."""
+    base = scenes.load("goruntu2")
+    mat = Material("M", "DUZ", (0.1, 0.1, 0.1), (0.6, 0.5, 0.4), (0.2, 0.2, 0.2), 10.0)
+    k = int(round(n**0.5)) + 1
+    prims = []
+    for i in range(n - (1 if deep else 0)):
+        x, y = i % k, i // k
+        prims.append(Sphere((-200 + 400 * x / k, -100 + 400 * y / k, 40.0), 160 / k, "M", f"S{i}"))
+    lines = []
+    if deep:
+        prims.insert(0, Box((-250.0, -150.0, 0.0), (500.0, 0.0, 0.0), (0.0, 500.0, 0.0), (0.0, 0.0, 60.0), "M", "SLAB"))
+        prev, pc = "SLAB", "P"
+        for i in range(n - 1):
+            lines.append(CsgLine(prev, pc, f"S{i}", "P", "-", f"C{i}"))
+            prev, pc = f"C{i}", "C"
+    return dataclasses.replace(base, materials=(mat,), primitives=tuple(prims), csg=tuple(lines))
+
+
+def section_scaling(repeats: int) -> None:
+    size = (640, 400)
+    print(f"\n3a. cost against primitive count at {size[0]}x{size[1]} (seconds; ratio = POV trace / ours fp32)")
+    print(f"{'primitives':>10} {'tree':<6} {'fp32':>8} {'fp64':>8} {'POV trace':>10} {'ratio':>7}")
+    for n in (10, 100, 1000):
+        for deep in (False, True):
+            s = _many(n, deep)
+            f32, f64 = ours(s, size, "fp32", repeats), ours(s, size, "fp64", repeats)
+            trace, _ = povray(s, size, 1)
+            print(f"{n:>10} {'deep' if deep else 'flat':<6} {f32:8.3f} {f64:8.3f} {trace:10.3f} {trace / f32:6.1f}x")
+    s = scenes.load("goruntu1")
+    print("\n3b. cost against resolution, thesis scene 1 (Mpixel/s)")
+    print(f"{'size':>10} {'fp32':>8} {'fp64':>8} {'POV trace':>10}")
+    for w, h in ((320, 200), (640, 400), (1280, 800), (1920, 1200), (3840, 2400)):
+        f32, f64 = ours(s, (w, h), "fp32", repeats), ours(s, (w, h), "fp64", repeats)
+        trace, _ = povray(s, (w, h), 1)
+        print(f"{w}x{h:<5} {w * h / f32 / 1e6:8.2f} {w * h / f64 / 1e6:8.2f} {w * h / max(trace, 1e-3) / 1e6:10.2f}")
+
+
+#: Floating-point operations of one span test per kind, counted from kernels/*.cl, and of a
+#: bounding-box guard; shading of one lamp term; camera ray.
+FLOPS = {
+    "SPHERE": 22,
+    "BOX": 45,
+    "CYLINDER": 70,
+    "CONE": 85,
+    "GROUND": 8,
+    "PLANE": 8,
+    "bounds": 24,
+    "shade": 60,
+    "ray": 15,
+}
+
+
+def section_flops(repeats: int, size=(1920, 1200)) -> None:
+    import os
+
+    s = scenes.load("goruntu1")
+    # every top-level solid tested by the primary ray and by one shadow feeler, each primitive once
+    per_trace = sum(FLOPS[p.kind] for p in s.primitives) + 4 * FLOPS["bounds"]
+    per_pixel = FLOPS["ray"] + 2 * per_trace + FLOPS["shade"] * len(s.lamps)
+    t = ours(s, size, "fp32", repeats)
+    achieved = per_pixel * size[0] * size[1] / t / 1e9
+    cores = os.cpu_count() or 1
+    peak = cores * 3.0e9 * 2 * 16 * 2 / 1e9  # 2 AVX-512 FMA units x 16 lanes x 2 flops at ~3 GHz
+    print(
+        f"\n4. arithmetic rate, thesis scene 1 fp32 at {size[0]}x{size[1]}: at most {per_pixel} flop per pixel "
+        f"(static count), {achieved:.2f} GFLOP/s achieved against a peak of ~{peak:.0f} GFLOP/s "
+        f"({100 * achieved / peak:.2f} %): the span-list code runs scalar, one work item at a time"
+    )
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller sweeps")
+    ap.add_argument("--tolerance-px", type=float, default=1.0, help="tessellation for the CGAL comparison")
+    args = ap.parse_args(argv)
+    repeats = 3 if args.quick else 5
+    print(f"machine: {describe()}")
+    from reference_renderer import build
+
+    print(f"OpenCL device: {build.get_device().description}")
+    section_povray(repeats)
+    section_mesh(args.tolerance_px)
+    section_scaling(repeats)
+    section_flops(repeats)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

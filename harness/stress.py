@@ -1,0 +1,237 @@
+"""Numerical stability at the extremes: ``csgcheck stress SCENE``.
+
+Scene and eye are scaled together (1e-6 ... 1e6) and moved together (1e3 ... 1e9); each
+version is rendered by the reference in fp64, in fp32, in fp32 with the textbook sphere
+formula (``b^2 - 4ac``, beside the robust one of RT Gems ch. 7), and by POV-Ray's ID pass.
+For every setting: the share of pixels showing the same primitive as the base-scale fp64
+render, and the count of NaN/Inf values. A renderer's breakdown magnitude is the first
+magnitude at which its agreement falls under :data:`BREAKDOWN`.
+
+Built cases beside the sweep (``scenes/extreme/`` holds them as files for the tests):
+grazing views (the eye nearly in a face's plane), tangencies (a sphere on the ground, two
+spheres touching), a thin slab (1e-6 of the scene's size), and coincident faces moved
+by ±k ulp.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reference_renderer import render
+from scenes import Scene, transform
+from translators import pov, tools
+
+from .flags import edge_band
+from .report import write_atomic
+
+SCALES = (1e-6, 1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6)
+SHIFTS = (0.0, 1e3, 1e5, 1e6, 1e7, 1e8, 1e9)
+#: A renderer breaks down when its ID agreement with the base fp64 render falls below this.
+BREAKDOWN = 0.99
+RENDERS = {
+    "fp64": {"precision": "fp64"},
+    "fp32": {"precision": "fp32"},
+    "fp32 textbook sphere": {"precision": "fp32", "faults": ("naive-sphere",)},
+}
+
+
+@dataclass
+class Point:
+    sweep: str
+    magnitude: float
+    renderer: str
+    agreement: float
+    outside_band: int
+    nonfinite: int
+
+    def to_json(self) -> dict[str, object]:
+        return self.__dict__.copy()
+
+
+def _measure(
+    scene: Scene, size, base: np.ndarray, band: np.ndarray, sweep: str, magnitude: float, povray: bool
+) -> list[Point]:
+    out = []
+    for name, opts in RENDERS.items():
+        r = render(scene, size=size, **opts)
+        bad = int((~np.isfinite(r.colour)).sum() + (~np.isfinite(r.depth)).sum())
+        differ = r.prim != base
+        out.append(Point(sweep, magnitude, name, float((~differ).mean()), int((differ & ~band).sum()), bad))
+    if povray:
+        try:
+            img = tools.run_povray(pov.translate(scene, "id", size).text, size, scene.name).image
+            ids = pov.decode_ids((img >> 8).astype(np.uint8))
+            differ = ids != base
+            out.append(Point(sweep, magnitude, "POV-Ray", float((~differ).mean()), int((differ & ~band).sum()), 0))
+        except tools.ToolError:
+            out.append(Point(sweep, magnitude, "POV-Ray", 0.0, int(base.size), 0))
+    return out
+
+
+def sweep(scene: Scene, size: tuple[int, int], povray: bool = True, progress=None) -> list[Point]:
+    """The scale and translation sweeps (see the module docstring)."""
+    tick = progress or (lambda _: None)
+    base = render(scene, size=size, precision="fp64").prim
+    band = edge_band(base)
+    points: list[Point] = []
+    for s in SCALES:
+        points += _measure(transform.similarity(scene, s), size, base, band, "scale", s, povray)
+        tick(f"scale {s:g}")
+    for t in SHIFTS:
+        points += _measure(
+            transform.similarity(scene, 1.0, (t, 0.75 * t, 0.0)), size, base, band, "translation", t, povray
+        )
+        tick(f"translation {t:g}")
+    return points
+
+
+def breakdown(points: list[Point], sweep_name: str, renderer: str) -> float | None:
+    """First magnitude (moving away from 1 for scale, upwards for translation) where the
+    agreement falls under BREAKDOWN; None if it never does."""
+    pts = [p for p in points if p.sweep == sweep_name and p.renderer == renderer]
+    if sweep_name == "scale":
+        up = sorted((p for p in pts if p.magnitude >= 1), key=lambda p: p.magnitude)
+        down = sorted((p for p in pts if p.magnitude <= 1), key=lambda p: -p.magnitude)
+        found = [next((p.magnitude for p in side if p.agreement < BREAKDOWN), None) for side in (down, up)]
+        found = [f for f in found if f is not None]
+        return min(found, key=lambda m: abs(math.log10(m))) if found else None
+    for p in sorted(pts, key=lambda p: p.magnitude):
+        if p.agreement < BREAKDOWN:
+            return p.magnitude
+    return None
+
+
+def plot(points: list[Point], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
+    for ax, name, xlabel in (
+        (axes[0], "scale", "scale of scene and eye"),
+        (axes[1], "translation", "offset of scene and eye"),
+    ):
+        renderers = sorted({p.renderer for p in points})
+        styles = ["o-", "s--", "^-.", "d:", "v-"]
+        for k, r in enumerate(renderers):
+            pts = sorted((p for p in points if p.sweep == name and p.renderer == r), key=lambda p: p.magnitude)
+            xs = [max(p.magnitude, 1.0 if name == "translation" else p.magnitude) for p in pts]
+            ax.plot(xs, [max(1 - p.agreement, 1e-6) for p in pts], styles[k % len(styles)], label=r, alpha=0.8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.axhline(1 - BREAKDOWN, color="k", lw=0.6, ls="--")
+        ax.set_xlabel(xlabel + (" (0 plotted at 1)" if name == "translation" else ""))
+        ax.set_ylabel("ID disagreement with the base fp64 render")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def write(
+    scene: Scene, size, points: list[Point], folder: Path, extremes: list[dict[str, object]] | None = None
+) -> dict:
+    folder.mkdir(parents=True, exist_ok=True)
+    plot(points, folder / "stress.png", f"{scene.name} at {size[0]}x{size[1]}: agreement against magnitude")
+    renderers = sorted({p.renderer for p in points})
+    breaks = {r: {s: breakdown(points, s, r) for s in ("scale", "translation")} for r in renderers}
+    data = {
+        "scene": scene.name,
+        "size": list(size),
+        "points": [p.to_json() for p in points],
+        "breakdown": breaks,
+        "extremes": extremes or [],
+    }
+    write_atomic(folder / "stress.json", json.dumps(data, indent=2))
+    rows = "\n".join(
+        f"<tr><td>{p.sweep}</td><td class='num'>{p.magnitude:g}</td><td>{p.renderer}</td>"
+        f"<td class='num {'bad' if p.agreement < BREAKDOWN else ''}'>{100 * p.agreement:.3f} %</td>"
+        f"<td class='num'>{p.outside_band}</td><td class='num'>{p.nonfinite}</td></tr>"
+        for p in points
+    )
+
+    def fmt(m: float | None) -> str:
+        return "none" if m is None else f"{m:g}"
+
+    brows = "\n".join(
+        f"<tr><td>{r}</td><td>{fmt(b['scale'])}</td><td>{fmt(b['translation'])}</td></tr>" for r, b in breaks.items()
+    )
+    erows = "\n".join(
+        f"<tr><td>{e['case']}</td><td>{e['renderer']}</td><td class='num'>{100 * e['agreement']:.3f} %</td>"
+        f"<td class='num'>{e['nonfinite']}</td></tr>"
+        for e in (extremes or [])
+    )
+    body = (
+        f"<p>ID agreement with the base-scale fp64 render ({size[0]}x{size[1]}); breakdown below {100 * BREAKDOWN:.0f} %.</p>"
+        "<img src='stress.png' width='1000' alt='agreement against magnitude'>"
+        "<h2>Breakdown magnitudes</h2><table><tr><th>renderer</th><th>scale</th><th>translation</th></tr>"
+        f"{brows}</table>"
+        + (
+            f"<h2>Built extreme cases</h2><table><tr><th>case</th><th>renderer</th><th>ID agreement with fp64</th>"
+            f"<th>NaN/Inf</th></tr>{erows}</table>"
+            if extremes
+            else ""
+        )
+        + "<h2>Every setting</h2><table><tr><th>sweep</th><th>magnitude</th><th>renderer</th><th>ID agreement</th>"
+        f"<th>differing pixels off the edge band</th><th>NaN/Inf</th></tr>{rows}</table>"
+    )
+    html = (Path(__file__).parent / "templates" / "study.html").read_text()
+    write_atomic(
+        folder / "index.html",
+        html.replace("{{TITLE}}", f"Stability at the extremes: {scene.name}").replace("{{BODY}}", body),
+    )
+    return data
+
+
+EXTREME = Path(__file__).resolve().parent.parent / "scenes" / "extreme"
+
+
+def extreme_cases(size: tuple[int, int] = (320, 200), povray: bool = True) -> list[dict[str, object]]:
+    """Every scene in scenes/extreme/ by fp32, the fp32 textbook sphere and POV-Ray, each
+    against the fp64 render: ID agreement and NaN/Inf count."""
+    import scenes
+
+    out = []
+    for path in sorted(EXTREME.glob("*.rt")):
+        s = scenes.read(path)
+        r64 = render(s, size=size, precision="fp64")
+        out.append({"case": path.stem, "renderer": "fp64", "agreement": 1.0, "nonfinite": _nonfinite(r64)})
+        for name, opts in list(RENDERS.items())[1:]:
+            r = render(s, size=size, **opts)
+            out.append(
+                {
+                    "case": path.stem,
+                    "renderer": name,
+                    "agreement": float((r.prim == r64.prim).mean()),
+                    "nonfinite": _nonfinite(r),
+                }
+            )
+        if povray:
+            try:
+                img = tools.run_povray(pov.translate(s, "id", size).text, size, s.name).image
+                ids = pov.decode_ids((img >> 8).astype(np.uint8))
+                out.append(
+                    {
+                        "case": path.stem,
+                        "renderer": "POV-Ray",
+                        "agreement": float((ids == r64.prim).mean()),
+                        "nonfinite": 0,
+                    }
+                )
+            except tools.ToolError:
+                out.append({"case": path.stem, "renderer": "POV-Ray", "agreement": 0.0, "nonfinite": 0})
+    return out
+
+
+def _nonfinite(r) -> int:
+    return int((~np.isfinite(r.colour)).sum() + (~np.isfinite(r.depth)).sum() + (~np.isfinite(r.normal)).sum())
