@@ -165,3 +165,19 @@ def test_top_level_unions_are_split_into_bounded_solids():
     # every BEGIN guard of C9's chain of differences shares P9's box: one guard, not three
     begins = [ins for ins in packed.program if ins[0] == program.OP_BEGIN and ins[3] == 0]
     assert len(begins) == 1
+
+
+def test_bvh_over_many_solids_gives_the_same_picture(monkeypatch):
+    import dataclasses
+
+    base = scenes.load("goruntu2")
+    prims = [Sphere((-200.0 + 40 * (i % 10), -100.0 + 40 * (i // 10), 40.0), 15.0, "A3", f"S{i}") for i in range(60)]
+    s = dataclasses.replace(base, primitives=(base.primitives[0], *prims), csg=())
+    with_bvh = render(s, size=(160, 100), precision="fp64")
+    assert "trace_bvh_solid" in raycast.kernel_source(program.pack(s, size=(160, 100), precision="fp64"))
+    monkeypatch.setattr(program, "BVH_MIN_SOLIDS", 10**6)
+    without = render(s, size=(160, 100), precision="fp64")
+    assert "trace_bvh_solid" not in raycast.kernel_source(program.pack(s, size=(160, 100), precision="fp64"))
+    assert np.array_equal(with_bvh.prim, without.prim)
+    assert np.allclose(with_bvh.colour, without.colour, atol=1e-6)
+    assert len(np.unique(with_bvh.prim)) > 30
