@@ -171,7 +171,7 @@ def section_flops(repeats: int, size=(1920, 1200)) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller sweeps")
-    ap.add_argument("--tolerance-px", type=float, default=1.0, help="tessellation for the CGAL comparison")
+    ap.add_argument("--tolerance-px", type=float, default=0.25, help="tessellation for the CGAL comparison")
     args = ap.parse_args(argv)
     repeats = 3 if args.quick else 5
     print(f"machine: {describe()}")
