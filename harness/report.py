@@ -37,6 +37,21 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     tmp.replace(path)
 
 
+def study_page(title: str, body_html: str) -> str:
+    """A study's page (tradeoff, stress): ``body_html`` is made by the project, not a user."""
+    return _env().get_template("study.html").render(title=title, body=body_html)
+
+
+def save_figure(fig, path: Path) -> None:
+    """Save a matplotlib figure atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
 def _env():
     import jinja2
 

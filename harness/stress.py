@@ -27,7 +27,7 @@ from scenes import Scene, transform
 from translators import pov, tools
 
 from .flags import edge_band
-from .report import write_atomic
+from .report import save_figure, study_page, write_atomic
 
 SCALES = (1e-6, 1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6)
 SHIFTS = (0.0, 1e3, 1e5, 1e6, 1e7, 1e8, 1e9)
@@ -132,10 +132,7 @@ def plot(points: list[Point], path: Path, title: str) -> None:
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path)
 
 
 def write(
@@ -185,11 +182,7 @@ def write(
         + "<h2>Every setting</h2><table><tr><th>sweep</th><th>magnitude</th><th>renderer</th><th>ID agreement</th>"
         f"<th>differing pixels off the edge band</th><th>NaN/Inf</th></tr>{rows}</table>"
     )
-    html = (Path(__file__).parent / "templates" / "study.html").read_text()
-    write_atomic(
-        folder / "index.html",
-        html.replace("{{TITLE}}", f"Stability at the extremes: {scene.name}").replace("{{BODY}}", body),
-    )
+    write_atomic(folder / "index.html", study_page(f"Stability at the extremes: {scene.name}", body))
     return data
 
 

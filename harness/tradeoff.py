@@ -29,7 +29,7 @@ from scenes import Scene
 from translators import mesh, meshcast, pov, tools
 
 from . import metrics
-from .report import write_atomic
+from .report import save_figure, study_page, write_atomic
 
 TRUTH_SAMPLES = 16
 
@@ -169,10 +169,7 @@ def plot(settings: list[Setting], path: Path, title: str) -> None:
     axes[0].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path)
 
 
 def write(scene: Scene, size, settings: list[Setting], info, folder: Path, budget) -> Setting | None:
@@ -193,17 +190,12 @@ def write(scene: Scene, size, settings: list[Setting], info, folder: Path, budge
     pick = ""
     if budget:
         pick = f"<p>Cheapest within {budget[0]} {'≥' if budget[0] == 'ssim' else '≤'} {budget[1]:g}: <b>{best.label if best else 'none'}</b></p>"
-    html = (
-        (Path(__file__).parent / "templates" / "study.html")
-        .read_text()
-        .replace("{{TITLE}}", f"Speed against accuracy: {scene.name}")
-        .replace(
-            "{{BODY}}",
-            f"<p>Against the reference at fp64 with {TRUTH_SAMPLES}x{TRUTH_SAMPLES} samples ({size[0]}x{size[1]}); "
-            f"POV-Ray against the same at --specular blinn. Median of repeated runs.</p>{pick}"
-            f"<img src='tradeoff.png' width='1100' alt='Pareto plot'>"
-            f"<table><tr><th>family</th><th>setting</th><th>seconds</th><th>SSIM</th><th>FLIP</th><th>ID disagreement</th></tr>{rows}</table>",
-        )
+    html = study_page(
+        f"Speed against accuracy: {scene.name}",
+        f"<p>Against the reference at fp64 with {TRUTH_SAMPLES}x{TRUTH_SAMPLES} samples ({size[0]}x{size[1]}); "
+        f"POV-Ray against the same at --specular blinn. Median of repeated runs.</p>{pick}"
+        f"<img src='tradeoff.png' width='1100' alt='Pareto plot'>"
+        f"<table><tr><th>family</th><th>setting</th><th>seconds</th><th>SSIM</th><th>FLIP</th><th>ID disagreement</th></tr>{rows}</table>",
     )
     write_atomic(folder / "index.html", html)
     return best

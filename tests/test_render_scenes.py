@@ -8,6 +8,7 @@ import pytest
 
 import scenes
 from harness.cli import main
+from harness.flags import edge_band
 from reference_renderer import build, program, raycast, render
 from scenes import images
 from scenes.model import Lamp, Resolution, Sphere
@@ -15,17 +16,6 @@ from scenes.model import Lamp, Resolution, Sphere
 from .strategies import simple_scene
 
 SIZE = (640, 400)
-
-
-def edge_band(ids: np.ndarray) -> np.ndarray:
-    """Pixels with an 8-neighbour of another ID: the one-pixel band around every edge."""
-    p = np.pad(ids, 1, mode="edge")
-    h, w = ids.shape
-    band = np.zeros(ids.shape, bool)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            band |= p[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] != ids
-    return band
 
 
 @pytest.fixture(scope="module")
