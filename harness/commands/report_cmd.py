@@ -11,7 +11,6 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import scenes
-from scenes import SceneError
 
 from ..errors import UsageError
 from ..renderers import RENDERERS
@@ -42,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     renderers = tuple(args.renderers)
     baseline = None
+    if args.update_baseline and not args.baseline:
+        raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
     if args.baseline and Path(args.baseline).is_file() and not args.update_baseline:
         try:
             baseline = json.loads(Path(args.baseline).read_text())
@@ -87,10 +88,7 @@ def _run_all(specs, out: Path, args, renderers) -> list[dict[str, object]]:
             ]
             summaries = []
             for fut in futures:
-                try:
-                    summaries.append(fut.result())
-                except SceneError:
-                    raise
+                summaries.append(fut.result())
                 bar.update(steps_per_scene)
             return summaries
     finally:
