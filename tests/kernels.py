@@ -16,6 +16,30 @@ def _dtype(precision: str):
     return np.float64 if precision == "fp64" else np.float32
 
 
+def _launch(dev, prog, name: str, n: int, args: list, cap: int, dt):
+    """Run kernel ``name`` over ``n`` items with ``args``, then three outputs (a count, span
+    ends and surface codes of up to ``cap`` spans per item); returns the span lists."""
+    ctx, q, mf = dev.context, dev.queue, cl.mem_flags
+    n_out = np.zeros(n, np.int32)
+    o_t = np.zeros((n, cap, 2), dt)
+    o_c = np.zeros((n, cap, 2), np.int32)
+    outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
+    kern = cl.Kernel(prog, name)
+    kern.set_args(*args, *outs)  # the input buffers in args stay alive until finish()
+    cl.enqueue_nd_range_kernel(q, kern, (n,), None)
+    for host, dev_buf in zip((n_out, o_t, o_c), outs, strict=True):
+        cl.enqueue_copy(q, host, dev_buf)
+    q.finish()
+    return [
+        [(float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1])) for i in range(n_out[k])]
+        for k in range(n)
+    ]
+
+
+def _buffer(dev, x: np.ndarray):
+    return cl.Buffer(dev.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(x))
+
+
 def _program(defines: dict[str, str], files: list[str]):
     dev = build.get_device()
     prog, _ = build.build(dev, build.source(defines, files))
@@ -44,26 +68,8 @@ def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9):
             for i, (t0, c0, t1, c1) in enumerate(lst):
                 arr_t[k, i] = (t0, t1)
                 arr_c[k, i] = (c0, c1)
-    ctx, q, mf = dev.context, dev.queue, cl.mem_flags
-
-    def buf(x):
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(x))
-
-    n_out = np.zeros(n, np.int32)
-    o_t = np.zeros((n, 2 * PAIR_SPANS, 2), dt)
-    o_c = np.zeros((n, 2 * PAIR_SPANS, 2), np.int32)
-    outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
-    kern = cl.Kernel(prog, "combine_pairs")
-    inputs = [buf(x) for x in (ops, na, nb, a_t, a_c, b_t, b_c)]  # kept alive until finish()
-    kern.set_args(*inputs, dt(tol), *outs)
-    cl.enqueue_nd_range_kernel(q, kern, (n,), None)
-    for host, dev_buf in zip((n_out, o_t, o_c), outs):
-        cl.enqueue_copy(q, host, dev_buf)
-    q.finish()
-    return [
-        [(float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1])) for i in range(n_out[k])]
-        for k in range(n)
-    ]
+    inputs = [_buffer(dev, x) for x in (ops, na, nb, a_t, a_c, b_t, b_c)]
+    return _launch(dev, prog, "combine_pairs", n, [*inputs, dt(tol)], 2 * PAIR_SPANS, dt)
 
 
 def root_spans(
@@ -83,25 +89,8 @@ def root_spans(
     rays = np.concatenate([origins, directions], axis=1).astype(dt)
     n = len(rays)
     cap = int(packed.defines["SPAN_CAP"])
-    ctx, q, mf = dev.context, dev.queue, cl.mem_flags
-
-    def buf(x):
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(x))
-
-    n_out = np.zeros(n, np.int32)
-    o_t = np.zeros((n, cap, 2), dt)
-    o_c = np.zeros((n, cap, 2), np.int32)
-    outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
-    kern = cl.Kernel(prog, "root_spans")
-    inputs = [buf(x) for x in (packed.params, packed.program)]  # kept alive until finish()
+    inputs = [_buffer(dev, x) for x in (packed.params, packed.program)]
     inputs += [np.int32(packed.program_length)]
-    inputs += [buf(x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1), rays.reshape(-1))]
-    kern.set_args(*inputs, dt(tmin), *outs)
-    cl.enqueue_nd_range_kernel(q, kern, (n,), None)
-    for host, dev_buf in zip((n_out, o_t, o_c), outs):
-        cl.enqueue_copy(q, host, dev_buf)
-    q.finish()
-    return [
-        [(float(o_t[k, i, 0]), int(o_c[k, i, 0]), float(o_t[k, i, 1]), int(o_c[k, i, 1])) for i in range(n_out[k])]
-        for k in range(n)
-    ]
+    inputs += [_buffer(dev, x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1))]
+    inputs += [_buffer(dev, rays.reshape(-1)), dt(tmin)]
+    return _launch(dev, prog, "root_spans", n, inputs, cap, dt)
