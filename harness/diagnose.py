@@ -39,7 +39,6 @@ COINCIDENT_SHARE = 0.5
 RESOLVED_SHARE = 0.9
 #: Share of a region that a term must account for.
 TERM_SHARE = 0.9
-EXPLAINED = ("coincident surfaces", "specular cut", "coincident surfaces in shadow rays")
 
 
 def boundary_crossings(

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from scenes import images
+from translators.scad import id_colours
 
 from .compare import Comparison
 from .renderers import LABELS
@@ -61,25 +62,19 @@ def _env():
 
 
 # ------------------------------------------------------------------ pictures
-def _palette(n: int) -> np.ndarray:
-    from translators.scad import LAMP_COLOUR, palette
+def _enlarge(img: np.ndarray, scale: int):
+    """A linear float picture as an 8-bit PIL image enlarged ``scale`` times (nearest)."""
+    from PIL import Image
 
-    return np.array([*(np.array(palette(max(n, 1))) / 0.8), LAMP_COLOUR, (0.0, 0.0, 0.0)])
-
-
-def id_picture(ids: np.ndarray, n: int) -> np.ndarray:
-    """False colours for an ID map (background black, lamps grey)."""
-    pal = _palette(n)
-    idx = np.where(ids >= 0, ids, np.where(ids == -2, len(pal) - 2, len(pal) - 1))
-    return pal[np.minimum(idx, len(pal) - 1)]
+    return Image.fromarray(images.quantize(img)).resize((img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST)
 
 
 def _outline(img: np.ndarray, flags, scale: int) -> np.ndarray:
     """``img`` enlarged ``scale`` times with every flag's box drawn (red unexplained,
     amber explained) and numbered."""
-    from PIL import Image, ImageDraw
+    from PIL import ImageDraw
 
-    big = Image.fromarray(images.quantize(img)).resize((img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST)
+    big = _enlarge(img, scale)
     draw = ImageDraw.Draw(big)
     for k, f in enumerate(flags, 1):
         x0, y0, x1, y1 = f.box
@@ -122,15 +117,8 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
     pics: list[Picture] = []
 
     def save(name: str, img: np.ndarray, caption: str, outline: bool = False) -> None:
-        data = _outline(img, [f for f in cmp.flags if f.mask is not None], scale) if outline else None
-        if data is None:
-            from PIL import Image
-
-            data = np.asarray(
-                Image.fromarray(images.quantize(img)).resize(
-                    (img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST
-                )
-            )
+        flags = [f for f in cmp.flags if f.mask is not None]
+        data = _outline(img, flags, scale) if outline else np.asarray(_enlarge(img, scale))
         images.write(folder / f"{name}.png", data.astype(np.uint8))
         pics.append(Picture(f"{name}.png", caption, w))
 
@@ -138,7 +126,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
     # the index page's thumbnail: the plain reference picture
     images.write(folder / "ref.png", images.quantize(ref.colour))
     save("ref_flags", ref.colour, "Reference renderer (thesis specular), flagged regions outlined and numbered", True)
-    save("ref_ids", id_picture(ref.prim, n), "Reference: visible primitive per pixel")
+    save("ref_ids", id_colours(ref.prim, n), "Reference: visible primitive per pixel")
     for name in ("pov", "mesh", "scad"):
         out = cmp.outputs.get(name)
         if out is None or not out.ok:
@@ -148,7 +136,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
         if name == "scad" and out.colour is not None:
             save("scad", out.colour, "OpenSCAD preview (colours name primitives)")
         if out.ids is not None:
-            save(f"{name}_ids", id_picture(out.ids, n), f"{LABELS[name]}: visible primitive per pixel")
+            save(f"{name}_ids", id_colours(out.ids, n), f"{LABELS[name]}: visible primitive per pixel")
         if name in cmp.classification:
             save(
                 f"{name}_iddiff",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.flags import edge_band
 from reference_renderer import render
 from scenes import Camera
 from scenes.model import Lamp, Material, Sphere
@@ -38,17 +39,6 @@ def _exact_inside(cam: Camera) -> np.ndarray:
     return (dist2 < RADIUS**2) & (along > 0)
 
 
-def _band(mask: np.ndarray) -> np.ndarray:
-    """Pixels within one pixel of the mask's boundary (any 8-neighbour differs)."""
-    p = np.pad(mask, 1, mode="edge")
-    h, w = mask.shape
-    band = np.zeros_like(mask)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            band |= p[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] != mask
-    return band
-
-
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
 def test_silhouette_is_the_projected_conic(precision):
     scene = _scene((320, 200))
@@ -57,8 +47,8 @@ def test_silhouette_is_the_projected_conic(precision):
     got = result.prim == 0
     wrong = got != exact
     assert exact.sum() > 2000  # the sphere covers a good part of the picture
-    assert not np.any(wrong & ~_band(exact)), "silhouette differs outside the 1-pixel band"
-    assert wrong.sum() <= 0.01 * _band(exact).sum()
+    assert not np.any(wrong & ~edge_band(exact)), "silhouette differs outside the 1-pixel band"
+    assert wrong.sum() <= 0.01 * edge_band(exact).sum()
     assert set(np.unique(result.prim)) == {-1, 0}
 
 
@@ -94,7 +84,7 @@ def test_shading_equals_hand_computed_colours(precision, tol, specular, cut):
     cam = Camera.from_scene(scene)
     result = render(scene, precision=precision, specular=specular)
     want, cos, index = _expected_colours(cam, cut)
-    inside = _exact_inside(cam) & ~_band(_exact_inside(cam))
+    inside = _exact_inside(cam) & ~edge_band(_exact_inside(cam))
     chosen = {
         "highlight": np.unravel_index(np.argmax(np.where(inside, index, -1)), index.shape),
         "below the cut": np.unravel_index(np.argmin(np.where(inside & (index > 0.45), index, 9)), index.shape),
@@ -107,7 +97,7 @@ def test_shading_equals_hand_computed_colours(precision, tol, specular, cut):
         assert result.colour[j, i] == pytest.approx(want[j, i], abs=tol), name
     # and everywhere inside the silhouette
     assert np.max(np.abs(result.colour[inside] - want[inside])) < tol * 10
-    assert np.all(result.colour[~_exact_inside(cam) & ~_band(_exact_inside(cam))] == 0)
+    assert np.all(result.colour[~_exact_inside(cam) & ~edge_band(_exact_inside(cam))] == 0)
 
 
 def test_specular_cut_is_what_differs_between_thesis_and_blinn():
@@ -116,7 +106,7 @@ def test_specular_cut_is_what_differs_between_thesis_and_blinn():
     thesis = render(scene, precision="fp64", specular="thesis").colour
     blinn = render(scene, precision="fp64", specular="blinn").colour
     _, cos, index = _expected_colours(cam, 0.0)
-    inside = _exact_inside(cam) & ~_band(_exact_inside(cam))
+    inside = _exact_inside(cam) & ~edge_band(_exact_inside(cam))
     differs = np.any(np.abs(thesis - blinn) > 1e-12, axis=2)
     assert np.array_equal(differs[inside], ((index <= 0.6) & (index > 0) & (cos > 0))[inside])
     # the largest jump is SPCRFL * INTENS * 0.6^GLOSS (povray.md)

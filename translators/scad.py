@@ -43,6 +43,14 @@ def palette(n: int) -> list[tuple[float, float, float]]:
     return out
 
 
+def id_colours(ids: np.ndarray, n: int) -> np.ndarray:
+    """False colours (float RGB) for an ID map: the palette brightened to full range, lamps
+    grey, background black."""
+    pal = np.array([*(np.array(palette(max(n, 1))) / 0.8), LAMP_COLOUR, (0.0, 0.0, 0.0)])
+    idx = np.where(ids >= 0, ids, np.where(ids == -2, len(pal) - 2, len(pal) - 1))
+    return pal[np.minimum(idx, len(pal) - 1)]
+
+
 def decode_preview(rgb: np.ndarray, n: int) -> np.ndarray:
     """Primitive indices from an OpenSCAD preview ``(H, W, 3)`` uint8: nearest palette
     chromaticity; -1 background, -2 a lamp."""

@@ -25,13 +25,6 @@ def _write_text(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-def id_picture(prim: np.ndarray, n: int) -> np.ndarray:
-    """A false-colour picture of an ID map (the OpenSCAD palette; lamps grey, background black)."""
-    colours = np.array([*scad.palette(max(n, 1)), scad.LAMP_COLOUR, (0.0, 0.0, 0.0)])
-    idx = np.where(prim >= 0, prim, np.where(prim == -2, len(colours) - 2, len(colours) - 1))
-    return images.quantize(colours[idx] / 0.8)
-
-
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     fmt = args.to
@@ -77,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             if args.render:
                 cast = meshcast.cast(scene, tm, size)
                 png = out.with_suffix(".png")
-                images.write(png, id_picture(cast.prim, len(scene.primitives)))
+                images.write(png, images.quantize(scad.id_colours(cast.prim, len(scene.primitives))))
                 report.update(rendered=str(png), trace_seconds=cast.trace_seconds)
     except tools.ToolError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None

@@ -17,7 +17,7 @@ from ..errors import UsageError
 from .common import load_scene, size_arg
 
 
-def default_output(scene, spec: str) -> Path:
+def default_output(scene) -> Path:
     """OUTFILE with a .png suffix, else the scene's name; in the current directory."""
     name = scene.resolution.outfile or f"{scene.name}.png"
     return Path(Path(name).stem.lower() + ".png") if scene.resolution.outfile else Path(name)
@@ -57,7 +57,7 @@ def save_aov(path: Path, result: reference.RenderResult) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    out = Path(args.output) if args.output else default_output(scene, args.scene)
+    out = Path(args.output) if args.output else default_output(scene)
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     try:
         result = reference.render(
