@@ -8,6 +8,7 @@ source was saved.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
@@ -108,8 +109,19 @@ def get_device(spec: str | None = None) -> Device:
         return device
 
 
-def build(device: Device, src: str) -> tuple[object, bool]:
-    """The built program for ``src`` and whether it came from a cache (memory or disk)."""
+#: The cache entry's header: the sha256 of the binary that follows it.
+_CHECKSUM_BYTES = 32
+
+
+def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
+    """The built program for ``src`` and whether it came from a cache (memory or disk).
+
+    ``warm_up(cl, device, program)``, if given, runs once after a program is built or
+    loaded (a first launch, so that PoCL's compile of the work-group function counts as
+    build time). A damaged disk entry (truncated, or not what its checksum says) is
+    removed and rebuilt: PoCL crashes the process on a broken binary, so an entry is
+    only loaded after its checksum is verified.
+    """
     import pyopencl as cl
 
     options = ["-cl-std=CL1.2", *EXTRA_OPTIONS]
@@ -122,9 +134,10 @@ def build(device: Device, src: str) -> tuple[object, bool]:
             return _programs[mem_key], True
     path = cache_dir() / f"{digest}.bin"
     program, cached = None, False
-    if path.is_file():
+    binary = _load(path)
+    if binary is not None:
         try:
-            program = cl.Program(device.context, [device.device], [path.read_bytes()]).build()
+            program = cl.Program(device.context, [device.device], [binary]).build()
             cached = True
         except cl.Error:
             program = None
@@ -138,16 +151,39 @@ def build(device: Device, src: str) -> tuple[object, bool]:
                 f"kernel build failed (options {' '.join(options)}, source saved as {saved}):\n{exc}"
             ) from None
         _store(path, program.get_info(cl.program_info.BINARIES)[0])
+    if warm_up is not None:
+        warm_up(cl, device, program)
     with _lock:
         _programs[mem_key] = program
     return program, cached
 
 
+def _load(path: Path) -> bytes | None:
+    """The binary of a cache entry whose checksum holds, else None (a damaged entry is
+    removed so that the rebuild replaces it)."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    body = data[_CHECKSUM_BYTES:]
+    if len(data) > _CHECKSUM_BYTES and hashlib.sha256(body).digest() == data[:_CHECKSUM_BYTES]:
+        return body
+    with contextlib.suppress(OSError):
+        path.unlink()
+    return None
+
+
 def _store(path: Path, binary: bytes) -> None:
+    """Write a cache entry (checksum, then binary) through a unique temporary file."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_bytes(binary)
-        tmp.replace(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(hashlib.sha256(binary).digest() + binary)
+            os.replace(tmp, path)
+        except OSError:
+            os.unlink(tmp)
+            raise
     except OSError:
         pass  # a read-only cache only costs a rebuild

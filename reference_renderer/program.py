@@ -18,10 +18,20 @@ from scenes import Camera, Scene, csg
 from scenes.geometry import axial_frame, primitive_bounds, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
-#: Most leaves in one top-level CSG tree: spans per ray grow with it (private memory).
-MAX_LEAVES = 1024
 #: Largest number of primitives in a scene.
 MAX_PRIMITIVES = 1 << 20
+#: Largest CSG program traced by generated straight-line code; larger ones run the
+#: interpreter (GENERIC_TRACE), whose build time does not grow with the scene. Measured
+#: in benchmarks/compile_time.py: PoCL's compile of the generated code grows faster
+#: than linearly with its length.
+GENERATED_MAX_INSTRUCTIONS = 64
+#: Largest span stack (bytes per ray) kept in private memory; larger ones go to a
+#: global scratch buffer (SPANS_GLOBAL). PoCL keeps private arrays on its threads'
+#: stacks, replicated over the work items of a group (csg.cl, SpanStack).
+PRIVATE_SPAN_BYTES = 4096
+#: Work items per work group along the launch (fixed, so PoCL compiles one work-group
+#: function per program, and the private memory of a group stays bounded).
+LOCAL_SIZE = 16
 
 KINDS = {"SPHERE": 0, "BOX": 1, "CYLINDER": 2, "CONE": 3, "GROUND": 4, "PLANE": 4, "POLYGON": 5}
 OP_LEAF, OP_UNION, OP_INTER, OP_DIFF, OP_BEGIN, OP_ROOT = range(6)
@@ -87,9 +97,23 @@ def _param_offsets() -> dict[str, int]:
 PARAM_OFFSETS = _param_offsets()
 PARAM_COUNT = sum(n for _, n in PARAM_LAYOUT)
 
+# Layout of the header of the TOP table of the interpreted tracer (csg.cl, GENERIC_TRACE;
+# indices become TOP_* defines): the counts of unbounded solids and BVH nodes and where
+# the BVH's node boxes start in the bounds. Then come 2 ints (first, end instruction) per
+# unbounded solid, 2 (first, count) per BVH node, and 2 (first, end) per bounded solid in
+# BVH order.
+TOP_LAYOUT = (("N_INLINE", 1), ("N_NODES", 1), ("BVH_BASE", 1))
+TOP_OFFSETS = {name: k for k, (name, _) in enumerate(TOP_LAYOUT)}
+TOP_HEADER = len(TOP_LAYOUT)
+
 
 class ProgramError(ValueError):
     """A scene the kernel cannot take (too large): the message says what and the limit."""
+
+
+class ResourceError(ProgramError):
+    """A render that would need more memory than allowed: the message gives the estimate,
+    the limit and what to change."""
 
 
 # ------------------------------------------------------------------ geometry per kind
@@ -239,8 +263,6 @@ def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], 
 
     for tree in trees:
         leaves = sum(1 for _ in csg.leaves(tree))
-        if leaves > MAX_LEAVES:
-            raise ProgramError(f"CSG tree {tree.name} has {leaves} leaves, at most {MAX_LEAVES} are supported")
         prog.max_leaves = max(prog.max_leaves, leaves)
         emit(tree)
         prog.instructions.append((OP_ROOT, 0, 0, 0))
@@ -290,6 +312,12 @@ class Packed:
     tolerance: float
     window: tuple[int, int, int, int]
     size: tuple[int, int]
+    #: the interpreted tracer's table of top-level solids (GENERIC_TRACE)
+    top: np.ndarray
+    #: bytes of span scratch per ray in global memory (0: private, SPANS_GLOBAL unset)
+    scratch_bytes: int
+    span_cap: int
+    max_stack: int
 
 
 def _material_record(scene: Scene, name: str) -> list[float]:
@@ -342,7 +370,13 @@ def pack(
         -1, 6
     )
     root_boxes = root_boxes + np.array([-pad] * 3 + [pad] * 3)
-    code, bvh_boxes = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
+    generic = len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS
+    if generic:
+        code = ""
+        top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds))
+    else:
+        code, bvh_boxes = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
+        top = np.zeros(TOP_HEADER, np.int32)
     all_bounds = np.concatenate([np.array(prog.bounds).reshape(-1, 6), bvh_boxes.reshape(-1, 6)])
 
     used = {p.kind for p in scene.primitives}
@@ -355,6 +389,14 @@ def pack(
     }
     if precision == "fp64":
         defines["REAL_DOUBLE"] = "1"
+    ray_bytes = span_stack_bytes(prog.span_cap, prog.max_stack, precision)
+    if ray_bytes > PRIVATE_SPAN_BYTES:
+        defines["SPANS_GLOBAL"] = "1"
+    if generic:
+        defines["GENERIC_TRACE"] = "1"
+    for name, k in TOP_OFFSETS.items():
+        defines[f"TOP_{name}"] = str(k)
+    defines["TOP_HEADER"] = str(TOP_HEADER)
     for kind, flag in (
         ("SPHERE", "HAS_SPHERE"),
         ("BOX", "HAS_BOX"),
@@ -429,7 +471,54 @@ def pack(
         tolerance=tol,
         window=pixel_window(scene.resolution, (cam.xres, cam.yres)),
         size=(cam.xres, cam.yres),
+        top=top,
+        scratch_bytes=ray_bytes if "SPANS_GLOBAL" in defines else 0,
+        span_cap=prog.span_cap,
+        max_stack=prog.max_stack,
     )
+
+
+def span_stack_bytes(span_cap: int, max_stack: int, precision: str) -> int:
+    """Bytes of one ray's span stack (csg.cl, SpanStack): two reals and two ints a span
+    and one int a list."""
+    real = 8 if precision == "fp64" else 4
+    return span_cap * (2 * real + 8) + 4 * (max_stack + 1)
+
+
+def _root_ranges(instructions: list[tuple[int, int, int, int]]) -> list[tuple[int, int]]:
+    """(first, end) instruction of each top-level solid (each ends with its ROOT)."""
+    out, start = [], 0
+    for k, ins in enumerate(instructions):
+        if ins[0] == OP_ROOT:
+            out.append((start, k + 1))
+            start = k + 1
+    return out
+
+
+def top_table(
+    instructions: list[tuple[int, int, int, int]], root_boxes: np.ndarray, bvh_base: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The TOP table of the interpreted tracer (:data:`TOP_LAYOUT`) and the BVH's node
+    boxes to append to the bounds at ``bvh_base``: the same split into unbounded solids
+    and a BVH over the bounded ones as :func:`scene_code` generates."""
+    ranges = _root_ranges(instructions)
+    bounded = [k for k in range(len(ranges)) if k < len(root_boxes) and np.all(np.isfinite(root_boxes[k]))]
+    if len(bounded) < BVH_MIN_SOLIDS:
+        bounded = []
+    inline = [k for k in range(len(ranges)) if k not in set(bounded)]
+    nodes: list[tuple[int, int]] = []
+    node_boxes = np.zeros((0, 6))
+    order: list[int] = []
+    if bounded:
+        nodes, node_boxes, order = build_bvh(root_boxes[bounded])
+    header = [0] * TOP_HEADER
+    header[TOP_OFFSETS["N_INLINE"]] = len(inline)
+    header[TOP_OFFSETS["N_NODES"]] = len(nodes)
+    header[TOP_OFFSETS["BVH_BASE"]] = bvh_base
+    table = header + [x for k in inline for x in ranges[k]]
+    table += [x for node in nodes for x in node]
+    table += [x for local in order for x in ranges[bounded[local]]]
+    return np.array(table, np.int32), node_boxes
 
 
 def kernel_files(defines: dict[str, str]) -> list[str]:

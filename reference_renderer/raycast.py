@@ -26,6 +26,60 @@ MAX_SAMPLES = 16
 BAND_ROWS = 64
 
 
+#: Bytes per pixel of the host arrays: linear colour (3 float32), and with the AOVs prim,
+#: surface, depth (4 bytes each) and normal (3 float32).
+COLOUR_BYTES, AOV_BYTES = 12, 24
+#: Most bytes of span scratch in one launch (large trees are launched in runs of pixels).
+SCRATCH_BUDGET = 256 << 20
+#: Bytes of everything else a render holds (program, buffers, PoCL's own): a margin.
+FIXED_BYTES = 64 << 20
+
+
+def default_max_memory() -> int:
+    """Half the machine's physical memory (``$CSGCHECK_MAX_MEMORY`` in bytes overrides)."""
+    import os
+
+    env = os.environ.get("CSGCHECK_MAX_MEMORY")
+    if env and env.isdigit():
+        return int(env)
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+    except (ValueError, OSError):  # pragma: no cover - every Linux has both
+        return 4 << 30
+
+
+def estimate_memory(packed: program.Packed, aovs: bool) -> int:
+    """Bytes a render of ``packed`` will hold at its peak: the output arrays, the span
+    scratch of one launch and a fixed margin (the kernel's inputs are tiny)."""
+    w, h = packed.size
+    per_pixel = COLOUR_BYTES + (AOV_BYTES if aovs else 0)
+    return w * h * per_pixel + _scratch_pixels(packed, w * h) * packed.scratch_bytes + FIXED_BYTES
+
+
+def _scratch_pixels(packed: program.Packed, pixels: int) -> int:
+    """Pixels per launch: all of them, or as many as the span scratch budget allows."""
+    if packed.scratch_bytes == 0:
+        return pixels
+    return max(1, min(pixels, SCRATCH_BUDGET // packed.scratch_bytes))
+
+
+def _gib(n: int) -> str:
+    return f"{n / (1 << 30):.2f} GiB"
+
+
+def check_memory(packed: program.Packed, aovs: bool, limit: int) -> int:
+    """The estimate of :func:`estimate_memory`, or :class:`program.ResourceError` when it
+    exceeds ``limit``; nothing is allocated before this check."""
+    need = estimate_memory(packed, aovs)
+    if need > limit:
+        w, h = packed.size
+        raise program.ResourceError(
+            f"rendering {w}x{h}{' with AOVs' if aovs else ''} needs about {_gib(need)}, more than the limit of "
+            f"{_gib(limit)}; lower the size or raise --max-memory"
+        )
+    return need
+
+
 @dataclass
 class RenderResult:
     """A render and its AOVs (arrays are full-image; outside the XRANGE x YRANGE window
@@ -35,8 +89,9 @@ class RenderResult:
     ----------
     colour : (H, W, 3) float32
         Linear colour, not clamped.
-    prim : (H, W) int32
+    prim : (H, W) int32 or None
         Index in ``Scene.primitives`` of the visible primitive; -1 background, -2 a lamp.
+        None, like the other AOVs, when the render was made without them.
     surface : (H, W) int32
         Surface within the primitive (box face 2i / 2i + 1 for a_i = 0 / 1; cylinder
         side 0, base 1, top 2; cone side 0, base 1), or the lamp's index.
@@ -48,10 +103,10 @@ class RenderResult:
     """
 
     colour: np.ndarray
-    prim: np.ndarray
-    surface: np.ndarray
-    depth: np.ndarray
-    normal: np.ndarray
+    prim: np.ndarray | None
+    surface: np.ndarray | None
+    depth: np.ndarray | None
+    normal: np.ndarray | None
     precision: str
     samples: int
     tolerance: float
@@ -93,6 +148,7 @@ def render(
     progress: Callable[[int, int], None] | None = None,
     terms_off: Iterable[str] = (),
     aovs: bool = True,
+    max_memory: int | None = None,
 ) -> RenderResult:
     """Render ``scene`` with the thesis algorithm on OpenCL.
 
@@ -120,8 +176,11 @@ def render(
         Shading terms left out (:data:`program.TERMS`: "shadows", "ambient"), for the
         harness's attribution of a disagreement to a term.
     aovs : bool
-        Write the AOVs (default); without them only the colour is written (``prim`` is
-        then all -1 and the other AOVs zero), as a picture-only renderer would.
+        Write the AOVs (default); without them only the colour is written and allocated
+        (``prim`` and the other AOVs are None), as a picture-only renderer would.
+    max_memory : int, optional
+        Bytes the render may hold (default :func:`default_max_memory`); a larger estimate
+        raises :class:`program.ResourceError` before anything is allocated.
 
     Returns
     -------
@@ -134,8 +193,9 @@ def render(
     packed = program.pack(
         scene, size, precision, samples, specular, relative_tolerance, frozenset(faults), frozenset(terms_off), aovs
     )
+    check_memory(packed, aovs, default_max_memory() if max_memory is None else max_memory)
     t_build = time.perf_counter()
-    prog, cached = build.build(dev, kernel_source(packed))
+    prog, cached = build.build(dev, kernel_source(packed), warm_up=_warm_up)
     build_seconds = time.perf_counter() - t_build
     t0 = time.perf_counter()
     out = _run(cl, dev, prog, packed, progress, aovs)
@@ -153,18 +213,19 @@ def render(
     )
 
 
-def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bool = True) -> tuple[np.ndarray, ...]:
-    """Launch the kernel over the window in bands of rows; it writes straight into the
-    full-image host arrays (USE_HOST_PTR: no copies on a CPU device)."""
-    ctx, queue = dev.context, dev.queue
+def _inputs(cl, ctx, packed: program.Packed, scratch_pixels: int) -> list:
+    """The kernel's arguments before the window: scene buffers and the span scratch."""
     mf = cl.mem_flags
-    w, h = packed.size
-    i0, i1, j0, j1 = packed.window
 
     def buf(a: np.ndarray):
         return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
 
-    inputs = [
+    real = packed.params.dtype
+    cap, stack = packed.span_cap, packed.max_stack
+    n = scratch_pixels if packed.scratch_bytes else 1
+    scratch_r = cl.Buffer(ctx, mf.READ_WRITE, max(1, n * 2 * cap) * real.itemsize)
+    scratch_i = cl.Buffer(ctx, mf.READ_WRITE, max(1, n * (2 * cap + stack + 1)) * 4)
+    return [
         buf(packed.params),
         buf(packed.program),
         np.int32(packed.program_length),
@@ -177,35 +238,74 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
         buf(packed.mats.reshape(-1)),
         buf(packed.lamps.reshape(-1)),
         np.int32(packed.n_lamps),
+        buf(packed.top),
+        scratch_r,
+        scratch_i,
     ]
-    aov_shape = (h, w) if aovs else (1, 1)
-    full = (
-        np.zeros((h, w, 3), np.float32),
-        np.full(aov_shape, -1, np.int32),
-        np.zeros(aov_shape, np.int32),
-        np.zeros(aov_shape, np.float32),
-        np.zeros((*aov_shape, 3), np.float32),
-    )
-    outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=a) for a in full]
+
+
+def _global_size(count: int) -> int:
+    """``count`` work items rounded up to whole work groups of :data:`program.LOCAL_SIZE`."""
+    return -(-count // program.LOCAL_SIZE) * program.LOCAL_SIZE
+
+
+def _warm_up(cl, device: build.Device, prog) -> None:
+    """Launch the kernel once over no pixels: PoCL compiles its work-group function for a
+    local size at the first launch, which belongs to the build time, not the render's."""
+    ctx = device.context
+    mf = cl.mem_flags
+    dummy_r = cl.Buffer(ctx, mf.READ_WRITE, 64)
     kernel = cl.Kernel(prog, "render")
-    rows_total = j1 - j0
-    band = rows_total if progress is None else BAND_ROWS
-    for r0 in range(0, rows_total, band):
-        rows = min(band, rows_total - r0)
-        kernel.set_args(*inputs, np.int32(i0), np.int32(j0 + r0), np.int32(i1 - i0), np.int32(rows), np.int32(w), *outs)
-        cl.enqueue_nd_range_kernel(queue, kernel, (i1 - i0, rows), None)
-        queue.finish()
-        if progress is not None:
-            progress(r0 + rows, rows_total)
-    for b, a in zip(outs, full):  # make the host copies current (a no-op on PoCL's CPU device)
-        cl.enqueue_map_buffer(queue, b, cl.map_flags.READ, 0, a.shape, a.dtype)[0].base.release()
-    queue.finish()
-    if not aovs:
+    args = [dummy_r, dummy_r, np.int32(0)] + [dummy_r] * 5 + [np.int32(0), dummy_r, dummy_r, np.int32(0)]
+    args += [dummy_r, dummy_r, dummy_r]
+    args += [np.int32(0), np.int32(0), np.int32(1), np.int32(0), np.int32(0), np.int32(1)]
+    args += [dummy_r] * 5
+    kernel.set_args(*args)
+    cl.enqueue_nd_range_kernel(device.queue, kernel, (program.LOCAL_SIZE,), (program.LOCAL_SIZE,))
+    device.queue.finish()
+
+
+def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bool = True) -> tuple:
+    """Launch the kernel over the window in runs of pixels; it writes straight into the
+    full-image host arrays (USE_HOST_PTR: no copies on a CPU device). A run is a band of
+    rows (for the progress callback), or fewer pixels when the span scratch of a large
+    tree would exceed its budget."""
+    ctx, queue = dev.context, dev.queue
+    mf = cl.mem_flags
+    w, h = packed.size
+    i0, i1, j0, j1 = packed.window
+    win_w = i1 - i0
+    pixels = win_w * (j1 - j0)
+    run = _scratch_pixels(packed, pixels)
+    if progress is not None:
+        run = min(run, BAND_ROWS * win_w)
+    inputs = _inputs(cl, ctx, packed, run)
+    colour = np.zeros((h, w, 3), np.float32)
+    if aovs:
         full = (
-            full[0],
+            colour,
             np.full((h, w), -1, np.int32),
             np.zeros((h, w), np.int32),
             np.zeros((h, w), np.float32),
             np.zeros((h, w, 3), np.float32),
         )
-    return full
+        outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=a) for a in full]
+    else:
+        full = (colour,)
+        dummy = cl.Buffer(ctx, mf.WRITE_ONLY, 64)
+        outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=colour), *([dummy] * 4)]
+    kernel = cl.Kernel(prog, "render")
+    for first in range(0, pixels, max(run, 1)):
+        count = min(run, pixels - first)
+        kernel.set_args(
+            *inputs, np.int32(i0), np.int32(j0), np.int32(win_w), np.int32(first), np.int32(count), np.int32(w), *outs
+        )
+        local = program.LOCAL_SIZE
+        cl.enqueue_nd_range_kernel(queue, kernel, (_global_size(count),), (local,))
+        queue.finish()
+        if progress is not None:
+            progress((first + count) // win_w, j1 - j0)
+    for b, a in zip(outs, full):  # make the host copies current (a no-op on PoCL's CPU device)
+        cl.enqueue_map_buffer(queue, b, cl.map_flags.READ, 0, a.shape, a.dtype)[0].base.release()
+    queue.finish()
+    return full if aovs else (colour, None, None, None, None)

@@ -189,17 +189,23 @@ def test_plane_half_space_and_polygon_surface():
     assert np.all(quad[inside]) and not np.any(quad & ~band)
 
 
-def test_too_many_leaves_is_refused():
-    prims = [Sphere((float(i), 0.0, 0.0), 1.0, "M", f"S{i}") for i in range(program.MAX_LEAVES + 1)]
+def test_span_storage_is_sized_from_the_tree():
+    """A chain of 1025 differences needs about 2 spans a leaf: more than private memory
+    holds, so the span stack moves to global scratch, sized from the tree."""
+    prims = [Sphere((float(i), 0.0, 0.0), 1.0, "M", f"S{i}") for i in range(1025)]
     lines, prev = [], "S0"
     for i in range(1, len(prims)):
         lines.append(CsgLine(prev, "P" if i == 1 else "C", f"S{i}", "P", "-", f"C{i}"))
         prev = f"C{i}"
     scene = simple_scene(prims, csg=lines)
-    with pytest.raises(program.ProgramError, match=f"has {len(prims)} leaves, at most {program.MAX_LEAVES}"):
-        program.pack(scene)
+    packed = program.pack(scene, precision="fp64")
     assert len(csg.forest(scene)) == 1 and csg.depth(csg.forest(scene)[0]) == len(prims) - 1
-    # the same primitives in a union are split into bounded solids: no limit applies
+    assert packed.span_cap >= 2 * len(prims)
+    assert packed.scratch_bytes == program.span_stack_bytes(packed.span_cap, packed.max_stack, "fp64")
+    assert "SPANS_GLOBAL" in packed.defines and "GENERIC_TRACE" in packed.defines
+    small = program.pack(simple_scene(prims[:3], csg=lines[:2]))
+    assert "SPANS_GLOBAL" not in small.defines and small.scratch_bytes == 0
+    # the same primitives in a union are split into bounded solids
     union = simple_scene(prims, csg=[dataclasses.replace(ln, op="+") for ln in lines])
     assert len(program.pack(union).program) > len(prims)
 

@@ -157,17 +157,25 @@ def test_top_level_unions_are_split_into_bounded_solids():
     assert len(begins) == 1
 
 
-def test_bvh_over_many_solids_gives_the_same_picture(monkeypatch):
+def test_bvh_and_interpreter_give_the_same_picture(monkeypatch):
+    """The generated tracer with and without its BVH and the interpreted tracer (GENERIC_TRACE,
+    used for large programs) draw the same picture of a flat union of 60 spheres."""
     import dataclasses
 
     base = scenes.load("goruntu2")
     prims = [Sphere((-200.0 + 40 * (i % 10), -100.0 + 40 * (i // 10), 40.0), 15.0, "A3", f"S{i}") for i in range(60)]
     s = dataclasses.replace(base, primitives=(base.primitives[0], *prims), csg=())
+    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 10**6)
     with_bvh = render(s, size=(160, 100), precision="fp64")
     assert "trace_bvh_solid" in raycast.kernel_source(program.pack(s, size=(160, 100), precision="fp64"))
     monkeypatch.setattr(program, "BVH_MIN_SOLIDS", 10**6)
     without = render(s, size=(160, 100), precision="fp64")
     assert "trace_bvh_solid" not in raycast.kernel_source(program.pack(s, size=(160, 100), precision="fp64"))
-    assert np.array_equal(with_bvh.prim, without.prim)
-    assert np.allclose(with_bvh.colour, without.colour, atol=1e-6)
+    monkeypatch.setattr(program, "BVH_MIN_SOLIDS", 8)
+    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
+    interpreted = render(s, size=(160, 100), precision="fp64")
+    assert "GENERIC_TRACE" in interpreted.defines
+    for other in (without, interpreted):
+        assert np.array_equal(with_bvh.prim, other.prim)
+        assert np.allclose(with_bvh.colour, other.colour, atol=1e-6)
     assert len(np.unique(with_bvh.prim)) > 30

@@ -41,14 +41,41 @@ typedef struct {
     __global const int *polys;
     int n_polys;
     real tol;
+    __global const int *top; /* GENERIC_TRACE: the top-level solids (TOP_LAYOUT) */
 } Geometry;
 
+/* The span stack of one ray: SPAN_CAP spans in at most MAX_STACK lists, both sized by
+ * the host from the tree (program.py: _stack_needs). Small trees keep it in private
+ * memory; from SPANS_GLOBAL on (large trees) it lives in a global scratch buffer, one
+ * slice per work item of the launch, because PoCL's CPU device keeps private arrays on
+ * a thread stack of a few MB, shared by the work items of a group (a 256-leaf chain
+ * overflowed it). The fields read the same either way. */
+#ifdef SPANS_GLOBAL
+typedef struct {
+    __global real *t0, *t1;
+    __global int *c0, *c1, *start;
+    int depth;
+} SpanStack;
+#define SCRATCH_REALS (2 * SPAN_CAP)
+#define SCRATCH_INTS (2 * SPAN_CAP + MAX_STACK + 1)
+
+/* This work item's slice of the scratch buffers (item: its index in the launch). */
+inline void span_stack_in(SpanStack *st, __global real *scratch_r, __global int *scratch_i, size_t item) {
+    st->t0 = scratch_r + item * SCRATCH_REALS;
+    st->t1 = st->t0 + SPAN_CAP;
+    st->c0 = scratch_i + item * SCRATCH_INTS;
+    st->c1 = st->c0 + SPAN_CAP;
+    st->start = st->c1 + SPAN_CAP;
+    st->depth = 0;
+}
+#else
 typedef struct {
     real t0[SPAN_CAP], t1[SPAN_CAP];
     int c0[SPAN_CAP], c1[SPAN_CAP];
     int start[MAX_STACK + 1];
     int depth;
 } SpanStack;
+#endif
 
 /* The span of one primitive; returns 0 on a miss. */
 inline int leaf_span(const Geometry *g, int prim, real3 o, real3 d,
@@ -263,17 +290,17 @@ inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *be
     return 0;
 }
 
-/* Run the CSG program along the ray (the interpreter: the tests' kernels use it; renders
- * use the scene's generated straight-line version, trace_scene). MODE_NEAREST: the first
- * span end beyond tmin and before *best over every top-level solid goes into *best,
- * *best_code. MODE_ANY: returns 1 as soon as a top-level solid has a span overlapping
- * (tmin, *best). */
-inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
-                       real *best, int *best_code, int mode) {
+/* Run instructions [pc, end) of the CSG program along the ray (the interpreter).
+ * MODE_NEAREST: the first span end beyond tmin and before *best over every top-level
+ * solid in the range goes into *best, *best_code. MODE_ANY: returns 1 as soon as a
+ * top-level solid has a span overlapping (tmin, *best). MODE_SPANS (tests): returns the
+ * span count of the first top-level solid and leaves its list on the stack. BEGIN jumps
+ * are absolute, so a range must hold whole top-level solids. */
+inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
+                     real *best, int *best_code, int mode, int pc, int end) {
     st->depth = 0;
     st->start[0] = 0;
-    int pc = 0;
-    while (pc < g->prog_len) {
+    while (pc < end) {
         int4 ins = g->prog[pc];
         switch (ins.x) {
         case OP_LEAF: {
@@ -302,5 +329,45 @@ inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real 
             break;
         }
     }
+    return 0;
+}
+
+/* The whole program, then the polygons. */
+inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
+                       real *best, int *best_code, int mode) {
+    int r = run_range(g, st, o, d, tmin, best, best_code, mode, 0, g->prog_len);
+    if (r || mode == MODE_SPANS) return r;
     return polygons_hit(g, o, d, tmin, best, best_code, mode);
 }
+
+#ifdef GENERIC_TRACE
+/* trace_scene without generated code (scenes too large to compile as straight-line
+ * code in reasonable time, program.py: GENERATED_MAX_INSTRUCTIONS). The host's TOP
+ * table (program.py: TOP_LAYOUT) lists the instruction ranges of the unbounded
+ * top-level solids, traced in turn, and a BVH over the bounded ones whose node boxes
+ * follow the guards' boxes in g->bounds. Same semantics as the generated code. */
+inline int trace_scene(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
+                       real *best, int *best_code, int mode) {
+    __global const int *top = g->top;
+    int n_inline = top[TOP_N_INLINE], n_nodes = top[TOP_N_NODES], bvh_base = top[TOP_BVH_BASE];
+    __global const int *ranges = top + TOP_HEADER;
+    for (int k = 0; k < n_inline; ++k)
+        if (run_range(g, st, o, d, tmin, best, best_code, mode, ranges[2 * k], ranges[2 * k + 1])) return 1;
+    if (n_nodes > 0) {
+        __global const int *nodes = ranges + 2 * n_inline;
+        __global const int *solids = nodes + 2 * n_nodes;
+        int todo[64];
+        int sp = 0;
+        todo[sp++] = 0;
+        while (sp > 0) {
+            int n = todo[--sp];
+            if (!hits_bounds(g->bounds + 6 * (bvh_base + n), o, d, tmin, *best)) continue;
+            int first = nodes[2 * n], count = nodes[2 * n + 1];
+            if (count == 0) { todo[sp++] = first + 1; todo[sp++] = first; continue; }
+            for (int k = first; k < first + count; ++k)
+                if (run_range(g, st, o, d, tmin, best, best_code, mode, solids[2 * k], solids[2 * k + 1])) return 1;
+        }
+    }
+    return polygons_hit(g, o, d, tmin, best, best_code, mode);
+}
+#endif

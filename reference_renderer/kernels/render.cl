@@ -86,19 +86,26 @@ inline uint hash3(uint a, uint b, uint c) {
     return h;
 }
 
+/* One work item per pixel of a run of `count` pixels of the window, from its pixel
+ * `run_first` in row-major order (the host launches the window in runs sized so that
+ * the span scratch of a large tree fits its memory budget). */
 __kernel void render(__constant real *params, __global const int4 *prog, int prog_len,
                      __global const int *kinds, __global const int *offsets, __global const real *data,
                      __global const real *bounds, __global const int *polys, int n_polys,
                      __global const real *mats, __global const real *lamps, int n_lamps,
-                     int i0, int j0, int win_w, int win_h, int stride,
+                     __global const int *top, __global real *scratch_r, __global int *scratch_i,
+                     int i0, int j0, int win_w, int run_first, int count, int stride,
                      __global float *colour_out, __global int *prim_out, __global int *surf_out,
                      __global float *depth_out, __global float *normal_out) {
-    int wi = get_global_id(0), wj = get_global_id(1);
-    if (wi >= win_w || wj >= win_h) return;
-    int i = i0 + wi, j = j0 + wj;
-    Geometry g = {prog, prog_len, kinds, offsets, data, bounds, polys, n_polys, params[P_CSG_TOL]};
+    int item = get_global_id(0);
+    if (item >= count) return;
+    int i = i0 + (run_first + item) % win_w, j = j0 + (run_first + item) / win_w;
+    Geometry g = {prog, prog_len, kinds, offsets, data, bounds, polys, n_polys, params[P_CSG_TOL], top};
     Lighting li = {params, mats, lamps, n_lamps};
     SpanStack st;
+#ifdef SPANS_GLOBAL
+    span_stack_in(&st, scratch_r, scratch_i, (size_t)item);
+#endif
     real3 eye = cload3(params + P_EYE);
     int pi = i;
 #ifdef FAULT_CAMERA_SHIFT

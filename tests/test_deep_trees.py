@@ -1,0 +1,91 @@
+"""Trees and forests far larger than the bundled scenes (issue 9): a 1024-leaf difference
+chain and a union of 5000 spheres render without a crash, at sizes whose work groups
+PoCL splits differently (160 and 161 wide), in fp32 and fp64, and agree with POV-Ray
+outside the one-pixel edge band. Both need more span storage, or more code, than the
+bundled scenes: the chain's span stack moves to global scratch and both run the
+interpreted tracer."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import scenes
+from harness.flags import edge_band
+from harness.renderers import run_pov
+from reference_renderer import program, render
+from scenes.model import Box, CsgLine, Material, Observer, Sphere
+
+SIZES = ((160, 100), (161, 100))
+
+
+def _base(prims, lines=()) -> scenes.Scene:
+    base = scenes.load("goruntu2")
+    mat = Material("M", "DUZ", (0.2, 0.2, 0.2), (0.6, 0.5, 0.4), (0.2, 0.2, 0.2), 10.0)
+    eye = Observer(3.5, (0.0, -900.0, 700.0), 0.0, 36.0)
+    return dataclasses.replace(base, materials=(mat,), observer=eye, primitives=tuple(prims), csg=tuple(lines))
+
+
+def chain_scene(leaves: int) -> scenes.Scene:
+    """A slab minus a chain of ``leaves - 1`` spheres on a grid, each biting a dimple."""
+    k = int(np.ceil(np.sqrt(leaves - 1)))
+    prims = [Box((-300.0, -300.0, 0.0), (600.0, 0.0, 0.0), (0.0, 600.0, 0.0), (0.0, 0.0, 60.0), "M", "SLAB")]
+    lines, prev, klass = [], "SLAB", "P"
+    for i in range(leaves - 1):
+        x, y = -280 + 560 * (i % k) / (k - 1), -280 + 560 * (i // k) / (k - 1)
+        prims.append(Sphere((x, y, 60.0), 0.4 * 560 / (k - 1), "M", f"S{i}"))
+        lines.append(CsgLine(prev, klass, f"S{i}", "P", "-", f"C{i}"))
+        prev, klass = f"C{i}", "C"
+    return _base(prims, lines)
+
+
+def union_scene(count: int) -> scenes.Scene:
+    """``count`` standalone spheres on a grid (the scene is their union)."""
+    k = int(np.ceil(np.sqrt(count)))
+    step = 600 / (k - 1)
+    prims = [
+        Sphere((-300 + step * (i % k), -300 + step * (i // k), 20.0), 0.45 * step, "M", f"S{i}") for i in range(count)
+    ]
+    return _base(prims)
+
+
+@pytest.fixture(scope="module", params=["chain1024", "union5000"])
+def big(request):
+    scene = chain_scene(1024) if request.param == "chain1024" else union_scene(5000)
+    povs = {size: run_pov(scene, size, shaded=False) for size in SIZES}
+    return scene, povs
+
+
+@pytest.mark.parametrize("precision", ["fp32", "fp64"])
+@pytest.mark.parametrize("size", SIZES)
+def test_large_tree_renders_and_agrees_with_povray(big, size, precision):
+    scene, povs = big
+    r = render(scene, size=size, precision=precision)
+    assert "GENERIC_TRACE" in r.defines
+    assert np.isfinite(r.colour).all()
+    pov = povs[size]
+    assert pov.ok, pov.error
+    differ = r.prim != pov.ids
+    off_band = differ & ~edge_band(r.prim) & ~edge_band(pov.ids)
+    assert off_band.sum() == 0, f"{off_band.sum()} pixels differ from POV-Ray away from the edges"
+    assert (r.prim >= 0).mean() > 0.15, "the scene should fill a good part of the picture"
+    assert len(np.unique(r.prim)) > 100, "many distinct primitives should be visible"
+
+
+def test_chain_spans_live_in_global_scratch():
+    packed = program.pack(chain_scene(1024), precision="fp64")
+    assert "SPANS_GLOBAL" in packed.defines
+    assert packed.scratch_bytes > program.PRIVATE_SPAN_BYTES
+
+
+def test_interpreter_and_generated_tracer_agree_on_bundled_scenes(monkeypatch, bundled_scene):
+    """The interpreted tracer, used for large programs, draws what the generated one does."""
+    generated = render(bundled_scene, size=(160, 100), precision="fp64")
+    assert "GENERIC_TRACE" not in generated.defines
+    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
+    interpreted = render(bundled_scene, size=(160, 100), precision="fp64")
+    assert "GENERIC_TRACE" in interpreted.defines
+    assert np.array_equal(generated.prim, interpreted.prim)
+    assert np.abs(generated.colour - interpreted.colour).max() < 1e-6
