@@ -35,10 +35,24 @@ typedef struct {
     int n_lamps;
 } Lighting;
 
-inline real3 tile_colour(__global const real *m, real3 p) {
+/* Rounding-error bound of a hit point p = o + t d per component (pbrt-v4's error bounds,
+ * RT Gems ch. 6): err_scale * (|o| + |t d| + |p|), plus offset_abs (a tiny fraction of
+ * the scene's size) for coordinates near zero. */
+inline real3 hit_error(real3 p, real3 o, real t, real3 d, real offset_abs) {
+    return (R(64.0) * REAL_EPS) * (fabs(o) + fabs(t * d) + fabs(p)) + offset_abs;
+}
+
+/* The checker's tile at p (project reading: a 3-D checker of cubes of side 1/TILE,
+ * TILE1 where the index sum is even). A hit within its rounding error `err` of a cube
+ * boundary takes the cube on the + side of each axis: the rule of POV-Ray's checker,
+ * floor(x + 1e-10) per axis (povray.md; POV-Ray source/core/material/pattern.cpp),
+ * with the tolerance widened to this precision's error. Without it, a face lying on a
+ * boundary (a box face at a multiple of 1/TILE) speckles with both tiles, each pixel
+ * deciding by the rounding of its hit point. */
+inline real3 tile_colour(__global const real *m, real3 p, real3 err) {
 #ifdef HAS_CHECKER
     if (m[M_CHECKER] != R(0.0)) {
-        real3 q = floor(p * m[M_TILE]);
+        real3 q = floor((p + err) * m[M_TILE]);
         int parity = ((int)(q.x + q.y + q.z)) & 1;
 #ifdef FAULT_CHECKER_PARITY
         parity ^= 1;
@@ -58,7 +72,7 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 #ifdef FAULT_NO_OFFSET
     return p;
 #else
-    real3 err = (R(64.0) * REAL_EPS) * (fabs(o) + fabs(t * d) + fabs(p)) + offset_abs;
+    real3 err = hit_error(p, o, t, d, offset_abs);
     real3 q = p + dot(fabs(n), err) * n;
     q.x = nextafter(q.x, n.x > R(0.0) ? BIG : -BIG);
     q.y = nextafter(q.y, n.y > R(0.0) ? BIG : -BIG);
@@ -70,7 +84,7 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
                           real3 n, real3 dir, real3 ray_o, real t) {
     __global const real *m = li->mats + MAT_STRIDE * prim;
-    real3 tile = tile_colour(m, p);
+    real3 tile = tile_colour(m, p, hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS]));
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
 #ifndef NO_AMBIENT
     colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;

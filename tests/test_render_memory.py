@@ -1,0 +1,67 @@
+"""Memory is estimated and checked before anything is allocated (issue 9): a render past
+the limit fails at once with the estimate in the message; the AOV arrays exist only when
+asked for; the span scratch of a large tree is bounded by launching in runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import scenes
+from reference_renderer import program, raycast, render
+from tests.test_deep_trees import chain_scene
+
+
+def _huge() -> scenes.Scene:
+    s = scenes.load("goruntu1")
+    return dataclasses.replace(s, resolution=dataclasses.replace(s.resolution, xres=16384, yres=16384))
+
+
+def test_estimate_counts_colour_and_aovs():
+    packed = program.pack(_huge())
+    px = 16384 * 16384
+    assert raycast.estimate_memory(packed, aovs=False) == px * 12 + raycast.FIXED_BYTES
+    assert raycast.estimate_memory(packed, aovs=True) == px * 36 + raycast.FIXED_BYTES
+
+
+def test_render_past_the_limit_fails_before_allocating():
+    tracemalloc.start()
+    try:
+        with pytest.raises(program.ResourceError, match=r"16384x16384 with AOVs needs about 9\.0\d GiB.*--max-memory"):
+            render(_huge(), max_memory=2 << 30)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 << 20, f"{peak / 2**20:.0f} MiB were allocated before the refusal"
+
+
+def test_default_limit_is_half_the_machine():
+    import os
+
+    assert raycast.default_max_memory() == os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+
+
+def test_aovs_only_when_asked():
+    s = scenes.load("goruntu2")
+    plain = render(s, size=(64, 40), aovs=False)
+    assert plain.prim is None and plain.surface is None and plain.depth is None and plain.normal is None
+    full = render(s, size=(64, 40))
+    assert np.array_equal(plain.colour, full.colour)
+    assert full.prim.shape == (40, 64)
+
+
+def test_span_scratch_is_launched_in_runs(monkeypatch):
+    """With a scratch budget of a few rays the chain renders in many small launches, and
+    draws the same picture."""
+    s = chain_scene(300)
+    whole = render(s, size=(48, 30), precision="fp32")
+    packed = program.pack(s, size=(48, 30))
+    assert packed.scratch_bytes > 0
+    monkeypatch.setattr(raycast, "SCRATCH_BUDGET", 7 * packed.scratch_bytes)
+    assert raycast._scratch_pixels(packed, 48 * 30) == 7
+    pieces = render(s, size=(48, 30), precision="fp32")
+    assert np.array_equal(whole.prim, pieces.prim)
+    assert np.array_equal(whole.colour, pieces.colour)
