@@ -47,7 +47,16 @@ def load(name: str) -> Scene:
 
 
 def resolve(spec: str) -> Scene:
-    """A scene from a command-line argument: a ``.rt`` file path, or a bundled scene's name."""
-    if Path(spec).suffix.lower() == ".rt" or "/" in spec or Path(spec).is_file():
+    """A scene from a command-line argument: a ``.rt`` file path, or a bundled scene's name.
+
+    Raises
+    ------
+    SceneError
+        For a bad or unreadable file, a directory, or an unknown name.
+    """
+    path = Path(spec)
+    if path.suffix.lower() == ".rt" or "/" in spec or path.is_file():
         return read(spec)
+    if path.is_dir() and spec not in bundled():
+        raise SceneError("is a directory, expected a .rt file or a bundled scene's name", spec)
     return load(spec)

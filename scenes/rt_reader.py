@@ -8,16 +8,22 @@ files say what was repaired), and the ``PLANE`` and ``POLYGON`` blocks of thesis
 chapter 2. Blocks may come in any order; the thesis's order is the canonical
 one the writer uses.
 
+The file is ASCII text of ``\\n`` (or ``\\r\\n``) lines: any other control
+character than a tab, and any non-ASCII character, is refused where it stands.
+
 Every problem raises :class:`~scenes.errors.SceneError` naming
 ``file:line:column``, the key, the value found and what was expected. Nothing
-else escapes :func:`read_text`.
+else escapes :func:`read_text`. Values are quoted in messages by :func:`quote`,
+which cuts long ones.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
-from collections.abc import Callable
+import unicodedata
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,9 +61,36 @@ POLYGON_PLANARITY = 1e-9
 #: Most vertices in one POLYGON.
 MAX_POLYGON_VERTICES = 1024
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
-_INTEGER = re.compile(r"[+-]?\d+\Z")
-_TOKEN = re.compile(r"[^\s=#]+|=")
+#: Longest value quoted whole in an error message; longer ones are cut to this many characters.
+QUOTE_LENGTH = 40
+#: Longest list of names (materials) in an error message, in characters.
+LIST_LENGTH = 100
+#: Most words on one line (no line of the format has more than six).
+MAX_WORDS = 64
+
+# Possessive quantifiers: no backtracking, linear time on a long run of digits.
+_NUMBER = re.compile(r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+\Z", re.ASCII)
+_INTEGER = re.compile(r"[+-]?+\d++\Z", re.ASCII)
+_TOKEN = re.compile(r"[^\s=#]+|=", re.ASCII)
+#: A character other than printable ASCII, tab, line feed and carriage return.
+_FORBIDDEN = re.compile(r"[^\t\n\r\x20-\x7e]")
+#: A carriage return not before a line feed (searched apart: one pattern of both is 2.5 times slower).
+_BARE_CR = re.compile(r"\r(?!\n)")
+#: Names of the control characters (unicodedata has none for them).
+_CONTROL_NAMES = {
+    0x00: "NULL",
+    0x08: "BACKSPACE",
+    0x0B: "LINE TABULATION",
+    0x0C: "FORM FEED",
+    0x0D: "CARRIAGE RETURN",
+    0x1B: "ESCAPE",
+    0x1C: "FILE SEPARATOR",
+    0x1D: "GROUP SEPARATOR",
+    0x1E: "RECORD SEPARATOR",
+    0x1F: "UNIT SEPARATOR",
+    0x7F: "DELETE",
+    0x85: "NEXT LINE",
+}
 
 HEADER_BLOCKS = ("RESOLUTION", "ENVIRONMENT", "OBSERVER", "AMBIENTLIGHT")
 PRIMITIVE_BLOCKS = ("GROUND", "SPHERE", "BOX", "CONE", "CYLINDER", "PLANE", "POLYGON")
@@ -65,7 +98,63 @@ BLOCKS = (*HEADER_BLOCKS, "MATERIAL", "CHECK", "LAMP", *PRIMITIVE_BLOCKS, "CSG")
 SINGLE_BLOCKS = (*HEADER_BLOCKS, "GROUND", "CSG")
 
 
-@dataclass
+def quote(text: str, marks: str = "'") -> str:
+    """A value for an error message: in ``marks``, cut after :data:`QUOTE_LENGTH` characters.
+
+    Parameters
+    ----------
+    text : str
+        The value (a token, or tokens joined by spaces).
+    marks : str
+        What to put around it: a single quote, or ``""`` for a name in running text.
+
+    Returns
+    -------
+    str
+        ``'text'``, or for a long one its start, ``...`` and its length.
+
+    Examples
+    --------
+    >>> quote("P1")
+    "'P1'"
+    >>> quote("9" * 50)
+    "'9999999999999999999999999999999999999999...' (50 characters)"
+    """
+    if len(text) <= QUOTE_LENGTH:
+        return f"{marks}{text}{marks}"
+    return f"{marks}{text[:QUOTE_LENGTH]}...{marks} ({len(text)} characters)"
+
+
+def listing(names: list[str]) -> str:
+    """Names for an error message, comma-separated, cut to about :data:`LIST_LENGTH` characters.
+
+    Examples
+    --------
+    >>> listing(["A1", "A2"])
+    'A1, A2'
+    >>> listing([f"M{i}" for i in range(100)])[-26:]
+    'M20, M21, ... (100 in all)'
+    """
+    shown: list[str] = []
+    length = 0
+    for name in names:
+        item = quote(name, "")
+        if shown and length + len(item) > LIST_LENGTH:
+            return f"{', '.join(shown)}, ... ({len(names)} in all)"
+        shown.append(item)
+        length += len(item) + 2
+    return ", ".join(shown)
+
+
+def _character(char: str) -> str:
+    """``U+XXXX (NAME)`` for a character in a message."""
+    name = _CONTROL_NAMES.get(ord(char)) or unicodedata.name(char, "")
+    if not name and unicodedata.category(char) == "Cc":
+        name = "a control character"
+    return f"U+{ord(char):04X} ({name})" if name else f"U+{ord(char):04X}"
+
+
+@dataclass(slots=True)
 class Token:
     """One word of the file with its 1-based position."""
 
@@ -102,50 +191,59 @@ class _Reader:
 
     # ---------------------------------------------------------------- lexing
     def decode(self, data: bytes | str) -> str:
-        if isinstance(data, str):
-            text = data
-        else:
-            try:
-                text = data.decode("utf-8")
-            except UnicodeDecodeError as exc:
-                head = data[: exc.start]
-                line = head.count(b"\n") + 1
-                column = exc.start - (head.rfind(b"\n") + 1) + 1
-                raise SceneError(
-                    f"byte 0x{data[exc.start]:02x} is not UTF-8 text, expected an ASCII .RT file",
-                    self.path,
-                    line,
-                    column,
-                ) from None
-        for number, line in enumerate(text.splitlines(), 1):
-            for column, char in enumerate(line, 1):
-                if not (char.isascii() and (char.isprintable() or char == "\t")):
-                    raise SceneError(
-                        f"character U+{ord(char):04X} is not allowed, expected printable ASCII",
-                        self.path,
-                        number,
-                        column,
-                    )
+        """The text, checked to be ASCII with ``\\n`` or ``\\r\\n`` line ends.
+
+        Bytes that are not UTF-8 are decoded as lone surrogates (``surrogateescape``) so that
+        the first offending character, byte or not, is the one reported.
+        """
+        from_bytes = not isinstance(data, str)
+        text = data.decode("utf-8", "surrogateescape") if from_bytes else data
+        bare_cr = _BARE_CR.search(text) if "\r" in text else None
+        found = [m.start() for m in (_FORBIDDEN.search(text), bare_cr) if m is not None]
+        if found:
+            raise self._bad_character(text, min(found), from_bytes)
         return text
 
-    def tokens(self, text: str) -> list[list[Token]]:
-        """Per non-blank line, its tokens (comments dropped)."""
-        lines = []
-        for number, line in enumerate(text.splitlines(), 1):
-            line = line.split("#", 1)[0]
-            found = [Token(m.group(), number, m.start() + 1) for m in _TOKEN.finditer(line)]
+    def _bad_character(self, text: str, at: int, from_bytes: bool) -> SceneError:
+        line = text.count("\n", 0, at) + 1
+        column = at - (text.rfind("\n", 0, at) + 1) + 1
+        char = text[at]
+        if from_bytes and "\udc80" <= char <= "\udcff":
+            message = f"byte 0x{ord(char) - 0xDC00:02x} is not UTF-8 text, expected an ASCII .RT file"
+        elif char == "\r":
+            message = f"character {_character(char)} not before a line feed, expected lines ending in LF or CR LF"
+        else:
+            message = f"character {_character(char)} is not allowed, expected printable ASCII"
+        return SceneError(message, self.path, line, column)
+
+    def tokens(self, text: str) -> Iterator[list[Token]]:
+        """Per non-blank line, its tokens (comments dropped), one line at a time.
+
+        Lines end at ``\\n`` only (a ``\\r`` before it, checked by :meth:`decode`, is dropped);
+        ``str.splitlines`` would also break at U+2028, form feeds and more, and miscount lines.
+        A line of more than :data:`MAX_WORDS` words is refused at the first word too many,
+        before the rest is split (a 1 MB line of ``=`` would be a million tokens).
+        """
+        for number, line in enumerate(text.split("\n"), 1):
+            line = line.removesuffix("\r").split("#", 1)[0]
+            matches = itertools.islice(_TOKEN.finditer(line), MAX_WORDS + 1)
+            found = [Token(m.group(), number, m.start() + 1) for m in matches]
+            if len(found) > MAX_WORDS:
+                raise self.error(
+                    found[-1], f"found more than {MAX_WORDS} words on one line, expected KEY = VALUE or a CSG line"
+                )
             if found:
-                lines.append(found)
-        return lines
+                yield found
 
     # --------------------------------------------------------------- blocks
-    def blocks(self, lines: list[list[Token]]) -> tuple[list[Block], Token]:
+    def blocks(self, lines: Iterable[list[Token]]) -> tuple[list[Block], Token]:
         blocks: list[Block] = []
         end_seen: Token | None = None
+        last = Token("", 1, 1)
         for toks in lines:
-            first = toks[0]
+            first, last = toks[0], toks[-1]
             if end_seen is not None:
-                raise self.error(first, f"found '{first.text}' after END, expected nothing")
+                raise self.error(first, f"found {quote(first.text)} after END, expected nothing")
             if len(toks) == 1 and first.text == "END":
                 end_seen = first
                 continue
@@ -153,44 +251,51 @@ class _Reader:
                 blocks.append(Block(first))
                 continue
             if not blocks:
-                raise self.error(first, f"found '{first.text}', expected a block keyword such as RESOLUTION")
+                raise self.error(first, f"found {quote(first.text)}, expected a block keyword such as RESOLUTION")
             block = blocks[-1]
             if block.name.text == "CSG":
                 block.rows.append(toks)
                 continue
             if len(toks) == 1 and first.text.isalpha() and first.text.isupper():
-                raise self.error(first, f"unknown block '{first.text}', expected one of {', '.join(BLOCKS)} or END")
+                blocks_named = ", ".join(BLOCKS)
+                raise self.error(first, f"unknown block {quote(first.text)}, expected one of {blocks_named} or END")
             if len(toks) < 2 or toks[1].text != "=":
-                raise self.error(first, f"found '{' '.join(t.text for t in toks)}', expected KEY = VALUE")
+                raise self.error(first, f"found {quote(' '.join(t.text for t in toks))}, expected KEY = VALUE")
             if first.text == "=":
                 raise self.error(first, "found '=' with no key, expected KEY = VALUE")
             for tok in toks[2:]:
                 if tok.text == "=":
-                    raise self.error(tok, f"{first.text}: found a second '=', expected values")
+                    raise self.error(tok, f"{quote(first.text, '')}: found a second '=', expected values")
             block.entries.append(Entry(first, toks[2:]))
         if end_seen is None:
-            last = lines[-1][-1] if lines else Token("", 1, 1)
             raise self.error(last, "file ends without END, expected END as its last line")
         return blocks, end_seen
 
     # ----------------------------------------------------------- the values
     def number(self, tok: Token, key: str) -> float:
+        """A decimal number (``float`` takes any number of digits; it is the magnitude that is checked)."""
         if not _NUMBER.match(tok.text):
-            raise self.error(tok, f"{key}: found '{tok.text}', expected a decimal number")
+            raise self.error(tok, f"{key}: found {quote(tok.text)}, expected a decimal number")
         value = float(tok.text)
         if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
             raise self.error(
-                tok, f"{key}: found '{tok.text}', expected a finite number of magnitude <= {MAX_MAGNITUDE:g}"
+                tok, f"{key}: found {quote(tok.text)}, expected a finite number of magnitude <= {MAX_MAGNITUDE:g}"
             )
         return value
 
     def integer(self, tok: Token, key: str, low: int, high: int) -> int:
+        """An integer in [low, high]; one with more digits than the bounds is out of range unparsed.
+
+        ``int`` refuses strings of more than 4300 digits (leading zeros included) with a
+        ``ValueError``, so the digits are counted first.
+        """
         if not _INTEGER.match(tok.text):
-            raise self.error(tok, f"{key}: found '{tok.text}', expected an integer")
-        value = int(tok.text)
-        if not low <= value <= high:
-            raise self.error(tok, f"{key}: found '{tok.text}', expected an integer in [{low}, {high}]")
-        return value
+            raise self.error(tok, f"{key}: found {quote(tok.text)}, expected an integer")
+        sign = "-" if tok.text.startswith("-") else ""
+        digits = tok.text.lstrip("+-").lstrip("0") or "0"
+        if len(digits) > len(str(max(-low, high))) or not low <= int(sign + digits) <= high:
+            raise self.error(tok, f"{key}: found {quote(tok.text)}, expected an integer in [{low}, {high}]")
+        return int(sign + digits)
 
 
 # A key's spec: how many values, how to read each, whether it is required and its default.
@@ -201,7 +306,7 @@ def _num(check: Callable[[float], bool] | None = None, expected: str = "") -> Co
     def conv(r: _Reader, tok: Token, key: str) -> float:
         value = r.number(tok, key)
         if check is not None and not check(value):
-            raise r.error(tok, f"{key}: found '{tok.text}', expected {expected}")
+            raise r.error(tok, f"{key}: found {quote(tok.text)}, expected {expected}")
         return value
 
     return conv
@@ -214,7 +319,7 @@ def _int(low: int, high: int) -> Conv:
 def _word(choices: tuple[str, ...] | None = None) -> Conv:
     def conv(r: _Reader, tok: Token, key: str) -> str:
         if choices is not None and tok.text not in choices:
-            raise r.error(tok, f"{key}: found '{tok.text}', expected one of {', '.join(choices)}")
+            raise r.error(tok, f"{key}: found {quote(tok.text)}, expected one of {', '.join(choices)}")
         return tok.text
 
     return conv
@@ -291,7 +396,9 @@ def _values(r: _Reader, block: Block) -> tuple[dict[str, Any], dict[str, Entry]]
     for entry in block.entries:
         key = entry.key.text
         if key not in spec:
-            raise r.error(entry.key, f"unknown key '{key}' in {block.name.text}, expected one of {', '.join(spec)}")
+            raise r.error(
+                entry.key, f"unknown key {quote(key)} in {block.name.text}, expected one of {', '.join(spec)}"
+            )
         ks = spec[key]
         if key in where and not ks.repeated:
             raise r.error(entry.key, f"{key}: given twice in this {block.name.text} block, expected once")
@@ -300,7 +407,7 @@ def _values(r: _Reader, block: Block) -> tuple[dict[str, Any], dict[str, Entry]]
             noun = "value" if ks.count == 1 else "values"
             raise r.error(
                 entry.values[0] if entry.values else entry.key,
-                f"{key}: found '{found}' ({len(entry.values)} values), expected {ks.count} {noun}",
+                f"{key}: found {quote(found)} ({len(entry.values)} values), expected {ks.count} {noun}",
             )
         items = [ks.conv(r, tok, key) for tok in entry.values]
         value = items[0] if ks.count == 1 else tuple(items)
@@ -414,7 +521,7 @@ def _assemble(r: _Reader, blocks: list[Block], end: Token) -> _Parts:
         if pending_checker is not None and kind != "CHECK":
             raise r.error(
                 pending_checker[1].values[0],
-                f"TEXTURE: CHECKER material '{pending_checker[0].type}' has no CHECK block after it, "
+                f"TEXTURE: CHECKER material {quote(pending_checker[0].type)} has no CHECK block after it, "
                 "expected a CHECK block to follow",
             )
         if kind == "CSG":
@@ -442,7 +549,7 @@ def _assemble(r: _Reader, blocks: list[Block], end: Token) -> _Parts:
     if pending_checker is not None:
         raise r.error(
             pending_checker[1].values[0],
-            f"TEXTURE: CHECKER material '{pending_checker[0].type}' has no CHECK block after it, "
+            f"TEXTURE: CHECKER material {quote(pending_checker[0].type)} has no CHECK block after it, "
             "expected a CHECK block to follow",
         )
     for kind in HEADER_BLOCKS:
@@ -455,7 +562,9 @@ def _add_material(r: _Reader, parts: _Parts, v: dict[str, Any], where: dict[str,
     name = v["type"]
     if name in parts.material_tokens:
         first = parts.material_tokens[name]
-        raise r.error(where["TYPE"].values[0], f"TYPE: material '{name}' defined twice (first at line {first.line})")
+        raise r.error(
+            where["TYPE"].values[0], f"TYPE: material {quote(name)} defined twice (first at line {first.line})"
+        )
     parts.material_tokens[name] = where["TYPE"].values[0]
     material = Material(name, v["texture"], v["ambrfl"], v["difrfl"], v["spcrfl"], v["gloss"])
     parts.materials.append(material)
@@ -466,9 +575,9 @@ def _add_primitive(r: _Reader, parts: _Parts, kind: str, v: dict[str, Any], wher
     name_tok = where["NAME"].values[0]
     if v["name"] in parts.name_tokens:
         first = parts.name_tokens[v["name"]]
-        raise r.error(name_tok, f"NAME: '{v['name']}' is already the name of a solid at line {first.line}")
+        raise r.error(name_tok, f"NAME: {quote(v['name'])} is already the name of a solid at line {first.line}")
     if v["name"] in ("P", "C") or v["name"] in ("+", "*", "-"):
-        raise r.error(name_tok, f"NAME: found '{v['name']}', expected a name that is not a CSG class or operator")
+        raise r.error(name_tok, f"NAME: found {quote(v['name'])}, expected a name that is not a CSG class or operator")
     parts.name_tokens[v["name"]] = name_tok
     parts.matl_uses.append(where["MATL"].values[0])
     parts.primitives.append(_build_primitive(kind, v))
@@ -485,15 +594,15 @@ def _csg_lines(r: _Reader, parts: _Parts) -> list[CsgLine]:
             words = "word" if len(row) == 1 else "words"
             raise r.error(
                 row[0],
-                f"CSG: found '{found}' ({len(row)} {words}), expected NAME1 CLASS1 NAME2 CLASS2 OP NAME3",
+                f"CSG: found {quote(found)} ({len(row)} {words}), expected NAME1 CLASS1 NAME2 CLASS2 OP NAME3",
             )
         res = row[5]
         if res.text in kinds:
-            raise r.error(res, f"CSG: result name '{res.text}' is already a primitive's name, expected a new name")
+            raise r.error(res, f"CSG: result name {quote(res.text)} is already a primitive's name, expected a new name")
         if res.text in complex_names:
             raise r.error(
                 res,
-                f"CSG: result name '{res.text}' defined twice (first at line {complex_names[res.text].line})",
+                f"CSG: result name {quote(res.text)} defined twice (first at line {complex_names[res.text].line})",
             )
         complex_names[res.text] = res
     lines: list[CsgLine] = []
@@ -501,7 +610,7 @@ def _csg_lines(r: _Reader, parts: _Parts) -> list[CsgLine]:
     for row in rows:
         n1, c1, n2, c2, op, res = row
         if op.text not in ("+", "*", "-"):
-            raise r.error(op, f"CSG: operator '{op.text}', expected + (union), * (intersection) or - (difference)")
+            raise r.error(op, f"CSG: operator {quote(op.text)}, expected + (union), * (intersection) or - (difference)")
         for name, klass in ((n1, c1), (n2, c2)):
             _check_operand(r, name, klass, kinds, complex_names, parent)
             parent[name.text] = name
@@ -512,23 +621,27 @@ def _csg_lines(r: _Reader, parts: _Parts) -> list[CsgLine]:
 
 def _check_operand(r, name: Token, klass: Token, kinds, complex_names, parent) -> None:
     if klass.text not in ("P", "C"):
-        raise r.error(klass, f"CSG: class '{klass.text}' for {name.text}, expected P (primitive) or C (complex)")
+        raise r.error(
+            klass, f"CSG: class {quote(klass.text)} for {quote(name.text, '')}, expected P (primitive) or C (complex)"
+        )
     if name.text in kinds:
         actual = "P"
         if kinds[name.text] == "POLYGON":
-            raise r.error(name, f"CSG: '{name.text}' is a POLYGON, a surface and not a solid, expected a solid")
+            raise r.error(name, f"CSG: {quote(name.text)} is a POLYGON, a surface and not a solid, expected a solid")
     elif name.text in complex_names:
         actual = "C"
     else:
-        raise r.error(name, f"CSG: '{name.text}' is not defined, expected a primitive NAME or an earlier result")
+        raise r.error(name, f"CSG: {quote(name.text)} is not defined, expected a primitive NAME or an earlier result")
     if klass.text != actual:
         what = "a primitive" if actual == "P" else "a complex solid"
-        raise r.error(klass, f"CSG: class '{klass.text}' for {name.text}, but it is {what}, expected {actual}")
+        raise r.error(
+            klass, f"CSG: class {quote(klass.text)} for {quote(name.text, '')}, but it is {what}, expected {actual}"
+        )
     if name.text in parent:
         first = parent[name.text]
         raise r.error(
             name,
-            f"CSG: '{name.text}' already used at line {first.line}, expected each solid to have one parent",
+            f"CSG: {quote(name.text)} already used at line {first.line}, expected each solid to have one parent",
         )
 
 
@@ -549,7 +662,7 @@ def _check_acyclic(r: _Reader, lines: list[CsgLine], tokens: dict[str, Token]) -
                 state[node] = 2
                 stack.pop()
             elif state.get(child) == 1:
-                raise r.error(tokens[child], f"CSG: '{child}' contains itself (a cycle), expected a tree")
+                raise r.error(tokens[child], f"CSG: {quote(child)} contains itself (a cycle), expected a tree")
             elif state.get(child) is None:
                 state[child] = 1
                 stack.append((child, iter(children[child])))
@@ -568,8 +681,8 @@ def read_text(data: bytes | str, path: str = "<string>") -> Scene:
     parts = _assemble(r, blocks, end)
     for tok in parts.matl_uses:
         if tok.text not in parts.material_tokens:
-            defined = ", ".join(parts.material_tokens) or "none"
-            raise r.error(tok, f"MATL: material '{tok.text}' is not defined, expected one of: {defined}")
+            defined = listing(list(parts.material_tokens)) or "none"
+            raise r.error(tok, f"MATL: material {quote(tok.text)} is not defined, expected one of: {defined}")
     csg = _csg_lines(r, parts)
     h = parts.header
     res, env, obs = h["RESOLUTION"], h["ENVIRONMENT"], h["OBSERVER"]
@@ -604,6 +717,8 @@ def read(path: str | Path) -> Scene:
         For an unreadable file or anything that is not a valid scene.
     """
     p = Path(path)
+    if p.is_dir():
+        raise SceneError("is a directory, expected a .rt file", str(p))
     try:
         data = p.read_bytes()
     except OSError as exc:
