@@ -12,8 +12,9 @@ from scipy import ndimage
 
 from reference_renderer import render
 from scenes import Scene
+from translators.scad import UNDECIDED
 
-from . import diagnose, metrics
+from . import diagnose, limits, metrics
 from .flags import (
     EDGE_BAND_RATE,
     MIN_AREA,
@@ -41,6 +42,8 @@ class Classification:
     edge_band_rate: float
     mismatch: np.ndarray = field(repr=False)
     predicted: np.ndarray = field(repr=False)
+    #: pixels the other renderer could not name for sure (left out of every figure)
+    undecided: int = 0
 
 
 @dataclass
@@ -68,6 +71,10 @@ class Comparison:
     shading: Shading | None = None
     flags: list[Flag] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    #: the reference renderer's memory limit in bytes for every render (None: its default)
+    max_memory: int | None = None
+    #: the other renderers' documented limits as predicted regions (harness/limits.py)
+    predictions: list[limits.Prediction] = field(default_factory=list)
 
     @property
     def failures(self) -> dict[str, str]:
@@ -100,6 +107,7 @@ class Comparison:
                     "silhouette_iou": c.silhouette_iou,
                     "predicted_share": c.predicted_share,
                     "edge_band_rate": c.edge_band_rate,
+                    "undecided": c.undecided,
                 }
                 for k, c in self.classification.items()
             },
@@ -111,6 +119,7 @@ class Comparison:
                 **{f"absdiff_{k}": v for k, v in self.shading.stats.items()},
             },
             "flags": [f.to_json() for f in self.flags],
+            "predictions": [p.to_json() for p in self.predictions],
             "timings": self.timings,
         }
 
@@ -146,16 +155,21 @@ def compare(
     faults: Iterable[str] = (),
     outside: OutsideRenders | None = None,
     progress: Callable[[str], None] | None = None,
+    max_memory: int | None = None,
 ) -> Comparison:
-    """Render ``scene`` every way at one size and compare (see the module docstring)."""
+    """Render ``scene`` every way at one size and compare (see the module docstring).
+
+    ``max_memory`` (bytes) limits each reference render (None: the renderer's default); a
+    render over it raises ``reference_renderer.program.ResourceError``.
+    """
     size = size or (scene.resolution.xres, scene.resolution.yres)
     names = [r for r in renderers if r != "ref"]
     outside = outside or OutsideRenders(scene, size)
     faults = tuple(faults)
     tick = progress or (lambda _: None)
     t0 = time.perf_counter()
-    ref = render(scene, size=size, precision=precision, faults=faults)
-    cmp = Comparison(scene, size, precision, ref, {}, timings={"ref": time.perf_counter() - t0})
+    ref = render(scene, size=size, precision=precision, faults=faults, max_memory=max_memory)
+    cmp = Comparison(scene, size, precision, ref, {}, timings={"ref": time.perf_counter() - t0}, max_memory=max_memory)
     tick("ref")
     for name in names:
         out = outside.get(name, shaded=True)
@@ -175,10 +189,14 @@ def compare(
 
 def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) -> None:
     scene, ref = cmp.scene, cmp.ref
-    mismatch = ref.prim != out.ids
+    decided = out.ids != UNDECIDED  # pixels whose colour names no primitive for sure are left out
+    mismatch = (ref.prim != out.ids) & decided
     band = edge_band(ref.prim)
     tess = tessellation_band(scene, ref.prim, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
     far = far_band(ref.prim, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
+    for prediction in _limit_predictions(cmp, name):
+        cmp.predictions.append(prediction)
+        far = far | prediction.mask
     predicted = band | tess | far
     region_flags = _region_flags(cmp, "classification", name, mismatch & ~predicted, out.ids, LABELS[name])
     # the band's share of disagreement, away from the flagged regions (they have their own edges)
@@ -191,12 +209,13 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
     rate = float((mismatch & plain_band).sum() / max(plain_band.sum(), 1))
     cmp.classification[name] = Classification(
         name,
-        metrics.id_agreement(ref.prim, out.ids),
+        metrics.id_agreement(ref.prim, out.ids, decided),
         metrics.silhouette_iou(ref.prim, out.ids),
         float((mismatch & predicted).sum() / max(mismatch.sum(), 1)),
         rate,
         mismatch,
         predicted,
+        undecided=int((~decided).sum()),
     )
     label = LABELS[name]
     nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, diagnose.NUDGE))  # noqa: E731
@@ -218,6 +237,17 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
             f"{100 * EDGE_BAND_RATE:.0f} % expected): edges have moved",
         )
         cmp.flags.append(flag)
+
+
+def _limit_predictions(cmp: Comparison, name: str) -> list[limits.Prediction]:
+    """The documented limits of renderer ``name`` that apply to this scene, as regions."""
+    if name == "pov":
+        return limits.povray(cmp.scene, cmp.ref)
+    if name == "scad":
+        from translators.scad import view
+
+        return limits.openscad(cmp.scene, cmp.size, cmp.ref, float(view(cmp.scene, cmp.size)["vpd"]))
+    return []
 
 
 def _region_flags(cmp: Comparison, category: str, name: str, mask: np.ndarray, other_ids, label: str) -> list[Flag]:
@@ -275,7 +305,9 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     def close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) <= SHADING_THRESHOLD
 
-    blinn = render(scene, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn").colour
+    blinn = render(
+        scene, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn", max_memory=cmp.max_memory
+    ).colour
     spec = mask & close(blinn, pov.colour)
     rest = mask & ~spec
     coincident = np.zeros_like(mask)
@@ -308,7 +340,13 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
         opts = dict(opts)
         s = opts.pop("scene", scene)
         variants[term] = render(
-            s, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn", **opts
+            s,
+            size=cmp.size,
+            precision=cmp.precision,
+            faults=faults,
+            specular="blinn",
+            max_memory=cmp.max_memory,
+            **opts,
         ).colour
     selective = diagnose.selective_terms(blinn, variants, ref.prim != -1)
     for flag in flags:

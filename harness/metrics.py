@@ -55,9 +55,12 @@ def abs_diff_stats(reference: np.ndarray, test: np.ndarray, threshold: float = 2
     }
 
 
-def id_agreement(reference: np.ndarray, test: np.ndarray) -> float:
-    """Share of pixels showing the same primitive (or both background)."""
-    return float((reference == test).mean())
+def id_agreement(reference: np.ndarray, test: np.ndarray, decided: np.ndarray | None = None) -> float:
+    """Share of pixels showing the same primitive (or both background), among the
+    ``decided`` ones (default all: a renderer may leave pixels it cannot name out)."""
+    if decided is None:
+        return float((reference == test).mean())
+    return float((reference == test)[decided].mean()) if decided.any() else 1.0
 
 
 def silhouette_iou(reference: np.ndarray, test: np.ndarray) -> float:

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from io import BytesIO
 
 import numpy as np
 
 from scenes import Scene
 from translators import mesh, meshcast, pov, scad, tools
+from translators.palette import passes
 
 RENDERERS = ("ref", "pov", "scad", "mesh")
 LABELS = {"ref": "reference", "pov": "POV-Ray", "scad": "OpenSCAD", "mesh": "mesh (manifold3d + Embree)"}
@@ -81,21 +81,30 @@ def run_mesh(scene: Scene, size: tuple[int, int], tol_px: float = 0.25, nudge: f
 def run_scad(
     scene: Scene, size: tuple[int, int], tol_px: float = 0.25, nudge: float = 0.0, timeout: float | None = None
 ) -> Output:
-    """OpenSCAD's preview of ``scene``, decoded to primitive indices."""
-    from PIL import Image
-
+    """OpenSCAD's preview of ``scene``, decoded to primitive indices: one preview per
+    colour pass (``translators.palette.passes``: a scene of more primitives than the
+    palette tells apart is previewed once per base-16 digit of the index); pixels that no
+    colour names for sure are ``scad.UNDECIDED``, left out of the comparison."""
     out = Output("scad")
     timeout = timeout or tools.DEFAULT_TIMEOUT
     t0 = time.perf_counter()
     try:
-        tr = scad.translate(scene, tol_px, size, nudge)
-        png, wall, _ = tools.run_openscad(
-            tr.text, "out.png", scene.name, [f"--imgsize={size[0]},{size[1]}", *tr.camera_args], timeout=timeout
-        )
-        img = np.asarray(Image.open(BytesIO(png)).convert("RGB"))
-        out.ids = scad.decode_preview(img, len(scene.primitives))
+        previews, wall = [], 0.0
+        for k in range(passes(len(scene.primitives))):
+            tr = scad.translate(scene, tol_px, size, nudge, id_pass=k)
+            png, seconds, _ = tools.run_openscad(
+                tr.text, "out.png", scene.name, [f"--imgsize={size[0]},{size[1]}", *tr.camera_args], timeout=timeout
+            )
+            previews.append(tools.openscad_image(png, size, scene.name))
+            wall += seconds
+        img = previews[0]
+        out.ids = scad.decode_passes(previews, len(scene.primitives))
         out.colour = img.astype(np.float32) / 255.0
-        out.detail = {"wall_seconds": wall}
+        out.detail = {
+            "wall_seconds": wall,
+            "passes": len(previews),
+            "undecided": int((out.ids == scad.UNDECIDED).sum()),
+        }
         for i, t in enumerate(tr.tessellation):
             if t is not None:
                 out.deviation_px[i] = t.deviation_px

@@ -9,15 +9,18 @@ usage or scene error, 3 a renderer could not run (the report is still written).
 from __future__ import annotations
 
 import datetime
+import io
 import json
-import os
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
 from scenes import images
-from translators.scad import id_colours
+from translators.palette import id_colours
 
 from .compare import Comparison
 from .renderers import LABELS
@@ -26,16 +29,50 @@ TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: A metric counts as worse than the baseline beyond these margins.
 REGRESSION_MARGINS = {"agreement": 1e-3, "ssim": 5e-3, "flip": 5e-3}
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_RENDERER = 0, 1, 2, 3
+#: Names a scene's folder may not take in the report folder: the index's own files.
+RESERVED_NAMES = frozenset({"index.html", "summary.json"})
+#: Prefixes of the studies' folders (listed on the index as studies, not scenes).
+STUDY_PREFIXES = ("tradeoff-", "stress-")
+#: Longest folder name made from a scene's name.
+MAX_SLUG = 100
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
-    """Write a file through a temporary name in the same folder and rename it into place."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    if isinstance(data, str):
-        tmp.write_text(data, encoding="utf-8")
-    else:
-        tmp.write_bytes(data)
-    tmp.replace(path)
+    """Write a file through a uniquely named temporary file in the same folder, renamed into
+    place (:func:`scenes.images.atomic_output`): safe across processes and threads."""
+    images.write_bytes_atomic(path, data.encode("utf-8") if isinstance(data, str) else data)
+
+
+def slug(name: str) -> str:
+    """A scene's name as a safe folder name: ``[A-Za-z0-9._-]`` only (anything else
+    becomes ``_``), no leading dot (so never ``.`` or ``..``), not empty, at most
+    :data:`MAX_SLUG` characters."""
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", name).lstrip(".")[:MAX_SLUG]
+    return s or "scene"
+
+
+def unique_slugs(names: Iterable[str]) -> list[str]:
+    """:func:`slug` of each name, made unique within one report (ignoring case, for
+    case-insensitive file systems) by a ``-2``, ``-3``... suffix, and kept off the index's own
+    files and the studies' folder names."""
+    used: set[str] = set()
+    out = []
+    for name in names:
+        base = slug(name)
+        if base.lower().startswith(STUDY_PREFIXES):
+            base = f"scene-{base}"
+        candidate, k = base, 2
+        while candidate.lower() in used or candidate.lower() in RESERVED_NAMES:
+            candidate, k = f"{base}-{k}", k + 1
+        used.add(candidate.lower())
+        out.append(candidate)
+    return out
+
+
+def page_link(folder_name: str, file: str = "index.html") -> str:
+    """A relative link from the index to ``file`` in a scene's or study's folder:
+    ``./NAME/FILE`` with NAME percent-encoded, so that no name reads as a URL scheme."""
+    return f"./{quote(folder_name, safe='')}/{quote(file)}"
 
 
 def study_page(title: str, body_html: str) -> str:
@@ -47,18 +84,19 @@ def save_figure(fig, path: Path) -> None:
     """Save a matplotlib figure atomically and close it."""
     import matplotlib.pyplot as plt
 
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, dpi=110, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
+    images.write_bytes_atomic(path, buf.getvalue())
 
 
 def _env():
     import jinja2
 
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=jinja2.select_autoescape(["html"])
-    )
+    # every template is HTML: escape every value (scene names come from file names)
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=True)
 
 
 # ------------------------------------------------------------------ pictures
@@ -150,6 +188,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
         save("ssim", _heat(1 - cmp.shading.ssim_map, 0.5), "1 − SSIM map (white = 0.5 or more)")
         save("flip", _heat(cmp.shading.flip_map, 1.0), "FLIP error map")
     summary = cmp.to_json()
+    summary["folder"] = folder.name
     summary["metamorphic"] = [m.to_json() for m in metamorphic] if metamorphic is not None else None
     page = (
         _env()
@@ -168,6 +207,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
             shading=summary["shading"],
             timings=cmp.timings,
             metamorphic=summary["metamorphic"],
+            predictions=summary["predictions"],
         )
     )
     write_atomic(folder / "index.html", page)
@@ -243,9 +283,12 @@ def write_index(
     for s in scene_summaries:
         flags = s["flags"]
         meta = s.get("metamorphic")
+        folder_name = s.get("folder") or slug(s["scene"])
         rows.append(
             {
                 "name": s["scene"],
+                "href": page_link(folder_name),
+                "thumbnail": page_link(folder_name, "ref.png"),
                 "status": s["status"],
                 "status_class": _status_class(s["status"]),
                 "agreement": {r: f"{100 * c['agreement']:.3f} %" for r, c in s["classification"].items()},
@@ -260,7 +303,7 @@ def write_index(
         )
     overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed"}[code]
     studies = [
-        {"href": f"{p.parent.name}/index.html", "name": p.parent.name}
+        {"href": page_link(p.parent.name), "name": p.parent.name}
         for p in sorted(folder.glob("tradeoff-*/index.html")) + sorted(folder.glob("stress-*/index.html"))
     ]
     page = (

@@ -8,9 +8,15 @@ decoded for classification.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import secrets
 import struct
 import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -41,12 +47,86 @@ def encode(image: np.ndarray) -> bytes:
     )
 
 
-def write(path: str | Path, image: np.ndarray) -> None:
-    """Write ``image`` as a PNG atomically (a temporary file renamed into place)."""
+def _create_unique(path: Path) -> tuple[int, Path]:
+    """A new file beside ``path`` with a name no other process or thread uses, opened for writing.
+
+    Unlike ``tempfile.mkstemp`` the file is created with mode 0666 less the umask, so the file it
+    becomes has the permissions a plain ``open(path, "wb")`` would give it.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    while True:
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:  # pragma: no cover - 64 random bits
+            continue
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
+    """A binary file to write ``path``'s new content into, renamed onto ``path`` at the end.
+
+    The content goes to a uniquely named temporary file in the same folder, so processes and
+    threads writing the same path at once never share a temporary file; readers see the old
+    file or the whole new one. If the block raises, the temporary file is removed and ``path``
+    is left as it was.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to (re)place.
+
+    Yields
+    ------
+    BinaryIO
+        The open temporary file.
+    """
     p = Path(path)
-    tmp = p.with_name(f".{p.name}.tmp")
-    tmp.write_bytes(encode(image))
-    tmp.replace(p)
+    fd, tmp = _create_unique(p)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            yield f
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_output`)."""
+    with atomic_output(path) as f:
+        f.write(data)
+
+
+def write(path: str | Path, image: np.ndarray) -> None:
+    """Write ``image`` as a PNG atomically (see :func:`atomic_output`)."""
+    write_bytes_atomic(path, encode(image))
+
+
+#: Rows quantised and compressed at a time by :func:`write_colour`.
+BAND_ROWS = 256
+
+
+def write_colour(path: str | Path, colour: np.ndarray, bits: int = 8) -> None:
+    """Write linear ``(H, W, 3)`` colour as an 8- or 16-bit PNG (see :func:`quantize`),
+    band by band: each band of :data:`BAND_ROWS` rows is quantised, filtered and
+    compressed into its own IDAT chunk, so writing a picture needs memory for one band,
+    not for copies of the whole picture (a 16384 x 16384 render holds 3 GB of colour)."""
+    if colour.ndim != 3 or colour.shape[2] != 3 or bits not in (8, 16):
+        raise ValueError(f"expected (H, W, 3) colour and 8 or 16 bits, got {colour.shape} and {bits}")
+    h, w = colour.shape[:2]
+    packer = zlib.compressobj(6)
+    with atomic_output(path) as f:
+        f.write(_SIGNATURE + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, 2, 0, 0, 0)))
+        for y0 in range(0, h, BAND_ROWS):
+            band = quantize(colour[y0 : y0 + BAND_ROWS], bits)
+            rows = band.astype(">u2" if bits == 16 else np.uint8).reshape(len(band), -1).view(np.uint8)
+            raw = np.concatenate([np.zeros((len(band), 1), np.uint8), rows], axis=1)
+            data = packer.compress(raw.tobytes())
+            if data:
+                f.write(_chunk(b"IDAT", data))
+        f.write(_chunk(b"IDAT", packer.flush()) + _chunk(b"IEND", b""))
 
 
 def _unfilter(data: bytes, h: int, stride: int, bpp: int) -> np.ndarray:
@@ -83,30 +163,76 @@ def _unfilter(data: bytes, h: int, stride: int, bpp: int) -> np.ndarray:
     return out
 
 
-def decode(data: bytes) -> np.ndarray:
-    """An ``(H, W, C)`` uint8 or uint16 array from non-interlaced PNG bytes (C = 1..4)."""
+@dataclass(frozen=True)
+class PngHeader:
+    """A PNG's IHDR: size, bits per sample, colour type (0 grey, 2 RGB, 3 palette, 4 grey +
+    alpha, 6 RGBA) and interlace method."""
+
+    width: int
+    height: int
+    depth: int
+    colour: int
+    interlace: int
+
+
+def _chunks(data: bytes) -> Iterator[tuple[bytes, bytes]]:
+    """(kind, body) of each chunk of PNG bytes, CRCs checked, up to IEND."""
     if not data.startswith(_SIGNATURE):
         raise PngError("not a PNG file (bad signature)")
-    pos, idat, header = 8, [], None
-    while pos < len(data):
+    pos = len(_SIGNATURE)
+    while True:
+        if pos + 12 > len(data):
+            raise PngError("truncated PNG (no IEND chunk)")
         (length,) = struct.unpack(">I", data[pos : pos + 4])
         kind = data[pos + 4 : pos + 8]
         body = data[pos + 8 : pos + 8 + length]
+        if len(body) != length or pos + 12 + length > len(data):
+            raise PngError(f"truncated PNG (chunk {kind!r} cut short)")
+        (crc,) = struct.unpack(">I", data[pos + 8 + length : pos + 12 + length])
+        if crc != zlib.crc32(kind + body) & 0xFFFFFFFF:
+            raise PngError(f"corrupt PNG (bad CRC in chunk {kind!r})")
         pos += 12 + length
+        if kind == b"IEND":
+            return
+        yield kind, body
+
+
+def header(data: bytes) -> PngHeader:
+    """The IHDR of PNG bytes (the first chunk), without decoding the pixels."""
+    if not data.startswith(_SIGNATURE):
+        raise PngError("not a PNG file (bad signature)")
+    if len(data) < 33 or data[12:16] != b"IHDR":
+        raise PngError("PNG without IHDR")
+    w, h, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", data[16:29])
+    return PngHeader(w, h, depth, colour, interlace)
+
+
+def decode(data: bytes) -> np.ndarray:
+    """An ``(H, W, C)`` uint8 or uint16 array from non-interlaced PNG bytes (C = 1..4).
+
+    Raises PngError for anything else: a bad signature, a truncated or corrupt file, an
+    unsupported format.
+    """
+    idat, head = [], None
+    for kind, body in _chunks(data):
         if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
+            head = header(data)
         elif kind == b"IDAT":
             idat.append(body)
-        elif kind == b"IEND":
-            break
-    if header is None:
+    if head is None:
         raise PngError("PNG without IHDR")
-    w, h, depth, colour, _, _, interlace = header
-    if colour not in _CHANNELS or depth not in (8, 16) or interlace:
-        raise PngError(f"unsupported PNG (colour type {colour}, depth {depth}, interlace {interlace})")
+    w, h, depth, colour, interlace = head.width, head.height, head.depth, head.colour, head.interlace
+    if colour not in _CHANNELS or depth not in (8, 16) or interlace or not (w and h):
+        raise PngError(f"unsupported PNG ({w}x{h}, colour type {colour}, depth {depth}, interlace {interlace})")
     channels = _CHANNELS[colour]
     bpp = channels * depth // 8
-    raw = _unfilter(zlib.decompress(b"".join(idat)), h, w * bpp, bpp)
+    try:
+        pixels = zlib.decompress(b"".join(idat))
+    except zlib.error as exc:
+        raise PngError(f"corrupt PNG image data ({exc})") from None
+    if len(pixels) != h * (w * bpp + 1):
+        raise PngError(f"PNG image data has {len(pixels)} bytes, expected {h * (w * bpp + 1)} for {w}x{h}")
+    raw = _unfilter(pixels, h, w * bpp, bpp)
     if depth == 16:
         return raw.view(">u2").astype(np.uint16).reshape(h, w, channels)
     return raw.reshape(h, w, channels)
@@ -129,7 +255,15 @@ def read_ppm(path: str | Path) -> np.ndarray:
 
     POV-Ray writes its exact 16-bit linear output this way (``+FP16``).
     """
-    data = Path(path).read_bytes()
+    return decode_ppm(Path(path).read_bytes(), str(path))[0]
+
+
+def decode_ppm(data: bytes, name: str = "PPM") -> tuple[np.ndarray, int]:
+    """The pixels and the maxval of binary PPM bytes (``P6``, maxval 1..65535).
+
+    Samples are returned as stored: uint8 for maxval up to 255, uint16 above. Raises
+    PngError for a file that is not such a PPM or is truncated; ``name`` prefixes the message.
+    """
     tokens: list[bytes] = []
     i = 0
     while len(tokens) < 4:
@@ -143,15 +277,19 @@ def read_ppm(path: str | Path) -> np.ndarray:
         while j < len(data) and not data[j : j + 1].isspace():
             j += 1
         if j == i:
-            raise PngError(f"{path}: truncated PPM header")
+            raise PngError(f"{name}: truncated PPM header")
         tokens.append(data[i:j])
         i = j
     if tokens[0] != b"P6":
-        raise PngError(f"{path}: not a binary PPM (magic {tokens[0]!r})")
+        raise PngError(f"{name}: not a binary PPM (magic {tokens[0]!r})")
+    if not all(t.isdigit() for t in tokens[1:]):
+        raise PngError(f"{name}: PPM header {b' '.join(tokens[1:])!r} is not width, height and maxval")
     w, h, maxval = (int(t) for t in tokens[1:])
+    if not (w and h and 1 <= maxval <= 65535):
+        raise PngError(f"{name}: PPM of {w}x{h} with maxval {maxval}, expected a non-empty image, maxval 1..65535")
     dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
     body = data[i + 1 : i + 1 + w * h * 3 * dtype.itemsize]
     if len(body) != w * h * 3 * dtype.itemsize:
-        raise PngError(f"{path}: PPM body has {len(body)} bytes, expected {w * h * 3 * dtype.itemsize}")
+        raise PngError(f"{name}: PPM body has {len(body)} bytes, expected {w * h * 3 * dtype.itemsize}")
     out = np.frombuffer(body, dtype).reshape(h, w, 3)
-    return out.astype(np.uint16) if maxval > 255 else out.copy()
+    return (out.astype(np.uint16) if maxval > 255 else out.copy()), maxval

@@ -115,7 +115,6 @@ def write_text(scene: Scene, header: str | None = None) -> str:
 
 def write(scene: Scene, path: str | Path, header: str | None = None) -> None:
     """Write ``scene`` as canonical ``.RT`` text to ``path`` (atomically)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(write_text(scene, header), encoding="ascii")
-    tmp.replace(p)
+    from .images import write_bytes_atomic
+
+    write_bytes_atomic(Path(path), write_text(scene, header).encode("ascii"))

@@ -65,3 +65,21 @@ def test_span_scratch_is_launched_in_runs(monkeypatch):
     pieces = render(s, size=(48, 30), precision="fp32")
     assert np.array_equal(whole.prim, pieces.prim)
     assert np.array_equal(whole.colour, pieces.colour)
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+@pytest.mark.parametrize("height", [1, 255, 256, 700])
+def test_png_written_band_by_band_is_the_whole_picture(tmp_path, bits, height):
+    """images.write_colour (render's writer, one band of rows at a time) gives the pixels of
+    quantize + encode, in a file Pillow reads too."""
+    from PIL import Image
+
+    from scenes import images
+
+    rng = np.random.default_rng(height)
+    colour = (rng.random((height, 37, 3)) * 1.2 - 0.1).astype(np.float32)
+    path = tmp_path / "c.png"
+    images.write_colour(path, colour, bits)
+    assert np.array_equal(images.read(path), images.quantize(colour, bits))
+    with Image.open(path) as im:
+        assert im.size == (37, height)

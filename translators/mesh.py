@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from scenes import Camera, Scene, csg
+from scenes import Camera, Scene, csg, images
 from scenes.geometry import axial_frame, frame, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Primitive, Sphere
 
+from .palette import palette
 from .tessellation import DEFAULT_TOLERANCE_PX, Tessellation, tessellate
 
 EXPORT_FORMATS = ("stl", "obj", "glb", "3mf")
@@ -205,12 +206,8 @@ def export(mesh: TriangleMesh, path: str | Path, fmt: str | None = None) -> None
         palette = _palette(int(mesh.primitive.max(initial=0)) + 1)
         tm.visual.face_colors = (palette[np.maximum(mesh.primitive, 0)] * 255).astype(np.uint8)
     data = tm.export(file_type=fmt)
-    tmp = p.with_name(f".{p.name}.tmp")
-    tmp.write_bytes(data if isinstance(data, bytes) else data.encode())
-    tmp.replace(p)
+    images.write_bytes_atomic(p, data if isinstance(data, bytes) else data.encode())
 
 
 def _palette(n: int) -> np.ndarray:
-    from .scad import palette
-
     return np.array([(*c, 1.0) for c in palette(n)])

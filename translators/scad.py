@@ -13,7 +13,6 @@ spheres of a reserved grey.
 
 from __future__ import annotations
 
-import colorsys
 import math
 from dataclasses import dataclass, field
 
@@ -24,46 +23,66 @@ from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
 from . import mesh as meshes
 from .escape import array, comment_text, number
+from .palette import DIGITS, LAMP_COLOUR, palette, pass_colours, passes
 from .pov import comment_text_line
 from .tessellation import DEFAULT_TOLERANCE_PX, Tessellation
 
 #: Cornfield, OpenSCAD's default colour scheme: background colour of a preview.
 BACKGROUND = (255, 255, 229)
-LAMP_COLOUR = (0.5, 0.5, 0.5)
-MAX_DECODABLE = 48
+#: ID of a pixel whose colour names no primitive for sure (left out of comparisons).
+UNDECIDED = -3
+#: Farthest chromaticity from its palette colour that still names it: under half the
+#: palette's closest spacing (0.13), far above the 8-bit rounding of the darkest shade
+#: (0.2 * 0.8 * 255 = 41 levels, chromaticity within 0.013).
+DECODE_RADIUS = 0.05
 
 
-def palette(n: int) -> list[tuple[float, float, float]]:
-    """``n`` colours of distinct chromaticity, every channel <= 0.8, none grey."""
-    out = []
-    for k in range(n):
-        hue = (k * 0.618033988749895) % 1.0
-        sat = (1.0, 0.55)[(k // 12) % 2]
-        out.append(tuple(0.8 * c for c in colorsys.hsv_to_rgb(hue, sat, 1.0)))
-    return out
+def decode_digits(rgb: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel of one preview ``(H, W, 3)`` uint8 of a scene of ``n`` primitives: the
+    palette digit (index into ``palette(min(n, DIGITS))``; -1 background, -2 a lamp)
+    and whether it is certain (chromaticity within :data:`DECODE_RADIUS` of it)."""
+    colours = np.array(palette(min(n, DIGITS)) + [LAMP_COLOUR])
+    chroma = colours / colours.sum(axis=1, keepdims=True)
+    px = rgb.reshape(-1, 3).astype(float)
+    pc = px / np.maximum(px.sum(axis=1, keepdims=True), 1)
+    d = ((pc[:, None, :] - chroma[None, :, :]) ** 2).sum(axis=2)
+    idx = np.argmin(d, axis=1).astype(np.int32)
+    sure = np.sqrt(d[np.arange(len(idx)), idx]) <= DECODE_RADIUS
+    idx[idx == len(colours) - 1] = -2
+    background = np.all(px == BACKGROUND, axis=1)
+    idx[background] = -1
+    sure |= background
+    return idx.reshape(rgb.shape[:2]), sure.reshape(rgb.shape[:2])
 
 
-def id_colours(ids: np.ndarray, n: int) -> np.ndarray:
-    """False colours (float RGB) for an ID map: the palette brightened to full range, lamps
-    grey, background black."""
-    pal = np.array([*(np.array(palette(max(n, 1))) / 0.8), LAMP_COLOUR, (0.0, 0.0, 0.0)])
-    idx = np.where(ids >= 0, ids, np.where(ids == -2, len(pal) - 2, len(pal) - 1))
-    return pal[np.minimum(idx, len(pal) - 1)]
+def decode_passes(previews: list[np.ndarray], n: int) -> np.ndarray:
+    """Primitive indices from the preview passes of a scene of ``n`` primitives (see
+    :func:`translators.palette.pass_colours`): the digits put together; -1 background,
+    -2 a lamp, :data:`UNDECIDED` where a pass's colour is uncertain, the passes disagree
+    on background or lamp, or the digits name no primitive."""
+    if len(previews) != passes(n):
+        raise ValueError(f"{len(previews)} previews, expected {passes(n)} for {n} primitives")
+    ids = np.zeros(previews[0].shape[:2], np.int64)
+    undecided = np.zeros(ids.shape, bool)
+    special = None
+    for k, rgb in enumerate(previews):
+        digit, sure = decode_digits(rgb, n)
+        undecided |= ~sure
+        mark = np.where(digit < 0, digit, 0)
+        if special is None:
+            special = mark
+        else:
+            undecided |= mark != special
+        ids += np.maximum(digit, 0).astype(np.int64) * DIGITS**k
+    out = np.where(special < 0, special, ids)
+    undecided |= out >= n
+    out[undecided] = UNDECIDED
+    return out.astype(np.int32)
 
 
 def decode_preview(rgb: np.ndarray, n: int) -> np.ndarray:
-    """Primitive indices from an OpenSCAD preview ``(H, W, 3)`` uint8: nearest palette
-    chromaticity; -1 background, -2 a lamp."""
-    colours = np.array(palette(n) + [LAMP_COLOUR])
-    chroma = colours / colours.sum(axis=1, keepdims=True)
-    px = rgb.reshape(-1, 3).astype(float)
-    s = px.sum(axis=1, keepdims=True)
-    pc = px / np.maximum(s, 1)
-    d = ((pc[:, None, :] - chroma[None, :, :]) ** 2).sum(axis=2)
-    idx = np.argmin(d, axis=1).astype(np.int32)
-    idx[idx == n] = -2
-    idx[np.all(px == BACKGROUND, axis=1)] = -1
-    return idx.reshape(rgb.shape[:2])
+    """Primitive indices from a one-pass preview (``n <= DIGITS``); see :func:`decode_passes`."""
+    return decode_passes([rgb], n)
 
 
 @dataclass
@@ -121,8 +140,10 @@ def translate(
     tol_px: float = DEFAULT_TOLERANCE_PX,
     size: tuple[int, int] | None = None,
     nudge: float = 0.0,
+    id_pass: int = 0,
 ) -> ScadTranslation:
-    """The OpenSCAD program for ``scene`` (tessellated for ``size``, default XRES x YRES)."""
+    """The OpenSCAD program for ``scene`` (tessellated for ``size``, default XRES x YRES),
+    coloured for preview pass ``id_pass`` of ``passes(len(scene.primitives))``."""
     from scenes import transform
     from scenes.geometry import scene_extent
 
@@ -130,14 +151,21 @@ def translate(
         scene = transform.nudge(scene, nudge, scene_extent(scene)[0])
     vp = view(scene, size)
     ms = meshes.build(scene, tol_px, size, max_slab_radius=0.9 * float(vp["far"]))
-    colours = palette(len(scene.primitives))
+    n_passes = passes(len(scene.primitives))
+    if not 0 <= id_pass < n_passes:
+        raise ValueError(f"id_pass {id_pass}, expected 0 to {n_passes - 1} for {len(scene.primitives)} primitives")
+    colours = pass_colours(len(scene.primitives), id_pass)
     deviations = []
     res = scene.resolution
     if res.xpitch != res.ypitch:
         deviations.append("pitch: OpenSCAD's preview has square pixels; XPITCH != YPITCH distorts it")
-    if len(scene.primitives) > MAX_DECODABLE:
-        deviations.append(f"colours: more than {MAX_DECODABLE} primitives cannot be told apart by colour")
-    notes = [
+    notes: list[str] = []
+    if n_passes > 1:
+        notes.append(
+            f"colour pass {id_pass + 1} of {n_passes}: each primitive is coloured by digit {id_pass} of its index "
+            f"in base {DIGITS}"
+        )
+    notes += [
         f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side {np.linalg.norm(slab.v1) / 2:.4g}"
         for i, slab in ms.slabs.items()
     ]

@@ -1,22 +1,152 @@
-"""Argument helpers shared by the subcommands."""
+"""Argument helpers shared by the subcommands: argparse types that refuse what a command
+cannot use (NaN, infinities, out-of-range numbers, pictures too small for SSIM), and checks of
+output paths made before any work is done."""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import re
+from collections.abc import Callable
+from pathlib import Path
 
 import scenes
 from scenes import Scene
 
 from ..errors import UsageError
 
+#: Largest picture side the commands accept.
+MAX_SIDE = 16384
+#: Smallest side SSIM can take: scikit-image's Gaussian window for Wang et al.'s sigma 1.5
+#: (``harness.metrics.ssim``; truncated at 3.5 sigma) is ``2 * int(3.5 * 1.5 + 0.5) + 1`` wide.
+SSIM_MIN_SIDE = 11
+#: Multipliers of the --max-memory suffixes (binary: 1K = 1024 bytes).
+MEMORY_UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+
+
+def _size(text: str, low: int, why: str = "") -> tuple[int, int]:
+    m = re.fullmatch(r"(\d+)[xX](\d+)", text.strip())
+    if not m:
+        raise argparse.ArgumentTypeError(f"'{text}' is not WxH (e.g. 640x400)")
+    w, h = int(m.group(1)), int(m.group(2))
+    if not (low <= w <= MAX_SIDE and low <= h <= MAX_SIDE):
+        raise argparse.ArgumentTypeError(f"'{text}': expected {low} <= W, H <= {MAX_SIDE}{why}")
+    return w, h
+
 
 def size_arg(text: str) -> tuple[int, int]:
-    """``WxH`` as a pair of positive ints (argparse type)."""
-    m = re.fullmatch(r"(\d+)[xX](\d+)", text)
-    if not m or not 1 <= int(m.group(1)) <= 16384 or not 1 <= int(m.group(2)) <= 16384:
-        raise argparse.ArgumentTypeError(f"'{text}' is not WxH with 1 <= W, H <= 16384 (e.g. 640x400)")
-    return int(m.group(1)), int(m.group(2))
+    """``WxH`` as a pair of ints from 1 to :data:`MAX_SIDE` (argparse type)."""
+    return _size(text, 1)
+
+
+def ssim_size_arg(text: str) -> tuple[int, int]:
+    """``WxH`` for the commands that compute SSIM: each side at least :data:`SSIM_MIN_SIDE`."""
+    return _size(text, SSIM_MIN_SIDE, f" (SSIM's {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} Gaussian window needs at least that)")
+
+
+def require_ssim_size(size: tuple[int, int], what: str) -> None:
+    """A UsageError unless ``size`` (e.g. a scene's own XRES x YRES) is large enough for SSIM."""
+    if min(size) < SSIM_MIN_SIDE:
+        raise UsageError(
+            f"{what}: {size[0]}x{size[1]} is smaller than SSIM's {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} window; "
+            f"give --size WxH with W, H >= {SSIM_MIN_SIDE}"
+        )
+
+
+def _bound(low: float | None, high: float | None, low_inclusive: bool, high_inclusive: bool) -> str:
+    parts = []
+    if low is not None:
+        parts.append(f"{low:g} {'<=' if low_inclusive else '<'} ")
+    parts.append("x")
+    if high is not None:
+        parts.append(f" {'<=' if high_inclusive else '<'} {high:g}")
+    return "".join(parts)
+
+
+def finite_float(
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> Callable[[str], float]:
+    """An argparse type: a finite float within [low, high] (either end open or absent).
+
+    Parameters
+    ----------
+    low, high : float, optional
+        The bounds; None for none.
+    low_inclusive, high_inclusive : bool
+        Whether each bound itself is allowed.
+
+    Returns
+    -------
+    callable
+        ``str -> float``, raising ``argparse.ArgumentTypeError`` for text that is not a number,
+        NaN, an infinity or a number out of range.
+    """
+    wanted = _bound(low, high, low_inclusive, high_inclusive)
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number (expected {wanted})") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"'{text}' is not finite (expected {wanted})")
+        too_low = low is not None and (value < low or (value == low and not low_inclusive))
+        too_high = high is not None and (value > high or (value == high and not high_inclusive))
+        if too_low or too_high:
+            raise argparse.ArgumentTypeError(f"{text} is out of range (expected {wanted})")
+        return value
+
+    parse.__name__ = "finite_float"
+    return parse
+
+
+def int_range(low: int, high: int | None = None, what: str = "") -> Callable[[str], int]:
+    """An argparse type: an int from ``low`` to ``high`` (None: no upper bound); ``what``
+    names the value in the messages (``samples 17 is out of range ...``)."""
+    wanted = f"an integer from {low}" + (f" to {high}" if high is not None else " up")
+    label = f"{what} " if what else ""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{label}'{text}' is not an integer (expected {wanted})") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{label}{text} is out of range (expected {wanted})")
+        return value
+
+    parse.__name__ = "int_range"
+    return parse
+
+
+def memory_size(text: str) -> int:
+    """A number of bytes (argparse type): ``2G``, ``512M``, ``1.5G``, ``64k`` or plain ``1000000``.
+
+    Suffixes K, M, G, T are powers of 1024, optionally followed by ``B`` or ``iB``
+    (``512MiB``); the result is a positive whole number of bytes.
+    """
+    m = re.fullmatch(r"(\d+(?:\.\d*)?|\.\d+)\s*(?:([KMGT])(?:i?B)?|B)?", text.strip(), re.IGNORECASE)
+    if not m:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a size (e.g. 2G, 512M, 1.5G or a number of bytes)")
+    value = int(float(m.group(1)) * MEMORY_UNITS[(m.group(2) or "").upper()])
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"'{text}' is less than one byte")
+    return value
+
+
+def budget_arg(text: str) -> tuple[str, float]:
+    """``tradeoff --budget``: METRIC=VALUE with a finite VALUE from 0 to 1."""
+    from ..tradeoff import parse_budget
+
+    metric, value = parse_budget(text)
+    if not (math.isfinite(value) and 0 <= value <= 1):
+        raise argparse.ArgumentTypeError(f"'{text}': the value must be a number from 0 to 1")
+    return metric, value
 
 
 def load_scene(spec: str) -> Scene:
@@ -30,6 +160,40 @@ def require(condition: bool, message: str) -> None:
         raise UsageError(message)
 
 
+def _existing_ancestor(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (as a file, folder or anything)."""
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _require_writable_folder(folder: Path, option: str, shown: str) -> None:
+    require(folder.is_dir(), f"{option} {shown}: {folder} is not a folder")
+    require(os.access(folder, os.W_OK | os.X_OK), f"{option} {shown}: cannot write into {folder}")
+
+
+def check_output_file(path: str | Path, option: str) -> Path:
+    """``path`` as a file a command may write: not a folder, in a folder that exists and is
+    writable. A UsageError (one line, exit 2) otherwise; nothing is created."""
+    p = Path(path)
+    require(not p.is_dir(), f"{option} {path}: is a folder, expected a file name")
+    parent = p.absolute().parent
+    require(parent.exists(), f"{option} {path}: the folder {parent} does not exist")
+    _require_writable_folder(parent, option, str(path))
+    return p
+
+
+def check_output_folder(path: str | Path, option: str) -> Path:
+    """``path`` as a folder a command may write into (made with its parents when needed):
+    an existing writable folder, or under the nearest existing ancestor, which must be a
+    writable folder. A UsageError (one line, exit 2) otherwise; nothing is created."""
+    p = Path(path)
+    require(not (p.exists() and not p.is_dir()), f"{option} {path}: is a file, expected a folder")
+    _require_writable_folder(_existing_ancestor(p), option, str(path))
+    return p
+
+
 def renderers_arg(text: str) -> list[str]:
     """``ref,pov,scad,mesh`` (a subset; the reference is always included)."""
     from ..renderers import RENDERERS
@@ -39,3 +203,15 @@ def renderers_arg(text: str) -> list[str]:
     if bad:
         raise argparse.ArgumentTypeError(f"unknown renderer '{bad[0]}', expected some of {','.join(RENDERERS)}")
     return ["ref", *[n for n in names if n != "ref"]]
+
+
+def add_max_memory(parser: argparse.ArgumentParser) -> None:
+    """The ``--max-memory SIZE`` option of the commands that run the reference renderer."""
+    parser.add_argument(
+        "--max-memory",
+        type=memory_size,
+        default=None,
+        metavar="SIZE",
+        help="most memory a reference render may take, e.g. 2G, 512M, 1.5G or bytes (default: the renderer's, "
+        "half the physical memory or $CSGCHECK_MAX_MEMORY); a larger render is refused",
+    )

@@ -9,12 +9,24 @@ from pathlib import Path
 from ..compare import compare
 from ..renderers import LABELS, RENDERERS
 from ..report import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
-from .common import load_scene, renderers_arg, size_arg
+from .common import (
+    SSIM_MIN_SIDE,
+    add_max_memory,
+    check_output_folder,
+    load_scene,
+    renderers_arg,
+    require_ssim_size,
+    ssim_size_arg,
+)
 
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    cmp = compare(scene, args.size, args.renderers, args.precision)
+    if args.size is None:
+        require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
+    if args.out:
+        check_output_folder(args.out, "--out")
+    cmp = compare(scene, args.size, args.renderers, args.precision, max_memory=args.max_memory)
     if args.out:
         write_scene(cmp, Path(args.out))
     if args.json:
@@ -51,11 +63,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1",
     )
     p.add_argument("scene", metavar="SCENE")
-    p.add_argument("--size", type=size_arg)
+    p.add_argument(
+        "--size",
+        type=ssim_size_arg,
+        help=f"WxH (default the scene's XRES x YRES; at least {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} for SSIM)",
+    )
     p.add_argument(
         "--renderers", type=renderers_arg, default=list(RENDERERS), help="comma-separated subset of ref,pov,scad,mesh"
     )
     p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64")
     p.add_argument("--out", metavar="DIR", help="write the pictures, maps and a page there")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    add_max_memory(p)
     p.set_defaults(run=run)

@@ -11,24 +11,24 @@ from pathlib import Path
 import numpy as np
 
 from scenes import images
-from translators import mesh, meshcast, pov, scad, tools
+from translators import mesh, meshcast, palette, pov, scad, tools
 
 from ..errors import UsageError
-from .common import load_scene, size_arg
+from .common import check_output_file, finite_float, load_scene, size_arg
 
 FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
+#: Largest --nudge: operands grown by a tenth of the scene's size.
+MAX_NUDGE = 0.1
 
 
 def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    images.write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     fmt = args.to
-    out = Path(args.output) if args.output else Path(f"{scene.name}.{fmt}")
+    out = check_output_file(args.output if args.output else f"{scene.name}.{fmt}", "-o")
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     report: dict[str, object] = {"scene": scene.name, "format": fmt, "output": str(out), "size": list(size)}
     try:
@@ -58,9 +58,7 @@ def run(args: argparse.Namespace) -> int:
             _write_text(out, tr.text)
             if rendered is not None:
                 png = out.with_suffix(".png")
-                tmp = png.with_name(f".{png.name}.tmp")
-                tmp.write_bytes(rendered[0])
-                tmp.replace(png)
+                images.write_bytes_atomic(png, rendered[0])
                 report.update(rendered=str(png), wall_seconds=rendered[1])
         else:
             ms = mesh.build(scene, args.tolerance_px, size)
@@ -70,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
             if args.render:
                 cast = meshcast.cast(scene, tm, size)
                 png = out.with_suffix(".png")
-                images.write(png, images.quantize(scad.id_colours(cast.prim, len(scene.primitives))))
+                images.write(png, images.quantize(palette.id_colours(cast.prim, len(scene.primitives))))
                 report.update(rendered=str(png), trace_seconds=cast.trace_seconds)
     except tools.ToolError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
@@ -118,13 +116,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", help="file to write (default SCENE.FORMAT)")
     p.add_argument("--mode", choices=pov.MODES, default="shaded", help="POV-Ray: shaded (default) or id")
     p.add_argument("--size", type=size_arg, help="WxH (default the scene's XRES x YRES)")
-    p.add_argument("--tolerance-px", type=float, default=0.25, help="surface deviation allowed on screen, pixels")
+    p.add_argument(
+        "--tolerance-px",
+        type=finite_float(0.0, low_inclusive=False),
+        default=0.25,
+        metavar="PX",
+        help="surface deviation allowed on screen, pixels (> 0; default 0.25)",
+    )
     p.add_argument(
         "--nudge",
-        type=float,
+        type=finite_float(0.0, MAX_NUDGE),
         default=0.0,
         metavar="EPS",
-        help="grow subtracted/intersected operands by EPS of the scene size",
+        help=f"grow subtracted/intersected operands by EPS of the scene size (0 <= EPS <= {MAX_NUDGE:g})",
     )
     p.add_argument("--render", action="store_true", help="also run the tool (or the mesh caster) and write a PNG")
     p.add_argument("--json", action="store_true", help="print what was done as JSON")

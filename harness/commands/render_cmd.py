@@ -14,7 +14,7 @@ from reference_renderer.program import ProgramError
 from scenes import images
 
 from ..errors import UsageError
-from .common import load_scene, size_arg
+from .common import add_max_memory, check_output_file, finite_float, int_range, load_scene, size_arg
 
 
 def default_output(scene) -> Path:
@@ -42,22 +42,23 @@ class _Bar:
 
 
 def save_aov(path: Path, result: reference.RenderResult) -> None:
-    """The AOVs as an .npz (written atomically)."""
-    tmp = path.with_name(f".{path.name}.tmp.npz")
-    np.savez_compressed(
-        tmp,
-        prim=result.prim,
-        surface=result.surface,
-        depth=result.depth,
-        normal=result.normal,
-        colour=result.colour,
-    )
-    tmp.replace(path)
+    """The AOVs as an .npz (written atomically, under a unique temporary name)."""
+    with images.atomic_output(path) as f:
+        np.savez_compressed(
+            f,
+            prim=result.prim,
+            surface=result.surface,
+            depth=result.depth,
+            normal=result.normal,
+            colour=result.colour,
+        )
 
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    out = Path(args.output) if args.output else default_output(scene)
+    out = check_output_file(args.output if args.output else default_output(scene), "-o")
+    if args.aov:
+        check_output_file(args.aov, "--aov")
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     try:
         result = reference.render(
@@ -69,12 +70,14 @@ def run(args: argparse.Namespace) -> int:
             relative_tolerance=args.csg_tolerance,
             device=args.device,
             progress=_Bar(size[0] * size[1] * args.samples**2 > 2_000_000),
+            aovs=bool(args.aov),
+            max_memory=args.max_memory,
         )
     except (OpenCLUnavailableError, ProgramError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     except BuildError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
-    images.write(out, images.quantize(result.colour, 16 if args.sixteen else 8))
+    images.write_colour(out, result.colour, 16 if args.sixteen else 8)
     if args.aov:
         save_aov(Path(args.aov), result)
     w, h = size
@@ -99,7 +102,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", help="PNG to write (default: OUTFILE with .png, lower case)")
     p.add_argument("--size", type=size_arg, help="WxH (default: the scene's XRES x YRES)")
     p.add_argument("--precision", choices=reference.PRECISIONS, default="fp32")
-    p.add_argument("--samples", type=int, default=1, help="N for N x N stratified samples per pixel (1..16)")
+    p.add_argument(
+        "--samples",
+        type=int_range(1, reference.MAX_SAMPLES, "samples"),
+        default=1,
+        metavar="N",
+        help=f"N for N x N stratified samples per pixel (1..{reference.MAX_SAMPLES})",
+    )
     p.add_argument(
         "--specular",
         choices=reference.SPECULARS,
@@ -108,12 +117,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--csg-tolerance",
-        type=float,
+        type=finite_float(0.0, 1.0, high_inclusive=False),
         default=None,
         metavar="REL",
-        help="CSG tolerance relative to the scene size (default 1e-6 fp32, 1e-9 fp64; 0 = off)",
+        help="CSG tolerance relative to the scene size, 0 <= REL < 1 (default 1e-6 fp32, 1e-9 fp64; 0 = off)",
     )
     p.add_argument("--16bit", dest="sixteen", action="store_true", help="16-bit PNG")
     p.add_argument("--aov", metavar="NPZ", help="also write the AOVs (prim, surface, depth, normal, colour)")
     p.add_argument("--device", metavar="P:D", help="OpenCL platform:device indices (default PoCL CPU)")
+    add_max_memory(p)
     p.set_defaults(run=run)

@@ -6,17 +6,33 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import scenes
 
 from ..errors import UsageError
 from ..renderers import RENDERERS
-from ..report import now, write_atomic, write_index
-from ..runs import scene_report
-from .common import renderers_arg, size_arg
+from ..report import now, unique_slugs, write_atomic, write_index
+from ..runs import init_worker, scene_job, scene_report, stop_worker
+from .common import (
+    SSIM_MIN_SIDE,
+    add_max_memory,
+    check_output_file,
+    check_output_folder,
+    int_range,
+    load_scene,
+    renderers_arg,
+    require_ssim_size,
+    ssim_size_arg,
+)
+
+#: Seconds a stopped worker gets to end its scene's tools before it is killed.
+WORKER_GRACE = 5.0
 
 
 def _tools() -> str:
@@ -36,22 +52,27 @@ def _device() -> str:
 
 def run(args: argparse.Namespace) -> int:
     specs = args.scenes or scenes.bundled()
-    for spec in specs:  # every scene must read before anything is written
-        scenes.resolve(spec)
-    out = Path(args.output)
+    loaded = [load_scene(spec) for spec in specs]  # every scene must read before anything is written
+    if args.size is None:
+        for scene in loaded:
+            require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
+    out = check_output_folder(args.output, "-o")
     renderers = tuple(args.renderers)
     baseline = None
     if args.update_baseline and not args.baseline:
         raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
+    if args.update_baseline:
+        check_output_file(args.baseline, "--baseline")
     if args.baseline and Path(args.baseline).is_file() and not args.update_baseline:
         try:
             baseline = json.loads(Path(args.baseline).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise UsageError(f"baseline {args.baseline}: cannot read it ({exc})") from None
     elif args.baseline and not args.update_baseline:
         raise UsageError(f"baseline {args.baseline} does not exist (make one with --update-baseline)")
     info = {"generated": now(), "tools": _tools(), "precision": args.precision, "device": _device()}
-    summaries = _run_all(specs, out, args, renderers)
+    folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
+    summaries = _run_all(specs, folders, args, renderers)
     result = write_index(out, summaries, info, baseline)
     if args.update_baseline and args.baseline:
         write_atomic(Path(args.baseline), json.dumps(result.summary, indent=2))
@@ -65,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
-def _run_all(specs, out: Path, args, renderers) -> list[dict[str, object]]:
+def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, object]]:
     from tqdm import tqdm
 
     steps_per_scene = len(renderers) + 1
@@ -75,24 +96,71 @@ def _run_all(specs, out: Path, args, renderers) -> list[dict[str, object]]:
     try:
         if args.jobs <= 1:
             summaries = []
-            for spec in specs:
+            for spec, folder in zip(specs, folders, strict=True):
                 bar.set_postfix_str(str(spec))
                 summaries.append(
-                    scene_report(spec, str(out), args.size, renderers, args.precision, progress=lambda _: bar.update())
+                    scene_report(
+                        spec,
+                        folder,
+                        args.size,
+                        renderers,
+                        args.precision,
+                        progress=lambda _: bar.update(),
+                        max_memory=args.max_memory,
+                    )
                 )
             return summaries
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=args.jobs, mp_context=ctx) as pool:
-            futures = [
-                pool.submit(scene_report, spec, str(out), args.size, renderers, args.precision) for spec in specs
-            ]
-            summaries = []
-            for fut in futures:
-                summaries.append(fut.result())
-                bar.update(steps_per_scene)
-            return summaries
+        return _run_parallel(specs, folders, args, renderers, lambda: bar.update(steps_per_scene))
     finally:
         bar.close()
+
+
+def _run_parallel(specs, folders: list[Path], args, renderers, done) -> list[dict[str, object]]:
+    """The scenes in ``args.jobs`` worker processes. Whatever stops the report (SIGTERM,
+    Ctrl-C, a scene's error) stops the workers too, and their tools with them."""
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=args.jobs, mp_context=ctx, initializer=init_worker, initargs=(os.getpid(),))
+    futures: list[Future] = []
+    try:
+        for spec, folder in zip(specs, folders, strict=True):
+            futures.append(
+                pool.submit(
+                    scene_job, spec, str(folder), args.size, renderers, args.precision, max_memory=args.max_memory
+                )
+            )
+        summaries = []
+        for fut in futures:
+            summaries.append(fut.result())
+            done()
+    except BrokenProcessPool:
+        _stop_pool(pool, futures)
+        raise UsageError("a --jobs worker process ended unexpectedly (out of memory?); try fewer --jobs") from None
+    except BaseException:
+        _stop_pool(pool, futures)
+        raise
+    pool.shutdown()
+    return summaries
+
+
+def _stop_pool(pool: ProcessPoolExecutor, futures: list[Future]) -> None:
+    """Cancel what has not started, ask every worker to stop (:func:`runs.stop_worker`: each
+    ends its tools), kill those still there after :data:`WORKER_GRACE` seconds, and shut the
+    pool down."""
+    for fut in futures:
+        fut.cancel()
+    # ProcessPoolExecutor has no public way to end running workers (before Python 3.14)
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    for w in workers:
+        if w.is_alive():
+            stop_worker(w.pid)
+    deadline = time.monotonic() + WORKER_GRACE
+    for w in workers:
+        w.join(max(0.0, deadline - time.monotonic()))
+    for w in workers:
+        if w.is_alive():
+            w.kill()
+            w.join()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -102,17 +170,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Render each scene (default: every bundled one) with the reference renderer, POV-Ray, "
         "OpenSCAD and the mesh caster, compare, flag and diagnose, and write an HTML report with a JSON summary. "
         "Exit 0 all agree or explained, 1 unexplained flag / metamorphic failure / regression, 2 usage or scene "
-        "error, 3 a renderer failed.",
+        "error, 3 a renderer failed, 130 / 143 interrupted / terminated.",
         epilog="example: csgcheck report -o reports --baseline reports/baseline.json --jobs 2",
     )
     p.add_argument("scenes", nargs="*", metavar="SCENE", help=".rt files or bundled names (default: all bundled)")
     p.add_argument("-o", "--output", default="reports", help="folder for the report (default: reports)")
     p.add_argument("--baseline", metavar="FILE", help="summary.json of an earlier run to compare with")
     p.add_argument("--update-baseline", action="store_true", help="write this run's summary to --baseline")
-    p.add_argument("--jobs", type=int, default=1, help="scenes rendered in parallel processes")
-    p.add_argument("--size", type=size_arg, help="WxH for every scene (default each scene's XRES x YRES)")
+    p.add_argument(
+        "--jobs",
+        type=int_range(1, 256, "jobs"),
+        default=1,
+        metavar="N",
+        help="scenes rendered in parallel processes (1..256)",
+    )
+    p.add_argument(
+        "--size",
+        type=ssim_size_arg,
+        help=f"WxH for every scene (default each scene's XRES x YRES; W, H >= {SSIM_MIN_SIDE} for SSIM)",
+    )
     p.add_argument(
         "--renderers", type=renderers_arg, default=list(RENDERERS), help="comma-separated subset of ref,pov,scad,mesh"
     )
     p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64", help="of the reference renderer")
+    add_max_memory(p)
     p.set_defaults(run=run)

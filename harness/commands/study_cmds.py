@@ -4,10 +4,19 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from .. import stress, tradeoff
-from .common import load_scene, size_arg
+from ..report import slug
+from .common import (
+    SSIM_MIN_SIDE,
+    budget_arg,
+    check_output_folder,
+    int_range,
+    load_scene,
+    require_ssim_size,
+    size_arg,
+    ssim_size_arg,
+)
 
 
 def _progress(label: str):
@@ -21,8 +30,9 @@ def _progress(label: str):
 def run_tradeoff(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
+    require_ssim_size(size, f"scene {scene.name}")
+    folder = check_output_folder(args.output, "-o") / f"tradeoff-{slug(scene.name)}"
     settings, info = tradeoff.sweep(scene, size, args.repeats, _progress("tradeoff"))
-    folder = Path(args.output) / f"tradeoff-{scene.name}"
     best = tradeoff.write(scene, size, settings, info, folder, args.budget)
     print(f"\n{'family':<14} {'setting':<18} {'seconds':>8} {'SSIM':>8} {'FLIP':>8} {'ID diff':>8}")
     for s in settings:
@@ -38,9 +48,9 @@ def run_tradeoff(args: argparse.Namespace) -> int:
 def run_stress(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
+    folder = check_output_folder(args.output, "-o") / f"stress-{slug(scene.name)}"
     points = stress.sweep(scene, size, not args.no_povray, _progress("stress"))
     extremes = stress.extreme_cases(size, not args.no_povray)
-    folder = Path(args.output) / f"stress-{scene.name}"
     data = stress.write(scene, size, points, folder, extremes)
     print()
     for r, b in data["breakdown"].items():
@@ -66,9 +76,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         epilog="example: csgcheck tradeoff scenes/goruntu1.rt --budget flip=0.02",
     )
     p.add_argument("scene", metavar="SCENE")
-    p.add_argument("--size", type=size_arg)
-    p.add_argument("--repeats", type=int, default=3, help="runs per setting (the median is kept)")
-    p.add_argument("--budget", type=tradeoff.parse_budget, help="METRIC=VALUE: flip=0.02, ssim=0.99 or id=0.001")
+    p.add_argument("--size", type=ssim_size_arg, help=f"WxH (at least {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} for SSIM)")
+    p.add_argument(
+        "--repeats",
+        type=int_range(1, 1000, "repeats"),
+        default=3,
+        metavar="N",
+        help="runs per setting (the median is kept)",
+    )
+    p.add_argument(
+        "--budget", type=budget_arg, help="METRIC=VALUE with VALUE from 0 to 1: flip=0.02, ssim=0.99 or id=0.001"
+    )
     p.add_argument("-o", "--output", default="reports", help="folder for tradeoff-SCENE/ (default reports)")
     p.set_defaults(run=run_tradeoff)
     q = sub.add_parser(

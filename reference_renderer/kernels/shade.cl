@@ -36,10 +36,14 @@ typedef struct {
 } Lighting;
 
 /* Rounding-error bound of a hit point p = o + t d per component (pbrt-v4's error bounds,
- * RT Gems ch. 6): err_scale * (|o| + |t d| + |p|), plus offset_abs (a tiny fraction of
- * the scene's size) for coordinates near zero. */
-inline real3 hit_error(real3 p, real3 o, real t, real3 d, real offset_abs) {
-    return (R(64.0) * REAL_EPS) * (fabs(o) + fabs(t * d) + fabs(p)) + offset_abs;
+ * RT Gems ch. 6): ulps * eps * (|o| + |t d| + |p|), plus offset_abs (a tiny fraction of
+ * the scene's size) for coordinates near zero. Secondary rays are offset by a generous
+ * OFFSET_ULPS; the checker's boundary rule needs only the few ulps of the point itself
+ * (CHECKER_ULPS: a wider margin moves every tile edge of fp32 by as much). */
+#define OFFSET_ULPS R(64.0)
+#define CHECKER_ULPS R(4.0)
+inline real3 hit_error(real3 p, real3 o, real t, real3 d, real offset_abs, real ulps) {
+    return (ulps * REAL_EPS) * (fabs(o) + fabs(t * d) + fabs(p)) + offset_abs;
 }
 
 /* The checker's tile at p (project reading: a 3-D checker of cubes of side 1/TILE,
@@ -72,7 +76,7 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 #ifdef FAULT_NO_OFFSET
     return p;
 #else
-    real3 err = hit_error(p, o, t, d, offset_abs);
+    real3 err = hit_error(p, o, t, d, offset_abs, OFFSET_ULPS);
     real3 q = p + dot(fabs(n), err) * n;
     q.x = nextafter(q.x, n.x > R(0.0) ? BIG : -BIG);
     q.y = nextafter(q.y, n.y > R(0.0) ? BIG : -BIG);
@@ -84,7 +88,7 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
                           real3 n, real3 dir, real3 ray_o, real t) {
     __global const real *m = li->mats + MAT_STRIDE * prim;
-    real3 tile = tile_colour(m, p, hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS]));
+    real3 tile = tile_colour(m, p, hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], CHECKER_ULPS));
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
 #ifndef NO_AMBIENT
     colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;

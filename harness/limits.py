@@ -1,0 +1,182 @@
+"""The other renderers' documented numeric limits as predicted regions (issue 10).
+
+Each limit of POV-Ray 3.7 or OpenSCAD 2021.01 that makes a correct scene render
+differently is computed, before comparing, from the scene and the reference's AOVs,
+as the silhouette band is: the pixels where that tool *must* differ from an exact
+renderer. A disagreement there is predicted, not flagged, and the report shows the
+share of the picture under each prediction with the number that proves it (the
+reference's ray parameter beyond the cut-off, the coordinates' magnitude against the
+tool's precision). A prediction covers only what its cause requires: a test checks the
+far-distance region against the pixels whose reference t exceeds the cut-off.
+
+Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
+
+- POV-Ray ``MAX_DISTANCE 1.0e7`` (source/backend/configbackend.h:168) drops sphere hits
+  beyond it along the world ray (source/backend/shape/spheres.cpp:144, 155), plane hits
+  likewise (planes.cpp:164), and cone and cylinder hits beyond it in the object space of
+  the unit shape (cones.cpp:187-283: the world limit is about 1e7 times the shape's
+  size, taken here as its largest dimension so that the region is never too large).
+  Boxes have no such limit (boxes.cpp:193, ``BOUND_HUGE`` 2e10).
+- OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
+  (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
+  view axis is clipped.
+- OpenSCAD hands the geometry to OpenGL, whose fixed-function pipeline transforms it in
+  float32 (src/renderer.cc:137-169, ``glVertex3d`` into Mesa): a vertex at coordinate
+  magnitude M moves by up to about M 2^-22 once the eye is subtracted, so edges move by
+  that many pixels (measured: a model moved by 1e7 with the camera changed 28 % of a
+  200x200 preview).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from scipy import ndimage
+
+from scenes import Camera, Scene
+
+#: POV-Ray's MAX_DISTANCE (source/backend/configbackend.h:168).
+POV_MAX_DISTANCE = 1.0e7
+#: OpenSCAD's near and far clipping planes, as multiples of the view distance (GLView.cc:93).
+SCAD_NEAR, SCAD_FAR = 0.1, 100.0
+#: Relative error of a float32 vertex after the eye is subtracted (a few ulps of 2^-24).
+FLOAT32_ERROR = 2.0**-22
+#: An edge displacement (pixels) from which OpenSCAD's preview cannot say which of two
+#: surfaces is in front or where an edge lies: its verdicts there are "cannot decide".
+UNDECIDABLE_PX = 1.0
+
+
+class Limit(Enum):
+    """A documented numeric limit of another renderer."""
+
+    POV_MAX_DISTANCE = "POV-Ray's maximum distance"
+    SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
+    SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
+    SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
+
+
+#: Where each limit is documented.
+SOURCES = {
+    Limit.POV_MAX_DISTANCE: "POV-Ray source/backend/configbackend.h:168 (MAX_DISTANCE 1e7), shape/spheres.cpp:144",
+    Limit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
+    Limit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
+    Limit.SCAD_FLOAT32: "OpenSCAD src/renderer.cc:137-169 (vertices to OpenGL, transformed in float32)",
+}
+
+
+@dataclass
+class Prediction:
+    """Pixels where a renderer must differ from an exact one, and why."""
+
+    limit: Limit
+    renderer: str
+    mask: np.ndarray = field(repr=False)
+    evidence: str
+
+    @property
+    def share(self) -> float:
+        return float(self.mask.mean())
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "limit": self.limit.name,
+            "renderer": self.renderer,
+            "pixels": int(self.mask.sum()),
+            "share": self.share,
+            "evidence": self.evidence,
+            "source": SOURCES[self.limit],
+        }
+
+
+def _pov_reach(p) -> float:
+    """How far along a ray POV-Ray still reports hits on primitive ``p`` (inf: no limit)."""
+    if p.kind in ("SPHERE", "GROUND", "PLANE"):
+        return POV_MAX_DISTANCE
+    if p.kind in ("CONE", "CYLINDER"):
+        return POV_MAX_DISTANCE * max(p.radius, p.height, 1.0)
+    return math.inf
+
+
+def povray(scene: Scene, ref) -> list[Prediction]:
+    """POV-Ray's predicted regions for the ID comparison: visible hits beyond the reach of
+    their primitive's intersection code."""
+    reach = np.array([_pov_reach(p) for p in scene.primitives] + [math.inf])
+    visible = ref.prim >= 0
+    limit = np.where(visible, reach[np.where(visible, ref.prim, -1)], math.inf)
+    far = visible & (ref.depth > limit)
+    if not far.any():
+        return []
+    t = ref.depth[far]
+    evidence = (
+        f"the reference's t is {t.min():.3g} to {t.max():.3g} at these pixels, beyond POV-Ray's "
+        f"MAX_DISTANCE {POV_MAX_DISTANCE:g}"
+    )
+    return [Prediction(Limit.POV_MAX_DISTANCE, "pov", far, evidence)]
+
+
+def _eye_z(scene: Scene, size, ref) -> np.ndarray:
+    """Distance of each visible hit along the view axis (OpenGL's eye-space depth)."""
+    cam = Camera.from_scene(scene, size)
+    d = cam.ray_directions()
+    return ref.depth * (d @ np.array(cam.forward))
+
+
+def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
+    """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
+    plane, and edges within the float32 error of the geometry at the scene's coordinates."""
+    out: list[Prediction] = []
+    visible = ref.prim >= 0
+    z = _eye_z(scene, size, ref)
+    near, far = SCAD_NEAR * view_distance, SCAD_FAR * view_distance
+    for limit, mask, what in (
+        (Limit.SCAD_NEAR_CLIP, visible & (z < near), f"nearer than the near plane at {near:.4g}"),
+        (Limit.SCAD_FAR_CLIP, visible & (z > far), f"beyond the far plane at {far:.4g}"),
+    ):
+        if mask.any():
+            zs = z[mask]
+            out.append(
+                Prediction(limit, "scad", mask, f"the reference's hits are {zs.min():.4g} to {zs.max():.4g} {what}")
+            )
+    px = float32_edge_error_px(scene, size, ref)
+    if px > 0.5:
+        width = math.ceil(px) + 1
+        from .flags import edge_band
+
+        band = ndimage.binary_dilation(edge_band(ref.prim), iterations=width - 1) if width > 1 else edge_band(ref.prim)
+        out.append(
+            Prediction(
+                Limit.SCAD_FLOAT32,
+                "scad",
+                band,
+                f"coordinates up to {coordinate_magnitude(scene):.3g} carry a float32 error of about "
+                f"{coordinate_magnitude(scene) * FLOAT32_ERROR:.3g}, {px:.2f} px at the nearest hit: edges within "
+                f"{width} px may move",
+            )
+        )
+    return out
+
+
+def coordinate_magnitude(scene: Scene) -> float:
+    """Largest coordinate magnitude of the eye and the finite primitives."""
+    from scenes.geometry import scene_extent
+
+    return scene_extent(scene)[1]
+
+
+def float32_edge_error_px(scene: Scene, size, ref) -> float:
+    """How many pixels OpenSCAD's float32 geometry may move an edge at the scene's
+    coordinates: the vertex error over the smallest pixel footprint among the hits."""
+    visible = ref.prim >= 0
+    if not visible.any():
+        return 0.0
+    cam = Camera.from_scene(scene, size)
+    footprint = float(ref.depth[visible].min()) * cam.height / (cam.flength * size[1])
+    return coordinate_magnitude(scene) * FLOAT32_ERROR / max(footprint, 1e-300)
+
+
+def undecidable(scene: Scene, size, ref) -> bool:
+    """Whether OpenSCAD's preview cannot resolve edges and coincident faces here."""
+    return float32_edge_error_px(scene, size, ref) >= UNDECIDABLE_PX

@@ -1,0 +1,71 @@
+"""The other renderers' numeric limits as predicted regions (harness/limits.py): each
+prediction covers what its cause requires and no more, and the real tool differs from
+the reference exactly there."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import scenes
+from harness import limits
+from harness.flags import edge_band
+from harness.renderers import run_pov
+from reference_renderer import render
+from scenes import transform
+
+SIZE = (320, 200)
+
+
+@pytest.fixture(scope="module")
+def scaled_1e4():
+    s = transform.similarity(scenes.load("goruntu1"), 1e4)
+    return s, render(s, size=SIZE, precision="fp64")
+
+
+def test_far_distance_region_is_the_pixels_beyond_the_cut_off(scaled_1e4):
+    s, ref = scaled_1e4
+    (pred,) = limits.povray(s, ref)
+    assert pred.limit is limits.Limit.POV_MAX_DISTANCE
+    beyond = (ref.depth > limits.POV_MAX_DISTANCE) & (ref.prim >= 0)
+    # every predicted pixel is beyond the cut-off, on a primitive POV-Ray limits (here the
+    # ground and the spheres; the boxes have no limit)
+    assert not np.any(pred.mask & ~beyond)
+    kinds = {s.primitives[i].kind for i in np.unique(ref.prim[pred.mask])}
+    assert kinds <= {"GROUND", "SPHERE", "CONE"}
+    boxes = np.isin(ref.prim, [i for i, p in enumerate(s.primitives) if p.kind == "BOX"])
+    assert np.array_equal(pred.mask, beyond & ~boxes)
+    assert 0.2 < pred.share < 0.6
+    assert "beyond POV-Ray's MAX_DISTANCE 1e+07" in pred.evidence
+
+
+def test_povray_differs_exactly_in_the_predicted_far_region(scaled_1e4):
+    s, ref = scaled_1e4
+    (pred,) = limits.povray(s, ref)
+    pov = run_pov(s, SIZE, shaded=False)
+    assert pov.ok, pov.error
+    off_band = ~edge_band(ref.prim)
+    mismatch = (ref.prim != pov.ids) & off_band
+    assert not np.any(pred.mask & off_band & ~mismatch), "POV-Ray agrees somewhere the region predicts it cannot"
+    # POV-Ray shows what lies behind: the background, or a box (boxes have no limit)
+    seen = pov.ids[pred.mask & off_band]
+    boxes = [i for i, p in enumerate(s.primitives) if p.kind == "BOX"]
+    assert np.all((seen == -1) | np.isin(seen, boxes))
+    assert (seen == -1).mean() > 0.9
+    # what the region does not cover is scene 1's coincident faces, not more of the far field
+    rest = mismatch & ~pred.mask
+    assert rest.sum() < 0.05 * mismatch.sum()
+
+
+def test_no_far_region_at_the_thesis_scale():
+    s = scenes.load("goruntu1")
+    assert limits.povray(s, render(s, size=SIZE, precision="fp64")) == []
+
+
+def test_openscad_float32_error_grows_with_the_offset():
+    s = scenes.load("goruntu1")
+    near = limits.float32_edge_error_px(s, SIZE, render(s, size=SIZE, precision="fp64"))
+    moved = transform.similarity(s, 1.0, (1e7, 1e7, 0.0))
+    far = limits.float32_edge_error_px(moved, SIZE, render(moved, size=SIZE, precision="fp64"))
+    assert near < 1e-3 and far > 0.5
+    assert far / near == pytest.approx(limits.coordinate_magnitude(moved) / limits.coordinate_magnitude(s), rel=1e-6)
