@@ -14,7 +14,7 @@ from reference_renderer import render
 from scenes import Scene
 from translators.scad import UNDECIDED
 
-from . import diagnose, limits, metrics
+from . import diagnose, limits, metrics, plausibility
 from .flags import (
     EDGE_BAND_RATE,
     MIN_AREA,
@@ -180,6 +180,7 @@ def compare(
         out = cmp.outputs[name]
         if out.ok and out.ids is not None:
             _classify(cmp, name, out, outside)
+    _plausibility(cmp)
     pov = cmp.outputs.get("pov")
     if pov is not None and pov.ok and pov.colour is not None:
         _shade(cmp, pov, faults, outside)
@@ -237,6 +238,35 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
             f"{100 * EDGE_BAND_RATE:.0f} % expected): edges have moved",
         )
         cmp.flags.append(flag)
+
+
+def _plausibility(cmp: Comparison) -> None:
+    """Flag every picture that does not show the scene (harness/plausibility.py): renderers
+    that agree on empty sky would otherwise agree."""
+    may, must = plausibility.coverage(cmp.scene, cmp.size)
+    pictures = {"ref": cmp.ref.prim}
+    pictures.update({k: o.ids for k, o in cmp.outputs.items() if o.ok and o.ids is not None})
+    for name, ids in pictures.items():
+        foreground = (ids != -1) & (ids != UNDECIDED)
+        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must)
+        if why is None:
+            continue
+        mask = must & ~foreground if must.any() else foreground & ~may
+        if not mask.any():
+            mask = np.ones_like(foreground)
+        cmp.flags.append(
+            Flag(
+                "classification",
+                name,
+                "plausibility",
+                int(mask.sum()),
+                bounding_box(mask),
+                [],
+                diagnosis="unexplained",
+                detail=f"{LABELS[name]} {why}",
+                mask=mask,
+            )
+        )
 
 
 def _limit_predictions(cmp: Comparison, name: str) -> list[limits.Prediction]:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from scenes import Camera, Scene, csg, transform
+from scenes import Scene, csg, transform
 from scenes.model import Box, Cone, Cylinder, Ground, Material, Plane, Polygon, Primitive, Sphere
 
 from .escape import comment_text, number, vector
@@ -144,18 +144,24 @@ def _shape(p: Primitive) -> str:
     raise TypeError(f"unknown primitive {p!r}")
 
 
-def _camera(cam: Camera) -> str:
-    right = tuple(cam.width * x for x in cam.right)
-    up = tuple(cam.height * x for x in cam.up)
-    direction = tuple(cam.flength * x for x in cam.forward)
+def _camera(scene: Scene) -> str:
+    """POV-Ray's camera from the ``.RT`` values by its own route (POV-Ray's transforms, not
+    ``scenes.Camera``: a fault there cannot hide in both pictures). Looking along +y with z
+    up, the image plane FLENGTH ahead, 2 high and ``2 XRES XPITCH / (YRES YPITCH)`` wide
+    (thesis.md §5; right = forward x up keeps the world right-handed, povray.md), then
+    tilted down by TILT about x, turned by ROTATE about z (towards -x for negative values)
+    and moved to OBSPOS."""
+    obs, res = scene.observer, scene.resolution
+    width = 2.0 * (res.xres * res.xpitch) / (res.yres * res.ypitch)
     return (
-        "camera {\n  perspective\n"
-        f"  location {vector(cam.eye)}\n  direction {vector(direction)}\n"
-        f"  right {vector(right)}\n  up {vector(up)}\n}}"
+        "camera {\n  perspective\n  location <0, 0, 0>\n"
+        f"  direction <0, {number(obs.flength)}, 0>\n  right <{number(width)}, 0, 0>\n  up <0, 0, 2>\n"
+        f"  rotate <{number(-obs.tilt)}, 0, 0>\n  rotate <0, 0, {number(-obs.rotate)}>\n"
+        f"  translate {vector(obs.obspos)}\n}}"
     )
 
 
-def _deviations(scene: Scene, mode: str, cam: Camera) -> list[str]:
+def _deviations(scene: Scene, mode: str) -> list[str]:
     out: list[str] = []
     if mode != "shaded":
         return out
@@ -182,11 +188,12 @@ def _deviations(scene: Scene, mode: str, cam: Camera) -> list[str]:
     return out
 
 
-def _notes(scene: Scene, cam: Camera) -> list[str]:
+def _notes(scene: Scene, yres: int) -> list[str]:
     notes = []
     if any(isinstance(p, (Ground, Plane)) for p in scene.primitives):
-        height = abs(cam.eye[2]) if any(isinstance(p, Ground) for p in scene.primitives) else 1.0
-        px = math.atan(height / POV_MAX_DISTANCE) * cam.yres / (2 * math.atan(cam.height / 2 / cam.flength))
+        obs = scene.observer
+        height = abs(obs.obspos[2]) if any(isinstance(p, Ground) for p in scene.primitives) else 1.0
+        px = math.atan(height / POV_MAX_DISTANCE) * yres / (2 * math.atan(1.0 / obs.flength))
         notes.append(f"plane hits beyond {POV_MAX_DISTANCE:g} are dropped by POV-Ray: the horizon band is {px:.3g} px")
     return notes
 
@@ -215,13 +222,13 @@ def translate(
 
     if nudge:
         scene = transform.nudge(scene, nudge, scene_extent(scene)[0])
-    cam = Camera.from_scene(scene, size)
-    deviations = _deviations(scene, mode, cam)
-    notes = _notes(scene, cam)
+    xres, yres = size or (scene.resolution.xres, scene.resolution.yres)
+    deviations = _deviations(scene, mode)
+    notes = _notes(scene, yres)
     lines = [
         f"// csgcheck: {comment_text(scene.name)} as POV-Ray 3.7 SDL, mode {mode}"
         + (f", nudge {number(nudge)}" if nudge else ""),
-        f"// render: povray -D +W{cam.xres} +H{cam.yres} -A +FP16 File_Gamma=1.0 +Oout.ppm this.pov",
+        f"// render: povray -D +W{xres} +H{yres} -A +FP16 File_Gamma=1.0 +Oout.ppm this.pov",
     ]
     lines += [f"// deviation: {comment_text_line(d)}" for d in deviations]
     lines += [f"// note: {comment_text_line(n)}" for n in notes]
@@ -237,7 +244,7 @@ def translate(
         "}",
         "background { rgb 0 }",
         "#default { texture { pigment { rgb 0 } finish { ambient 0 diffuse 0 } } }",
-        _camera(cam),
+        _camera(scene),
     ]
     lines += _lights(scene, mode)
     for tree in csg.forest(scene):

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenes import Camera, Scene, csg
+from scenes import Scene, csg
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
 from . import mesh as meshes
@@ -97,27 +97,28 @@ class ScadTranslation:
 
 
 def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
-    """OpenSCAD's camera for the scene camera: ``$vpt`` a point ``dist`` ahead on the
-    view axis, ``$vpr``, ``$vpd``, ``$vpf`` (vertical field of view). OpenSCAD clips at
-    near = 0.1 dist and far = 100 dist: dist = 9 x (a lower bound on the nearest thing in
-    view) puts the near plane just short of it and the far plane as far out as it goes."""
-    cam = Camera.from_scene(scene, size)
-    nearest = _nearest_visible(scene, cam)
-    dist = 9.0 * nearest
-    centre = tuple(cam.eye[k] + dist * cam.forward[k] for k in range(3))
-    d = tuple(cam.eye[k] - centre[k] for k in range(3))
-    rx = math.degrees(math.acos(max(-1.0, min(1.0, d[2] / dist))))
-    rz = math.degrees(math.atan2(d[0], -d[1]))
+    """OpenSCAD's camera for the scene camera, derived here from the ``.RT`` values by its
+    own route (not ``scenes.Camera``, so that a fault there cannot hide in both pictures):
+    ``$vpr = [90 - TILT, 0, -ROTATE]`` turns OpenSCAD's view (looking along +y at rx = 90,
+    rz = 0) as the thesis turns its eye, ``$vpf = 2 atan(1 / FLENGTH)`` is the vertical field
+    of view of an image plane 2 high at FLENGTH (thesis.md §5), and ``$vpt`` a point ``dist``
+    ahead on the view axis. OpenSCAD clips at near = 0.1 dist and far = 100 dist: dist = 9 x
+    (a lower bound on the nearest thing in view) puts the near plane just short of it and
+    the far plane as far out as it goes. ``size`` does not change the framing."""
+    obs = scene.observer
+    rot, tilt = math.radians(obs.rotate), math.radians(obs.tilt)
+    ahead = (math.sin(rot) * math.cos(tilt), math.cos(rot) * math.cos(tilt), -math.sin(tilt))
+    dist = 9.0 * _nearest_visible(scene, obs.obspos, ahead, obs.flength)
     return {
-        "vpt": centre,
-        "vpr": (rx, 0.0, rz),
+        "vpt": tuple(obs.obspos[k] + dist * ahead[k] for k in range(3)),
+        "vpr": (90.0 - obs.tilt, 0.0, -obs.rotate),
         "vpd": dist,
-        "vpf": cam.vertical_fov_degrees,
+        "vpf": math.degrees(2.0 * math.atan(1.0 / obs.flength)),
         "far": 100 * dist,
     }
 
 
-def _nearest_visible(scene: Scene, cam: Camera) -> float:
+def _nearest_visible(scene: Scene, eye, ahead, flength: float) -> float:
     """A lower bound on the distance of the nearest thing in view (bounding spheres of the
     finite primitives; the ground below the frustum's bottom edge)."""
     from scenes.geometry import primitive_bounds
@@ -127,10 +128,12 @@ def _nearest_visible(scene: Scene, cam: Camera) -> float:
         b = primitive_bounds(p)
         if np.all(np.isfinite(b)):
             c, r = (b[:3] + b[3:]) / 2, np.linalg.norm(b[3:] - b[:3]) / 2
-            best = min(best, max(float(np.linalg.norm(np.array(cam.eye) - c) - r), 1e-3 * r))
+            best = min(best, max(float(np.linalg.norm(np.array(eye) - c) - r), 1e-3 * r))
         elif isinstance(p, Ground):
-            low = cam.ray_direction(cam.xres / 2, cam.yres)  # the bottom edge of the view
-            reach = abs(cam.eye[2]) / -low[2] if low[2] < 0 else abs(cam.eye[2]) + 1.0
+            # the bottom edge of the view: 1 below the axis on the image plane at flength
+            tilt_down = math.atan2(-ahead[2], math.hypot(ahead[0], ahead[1])) + math.atan(1.0 / flength)
+            low_z = -math.sin(tilt_down)
+            reach = abs(eye[2]) / -low_z if low_z < 0 else abs(eye[2]) + 1.0
             best = min(best, reach)
     return best if math.isfinite(best) else 1.0
 
