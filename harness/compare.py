@@ -181,6 +181,7 @@ def compare(
         if out.ok and out.ids is not None:
             _classify(cmp, name, out, outside)
     _plausibility(cmp)
+    _specular_cut_check(cmp, faults)
     pov = cmp.outputs.get("pov")
     if pov is not None and pov.ok and pov.colour is not None:
         _shade(cmp, pov, faults, outside)
@@ -222,7 +223,9 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
     nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, diagnose.NUDGE))  # noqa: E731
     for flag in region_flags:
         if flag.kind == "region":
-            diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged)
+            diagnose.diagnose_classification(
+                scene, cmp.size, flag, ref, out.ids, nudged, limits.precision_units(name, scene)
+            )
         cmp.flags.append(flag)
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
@@ -240,6 +243,38 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
         cmp.flags.append(flag)
 
 
+def _specular_cut_check(cmp: Comparison, faults: tuple[str, ...]) -> None:
+    """Check the reference's specular cut against its prediction pixel by pixel
+    (diagnose.specular_cut_violations): POV-Ray has no cut, so a cut at a lower threshold
+    would move the reference towards it and pass every comparison."""
+    scene = cmp.scene
+    if not scene.lamps or not any(max(m.spcrfl) > 0 for m in scene.materials):
+        return
+    unshadowed = {
+        spec: render(
+            scene,
+            size=cmp.size,
+            precision=cmp.precision,
+            faults=faults,
+            specular=spec,
+            terms_off=("shadows",),
+            aovs=False,
+            max_memory=cmp.max_memory,
+        ).colour
+        for spec in ("thesis", "blinn")
+    }
+    bad = diagnose.specular_cut_violations(scene, cmp.size, cmp.ref, unshadowed["thesis"], unshadowed["blinn"])
+    bad &= ~edge_band(cmp.ref.prim)
+    for flag in _region_flags(cmp, "shading", "ref", bad, cmp.ref.prim, LABELS["ref"]):
+        flag.detail = (
+            "the reference's specular cut is not the thesis's: without shadows, its blinn render minus its thesis "
+            f"render differs from the light the cut at N.H <= {diagnose.SPECULAR_CUT} removes (predicted from the "
+            "AOVs and the lamps) by more than "
+            f"{diagnose.CUT_CHECK_TOLERANCE:g} here"
+        )
+        cmp.flags.append(flag)
+
+
 def _plausibility(cmp: Comparison) -> None:
     """Flag every picture that does not show the scene (harness/plausibility.py): renderers
     that agree on empty sky would otherwise agree."""
@@ -248,7 +283,12 @@ def _plausibility(cmp: Comparison) -> None:
     pictures.update({k: o.ids for k, o in cmp.outputs.items() if o.ok and o.ids is not None})
     for name, ids in pictures.items():
         foreground = (ids != -1) & (ids != UNDECIDED)
-        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must)
+        # a renderer's documented limits (POV-Ray's maximum distance) excuse what it must miss
+        excused = np.zeros_like(must)
+        for prediction in cmp.predictions:
+            if prediction.renderer == name:
+                excused |= prediction.mask
+        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must & ~excused)
         if why is None:
             continue
         mask = must & ~foreground if must.any() else foreground & ~may
@@ -338,7 +378,10 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     blinn = render(
         scene, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn", max_memory=cmp.max_memory
     ).colour
-    spec = mask & close(blinn, pov.colour)
+    # the cut explains a pixel only where it is predicted to matter (an explanation must
+    # match a prediction: a cut at another threshold is not the thesis's cut)
+    cut_region = diagnose.specular_cut_region(scene, cmp.size, ref)
+    spec = mask & close(blinn, pov.colour) & cut_region
     rest = mask & ~spec
     coincident = np.zeros_like(mask)
     if rest.any():

@@ -30,6 +30,8 @@ from scenes.model import Material
 
 from .flags import SHADING_THRESHOLD, Flag
 
+#: The diagnosis of a question a renderer cannot resolve at the scene's coordinates.
+CANNOT_DECIDE = "cannot decide here"
 #: Nudge used to test a coincident-surface diagnosis (fraction of the scene size).
 NUDGE = 1e-4
 #: Two surfaces coincide when a hit point lies this close (fraction of the scene size) to both.
@@ -113,8 +115,12 @@ def diagnose_classification(
     ref,
     other_ids: np.ndarray,
     nudged_ids: Callable[[], np.ndarray | None],
+    precision: float = 0.0,
 ) -> None:
-    """Set ``flag.diagnosis`` for an ID disagreement (in place)."""
+    """Set ``flag.diagnosis`` for an ID disagreement (in place). ``precision`` is how far
+    the other renderer may misplace a surface at the scene's coordinates (scene units,
+    harness/limits.py): where coincident surfaces are not resolved by a nudge smaller
+    than that, the renderer cannot decide the question here."""
     region = flag.mask
     hit, pair = coincident_pixels(scene, size, region, ref.depth)
     share = float(hit.mean()) if hit.size else 0.0
@@ -132,11 +138,88 @@ def diagnose_classification(
             f"{pair} coincide at {100 * share:.0f} % of the pixels; with --nudge {NUDGE:g} "
             f"{100 * (1 - remaining):.0f} % of the region agrees"
         )
+    elif precision >= NUDGE * scene_extent(scene)[0]:
+        flag.diagnosis, flag.explained = CANNOT_DECIDE, True
+        flag.detail = (
+            f"{pair} coincide at {100 * share:.0f} % of the pixels; the nudge of {NUDGE * scene_extent(scene)[0]:.3g} "
+            f"({NUDGE:g} of the scene's size) is below the {precision:.3g} this renderer may misplace a surface at "
+            f"coordinates up to {scene_extent(scene)[1]:.3g} (harness/limits.py), so it cannot decide which surface "
+            "is in front here"
+        )
     else:
         flag.detail = (
             f"{pair} coincide at {100 * share:.0f} % of the pixels, but --nudge {NUDGE:g} resolves "
             f"only {100 * (1 - remaining):.0f} %"
         )
+
+
+#: The thesis's cut of the specular term (thesis §3: index > 0.6).
+SPECULAR_CUT = 0.6
+
+
+def specular_cut_terms(scene: Scene, size, ref) -> np.ndarray:
+    """Per pixel ``(H, W, 3)``, the specular light the thesis's cut removes from the visible
+    hit, computed here from the reference's AOVs and the lamps (shadows ignored): the sum
+    over lamps above the surface with 0 < N.H <= 0.6 of ``LOCLWGT * SPCRFL * INTENS *
+    (N.H)^GLOSS``. Without shadows and reflection, the reference at ``--specular blinn``
+    minus the reference at ``thesis`` must equal it pixel by pixel."""
+    out = np.zeros((*ref.prim.shape, 3))
+    visible = ref.prim >= 0
+    if not visible.any() or not scene.lamps:
+        return out
+    cam = Camera.from_scene(scene, size)
+    d = cam.ray_directions()[visible]
+    p = np.array(cam.eye) + ref.depth[visible].astype(float)[:, None] * d
+    n = ref.normal[visible].astype(float)
+    prims = ref.prim[visible]
+    mats = [scene.material(q.matl) for q in scene.primitives]
+    spc = np.array([m.spcrfl for m in mats])[prims] * np.array(scene.environment.loclwgt)
+    gloss = np.array([m.gloss for m in mats])[prims]
+    total = np.zeros((len(prims), 3))
+    for lamp in scene.lamps:
+        to_lamp = np.array(lamp.loc) - p
+        lvec = to_lamp / np.linalg.norm(to_lamp, axis=1, keepdims=True)
+        half = lvec - d
+        half /= np.maximum(np.linalg.norm(half, axis=1, keepdims=True), 1e-300)
+        index = np.einsum("ij,ij->i", n, half)
+        lit = np.einsum("ij,ij->i", n, lvec) > 0
+        cut = lit & (index > 0) & (index <= SPECULAR_CUT)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            power = np.where(cut, np.where(cut, index, 1.0) ** gloss, 0.0)
+        total += spc * np.array(lamp.intens) * power[:, None]
+    out[visible] = total
+    return out
+
+
+def specular_cut_region(scene: Scene, size, ref) -> np.ndarray:
+    """Pixels where the thesis's specular cut changes the picture, predicted from the
+    reference's AOVs (hit point from depth along the pixel's ray, normal) and the lamps:
+    some lamp above the surface (N.L > 0) with 0 < N.H <= 0.6 and a specular term
+    ``LOCLWGT * SPCRFL * INTENS * (N.H)^GLOSS`` above half the shading threshold. Shadows
+    are not known here, so the region may hold shadowed pixels that agree anyway; a
+    colour difference that ``--specular blinn`` removes is the cut only inside it."""
+    return specular_cut_terms(scene, size, ref).max(axis=2) > 0.5 * SHADING_THRESHOLD
+
+
+#: How far (linear, largest channel) the reference's own cut may be from the prediction:
+#: float32 AOVs (normals, depth) move N.H by ~1e-6, far below this.
+CUT_CHECK_TOLERANCE = 1e-3
+
+
+def specular_cut_violations(
+    scene: Scene, size, ref, thesis_unshadowed: np.ndarray, blinn_unshadowed: np.ndarray
+) -> np.ndarray:
+    """Pixels where the reference's own cut is not the thesis's: its blinn-minus-thesis
+    difference (both without shadows) falls short of the predicted removed light, or, in a
+    scene without reflection, exceeds it. A cut at another threshold shows here even
+    where POV-Ray (which has no cut) cannot tell."""
+    expected = specular_cut_terms(scene, size, ref)
+    measured = blinn_unshadowed.astype(float) - thesis_unshadowed.astype(float)
+    short = (expected - measured).max(axis=2) > CUT_CHECK_TOLERANCE
+    if scene.environment.rdepth > 1:  # reflected highlights add to the difference
+        return short & (ref.prim >= 0)
+    over = (measured - expected).max(axis=2) > CUT_CHECK_TOLERANCE
+    return (short | over) & (ref.prim >= 0)
 
 
 def term_variants(scene: Scene) -> dict[str, dict[str, object]]:

@@ -180,3 +180,16 @@ def float32_edge_error_px(scene: Scene, size, ref) -> float:
 def undecidable(scene: Scene, size, ref) -> bool:
     """Whether OpenSCAD's preview cannot resolve edges and coincident faces here."""
     return float32_edge_error_px(scene, size, ref) >= UNDECIDABLE_PX
+
+
+#: Relative precision of each renderer's geometry at large coordinates: OpenSCAD's
+#: preview transforms float32 vertices (FLOAT32_ERROR); POV-Ray tests float32 bounding
+#: boxes (source/backend/frame.h:725, BBOX_VAL is float); the mesh is float32 vertices
+#: (manifold3d to_mesh) cast by Embree in float32.
+PRECISION = {"scad": FLOAT32_ERROR, "pov": 2.0**-23, "mesh": 2.0**-23}
+
+
+def precision_units(renderer: str, scene: Scene) -> float:
+    """How far (scene units) renderer ``renderer`` may misplace a surface at this scene's
+    coordinates: below this, it cannot say which of two surfaces comes first."""
+    return PRECISION.get(renderer, 0.0) * coordinate_magnitude(scene)

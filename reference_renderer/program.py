@@ -50,10 +50,17 @@ KERNEL_FAULTS = {
     "no-ambient": "NO_AMBIENT",
     "checker-parity": "FAULT_CHECKER_PARITY",
     "naive-sphere": "FAULT_NAIVE_SPHERE",
+    "specular-cut-low": "FAULT_CUT_LOW",
+    "specular-cut-high": "FAULT_CUT_HIGH",
 }
 HOST_FAULTS = ("cone-apex-base-swap", "box-v2-v3-swap", "csg-tolerance-zero")
 #: The twelve faults of the harness's self-test (naive-sphere belongs to the stability study).
-SELF_TEST_FAULTS = tuple(f for f in (*KERNEL_FAULTS, *HOST_FAULTS) if f != "naive-sphere")
+SELF_TEST_FAULTS = tuple(
+    f for f in (*KERNEL_FAULTS, *HOST_FAULTS) if f not in ("naive-sphere", "specular-cut-low", "specular-cut-high")
+)
+#: Faults of the harness's blind spots (issue 10): each passed the harness before it was
+#: closed. The specular cut at 0.45 or 0.75 instead of the thesis's 0.6.
+BLIND_SPOT_FAULTS = ("specular-cut-low", "specular-cut-high")
 #: Shading terms the harness can switch off to attribute a disagreement (kernel defines).
 TERMS = {"shadows": "NO_SHADOWS", "ambient": "NO_AMBIENT"}
 FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS)

@@ -17,12 +17,18 @@ from .rt_reader import read, read_text
 from .rt_writer import write, write_text
 
 LIBRARY = Path(__file__).resolve().parent
+#: Scenes made for the harness's truth on scenes no unit test was written for (issue 10:
+#: scales and offsets at the tools' limits, hundreds of primitives, faces on checker
+#: boundaries, tangent solids, a mirror corridor, every kind under every operator), by
+#: ``tools/make_unseen_scenes.py``; ``make report`` renders them beside the bundled ones.
+UNSEEN = LIBRARY / "unseen"
 
 __all__ = [
     "Camera",
     "Scene",
     "SceneError",
     "bundled",
+    "report_scenes",
     "load",
     "pixel_window",
     "read",
@@ -36,6 +42,12 @@ __all__ = [
 def bundled() -> list[str]:
     """Names of the bundled scenes (``scenes/*.rt``), sorted."""
     return sorted(p.stem for p in LIBRARY.glob("*.rt"))
+
+
+def report_scenes() -> list[str]:
+    """What ``csgcheck report`` renders by default: the bundled scenes by name, then the
+    files of :data:`UNSEEN`."""
+    return [*bundled(), *(str(p) for p in sorted(UNSEEN.glob("*.rt")))]
 
 
 def load(name: str) -> Scene:

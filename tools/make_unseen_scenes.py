@@ -3,7 +3,7 @@ offsets at the tools' numeric limits, many primitives, faces on checker boundari
 tangent solids, a mirror corridor, coloured lamps, several focal lengths and every
 primitive kind as each operand of each operator.
 
-Run: ``.venv/bin/python tools/make_unseen_scenes.py [OUTDIR]`` (default ``scenes/``; the
+Run: ``.venv/bin/python tools/make_unseen_scenes.py [OUTDIR]`` (default ``scenes/unseen/``; the
 files are committed, and this says how they were made).
 """
 
@@ -199,12 +199,12 @@ def mirror_corridor() -> scenes.Scene:
 
 def operators() -> scenes.Scene:
     """Every primitive kind as each operand of each operator: sphere, box, cylinder and
-    cone in pairs under + * -, both orders; a coloured lamp close to a solid (a shadow
-    near the lamp); FLENGTH 5."""
+    cone in pairs under + * -, both orders, placed so that no two surfaces coincide; a
+    coloured lamp close to a solid (a shadow near the lamp); FLENGTH 5."""
     kinds = {
         "S": lambda x, y, m, n: Sphere((x, y, 60.0), 45.0, m, n),
         "B": lambda x, y, m, n: Box((x - 40, y - 40, 20.0), (80.0, 0.0, 0.0), (0.0, 80.0, 0.0), (0.0, 0.0, 80.0), m, n),
-        "Y": lambda x, y, m, n: Cylinder((x, y - 50, 60.0), (0.0, 1.0, 0.0), 35.0, 100.0, m, n),
+        "Y": lambda x, y, m, n: Cylinder((x, y - 47, 60.0), (0.0, 1.0, 0.0), 35.0, 100.0, m, n),
         "K": lambda x, y, m, n: Cone((x, y, 130.0), (0.0, 0.0, 1.0), 45.0, 110.0, m, n),
     }
     prims = [Ground("M", "G")]
@@ -226,7 +226,7 @@ def operators() -> scenes.Scene:
 
 def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "scenes"
+    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "scenes" / "unseen"
     out.mkdir(parents=True, exist_ok=True)
     made = {
         "g1_scaled_1e4": (transform.similarity(G1, 1e4), "thesis scene 1 scaled by 1e4 about the origin"),

@@ -51,7 +51,7 @@ def _device() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    specs = args.scenes or scenes.bundled()
+    specs = args.scenes or scenes.report_scenes()
     loaded = [load_scene(spec) for spec in specs]  # every scene must read before anything is written
     if args.size is None:
         for scene in loaded:
@@ -167,13 +167,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report",
         help="compare scenes every way and write the HTML report",
-        description="Render each scene (default: every bundled one) with the reference renderer, POV-Ray, "
-        "OpenSCAD and the mesh caster, compare, flag and diagnose, and write an HTML report with a JSON summary. "
+        description="Render each scene (default: every bundled one and scenes/unseen/) with the reference renderer, "
+        "POV-Ray, OpenSCAD and the mesh caster, compare, flag and diagnose, and write an HTML report with a JSON "
+        "summary. "
         "Exit 0 all agree or explained, 1 unexplained flag / metamorphic failure / regression, 2 usage or scene "
         "error, 3 a renderer failed, 130 / 143 interrupted / terminated.",
         epilog="example: csgcheck report -o reports --baseline reports/baseline.json --jobs 2",
     )
-    p.add_argument("scenes", nargs="*", metavar="SCENE", help=".rt files or bundled names (default: all bundled)")
+    p.add_argument(
+        "scenes",
+        nargs="*",
+        metavar="SCENE",
+        help=".rt files or bundled names (default: all bundled, then scenes/unseen/)",
+    )
     p.add_argument("-o", "--output", default="reports", help="folder for the report (default: reports)")
     p.add_argument("--baseline", metavar="FILE", help="summary.json of an earlier run to compare with")
     p.add_argument("--update-baseline", action="store_true", help="write this run's summary to --baseline")

@@ -115,7 +115,14 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
         colour += cosang * load3(m + M_DIF) * tile * intens;
         real3 h = normalize(l - dir);
         real index = dot(n, h);
-        if (index > (real)SPECULAR_CUT) {
+        real cut = (real)SPECULAR_CUT;
+#ifdef FAULT_CUT_LOW
+        if (cut > R(0.0)) cut = R(0.45);
+#endif
+#ifdef FAULT_CUT_HIGH
+        if (cut > R(0.0)) cut = R(0.75);
+#endif
+        if (index > cut) {
             real gloss = m[M_GLOSS];
 #ifdef FAULT_GLOSS_PLUS_ONE
             gloss += R(1.0);

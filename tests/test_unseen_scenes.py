@@ -1,0 +1,46 @@
+"""The scenes of scenes/unseen/ (issue 10), which no unit test was tuned on: every one
+compares without an unexplained flag, each limit of the other tools showing as what it is
+(a predicted region, or "cannot decide here"), never as a false alarm."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import scenes
+from harness import diagnose, limits
+from harness.compare import compare
+
+SIZE = (320, 200)
+UNSEEN = sorted(scenes.UNSEEN.glob("*.rt"))
+
+
+def test_there_are_the_scenes_of_the_issue():
+    names = {p.stem for p in UNSEEN}
+    assert {"g1_scaled_1e4", "g1_scaled_1e-4", "g1_shifted_1e7", "holes_box", "flake_flat", "flake_chain"} <= names
+    assert len(names) >= 8
+    assert [str(p) for p in UNSEEN] == scenes.report_scenes()[len(scenes.bundled()) :]
+
+
+@pytest.mark.parametrize("path", UNSEEN, ids=[p.stem for p in UNSEEN])
+def test_unseen_scene_has_no_unexplained_flag(path: Path):
+    cmp = compare(scenes.read(path), SIZE)
+    assert not cmp.failures, cmp.failures
+    assert [f.to_json() for f in cmp.unexplained] == []
+    if path.stem == "g1_scaled_1e4":
+        (far,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_MAX_DISTANCE]
+        assert far.share > 0.2
+    if path.stem == "g1_shifted_1e7":
+        undecided = [f for f in cmp.flags if f.diagnosis == diagnose.CANNOT_DECIDE]
+        assert undecided and {f.renderer for f in undecided} == {"scad"}
+        assert all("cannot decide which surface is in front" in f.detail for f in undecided)
+    if path.stem == "flake_flat":
+        assert cmp.outputs["scad"].detail["passes"] == 3
+        assert cmp.classification["scad"].undecided < 0.002 * SIZE[0] * SIZE[1]
+
+
+def test_thesis_scale_coincident_faces_are_still_resolved_by_the_nudge():
+    cmp = compare(scenes.load("goruntu1"), SIZE, ("ref", "scad"))
+    flags = [f for f in cmp.flags if f.category == "classification"]
+    assert flags and all(f.diagnosis == "coincident surfaces" for f in flags)
