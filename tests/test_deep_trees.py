@@ -89,3 +89,22 @@ def test_interpreter_and_generated_tracer_agree_on_bundled_scenes(monkeypatch, b
     assert "GENERIC_TRACE" in interpreted.defines
     assert np.array_equal(generated.prim, interpreted.prim)
     assert np.abs(generated.colour - interpreted.colour).max() < 1e-6
+
+
+@pytest.mark.parametrize("size", ["160x100", "161x100"])
+def test_cli_renders_and_compares_a_deep_chain(tmp_path, size):
+    """Issue 9 case 1 as a user meets it: `csgcheck render` and `compare` on a 256-leaf
+    difference chain (it used to end with a segmentation fault at 160x100)."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "chain256.rt"
+    scenes.write(chain_scene(256), path)
+    for args in (
+        ["render", str(path), "--size", size, "-o", str(tmp_path / "c.png")],
+        ["compare", str(path), "--size", size, "--renderers", "ref,pov"],
+    ):
+        proc = subprocess.run([sys.executable, "-m", "harness", *args], capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, (args[0], proc.returncode, proc.stderr[-2000:])
+        assert "Traceback" not in proc.stderr
+    assert (tmp_path / "c.png").stat().st_size > 0
