@@ -147,6 +147,28 @@ class OutsideRenders:
         return self._cache[key]
 
 
+#: Bytes a comparison holds per pixel at its peak: every render's colour and AOVs, POV-Ray's
+#: and OpenSCAD's pictures, the SSIM, FLIP and difference maps. Measured with tracemalloc
+#: (harness.compare.compare of goruntu1, every renderer): 756 at 320x200, 683 at 640x400.
+COMPARE_BYTES_PER_PIXEL = 800
+
+
+def check_memory(size: tuple[int, int], max_memory: int | None) -> None:
+    """Refuse, before anything is rendered, a comparison that would hold more than the
+    limit (``reference_renderer.program.ResourceError``, one line with the estimate)."""
+    from reference_renderer import raycast
+    from reference_renderer.program import ResourceError
+
+    limit = raycast.default_max_memory() if max_memory is None else max_memory
+    need = size[0] * size[1] * COMPARE_BYTES_PER_PIXEL
+    if need > limit:
+        raise ResourceError(
+            f"comparing at {size[0]}x{size[1]} needs about {need / 2**30:.2f} GiB "
+            f"({COMPARE_BYTES_PER_PIXEL} bytes a pixel), more than the limit of {limit / 2**30:.2f} GiB; "
+            "lower --size or raise --max-memory"
+        )
+
+
 def compare(
     scene: Scene,
     size: tuple[int, int] | None = None,
@@ -163,6 +185,7 @@ def compare(
     render over it raises ``reference_renderer.program.ResourceError``.
     """
     size = size or (scene.resolution.xres, scene.resolution.yres)
+    check_memory(size, max_memory)
     names = [r for r in renderers if r != "ref"]
     outside = outside or OutsideRenders(scene, size)
     faults = tuple(faults)

@@ -184,17 +184,19 @@ TRANSFORMS: dict[str, Callable[[Scene], Transformed | None]] = {
 }
 
 
-def check(scene: Scene, size: tuple[int, int] | None = None, precision: str = "fp64") -> list[Result]:
+def check(
+    scene: Scene, size: tuple[int, int] | None = None, precision: str = "fp64", max_memory: int | None = None
+) -> list[Result]:
     """Run every applicable transformation and compare ID maps with the original's."""
     size = size or (scene.resolution.xres, scene.resolution.yres)
-    base = render(scene, size=size, precision=precision).prim
+    base = render(scene, size=size, precision=precision, max_memory=max_memory).prim
     band = edge_band(base)
     results = []
     for name, fn in TRANSFORMS.items():
         t = fn(scene)
         if t is None:
             continue
-        ids = render(t.scene, size=size, precision=precision).prim
+        ids = render(t.scene, size=size, precision=precision, max_memory=max_memory).prim
         lut = np.array(t.origin + [-2, -1])  # index -2 -> lamp, -1 -> background
         mapped = np.where(ids >= 0, lut[np.maximum(ids, 0)], ids)
         differ = mapped != base

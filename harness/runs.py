@@ -45,7 +45,7 @@ def scene_report(
     """
     scene = scenes.resolve(spec)
     cmp = compare(scene, size, renderers, precision, progress=progress, max_memory=max_memory)
-    meta = metamorphic.check(scene, cmp.size, precision) if with_metamorphic else None
+    meta = metamorphic.check(scene, cmp.size, precision, max_memory) if with_metamorphic else None
     if progress:
         progress("metamorphic")
     return write_scene(cmp, Path(folder), meta)

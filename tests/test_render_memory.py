@@ -83,3 +83,22 @@ def test_png_written_band_by_band_is_the_whole_picture(tmp_path, bits, height):
     assert np.array_equal(images.read(path), images.quantize(colour, bits))
     with Image.open(path) as im:
         assert im.size == (37, height)
+
+
+def test_compare_of_a_huge_scene_is_refused_before_rendering(tmp_path):
+    """Issue 9 case 2 through the CLI: XRES = YRES = 16384 used to make compare allocate
+    gigabytes before failing; now one line and exit 2, checked before anything renders."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "huge.rt"
+    scenes.write(_huge(), path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "harness", "compare", str(path), "--renderers", "ref,pov"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "comparing at 16384x16384 needs about 200.00 GiB" in proc.stderr
+    assert "Traceback" not in proc.stderr
