@@ -39,6 +39,8 @@ clean:
 bench: setup
 	$(PY) benchmarks/render_speed.py
 	$(PY) benchmarks/bench.py
+	$(PY) benchmarks/compile_time.py
+	$(PY) benchmarks/memory.py
 
 report: setup
 	$(PY) -m harness report -o reports --jobs $(JOBS)

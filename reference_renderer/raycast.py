@@ -31,8 +31,9 @@ BAND_ROWS = 64
 COLOUR_BYTES, AOV_BYTES = 12, 24
 #: Most bytes of span scratch in one launch (large trees are launched in runs of pixels).
 SCRATCH_BUDGET = 256 << 20
-#: Bytes of everything else a render holds (program, buffers, PoCL's own): a margin.
-FIXED_BYTES = 64 << 20
+#: Bytes of everything else a render holds: the process itself (Python, numpy, PoCL: 250-300 MB
+#: measured, benchmarks/memory.py), the program and its buffers.
+FIXED_BYTES = 320 << 20
 
 
 def default_max_memory() -> int:

@@ -30,7 +30,7 @@ def test_estimate_counts_colour_and_aovs():
 def test_render_past_the_limit_fails_before_allocating():
     tracemalloc.start()
     try:
-        with pytest.raises(program.ResourceError, match=r"16384x16384 with AOVs needs about 9\.0\d GiB.*--max-memory"):
+        with pytest.raises(program.ResourceError, match=r"16384x16384 with AOVs needs about 9\.\d\d GiB.*--max-memory"):
             render(_huge(), max_memory=2 << 30)
         _, peak = tracemalloc.get_traced_memory()
     finally:
