@@ -44,9 +44,6 @@ POV_MAX_DISTANCE = 1.0e7
 SCAD_NEAR, SCAD_FAR = 0.1, 100.0
 #: Relative error of a float32 vertex after the eye is subtracted (a few ulps of 2^-24).
 FLOAT32_ERROR = 2.0**-22
-#: An edge displacement (pixels) from which OpenSCAD's preview cannot say which of two
-#: surfaces is in front or where an edge lies: its verdicts there are "cannot decide".
-UNDECIDABLE_PX = 1.0
 
 
 class Limit(Enum):
@@ -175,11 +172,6 @@ def float32_edge_error_px(scene: Scene, size, ref) -> float:
     cam = Camera.from_scene(scene, size)
     footprint = float(ref.depth[visible].min()) * cam.height / (cam.flength * size[1])
     return coordinate_magnitude(scene) * FLOAT32_ERROR / max(footprint, 1e-300)
-
-
-def undecidable(scene: Scene, size, ref) -> bool:
-    """Whether OpenSCAD's preview cannot resolve edges and coincident faces here."""
-    return float32_edge_error_px(scene, size, ref) >= UNDECIDABLE_PX
 
 
 #: Relative precision of each renderer's geometry at large coordinates: OpenSCAD's
