@@ -75,6 +75,9 @@ class Comparison:
     max_memory: int | None = None
     #: the other renderers' documented limits as predicted regions (harness/limits.py)
     predictions: list[limits.Prediction] = field(default_factory=list)
+    #: the reference at --specular blinn without shadows (the cut check's render, reused as
+    #: the shadows term's variant)
+    blinn_unshadowed: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def failures(self) -> dict[str, str]:
@@ -286,6 +289,7 @@ def _specular_cut_check(cmp: Comparison, faults: tuple[str, ...]) -> None:
         ).colour
         for spec in ("thesis", "blinn")
     }
+    cmp.blinn_unshadowed = unshadowed["blinn"]
     bad = diagnose.specular_cut_violations(scene, cmp.size, cmp.ref, unshadowed["thesis"], unshadowed["blinn"])
     bad &= ~edge_band(cmp.ref.prim)
     for flag in _region_flags(cmp, "shading", "ref", bad, cmp.ref.prim, LABELS["ref"]):
@@ -433,6 +437,9 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
         return
     variants = {}
     for term, opts in diagnose.term_variants(scene).items():
+        if opts == {"terms_off": ("shadows",)} and cmp.blinn_unshadowed is not None:
+            variants[term] = cmp.blinn_unshadowed  # rendered already by the cut check
+            continue
         opts = dict(opts)
         s = opts.pop("scene", scene)
         variants[term] = render(

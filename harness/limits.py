@@ -139,18 +139,18 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
             )
     px = float32_edge_error_px(scene, size, ref)
     if px > 0.5:
-        width = math.ceil(px) + 1
         from .flags import edge_band
 
-        band = ndimage.binary_dilation(edge_band(ref.prim), iterations=width - 1) if width > 1 else edge_band(ref.prim)
+        width = math.ceil(px) + 1  # at least 2
+        band = ndimage.binary_dilation(edge_band(ref.prim), iterations=width - 1)
+        magnitude = coordinate_magnitude(scene)
         out.append(
             Prediction(
                 Limit.SCAD_FLOAT32,
                 "scad",
                 band,
-                f"coordinates up to {coordinate_magnitude(scene):.3g} carry a float32 error of about "
-                f"{coordinate_magnitude(scene) * FLOAT32_ERROR:.3g}, {px:.2f} px at the nearest hit: edges within "
-                f"{width} px may move",
+                f"coordinates up to {magnitude:.3g} carry a float32 error of about "
+                f"{magnitude * FLOAT32_ERROR:.3g}, {px:.2f} px at the nearest hit: edges within {width} px may move",
             )
         )
     return out

@@ -28,7 +28,7 @@ MIN_SHOWN = 0.5
 MAX_STRAY = 0.01
 
 
-def _rays(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _rays(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eye, unit forward/right/up and the per-pixel ray directions ``(h, w, 3)``."""
     obs, res = scene.observer, scene.resolution
     r, t = math.radians(obs.rotate), math.radians(obs.tilt)

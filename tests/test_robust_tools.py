@@ -237,8 +237,9 @@ STOPS = {
 }
 
 
-@pytest.mark.parametrize("sig", list(STOPS), ids=lambda s: s.name)
-def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
+def _hanging_povray(tmp_path: Path) -> tuple[str, Path, Path, dict[str, str]]:
+    """A marked run's hanging POV-Ray: the mark, the fake tool, the run's own TMPDIR and the
+    environment that puts them in force."""
     mark = uuid.uuid4().hex
     fake = _hanging_tool(tmp_path, "POV-Ray 3.7.0.10")
     tmpdir = tmp_path / "tmp"
@@ -249,6 +250,12 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
         "CSGCHECK_TEST_MARK": mark,
         "TMPDIR": str(tmpdir),
     }
+    return mark, fake, tmpdir, env
+
+
+@pytest.mark.parametrize("sig", list(STOPS), ids=lambda s: s.name)
+def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
+    mark, fake, tmpdir, env = _hanging_povray(tmp_path)
     out = tmp_path / "rep"
     args = ["report", "goruntu1", "goruntu2", "-o", str(out), "--jobs", "2", "--size", SIZE_ARG]
     proc = _csgcheck([*args, "--renderers", "ref,pov"], env)
@@ -274,16 +281,7 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
 
 
 def test_terminated_compare_ends_its_tool(tmp_path):
-    mark = uuid.uuid4().hex
-    fake = _hanging_tool(tmp_path, "POV-Ray 3.7.0.10")
-    tmpdir = tmp_path / "tmp"
-    tmpdir.mkdir()
-    env = {
-        "CSGCHECK_POVRAY": str(fake),
-        "CSGCHECK_TOOL_TIMEOUT": "120",
-        "CSGCHECK_TEST_MARK": mark,
-        "TMPDIR": str(tmpdir),
-    }
+    mark, fake, tmpdir, env = _hanging_povray(tmp_path)
     proc = _csgcheck(["compare", "goruntu2", "--size", SIZE_ARG, "--renderers", "ref,pov"], env)
     try:
         assert _wait_until(lambda: any(str(fake) in cmd for _, cmd in _marked(mark)), 60.0)
