@@ -3,6 +3,7 @@ other renderer, shading against POV-Ray, flags with diagnoses."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -11,10 +12,12 @@ import numpy as np
 from scipy import ndimage
 
 from reference_renderer import render
+from reference_renderer.program import POV_MIN_HIT, POV_SHADOW_TOLERANCE
 from scenes import Scene
+from scenes.geometry import scene_extent
 from translators.scad import UNDECIDED
 
-from . import diagnose, limits, metrics, plausibility
+from . import diagnose, limits, metrics, plausibility, silhouette
 from .flags import (
     EDGE_BAND_RATE,
     MIN_AREA,
@@ -78,6 +81,9 @@ class Comparison:
     #: the reference at --specular blinn without shadows (the cut check's render, reused as
     #: the shadows term's variant)
     blinn_unshadowed: np.ndarray | None = field(default=None, repr=False)
+    #: per renderer, the pixels explained as coincident surfaces: compared again, IDs and
+    #: shading, against that renderer's nudged render (an explanation must not hide a fault)
+    nudged_regions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def failures(self) -> dict[str, str]:
@@ -148,6 +154,10 @@ class OutsideRenders:
                 raise ValueError(f"renderer '{name}', expected one of {', '.join(RENDERERS[1:])}")
             self._cache[key] = out
         return self._cache[key]
+
+    def cached(self, name: str, nudge: float = 0.0) -> Output | None:
+        """The unshaded output of ``name`` if it was rendered already, else None."""
+        return self._cache.get((name, nudge, False))
 
 
 #: Bytes a comparison holds per pixel at its peak: every render's colour and AOVs, POV-Ray's
@@ -246,13 +256,19 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
         undecided=int((~decided).sum()),
     )
     label = LABELS[name]
-    nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, diagnose.NUDGE))  # noqa: E731
+    nudge = diagnose.nudge_for(scene, limits.precision_units(name, scene)) or 0.0
+    nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, nudge))  # noqa: E731
     for flag in region_flags:
         if flag.kind == "region":
             diagnose.diagnose_classification(
                 scene, cmp.size, flag, ref, out.ids, nudged, limits.precision_units(name, scene)
             )
         cmp.flags.append(flag)
+        if flag.diagnosis == "coincident surfaces":
+            cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
+    if name in cmp.nudged_regions:
+        cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
+    cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, outside.cached(name, nudge) if nudge else None))
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
         flag = Flag(
@@ -267,6 +283,77 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
             f"{100 * EDGE_BAND_RATE:.0f} % expected): edges have moved",
         )
         cmp.flags.append(flag)
+
+
+def _after_nudge(
+    cmp: Comparison,
+    name: str,
+    explained: np.ndarray,
+    plain: np.ndarray,
+    nudged: np.ndarray,
+    nudge: float,
+    predicted: np.ndarray,
+) -> list[Flag]:
+    """The IDs where a coincidence was found, compared again with the nudged render: the
+    regions explained as coincident surfaces (holes included: where a faulty reference
+    happens to agree with the plain render, it disagrees with the nudged one) and every
+    pixel the nudge changes. Where the nudged render still disagrees with the reference,
+    the coincidence does not account for it. Only the other renderer's edges are left out
+    (the nudge may move them; the reference's own band would hide a speckle, which makes
+    edges of its own), and the regions predicted for the renderer's documented limits."""
+    ref = cmp.ref
+    zone = explained | ndimage.binary_fill_holes(ndimage.binary_closing(explained, iterations=2))
+    zone |= (nudged != plain) & ~edge_band(plain)
+    left = zone & (nudged != ref.prim) & (nudged != UNDECIDED) & ~predicted & ~edge_band(nudged)
+    flags = _region_flags(cmp, "classification", name, left, nudged, LABELS[name])
+    for flag in flags:
+        flag.detail = (
+            f"where coincident surfaces were found, {LABELS[name]} with --nudge {nudge:.3g} still disagrees: "
+            "the coincidence does not account for these pixels"
+        )
+    return flags
+
+
+def _edge_shifts(cmp: Comparison, name: str, out: Output, predicted: np.ndarray, nudged: Output | None) -> list[Flag]:
+    """Flag each primitive whose silhouette has moved, on average, by more than a
+    renderer of that kind may move it (harness/silhouette.py): a share of disagreeing
+    edge-band pixels does not see a sphere drawn 1 % too large. Left out: the predicted
+    regions, the flagged regions and their edges, and where a coincidence was tested,
+    every pixel the nudge changes (which surface is in front there is the question the
+    coincidence diagnosis answers)."""
+    ref = cmp.ref
+    flagged = np.zeros_like(predicted)
+    for f in cmp.flags:
+        if f.renderer == name and f.category == "classification" and f.mask is not None:
+            flagged |= f.mask
+    ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
+    if nudged is not None and nudged.ok and nudged.ids is not None:
+        moved = nudged.ids != out.ids
+        ignore |= ndimage.binary_dilation(moved, iterations=1) if moved.any() else moved
+    flags = []
+    for shift in silhouette.shifts(ref.prim, out.ids, ignore):
+        limit = silhouette.allowed(silhouette.neighbour_deviation(ref.prim, out.ids, shift.prim, out.deviation_px))
+        if abs(shift.pixels) <= limit:
+            continue
+        k = shift.prim
+        m = ((ref.prim == k) != (out.ids == k)) & ~ignore
+        prim = cmp.scene.primitives[k]
+        way = "outside" if shift.pixels > 0 else "inside"
+        flags.append(
+            Flag(
+                "classification",
+                name,
+                "edge-shift",
+                int(m.sum()),
+                bounding_box(m),
+                sides(cmp.scene, m, ref.prim, ref.surface, out.ids, LABELS[name]),
+                mask=m,
+                detail=f"{prim.name}'s silhouette lies on average {abs(shift.pixels):.3f} px {way} {LABELS[name]}'s "
+                f"along {shift.length} px of edge ({shift.area:+d} px of area); at most {limit:.3f} px expected "
+                "(harness/silhouette.py): the primitive is drawn at another size or place",
+            )
+        )
+    return flags
 
 
 def _specular_cut_check(cmp: Comparison, faults: tuple[str, ...]) -> None:
@@ -300,6 +387,46 @@ def _specular_cut_check(cmp: Comparison, faults: tuple[str, ...]) -> None:
             f"{diagnose.CUT_CHECK_TOLERANCE:g} here"
         )
         cmp.flags.append(flag)
+
+
+def _pov_tolerances(
+    cmp: Comparison, faults: tuple[str, ...], blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray
+) -> np.ndarray:
+    """The pixels of ``rest`` that POV-Ray's absolute shadow and minimum-hit tolerances
+    explain: where the reference at blinn, re-rendered with them, changes and agrees with
+    POV-Ray. The pixels where the tolerances change the picture are recorded as a
+    prediction (an explanation must match one: a fault there still differs from POV-Ray)."""
+    ref, scene = cmp.ref, cmp.scene
+    emulated = render(
+        scene,
+        size=cmp.size,
+        precision=cmp.precision,
+        faults=faults,
+        specular="blinn",
+        aovs=False,
+        max_memory=cmp.max_memory,
+        pov_tolerances=True,
+    ).colour
+    region = _differ(emulated, blinn) & (ref.prim >= 0)
+    if not region.any():
+        return np.zeros_like(rest)
+    size = scene_extent(scene)[0]
+    cmp.predictions.append(
+        limits.Prediction(
+            limits.Limit.POV_TOLERANCES,
+            "pov",
+            region,
+            f"the reference with POV-Ray's tolerances ({POV_SHADOW_TOLERANCE:g} for shadow feelers, "
+            f"{POV_MIN_HIT:g} for any hit; {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size) changes "
+            f"{int(region.sum())} pixels",
+        )
+    )
+    return rest & region & ~_differ(emulated, pov_colour)
+
+
+def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pixels whose colours differ by more than the shading threshold (largest channel)."""
+    return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) > SHADING_THRESHOLD
 
 
 def _plausibility(cmp: Comparison) -> None:
@@ -394,10 +521,22 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     cmp.shading = Shading(
         ssim, flip, metrics.abs_diff_stats(ref.colour, pov.colour, SHADING_THRESHOLD), ssim_map, flip_map, diff
     )
-    mask = (ref.prim == pov.ids) & ~edge_band(ref.prim) & (diff > SHADING_THRESHOLD)
+    pov_ids, pov_colour = pov.ids, pov.colour
+    pov_nudge = diagnose.nudge_for(scene, limits.precision_units("pov", scene)) or diagnose.NUDGE
+    explained = cmp.nudged_regions.get("pov")
+    if explained is not None and explained.any():
+        # where the IDs are explained as coincident surfaces, shading is compared with the
+        # nudged render, which shows the reference's surface
+        nudged = outside.get("pov", pov_nudge, shaded=True)
+        if nudged.ok and nudged.colour is not None:
+            pov_ids = np.where(explained, nudged.ids, pov.ids)
+            pov_colour = np.where(explained[..., None], nudged.colour, pov.colour)
+            diff = np.abs(np.clip(ref.colour, 0, 1) - pov_colour).max(axis=2)
+    mask = (ref.prim == pov_ids) & ~edge_band(ref.prim) & (diff > SHADING_THRESHOLD)
     if not mask.any():
         return
     label = LABELS["pov"]
+    pov = dataclasses.replace(pov, ids=pov_ids, colour=pov_colour)
 
     def close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) <= SHADING_THRESHOLD
@@ -412,10 +551,14 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     rest = mask & ~spec
     coincident = np.zeros_like(mask)
     if rest.any():
-        nudged = outside.get("pov", diagnose.NUDGE, shaded=True)
+        nudged = outside.get("pov", pov_nudge, shaded=True)
         if nudged.ok and nudged.colour is not None:
             coincident = rest & close(blinn, nudged.colour) & ~close(pov.colour, nudged.colour)
             rest &= ~coincident
+    tolerant = np.zeros_like(mask)
+    if rest.any():
+        tolerant = _pov_tolerances(cmp, faults, blinn, pov.colour, rest)
+        rest &= ~tolerant
     for sub, diagnosis, detail in (
         (
             spec,
@@ -426,7 +569,15 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
         (
             coincident,
             "coincident surfaces in shadow rays",
-            f"POV-Ray with --nudge {diagnose.NUDGE:g} agrees: shadow feelers pass coincident faces differently",
+            f"POV-Ray with --nudge {pov_nudge:.3g} agrees: shadow feelers pass coincident faces differently",
+        ),
+        (
+            tolerant,
+            limits.Limit.POV_TOLERANCES.value,
+            "the reference with POV-Ray's absolute tolerances agrees (a blocker within "
+            f"{POV_SHADOW_TOLERANCE:g} of the point or the lamp casts no shadow, no hit nearer than "
+            f"{POV_MIN_HIT:g}; {limits.SOURCES[limits.Limit.POV_TOLERANCES]}): at this scene's size of "
+            f"{scene_extent(scene)[0]:.3g} they are {POV_SHADOW_TOLERANCE / scene_extent(scene)[0]:.2g} of it",
         ),
     ):
         for flag in _region_flags(cmp, "shading", "pov", sub, pov.ids, label):

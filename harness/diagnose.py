@@ -32,8 +32,12 @@ from .flags import SHADING_THRESHOLD, Flag
 
 #: The diagnosis of a question a renderer cannot resolve at the scene's coordinates.
 CANNOT_DECIDE = "cannot decide here"
-#: Nudge used to test a coincident-surface diagnosis (fraction of the scene size).
+#: Nudge used to test a coincident-surface diagnosis (fraction of the scene size), at
+#: least NUDGE_PRECISION times what the renderer may misplace a surface by at the scene's
+#: coordinates (harness/limits.py), at most MAX_NUDGE: beyond, the renderer cannot decide.
 NUDGE = 1e-4
+NUDGE_PRECISION = 4.0
+MAX_NUDGE = 1e-2
 #: Two surfaces coincide when a hit point lies this close (fraction of the scene size) to both.
 COINCIDENCE = 1e-6
 #: Share of a region's pixels that must show coincident surfaces / be resolved by the nudge.
@@ -41,6 +45,16 @@ COINCIDENT_SHARE = 0.5
 RESOLVED_SHARE = 0.9
 #: Share of a region that a term must account for.
 TERM_SHARE = 0.9
+
+
+def nudge_for(scene: Scene, precision: float) -> float | None:
+    """The nudge (fraction of the scene's size) that tests a coincidence for a renderer
+    that may misplace a surface by ``precision`` scene units here: :data:`NUDGE`, or more
+    where the renderer's precision at these coordinates needs it; None where that would
+    pass :data:`MAX_NUDGE` (no nudge small enough to keep the scene can decide it)."""
+    size = scene_extent(scene)[0]
+    nudge = max(NUDGE, NUDGE_PRECISION * precision / size)
+    return nudge if nudge <= MAX_NUDGE else None
 
 
 def boundary_crossings(
@@ -65,16 +79,20 @@ def boundary_crossings(
     return [np.array(v) for v in out]
 
 
-def coincident_pixels(scene: Scene, size, region: np.ndarray, ref_depth: np.ndarray) -> tuple[np.ndarray, str]:
+def coincident_pixels(
+    scene: Scene, size, region: np.ndarray, ref_depth: np.ndarray, precision: float = 0.0
+) -> tuple[np.ndarray, str]:
     """Which region pixels cross two coincident surfaces before (or at) the reference's
-    visible hit, and the most common pair (``"P6 and P9"``)."""
+    visible hit, and the most common pair (``"P6 and P9"``). Surfaces coincide within
+    :data:`COINCIDENCE` of the scene's size, or within ``precision`` (what the other
+    renderer may misplace a surface by here) where that is larger."""
     from scenes.geometry import primitive_bounds
 
     cam = Camera.from_scene(scene, size)
     d = cam.ray_directions()[region]
     eye = np.broadcast_to(np.array(cam.eye), d.shape)
     size_, magnitude = scene_extent(scene)
-    tol = COINCIDENCE * size_
+    tol = max(COINCIDENCE * size_, precision)
     far = math.dist(cam.eye, (0.0, 0.0, 0.0)) + magnitude + size_
     visible = np.where(ref_depth[region] > 0, ref_depth[region] + tol, far)
     hit = np.zeros(len(d), bool)
@@ -122,10 +140,21 @@ def diagnose_classification(
     harness/limits.py): where coincident surfaces are not resolved by a nudge smaller
     than that, the renderer cannot decide the question here."""
     region = flag.mask
-    hit, pair = coincident_pixels(scene, size, region, ref.depth)
+    hit, pair = coincident_pixels(scene, size, region, ref.depth, precision)
     share = float(hit.mean()) if hit.size else 0.0
     if share < COINCIDENT_SHARE:
         flag.detail = f"no coincident surfaces at the hit points ({100 * share:.0f} % of the pixels)"
+        return
+    extent, magnitude = scene_extent(scene)
+    nudge = nudge_for(scene, precision)
+    if nudge is None:
+        flag.diagnosis, flag.explained = CANNOT_DECIDE, True
+        flag.detail = (
+            f"{pair} coincide at {100 * share:.0f} % of the pixels; this renderer may misplace a surface by "
+            f"{precision:.3g} at coordinates up to {magnitude:.3g} (harness/limits.py), so a nudge that tells the "
+            f"surfaces apart would be over {MAX_NUDGE:g} of the scene's size of {extent:.3g}: it cannot decide which "
+            "surface is in front here"
+        )
         return
     nudged = nudged_ids()
     if nudged is None:
@@ -135,20 +164,12 @@ def diagnose_classification(
     if 1 - remaining >= RESOLVED_SHARE:
         flag.diagnosis, flag.explained = "coincident surfaces", True
         flag.detail = (
-            f"{pair} coincide at {100 * share:.0f} % of the pixels; with --nudge {NUDGE:g} "
+            f"{pair} coincide at {100 * share:.0f} % of the pixels; with --nudge {nudge:.3g} "
             f"{100 * (1 - remaining):.0f} % of the region agrees"
-        )
-    elif precision >= NUDGE * scene_extent(scene)[0]:
-        flag.diagnosis, flag.explained = CANNOT_DECIDE, True
-        flag.detail = (
-            f"{pair} coincide at {100 * share:.0f} % of the pixels; the nudge of {NUDGE * scene_extent(scene)[0]:.3g} "
-            f"({NUDGE:g} of the scene's size) is below the {precision:.3g} this renderer may misplace a surface at "
-            f"coordinates up to {scene_extent(scene)[1]:.3g} (harness/limits.py), so it cannot decide which surface "
-            "is in front here"
         )
     else:
         flag.detail = (
-            f"{pair} coincide at {100 * share:.0f} % of the pixels, but --nudge {NUDGE:g} resolves "
+            f"{pair} coincide at {100 * share:.0f} % of the pixels, but --nudge {nudge:.3g} resolves "
             f"only {100 * (1 - remaining):.0f} %"
         )
 

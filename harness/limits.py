@@ -17,6 +17,15 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
   the unit shape (cones.cpp:187-283: the world limit is about 1e7 times the shape's
   size, taken here as its largest dimension so that the region is never too large).
   Boxes have no such limit (boxes.cpp:193, ``BOUND_HUGE`` 2e10).
+- POV-Ray ignores every hit nearer than ``MIN_ISECT_DEPTH 1.0e-4`` (configbackend.h:170,
+  render/trace.cpp:353-354), and a shadow feeler's blocker counts only between
+  ``SHADOW_TOLERANCE 1.0e-3`` of the point and of the light (render/trace.cpp:66,
+  1972-1975): absolute lengths, so a scene of a few units loses its contact shadows. The
+  primary rays' part is predicted here from the reference's depth; the rest (shadows,
+  reflected rays) by re-rendering the reference with those tolerances
+  (``pov_tolerances``), in ``harness.compare``: the region where they change its picture
+  is the prediction, and a flag there is explained only where that render agrees with
+  POV-Ray.
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
   view axis is clipped.
@@ -40,6 +49,8 @@ from scenes import Camera, Scene
 
 #: POV-Ray's MAX_DISTANCE (source/backend/configbackend.h:168).
 POV_MAX_DISTANCE = 1.0e7
+#: POV-Ray's MIN_ISECT_DEPTH (source/backend/configbackend.h:170): hits nearer are ignored.
+POV_MIN_HIT = 1.0e-4
 #: OpenSCAD's near and far clipping planes, as multiples of the view distance (GLView.cc:93).
 SCAD_NEAR, SCAD_FAR = 0.1, 100.0
 #: Relative error of a float32 vertex after the eye is subtracted (a few ulps of 2^-24).
@@ -50,6 +61,8 @@ class Limit(Enum):
     """A documented numeric limit of another renderer."""
 
     POV_MAX_DISTANCE = "POV-Ray's maximum distance"
+    POV_TOLERANCES = "POV-Ray's shadow and minimum-hit tolerances"
+    POV_MIN_HIT = "POV-Ray's minimum hit distance"
     SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
     SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
     SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
@@ -58,6 +71,9 @@ class Limit(Enum):
 #: Where each limit is documented.
 SOURCES = {
     Limit.POV_MAX_DISTANCE: "POV-Ray source/backend/configbackend.h:168 (MAX_DISTANCE 1e7), shape/spheres.cpp:144",
+    Limit.POV_TOLERANCES: "POV-Ray source/backend/render/trace.cpp:66, 1972-1975 (SHADOW_TOLERANCE 1e-3), "
+    "configbackend.h:170 (MIN_ISECT_DEPTH 1e-4)",
+    Limit.POV_MIN_HIT: "POV-Ray source/backend/configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), render/trace.cpp:353",
     Limit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
     Limit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
     Limit.SCAD_FLOAT32: "OpenSCAD src/renderer.cc:137-169 (vertices to OpenGL, transformed in float32)",
@@ -104,14 +120,20 @@ def povray(scene: Scene, ref) -> list[Prediction]:
     visible = ref.prim >= 0
     limit = np.where(visible, reach[np.where(visible, ref.prim, -1)], math.inf)
     far = visible & (ref.depth > limit)
-    if not far.any():
-        return []
-    t = ref.depth[far]
-    evidence = (
-        f"the reference's t is {t.min():.3g} to {t.max():.3g} at these pixels, beyond POV-Ray's "
-        f"MAX_DISTANCE {POV_MAX_DISTANCE:g}"
-    )
-    return [Prediction(Limit.POV_MAX_DISTANCE, "pov", far, evidence)]
+    out = []
+    if far.any():
+        t = ref.depth[far]
+        evidence = (
+            f"the reference's t is {t.min():.3g} to {t.max():.3g} at these pixels, beyond POV-Ray's "
+            f"MAX_DISTANCE {POV_MAX_DISTANCE:g}"
+        )
+        out.append(Prediction(Limit.POV_MAX_DISTANCE, "pov", far, evidence))
+    near = visible & (ref.depth < POV_MIN_HIT)
+    if near.any():
+        t = ref.depth[near]
+        evidence = f"the reference's t is {t.min():.3g} to {t.max():.3g} here, nearer than POV-Ray's MIN_ISECT_DEPTH"
+        out.append(Prediction(Limit.POV_MIN_HIT, "pov", near, evidence))
+    return out
 
 
 def _eye_z(scene: Scene, size, ref) -> np.ndarray:
@@ -175,10 +197,13 @@ def float32_edge_error_px(scene: Scene, size, ref) -> float:
 
 
 #: Relative precision of each renderer's geometry at large coordinates: OpenSCAD's
-#: preview transforms float32 vertices (FLOAT32_ERROR); POV-Ray tests float32 bounding
-#: boxes (source/backend/frame.h:725, BBOX_VAL is float); the mesh is float32 vertices
-#: (manifold3d to_mesh) cast by Embree in float32.
-PRECISION = {"scad": FLOAT32_ERROR, "pov": 2.0**-23, "mesh": 2.0**-23}
+#: preview transforms float32 vertices (FLOAT32_ERROR); the mesh is float32 vertices
+#: (manifold3d to_mesh) cast by Embree in float32. POV-Ray intersects in double (DBL,
+#: source/backend/frame.h); its float32 bounding boxes (frame.h:725, BBOX_VAL) only cull,
+#: so a surface is placed to a few ulps of a double: measured, the nudge of 1e-4 of the
+#: scene's size (5.8e-9 of the coordinates) resolves every coincidence of thesis scene 1
+#: moved by 1e7.
+PRECISION = {"scad": FLOAT32_ERROR, "pov": 2.0**-50, "mesh": 2.0**-23}
 
 
 def precision_units(renderer: str, scene: Scene) -> float:

@@ -18,6 +18,9 @@ from scenes import Camera, Scene, csg
 from scenes.geometry import axial_frame, primitive_bounds, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
+from .faults import SCENE_FAULTS
+from .faults import apply as apply_scene_faults
+
 #: Largest number of primitives in a scene.
 MAX_PRIMITIVES = 1 << 20
 #: Largest CSG program traced by generated straight-line code; larger ones run the
@@ -52,18 +55,47 @@ KERNEL_FAULTS = {
     "naive-sphere": "FAULT_NAIVE_SPHERE",
     "specular-cut-low": "FAULT_CUT_LOW",
     "specular-cut-high": "FAULT_CUT_HIGH",
+    "lamp-grey": "FAULT_LAMP_GREY",
+    "rdepth-three": "FAULT_RDEPTH_THREE",
+    "flength-default": "FAULT_FLENGTH_DEFAULT",
+    "shadow-past-lamp": "FAULT_SHADOW_PAST_LAMP",
+    "checker-size": "FAULT_CHECKER_SIZE",
+    "cone-exit-surface": "FAULT_CONE_EXIT",
 }
 HOST_FAULTS = ("cone-apex-base-swap", "box-v2-v3-swap", "csg-tolerance-zero")
+#: Faults of the harness's blind spots (issue 10): each passed the harness before it was
+#: closed. The specular cut at 0.45 or 0.75 instead of the thesis's 0.6; a sphere 1 %
+#: too large (edges moved less than the edge band's share reveals); and one fault in
+#: each feature no thesis scene has: coloured lamps drawn grey, reflection stopped at
+#: depth 3 (RDEPTH 4), FLENGTH taken as 3.5, shadow feelers that look past the lamp (a
+#: solid beyond a lamp close to it), the checker's cubes twice 1/TILE, and a cone's exit
+#: surface misnamed (seen only where a cone is the right operand of a difference).
+BLIND_SPOT_FAULTS = (
+    "specular-cut-low",
+    "specular-cut-high",
+    "sphere-larger",
+    "lamp-grey",
+    "rdepth-three",
+    "flength-default",
+    "shadow-past-lamp",
+    "checker-size",
+    "cone-exit-surface",
+)
 #: The twelve faults of the harness's self-test (naive-sphere belongs to the stability study).
 SELF_TEST_FAULTS = tuple(
-    f for f in (*KERNEL_FAULTS, *HOST_FAULTS) if f not in ("naive-sphere", "specular-cut-low", "specular-cut-high")
+    f for f in (*KERNEL_FAULTS, *HOST_FAULTS) if f != "naive-sphere" and f not in BLIND_SPOT_FAULTS
 )
-#: Faults of the harness's blind spots (issue 10): each passed the harness before it was
-#: closed. The specular cut at 0.45 or 0.75 instead of the thesis's 0.6.
-BLIND_SPOT_FAULTS = ("specular-cut-low", "specular-cut-high")
 #: Shading terms the harness can switch off to attribute a disagreement (kernel defines).
 TERMS = {"shadows": "NO_SHADOWS", "ambient": "NO_AMBIENT"}
-FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS)
+FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS, *SCENE_FAULTS)
+
+#: POV-Ray 3.7's absolute tolerances, which the reference emulates with
+#: ``pov_tolerances`` (to predict where POV-Ray must differ; never for its own picture):
+#: a shadow feeler's blocker counts only between SHADOW_TOLERANCE of the point and of the
+#: lamp (source/backend/render/trace.cpp:66, 1972-1975), and every ray ignores hits
+#: nearer than MIN_ISECT_DEPTH (source/backend/configbackend.h:170, trace.cpp:353).
+POV_SHADOW_TOLERANCE = 1.0e-3
+POV_MIN_HIT = 1.0e-4
 
 #: Default CSG tolerance relative to the scene's size, per precision.
 DEFAULT_RELATIVE_TOLERANCE = {"fp32": 1e-6, "fp64": 1e-9}
@@ -90,6 +122,8 @@ PARAM_LAYOUT = (
     ("MAXWGT", 3),
     ("CSG_TOL", 1),
     ("OFFSET_ABS", 1),
+    ("SHADOW_TOL", 1),
+    ("MIN_HIT", 1),
 )
 
 
@@ -347,6 +381,7 @@ def pack(
     faults: frozenset[str] = frozenset(),
     terms_off: frozenset[str] = frozenset(),
     aovs: bool = True,
+    pov_tolerances: bool = False,
 ) -> Packed:
     """Pack ``scene`` for the kernel; see :func:`reference_renderer.raycast.render` for the options."""
     from scenes import pixel_window
@@ -356,6 +391,7 @@ def pack(
     unknown = set(faults) - set(FAULTS)
     if unknown:
         raise ProgramError(f"unknown fault {sorted(unknown)[0]!r}, expected one of {', '.join(FAULTS)}")
+    scene = apply_scene_faults(scene, faults)
     cam = Camera.from_scene(scene, size)
     dtype = np.float64 if precision == "fp64" else np.float32
     rel = 0.0 if "csg-tolerance-zero" in faults else relative_tolerance
@@ -454,6 +490,9 @@ def pack(
         "MAXWGT": env.maxwgt,
         "CSG_TOL": tol,
         "OFFSET_ABS": 4.0 * EPSILON[precision] * scene_size,
+        # POV-Ray's absolute tolerances, emulated on request (harness/limits.py); else none
+        "SHADOW_TOL": POV_SHADOW_TOLERANCE if pov_tolerances else 0.0,
+        "MIN_HIT": POV_MIN_HIT if pov_tolerances else 0.0,
     }
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]

@@ -150,6 +150,7 @@ def render(
     terms_off: Iterable[str] = (),
     aovs: bool = True,
     max_memory: int | None = None,
+    pov_tolerances: bool = False,
 ) -> RenderResult:
     """Render ``scene`` with the thesis algorithm on OpenCL.
 
@@ -182,6 +183,10 @@ def render(
     max_memory : int, optional
         Bytes the render may hold (default :func:`default_max_memory`); a larger estimate
         raises :class:`program.ResourceError` before anything is allocated.
+    pov_tolerances : bool
+        Emulate POV-Ray's absolute shadow and minimum-hit tolerances
+        (:data:`program.POV_SHADOW_TOLERANCE`, :data:`program.POV_MIN_HIT`), so that the
+        harness can predict where POV-Ray must differ; off for the reference's picture.
 
     Returns
     -------
@@ -192,7 +197,16 @@ def render(
     _check(precision, samples, specular)
     dev = build.get_device(device)
     packed = program.pack(
-        scene, size, precision, samples, specular, relative_tolerance, frozenset(faults), frozenset(terms_off), aovs
+        scene,
+        size,
+        precision,
+        samples,
+        specular,
+        relative_tolerance,
+        frozenset(faults),
+        frozenset(terms_off),
+        aovs,
+        pov_tolerances,
     )
     check_memory(packed, aovs, default_max_memory() if max_memory is None else max_memory)
     t_build = time.perf_counter()

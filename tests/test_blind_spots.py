@@ -1,6 +1,9 @@
 """Faults the harness used to pass (issue 10's blind spots), each caught now: a specular
 cut at another threshold (the harness accepted any difference the blinn re-render
-removed) and a camera fault in the code every renderer shared (tests/test_camera_independence.py)."""
+removed), faults inside regions explained as coincident surfaces, a sphere 1 % too
+large (edges moved less than the band's share reveals), a fault in each feature no
+thesis scene has, and a camera fault in the code every renderer shared
+(tests/test_camera_independence.py)."""
 
 from __future__ import annotations
 
@@ -8,23 +11,103 @@ import numpy as np
 import pytest
 
 import scenes
-from harness import diagnose
+from harness import diagnose, selftest, silhouette
 from harness.compare import OutsideRenders, compare
+from harness.flags import MIN_AREA, edge_band
 from reference_renderer import render
 from reference_renderer.program import BLIND_SPOT_FAULTS
 
 SIZE = (320, 200)
+#: Where each feature fault must show: the scenes that have the feature.
+FEATURE_SCENES = {
+    "lamp-grey": ("mirror_corridor", "operators"),  # coloured lamps
+    "rdepth-three": ("mirror_corridor",),  # RDEPTH 4
+    "flength-default": ("features", "operators"),  # FLENGTH 3 and 5
+    "shadow-past-lamp": ("operators",),  # a solid just beyond a lamp
+    "checker-size": ("goruntu1", "holes_box"),  # checker sizes
+    "cone-exit-surface": ("operators",),  # a cone as the right operand of a difference
+    "sphere-larger": ("goruntu1", "goruntu2", "goruntu3", "features", "tangent"),
+}
+
+
+def _scene(name: str) -> scenes.Scene:
+    return scenes.load(name) if name in scenes.bundled() else scenes.read(scenes.UNSEEN / f"{name}.rt")
 
 
 @pytest.fixture(scope="module")
-def outside():
-    return {n: OutsideRenders(scenes.load(n), SIZE) for n in ("goruntu2", "features")}
+def others():
+    """The other renderers' outputs per scene, rendered once for the module."""
+    cache: dict[str, OutsideRenders] = {}
+
+    def get(name: str) -> OutsideRenders:
+        if name not in cache:
+            cache[name] = OutsideRenders(_scene(name), SIZE)
+        return cache[name]
+
+    return get
 
 
-@pytest.mark.parametrize("fault", BLIND_SPOT_FAULTS)
+def test_every_blind_spot_fault_is_tested():
+    assert set(BLIND_SPOT_FAULTS) == {"specular-cut-low", "specular-cut-high", *FEATURE_SCENES}
+
+
+@pytest.mark.parametrize("fault", sorted(FEATURE_SCENES))
+def test_feature_fault_is_caught_where_the_feature_is(others, fault):
+    for name in FEATURE_SCENES[fault]:
+        (row,) = selftest.run(_scene(name), [fault], SIZE, outside=others(name))
+        assert row.relevant, (name, fault, row.changed)  # the scene shows the feature
+        assert row.caught, selftest.describe(row)
+
+
+def test_a_larger_sphere_is_caught_by_its_edge_displacement(others):
+    for name in ("goruntu2", "goruntu3"):  # no shading flag catches it on goruntu3
+        cmp = compare(_scene(name), SIZE, ("ref", "pov"), faults=["sphere-larger"], outside=others(name))
+        shifts = [f for f in cmp.unexplained if f.kind == "edge-shift"]
+        assert any("px outside POV-Ray's" in f.detail for f in shifts), [f.to_json() for f in cmp.flags]
+
+
+def test_silhouette_shift_of_a_disc_is_its_radius_change():
+    yy, xx = np.mgrid[0:200, 0:200] + 0.5
+    r = np.hypot(xx - 100.3, yy - 99.6)
+    ids = lambda radius: np.where(r <= radius, 0, -1)  # noqa: E731
+    (grown,) = silhouette.shifts(ids(50.5), ids(50.0), np.zeros(r.shape, bool))
+    assert abs(grown.pixels - 0.5) < 0.06 and grown.area > 0
+    (same,) = silhouette.shifts(ids(50.0), ids(50.0), np.zeros(r.shape, bool))
+    assert same.pixels == 0
+    (shrunk,) = silhouette.shifts(ids(49.8), ids(50.0), np.zeros(r.shape, bool))
+    assert abs(shrunk.pixels + 0.2) < 0.06
+
+
+def test_faults_inside_explained_regions_are_caught(others):
+    """On thesis scene 1 these faults change pixels only inside regions explained as
+    coincident surfaces or where the nudge changes POV-Ray's picture (and in the edge
+    band): those pixels are compared again with the nudged render."""
+    s = scenes.load("goruntu1")
+    clean_cmp = compare(s, SIZE, outside=others("goruntu1"))
+    explained = np.zeros(SIZE[::-1], bool)
+    for f in clean_cmp.flags:
+        if f.diagnosis == "coincident surfaces":
+            explained |= f.mask
+    clean = render(s, size=SIZE, precision="fp64")
+    for fault, category in (("no-difference-flip", "shading"), ("csg-tolerance-zero", "classification")):
+        faulty = render(s, size=SIZE, precision="fp64", faults=[fault])
+        changed = (faulty.prim != clean.prim) | (np.abs(faulty.colour - clean.colour).max(axis=2) > 2 / 255)
+        elsewhere = changed & ~explained & ~edge_band(clean.prim) & ~_nudge_zone(others)
+        assert changed.any() and elsewhere.sum() < MIN_AREA  # too little to flag outside them
+        cmp = compare(s, SIZE, faults=[fault], outside=others("goruntu1"))
+        assert category in {f.category for f in cmp.unexplained}, (fault, [f.to_json() for f in cmp.flags])
+
+
+def _nudge_zone(others) -> np.ndarray:
+    """Where POV-Ray's nudged render of scene 1 differs from its plain one."""
+    o = others("goruntu1")
+    return o.get("pov", diagnose.NUDGE).ids != o.get("pov").ids
+
+
+@pytest.mark.parametrize("fault", ["specular-cut-low", "specular-cut-high"])
 @pytest.mark.parametrize("name", ["goruntu2", "features"])
-def test_specular_cut_at_another_threshold_is_caught(outside, fault, name):
-    cmp = compare(scenes.load(name), SIZE, ("ref", "pov"), faults=[fault], outside=outside[name])
+def test_specular_cut_at_another_threshold_is_caught(others, fault, name):
+    cmp = compare(scenes.load(name), SIZE, ("ref", "pov"), faults=[fault], outside=others(name))
     shading = [f for f in cmp.unexplained if f.category == "shading"]
     assert shading, [f.to_json() for f in cmp.flags]
     if fault == "specular-cut-low" or name == "goruntu2":

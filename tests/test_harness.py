@@ -17,19 +17,12 @@ import pytest
 from PIL import Image
 
 import scenes
-from harness import metamorphic
+from harness import metamorphic, selftest
 from harness.cli import main
 from harness.compare import OutsideRenders, compare
 from reference_renderer.program import SELF_TEST_FAULTS
 
 SIZE = (320, 200)
-CLASSIFICATION_FAULTS = {
-    "swap-union-intersection",
-    "camera-shift",
-    "cone-apex-base-swap",
-    "box-v2-v3-swap",
-    "csg-tolerance-zero",
-}
 
 
 @pytest.fixture(scope="module")
@@ -80,14 +73,32 @@ def test_specular_cut_is_the_explained_shading_flag(clean):
         assert any(f.diagnosis == "specular cut" for f in shading)
 
 
-@pytest.mark.parametrize("fault", SELF_TEST_FAULTS)
-def test_planted_fault_is_flagged_in_its_category(outside, fault):
-    expected = "classification" if fault in CLASSIFICATION_FAULTS else "shading"
-    caught = set()
-    for name in scenes.bundled():
-        cmp = compare(scenes.load(name), SIZE, faults=[fault], outside=outside[name])
-        caught |= {f.category for f in cmp.unexplained}
-    assert expected in caught, (fault, caught)
+@pytest.fixture(scope="module")
+def planted(outside):
+    """Each of the twelve faults planted in each bundled scene (harness/selftest.py)."""
+    return {n: selftest.run(scenes.load(n), SELF_TEST_FAULTS, SIZE, outside=outside[n]) for n in scenes.bundled()}
+
+
+@pytest.mark.parametrize("name", scenes.bundled())
+def test_planted_faults_are_caught_wherever_they_change_the_picture(planted, name):
+    rows = planted[name]
+    assert [r.fault for r in rows] == list(SELF_TEST_FAULTS)
+    assert [selftest.describe(r) for r in rows if not r.ok] == []
+    # most faults show in every thesis scene: the test is not passing by seeing nothing
+    assert sum(r.relevant for r in rows) >= 9
+
+
+def test_every_planted_fault_changes_some_bundled_scene(planted):
+    for fault in SELF_TEST_FAULTS:
+        assert any(r.relevant for rows in planted.values() for r in rows if r.fault == fault), fault
+
+
+def test_selftest_command(capsys):
+    assert main(["selftest", "goruntu2", "--faults", "no-shadows,checker-parity", "--size", "160x100"]) == 0
+    out = capsys.readouterr().out
+    assert "2 of 2 planted faults caught" in out and out.count("caught (shading)") == 2
+    assert main(["selftest", "goruntu2", "--faults", "no-such-fault"]) == 2
+    assert "expected a comma-separated list of" in capsys.readouterr().err
 
 
 def test_metamorphic_checks_pass_and_have_teeth():

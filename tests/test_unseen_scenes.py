@@ -35,6 +35,13 @@ def test_unseen_scene_has_no_unexplained_flag(path: Path):
         undecided = [f for f in cmp.flags if f.diagnosis == diagnose.CANNOT_DECIDE]
         assert undecided and {f.renderer for f in undecided} == {"scad"}
         assert all("cannot decide which surface is in front" in f.detail for f in undecided)
+    if path.stem == "g1_scaled_1e-5":
+        # POV-Ray's absolute tolerances (1e-3 of a scene 6e-3 across) lose contact shadows:
+        # predicted by the reference re-rendered with them, and explained only inside that
+        (tol,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_TOLERANCES]
+        assert 0.001 < tol.share < 0.05
+        explained = [f for f in cmp.flags if f.diagnosis == limits.Limit.POV_TOLERANCES.value]
+        assert explained and all(not (f.mask & ~tol.mask).any() for f in explained)
     if path.stem == "flake_flat":
         assert cmp.outputs["scad"].detail["passes"] == 3
         assert cmp.classification["scad"].undecided < 0.002 * SIZE[0] * SIZE[1]

@@ -198,14 +198,19 @@ def mirror_corridor() -> scenes.Scene:
 
 
 def operators() -> scenes.Scene:
-    """Every primitive kind as each operand of each operator: sphere, box, cylinder and
-    cone in pairs under + * -, both orders, placed so that no two surfaces coincide; a
-    coloured lamp close to a solid (a shadow near the lamp); FLENGTH 5."""
+    """Every primitive kind as each operand of each operator: the twelve ordered pairs of
+    sphere, box, cylinder and cone, the operator chosen by the distance of the kinds in
+    the list (1: +, 2: *, 3: -), so that under each operator every kind is once the left
+    and once the right operand; placed so that no two surfaces coincide. A green lamp
+    close to the solids with a canopy just above it (a solid beyond the lamp, which no
+    feeler may reach); FLENGTH 5."""
     kinds = {
-        "S": lambda x, y, m, n: Sphere((x, y, 60.0), 45.0, m, n),
-        "B": lambda x, y, m, n: Box((x - 40, y - 40, 20.0), (80.0, 0.0, 0.0), (0.0, 80.0, 0.0), (0.0, 0.0, 80.0), m, n),
-        "Y": lambda x, y, m, n: Cylinder((x, y - 47, 60.0), (0.0, 1.0, 0.0), 35.0, 100.0, m, n),
-        "K": lambda x, y, m, n: Cone((x, y, 130.0), (0.0, 0.0, 1.0), 45.0, 110.0, m, n),
+        "S": lambda x, y, z, m, n: Sphere((x, y, 60.0 + z), 45.0, m, n),
+        "B": lambda x, y, z, m, n: Box(
+            (x - 40, y - 40, 20.0 + z), (80.0, 0.0, 0.0), (0.0, 80.0, 0.0), (0.0, 0.0, 80.0), m, n
+        ),
+        "Y": lambda x, y, z, m, n: Cylinder((x, y - 47, 60.0 + z), (0.0, 1.0, 0.0), 35.0, 100.0, m, n),
+        "K": lambda x, y, z, m, n: Cone((x, y, 130.0 + z), (0.0, 0.0, 1.0), 45.0, 110.0, m, n),
     }
     prims = [Ground("M", "G")]
     lines = []
@@ -214,12 +219,16 @@ def operators() -> scenes.Scene:
         for b in "SBYK":
             if a == b:
                 continue
-            op = "+*-"[col % 3]
+            op = "+*-"[("SBYK".index(b) - "SBYK".index(a)) % 4 - 1]
             x, y = -330.0 + 220.0 * (col % 4), -220.0 + 220.0 * (col // 4)
             na, nb = f"{a}{b}a{col}", f"{a}{b}b{col}"
-            prims += [kinds[a](x, y, "R", na), kinds[b](x + 25.0, y + 10.0, "T", nb)]
+            # a subtrahend is raised, so that what it carves is a lit floor facing up (its
+            # exit surface, seen only in a difference), not a wall in its own shadow
+            dz = 40.0 if op == "-" else 0.0
+            prims += [kinds[a](x, y, 0.0, "R", na), kinds[b](x + 25.0, y + 10.0, dz, "T", nb)]
             lines.append(CsgLine(na, "P", nb, "P", op, f"O{col}"))
             col += 1
+    prims.append(Box((100.0, -10.0, 270.0), (60.0, 0.0, 0.0), (0.0, 60.0, 0.0), (0.0, 0.0, 6.0), "T", "canopy"))
     lamps = (Lamp((-400.0, -700.0, 900.0), 20.0, (0.9, 0.9, 0.8)), Lamp((130.0, 20.0, 240.0), 8.0, (0.3, 0.9, 0.4)))
     return scene(prims, lines, (PLAIN, RED, TEAL), lamps, eye=(0.0, -1250.0, 900.0), rotate=0.0, tilt=33.0, flength=5.0)
 
@@ -231,6 +240,11 @@ def main(argv=None) -> int:
     made = {
         "g1_scaled_1e4": (transform.similarity(G1, 1e4), "thesis scene 1 scaled by 1e4 about the origin"),
         "g1_scaled_1e-4": (transform.similarity(G1, 1e-4), "thesis scene 1 scaled by 1e-4 about the origin"),
+        "g1_scaled_1e-5": (
+            transform.similarity(G1, 1e-5),
+            "thesis scene 1 scaled by 1e-5 about the origin (POV-Ray's absolute shadow tolerance of 1e-3 is a "
+            "sixth of its size)",
+        ),
         "g1_shifted_1e7": (transform.similarity(G1, 1.0, (1e7, 1e7, 0.0)), "thesis scene 1 moved by (1e7, 1e7, 0)"),
         "holes_box": (holes_box(), holes_box.__doc__),
         "flake_flat": (flake_flat(), flake_flat.__doc__),

@@ -1,5 +1,25 @@
 """One module per ``csgcheck`` subcommand; each has ``add_parser(subparsers)``."""
 
-from . import compare_cmd, convert_cmd, metamorphic_cmd, render_cmd, report_cmd, scenes_cmd, study_cmds, validate
+from . import (
+    compare_cmd,
+    convert_cmd,
+    metamorphic_cmd,
+    render_cmd,
+    report_cmd,
+    scenes_cmd,
+    selftest_cmd,
+    study_cmds,
+    validate,
+)
 
-COMMANDS = (validate, scenes_cmd, render_cmd, convert_cmd, compare_cmd, report_cmd, metamorphic_cmd, study_cmds)
+COMMANDS = (
+    validate,
+    scenes_cmd,
+    render_cmd,
+    convert_cmd,
+    compare_cmd,
+    report_cmd,
+    metamorphic_cmd,
+    selftest_cmd,
+    study_cmds,
+)

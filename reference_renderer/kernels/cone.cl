@@ -41,6 +41,9 @@ inline int cone_span(__global const real *s, real3 o, real3 d, real *t0, real *t
     /* the apex end of the slab (id 2) only touches the tip: count it as the side */
     *f0 = (e0 == zs0 && zf0 == 1) ? 1 : 0;
     *f1 = (e1 == zs1 && zf1 == 1) ? 1 : 0;
+#ifdef FAULT_CONE_EXIT
+    *f1 = 1 - *f1;
+#endif
     return 1;
 }
 

@@ -16,14 +16,15 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
     Hit h;
     h.t = BIG;
     h.code = NO_SURFACE;
-    trace_scene(g, st, o, d, R(0.0), &h.t, &h.code, MODE_NEAREST);
+    real tmin = li->params[P_MIN_HIT]; /* 0, or POV-Ray's MIN_ISECT_DEPTH when emulated */
+    trace_scene(g, st, o, d, tmin, &h.t, &h.code, MODE_NEAREST);
 #ifdef HAS_LAMPS
     /* lamps are spheres in the scene, visible to every traced ray (thesis 3) */
     for (int k = 0; k < li->n_lamps; ++k) {
         real t0, t1;
         if (sphere_span(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1)) {
             real t = t0 > R(0.0) ? t0 : t1;
-            if (t > R(0.0) && t < h.t) { h.t = t; h.code = -2 - k; }
+            if (t > tmin && t < h.t) { h.t = t; h.code = -2 - k; }
         }
     }
 #endif
@@ -43,7 +44,11 @@ inline real3 hit_point(const Geometry *g, real3 o, real3 d, Hit h) {
 inline real3 camera_ray(__constant real *P, real px, real py) {
     real x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
     real y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
-    return normalize(P[P_FLENGTH] * cload3(P + P_FORWARD) + x * cload3(P + P_RIGHT) + y * cload3(P + P_UP));
+    real flength = P[P_FLENGTH];
+#ifdef FAULT_FLENGTH_DEFAULT
+    flength = R(3.5);
+#endif
+    return normalize(flength * cload3(P + P_FORWARD) + x * cload3(P + P_RIGHT) + y * cload3(P + P_UP));
 }
 
 inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real3 o, real3 d, Hit *first,
@@ -52,7 +57,11 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
     real3 through = (real3)(R(1.0), R(1.0), R(1.0));
     real3 weight = cload3(P + P_MAXWGT);
+#ifdef FAULT_RDEPTH_THREE
+    for (int depth = 1; depth <= min(RDEPTH, 3); ++depth) {
+#else
     for (int depth = 1; depth <= RDEPTH; ++depth) {
+#endif
         Hit h = nearest_hit(g, st, li, o, d);
         if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); }
         if (h.code == NO_SURFACE) break;

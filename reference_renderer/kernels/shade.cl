@@ -56,7 +56,11 @@ inline real3 hit_error(real3 p, real3 o, real t, real3 d, real offset_abs, real 
 inline real3 tile_colour(__global const real *m, real3 p, real3 err) {
 #ifdef HAS_CHECKER
     if (m[M_CHECKER] != R(0.0)) {
+#ifdef FAULT_CHECKER_SIZE
+        real3 q = floor((p + err) * (R(0.5) * m[M_TILE]));
+#else
         real3 q = floor((p + err) * m[M_TILE]);
+#endif
         int parity = ((int)(q.x + q.y + q.z)) & 1;
 #ifdef FAULT_CHECKER_PARITY
         parity ^= 1;
@@ -104,14 +108,31 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
         if (!(cosang > R(0.0))) continue;
 #if defined(HAS_SHADOWS) && !defined(NO_SHADOWS)
         /* shadow feeler: lit if it reaches the lamp's sphere unobstructed */
+        real3 towards = normalize(load3(lamp + L_LOC) - origin);
         real reach = length(load3(lamp + L_LOC) - origin) - lamp[L_RADIUS];
+#ifdef FAULT_SHADOW_PAST_LAMP
+        reach = BIG;
+#endif
+        /* POV-Ray's tolerances when emulated (P_SHADOW_TOL > 0, harness only): blockers
+         * nearer than them to the point or the lamp are ignored, except the point's own
+         * primitive within a few times the hit point's rounding error (a
+         * self-intersection is the reference's own error, which the emulation must not
+         * hide) */
+        real near = fmax(li->params[P_SHADOW_TOL], li->params[P_MIN_HIT]);
+        reach -= li->params[P_SHADOW_TOL];
         int code;
-        if (reach > R(0.0) &&
-            trace_scene(g, st, origin, normalize(load3(lamp + L_LOC) - origin), R(0.0), &reach, &code,
-                        MODE_ANY))
-            continue;
+        if (near > R(0.0)) {
+            real t_self = fmin(near, R(4.0) * length(hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], OFFSET_ULPS)));
+            int self = NO_SURFACE;
+            trace_scene(g, st, origin, towards, R(0.0), &t_self, &self, MODE_NEAREST);
+            if (self != NO_SURFACE && CODE_PRIM(self) == prim) continue;
+        }
+        if (reach > near && trace_scene(g, st, origin, towards, near, &reach, &code, MODE_ANY)) continue;
 #endif
         real3 intens = load3(lamp + L_INTENS);
+#ifdef FAULT_LAMP_GREY
+        intens = (real3)((intens.x + intens.y + intens.z) / R(3.0));
+#endif
         colour += cosang * load3(m + M_DIF) * tile * intens;
         real3 h = normalize(l - dir);
         real index = dot(n, h);

@@ -1,0 +1,155 @@
+"""The harness's self-test (issue 10): plant each fault in the reference and require, on
+every scene where the fault changes the picture, an unexplained flag in the fault's
+category. A fault that changes the picture and passes is a blind spot of the harness.
+
+"Changes the picture" is measured against the clean reference: a connected region
+(:func:`harness.flags.regions`) of at least :data:`harness.flags.MIN_AREA` pixels outside
+the one-pixel edge band where the faulty render's IDs differ, or its colour by more than
+the shading threshold, or a silhouette that has moved on average by more than two exact
+renderers' may (:data:`harness.silhouette.MAX_SHIFT_PX`). A fault that moves a few
+edge-band pixels at random is not required to be caught (the band is where any two
+renderers may differ), nor one whose change the scene does not show (a reflection fault
+in a scene without mirrors).
+
+The faults are the twelve of :data:`reference_renderer.program.SELF_TEST_FAULTS` and the
+blind-spot faults of :data:`reference_renderer.program.BLIND_SPOT_FAULTS`, each of which
+passed the harness before issue 10.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from reference_renderer import render
+from reference_renderer.program import BLIND_SPOT_FAULTS, SELF_TEST_FAULTS
+from scenes import Scene
+
+from . import silhouette
+from .compare import OutsideRenders, compare
+from .flags import MIN_AREA, SHADING_THRESHOLD, edge_band, regions
+
+#: Faults that change which primitive a pixel shows: caught by the ID comparison. The
+#: others change only colour: caught by the shading comparison against POV-Ray.
+CLASSIFICATION_FAULTS = frozenset(
+    {
+        "swap-union-intersection",
+        "camera-shift",
+        "cone-apex-base-swap",
+        "box-v2-v3-swap",
+        "csg-tolerance-zero",
+        "sphere-larger",
+        "flength-default",
+    }
+)
+ALL_FAULTS = (*SELF_TEST_FAULTS, *BLIND_SPOT_FAULTS)
+
+
+def expected_category(fault: str) -> str:
+    """The flag category a fault must be caught in."""
+    return "classification" if fault in CLASSIFICATION_FAULTS else "shading"
+
+
+@dataclass(frozen=True)
+class Row:
+    """One fault planted in one scene."""
+
+    scene: str
+    fault: str
+    #: the largest region (pixels) where the faulty reference differs from the clean one
+    changed: int
+    #: the largest mean silhouette displacement (pixels) between the faulty and clean IDs
+    shift: float
+    #: categories of the unexplained flags of the faulty comparison
+    categories: tuple[str, ...]
+    seconds: float
+
+    @property
+    def expected(self) -> str:
+        return expected_category(self.fault)
+
+    @property
+    def relevant(self) -> bool:
+        """Whether the fault changes the picture of this scene."""
+        return self.changed >= MIN_AREA or abs(self.shift) > silhouette.MAX_SHIFT_PX
+
+    @property
+    def caught(self) -> bool:
+        return self.expected in self.categories
+
+    @property
+    def ok(self) -> bool:
+        """Caught where it changes the picture (elsewhere anything goes)."""
+        return self.caught or not self.relevant
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "scene": self.scene,
+            "fault": self.fault,
+            "changed": self.changed,
+            "shift": self.shift,
+            "expected": self.expected,
+            "categories": list(self.categories),
+            "relevant": self.relevant,
+            "caught": self.caught,
+            "ok": self.ok,
+            "seconds": self.seconds,
+        }
+
+
+def changed_pixels(clean, faulty) -> int:
+    """The largest connected region outside the clean render's edge band where the faulty
+    render shows another primitive or another colour."""
+    band = edge_band(clean.prim)
+    ids = clean.prim != faulty.prim
+    colour = np.abs(faulty.colour.astype(float) - clean.colour.astype(float)).max(axis=2) > SHADING_THRESHOLD
+    return max((int(r.sum()) for r in regions((ids | colour) & ~band)), default=0)
+
+
+def run(
+    scene: Scene,
+    faults: Iterable[str] = ALL_FAULTS,
+    size: tuple[int, int] = (320, 200),
+    precision: str = "fp64",
+    outside: OutsideRenders | None = None,
+    progress: Callable[[Row], None] | None = None,
+) -> list[Row]:
+    """Plant each fault in ``scene`` and compare (the other renderers run once)."""
+    outside = outside or OutsideRenders(scene, size)
+    clean = render(scene, size=size, precision=precision)
+    rows = []
+    for fault in faults:
+        t0 = time.perf_counter()
+        faulty = render(scene, size=size, precision=precision, faults=[fault], aovs=True)
+        shifts = silhouette.shifts(faulty.prim, clean.prim, np.zeros(clean.prim.shape, bool))
+        row = Row(
+            scene.name,
+            fault,
+            changed_pixels(clean, faulty),
+            max((s.pixels for s in shifts), key=abs, default=0.0),
+            (),
+            0.0,
+        )
+        if row.relevant:  # otherwise the fault is not seen in this scene: nothing to catch
+            cmp = compare(scene, size, precision=precision, faults=[fault], outside=outside)
+            row = dataclasses.replace(row, categories=tuple(sorted({f.category for f in cmp.unexplained})))
+        row = dataclasses.replace(row, seconds=time.perf_counter() - t0)
+        rows.append(row)
+        if progress:
+            progress(row)
+    return rows
+
+
+def describe(row: Row) -> str:
+    """One line of the self-test's table."""
+    if not row.relevant:
+        verdict = "not seen here"
+    elif row.caught:
+        verdict = f"caught ({row.expected})"
+    else:
+        verdict = f"MISSED: expected {row.expected}, got {', '.join(row.categories) or 'no unexplained flag'}"
+    return f"{row.scene:18s} {row.fault:26s} {row.changed:7d} px, edges {row.shift:+.2f} px  {verdict}"
