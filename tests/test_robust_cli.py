@@ -73,6 +73,11 @@ def _cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "report --size 1x1": (["report", "goruntu2", "--size", "1x1"], f"{SSIM_MIN_SIDE}x{SSIM_MIN_SIDE}"),
         "tradeoff --size 10x40": (["tradeoff", "goruntu2", "--size", "10x40"], f"{SSIM_MIN_SIDE}x{SSIM_MIN_SIDE}"),
         "report --jobs 0": (["report", "goruntu2", "--jobs", "0"], "jobs 0 is out of range"),
+        "render --samples of 5000 digits": (["render", "goruntu2", "--samples", "9" * 5000], "(5000 characters)"),
+        "report --jobs of 400 digits": (
+            ["report", "goruntu2", "--jobs", "7" * 400],
+            "(400 characters) is out of range",
+        ),
         "report --jobs -2": (["report", "goruntu2", "--jobs", "-2"], "jobs -2 is out of range"),
         "tradeoff --repeats 0": (["tradeoff", "goruntu2", "--repeats", "0"], "repeats 0 is out of range"),
         "tradeoff --budget flip=nan": (["tradeoff", "goruntu2", "--budget", "flip=nan"], "from 0 to 1"),
@@ -92,6 +97,7 @@ def test_usage_error_is_one_line_with_exit_2(tmp_path, capsys, case):
     before = sorted(p.name for p in tmp_path.iterdir())
     err = _one_line_error(capsys, argv)
     assert fragment in err
+    assert len(err) < 1000  # a long argument is shown by its start and length
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
 
 

@@ -25,13 +25,23 @@ SSIM_MIN_SIDE = 11
 MEMORY_UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
 
 
+#: Longest argument echoed whole in an error line; a longer one is shown by its start and length.
+MAX_SHOWN = 40
+
+
+def shown(text: str) -> str:
+    """``text`` as an error line quotes it: whole up to :data:`MAX_SHOWN` characters, else its
+    start and its length (a 5000-digit number must not make a 5000-character line)."""
+    return text if len(text) <= MAX_SHOWN else f"{text[:20]}... ({len(text)} characters)"
+
+
 def _size(text: str, low: int, why: str = "") -> tuple[int, int]:
     m = re.fullmatch(r"(\d+)[xX](\d+)", text.strip())
     if not m:
-        raise argparse.ArgumentTypeError(f"'{text}' is not WxH (e.g. 640x400)")
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not WxH (e.g. 640x400)")
     w, h = int(m.group(1)), int(m.group(2))
     if not (low <= w <= MAX_SIDE and low <= h <= MAX_SIDE):
-        raise argparse.ArgumentTypeError(f"'{text}': expected {low} <= W, H <= {MAX_SIDE}{why}")
+        raise argparse.ArgumentTypeError(f"'{shown(text)}': expected {low} <= W, H <= {MAX_SIDE}{why}")
     return w, h
 
 
@@ -92,13 +102,13 @@ def finite_float(
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not a number (expected {wanted})") from None
+            raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number (expected {wanted})") from None
         if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"'{text}' is not finite (expected {wanted})")
+            raise argparse.ArgumentTypeError(f"'{shown(text)}' is not finite (expected {wanted})")
         too_low = low is not None and (value < low or (value == low and not low_inclusive))
         too_high = high is not None and (value > high or (value == high and not high_inclusive))
         if too_low or too_high:
-            raise argparse.ArgumentTypeError(f"{text} is out of range (expected {wanted})")
+            raise argparse.ArgumentTypeError(f"{shown(text)} is out of range (expected {wanted})")
         return value
 
     parse.__name__ = "finite_float"
@@ -115,9 +125,9 @@ def int_range(low: int, high: int | None = None, what: str = "") -> Callable[[st
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{label}'{text}' is not an integer (expected {wanted})") from None
+            raise argparse.ArgumentTypeError(f"{label}'{shown(text)}' is not an integer (expected {wanted})") from None
         if value < low or (high is not None and value > high):
-            raise argparse.ArgumentTypeError(f"{label}{text} is out of range (expected {wanted})")
+            raise argparse.ArgumentTypeError(f"{label}{shown(text)} is out of range (expected {wanted})")
         return value
 
     parse.__name__ = "int_range"
@@ -132,10 +142,10 @@ def memory_size(text: str) -> int:
     """
     m = re.fullmatch(r"(\d+(?:\.\d*)?|\.\d+)\s*(?:([KMGT])(?:i?B)?|B)?", text.strip(), re.IGNORECASE)
     if not m:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a size (e.g. 2G, 512M, 1.5G or a number of bytes)")
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a size (e.g. 2G, 512M, 1.5G or a number of bytes)")
     value = int(float(m.group(1)) * MEMORY_UNITS[(m.group(2) or "").upper()])
     if value < 1:
-        raise argparse.ArgumentTypeError(f"'{text}' is less than one byte")
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is less than one byte")
     return value
 
 
@@ -145,7 +155,7 @@ def budget_arg(text: str) -> tuple[str, float]:
 
     metric, value = parse_budget(text)
     if not (math.isfinite(value) and 0 <= value <= 1):
-        raise argparse.ArgumentTypeError(f"'{text}': the value must be a number from 0 to 1")
+        raise argparse.ArgumentTypeError(f"'{shown(text)}': the value must be a number from 0 to 1")
     return metric, value
 
 
