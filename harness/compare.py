@@ -12,7 +12,7 @@ import numpy as np
 from scipy import ndimage
 
 from reference_renderer import render
-from reference_renderer.program import POV_MIN_HIT, POV_SHADOW_TOLERANCE
+from reference_renderer.program import POV_MAX_DISTANCE, POV_MIN_HIT, POV_SHADOW_TOLERANCE
 from scenes import Scene
 from scenes.geometry import scene_extent
 from translators.scad import UNDECIDED
@@ -417,8 +417,8 @@ def _pov_tolerances(
             "pov",
             region,
             f"the reference with POV-Ray's tolerances ({POV_SHADOW_TOLERANCE:g} for shadow feelers, "
-            f"{POV_MIN_HIT:g} for any hit; {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size) changes "
-            f"{int(region.sum())} pixels",
+            f"{POV_MIN_HIT:g} for any hit, {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size; "
+            f"{POV_MAX_DISTANCE:g} for reflected rays) changes {int(region.sum())} pixels",
         )
     )
     return rest & region & ~_differ(emulated, pov_colour)
@@ -466,7 +466,7 @@ def _plausibility(cmp: Comparison) -> None:
 def _limit_predictions(cmp: Comparison, name: str) -> list[limits.Prediction]:
     """The documented limits of renderer ``name`` that apply to this scene, as regions."""
     if name == "pov":
-        return limits.povray(cmp.scene, cmp.ref)
+        return limits.povray(cmp.scene, cmp.ref, cmp.size)
     if name == "scad":
         from translators.scad import view
 
@@ -576,8 +576,9 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
             limits.Limit.POV_TOLERANCES.value,
             "the reference with POV-Ray's absolute tolerances agrees (a blocker within "
             f"{POV_SHADOW_TOLERANCE:g} of the point or the lamp casts no shadow, no hit nearer than "
-            f"{POV_MIN_HIT:g}; {limits.SOURCES[limits.Limit.POV_TOLERANCES]}): at this scene's size of "
-            f"{scene_extent(scene)[0]:.3g} they are {POV_SHADOW_TOLERANCE / scene_extent(scene)[0]:.2g} of it",
+            f"{POV_MIN_HIT:g}, no sphere, plane or polygon hit farther than {POV_MAX_DISTANCE:g} along any ray; "
+            f"{limits.SOURCES[limits.Limit.POV_TOLERANCES]}): this scene is {scene_extent(scene)[0]:.3g} across, "
+            f"seen from up to {float(cmp.ref.depth.max()):.3g}",
         ),
     ):
         for flag in _region_flags(cmp, "shading", "pov", sub, pov.ids, label):

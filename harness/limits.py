@@ -13,9 +13,10 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
 
 - POV-Ray ``MAX_DISTANCE 1.0e7`` (source/backend/configbackend.h:168) drops sphere hits
   beyond it along the world ray (source/backend/shape/spheres.cpp:144, 155), plane hits
-  likewise (planes.cpp:164), and cone and cylinder hits beyond it in the object space of
-  the unit shape (cones.cpp:187-283: the world limit is about 1e7 times the shape's
-  size, taken here as its largest dimension so that the region is never too large).
+  likewise (planes.cpp:164), polygon hits too (polygon.cpp, Polygon::Intersect), and
+  cone and cylinder hits beyond it in the object space of the unit shape (cones.cpp:
+  157-283: the world limit along a unit ray d is 1e7 / |M^-1 d|, M^-1 scaling by
+  1/radius across the axis and 1/height along it).
   Boxes have no such limit (boxes.cpp:193, ``BOUND_HUGE`` 2e10).
 - POV-Ray ignores every hit nearer than ``MIN_ISECT_DEPTH 1.0e-4`` (configbackend.h:170,
   render/trace.cpp:353-354), and a shadow feeler's blocker counts only between
@@ -61,7 +62,7 @@ class Limit(Enum):
     """A documented numeric limit of another renderer."""
 
     POV_MAX_DISTANCE = "POV-Ray's maximum distance"
-    POV_TOLERANCES = "POV-Ray's shadow and minimum-hit tolerances"
+    POV_TOLERANCES = "POV-Ray's absolute tolerances"
     POV_MIN_HIT = "POV-Ray's minimum hit distance"
     SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
     SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
@@ -72,7 +73,7 @@ class Limit(Enum):
 SOURCES = {
     Limit.POV_MAX_DISTANCE: "POV-Ray source/backend/configbackend.h:168 (MAX_DISTANCE 1e7), shape/spheres.cpp:144",
     Limit.POV_TOLERANCES: "POV-Ray source/backend/render/trace.cpp:66, 1972-1975 (SHADOW_TOLERANCE 1e-3), "
-    "configbackend.h:170 (MIN_ISECT_DEPTH 1e-4)",
+    "configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), configbackend.h:168 (MAX_DISTANCE 1e7 on reflected rays)",
     Limit.POV_MIN_HIT: "POV-Ray source/backend/configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), render/trace.cpp:353",
     Limit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
     Limit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
@@ -104,22 +105,33 @@ class Prediction:
         }
 
 
-def _pov_reach(p) -> float:
-    """How far along a ray POV-Ray still reports hits on primitive ``p`` (inf: no limit)."""
-    if p.kind in ("SPHERE", "GROUND", "PLANE"):
-        return POV_MAX_DISTANCE
+def _pov_reach(p, d: np.ndarray) -> np.ndarray:
+    """How far along unit rays ``d`` (N, 3) POV-Ray still reports hits on primitive ``p``
+    (inf: no limit). Cones and cylinders test MAX_DISTANCE in the object space of the unit
+    shape (radius and height 1), where the ray's parameter is t |M^-1 d| (cones.cpp:157-283)."""
+    if p.kind in ("SPHERE", "GROUND", "PLANE", "POLYGON"):  # polygon.cpp, Polygon::Intersect
+        return np.full(len(d), POV_MAX_DISTANCE)
     if p.kind in ("CONE", "CYLINDER"):
-        return POV_MAX_DISTANCE * max(p.radius, p.height, 1.0)
-    return math.inf
+        from scenes.geometry import axial_frame
+
+        w = axial_frame(p)[3]
+        along = d @ w
+        across = np.sqrt(np.maximum(1.0 - along**2, 0.0))
+        return POV_MAX_DISTANCE / np.hypot(along / p.height, across / p.radius)
+    return np.full(len(d), math.inf)
 
 
-def povray(scene: Scene, ref) -> list[Prediction]:
+def povray(scene: Scene, ref, size=None) -> list[Prediction]:
     """POV-Ray's predicted regions for the ID comparison: visible hits beyond the reach of
-    their primitive's intersection code."""
-    reach = np.array([_pov_reach(p) for p in scene.primitives] + [math.inf])
+    their primitive's intersection code, or nearer than its minimum hit distance."""
     visible = ref.prim >= 0
-    limit = np.where(visible, reach[np.where(visible, ref.prim, -1)], math.inf)
+    d = Camera.from_scene(scene, size or ref.prim.shape[::-1]).ray_directions()
+    limit = np.full(ref.prim.shape, math.inf)
+    for i in np.unique(ref.prim[visible]).tolist():
+        at = ref.prim == i
+        limit[at] = _pov_reach(scene.primitives[i], d[at])
     far = visible & (ref.depth > limit)
+    far |= (ref.prim == -2) & (ref.depth > POV_MAX_DISTANCE)  # a lamp's looks_like sphere
     out = []
     if far.any():
         t = ref.depth[far]

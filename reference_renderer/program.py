@@ -93,9 +93,14 @@ FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS, *SCENE_FAULTS)
 #: ``pov_tolerances`` (to predict where POV-Ray must differ; never for its own picture):
 #: a shadow feeler's blocker counts only between SHADOW_TOLERANCE of the point and of the
 #: lamp (source/backend/render/trace.cpp:66, 1972-1975), and every ray ignores hits
-#: nearer than MIN_ISECT_DEPTH (source/backend/configbackend.h:170, trace.cpp:353).
+#: nearer than MIN_ISECT_DEPTH (source/backend/configbackend.h:170, trace.cpp:353);
+#: sphere, plane and polygon hits farther than MAX_DISTANCE along any ray, reflected ones
+#: too, are dropped (configbackend.h:168; spheres.cpp:144, planes.cpp:164, polygon.cpp
+#: Polygon::Intersect). Cones and cylinders (a limit in their object space) and boxes
+#: (none) are not emulated.
 POV_SHADOW_TOLERANCE = 1.0e-3
 POV_MIN_HIT = 1.0e-4
+POV_MAX_DISTANCE = 1.0e7
 
 #: Default CSG tolerance relative to the scene's size, per precision.
 DEFAULT_RELATIVE_TOLERANCE = {"fp32": 1e-6, "fp64": 1e-9}
@@ -124,6 +129,7 @@ PARAM_LAYOUT = (
     ("OFFSET_ABS", 1),
     ("SHADOW_TOL", 1),
     ("MIN_HIT", 1),
+    ("MAX_DIST", 1),
 )
 
 
@@ -493,6 +499,7 @@ def pack(
         # POV-Ray's absolute tolerances, emulated on request (harness/limits.py); else none
         "SHADOW_TOL": POV_SHADOW_TOLERANCE if pov_tolerances else 0.0,
         "MIN_HIT": POV_MIN_HIT if pov_tolerances else 0.0,
+        "MAX_DIST": POV_MAX_DISTANCE if pov_tolerances else 0.0,
     }
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]

@@ -18,13 +18,33 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
     h.code = NO_SURFACE;
     real tmin = li->params[P_MIN_HIT]; /* 0, or POV-Ray's MIN_ISECT_DEPTH when emulated */
     trace_scene(g, st, o, d, tmin, &h.t, &h.code, MODE_NEAREST);
+    /* POV-Ray's MAX_DISTANCE when emulated (else 0): far sphere, plane and polygon hits
+     * dropped; cones' and cylinders' limit is in the object space of the unit shape (radius
+     * and height 1: the ray parameter there is t |M^-1 d|, POV-Ray cones.cpp:157-283) */
+    real far = li->params[P_MAX_DIST];
+    if (far > R(0.0) && h.code >= 0) {
+        int prim = CODE_PRIM(h.code), kind = g->kinds[prim];
+        real scale = R(0.0);
+        if (kind == K_SPHERE || kind == K_HALFSPACE || kind == K_POLYGON) scale = R(1.0);
+        if (kind == K_CYLINDER || kind == K_CONE) {
+            __global const real *s = g->data + g->offsets[prim];
+            real along = dot(d, load3(s + 9));
+            real across = sqrt(fmax(R(1.0) - along * along, R(0.0)));
+            scale = hypot(along / s[13], across / s[12]);
+        }
+        if (h.t * scale > far) { h.t = BIG; h.code = NO_SURFACE; }
+    }
 #ifdef HAS_LAMPS
     /* lamps are spheres in the scene, visible to every traced ray (thesis 3) */
     for (int k = 0; k < li->n_lamps; ++k) {
         real t0, t1;
         if (sphere_span(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1)) {
             real t = t0 > R(0.0) ? t0 : t1;
-            if (t > tmin && t < h.t) { h.t = t; h.code = -2 - k; }
+            /* a lamp is a sphere to POV-Ray too (looks_like): dropped beyond MAX_DISTANCE */
+            if (t > tmin && t < h.t && !(li->params[P_MAX_DIST] > R(0.0) && t > li->params[P_MAX_DIST])) {
+                h.t = t;
+                h.code = -2 - k;
+            }
         }
     }
 #endif
