@@ -20,6 +20,7 @@ import scenes
 from harness import metamorphic, selftest
 from harness.cli import main
 from harness.compare import OutsideRenders, compare
+from reference_renderer import render
 from reference_renderer.program import SELF_TEST_FAULTS
 
 SIZE = (320, 200)
@@ -73,24 +74,24 @@ def test_specular_cut_is_the_explained_shading_flag(clean):
         assert any(f.diagnosis == "specular cut" for f in shading)
 
 
-@pytest.fixture(scope="module")
-def planted(outside):
-    """Each of the twelve faults planted in each bundled scene (harness/selftest.py)."""
-    return {n: selftest.run(scenes.load(n), SELF_TEST_FAULTS, SIZE, outside=outside[n]) for n in scenes.bundled()}
-
-
 @pytest.mark.parametrize("name", scenes.bundled())
-def test_planted_faults_are_caught_wherever_they_change_the_picture(planted, name):
-    rows = planted[name]
+def test_planted_faults_are_caught_wherever_they_change_the_picture(outside, name):
+    """Each of the twelve faults planted in each bundled scene (harness/selftest.py)."""
+    rows = selftest.run(scenes.load(name), SELF_TEST_FAULTS, SIZE, outside=outside[name])
     assert [r.fault for r in rows] == list(SELF_TEST_FAULTS)
     assert [selftest.describe(r) for r in rows if not r.ok] == []
     # most faults show in every thesis scene: the test is not passing by seeing nothing
     assert sum(r.relevant for r in rows) >= 9
 
 
-def test_every_planted_fault_changes_some_bundled_scene(planted):
+def test_every_planted_fault_changes_some_bundled_scene():
+    clean = {n: render(scenes.load(n), size=SIZE, precision="fp64") for n in scenes.bundled()}
     for fault in SELF_TEST_FAULTS:
-        assert any(r.relevant for rows in planted.values() for r in rows if r.fault == fault), fault
+        changed = [
+            selftest.changed_pixels(clean[n], render(scenes.load(n), size=SIZE, precision="fp64", faults=[fault]))
+            for n in scenes.bundled()
+        ]
+        assert max(changed) >= 3, (fault, changed)
 
 
 def test_selftest_command(capsys):
