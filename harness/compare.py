@@ -155,6 +155,10 @@ class OutsideRenders:
             self._cache[key] = out
         return self._cache[key]
 
+    def renders(self) -> list[Output]:
+        """Every output rendered so far (plain and nudged)."""
+        return list(self._cache.values())
+
     def cached(self, name: str, nudge: float = 0.0) -> Output | None:
         """The unshaded output of ``name`` if it was rendered already, else None."""
         return self._cache.get((name, nudge, False))

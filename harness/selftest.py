@@ -3,9 +3,13 @@ every scene where the fault changes the picture, an unexplained flag in the faul
 category. A fault that changes the picture and passes is a blind spot of the harness.
 
 "Changes the picture" is measured against the clean reference: a connected region
-(:func:`harness.flags.regions`) of at least :data:`harness.flags.MIN_AREA` pixels outside
-the one-pixel edge band where the faulty render's IDs differ, or its colour by more than
-the shading threshold, or a silhouette that has moved on average by more than two exact
+(:func:`harness.flags.regions`) of at least :data:`harness.flags.MIN_AREA` pixels where
+the faulty render's IDs differ, or its colour by more than the shading threshold, outside
+every edge band (the clean reference's and each other renderer's, plain and nudged: an
+edge may fall either side of a pixel centre) and outside the regions where no renderer
+can witness the change (for a shading fault, POV-Ray's predicted limits: it cannot see a
+sphere beyond its maximum distance; for a classification fault, where every renderer has
+a predicted limit), or a silhouette that has moved on average by more than two exact
 renderers' may (:data:`harness.silhouette.MAX_SHIFT_PX`). A fault that moves a few
 edge-band pixels at random is not required to be caught (the band is where any two
 renderers may differ), nor one whose change the scene does not show (a reflection fault
@@ -101,13 +105,36 @@ class Row:
         }
 
 
-def changed_pixels(clean, faulty) -> int:
-    """The largest connected region outside the clean render's edge band where the faulty
-    render shows another primitive or another colour."""
-    band = edge_band(clean.prim)
+def changed_pixels(clean, faulty, ignore: np.ndarray | None = None) -> int:
+    """The largest connected region where the faulty render shows another primitive or
+    another colour, outside the clean render's edge band and ``ignore``."""
+    left_out = edge_band(clean.prim) if ignore is None else edge_band(clean.prim) | ignore
     ids = clean.prim != faulty.prim
     colour = np.abs(faulty.colour.astype(float) - clean.colour.astype(float)).max(axis=2) > SHADING_THRESHOLD
-    return max((int(r.sum()) for r in regions((ids | colour) & ~band)), default=0)
+    return max((int(r.sum()) for r in regions((ids | colour) & ~left_out)), default=0)
+
+
+def unwitnessed(clean_cmp, outside: OutsideRenders) -> dict[str, np.ndarray]:
+    """Per fault category, the pixels where no renderer can witness a change: every other
+    renderer's edge bands (plain and nudged renders alike), and for shading POV-Ray's
+    predicted limits, for classification the pixels under a predicted limit of every
+    renderer."""
+    shape = clean_cmp.ref.prim.shape
+    bands = np.zeros(shape, bool)
+    for out in [*clean_cmp.outputs.values(), *outside.renders()]:
+        if out.ok and out.ids is not None:
+            bands |= edge_band(out.ids)
+    pov = np.zeros(shape, bool)
+    every = np.ones(shape, bool) if clean_cmp.outputs else np.zeros(shape, bool)
+    for name in clean_cmp.outputs:
+        mine = np.zeros(shape, bool)
+        for p in clean_cmp.predictions:
+            if p.renderer == name:
+                mine |= p.mask
+        every &= mine
+        if name == "pov":
+            pov = mine
+    return {"shading": bands | pov, "classification": bands | every}
 
 
 def run(
@@ -121,6 +148,7 @@ def run(
     """Plant each fault in ``scene`` and compare (the other renderers run once)."""
     outside = outside or OutsideRenders(scene, size)
     clean = render(scene, size=size, precision=precision)
+    blind = unwitnessed(compare(scene, size, precision=precision, outside=outside), outside)
     rows = []
     for fault in faults:
         t0 = time.perf_counter()
@@ -129,7 +157,7 @@ def run(
         row = Row(
             scene.name,
             fault,
-            changed_pixels(clean, faulty),
+            changed_pixels(clean, faulty, blind[expected_category(fault)]),
             max((s.pixels for s in shifts), key=abs, default=0.0),
             (),
             0.0,
