@@ -270,7 +270,7 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
         cmp.flags.append(flag)
         if flag.diagnosis == "coincident surfaces":
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
-    if name in cmp.nudged_regions:
+    if name in cmp.nudged_regions and nudged() is not None:
         cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
     cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, outside.cached(name, nudge) if nudge else None))
     if rate > EDGE_BAND_RATE:
