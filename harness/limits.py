@@ -18,6 +18,9 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
   157-283: the world limit along a unit ray d is 1e7 / |M^-1 d|, M^-1 scaling by
   1/radius across the axis and 1/height along it).
   Boxes have no such limit (boxes.cpp:193, ``BOUND_HUGE`` 2e10).
+- POV-Ray's sphere test keeps a hit only where r^2 - b^2 > 1e-10 (spheres.cpp:221): the
+  pixels whose ray passes a sphere closer to its rim than that are predicted exactly (a
+  sphere a few 1e-5 across loses a visible rim).
 - POV-Ray ignores every hit nearer than ``MIN_ISECT_DEPTH 1.0e-4`` (configbackend.h:170,
   render/trace.cpp:353-354), and a shadow feeler's blocker counts only between
   ``SHADOW_TOLERANCE 1.0e-3`` of the point and of the light (render/trace.cpp:66,
@@ -52,6 +55,10 @@ from scenes import Camera, Scene
 POV_MAX_DISTANCE = 1.0e7
 #: POV-Ray's MIN_ISECT_DEPTH (source/backend/configbackend.h:170): hits nearer are ignored.
 POV_MIN_HIT = 1.0e-4
+#: POV-Ray's sphere test keeps a hit only where the half chord squared, r^2 - b^2 for a ray
+#: passing at distance b from the centre, exceeds EPSILON (spheres.cpp:221, configbackend.h:140):
+#: an absolute area, so a sphere a few 1e-5 across loses a rim of its silhouette.
+POV_SPHERE_EPSILON = 1.0e-10
 #: OpenSCAD's near and far clipping planes, as multiples of the view distance (GLView.cc:93).
 SCAD_NEAR, SCAD_FAR = 0.1, 100.0
 #: Relative error of a float32 vertex after the eye is subtracted (a few ulps of 2^-24).
@@ -64,6 +71,7 @@ class Limit(Enum):
     POV_MAX_DISTANCE = "POV-Ray's maximum distance"
     POV_TOLERANCES = "POV-Ray's absolute tolerances"
     POV_MIN_HIT = "POV-Ray's minimum hit distance"
+    POV_SPHERE_EPSILON = "POV-Ray's sphere grazing cut"
     SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
     SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
     SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
@@ -75,6 +83,7 @@ SOURCES = {
     Limit.POV_TOLERANCES: "POV-Ray source/backend/render/trace.cpp:66, 1972-1975 (SHADOW_TOLERANCE 1e-3), "
     "configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), configbackend.h:168 (MAX_DISTANCE 1e7 on reflected rays)",
     Limit.POV_MIN_HIT: "POV-Ray source/backend/configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), render/trace.cpp:353",
+    Limit.POV_SPHERE_EPSILON: "POV-Ray source/backend/shape/spheres.cpp:221 (t_Half_Chord_Squared > EPSILON 1e-10)",
     Limit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
     Limit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
     Limit.SCAD_FLOAT32: "OpenSCAD src/renderer.cc:137-169 (vertices to OpenGL, transformed in float32)",
@@ -121,9 +130,28 @@ def _pov_reach(p, d: np.ndarray) -> np.ndarray:
     return np.full(len(d), math.inf)
 
 
+def _sphere_rims(scene: Scene, d: np.ndarray) -> np.ndarray:
+    """Pixels whose ray (through the pixel centre, as POV-Ray's) passes a sphere at a
+    distance b from its centre with 0 <= r^2 - b^2 <= POV_SPHERE_EPSILON: POV-Ray misses
+    the sphere there, whatever lies in front of or behind it."""
+    cam_eye = np.array(Camera.from_scene(scene, d.shape[1::-1]).eye)
+    rim = np.zeros(d.shape[:2], bool)
+    for p in scene.primitives:
+        if p.kind != "SPHERE" or p.radius**2 > 1e6 * POV_SPHERE_EPSILON:
+            continue  # a rim below a millionth of the radius squared is far below a pixel
+        oc = np.array(p.loc) - cam_eye
+        along = d @ oc
+        b2 = np.maximum(oc @ oc - along**2, 0.0)
+        chord2 = p.radius**2 - b2
+        hit = (chord2 >= 0) & (chord2 <= POV_SPHERE_EPSILON) & (along > 0)
+        rim |= hit
+    return rim
+
+
 def povray(scene: Scene, ref, size=None) -> list[Prediction]:
     """POV-Ray's predicted regions for the ID comparison: visible hits beyond the reach of
-    their primitive's intersection code, or nearer than its minimum hit distance."""
+    their primitive's intersection code, nearer than its minimum hit distance, or on the
+    rim its sphere test drops."""
     visible = ref.prim >= 0
     d = Camera.from_scene(scene, size or ref.prim.shape[::-1]).ray_directions()
     limit = np.full(ref.prim.shape, math.inf)
@@ -140,6 +168,17 @@ def povray(scene: Scene, ref, size=None) -> list[Prediction]:
             f"MAX_DISTANCE {POV_MAX_DISTANCE:g}"
         )
         out.append(Prediction(Limit.POV_MAX_DISTANCE, "pov", far, evidence))
+    rim = _sphere_rims(scene, d)
+    if rim.any():
+        out.append(
+            Prediction(
+                Limit.POV_SPHERE_EPSILON,
+                "pov",
+                rim,
+                f"these pixels' rays pass a sphere with r^2 - b^2 <= {POV_SPHERE_EPSILON:g} (its radius is "
+                f"{min(p.radius for p in scene.primitives if p.kind == 'SPHERE'):.3g} or more): POV-Ray drops the hit",
+            )
+        )
     near = visible & (ref.depth < POV_MIN_HIT)
     if near.any():
         t = ref.depth[near]

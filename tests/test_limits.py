@@ -4,6 +4,8 @@ the reference exactly there."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -69,3 +71,33 @@ def test_openscad_float32_error_grows_with_the_offset():
     far = limits.float32_edge_error_px(moved, SIZE, render(moved, size=SIZE, precision="fp64"))
     assert near < 1e-3 and far > 0.5
     assert far / near == pytest.approx(limits.coordinate_magnitude(moved) / limits.coordinate_magnitude(s), rel=1e-6)
+
+
+def test_povray_misses_the_rim_its_sphere_test_drops():
+    """Thesis scene 1 at 1e-6: spheres a few 1e-5 across lose the rim where r^2 - b^2 <=
+    1e-10 (spheres.cpp:221). POV-Ray shows another primitive at the predicted pixels, and
+    the edge displacement it causes is not flagged."""
+    from harness.compare import compare
+
+    s = transform.similarity(scenes.load("goruntu1"), 1e-6)
+    cmp = compare(s, SIZE, ("ref", "pov"))
+    (rim,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_SPHERE_EPSILON]
+    assert rim.share > 0.001
+    d = _directions(s)
+    for i, p in enumerate(s.primitives):
+        if p.kind != "SPHERE":
+            continue
+        # the rim of sphere i where the reference shows sphere i: POV-Ray shows something else
+        own = limits._sphere_rims(dataclasses.replace(s, primitives=(p,)), d) & (cmp.ref.prim == i)
+        assert (rim.mask | ~own).all()
+        if own.sum() > 10:
+            assert (cmp.outputs["pov"].ids[own] != i).mean() > 0.9, (p.name, int(own.sum()))
+    assert not [f for f in cmp.flags if f.kind == "edge-shift"]
+    # at the thesis's own scale no pixel is that close to a rim
+    assert limits._sphere_rims(scenes.load("goruntu1"), _directions(scenes.load("goruntu1"))).sum() == 0
+
+
+def _directions(s):
+    from scenes import Camera
+
+    return Camera.from_scene(s, SIZE).ray_directions()
