@@ -18,8 +18,27 @@ from scenes import Camera, Scene, csg
 from scenes.geometry import axial_frame, primitive_bounds, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
+from . import layout
 from .faults import SCENE_FAULTS
 from .faults import apply as apply_scene_faults
+from .layout import (  # noqa: F401  (re-exported: the layout's names as the host uses them)
+    KINDS,
+    LAMP_STRIDE,
+    MAT_STRIDE,
+    OP_BEGIN,
+    OP_DIFF,
+    OP_INTER,
+    OP_LEAF,
+    OP_ROOT,
+    OP_UNION,
+    OPS,
+    PARAM_COUNT,
+    PARAM_LAYOUT,
+    PARAM_OFFSETS,
+    TOP_HEADER,
+    TOP_LAYOUT,
+    TOP_OFFSETS,
+)
 
 #: Largest number of primitives in a scene.
 MAX_PRIMITIVES = 1 << 20
@@ -35,10 +54,6 @@ PRIVATE_SPAN_BYTES = 4096
 #: Work items per work group along the launch (fixed, so PoCL compiles one work-group
 #: function per program, and the private memory of a group stays bounded).
 LOCAL_SIZE = 16
-
-KINDS = {"SPHERE": 0, "BOX": 1, "CYLINDER": 2, "CONE": 3, "GROUND": 4, "PLANE": 4, "POLYGON": 5}
-OP_LEAF, OP_UNION, OP_INTER, OP_DIFF, OP_BEGIN, OP_ROOT = range(6)
-OPS = {"+": OP_UNION, "*": OP_INTER, "-": OP_DIFF}
 
 #: Faults that can be planted for the harness's self-test; never set normally. The
 #: shadow and ambient switches double as the harness's term switches (TERMS).
@@ -108,50 +123,6 @@ DEFAULT_RELATIVE_TOLERANCE = {"fp32": 1e-6, "fp64": 1e-9}
 #: the coordinates' magnitude.
 NOISE_ULPS = 64
 EPSILON = {"fp32": float(np.finfo(np.float32).eps), "fp64": float(np.finfo(np.float64).eps)}
-
-# Layout of the parameter block (indices become P_* defines).
-PARAM_LAYOUT = (
-    ("EYE", 3),
-    ("FORWARD", 3),
-    ("RIGHT", 3),
-    ("UP", 3),
-    ("FLENGTH", 1),
-    ("PLANE_W", 1),
-    ("PLANE_H", 1),
-    ("IMG_W", 1),
-    ("IMG_H", 1),
-    ("AMBIENT", 3),
-    ("LOCLWGT", 3),
-    ("REFLWGT", 3),
-    ("MINWGT", 3),
-    ("MAXWGT", 3),
-    ("CSG_TOL", 1),
-    ("OFFSET_ABS", 1),
-    ("SHADOW_TOL", 1),
-    ("MIN_HIT", 1),
-    ("MAX_DIST", 1),
-)
-
-
-def _param_offsets() -> dict[str, int]:
-    out, k = {}, 0
-    for name, n in PARAM_LAYOUT:
-        out[name] = k
-        k += n
-    return out
-
-
-PARAM_OFFSETS = _param_offsets()
-PARAM_COUNT = sum(n for _, n in PARAM_LAYOUT)
-
-# Layout of the header of the TOP table of the interpreted tracer (csg.cl, GENERIC_TRACE;
-# indices become TOP_* defines): the counts of unbounded solids and BVH nodes and where
-# the BVH's node boxes start in the bounds. Then come 2 ints (first, end instruction) per
-# unbounded solid, 2 (first, count) per BVH node, and 2 (first, end) per bounded solid in
-# BVH order.
-TOP_LAYOUT = (("N_INLINE", 1), ("N_NODES", 1), ("BVH_BASE", 1))
-TOP_OFFSETS = {name: k for k, (name, _) in enumerate(TOP_LAYOUT)}
-TOP_HEADER = len(TOP_LAYOUT)
 
 
 class ProgramError(ValueError):
@@ -443,9 +414,6 @@ def pack(
         defines["SPANS_GLOBAL"] = "1"
     if generic:
         defines["GENERIC_TRACE"] = "1"
-    for name, k in TOP_OFFSETS.items():
-        defines[f"TOP_{name}"] = str(k)
-    defines["TOP_HEADER"] = str(TOP_HEADER)
     for kind, flag in (
         ("SPHERE", "HAS_SPHERE"),
         ("BOX", "HAS_BOX"),
@@ -474,8 +442,7 @@ def pack(
         if term not in TERMS:
             raise ProgramError(f"unknown term {term!r}, expected one of {', '.join(TERMS)}")
         defines[TERMS[term]] = "1"
-    for name, k in PARAM_OFFSETS.items():
-        defines[f"P_{name}"] = str(k)
+    defines.update(layout.defines())
 
     env = scene.environment
     params = np.zeros(PARAM_COUNT)
@@ -504,8 +471,8 @@ def pack(
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]
 
-    mats = np.array([_material_record(scene, p.matl) for p in scene.primitives] or [[0.0] * 18])
-    lamps = np.array([[*lp.loc, lp.radius, *lp.intens] for lp in scene.lamps] or [[0.0] * 7])
+    mats = np.array([_material_record(scene, p.matl) for p in scene.primitives] or [[0.0] * MAT_STRIDE])
+    lamps = np.array([[*lp.loc, lp.radius, *lp.intens] for lp in scene.lamps] or [[0.0] * LAMP_STRIDE])
     program = np.array(prog.instructions or [(OP_ROOT, 0, 0, 0)], np.int32).reshape(-1, 4)
     return Packed(
         defines=defines,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
-from reference_renderer import build, program, raycast
+from reference_renderer import build, layout, program, raycast
 from scenes import Scene
 
 PAIR_SPANS = 8
@@ -50,7 +50,7 @@ def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9):
     """Run the kernel's COMBINE on ``pairs`` of (op, A, B) with A, B lists of
     (t0, c0, t1, c1); returns the result lists in the same form."""
     defines = {"MAX_STACK": "2", "SPAN_CAP": str(4 * PAIR_SPANS), "PAIR_SPANS": str(PAIR_SPANS)}
-    defines.update({f"P_{k}": str(v) for k, v in program.PARAM_OFFSETS.items()})
+    defines.update(layout.defines())
     if precision == "fp64":
         defines["REAL_DOUBLE"] = "1"
     dev, prog = _program(defines, ["real.h", "csg.cl", "debug.cl"])

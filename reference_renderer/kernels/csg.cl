@@ -17,19 +17,7 @@
  * Requires MAX_STACK (lists on the stack) and SPAN_CAP (spans on it) from the host.
  */
 
-#define OP_LEAF 0
-#define OP_UNION 1
-#define OP_INTER 2
-#define OP_DIFF 3
-#define OP_BEGIN 4
-#define OP_ROOT 5
-
-#define K_SPHERE 0
-#define K_BOX 1
-#define K_CYLINDER 2
-#define K_CONE 3
-#define K_HALFSPACE 4
-#define K_POLYGON 5
+/* OP_* opcodes and K_* primitive kinds: defines generated from reference_renderer/layout.py */
 
 typedef struct {
     __global const int4 *prog;

@@ -11,22 +11,8 @@
  * cubes of side 1/TILE, TILE1 where the index sum is even), white otherwise.
  */
 
-/* per-primitive material record, stride MAT_STRIDE */
-#define M_AMB 0
-#define M_DIF 3
-#define M_SPC 6
-#define M_GLOSS 9
-#define M_CHECKER 10
-#define M_TILE1 11
-#define M_TILE2 14
-#define M_TILE 17
-#define MAT_STRIDE 18
-
-/* per-lamp record, stride LAMP_STRIDE */
-#define L_LOC 0
-#define L_RADIUS 3
-#define L_INTENS 4
-#define LAMP_STRIDE 7
+/* the material record (M_*, MAT_STRIDE) and the lamp record (L_*, LAMP_STRIDE): defines
+ * generated from reference_renderer/layout.py */
 
 typedef struct {
     __constant real *params;

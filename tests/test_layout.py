@@ -1,0 +1,36 @@
+"""The Python<->kernel data layout has one source (reference_renderer/layout.py): no
+kernel file defines a layout name itself, and the host's records have the strides the
+kernels are told."""
+
+from __future__ import annotations
+
+import re
+
+import scenes
+from reference_renderer import build, layout, program
+
+
+def test_no_kernel_file_defines_a_layout_name():
+    names = set(layout.defines())
+    for path in sorted(build.KERNEL_DIR.glob("*")):
+        defined = set(re.findall(r"^\s*#define\s+(\w+)", path.read_text(), re.MULTILINE))
+        assert not defined & names, (path.name, sorted(defined & names))
+
+
+def test_records_have_the_strides_the_kernels_are_told():
+    s = scenes.load("goruntu1")  # a CHECKER and a DUZ material
+    assert {m.texture for m in s.materials} == {"CHECKER", "DUZ"}
+    for m in s.materials:
+        assert len(program._material_record(s, m.type)) == layout.MAT_STRIDE
+    packed = program.pack(s, size=(32, 20))
+    assert packed.defines["MAT_STRIDE"] == str(layout.MAT_STRIDE) == "18"
+    assert packed.defines["LAMP_STRIDE"] == str(layout.LAMP_STRIDE) == "7"
+    assert packed.defines["M_TILE"] == str(layout.MAT_STRIDE - 1)
+    assert packed.defines["P_MAX_DIST"] == str(layout.PARAM_COUNT - 1)
+
+
+def test_every_kind_and_opcode_is_a_define():
+    d = layout.defines()
+    assert {int(d[f"K_{k}"]) for k in layout.KIND_NAMES} == set(layout.KINDS.values())
+    assert [int(d[f"OP_{k}"]) for k in layout.OPCODES] == list(range(len(layout.OPCODES)))
+    assert {layout.OPS[o] for o in "+*-"} == {layout.OP_UNION, layout.OP_INTER, layout.OP_DIFF}
