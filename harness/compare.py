@@ -260,13 +260,12 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
         undecided=int((~decided).sum()),
     )
     label = LABELS[name]
-    nudge = diagnose.nudge_for(scene, limits.precision_units(name, scene)) or 0.0
+    precision = limits.precision_units(name, scene)
+    nudge = diagnose.nudge_for(scene, precision) or 0.0
     nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, nudge))  # noqa: E731
     for flag in region_flags:
         if flag.kind == "region":
-            diagnose.diagnose_classification(
-                scene, cmp.size, flag, ref, out.ids, nudged, limits.precision_units(name, scene)
-            )
+            diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged, precision)
         cmp.flags.append(flag)
         if flag.diagnosis == "coincident surfaces":
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
@@ -542,22 +541,19 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     label = LABELS["pov"]
     pov = dataclasses.replace(pov, ids=pov_ids, colour=pov_colour)
 
-    def close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) <= SHADING_THRESHOLD
-
     blinn = render(
         scene, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn", max_memory=cmp.max_memory
     ).colour
     # the cut explains a pixel only where it is predicted to matter (an explanation must
     # match a prediction: a cut at another threshold is not the thesis's cut)
     cut_region = diagnose.specular_cut_region(scene, cmp.size, ref)
-    spec = mask & close(blinn, pov.colour) & cut_region
+    spec = mask & ~_differ(blinn, pov.colour) & cut_region
     rest = mask & ~spec
     coincident = np.zeros_like(mask)
     if rest.any():
         nudged = outside.get("pov", pov_nudge, shaded=True)
         if nudged.ok and nudged.colour is not None:
-            coincident = rest & close(blinn, nudged.colour) & ~close(pov.colour, nudged.colour)
+            coincident = rest & ~_differ(blinn, nudged.colour) & _differ(pov.colour, nudged.colour)
             rest &= ~coincident
     tolerant = np.zeros_like(mask)
     if rest.any():

@@ -41,7 +41,7 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
         if (sphere_span(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1)) {
             real t = t0 > R(0.0) ? t0 : t1;
             /* a lamp is a sphere to POV-Ray too (looks_like): dropped beyond MAX_DISTANCE */
-            if (t > tmin && t < h.t && !(li->params[P_MAX_DIST] > R(0.0) && t > li->params[P_MAX_DIST])) {
+            if (t > tmin && t < h.t && !(far > R(0.0) && t > far)) {
                 h.t = t;
                 h.code = -2 - k;
             }
