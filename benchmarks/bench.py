@@ -28,9 +28,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import scenes  # noqa: E402
 from benchmarks.machine import describe  # noqa: E402
+from harness.renderers import mesh as meshcast  # noqa: E402
+from harness.renderers import openscad  # noqa: E402
+from harness.renderers import povray as povray_tool  # noqa: E402
 from reference_renderer import render  # noqa: E402
 from scenes.model import Box, CsgLine, Material, Sphere  # noqa: E402
-from translators import mesh, meshcast, pov, scad, tools  # noqa: E402
+from scenes.request import RenderRequest
+from translators import mesh, pov, scad  # noqa: E402
 
 
 def median_time(fn, repeats: int) -> float:
@@ -38,20 +42,20 @@ def median_time(fn, repeats: int) -> float:
 
 
 def ours(scene, size, precision: str, repeats: int, aovs: bool = False) -> float:
-    render(scene, size=size, precision=precision, aovs=aovs)  # build and cache, warm PoCL
-    return median_time(lambda: render(scene, size=size, precision=precision, aovs=aovs).seconds, repeats)
+    render(scene, RenderRequest(size=size, precision=precision, aovs=aovs))  # build and cache, warm PoCL
+    return median_time(lambda: render(scene, RenderRequest(size=size, precision=precision, aovs=aovs)).seconds, repeats)
 
 
 def povray(scene, size, repeats: int) -> tuple[float, float]:
     src = pov.translate(scene, "shaded", size).text
-    runs = [tools.run_povray(src, size, scene.name) for _ in range(repeats)]
+    runs = [povray_tool.run_povray(src, size, scene.name) for _ in range(repeats)]
     return statistics.median(r.trace_seconds for r in runs), statistics.median(r.wall_seconds for r in runs)
 
 
 def section_povray(repeats: int, size=(1920, 1200)) -> None:
     px = size[0] * size[1]
     print(
-        f"\n1. reference renderer vs {tools.povray_version()} at {size[0]}x{size[1]} (Mpixel/s; ratio = ours / POV-Ray)"
+        f"\n1. reference renderer vs {povray_tool.version()} at {size[0]}x{size[1]} (Mpixel/s; ratio = ours / POV-Ray)"
     )
     print(
         f"{'scene':<10} {'POV trace':>10} {'POV wall':>9} {'fp32':>8} {'fp64':>8} {'fp32+AOV':>9} "
@@ -74,7 +78,7 @@ _CGAL_TIME = re.compile(r"Total rendering time:\s*(\d+):(\d+):([0-9.]+)")
 
 def section_mesh(tol_px: float, size=(320, 200)) -> None:
     print(
-        f"\n2. manifold3d + Embree vs {tools.openscad_version()} CGAL render, same tessellation ({tol_px} px at "
+        f"\n2. manifold3d + Embree vs {openscad.version()} CGAL render, same tessellation ({tol_px} px at "
         f"{size[0]}x{size[1]}); CGAL time as OpenSCAD reports it"
     )
     print(
@@ -89,7 +93,7 @@ def section_mesh(tol_px: float, size=(320, 200)) -> None:
         cast = meshcast.cast(s, tm, size)
         t2 = t1 - t0 + cast.build_seconds + cast.trace_seconds
         tr = scad.translate(s, tol_px, size)
-        _, wall, err = tools.run_openscad(tr.text, "out.stl", name, ["--export-format", "binstl"], timeout=900)
+        _, wall, err = openscad.run_openscad(tr.text, "out.stl", name, ["--export-format", "binstl"], timeout=900)
         m = _CGAL_TIME.search(err)
         cgal = int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3)) if m else wall
         print(

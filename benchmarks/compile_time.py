@@ -30,9 +30,10 @@ import json, sys
 sys.path.insert(0, {root!r})
 from benchmarks.bench import _many
 from reference_renderer import program, render
+from scenes.request import RenderRequest
 program.GENERATED_MAX_INSTRUCTIONS = {threshold}
 s = _many({n}, {deep})
-r = render(s, size=(160, 100), precision={precision!r}, aovs=False)
+r = render(s, RenderRequest(size=(160, 100), precision={precision!r}, aovs=False))
 print(json.dumps({{"build": r.build_seconds, "render": r.seconds, "generic": "GENERIC_TRACE" in r.defines,
                   "global": "SPANS_GLOBAL" in r.defines, "instructions": int(program.pack(s).program_length)}}))
 """

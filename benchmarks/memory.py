@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from scenes.request import RenderRequest
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -46,7 +48,7 @@ def main(argv=None) -> int:
     opts = ap.parse_args(argv)
     w, h = (int(x) for x in opts.size.split("x"))
     s = scenes.load("goruntu1")
-    packed = program.pack(s, size=(w, h))
+    packed = program.pack(s, RenderRequest(size=(w, h)))
     limit = raycast.default_max_memory()
     est = raycast.estimate_memory(packed, aovs=False)
     est_aov = raycast.estimate_memory(packed, aovs=True)

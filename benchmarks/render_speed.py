@@ -17,14 +17,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import scenes  # noqa: E402
 from benchmarks.machine import describe  # noqa: E402
 from reference_renderer import render  # noqa: E402
+from scenes.request import RenderRequest
 
 
 def measure(scene, size, precision: str, repeats: int) -> tuple[float, object]:
     """Median seconds of ``repeats`` renders after one warm-up."""
-    result = render(scene, size=size, precision=precision)
+    result = render(scene, RenderRequest(size=size, precision=precision))
     times = []
     for _ in range(repeats):
-        result = render(scene, size=size, precision=precision)
+        result = render(scene, RenderRequest(size=size, precision=precision))
         times.append(result.seconds)
     return statistics.median(times), result
 

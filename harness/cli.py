@@ -16,10 +16,10 @@ import threading
 from collections.abc import Iterator, Sequence
 
 from scenes import SceneError
-from translators.tools import ToolError
 
 from .commands import COMMANDS
 from .errors import Terminated, UsageError, reset_stop, stop_handler
+from .renderers.process import ToolError
 
 
 class Parser(argparse.ArgumentParser):

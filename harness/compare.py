@@ -5,17 +5,16 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
 
-from reference_renderer import render
 from reference_renderer.program import POV_MAX_DISTANCE, POV_MIN_HIT, POV_SHADOW_TOLERANCE
 from scenes import Scene
 from scenes.geometry import scene_extent
-from translators.scad import UNDECIDED
+from scenes.request import RenderRequest, Specular, Term
 
 from . import diagnose, limits, metrics, plausibility, silhouette
 from .flags import (
@@ -23,7 +22,10 @@ from .flags import (
     MIN_AREA,
     SCATTER_RATE,
     SHADING_THRESHOLD,
+    Category,
+    Diagnosis,
     Flag,
+    Kind,
     bounding_box,
     edge_band,
     far_band,
@@ -31,7 +33,7 @@ from .flags import (
     sides,
     tessellation_band,
 )
-from .renderers import LABELS, RENDERERS, Output, run_mesh, run_pov, run_scad
+from .renderers import BUILTIN, UNDECIDED, RenderCache, Renderer, RenderOutput, builtin
 
 
 @dataclass
@@ -66,16 +68,21 @@ class Comparison:
     """Everything known about one scene after a comparison."""
 
     scene: Scene
-    size: tuple[int, int]
-    precision: str
-    ref: object
-    outputs: dict[str, Output]
+    #: what was asked of every renderer (its size filled in)
+    request: RenderRequest
+    #: the reference's render
+    ref: RenderOutput
+    #: every renderer by name, the reference first
+    renderers: dict[str, Renderer]
+    #: the other renderers' renders
+    outputs: dict[str, RenderOutput] = field(default_factory=dict)
+    #: every render made for this comparison (the diagnoses' variants and nudges too)
+    cache: RenderCache = field(default_factory=RenderCache, repr=False)
     classification: dict[str, Classification] = field(default_factory=dict)
+    #: the reference's colour against POV-Ray's
     shading: Shading | None = None
     flags: list[Flag] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
-    #: the reference renderer's memory limit in bytes for every render (None: its default)
-    max_memory: int | None = None
     #: the other renderers' documented limits as predicted regions (harness/limits.py)
     predictions: list[limits.Prediction] = field(default_factory=list)
     #: the reference at --specular blinn without shadows (the cut check's render, reused as
@@ -86,9 +93,44 @@ class Comparison:
     nudged_regions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
+    def size(self) -> tuple[int, int]:
+        return self.request.size
+
+    @property
+    def precision(self) -> str:
+        return self.request.precision.value
+
+    @property
+    def faults(self) -> frozenset[str]:
+        return self.request.faults
+
+    def label(self, name: str) -> str:
+        """The renderer ``name`` as people call it (``POV-Ray``)."""
+        return self.renderers[name].label if name in self.renderers else name
+
+    @property
+    def labels(self) -> dict[str, str]:
+        return {name: r.label for name, r in self.renderers.items()}
+
+    def reference(self, scene: Scene | None = None, **changes) -> RenderOutput:
+        """The reference's render of this scene (or ``scene``) with ``changes`` to the
+        request (cached)."""
+        return self.cache.render(
+            self.renderers["ref"], scene if scene is not None else self.scene, self.request.replace(**changes)
+        )
+
+    def render(self, name: str, **changes) -> RenderOutput:
+        """Renderer ``name``'s render of this scene with ``changes`` to the request (cached)."""
+        return self.cache.render(self.renderers[name], self.scene, self.request.replace(**changes))
+
+    def rendered(self, name: str, **changes) -> RenderOutput | None:
+        """That render if it was made already, else None."""
+        return self.cache.peek(self.renderers[name], self.scene, self.request.replace(**changes))
+
+    @property
     def failures(self) -> dict[str, str]:
         """Renderers that could not run, with why."""
-        return {k: o.error for k, o in self.outputs.items() if o.error}
+        return {k: o.failure for k, o in self.outputs.items() if o.failure}
 
     @property
     def unexplained(self) -> list[Flag]:
@@ -109,6 +151,9 @@ class Comparison:
             "size": list(self.size),
             "precision": self.precision,
             "status": self.status,
+            "renderers": {
+                name: {"label": r.label, "version": _version(self, name)} for name, r in self.renderers.items()
+            },
             "failures": self.failures,
             "classification": {
                 k: {
@@ -133,35 +178,9 @@ class Comparison:
         }
 
 
-class OutsideRenders:
-    """POV-Ray, mesh and OpenSCAD outputs of one scene, computed once (plain and nudged):
-    they do not depend on the reference renderer, so a self-test reuses them."""
-
-    def __init__(self, scene: Scene, size, tol_px: float = 0.25, timeout: float | None = None):
-        self.scene, self.size, self.tol_px, self.timeout = scene, size, tol_px, timeout
-        self._cache: dict[tuple[str, float, bool], Output] = {}
-
-    def get(self, name: str, nudge: float = 0.0, shaded: bool = False) -> Output:
-        key = (name, nudge, shaded and name == "pov")
-        if key not in self._cache:
-            if name == "pov":
-                out = run_pov(self.scene, self.size, nudge, shaded=shaded, timeout=self.timeout)
-            elif name == "mesh":
-                out = run_mesh(self.scene, self.size, self.tol_px, nudge)
-            elif name == "scad":
-                out = run_scad(self.scene, self.size, self.tol_px, nudge, timeout=self.timeout)
-            else:
-                raise ValueError(f"renderer '{name}', expected one of {', '.join(RENDERERS[1:])}")
-            self._cache[key] = out
-        return self._cache[key]
-
-    def renders(self) -> list[Output]:
-        """Every output rendered so far (plain and nudged)."""
-        return list(self._cache.values())
-
-    def cached(self, name: str, nudge: float = 0.0) -> Output | None:
-        """The unshaded output of ``name`` if it was rendered already, else None."""
-        return self._cache.get((name, nudge, False))
+def _version(cmp: Comparison, name: str) -> str:
+    out = cmp.ref if name == "ref" else cmp.outputs.get(name)
+    return out.version if out is not None else ""
 
 
 #: Bytes a comparison holds per pixel at its peak: every render's colour and AOVs, POV-Ray's
@@ -186,61 +205,82 @@ def check_memory(size: tuple[int, int], max_memory: int | None) -> None:
         )
 
 
+def _renderers(renderers: Sequence[str | Renderer]) -> dict[str, Renderer]:
+    """Renderers by name, the reference first (the built-in one when none is given)."""
+    out = {}
+    for r in renderers:
+        r = builtin(r) if isinstance(r, str) else r
+        out[r.name] = r
+    ref = out.pop("ref", None) or builtin("ref")
+    return {"ref": ref, **out}
+
+
 def compare(
     scene: Scene,
-    size: tuple[int, int] | None = None,
-    renderers: Iterable[str] = RENDERERS,
-    precision: str = "fp64",
-    faults: Iterable[str] = (),
-    outside: OutsideRenders | None = None,
+    request: RenderRequest | None = None,
+    renderers: Sequence[str | Renderer] = BUILTIN,
+    *,
+    cache: RenderCache | None = None,
     progress: Callable[[str], None] | None = None,
-    max_memory: int | None = None,
 ) -> Comparison:
     """Render ``scene`` every way at one size and compare (see the module docstring).
 
-    ``max_memory`` (bytes) limits each reference render (None: the renderer's default); a
-    render over it raises ``reference_renderer.program.ResourceError``.
+    Parameters
+    ----------
+    scene : Scene
+    request : RenderRequest, optional
+        What every renderer is asked for (its defaults when None; the size defaults to the
+        scene's). Its planted faults are the reference's.
+    renderers : sequence of names or renderers
+        Built-in names (``ref``, ``pov``, ``scad``, ``mesh``) or renderer objects (a user's
+        :class:`~harness.renderers.ExternalRenderer`); the reference is always included, and
+        a :class:`~harness.renderers.Reference` given here sets its memory limit and device.
+    cache : RenderCache, optional
+        Renders to reuse and add to (a self-test shares one across its faults).
+    progress : callable, optional
+        Called with each renderer's name when its render is done.
     """
-    size = size or (scene.resolution.xres, scene.resolution.yres)
-    check_memory(size, max_memory)
-    names = [r for r in renderers if r != "ref"]
-    outside = outside or OutsideRenders(scene, size)
-    faults = tuple(faults)
+    request = (request or RenderRequest()).resolved(scene)
+    named = _renderers(renderers)
+    check_memory(request.size, getattr(named["ref"], "max_memory", None))
     tick = progress or (lambda _: None)
     t0 = time.perf_counter()
-    ref = render(scene, size=size, precision=precision, faults=faults, max_memory=max_memory)
-    cmp = Comparison(scene, size, precision, ref, {}, timings={"ref": time.perf_counter() - t0}, max_memory=max_memory)
+    cmp = Comparison(scene, request, RenderOutput("ref"), named, cache=cache if cache is not None else RenderCache())
+    cmp.ref = cmp.reference()
+    cmp.timings["ref"] = time.perf_counter() - t0
     tick("ref")
-    for name in names:
-        out = outside.get(name, shaded=True)
+    for name in list(named)[1:]:
+        out = cmp.render(name)
         cmp.outputs[name] = out
         cmp.timings[name] = out.seconds
         tick(name)
-    for name in names:
-        out = cmp.outputs[name]
+    for name, out in cmp.outputs.items():
         if out.ok and out.ids is not None:
-            _classify(cmp, name, out, outside)
+            _classify(cmp, name, out)
     _plausibility(cmp)
-    _specular_cut_check(cmp, faults)
+    _specular_cut_check(cmp)
     pov = cmp.outputs.get("pov")
     if pov is not None and pov.ok and pov.colour is not None:
-        _shade(cmp, pov, faults, outside)
+        _shade(cmp, pov)
+    for name, out in cmp.outputs.items():
+        if name not in BUILTIN and out.ok and out.colour is not None:
+            _shade_against_reference(cmp, name, out)
     cmp.timings["total"] = time.perf_counter() - t0
     return cmp
 
 
-def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) -> None:
+def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     scene, ref = cmp.scene, cmp.ref
     decided = out.ids != UNDECIDED  # pixels whose colour names no primitive for sure are left out
-    mismatch = (ref.prim != out.ids) & decided
-    band = edge_band(ref.prim)
-    tess = tessellation_band(scene, ref.prim, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
-    far = far_band(ref.prim, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
+    mismatch = (ref.ids != out.ids) & decided
+    band = edge_band(ref.ids)
+    tess = tessellation_band(scene, ref.ids, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
+    far = far_band(ref.ids, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
     for prediction in _limit_predictions(cmp, name):
         cmp.predictions.append(prediction)
         far = far | prediction.mask
     predicted = band | tess | far
-    region_flags = _region_flags(cmp, "classification", name, mismatch & ~predicted, out.ids, LABELS[name])
+    region_flags = _region_flags(cmp, Category.CLASSIFICATION, name, mismatch & ~predicted, out.ids)
     # the band's share of disagreement, away from the flagged regions (they have their own edges)
     near_flags = np.zeros_like(band)
     for f in region_flags:
@@ -251,36 +291,42 @@ def _classify(cmp: Comparison, name: str, out: Output, outside: OutsideRenders) 
     rate = float((mismatch & plain_band).sum() / max(plain_band.sum(), 1))
     cmp.classification[name] = Classification(
         name,
-        metrics.id_agreement(ref.prim, out.ids, decided),
-        metrics.silhouette_iou(ref.prim, out.ids),
+        metrics.id_agreement(ref.ids, out.ids, decided),
+        metrics.silhouette_iou(ref.ids, out.ids),
         float((mismatch & predicted).sum() / max(mismatch.sum(), 1)),
         rate,
         mismatch,
         predicted,
         undecided=int((~decided).sum()),
     )
-    label = LABELS[name]
+    label = cmp.label(name)
     precision = limits.precision_units(name, scene)
     nudge = diagnose.nudge_for(scene, precision) or 0.0
-    nudged = lambda: (lambda o: o.ids if o.ok else None)(outside.get(name, nudge))  # noqa: E731
+    nudges = "nudge" in cmp.renderers[name].honours
+
+    def nudged() -> np.ndarray | None:
+        o = cmp.render(name, nudge=nudge, shaded=False) if nudges else None
+        return o.ids if o is not None and o.ok else None
+
     for flag in region_flags:
-        if flag.kind == "region":
+        if flag.kind is Kind.REGION:
             diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged, precision)
         cmp.flags.append(flag)
-        if flag.diagnosis == "coincident surfaces":
+        if flag.diagnosis is Diagnosis.COINCIDENT_SURFACES:
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
     if name in cmp.nudged_regions and nudged() is not None:
         cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
-    cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, outside.cached(name, nudge) if nudge else None))
+    tried = cmp.rendered(name, nudge=nudge, shaded=False) if nudge and nudges else None
+    cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, tried))
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
         flag = Flag(
-            "classification",
+            Category.CLASSIFICATION,
             name,
-            "edge-band",
+            Kind.EDGE_BAND,
             int(m.sum()),
             bounding_box(m),
-            sides(scene, m, ref.prim, ref.surface, out.ids, label),
+            sides(scene, m, ref.ids, ref.surface, out.ids, label),
             mask=m,
             detail=f"{100 * rate:.1f} % of the one-pixel edge band disagrees (at most "
             f"{100 * EDGE_BAND_RATE:.0f} % expected): edges have moved",
@@ -307,17 +353,19 @@ def _after_nudge(
     ref = cmp.ref
     zone = explained | ndimage.binary_fill_holes(ndimage.binary_closing(explained, iterations=2))
     zone |= (nudged != plain) & ~edge_band(plain)
-    left = zone & (nudged != ref.prim) & (nudged != UNDECIDED) & ~predicted & ~edge_band(nudged)
-    flags = _region_flags(cmp, "classification", name, left, nudged, LABELS[name])
+    left = zone & (nudged != ref.ids) & (nudged != UNDECIDED) & ~predicted & ~edge_band(nudged)
+    flags = _region_flags(cmp, Category.CLASSIFICATION, name, left, nudged)
     for flag in flags:
         flag.detail = (
-            f"where coincident surfaces were found, {LABELS[name]} with --nudge {nudge:.3g} still disagrees: "
+            f"where coincident surfaces were found, {cmp.label(name)} with --nudge {nudge:.3g} still disagrees: "
             "the coincidence does not account for these pixels"
         )
     return flags
 
 
-def _edge_shifts(cmp: Comparison, name: str, out: Output, predicted: np.ndarray, nudged: Output | None) -> list[Flag]:
+def _edge_shifts(
+    cmp: Comparison, name: str, out: RenderOutput, predicted: np.ndarray, nudged: RenderOutput | None
+) -> list[Flag]:
     """Flag each primitive whose silhouette has moved, on average, by more than a
     renderer of that kind may move it (harness/silhouette.py): a share of disagreeing
     edge-band pixels does not see a sphere drawn 1 % too large. Left out: the predicted
@@ -327,31 +375,31 @@ def _edge_shifts(cmp: Comparison, name: str, out: Output, predicted: np.ndarray,
     ref = cmp.ref
     flagged = np.zeros_like(predicted)
     for f in cmp.flags:
-        if f.renderer == name and f.category == "classification" and f.mask is not None:
+        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
             flagged |= f.mask
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
     if nudged is not None and nudged.ok and nudged.ids is not None:
         moved = nudged.ids != out.ids
         ignore |= ndimage.binary_dilation(moved, iterations=1) if moved.any() else moved
     flags = []
-    for shift in silhouette.shifts(ref.prim, out.ids, ignore):
-        limit = silhouette.allowed(silhouette.neighbour_deviation(ref.prim, out.ids, shift.prim, out.deviation_px))
+    for shift in silhouette.shifts(ref.ids, out.ids, ignore):
+        limit = silhouette.allowed(silhouette.neighbour_deviation(ref.ids, out.ids, shift.prim, out.deviation_px))
         if abs(shift.pixels) <= limit:
             continue
         k = shift.prim
-        m = ((ref.prim == k) != (out.ids == k)) & ~ignore
+        m = ((ref.ids == k) != (out.ids == k)) & ~ignore
         prim = cmp.scene.primitives[k]
         way = "outside" if shift.pixels > 0 else "inside"
         flags.append(
             Flag(
-                "classification",
+                Category.CLASSIFICATION,
                 name,
-                "edge-shift",
+                Kind.EDGE_SHIFT,
                 int(m.sum()),
                 bounding_box(m),
-                sides(cmp.scene, m, ref.prim, ref.surface, out.ids, LABELS[name]),
+                sides(cmp.scene, m, ref.ids, ref.surface, out.ids, cmp.label(name)),
                 mask=m,
-                detail=f"{prim.name}'s silhouette lies on average {abs(shift.pixels):.3f} px {way} {LABELS[name]}'s "
+                detail=f"{prim.name}'s silhouette lies on average {abs(shift.pixels):.3f} px {way} {cmp.label(name)}'s "
                 f"along {shift.length} px of edge ({shift.area:+d} px of area); at most {limit:.3f} px expected "
                 "(harness/silhouette.py): the primitive is drawn at another size or place",
             )
@@ -359,30 +407,20 @@ def _edge_shifts(cmp: Comparison, name: str, out: Output, predicted: np.ndarray,
     return flags
 
 
-def _specular_cut_check(cmp: Comparison, faults: tuple[str, ...]) -> None:
+def _specular_cut_check(cmp: Comparison) -> None:
     """Check the reference's specular cut against its prediction pixel by pixel
     (diagnose.specular_cut_violations): POV-Ray has no cut, so a cut at a lower threshold
     would move the reference towards it and pass every comparison."""
     scene = cmp.scene
     if not scene.lamps or not any(max(m.spcrfl) > 0 for m in scene.materials):
         return
-    unshadowed = {
-        spec: render(
-            scene,
-            size=cmp.size,
-            precision=cmp.precision,
-            faults=faults,
-            specular=spec,
-            terms_off=("shadows",),
-            aovs=False,
-            max_memory=cmp.max_memory,
-        ).colour
-        for spec in ("thesis", "blinn")
-    }
-    cmp.blinn_unshadowed = unshadowed["blinn"]
-    bad = diagnose.specular_cut_violations(scene, cmp.size, cmp.ref, unshadowed["thesis"], unshadowed["blinn"])
-    bad &= ~edge_band(cmp.ref.prim)
-    for flag in _region_flags(cmp, "shading", "ref", bad, cmp.ref.prim, LABELS["ref"]):
+    unshadowed = {spec: cmp.reference(specular=spec, terms_off={Term.SHADOWS}, aovs=False).colour for spec in Specular}
+    cmp.blinn_unshadowed = unshadowed[Specular.BLINN]
+    bad = diagnose.specular_cut_violations(
+        scene, cmp.size, cmp.ref, unshadowed[Specular.THESIS], unshadowed[Specular.BLINN]
+    )
+    bad &= ~edge_band(cmp.ref.ids)
+    for flag in _region_flags(cmp, Category.SHADING, "ref", bad, cmp.ref.ids):
         flag.detail = (
             "the reference's specular cut is not the thesis's: without shadows, its blinn render minus its thesis "
             f"render differs from the light the cut at N.H <= {diagnose.SPECULAR_CUT} removes (predicted from the "
@@ -392,25 +430,14 @@ def _specular_cut_check(cmp: Comparison, faults: tuple[str, ...]) -> None:
         cmp.flags.append(flag)
 
 
-def _pov_tolerances(
-    cmp: Comparison, faults: tuple[str, ...], blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray
-) -> np.ndarray:
+def _pov_tolerances(cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """The pixels of ``rest`` that POV-Ray's absolute shadow and minimum-hit tolerances
     explain: where the reference at blinn, re-rendered with them, changes and agrees with
     POV-Ray. The pixels where the tolerances change the picture are recorded as a
     prediction (an explanation must match one: a fault there still differs from POV-Ray)."""
     ref, scene = cmp.ref, cmp.scene
-    emulated = render(
-        scene,
-        size=cmp.size,
-        precision=cmp.precision,
-        faults=faults,
-        specular="blinn",
-        aovs=False,
-        max_memory=cmp.max_memory,
-        pov_tolerances=True,
-    ).colour
-    region = _differ(emulated, blinn) & (ref.prim >= 0)
+    emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_tolerances=True).colour
+    region = _differ(emulated, blinn) & (ref.ids >= 0)
     if not region.any():
         return np.zeros_like(rest)
     size = scene_extent(scene)[0]
@@ -436,7 +463,7 @@ def _plausibility(cmp: Comparison) -> None:
     """Flag every picture that does not show the scene (harness/plausibility.py): renderers
     that agree on empty sky would otherwise agree."""
     may, must = plausibility.coverage(cmp.scene, cmp.size)
-    pictures = {"ref": cmp.ref.prim}
+    pictures = {"ref": cmp.ref.ids}
     pictures.update({k: o.ids for k, o in cmp.outputs.items() if o.ok and o.ids is not None})
     for name, ids in pictures.items():
         foreground = (ids != -1) & (ids != UNDECIDED)
@@ -453,14 +480,14 @@ def _plausibility(cmp: Comparison) -> None:
             mask = np.ones_like(foreground)
         cmp.flags.append(
             Flag(
-                "classification",
+                Category.CLASSIFICATION,
                 name,
-                "plausibility",
+                Kind.PLAUSIBILITY,
                 int(mask.sum()),
                 bounding_box(mask),
                 [],
-                diagnosis="unexplained",
-                detail=f"{LABELS[name]} {why}",
+                diagnosis=Diagnosis.UNEXPLAINED,
+                detail=f"{cmp.label(name)} {why}",
                 mask=mask,
             )
         )
@@ -477,8 +504,10 @@ def _limit_predictions(cmp: Comparison, name: str) -> list[limits.Prediction]:
     return []
 
 
-def _region_flags(cmp: Comparison, category: str, name: str, mask: np.ndarray, other_ids, label: str) -> list[Flag]:
-    ref, scene = cmp.ref, cmp.scene
+def _region_flags(cmp: Comparison, category: Category, name: str, mask: np.ndarray, other_ids) -> list[Flag]:
+    """The flags of ``mask`` against renderer ``name``: one per region of at least
+    :data:`MIN_AREA` pixels, and the small ones together when there are many."""
+    ref, scene, label = cmp.ref, cmp.scene, cmp.label(name)
     out: list[Flag] = []
     small = np.zeros_like(mask)
     for region in regions(mask):
@@ -490,10 +519,10 @@ def _region_flags(cmp: Comparison, category: str, name: str, mask: np.ndarray, o
             Flag(
                 category,
                 name,
-                "region",
+                Kind.REGION,
                 area,
                 bounding_box(region),
-                sides(scene, region, ref.prim, ref.surface, other_ids, label),
+                sides(scene, region, ref.ids, ref.surface, other_ids, label),
                 mask=region,
             )
         )
@@ -502,10 +531,10 @@ def _region_flags(cmp: Comparison, category: str, name: str, mask: np.ndarray, o
             Flag(
                 category,
                 name,
-                "scattered",
+                Kind.SCATTERED,
                 int(small.sum()),
                 bounding_box(small),
-                sides(scene, small, ref.prim, ref.surface, other_ids, label),
+                sides(scene, small, ref.ids, ref.surface, other_ids, label),
                 mask=small,
                 detail=f"{int(small.sum())} isolated pixels (more than {100 * SCATTER_RATE:.2f} % of the image)",
             )
@@ -513,7 +542,7 @@ def _region_flags(cmp: Comparison, category: str, name: str, mask: np.ndarray, o
     return out
 
 
-def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: OutsideRenders) -> None:
+def _shade(cmp: Comparison, pov: RenderOutput) -> None:
     """Shading against POV-Ray, where the IDs agree: each mismatching pixel is first tried
     against the specular cut (the reference at blinn), then against coincident surfaces
     (POV-Ray nudged), and what is left is attributed to a term."""
@@ -530,20 +559,17 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     if explained is not None and explained.any():
         # where the IDs are explained as coincident surfaces, shading is compared with the
         # nudged render, which shows the reference's surface
-        nudged = outside.get("pov", pov_nudge, shaded=True)
+        nudged = cmp.render("pov", nudge=pov_nudge)
         if nudged.ok and nudged.colour is not None:
             pov_ids = np.where(explained, nudged.ids, pov.ids)
             pov_colour = np.where(explained[..., None], nudged.colour, pov.colour)
             diff = np.abs(np.clip(ref.colour, 0, 1) - pov_colour).max(axis=2)
-    mask = (ref.prim == pov_ids) & ~edge_band(ref.prim) & (diff > SHADING_THRESHOLD)
+    mask = (ref.ids == pov_ids) & ~edge_band(ref.ids) & (diff > SHADING_THRESHOLD)
     if not mask.any():
         return
-    label = LABELS["pov"]
     pov = dataclasses.replace(pov, ids=pov_ids, colour=pov_colour)
 
-    blinn = render(
-        scene, size=cmp.size, precision=cmp.precision, faults=faults, specular="blinn", max_memory=cmp.max_memory
-    ).colour
+    blinn = cmp.reference(specular=Specular.BLINN).colour
     # the cut explains a pixel only where it is predicted to matter (an explanation must
     # match a prediction: a cut at another threshold is not the thesis's cut)
     cut_region = diagnose.specular_cut_region(scene, cmp.size, ref)
@@ -551,29 +577,29 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
     rest = mask & ~spec
     coincident = np.zeros_like(mask)
     if rest.any():
-        nudged = outside.get("pov", pov_nudge, shaded=True)
+        nudged = cmp.render("pov", nudge=pov_nudge)
         if nudged.ok and nudged.colour is not None:
             coincident = rest & ~_differ(blinn, nudged.colour) & _differ(pov.colour, nudged.colour)
             rest &= ~coincident
     tolerant = np.zeros_like(mask)
     if rest.any():
-        tolerant = _pov_tolerances(cmp, faults, blinn, pov.colour, rest)
+        tolerant = _pov_tolerances(cmp, blinn, pov.colour, rest)
         rest &= ~tolerant
     for sub, diagnosis, detail in (
         (
             spec,
-            "specular cut",
+            Diagnosis.SPECULAR_CUT,
             "the reference at --specular blinn agrees: the thesis's cut at N.H <= 0.6, "
             "which POV-Ray cannot express (the translation's documented deviation)",
         ),
         (
             coincident,
-            "coincident surfaces in shadow rays",
+            Diagnosis.COINCIDENT_SHADOW_RAYS,
             f"POV-Ray with --nudge {pov_nudge:.3g} agrees: shadow feelers pass coincident faces differently",
         ),
         (
             tolerant,
-            limits.Limit.POV_TOLERANCES.value,
+            Diagnosis.POV_TOLERANCES,
             "the reference with POV-Ray's absolute tolerances agrees (a blocker within "
             f"{POV_SHADOW_TOLERANCE:g} of the point or the lamp casts no shadow, no hit nearer than "
             f"{POV_MIN_HIT:g}, no sphere, plane or polygon hit farther than {POV_MAX_DISTANCE:g} along any ray; "
@@ -581,29 +607,40 @@ def _shade(cmp: Comparison, pov: Output, faults: tuple[str, ...], outside: Outsi
             f"seen from up to {float(cmp.ref.depth.max()):.3g}",
         ),
     ):
-        for flag in _region_flags(cmp, "shading", "pov", sub, pov.ids, label):
+        for flag in _region_flags(cmp, Category.SHADING, "pov", sub, pov.ids):
             flag.diagnosis, flag.explained, flag.detail = diagnosis, True, detail
             cmp.flags.append(flag)
-    flags = _region_flags(cmp, "shading", "pov", rest, pov.ids, label)
+    flags = _region_flags(cmp, Category.SHADING, "pov", rest, pov.ids)
     if not flags:
         return
-    variants = {}
-    for term, opts in diagnose.term_variants(scene).items():
-        if opts == {"terms_off": ("shadows",)} and cmp.blinn_unshadowed is not None:
-            variants[term] = cmp.blinn_unshadowed  # rendered already by the cut check
-            continue
-        opts = dict(opts)
-        s = opts.pop("scene", scene)
-        variants[term] = render(
-            s,
-            size=cmp.size,
-            precision=cmp.precision,
-            faults=faults,
-            specular="blinn",
-            max_memory=cmp.max_memory,
-            **opts,
-        ).colour
-    selective = diagnose.selective_terms(blinn, variants, ref.prim != -1)
+    variants = _term_variants(cmp, Specular.BLINN)
+    selective = diagnose.selective_terms(blinn, variants, ref.ids != -1)
     for flag in flags:
         diagnose.diagnose_shading(flag, blinn, pov.colour, variants, selective)
+        cmp.flags.append(flag)
+
+
+def _term_variants(cmp: Comparison, specular: Specular) -> dict[str, np.ndarray]:
+    """The reference's colour with one term changed, per term (diagnose.term_variants)."""
+    return {
+        term: cmp.reference(scene=scene, specular=specular, **changes).colour
+        for term, (scene, changes) in diagnose.term_variants(cmp.scene).items()
+    }
+
+
+def _shade_against_reference(cmp: Comparison, name: str, out: RenderOutput) -> None:
+    """A user's renderer's colour against the reference's, where their IDs agree (or, for a
+    renderer without IDs, everywhere off the reference's edges). No documented limit of it is
+    known, so nothing is explained; each flag names the term that accounts for it, if one
+    does (the specular cut among them: the reference at --specular blinn)."""
+    ref = cmp.ref
+    same = ref.ids == out.ids if out.ids is not None else np.ones_like(ref.ids, bool)
+    mask = same & ~edge_band(ref.ids) & _differ(ref.colour, out.colour)
+    flags = _region_flags(cmp, Category.SHADING, name, mask, out.ids if out.ids is not None else ref.ids)
+    if not flags:
+        return
+    variants = {"specular cut": cmp.reference(specular=Specular.BLINN).colour, **_term_variants(cmp, Specular.THESIS)}
+    selective = diagnose.selective_terms(ref.colour, variants, ref.ids != -1)
+    for flag in flags:
+        diagnose.diagnose_shading(flag, ref.colour, out.colour, variants, selective)
         cmp.flags.append(flag)

@@ -27,11 +27,10 @@ from scenes import Camera, Scene
 from scenes.geometry import scene_extent
 from scenes.inside import inside_primitive, surface_distance
 from scenes.model import Material
+from scenes.request import Term
 
-from .flags import SHADING_THRESHOLD, Flag
+from .flags import SHADING_THRESHOLD, Diagnosis, Flag
 
-#: The diagnosis of a question a renderer cannot resolve at the scene's coordinates.
-CANNOT_DECIDE = "cannot decide here"
 #: Nudge used to test a coincident-surface diagnosis (fraction of the scene size), at
 #: least NUDGE_PRECISION times what the renderer may misplace a surface by at the scene's
 #: coordinates (harness/limits.py), at most MAX_NUDGE: beyond, the renderer cannot decide.
@@ -148,7 +147,7 @@ def diagnose_classification(
     extent, magnitude = scene_extent(scene)
     nudge = nudge_for(scene, precision)
     if nudge is None:
-        flag.diagnosis, flag.explained = CANNOT_DECIDE, True
+        flag.diagnosis, flag.explained = Diagnosis.CANNOT_DECIDE, True
         flag.detail = (
             f"{pair} coincide at {100 * share:.0f} % of the pixels; this renderer may misplace a surface by "
             f"{precision:.3g} at coordinates up to {magnitude:.3g} (harness/limits.py), so a nudge that tells the "
@@ -160,9 +159,9 @@ def diagnose_classification(
     if nudged is None:
         flag.detail = f"{pair} coincide at {100 * share:.0f} % of the pixels, but the nudged render failed"
         return
-    remaining = float((nudged[region] != ref.prim[region]).mean())
+    remaining = float((nudged[region] != ref.ids[region]).mean())
     if 1 - remaining >= RESOLVED_SHARE:
-        flag.diagnosis, flag.explained = "coincident surfaces", True
+        flag.diagnosis, flag.explained = Diagnosis.COINCIDENT_SURFACES, True
         flag.detail = (
             f"{pair} coincide at {100 * share:.0f} % of the pixels; with --nudge {nudge:.3g} "
             f"{100 * (1 - remaining):.0f} % of the region agrees"
@@ -184,15 +183,15 @@ def specular_cut_terms(scene: Scene, size, ref) -> np.ndarray:
     over lamps above the surface with 0 < N.H <= 0.6 of ``LOCLWGT * SPCRFL * INTENS *
     (N.H)^GLOSS``. Without shadows and reflection, the reference at ``--specular blinn``
     minus the reference at ``thesis`` must equal it pixel by pixel."""
-    out = np.zeros((*ref.prim.shape, 3))
-    visible = ref.prim >= 0
+    out = np.zeros((*ref.ids.shape, 3))
+    visible = ref.ids >= 0
     if not visible.any() or not scene.lamps:
         return out
     cam = Camera.from_scene(scene, size)
     d = cam.ray_directions()[visible]
     p = np.array(cam.eye) + ref.depth[visible].astype(float)[:, None] * d
     n = ref.normal[visible].astype(float)
-    prims = ref.prim[visible]
+    prims = ref.ids[visible]
     mats = [scene.material(q.matl) for q in scene.primitives]
     spc = np.array([m.spcrfl for m in mats])[prims] * np.array(scene.environment.loclwgt)
     gloss = np.array([m.gloss for m in mats])[prims]
@@ -238,26 +237,27 @@ def specular_cut_violations(
     measured = blinn_unshadowed.astype(float) - thesis_unshadowed.astype(float)
     short = (expected - measured).max(axis=2) > CUT_CHECK_TOLERANCE
     if scene.environment.rdepth > 1:  # reflected highlights add to the difference
-        return short & (ref.prim >= 0)
+        return short & (ref.ids >= 0)
     over = (measured - expected).max(axis=2) > CUT_CHECK_TOLERANCE
-    return (short | over) & (ref.prim >= 0)
+    return (short | over) & (ref.ids >= 0)
 
 
-def term_variants(scene: Scene) -> dict[str, dict[str, object]]:
-    """Reference re-render options changing one term each, on top of ``--specular blinn``
-    (what POV-Ray computes); only the terms the scene has."""
-    out: dict[str, dict[str, object]] = {}
+def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:
+    """The reference re-renders changing one term each: per term, the scene to render and
+    the changes to the request (only the terms the scene has). Without shadows only the
+    colour is needed (the specular cut check renders the same)."""
+    out: dict[str, tuple[Scene, dict[str, object]]] = {}
     if scene.lamps:
-        out["shadows"] = {"terms_off": ("shadows",)}
-    out["ambient"] = {"terms_off": ("ambient",)}
+        out["shadows"] = (scene, {"terms_off": {Term.SHADOWS}, "aovs": False})
+    out["ambient"] = (scene, {"terms_off": {Term.AMBIENT}})
     if scene.environment.rdepth > 1:
         env = dataclasses.replace(scene.environment, rdepth=1)
-        out["reflection"] = {"scene": dataclasses.replace(scene, environment=env)}
+        out["reflection"] = (dataclasses.replace(scene, environment=env), {})
     if any(m.check is not None for m in scene.materials):
         plain = tuple(
             Material(m.type, "DUZ", m.ambrfl, m.difrfl, m.spcrfl, m.gloss) if m.check else m for m in scene.materials
         )
-        out["checker"] = {"scene": dataclasses.replace(scene, materials=plain)}
+        out["checker"] = (dataclasses.replace(scene, materials=plain), {})
     return out
 
 
@@ -289,7 +289,7 @@ def diagnose_shading(
         inside[term] = float((np.abs(colour[region] - base[region]).max(axis=1) > SHADING_THRESHOLD).mean())
     best = max(fixed, key=fixed.get) if fixed else None
     if best is not None and fixed[best] >= TERM_SHARE:
-        flag.diagnosis = f"{best} term"
+        flag.diagnosis, flag.term = Diagnosis.TERM, best
         flag.detail = (
             f"re-rendered with the {best} term changed, {100 * fixed[best]:.0f} % of the region agrees: "
             "the renderers differ in that term"
@@ -298,7 +298,7 @@ def diagnose_shading(
     candidates = {t: v for t, v in inside.items() if t in selective}
     where = max(candidates, key=candidates.get) if candidates else None
     if where is not None and candidates[where] >= TERM_SHARE:
-        flag.diagnosis = f"in the {where} region"
+        flag.diagnosis, flag.term = Diagnosis.TERM_REGION, where
         flag.detail = (
             f"{100 * candidates[where]:.0f} % of the region is where the {where} term matters, but changing "
             f"it fixes only {100 * fixed[where]:.0f} %"

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import signal
 
-from translators import tools
+from .renderers import process as tools
 
 
 class UsageError(Exception):
@@ -48,7 +48,7 @@ def stop_handler(signum: int, _frame) -> None:
     (KeyboardInterrupt).
 
     The first stop signal raises its exception, unless an outside tool is being started: then
-    it comes as soon as the tool can be ended with it (:func:`translators.tools.hold_back`).
+    it comes as soon as the tool can be ended with it (:func:`harness.renderers.process.hold_back`).
     Later ones are ignored, so that they cannot break off the unwinding that ends the tools
     and workers (``PR_SET_PDEATHSIG`` signals a worker once per thread of a dying parent; a
     second Ctrl-C comes quickly).

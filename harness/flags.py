@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 from scipy import ndimage
@@ -39,35 +40,86 @@ SHADING_THRESHOLD = 2 / 255
 CURVED = ("SPHERE", "CYLINDER", "CONE")
 
 
+class Category(StrEnum):
+    """What disagrees: which surface a pixel shows, or its colour."""
+
+    CLASSIFICATION = "classification"
+    SHADING = "shading"
+
+
+class Kind(StrEnum):
+    """The shape of a disagreement."""
+
+    REGION = "region"  # a connected region
+    SCATTERED = "scattered"  # many isolated pixels
+    EDGE_BAND = "edge-band"  # too much of the one-pixel edge band
+    EDGE_SHIFT = "edge-shift"  # a silhouette moved on average (harness/silhouette.py)
+    PLAUSIBILITY = "plausibility"  # a picture that does not show the scene
+
+
+class Diagnosis(StrEnum):
+    """Why two renderers disagree; the value is how the report words it. The explained ones
+    are causes computed from the scene and the other renderer's documented behaviour."""
+
+    UNEXPLAINED = "unexplained"
+    COINCIDENT_SURFACES = "coincident surfaces"
+    CANNOT_DECIDE = "cannot decide here"
+    SPECULAR_CUT = "specular cut"
+    COINCIDENT_SHADOW_RAYS = "coincident surfaces in shadow rays"
+    POV_TOLERANCES = "POV-Ray's absolute tolerances"
+    #: attributed, not explained: one shading term (``Flag.term``) accounts for it
+    TERM = "term"
+    #: attributed, not explained: it lies where one term (``Flag.term``) matters
+    TERM_REGION = "term region"
+
+
 @dataclass
 class Flag:
     """One disagreement: what, where, between which primitives, and why."""
 
-    category: str  # "classification" or "shading"
+    category: Category
     renderer: str
-    kind: str  # "region", "edge-band" or "scattered"
+    kind: Kind
     area: int
     box: tuple[int, int, int, int]  # x0, y0, x1, y1 inclusive
     sides: list[dict[str, object]] = field(default_factory=list)
-    diagnosis: str = "unexplained"
+    diagnosis: Diagnosis = Diagnosis.UNEXPLAINED
     explained: bool = False
     detail: str = ""
     mask: np.ndarray | None = field(default=None, repr=False)
+    #: the shading term a TERM or TERM_REGION diagnosis names
+    term: str | None = None
+
+    def __post_init__(self):
+        self.category, self.kind = Category(self.category), Kind(self.kind)
+
+    @property
+    def diagnosis_text(self) -> str:
+        """The diagnosis as the report words it (``shadows term``)."""
+        if self.diagnosis is Diagnosis.TERM:
+            return f"{self.term} term"
+        if self.diagnosis is Diagnosis.TERM_REGION:
+            return f"in the {self.term} region"
+        return self.diagnosis.value
 
     def key(self) -> str:
-        """Identity for baseline comparison: renderer, category, diagnosis, main primitives."""
+        """Identity for baseline comparison: renderer, category, diagnosis (by its code, not
+        its wording), main primitives."""
         top = self.sides[0] if self.sides else {}
-        return f"{self.renderer}/{self.category}/{self.diagnosis}/{top.get('reference', '')}|{top.get('other', '')}"
+        code = self.diagnosis.name + (f":{self.term}" if self.term else "")
+        return f"{self.renderer}/{self.category.value}/{code}/{top.get('reference', '')}|{top.get('other', '')}"
 
     def to_json(self) -> dict[str, object]:
         return {
-            "category": self.category,
+            "category": self.category.value,
             "renderer": self.renderer,
-            "kind": self.kind,
+            "kind": self.kind.value,
             "area": self.area,
             "box": list(self.box),
             "sides": self.sides,
-            "diagnosis": self.diagnosis,
+            "diagnosis": self.diagnosis_text,
+            "diagnosis_code": self.diagnosis.name,
+            "term": self.term,
             "explained": self.explained,
             "detail": self.detail,
             "key": self.key(),

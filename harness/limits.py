@@ -152,14 +152,14 @@ def povray(scene: Scene, ref, size=None) -> list[Prediction]:
     """POV-Ray's predicted regions for the ID comparison: visible hits beyond the reach of
     their primitive's intersection code, nearer than its minimum hit distance, or on the
     rim its sphere test drops."""
-    visible = ref.prim >= 0
-    d = Camera.from_scene(scene, size or ref.prim.shape[::-1]).ray_directions()
-    limit = np.full(ref.prim.shape, math.inf)
-    for i in np.unique(ref.prim[visible]).tolist():
-        at = ref.prim == i
+    visible = ref.ids >= 0
+    d = Camera.from_scene(scene, size or ref.ids.shape[::-1]).ray_directions()
+    limit = np.full(ref.ids.shape, math.inf)
+    for i in np.unique(ref.ids[visible]).tolist():
+        at = ref.ids == i
         limit[at] = _pov_reach(scene.primitives[i], d[at])
     far = visible & (ref.depth > limit)
-    far |= (ref.prim == -2) & (ref.depth > POV_MAX_DISTANCE)  # a lamp's looks_like sphere
+    far |= (ref.ids == -2) & (ref.depth > POV_MAX_DISTANCE)  # a lamp's looks_like sphere
     out = []
     if far.any():
         t = ref.depth[far]
@@ -198,7 +198,7 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
     plane, and edges within the float32 error of the geometry at the scene's coordinates."""
     out: list[Prediction] = []
-    visible = ref.prim >= 0
+    visible = ref.ids >= 0
     z = _eye_z(scene, size, ref)
     near, far = SCAD_NEAR * view_distance, SCAD_FAR * view_distance
     for limit, mask, what in (
@@ -215,7 +215,7 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
         from .flags import edge_band
 
         width = math.ceil(px) + 1  # at least 2
-        band = ndimage.binary_dilation(edge_band(ref.prim), iterations=width - 1)
+        band = ndimage.binary_dilation(edge_band(ref.ids), iterations=width - 1)
         magnitude = coordinate_magnitude(scene)
         out.append(
             Prediction(
@@ -239,7 +239,7 @@ def coordinate_magnitude(scene: Scene) -> float:
 def float32_edge_error_px(scene: Scene, size, ref) -> float:
     """How many pixels OpenSCAD's float32 geometry may move an edge at the scene's
     coordinates: the vertex error over the smallest pixel footprint among the hits."""
-    visible = ref.prim >= 0
+    visible = ref.ids >= 0
     if not visible.any():
         return 0.0
     cam = Camera.from_scene(scene, size)

@@ -21,12 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reference_renderer import render
 from scenes import Camera, Scene, csg, transform
 from scenes.geometry import scene_extent
 from scenes.model import CsgLine, Plane, Sphere
+from scenes.request import RenderRequest
 
 from .flags import edge_band
+from .renderers import Reference, RenderCache, Renderer
 
 #: Largest share of the edge band allowed to differ (pixel centres within rounding of an edge).
 BAND_SHARE = 0.02
@@ -185,18 +186,25 @@ TRANSFORMS: dict[str, Callable[[Scene], Transformed | None]] = {
 
 
 def check(
-    scene: Scene, size: tuple[int, int] | None = None, precision: str = "fp64", max_memory: int | None = None
+    scene: Scene,
+    request: RenderRequest | None = None,
+    reference: Renderer | None = None,
+    cache: RenderCache | None = None,
 ) -> list[Result]:
-    """Run every applicable transformation and compare ID maps with the original's."""
-    size = size or (scene.resolution.xres, scene.resolution.yres)
-    base = render(scene, size=size, precision=precision, max_memory=max_memory).prim
+    """Run every applicable transformation and compare the reference's ID maps with the
+    original's (``request``: its size and precision; ``cache``: the original's render may be
+    there already)."""
+    request = (request or RenderRequest()).resolved(scene)
+    reference = reference or Reference()
+    cache = cache if cache is not None else RenderCache()
+    base = cache.render(reference, scene, request).ids
     band = edge_band(base)
     results = []
     for name, fn in TRANSFORMS.items():
         t = fn(scene)
         if t is None:
             continue
-        ids = render(t.scene, size=size, precision=precision, max_memory=max_memory).prim
+        ids = reference.render(t.scene, request).ids
         lut = np.array(t.origin + [-2, -1])  # index -2 -> lamp, -1 -> background
         mapped = np.where(ids >= 0, lut[np.maximum(ids, 0)], ids)
         differ = mapped != base

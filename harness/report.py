@@ -23,7 +23,8 @@ from scenes import images
 from translators.palette import id_colours
 
 from .compare import Comparison
-from .renderers import LABELS
+from .flags import Category
+from .renderers import BUILTIN
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: A metric counts as worse than the baseline beyond these margins.
@@ -134,7 +135,7 @@ def _id_diff(cmp: Comparison, name: str) -> np.ndarray:
     out = np.full(c.mismatch.shape + (3,), 0.12)
     out[c.mismatch & c.predicted] = (0.3, 0.5, 1.0)
     for f in cmp.flags:
-        if f.renderer == name and f.category == "classification" and f.mask is not None:
+        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
             out[f.mask] = (1.0, 0.7, 0.0) if f.explained else (1.0, 0.15, 0.15)
     return out
 
@@ -164,22 +165,25 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
     # the index page's thumbnail: the plain reference picture
     images.write(folder / "ref.png", images.quantize(ref.colour))
     save("ref_flags", ref.colour, "Reference renderer (thesis specular), flagged regions outlined and numbered", True)
-    save("ref_ids", id_colours(ref.prim, n), "Reference: visible primitive per pixel")
-    for name in ("pov", "mesh", "scad"):
-        out = cmp.outputs.get(name)
-        if out is None or not out.ok:
+    save("ref_ids", id_colours(ref.ids, n), "Reference: visible primitive per pixel")
+    for name in sorted(cmp.outputs, key=lambda k: (k not in BUILTIN, k)):
+        out, label = cmp.outputs[name], cmp.label(name)
+        if not out.ok:
             continue
+        stem = name if name in BUILTIN else f"renderer-{name}"  # a user's name cannot take a page file's
         if name == "pov" and out.colour is not None:
             save("pov", out.colour, "POV-Ray, shaded (linear 16-bit)")
-        if name == "scad" and out.colour is not None:
+        elif name == "scad" and out.colour is not None:
             save("scad", out.colour, "OpenSCAD preview (colours name primitives)")
+        elif out.colour is not None:
+            save(stem, out.colour, f"{label}, its colour.png (linear)")
         if out.ids is not None:
-            save(f"{name}_ids", id_colours(out.ids, n), f"{LABELS[name]}: visible primitive per pixel")
+            save(f"{stem}_ids", id_colours(out.ids, n), f"{label}: visible primitive per pixel")
         if name in cmp.classification:
             save(
-                f"{name}_iddiff",
+                f"{stem}_iddiff",
                 _id_diff(cmp, name),
-                f"ID disagreement with {LABELS[name]}: blue predicted, red flagged, amber explained",
+                f"ID disagreement with {label}: blue predicted, red flagged, amber explained",
             )
     if cmp.shading is not None:
         save(
@@ -200,7 +204,8 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
             status=cmp.status,
             status_class=_status_class(cmp.status),
             failures=cmp.failures,
-            labels=LABELS,
+            labels=cmp.labels,
+            renderers=summary["renderers"],
             pictures=pics,
             flags=[f.to_json() for f in cmp.flags],
             classification=cmp.classification,
@@ -229,11 +234,13 @@ def regressions(current: dict[str, object], baseline: dict[str, object]) -> list
         if b is None:
             continue
         name = s["scene"]
+        labels = {r: v.get("label", r) for r, v in s.get("renderers", {}).items()}
         for r, c in s["classification"].items():
             old = b.get("classification", {}).get(r)
             if old and c["agreement"] < old["agreement"] - REGRESSION_MARGINS["agreement"]:
                 out.append(
-                    f"{name}: ID agreement with {LABELS[r]} fell from {old['agreement']:.4f} to {c['agreement']:.4f}"
+                    f"{name}: ID agreement with {labels.get(r, r)} fell from {old['agreement']:.4f} "
+                    f"to {c['agreement']:.4f}"
                 )
         if s.get("shading") and b.get("shading"):
             if s["shading"]["ssim"] < b["shading"]["ssim"] - REGRESSION_MARGINS["ssim"]:
@@ -246,7 +253,7 @@ def regressions(current: dict[str, object], baseline: dict[str, object]) -> list
                 out.append(f"{name}: new flag {f['key']} ({f['area']} pixels, {f['diagnosis']})")
         for r in s["failures"]:
             if r not in b.get("failures", {}):
-                out.append(f"{name}: {LABELS[r]} failed ({s['failures'][r].splitlines()[0]})")
+                out.append(f"{name}: {labels.get(r, r)} failed ({s['failures'][r].splitlines()[0]})")
     return out
 
 

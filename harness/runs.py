@@ -9,14 +9,16 @@ import ctypes
 import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import scenes
+from scenes.request import RenderRequest
 
 from . import metamorphic
 from .compare import compare
 from .errors import Terminated, stop_handler
+from .renderers import Renderer
 from .report import write_scene
 
 #: ``prctl`` option: the signal a process gets when its parent ends (linux/prctl.h).
@@ -31,21 +33,17 @@ WORKER_STOP = signal.SIGRTMIN + 2
 def scene_report(
     spec: str,
     folder: str | Path,
-    size: tuple[int, int] | None,
-    renderers: tuple[str, ...],
-    precision: str,
+    request: RenderRequest,
+    renderers: Sequence[Renderer],
     with_metamorphic: bool = True,
     progress: Callable[[str], None] | None = None,
-    max_memory: int | None = None,
 ) -> dict[str, object]:
     """Compare one scene and write its pictures and page into ``folder`` (the scene's own
-    folder); returns its summary.
-
-    ``max_memory`` is the reference renderer's memory limit in bytes (None: its default).
-    """
+    folder); returns its summary. ``request`` is what every renderer is asked for (its size
+    None: the scene's); ``renderers`` the reference (its memory limit) and the others."""
     scene = scenes.resolve(spec)
-    cmp = compare(scene, size, renderers, precision, progress=progress, max_memory=max_memory)
-    meta = metamorphic.check(scene, cmp.size, precision, max_memory) if with_metamorphic else None
+    cmp = compare(scene, request, renderers, progress=progress)
+    meta = metamorphic.check(scene, cmp.request, cmp.renderers["ref"], cmp.cache) if with_metamorphic else None
     if progress:
         progress("metamorphic")
     return write_scene(cmp, Path(folder), meta)

@@ -15,8 +15,8 @@ edge-band pixels at random is not required to be caught (the band is where any t
 renderers may differ), nor one whose change the scene does not show (a reflection fault
 in a scene without mirrors).
 
-The faults are the twelve of :data:`reference_renderer.program.SELF_TEST_FAULTS` and the
-blind-spot faults of :data:`reference_renderer.program.BLIND_SPOT_FAULTS`, each of which
+The faults are the twelve of :data:`reference_renderer.faults.SELF_TEST_FAULTS` and the
+blind-spot faults of :data:`reference_renderer.faults.BLIND_SPOT_FAULTS`, each of which
 passed the harness before issue 10.
 """
 
@@ -29,13 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reference_renderer import render
-from reference_renderer.program import BLIND_SPOT_FAULTS, SELF_TEST_FAULTS
+from reference_renderer.faults import BLIND_SPOT_FAULTS, SELF_TEST_FAULTS
 from scenes import Scene
+from scenes.request import RenderRequest
 
 from . import silhouette
-from .compare import OutsideRenders, compare
-from .flags import MIN_AREA, SHADING_THRESHOLD, edge_band, regions
+from .compare import Comparison, compare
+from .flags import MIN_AREA, SHADING_THRESHOLD, Category, edge_band, regions
+from .renderers import RenderCache
 
 #: Faults that change which primitive a pixel shows: caught by the ID comparison. The
 #: others change only colour: caught by the shading comparison against POV-Ray.
@@ -53,9 +54,9 @@ CLASSIFICATION_FAULTS = frozenset(
 ALL_FAULTS = (*SELF_TEST_FAULTS, *BLIND_SPOT_FAULTS)
 
 
-def expected_category(fault: str) -> str:
+def expected_category(fault: str) -> Category:
     """The flag category a fault must be caught in."""
-    return "classification" if fault in CLASSIFICATION_FAULTS else "shading"
+    return Category.CLASSIFICATION if fault in CLASSIFICATION_FAULTS else Category.SHADING
 
 
 @dataclass(frozen=True)
@@ -108,21 +109,21 @@ class Row:
 def changed_pixels(clean, faulty, ignore: np.ndarray | None = None) -> int:
     """The largest connected region where the faulty render shows another primitive or
     another colour, outside the clean render's edge band and ``ignore``."""
-    left_out = edge_band(clean.prim) if ignore is None else edge_band(clean.prim) | ignore
-    ids = clean.prim != faulty.prim
+    left_out = edge_band(clean.ids) if ignore is None else edge_band(clean.ids) | ignore
+    ids = clean.ids != faulty.ids
     colour = np.abs(faulty.colour.astype(float) - clean.colour.astype(float)).max(axis=2) > SHADING_THRESHOLD
     return max((int(r.sum()) for r in regions((ids | colour) & ~left_out)), default=0)
 
 
-def unwitnessed(clean_cmp, outside: OutsideRenders) -> dict[str, np.ndarray]:
+def unwitnessed(clean_cmp: Comparison) -> dict[str, np.ndarray]:
     """Per fault category, the pixels where no renderer can witness a change: every other
     renderer's edge bands (plain and nudged renders alike), and for shading POV-Ray's
     predicted limits, for classification the pixels under a predicted limit of every
     renderer."""
-    shape = clean_cmp.ref.prim.shape
+    shape = clean_cmp.ref.ids.shape
     bands = np.zeros(shape, bool)
-    for out in [*clean_cmp.outputs.values(), *outside.renders()]:
-        if out.ok and out.ids is not None:
+    for out in [*clean_cmp.outputs.values(), *clean_cmp.cache.outputs()]:
+        if out.renderer != "ref" and out.ok and out.ids is not None:
             bands |= edge_band(out.ids)
     pov = np.zeros(shape, bool)
     every = np.ones(shape, bool) if clean_cmp.outputs else np.zeros(shape, bool)
@@ -134,7 +135,7 @@ def unwitnessed(clean_cmp, outside: OutsideRenders) -> dict[str, np.ndarray]:
         every &= mine
         if name == "pov":
             pov = mine
-    return {"shading": bands | pov, "classification": bands | every}
+    return {Category.SHADING: bands | pov, Category.CLASSIFICATION: bands | every}
 
 
 def run(
@@ -142,18 +143,21 @@ def run(
     faults: Iterable[str] = ALL_FAULTS,
     size: tuple[int, int] = (320, 200),
     precision: str = "fp64",
-    outside: OutsideRenders | None = None,
+    cache: RenderCache | None = None,
     progress: Callable[[Row], None] | None = None,
 ) -> list[Row]:
-    """Plant each fault in ``scene`` and compare (the other renderers run once)."""
-    outside = outside or OutsideRenders(scene, size)
-    clean = render(scene, size=size, precision=precision)
-    blind = unwitnessed(compare(scene, size, precision=precision, outside=outside), outside)
+    """Plant each fault in ``scene`` and compare (the other renderers run once: their
+    renders stay in ``cache``, each fault's reference renders are forgotten once judged)."""
+    cache = cache if cache is not None else RenderCache()
+    request = RenderRequest(size=size, precision=precision)
+    clean_cmp = compare(scene, request, cache=cache)
+    clean, blind = clean_cmp.ref, unwitnessed(clean_cmp)
     rows = []
     for fault in faults:
         t0 = time.perf_counter()
-        faulty = render(scene, size=size, precision=precision, faults=[fault], aovs=True)
-        shifts = silhouette.shifts(faulty.prim, clean.prim, np.zeros(clean.prim.shape, bool))
+        faulty_request = request.replace(faults={fault})
+        faulty = clean_cmp.reference(faults={fault})
+        shifts = silhouette.shifts(faulty.ids, clean.ids, np.zeros(clean.ids.shape, bool))
         row = Row(
             scene.name,
             fault,
@@ -163,8 +167,9 @@ def run(
             0.0,
         )
         if row.relevant:  # otherwise the fault is not seen in this scene: nothing to catch
-            cmp = compare(scene, size, precision=precision, faults=[fault], outside=outside)
-            row = dataclasses.replace(row, categories=tuple(sorted({f.category for f in cmp.unexplained})))
+            cmp = compare(scene, faulty_request, cache=cache)
+            row = dataclasses.replace(row, categories=tuple(sorted({f.category.value for f in cmp.unexplained})))
+        cache.forget(lambda name, r: name == "ref" and bool(r.faults))
         row = dataclasses.replace(row, seconds=time.perf_counter() - t0)
         rows.append(row)
         if progress:

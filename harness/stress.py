@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from reference_renderer import render
 from scenes import Scene, transform
-from translators import pov, tools
+from scenes.request import RenderRequest
 
 from .flags import edge_band
+from .renderers import PovRay, Reference
 from .report import save_figure, study_page, write_atomic
 
 SCALES = (1e-6, 1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6)
@@ -34,10 +34,13 @@ SHIFTS = (0.0, 1e3, 1e5, 1e6, 1e7, 1e8, 1e9)
 #: A renderer breaks down when its ID agreement with the base fp64 render falls below this.
 BREAKDOWN = 0.99
 RENDERS = {
-    "fp64": {"precision": "fp64"},
-    "fp32": {"precision": "fp32"},
-    "fp32 textbook sphere": {"precision": "fp32", "faults": ("naive-sphere",)},
+    "fp64": RenderRequest(precision="fp64"),
+    "fp32": RenderRequest(precision="fp32"),
+    "fp32 textbook sphere": RenderRequest(precision="fp32", faults={"naive-sphere"}),
 }
+REFERENCE, POVRAY = Reference(), PovRay()
+#: POV-Ray's ID pass only.
+POV_IDS = RenderRequest(shaded=False)
 
 
 @dataclass
@@ -57,18 +60,17 @@ def _measure(
     scene: Scene, size, base: np.ndarray, band: np.ndarray, sweep: str, magnitude: float, povray: bool
 ) -> list[Point]:
     out = []
-    for name, opts in RENDERS.items():
-        r = render(scene, size=size, **opts)
+    for name, request in RENDERS.items():
+        r = REFERENCE.render(scene, request.replace(size=size))
         bad = int((~np.isfinite(r.colour)).sum() + (~np.isfinite(r.depth)).sum())
-        differ = r.prim != base
+        differ = r.ids != base
         out.append(Point(sweep, magnitude, name, float((~differ).mean()), int((differ & ~band).sum()), bad))
     if povray:
-        try:
-            img = tools.run_povray(pov.translate(scene, "id", size).text, size, scene.name).image
-            ids = pov.decode_ids((img >> 8).astype(np.uint8))
-            differ = ids != base
+        pov = POVRAY.render(scene, POV_IDS.replace(size=size))
+        if pov.ok:
+            differ = pov.ids != base
             out.append(Point(sweep, magnitude, "POV-Ray", float((~differ).mean()), int((differ & ~band).sum()), 0))
-        except tools.ToolError:
+        else:
             out.append(Point(sweep, magnitude, "POV-Ray", 0.0, int(base.size), 0))
     return out
 
@@ -76,7 +78,7 @@ def _measure(
 def sweep(scene: Scene, size: tuple[int, int], povray: bool = True, progress=None) -> list[Point]:
     """The scale and translation sweeps (see the module docstring)."""
     tick = progress or (lambda _: None)
-    base = render(scene, size=size, precision="fp64").prim
+    base = REFERENCE.render(scene, RENDERS["fp64"].replace(size=size)).ids
     band = edge_band(base)
     points: list[Point] = []
     for s in SCALES:
@@ -197,32 +199,22 @@ def extreme_cases(size: tuple[int, int] = (320, 200), povray: bool = True) -> li
     out = []
     for path in sorted(EXTREME.glob("*.rt")):
         s = scenes.read(path)
-        r64 = render(s, size=size, precision="fp64")
+        r64 = REFERENCE.render(s, RENDERS["fp64"].replace(size=size))
         out.append({"case": path.stem, "renderer": "fp64", "agreement": 1.0, "nonfinite": _nonfinite(r64)})
-        for name, opts in list(RENDERS.items())[1:]:
-            r = render(s, size=size, **opts)
+        for name, request in list(RENDERS.items())[1:]:
+            r = REFERENCE.render(s, request.replace(size=size))
             out.append(
                 {
                     "case": path.stem,
                     "renderer": name,
-                    "agreement": float((r.prim == r64.prim).mean()),
+                    "agreement": float((r.ids == r64.ids).mean()),
                     "nonfinite": _nonfinite(r),
                 }
             )
         if povray:
-            try:
-                img = tools.run_povray(pov.translate(s, "id", size).text, size, s.name).image
-                ids = pov.decode_ids((img >> 8).astype(np.uint8))
-                out.append(
-                    {
-                        "case": path.stem,
-                        "renderer": "POV-Ray",
-                        "agreement": float((ids == r64.prim).mean()),
-                        "nonfinite": 0,
-                    }
-                )
-            except tools.ToolError:
-                out.append({"case": path.stem, "renderer": "POV-Ray", "agreement": 0.0, "nonfinite": 0})
+            pov = POVRAY.render(s, POV_IDS.replace(size=size))
+            agreement = float((pov.ids == r64.ids).mean()) if pov.ok else 0.0
+            out.append({"case": path.stem, "renderer": "POV-Ray", "agreement": agreement, "nonfinite": 0})
     return out
 
 

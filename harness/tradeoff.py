@@ -22,16 +22,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from reference_renderer import render
 from scenes import Scene
-from translators import mesh, meshcast, pov, tools
+from scenes.request import RenderRequest
 
 from . import metrics
+from .renderers import MeshCaster, PovRay, Reference
 from .report import save_figure, study_page, write_atomic
 
 TRUTH_SAMPLES = 16
+REFERENCE, POVRAY, MESH = Reference(), PovRay(), MeshCaster()
 
 
 @dataclass
@@ -67,45 +66,44 @@ def sweep(
     """Measure every setting; returns the settings and the truth renders' own cost."""
     tick = progress or (lambda _: None)
     t0 = time.perf_counter()
-    truth = render(scene, size=size, precision="fp64", samples=TRUTH_SAMPLES)
-    truth_blinn = render(scene, size=size, precision="fp64", samples=TRUTH_SAMPLES, specular="blinn")
+    base = RenderRequest(size=size)
+    truth = REFERENCE.render(scene, base.replace(precision="fp64", samples=TRUTH_SAMPLES))
+    truth_blinn = REFERENCE.render(scene, base.replace(precision="fp64", samples=TRUTH_SAMPLES, specular="blinn"))
     info = {"truth_seconds": time.perf_counter() - t0}
     tick("truth")
     out: list[Setting] = []
 
     def shade(colour, ref, ids) -> tuple[float, float, float]:
-        return metrics.ssim(ref.colour, colour)[0], metrics.flip(ref.colour, colour)[0], float((ids != ref.prim).mean())
+        return metrics.ssim(ref.colour, colour)[0], metrics.flip(ref.colour, colour)[0], float((ids != ref.ids).mean())
+
+    def timed(renderer, request):
+        renderer.render(scene, request)  # build and warm
+        return _timed(lambda: renderer.render(scene, request), repeats)
 
     for precision in ("fp32", "fp64"):
         for n in (1, 2, 4, 8):
-            render(scene, size=size, precision=precision, samples=n)  # build and warm
-            sec, r = _timed(lambda p=precision, n=n: render(scene, size=size, precision=p, samples=n), repeats)
-            out.append(Setting("reference", f"{precision} {n}x{n}", sec, *shade(r.colour, truth, r.prim)))
+            sec, r = timed(REFERENCE, base.replace(precision=precision, samples=n))
+            out.append(Setting("reference", f"{precision} {n}x{n}", sec, *shade(r.colour, truth, r.ids)))
             tick(out[-1].label)
     for rel in (0.0, 1e-7, 1e-6, 1e-5, 1e-4):
-        render(scene, size=size, relative_tolerance=rel)
-        sec, r = _timed(lambda rel=rel: render(scene, size=size, relative_tolerance=rel), repeats)
-        out.append(Setting("CSG tolerance", f"fp32 tol {rel:g}", sec, *shade(r.colour, truth, r.prim)))
+        sec, r = timed(REFERENCE, base.replace(precision="fp32", csg_tolerance=rel))
+        out.append(Setting("CSG tolerance", f"fp32 tol {rel:g}", sec, *shade(r.colour, truth, r.ids)))
         tick(out[-1].label)
-    try:
-        ids = pov.decode_ids(
-            (tools.run_povray(pov.translate(scene, "id", size).text, size).image >> 8).astype(np.uint8)
-        )
-        src = pov.translate(scene, "shaded", size).text
-        for label, aa in (("POV no AA", None), ("POV +A0.3", "0.3"), ("POV +A0.05", "0.05")):
-            sec, run = _timed(lambda aa=aa: tools.run_povray(src, size, scene.name, antialias=aa), repeats)
-            colour = run.image.astype(np.float32) / 65535.0
-            out.append(Setting("POV-Ray", label, sec, *shade(colour, truth_blinn, ids)))
+    ids = POVRAY.render(scene, base.replace(shaded=False))
+    if ids.ok:
+        for label, aa in (("POV no AA", None), ("POV +A0.3", 0.3), ("POV +A0.05", 0.05)):
+            request = base.replace(aovs=False, antialias=aa)
+            sec, run = _timed(lambda request=request: POVRAY.render(scene, request), repeats)
+            if not run.ok:
+                info["povray_error"] = run.failure.splitlines()[0]
+                break
+            out.append(Setting("POV-Ray", label, sec, *shade(run.colour, truth_blinn, ids.ids)))
             tick(label)
-    except tools.ToolError as exc:
-        info["povray_error"] = str(exc).splitlines()[0]
+    else:
+        info["povray_error"] = ids.failure.splitlines()[0]
     for tol in (2.0, 1.0, 0.5, 0.25, 0.1):
-
-        def cast(tol=tol):
-            return meshcast.cast(scene, mesh.triangles(mesh.build(scene, tol, size)), size)
-
-        sec, c = _timed(cast, repeats)
-        out.append(Setting("mesh", f"mesh {tol:g} px", sec, None, None, float((c.prim != truth.prim).mean())))
+        sec, c = _timed(lambda tol=tol: MESH.render(scene, base.replace(tessellation_px=tol)), repeats)
+        out.append(Setting("mesh", f"mesh {tol:g} px", sec, None, None, float((c.ids != truth.ids).mean())))
         tick(out[-1].label)
     return out, info
 

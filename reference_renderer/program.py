@@ -17,10 +17,10 @@ import numpy as np
 from scenes import Camera, Scene, csg
 from scenes.geometry import axial_frame, primitive_bounds, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
+from scenes.request import RenderRequest, Term
 
+from . import faults as planted
 from . import layout
-from .faults import SCENE_FAULTS
-from .faults import apply as apply_scene_faults
 from .layout import (  # noqa: F401  (re-exported: the layout's names as the host uses them)
     KINDS,
     LAMP_STRIDE,
@@ -55,54 +55,8 @@ PRIVATE_SPAN_BYTES = 4096
 #: function per program, and the private memory of a group stays bounded).
 LOCAL_SIZE = 16
 
-#: Faults that can be planted for the harness's self-test; never set normally. The
-#: shadow and ambient switches double as the harness's term switches (TERMS).
-KERNEL_FAULTS = {
-    "swap-union-intersection": "FAULT_SWAP_UNION_INTER",
-    "no-difference-flip": "FAULT_NO_DIFF_FLIP",
-    "inward-normals": "FAULT_INWARD_NORMALS",
-    "camera-shift": "FAULT_CAMERA_SHIFT",
-    "no-shadows": "NO_SHADOWS",
-    "no-offset": "FAULT_NO_OFFSET",
-    "gloss-plus-one": "FAULT_GLOSS_PLUS_ONE",
-    "no-ambient": "NO_AMBIENT",
-    "checker-parity": "FAULT_CHECKER_PARITY",
-    "naive-sphere": "FAULT_NAIVE_SPHERE",
-    "specular-cut-low": "FAULT_CUT_LOW",
-    "specular-cut-high": "FAULT_CUT_HIGH",
-    "lamp-grey": "FAULT_LAMP_GREY",
-    "rdepth-three": "FAULT_RDEPTH_THREE",
-    "flength-default": "FAULT_FLENGTH_DEFAULT",
-    "shadow-past-lamp": "FAULT_SHADOW_PAST_LAMP",
-    "checker-size": "FAULT_CHECKER_SIZE",
-    "cone-exit-surface": "FAULT_CONE_EXIT",
-}
-HOST_FAULTS = ("cone-apex-base-swap", "box-v2-v3-swap", "csg-tolerance-zero")
-#: Faults of the harness's blind spots (issue 10): each passed the harness before it was
-#: closed. The specular cut at 0.45 or 0.75 instead of the thesis's 0.6; a sphere 1 %
-#: too large (edges moved less than the edge band's share reveals); and one fault in
-#: each feature no thesis scene has: coloured lamps drawn grey, reflection stopped at
-#: depth 3 (RDEPTH 4), FLENGTH taken as 3.5, shadow feelers that look past the lamp (a
-#: solid beyond a lamp close to it), the checker's cubes twice 1/TILE, and a cone's exit
-#: surface misnamed (seen only where a cone is the right operand of a difference).
-BLIND_SPOT_FAULTS = (
-    "specular-cut-low",
-    "specular-cut-high",
-    "sphere-larger",
-    "lamp-grey",
-    "rdepth-three",
-    "flength-default",
-    "shadow-past-lamp",
-    "checker-size",
-    "cone-exit-surface",
-)
-#: The twelve faults of the harness's self-test (naive-sphere belongs to the stability study).
-SELF_TEST_FAULTS = tuple(
-    f for f in (*KERNEL_FAULTS, *HOST_FAULTS) if f != "naive-sphere" and f not in BLIND_SPOT_FAULTS
-)
 #: Shading terms the harness can switch off to attribute a disagreement (kernel defines).
-TERMS = {"shadows": "NO_SHADOWS", "ambient": "NO_AMBIENT"}
-FAULTS = (*KERNEL_FAULTS, *HOST_FAULTS, *SCENE_FAULTS)
+TERMS = {Term.SHADOWS: "NO_SHADOWS", Term.AMBIENT: "NO_AMBIENT"}
 
 #: POV-Ray 3.7's absolute tolerances, which the reference emulates with
 #: ``pov_tolerances`` (to predict where POV-Ray must differ; never for its own picture):
@@ -135,24 +89,16 @@ class ResourceError(ProgramError):
 
 
 # ------------------------------------------------------------------ geometry per kind
-def axial_record_frame(p: Cone | Cylinder, faults: frozenset[str]) -> tuple[np.ndarray, ...]:
-    return axial_frame(p, "cone-apex-base-swap" in faults)
-
-
-def primitive_record(p, faults: frozenset[str] = frozenset()) -> np.ndarray:
+def primitive_record(p) -> np.ndarray:
     """The kernel's data record of one primitive (layouts in kernels/<kind>.cl)."""
     if isinstance(p, Sphere):
         return np.array([*p.loc, p.radius])
     if isinstance(p, Box):
-        v2, v3 = p.v2, p.v3
-        if "box-v2-v3-swap" in faults:  # the lengths of V2 and V3 swapped, directions kept
-            n2, n3 = np.linalg.norm(v2), np.linalg.norm(v3)
-            v2, v3 = np.array(v2) * (n3 / n2), np.array(v3) * (n2 / n3)
-        world_from_box = np.array([p.v1, v2, v3], float).T
+        world_from_box = np.array([p.v1, p.v2, p.v3], float).T
         box_from_world = np.linalg.inv(world_from_box)
         return np.concatenate([p.loc, box_from_world.ravel()])
     if isinstance(p, (Cone, Cylinder)):
-        base, u, v, w = axial_record_frame(p, faults)
+        base, u, v, w = axial_frame(p)
         return np.concatenate([base, u, v, w, [p.radius, p.height]])
     if isinstance(p, Ground):
         return np.array([0.0, 0.0, 1.0, 0.0])
@@ -348,41 +294,31 @@ def _material_record(scene: Scene, name: str) -> list[float]:
     return rec
 
 
-def pack(
-    scene: Scene,
-    size: tuple[int, int] | None = None,
-    precision: str = "fp32",
-    samples: int = 1,
-    specular: str = "thesis",
-    relative_tolerance: float | None = None,
-    faults: frozenset[str] = frozenset(),
-    terms_off: frozenset[str] = frozenset(),
-    aovs: bool = True,
-    pov_tolerances: bool = False,
-) -> Packed:
-    """Pack ``scene`` for the kernel; see :func:`reference_renderer.raycast.render` for the options."""
+def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
+    """Pack ``scene`` for the kernel as ``request`` asks (default :class:`RenderRequest`);
+    the planted faults of ``request.faults`` are applied first (:mod:`.faults`)."""
     from scenes import pixel_window
 
     if len(scene.primitives) > MAX_PRIMITIVES:
         raise ProgramError(f"scene has {len(scene.primitives)} primitives, at most {MAX_PRIMITIVES}")
-    unknown = set(faults) - set(FAULTS)
-    if unknown:
-        raise ProgramError(f"unknown fault {sorted(unknown)[0]!r}, expected one of {', '.join(FAULTS)}")
-    scene = apply_scene_faults(scene, faults)
+    try:
+        scene, request = planted.apply(scene, request or RenderRequest())
+    except planted.UnknownFaultError as exc:
+        raise ProgramError(str(exc)) from None
+    size, precision, specular = request.size, request.precision.value, request.specular
     cam = Camera.from_scene(scene, size)
     dtype = np.float64 if precision == "fp64" else np.float32
-    rel = 0.0 if "csg-tolerance-zero" in faults else relative_tolerance
-    tol = csg_tolerance(scene, precision, rel)
+    tol = csg_tolerance(scene, precision, request.csg_tolerance)
     scene_size, _ = scene_extent(scene)
 
-    records = [primitive_record(p, faults) for p in scene.primitives]
+    records = [primitive_record(p) for p in scene.primitives]
     offsets = np.cumsum([0] + [len(r) for r in records[:-1]]).astype(np.int32)
     data = np.concatenate(records) if records else np.zeros(1)
     kinds = np.array([KINDS[p.kind] for p in scene.primitives] or [0], np.int32)
     trees = csg.forest(scene)
     solids = tuple(t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"))
     polys = [t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"]
-    leaf_bounds = [primitive_bounds(p, "cone-apex-base-swap" in faults) for p in scene.primitives]
+    leaf_bounds = [primitive_bounds(p) for p in scene.primitives]
     roots = split_top_unions(solids)
     pad = max(tol, 1e-12 * scene_size)
     prog = compile_program(roots, leaf_bounds, pad=pad)
@@ -401,7 +337,7 @@ def pack(
 
     used = {p.kind for p in scene.primitives}
     defines = {
-        "SAMPLES": str(samples),
+        "SAMPLES": str(request.samples),
         "RDEPTH": str(scene.environment.rdepth),
         "SPECULAR_CUT": "0.6" if specular == "thesis" else "0.0",
         "MAX_STACK": str(prog.max_stack),
@@ -431,16 +367,12 @@ def pack(
         defines["HAS_SHADOWS"] = "1"
     if scene.environment.rdepth > 1:
         defines["HAS_REFLECTION"] = "1"
-    if not aovs:
+    if not request.aovs:
         defines["NO_AOV"] = "1"
     if any(m.texture == "CHECKER" for m in scene.materials):
         defines["HAS_CHECKER"] = "1"
-    for fault in faults:
-        if fault in KERNEL_FAULTS:
-            defines[KERNEL_FAULTS[fault]] = "1"
-    for term in terms_off:
-        if term not in TERMS:
-            raise ProgramError(f"unknown term {term!r}, expected one of {', '.join(TERMS)}")
+    defines.update(planted.kernel_defines(request.faults))
+    for term in request.terms_off:
         defines[TERMS[term]] = "1"
     defines.update(layout.defines())
 
@@ -464,9 +396,9 @@ def pack(
         "CSG_TOL": tol,
         "OFFSET_ABS": 4.0 * EPSILON[precision] * scene_size,
         # POV-Ray's absolute tolerances, emulated on request (harness/limits.py); else none
-        "SHADOW_TOL": POV_SHADOW_TOLERANCE if pov_tolerances else 0.0,
-        "MIN_HIT": POV_MIN_HIT if pov_tolerances else 0.0,
-        "MAX_DIST": POV_MAX_DISTANCE if pov_tolerances else 0.0,
+        "SHADOW_TOL": POV_SHADOW_TOLERANCE if request.pov_tolerances else 0.0,
+        "MIN_HIT": POV_MIN_HIT if request.pov_tolerances else 0.0,
+        "MAX_DIST": POV_MAX_DISTANCE if request.pov_tolerances else 0.0,
     }
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]
@@ -596,7 +528,7 @@ def _root_body(instructions, kinds, offsets) -> list[str]:
         op, a, b, c = instructions[i]
         if op == OP_LEAF and i + 1 < len(instructions) and instructions[i + 1][0] == OP_ROOT and not closes:
             body.append(f"{{ {_leaf_code(int(kinds[a]), a, int(offsets[a]))}")
-            body.append("  if (hit && root_span(t0, t1, c0, c1, tmin, best, best_code, mode) == 1) return 1; }")
+            body.append("  if (leaf_root(st, hit, t0, t1, c0, c1, tmin, best, best_code, mode)) return 1; }")
             i += 2
             continue
         if op == OP_LEAF:
@@ -670,7 +602,7 @@ def scene_code(
     primitive kinds and data offsets as constants, so each leaf calls its own span
     function directly; a top-level solid that is a single primitive needs no span stack.
     With many bounded top-level solids (a flat union of many primitives), those go into a
-    BVH traversed per ray. Same semantics as the interpreter ``run_program`` in csg.cl.
+    BVH traversed per ray. Same semantics as the interpreter of csg.cl (GENERIC_TRACE).
 
     Returns the source and the BVH node boxes to append to the bounds (at ``bvh_base``)."""
     roots = _split_roots(instructions)

@@ -2,31 +2,32 @@
 
 >>> import scenes
 >>> from reference_renderer import render
->>> result = render(scenes.load("goruntu1"), size=(64, 40))
->>> result.colour.shape, result.prim.shape
+>>> from scenes.request import RenderRequest
+>>> result = render(scenes.load("goruntu1"), RenderRequest(size=(64, 40)))
+>>> result.colour.shape, result.ids.shape
 ((40, 64, 3), (40, 64))
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from scenes import Scene
+from scenes.request import MAX_SAMPLES, Precision, RenderRequest, Specular  # noqa: F401  (MAX_SAMPLES re-exported)
 
 from . import build, program
 
-PRECISIONS = ("fp32", "fp64")
-SPECULARS = ("thesis", "blinn")
-MAX_SAMPLES = 16
+PRECISIONS = tuple(p.value for p in Precision)
+SPECULARS = tuple(s.value for s in Specular)
 #: Rows per kernel launch on long renders (for the progress callback).
 BAND_ROWS = 64
 
 
-#: Bytes per pixel of the host arrays: linear colour (3 float32), and with the AOVs prim,
+#: Bytes per pixel of the host arrays: linear colour (3 float32), and with the AOVs ids,
 #: surface, depth (4 bytes each) and normal (3 float32).
 COLOUR_BYTES, AOV_BYTES = 12, 24
 #: Most bytes of span scratch in one launch (large trees are launched in runs of pixels).
@@ -84,13 +85,13 @@ def check_memory(packed: program.Packed, aovs: bool, limit: int) -> int:
 @dataclass
 class RenderResult:
     """A render and its AOVs (arrays are full-image; outside the XRANGE x YRANGE window
-    colour is black and ``prim`` is -1).
+    colour is black and ``ids`` is -1).
 
     Attributes
     ----------
     colour : (H, W, 3) float32
         Linear colour, not clamped.
-    prim : (H, W) int32 or None
+    ids : (H, W) int32 or None
         Index in ``Scene.primitives`` of the visible primitive; -1 background, -2 a lamp.
         None, like the other AOVs, when the render was made without them.
     surface : (H, W) int32
@@ -104,7 +105,7 @@ class RenderResult:
     """
 
     colour: np.ndarray
-    prim: np.ndarray | None
+    ids: np.ndarray | None
     surface: np.ndarray | None
     depth: np.ndarray | None
     normal: np.ndarray | None
@@ -116,15 +117,6 @@ class RenderResult:
     cached: bool
     device: str
     defines: dict[str, str] = field(default_factory=dict)
-
-
-def _check(precision: str, samples: int, specular: str) -> None:
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision '{precision}', expected one of {', '.join(PRECISIONS)}")
-    if specular not in SPECULARS:
-        raise ValueError(f"specular '{specular}', expected one of {', '.join(SPECULARS)}")
-    if not 1 <= samples <= MAX_SAMPLES:
-        raise ValueError(f"samples {samples}, expected 1 to {MAX_SAMPLES}")
 
 
 def kernel_source(packed: program.Packed, extra_files: tuple[str, ...] = ()) -> str:
@@ -139,18 +131,11 @@ def kernel_source(packed: program.Packed, extra_files: tuple[str, ...] = ()) -> 
 
 def render(
     scene: Scene,
-    size: tuple[int, int] | None = None,
-    precision: str = "fp32",
-    samples: int = 1,
-    specular: str = "thesis",
-    relative_tolerance: float | None = None,
+    request: RenderRequest | None = None,
+    *,
     device: str | None = None,
-    faults: Iterable[str] = (),
     progress: Callable[[int, int], None] | None = None,
-    terms_off: Iterable[str] = (),
-    aovs: bool = True,
     max_memory: int | None = None,
-    pov_tolerances: bool = False,
 ) -> RenderResult:
     """Render ``scene`` with the thesis algorithm on OpenCL.
 
@@ -158,35 +143,20 @@ def render(
     ----------
     scene : Scene
         The scene model.
-    size : (width, height), optional
-        Pixel grid; default the scene's XRES x YRES (same framing either way).
-    precision : {"fp32", "fp64"}
-        The kernel's real type.
-    samples : int
-        N for N x N stratified samples per pixel (box filter); 1 is the pixel centre.
-    specular : {"thesis", "blinn"}
-        With the thesis's cut at N.H <= 0.6, or plain Blinn (what POV-Ray computes).
-    relative_tolerance : float, optional
-        CSG tolerance relative to the scene size (see :func:`program.csg_tolerance`).
+    request : RenderRequest, optional
+        What to render (:class:`scenes.request.RenderRequest`; its defaults when None): the
+        size (default the scene's XRES x YRES, same framing either way), precision, N x N
+        samples, specular, CSG tolerance, terms left out, planted faults (applied by
+        :mod:`.faults`), POV-Ray's tolerances emulated, and whether the AOVs are written
+        (without them only the colour is written and allocated; ``ids`` and the other AOVs
+        are None). The nudge, timeout, tessellation and anti-aliasing are other renderers'.
     device : str, optional
         ``PLATFORM:DEVICE`` indices; default PoCL's CPU device.
-    faults : iterable of str
-        Planted faults for the harness's self-test (:data:`program.FAULTS`).
     progress : callable, optional
         Called with (rows done, rows total) after each band of rows.
-    terms_off : iterable of str
-        Shading terms left out (:data:`program.TERMS`: "shadows", "ambient"), for the
-        harness's attribution of a disagreement to a term.
-    aovs : bool
-        Write the AOVs (default); without them only the colour is written and allocated
-        (``prim`` and the other AOVs are None), as a picture-only renderer would.
     max_memory : int, optional
         Bytes the render may hold (default :func:`default_max_memory`); a larger estimate
         raises :class:`program.ResourceError` before anything is allocated.
-    pov_tolerances : bool
-        Emulate POV-Ray's absolute shadow and minimum-hit tolerances
-        (:data:`program.POV_SHADOW_TOLERANCE`, :data:`program.POV_MIN_HIT`), so that the
-        harness can predict where POV-Ray must differ; off for the reference's picture.
 
     Returns
     -------
@@ -194,20 +164,10 @@ def render(
     """
     import pyopencl as cl
 
-    _check(precision, samples, specular)
+    request = request or RenderRequest()
     dev = build.get_device(device)
-    packed = program.pack(
-        scene,
-        size,
-        precision,
-        samples,
-        specular,
-        relative_tolerance,
-        frozenset(faults),
-        frozenset(terms_off),
-        aovs,
-        pov_tolerances,
-    )
+    packed = program.pack(scene, request)
+    aovs = request.aovs
     check_memory(packed, aovs, default_max_memory() if max_memory is None else max_memory)
     t_build = time.perf_counter()
     prog, cached = build.build(dev, kernel_source(packed), warm_up=_warm_up)
@@ -217,8 +177,8 @@ def render(
     seconds = time.perf_counter() - t0
     return RenderResult(
         *out,
-        precision=precision,
-        samples=samples,
+        precision=request.precision.value,
+        samples=request.samples,
         tolerance=packed.tolerance,
         seconds=seconds,
         build_seconds=build_seconds,

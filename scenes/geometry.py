@@ -20,21 +20,16 @@ def frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(axis, u)
 
 
-def axial_frame(p: Cone | Cylinder, swap_cone_ends: bool = False) -> tuple[np.ndarray, ...]:
+def axial_frame(p: Cone | Cylinder) -> tuple[np.ndarray, ...]:
     """Base centre, u, v, w (unit axis from the base towards the top or apex) of a cone or
-    cylinder; ``swap_cone_ends`` is a planted fault of the self-test (apex and base swapped)."""
+    cylinder."""
     w = np.array(p.axis)
-    if isinstance(p, Cone):
-        base = np.array(p.base_centre)
-        if swap_cone_ends:
-            base, w = np.array(p.loc, float), -w
-    else:
-        base = np.array(p.loc, float)
+    base = np.array(p.base_centre if isinstance(p, Cone) else p.loc, float)
     u, v = frame(w)
     return base, u, v, w
 
 
-def primitive_bounds(p, swap_cone_ends: bool = False) -> np.ndarray:
+def primitive_bounds(p) -> np.ndarray:
     """Axis-aligned bounding box ``(min xyz, max xyz)``; infinite for half-spaces."""
     inf = math.inf
     if isinstance(p, Sphere):
@@ -45,7 +40,7 @@ def primitive_bounds(p, swap_cone_ends: bool = False) -> np.ndarray:
         corners = np.array(p.loc) + np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)]) @ v
         return np.concatenate([corners.min(0), corners.max(0)])
     if isinstance(p, (Cone, Cylinder)):
-        base, _, _, w = axial_frame(p, swap_cone_ends)
+        base, _, _, w = axial_frame(p)
         ext = p.radius * np.sqrt(np.maximum(0.0, 1.0 - w * w))
         top = base + p.height * w
         lo = np.minimum(base - ext, top if isinstance(p, Cone) else top - ext)

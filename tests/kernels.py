@@ -1,4 +1,4 @@
-"""Host side of the test-only kernels in reference_renderer/kernels/debug.cl."""
+"""Host side of the test-only kernels in reference_renderer/kernels/debug.cl and debug_spans.cl."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import pyopencl as cl
 
 from reference_renderer import build, layout, program, raycast
 from scenes import Scene
+from scenes.request import RenderRequest
 
 PAIR_SPANS = 8
 OP_CODES = {"+": program.OP_UNION, "*": program.OP_INTER, "-": program.OP_DIFF}
@@ -80,11 +81,13 @@ def root_spans(
     tmin: float = -np.inf,
     relative_tolerance: float | None = None,
 ):
-    """The span list of the scene's first top-level solid along each ray (t0, c0, t1, c1)."""
-    packed = program.pack(scene, precision=precision, relative_tolerance=relative_tolerance)
+    """The span list of the scene's first top-level solid along each ray (t0, c0, t1, c1), as
+    the render computes it (``trace_scene``: the scene's generated code, or the interpreter
+    when the scene is packed for it)."""
+    packed = program.pack(scene, RenderRequest(precision=precision, csg_tolerance=relative_tolerance))
     packed.defines["PAIR_SPANS"] = str(PAIR_SPANS)
     dev = build.get_device()
-    prog, _ = build.build(dev, raycast.kernel_source(packed, ("debug.cl",)))
+    prog, _ = build.build(dev, raycast.kernel_source(packed, ("debug_spans.cl",)))
     dt = _dtype(precision)
     rays = np.concatenate([origins, directions], axis=1).astype(dt)
     n = len(rays)
@@ -92,5 +95,6 @@ def root_spans(
     inputs = [_buffer(dev, x) for x in (packed.params, packed.program)]
     inputs += [np.int32(packed.program_length)]
     inputs += [_buffer(dev, x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1))]
+    inputs += [_buffer(dev, x) for x in (packed.polys, packed.top)]
     inputs += [_buffer(dev, rays.reshape(-1)), dt(tmin)]
     return _launch(dev, prog, "root_spans", n, inputs, cap, dt)

@@ -12,10 +12,12 @@ import pytest
 
 import scenes
 from harness import diagnose, selftest, silhouette
-from harness.compare import OutsideRenders, compare
+from harness.compare import compare
 from harness.flags import MIN_AREA, edge_band
+from harness.renderers import PovRay, RenderCache
 from reference_renderer import render
-from reference_renderer.program import BLIND_SPOT_FAULTS
+from reference_renderer.faults import BLIND_SPOT_FAULTS
+from scenes.request import RenderRequest
 
 SIZE = (320, 200)
 #: Where each feature fault must show: the scenes that have the feature.
@@ -37,11 +39,11 @@ def _scene(name: str) -> scenes.Scene:
 @pytest.fixture(scope="module")
 def others():
     """The other renderers' outputs per scene, rendered once for the module."""
-    cache: dict[str, OutsideRenders] = {}
+    cache: dict[str, RenderCache] = {}
 
-    def get(name: str) -> OutsideRenders:
+    def get(name: str) -> RenderCache:
         if name not in cache:
-            cache[name] = OutsideRenders(_scene(name), SIZE)
+            cache[name] = RenderCache()
         return cache[name]
 
     return get
@@ -54,14 +56,16 @@ def test_every_blind_spot_fault_is_tested():
 @pytest.mark.parametrize("fault", sorted(FEATURE_SCENES))
 def test_feature_fault_is_caught_where_the_feature_is(others, fault):
     for name in FEATURE_SCENES[fault]:
-        (row,) = selftest.run(_scene(name), [fault], SIZE, outside=others(name))
+        (row,) = selftest.run(_scene(name), [fault], SIZE, cache=others(name))
         assert row.relevant, (name, fault, row.changed)  # the scene shows the feature
         assert row.caught, selftest.describe(row)
 
 
 def test_a_larger_sphere_is_caught_by_its_edge_displacement(others):
     for name in ("goruntu2", "goruntu3"):  # no shading flag catches it on goruntu3
-        cmp = compare(_scene(name), SIZE, ("ref", "pov"), faults=["sphere-larger"], outside=others(name))
+        cmp = compare(
+            _scene(name), RenderRequest(size=SIZE, faults={"sphere-larger"}), ("ref", "pov"), cache=others(name)
+        )
         shifts = [f for f in cmp.unexplained if f.kind == "edge-shift"]
         assert any("px outside POV-Ray's" in f.detail for f in shifts), [f.to_json() for f in cmp.flags]
 
@@ -83,31 +87,32 @@ def test_faults_inside_explained_regions_are_caught(others):
     coincident surfaces or where the nudge changes POV-Ray's picture (and in the edge
     band): those pixels are compared again with the nudged render."""
     s = scenes.load("goruntu1")
-    clean_cmp = compare(s, SIZE, outside=others("goruntu1"))
+    clean_cmp = compare(s, RenderRequest(size=SIZE), cache=others("goruntu1"))
     explained = np.zeros(SIZE[::-1], bool)
     for f in clean_cmp.flags:
         if f.diagnosis == "coincident surfaces":
             explained |= f.mask
-    clean = render(s, size=SIZE, precision="fp64")
+    clean = render(s, RenderRequest(size=SIZE, precision="fp64"))
     for fault, category in (("no-difference-flip", "shading"), ("csg-tolerance-zero", "classification")):
-        faulty = render(s, size=SIZE, precision="fp64", faults=[fault])
-        changed = (faulty.prim != clean.prim) | (np.abs(faulty.colour - clean.colour).max(axis=2) > 2 / 255)
-        elsewhere = changed & ~explained & ~edge_band(clean.prim) & ~_nudge_zone(others)
+        faulty = render(s, RenderRequest(size=SIZE, precision="fp64", faults=[fault]))
+        changed = (faulty.ids != clean.ids) | (np.abs(faulty.colour - clean.colour).max(axis=2) > 2 / 255)
+        elsewhere = changed & ~explained & ~edge_band(clean.ids) & ~_nudge_zone(others)
         assert changed.any() and elsewhere.sum() < MIN_AREA  # too little to flag outside them
-        cmp = compare(s, SIZE, faults=[fault], outside=others("goruntu1"))
+        cmp = compare(s, RenderRequest(size=SIZE, faults={fault}), cache=others("goruntu1"))
         assert category in {f.category for f in cmp.unexplained}, (fault, [f.to_json() for f in cmp.flags])
 
 
 def _nudge_zone(others) -> np.ndarray:
     """Where POV-Ray's nudged render of scene 1 differs from its plain one."""
-    o = others("goruntu1")
-    return o.get("pov", diagnose.NUDGE).ids != o.get("pov").ids
+    o, s, pov = others("goruntu1"), _scene("goruntu1"), PovRay()
+    plain = RenderRequest(size=SIZE, shaded=False)
+    return o.render(pov, s, plain.replace(nudge=diagnose.NUDGE)).ids != o.render(pov, s, plain).ids
 
 
 @pytest.mark.parametrize("fault", ["specular-cut-low", "specular-cut-high"])
 @pytest.mark.parametrize("name", ["goruntu2", "features"])
 def test_specular_cut_at_another_threshold_is_caught(others, fault, name):
-    cmp = compare(scenes.load(name), SIZE, ("ref", "pov"), faults=[fault], outside=others(name))
+    cmp = compare(scenes.load(name), RenderRequest(size=SIZE, faults={fault}), ("ref", "pov"), cache=others(name))
     shading = [f for f in cmp.unexplained if f.category == "shading"]
     assert shading, [f.to_json() for f in cmp.flags]
     if fault == "specular-cut-low" or name == "goruntu2":
@@ -120,9 +125,9 @@ def test_predicted_cut_terms_equal_the_reference_without_shadows():
     """The prediction is exact: blinn minus thesis, shadows off, is the predicted removed
     light at every pixel of a scene without reflection."""
     s = scenes.load("goruntu2")
-    ref = render(s, size=SIZE, precision="fp64")
-    thesis = render(s, size=SIZE, precision="fp64", terms_off=("shadows",)).colour
-    blinn = render(s, size=SIZE, precision="fp64", specular="blinn", terms_off=("shadows",)).colour
+    ref = render(s, RenderRequest(size=SIZE, precision="fp64"))
+    thesis = render(s, RenderRequest(size=SIZE, precision="fp64", terms_off=("shadows",))).colour
+    blinn = render(s, RenderRequest(size=SIZE, precision="fp64", specular="blinn", terms_off=("shadows",))).colour
     expected = diagnose.specular_cut_terms(s, SIZE, ref)
     assert expected.max() > 0.01
     assert np.abs((blinn - thesis) - expected).max() < 1e-4
@@ -131,10 +136,10 @@ def test_predicted_cut_terms_equal_the_reference_without_shadows():
 
 def test_cut_explains_only_inside_its_predicted_region():
     s = scenes.load("goruntu2")
-    ref = render(s, size=SIZE, precision="fp64")
+    ref = render(s, RenderRequest(size=SIZE, precision="fp64"))
     region = diagnose.specular_cut_region(s, SIZE, ref)
     assert 0.01 < region.mean() < 0.6
-    cmp = compare(s, SIZE, ("ref", "pov"))
+    cmp = compare(s, RenderRequest(size=SIZE), ("ref", "pov"))
     for f in cmp.flags:
         if f.diagnosis == "specular cut":
             assert not np.any(f.mask & ~region)

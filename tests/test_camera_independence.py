@@ -13,6 +13,7 @@ import scenes
 from harness import plausibility
 from harness.compare import compare
 from scenes import camera as camera_module
+from scenes.request import RenderRequest
 from translators import pov, scad
 
 
@@ -42,7 +43,7 @@ def tilt_sign_fault(monkeypatch):
 
 @pytest.mark.parametrize("name", ["goruntu2", "features"])
 def test_camera_fault_in_shared_code_is_caught(tilt_sign_fault, name):
-    cmp = compare(scenes.load(name), (160, 100), ("ref", "pov", "scad"))
+    cmp = compare(scenes.load(name), RenderRequest(size=(160, 100)), ("ref", "pov", "scad"))
     assert cmp.unexplained
     implausible = [f for f in cmp.flags if f.kind == "plausibility"]
     assert [f.renderer for f in implausible] == ["ref"], [f.to_json() for f in implausible]
@@ -54,10 +55,10 @@ def test_clean_pictures_are_plausible(bundled_scene):
     from reference_renderer import render
 
     size = (160, 100)
-    ref = render(bundled_scene, size=size, precision="fp32")
+    ref = render(bundled_scene, RenderRequest(size=size, precision="fp32"))
     may, must = plausibility.coverage(bundled_scene, size)
-    assert plausibility.check(bundled_scene, size, ref.prim != -1, may, must) is None
-    assert not np.any((ref.prim != -1) & ~may), "the reference draws outside the scene's projected bounds"
+    assert plausibility.check(bundled_scene, size, ref.ids != -1, may, must) is None
+    assert not np.any((ref.ids != -1) & ~may), "the reference draws outside the scene's projected bounds"
 
 
 def test_a_picture_of_empty_sky_is_implausible():

@@ -10,9 +10,10 @@ import pytest
 
 import scenes
 from harness.flags import edge_band
-from harness.renderers import run_pov
+from harness.renderers import PovRay
 from reference_renderer import render
 from scenes.model import Box, Checker, Lamp, Material, Observer, Sphere
+from scenes.request import RenderRequest
 
 RED, BLUE = (1.0, 0.15, 0.15), (0.15, 0.15, 1.0)
 
@@ -92,18 +93,18 @@ def hand_box_tiles(s: scenes.Scene, size, tile: float) -> tuple[np.ndarray, np.n
 def test_faces_on_cube_boundaries_have_one_tile(precision):
     s = boundary_box_scene()
     size = (200, 125)
-    r = render(s, size=size, precision=precision)
+    r = render(s, RenderRequest(size=size, precision=precision))
     cls = tile_class(r.colour)
-    box = r.prim == 0
-    assert box.mean() > 0.2 and (r.prim == 1).sum() > 200
+    box = r.ids == 0
+    assert box.mean() > 0.2 and (r.ids == 1).sum() > 200
     # every box pixel shows the tile the rule gives at its exact hit point
     tiles, near_edge = hand_box_tiles(s, size, s.materials[0].check.tile)
-    check = box & (tiles > 0) & ~near_edge & ~edge_band(r.prim)
+    check = box & (tiles > 0) & ~near_edge & ~edge_band(r.ids)
     wrong = check & (cls != tiles)
     assert check.sum() > 5000
     assert wrong.sum() == 0, f"{wrong.sum()} of {check.sum()} box pixels show the other tile"
     # and no isolated pixel of another tile than the rule gives, even at the tiles' edges
-    lone = isolated(cls, r.prim, r.surface) & box & (tiles > 0) & (cls != tiles) & ~edge_band(r.prim)
+    lone = isolated(cls, r.ids, r.surface) & box & (tiles > 0) & (cls != tiles) & ~edge_band(r.ids)
     assert lone.sum() == 0, f"{lone.sum()} isolated pixels of the other tile"
     for face in np.unique(r.surface[box]):
         on_face = box & (r.surface == face)
@@ -115,10 +116,10 @@ def test_faces_on_cube_boundaries_have_one_tile(precision):
 def test_boundary_rule_matches_povray():
     """POV-Ray's checker takes the + side of a boundary (floor(x + 1e-10)); so does ours."""
     s = boundary_box_scene()
-    r = render(s, size=(320, 200), precision="fp32", specular="blinn")
-    pov = run_pov(s, (320, 200))
-    assert pov.ok, pov.error
-    same_prim = (r.prim == pov.ids) & (r.prim >= 0)
+    r = render(s, RenderRequest(size=(320, 200), precision="fp32", specular="blinn"))
+    pov = PovRay().render(s, RenderRequest(size=(320, 200)))
+    assert pov.ok, pov.failure
+    same_prim = (r.ids == pov.ids) & (r.ids >= 0)
     differ = (tile_class(r.colour) != tile_class(pov.colour)) & same_prim
     assert differ.sum() <= 0.002 * same_prim.sum(), f"{differ.sum()} pixels show the other tile than POV-Ray"
 
@@ -150,9 +151,9 @@ def test_checker_cube_size_is_one_over_tile(tile):
     g = dataclasses.replace(base.primitives[0], matl="CH")
     s = dataclasses.replace(base, materials=(mat,), lamps=(), primitives=(g,), csg=())
     size = (160, 100)
-    r = render(s, size=size, precision="fp64")
+    r = render(s, RenderRequest(size=size, precision="fp64"))
     eye, ray = _thesis_camera(s, size)
-    on_ground = np.argwhere(r.prim == 0)
+    on_ground = np.argwhere(r.ids == 0)
     assert len(on_ground) > 1000
     rng = np.random.default_rng(7)
     checked = 0

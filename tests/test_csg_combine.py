@@ -10,6 +10,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from reference_renderer import program
 from scenes.model import Box, CsgLine
 
 from . import kernels, table51
@@ -179,3 +180,20 @@ def test_box_union_box_sharing_a_face_leaves_no_seam():
         assert all(len(spans) == 1 for spans in lists), precision
         # it enters A's front and leaves B's back: no surface at the shared face
         assert all(sp[0][1] >> 4 == 0 and sp[0][3] >> 4 == 1 for sp in lists), precision
+
+
+def test_generated_and_interpreted_tracers_give_the_same_spans(monkeypatch):
+    """The kernel tests run the render's own evaluator, ``trace_scene``: the scene's generated
+    straight-line code, or the interpreter for scenes too large to compile that way. Both
+    are exercised here on the same tree and must give the same span lists."""
+    a, b = _tilted_boxes(17.0)
+    c = Box((10.0, 10.0, 10.0), (30.0, 0.0, 0.0), (0.0, 30.0, 0.0), (0.0, 0.0, 30.0), "M", "C3")
+    scene = simple_scene([a, b, c], csg=[CsgLine("A", "P", "B", "P", "-", "D"), CsgLine("D", "C", "C3", "P", "+", "E")])
+    origins, dirs = _front_rays(a, n=500)
+    generated = kernels.root_spans(scene, origins, dirs, "fp64")
+    assert "GENERIC_TRACE" not in program.pack(scene).defines
+    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
+    assert "GENERIC_TRACE" in program.pack(scene).defines
+    interpreted = kernels.root_spans(scene, origins, dirs, "fp64")
+    assert generated == interpreted
+    assert sum(len(s) for s in generated) >= 500  # every ray meets the solid

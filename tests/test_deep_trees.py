@@ -14,9 +14,10 @@ import pytest
 
 import scenes
 from harness.flags import edge_band
-from harness.renderers import run_pov
+from harness.renderers import PovRay
 from reference_renderer import program, render
 from scenes.model import Box, CsgLine, Material, Observer, Sphere
+from scenes.request import RenderRequest
 
 SIZES = ((160, 100), (161, 100))
 
@@ -54,7 +55,7 @@ def union_scene(count: int) -> scenes.Scene:
 @pytest.fixture(scope="module", params=["chain1024", "union5000"])
 def big(request):
     scene = chain_scene(1024) if request.param == "chain1024" else union_scene(5000)
-    povs = {size: run_pov(scene, size, shaded=False) for size in SIZES}
+    povs = {size: PovRay().render(scene, RenderRequest(size=size, shaded=False)) for size in SIZES}
     return scene, povs
 
 
@@ -62,32 +63,32 @@ def big(request):
 @pytest.mark.parametrize("size", SIZES)
 def test_large_tree_renders_and_agrees_with_povray(big, size, precision):
     scene, povs = big
-    r = render(scene, size=size, precision=precision)
+    r = render(scene, RenderRequest(size=size, precision=precision))
     assert "GENERIC_TRACE" in r.defines
     assert np.isfinite(r.colour).all()
     pov = povs[size]
-    assert pov.ok, pov.error
-    differ = r.prim != pov.ids
-    off_band = differ & ~edge_band(r.prim) & ~edge_band(pov.ids)
+    assert pov.ok, pov.failure
+    differ = r.ids != pov.ids
+    off_band = differ & ~edge_band(r.ids) & ~edge_band(pov.ids)
     assert off_band.sum() == 0, f"{off_band.sum()} pixels differ from POV-Ray away from the edges"
-    assert (r.prim >= 0).mean() > 0.15, "the scene should fill a good part of the picture"
-    assert len(np.unique(r.prim)) > 100, "many distinct primitives should be visible"
+    assert (r.ids >= 0).mean() > 0.15, "the scene should fill a good part of the picture"
+    assert len(np.unique(r.ids)) > 100, "many distinct primitives should be visible"
 
 
 def test_chain_spans_live_in_global_scratch():
-    packed = program.pack(chain_scene(1024), precision="fp64")
+    packed = program.pack(chain_scene(1024), RenderRequest(precision="fp64"))
     assert "SPANS_GLOBAL" in packed.defines
     assert packed.scratch_bytes > program.PRIVATE_SPAN_BYTES
 
 
 def test_interpreter_and_generated_tracer_agree_on_bundled_scenes(monkeypatch, bundled_scene):
     """The interpreted tracer, used for large programs, draws what the generated one does."""
-    generated = render(bundled_scene, size=(160, 100), precision="fp64")
+    generated = render(bundled_scene, RenderRequest(size=(160, 100), precision="fp64"))
     assert "GENERIC_TRACE" not in generated.defines
     monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
-    interpreted = render(bundled_scene, size=(160, 100), precision="fp64")
+    interpreted = render(bundled_scene, RenderRequest(size=(160, 100), precision="fp64"))
     assert "GENERIC_TRACE" in interpreted.defines
-    assert np.array_equal(generated.prim, interpreted.prim)
+    assert np.array_equal(generated.ids, interpreted.ids)
     assert np.abs(generated.colour - interpreted.colour).max() < 1e-6
 
 

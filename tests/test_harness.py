@@ -19,21 +19,24 @@ from PIL import Image
 import scenes
 from harness import metamorphic, selftest
 from harness.cli import main
-from harness.compare import OutsideRenders, compare
+from harness.compare import compare
+from harness.flags import Category, Diagnosis, Flag, Kind
+from harness.renderers import RenderCache
 from reference_renderer import render
-from reference_renderer.program import SELF_TEST_FAULTS
+from reference_renderer.faults import SELF_TEST_FAULTS
+from scenes.request import RenderRequest
 
 SIZE = (320, 200)
 
 
 @pytest.fixture(scope="module")
 def outside():
-    return {n: OutsideRenders(scenes.load(n), SIZE) for n in scenes.bundled()}
+    return {n: RenderCache() for n in scenes.bundled()}
 
 
 @pytest.fixture(scope="module")
 def clean(outside):
-    return {n: compare(scenes.load(n), SIZE, outside=outside[n]) for n in scenes.bundled()}
+    return {n: compare(scenes.load(n), RenderRequest(size=SIZE), cache=outside[n]) for n in scenes.bundled()}
 
 
 def test_there_are_twelve_planted_faults():
@@ -77,7 +80,7 @@ def test_specular_cut_is_the_explained_shading_flag(clean):
 @pytest.mark.parametrize("name", scenes.bundled())
 def test_planted_faults_are_caught_wherever_they_change_the_picture(outside, name):
     """Each of the twelve faults planted in each bundled scene (harness/selftest.py)."""
-    rows = selftest.run(scenes.load(name), SELF_TEST_FAULTS, SIZE, outside=outside[name])
+    rows = selftest.run(scenes.load(name), SELF_TEST_FAULTS, SIZE, cache=outside[name])
     assert [r.fault for r in rows] == list(SELF_TEST_FAULTS)
     assert [selftest.describe(r) for r in rows if not r.ok] == []
     # most faults show in every thesis scene: the test is not passing by seeing nothing
@@ -85,10 +88,12 @@ def test_planted_faults_are_caught_wherever_they_change_the_picture(outside, nam
 
 
 def test_every_planted_fault_changes_some_bundled_scene():
-    clean = {n: render(scenes.load(n), size=SIZE, precision="fp64") for n in scenes.bundled()}
+    clean = {n: render(scenes.load(n), RenderRequest(size=SIZE, precision="fp64")) for n in scenes.bundled()}
     for fault in SELF_TEST_FAULTS:
         changed = [
-            selftest.changed_pixels(clean[n], render(scenes.load(n), size=SIZE, precision="fp64", faults=[fault]))
+            selftest.changed_pixels(
+                clean[n], render(scenes.load(n), RenderRequest(size=SIZE, precision="fp64", faults=[fault]))
+            )
             for n in scenes.bundled()
         ]
         assert max(changed) >= 3, (fault, changed)
@@ -104,7 +109,7 @@ def test_selftest_command(capsys):
 
 def test_metamorphic_checks_pass_and_have_teeth():
     s = scenes.load("goruntu2")
-    results = metamorphic.check(s, (160, 100))
+    results = metamorphic.check(s, RenderRequest(size=(160, 100)))
     assert {r.name for r in results} == set(metamorphic.TRANSFORMS)
     assert all(r.ok for r in results), metamorphic.describe(results)
     # moving the scene without its eye is not an invariant: it must be caught
@@ -116,7 +121,7 @@ def test_metamorphic_checks_pass_and_have_teeth():
     try:
         metamorphic.TRANSFORMS.clear()
         metamorphic.TRANSFORMS["broken"] = lambda _: broken
-        (bad,) = metamorphic.check(s, (160, 100))
+        (bad,) = metamorphic.check(s, RenderRequest(size=(160, 100)))
     finally:
         metamorphic.TRANSFORMS.clear()
         metamorphic.TRANSFORMS.update(saved)
@@ -201,7 +206,7 @@ def test_baseline_regressions_fail_the_run(tmp_path):
     base.write_text(json.dumps(data))
     proc = _report([*args, "--baseline", str(base)])
     assert proc.returncode == 1
-    assert "ID agreement with mesh" in proc.stdout and "new flag pov/shading/specular cut" in proc.stdout
+    assert "ID agreement with mesh" in proc.stdout and "new flag pov/shading/SPECULAR_CUT/" in proc.stdout
     assert "Regressions against the baseline" in (out / "index.html").read_text()
     assert _report([*args, "--baseline", str(tmp_path / "missing.json")]).returncode == 2
 
@@ -253,3 +258,13 @@ def test_bad_scene_is_a_usage_error_and_writes_nothing(tmp_path):
     proc = _report([str(bad), "-o", str(out)])
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "RADIUS: found '-90'" in proc.stderr and not out.exists()
+
+
+def test_a_flags_baseline_key_is_its_diagnosis_code_not_its_wording():
+    side = [{"reference": "P1 (sphere)", "other": "P1 (sphere)", "renderer": "POV-Ray", "pixels": 5}]
+    flag = Flag(Category.SHADING, "pov", Kind.REGION, 5, (0, 0, 2, 2), side, Diagnosis.TERM, term="shadows")
+    assert flag.key() == "pov/shading/TERM:shadows/P1 (sphere)|P1 (sphere)"
+    assert flag.to_json()["diagnosis"] == "shadows term" and flag.to_json()["diagnosis_code"] == "TERM"
+    coincident = Flag("classification", "scad", "region", 5, (0, 0, 2, 2), side, Diagnosis.COINCIDENT_SURFACES)
+    assert coincident.key() == "scad/classification/COINCIDENT_SURFACES/P1 (sphere)|P1 (sphere)"
+    assert coincident.category is Category.CLASSIFICATION and coincident.kind is Kind.REGION

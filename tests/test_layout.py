@@ -8,6 +8,7 @@ import re
 
 import scenes
 from reference_renderer import build, layout, program
+from scenes.request import RenderRequest
 
 
 def test_no_kernel_file_defines_a_layout_name():
@@ -22,7 +23,7 @@ def test_records_have_the_strides_the_kernels_are_told():
     assert {m.texture for m in s.materials} == {"CHECKER", "DUZ"}
     for m in s.materials:
         assert len(program._material_record(s, m.type)) == layout.MAT_STRIDE
-    packed = program.pack(s, size=(32, 20))
+    packed = program.pack(s, RenderRequest(size=(32, 20)))
     assert packed.defines["MAT_STRIDE"] == str(layout.MAT_STRIDE) == "18"
     assert packed.defines["LAMP_STRIDE"] == str(layout.LAMP_STRIDE) == "7"
     assert packed.defines["M_TILE"] == str(layout.MAT_STRIDE - 1)

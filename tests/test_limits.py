@@ -12,9 +12,10 @@ import pytest
 import scenes
 from harness import limits
 from harness.flags import edge_band
-from harness.renderers import run_pov
+from harness.renderers import PovRay
 from reference_renderer import render
 from scenes import transform
+from scenes.request import RenderRequest
 
 SIZE = (320, 200)
 
@@ -22,20 +23,20 @@ SIZE = (320, 200)
 @pytest.fixture(scope="module")
 def scaled_1e4():
     s = transform.similarity(scenes.load("goruntu1"), 1e4)
-    return s, render(s, size=SIZE, precision="fp64")
+    return s, render(s, RenderRequest(size=SIZE, precision="fp64"))
 
 
 def test_far_distance_region_is_the_pixels_beyond_the_cut_off(scaled_1e4):
     s, ref = scaled_1e4
     (pred,) = limits.povray(s, ref)
     assert pred.limit is limits.Limit.POV_MAX_DISTANCE
-    beyond = (ref.depth > limits.POV_MAX_DISTANCE) & (ref.prim >= 0)
+    beyond = (ref.depth > limits.POV_MAX_DISTANCE) & (ref.ids >= 0)
     # every predicted pixel is beyond the cut-off, on a primitive POV-Ray limits (here the
     # ground and the spheres; the boxes have no limit)
     assert not np.any(pred.mask & ~beyond)
-    kinds = {s.primitives[i].kind for i in np.unique(ref.prim[pred.mask])}
+    kinds = {s.primitives[i].kind for i in np.unique(ref.ids[pred.mask])}
     assert kinds <= {"GROUND", "SPHERE", "CONE"}
-    boxes = np.isin(ref.prim, [i for i, p in enumerate(s.primitives) if p.kind == "BOX"])
+    boxes = np.isin(ref.ids, [i for i, p in enumerate(s.primitives) if p.kind == "BOX"])
     assert np.array_equal(pred.mask, beyond & ~boxes)
     assert 0.2 < pred.share < 0.6
     assert "beyond POV-Ray's MAX_DISTANCE 1e+07" in pred.evidence
@@ -44,10 +45,10 @@ def test_far_distance_region_is_the_pixels_beyond_the_cut_off(scaled_1e4):
 def test_povray_differs_exactly_in_the_predicted_far_region(scaled_1e4):
     s, ref = scaled_1e4
     (pred,) = limits.povray(s, ref)
-    pov = run_pov(s, SIZE, shaded=False)
-    assert pov.ok, pov.error
-    off_band = ~edge_band(ref.prim)
-    mismatch = (ref.prim != pov.ids) & off_band
+    pov = PovRay().render(s, RenderRequest(size=SIZE, shaded=False))
+    assert pov.ok, pov.failure
+    off_band = ~edge_band(ref.ids)
+    mismatch = (ref.ids != pov.ids) & off_band
     assert not np.any(pred.mask & off_band & ~mismatch), "POV-Ray agrees somewhere the region predicts it cannot"
     # POV-Ray shows what lies behind: the background, or a box (boxes have no limit)
     seen = pov.ids[pred.mask & off_band]
@@ -61,14 +62,14 @@ def test_povray_differs_exactly_in_the_predicted_far_region(scaled_1e4):
 
 def test_no_far_region_at_the_thesis_scale():
     s = scenes.load("goruntu1")
-    assert limits.povray(s, render(s, size=SIZE, precision="fp64")) == []
+    assert limits.povray(s, render(s, RenderRequest(size=SIZE, precision="fp64"))) == []
 
 
 def test_openscad_float32_error_grows_with_the_offset():
     s = scenes.load("goruntu1")
-    near = limits.float32_edge_error_px(s, SIZE, render(s, size=SIZE, precision="fp64"))
+    near = limits.float32_edge_error_px(s, SIZE, render(s, RenderRequest(size=SIZE, precision="fp64")))
     moved = transform.similarity(s, 1.0, (1e7, 1e7, 0.0))
-    far = limits.float32_edge_error_px(moved, SIZE, render(moved, size=SIZE, precision="fp64"))
+    far = limits.float32_edge_error_px(moved, SIZE, render(moved, RenderRequest(size=SIZE, precision="fp64")))
     assert near < 1e-3 and far > 0.5
     assert far / near == pytest.approx(limits.coordinate_magnitude(moved) / limits.coordinate_magnitude(s), rel=1e-6)
 
@@ -80,7 +81,7 @@ def test_povray_misses_the_rim_its_sphere_test_drops():
     from harness.compare import compare
 
     s = transform.similarity(scenes.load("goruntu1"), 1e-6)
-    cmp = compare(s, SIZE, ("ref", "pov"))
+    cmp = compare(s, RenderRequest(size=SIZE), ("ref", "pov"))
     (rim,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_SPHERE_EPSILON]
     assert rim.share > 0.001
     d = _directions(s)
@@ -88,7 +89,7 @@ def test_povray_misses_the_rim_its_sphere_test_drops():
         if p.kind != "SPHERE":
             continue
         # the rim of sphere i where the reference shows sphere i: POV-Ray shows something else
-        own = limits._sphere_rims(dataclasses.replace(s, primitives=(p,)), d) & (cmp.ref.prim == i)
+        own = limits._sphere_rims(dataclasses.replace(s, primitives=(p,)), d) & (cmp.ref.ids == i)
         assert (rim.mask | ~own).all()
         if own.sum() > 10:
             assert (cmp.outputs["pov"].ids[own] != i).mean() > 0.9, (p.name, int(own.sum()))

@@ -10,9 +10,10 @@ import pytest
 
 import scenes
 from harness.flags import edge_band
-from harness.renderers import run_scad
+from harness.renderers import OpenScad
 from reference_renderer import render
 from scenes.model import Sphere
+from scenes.request import RenderRequest
 from translators import palette, scad
 
 
@@ -70,13 +71,13 @@ def test_openscad_names_forty_spheres_in_two_passes():
     prims = [Sphere((-180.0 + 45 * (i % 8), -60.0 + 60 * (i // 8), 60.0), 20.0, "A3", f"S{i}") for i in range(40)]
     s = dataclasses.replace(base, primitives=(base.primitives[0], *prims), csg=())
     size = (240, 150)
-    out = run_scad(s, size)
-    assert out.ok, out.error
-    assert out.detail["passes"] == 2
-    ref = render(s, size=size, precision="fp64")
+    out = OpenScad().render(s, RenderRequest(size=size))
+    assert out.ok, out.failure
+    assert out.timings["passes"] == 2
+    ref = render(s, RenderRequest(size=size, precision="fp64"))
     decided = out.ids != scad.UNDECIDED
     assert (~decided).mean() < 0.002
-    off_band = ~edge_band(ref.prim)
-    agree = (out.ids == ref.prim)[decided & off_band].mean()
+    off_band = ~edge_band(ref.ids)
+    agree = (out.ids == ref.ids)[decided & off_band].mean()
     assert agree > 0.995, f"{100 * agree:.2f} % agree off the edges"
-    assert len(np.unique(out.ids[out.ids >= 0])) == len(np.unique(ref.prim[ref.prim >= 0]))
+    assert len(np.unique(out.ids[out.ids >= 0])) == len(np.unique(ref.ids[ref.ids >= 0]))

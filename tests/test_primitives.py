@@ -31,6 +31,7 @@ from scenes.model import (
     Polygon,
     Sphere,
 )
+from scenes.request import RenderRequest
 
 from . import kernels
 from .strategies import box_edges, simple_scene
@@ -135,12 +136,12 @@ def _floor_seeing_front_wall(scene) -> np.ndarray:
 
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
 def test_mirror_reflection_follows_the_ray_tree(precision):
-    one = render(_corridor(1), precision=precision)
-    three = render(_corridor(3), precision=precision)
-    floor = (one.prim == 0) & _floor_seeing_front_wall(_corridor(1))
+    one = render(_corridor(1), RenderRequest(precision=precision))
+    three = render(_corridor(3), RenderRequest(precision=precision))
+    floor = (one.ids == 0) & _floor_seeing_front_wall(_corridor(1))
     assert floor.sum() > 1000
     # depth 1: LOCLWGT * local only
-    assert np.allclose(one.colour[one.prim == 0], 0.8 * G, atol=1e-5)
+    assert np.allclose(one.colour[one.ids == 0], 0.8 * G, atol=1e-5)
     # floor -> front wall -> back wall: 0.8 g + 0.5 (0.8 w + 0.5 (0.8 w))
     want = 0.8 * G + 0.5 * 0.8 * W + 0.25 * 0.8 * W
     assert np.mean(np.all(np.abs(three.colour[floor] - want) < 1e-4, axis=1)) > 0.95
@@ -148,10 +149,10 @@ def test_mirror_reflection_follows_the_ray_tree(precision):
 
 def test_minwgt_cuts_the_ray_tree():
     # the weight is 1, 0.5, 0.25 at depths 1, 2, 3: MINWGT 0.3 stops it at depth 3 of 4
-    cut = render(_corridor(4, minwgt=(0.3, 0.3, 0.3)), precision="fp64")
-    three = render(_corridor(3), precision="fp64")
-    four = render(_corridor(4), precision="fp64")
-    floor = (cut.prim == 0) & _floor_seeing_front_wall(_corridor(4))
+    cut = render(_corridor(4, minwgt=(0.3, 0.3, 0.3)), RenderRequest(precision="fp64"))
+    three = render(_corridor(3), RenderRequest(precision="fp64"))
+    four = render(_corridor(4), RenderRequest(precision="fp64"))
+    floor = (cut.ids == 0) & _floor_seeing_front_wall(_corridor(4))
     assert np.array_equal(cut.colour[floor], three.colour[floor])
     assert not np.array_equal(four.colour[floor], three.colour[floor])
 
@@ -159,8 +160,8 @@ def test_minwgt_cuts_the_ray_tree():
 def test_visible_lamp_shows_loclwgt_times_intens():
     lamp = Lamp((0.0, 0.0, 0.0), 30.0, (0.9, 0.6, 0.3))
     s = simple_scene([Sphere((200.0, 300.0, 0.0), 10.0, "M", "S")], lamps=[lamp], loclwgt=(0.8, 0.8, 0.8))
-    r = render(s, precision="fp64")
-    lit = r.prim == -2
+    r = render(s, RenderRequest(precision="fp64"))
+    lit = r.ids == -2
     assert lit.sum() > 100 and np.all(r.surface[lit] == 0)
     assert np.allclose(r.colour[lit], 0.8 * np.array(lamp.intens), atol=1e-6)
 
@@ -171,15 +172,15 @@ def test_plane_half_space_and_polygon_surface():
     sphere = Sphere((0.0, 100.0, 0.0), 60.0, "M", "S")
     square = Polygon(((-80.0, 0.0, 10.0), (-40.0, 0.0, 10.0), (-40.0, 0.0, 50.0), (-80.0, 0.0, 50.0)), "M", "Q")
     s = simple_scene([sphere, plane, square], csg=[CsgLine("S", "P", "CUT", "P", "-", "HALF")])
-    r = render(s, precision="fp64", size=(320, 200))
+    r = render(s, RenderRequest(precision="fp64", size=(320, 200)))
     cam = Camera.from_scene(s, (320, 200))
     # the visible sphere surface is the back half (y > 100) seen through the cut face
-    sph = r.prim == 0
-    cut = r.prim == 1
+    sph = r.ids == 0
+    cut = r.ids == 1
     assert cut.sum() > 500 and sph.sum() == 0  # from the front only the flat cut shows
     assert np.allclose(r.normal[cut], [0.0, -1.0, 0.0], atol=1e-9)  # flipped: faces the eye
     assert np.allclose(r.depth[cut] * cam.ray_directions()[cut][:, 1], 100.0 - cam.eye[1], atol=1e-6)
-    quad = r.prim == 2
+    quad = r.ids == 2
     u0, v0, _ = cam.project((-80.0, 0.0, 50.0))
     u1, v1, _ = cam.project((-40.0, 0.0, 10.0))
     inside = np.zeros_like(quad)
@@ -198,7 +199,7 @@ def test_span_storage_is_sized_from_the_tree():
         lines.append(CsgLine(prev, "P" if i == 1 else "C", f"S{i}", "P", "-", f"C{i}"))
         prev = f"C{i}"
     scene = simple_scene(prims, csg=lines)
-    packed = program.pack(scene, precision="fp64")
+    packed = program.pack(scene, RenderRequest(precision="fp64"))
     assert len(csg.forest(scene)) == 1 and csg.depth(csg.forest(scene)[0]) == len(prims) - 1
     assert packed.span_cap >= 2 * len(prims)
     assert packed.scratch_bytes == program.span_stack_bytes(packed.span_cap, packed.max_stack, "fp64")

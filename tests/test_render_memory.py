@@ -12,6 +12,7 @@ import pytest
 
 import scenes
 from reference_renderer import program, raycast, render
+from scenes.request import RenderRequest
 from tests.test_deep_trees import chain_scene
 
 
@@ -46,24 +47,24 @@ def test_default_limit_is_half_the_machine():
 
 def test_aovs_only_when_asked():
     s = scenes.load("goruntu2")
-    plain = render(s, size=(64, 40), aovs=False)
-    assert plain.prim is None and plain.surface is None and plain.depth is None and plain.normal is None
-    full = render(s, size=(64, 40))
+    plain = render(s, RenderRequest(size=(64, 40), aovs=False))
+    assert plain.ids is None and plain.surface is None and plain.depth is None and plain.normal is None
+    full = render(s, RenderRequest(size=(64, 40)))
     assert np.array_equal(plain.colour, full.colour)
-    assert full.prim.shape == (40, 64)
+    assert full.ids.shape == (40, 64)
 
 
 def test_span_scratch_is_launched_in_runs(monkeypatch):
     """With a scratch budget of a few rays the chain renders in many small launches, and
     draws the same picture."""
     s = chain_scene(300)
-    whole = render(s, size=(48, 30), precision="fp32")
-    packed = program.pack(s, size=(48, 30))
+    whole = render(s, RenderRequest(size=(48, 30), precision="fp32"))
+    packed = program.pack(s, RenderRequest(size=(48, 30)))
     assert packed.scratch_bytes > 0
     monkeypatch.setattr(raycast, "SCRATCH_BUDGET", 7 * packed.scratch_bytes)
     assert raycast._scratch_pixels(packed, 48 * 30) == 7
-    pieces = render(s, size=(48, 30), precision="fp32")
-    assert np.array_equal(whole.prim, pieces.prim)
+    pieces = render(s, RenderRequest(size=(48, 30), precision="fp32"))
+    assert np.array_equal(whole.ids, pieces.ids)
     assert np.array_equal(whole.colour, pieces.colour)
 
 

@@ -12,6 +12,7 @@ from harness.flags import edge_band
 from reference_renderer import build, program, raycast, render
 from scenes import images
 from scenes.model import Lamp, Resolution, Sphere
+from scenes.request import RenderRequest
 
 from .strategies import simple_scene
 
@@ -23,15 +24,15 @@ def renders():
     out = {}
     for name in scenes.bundled():
         s = scenes.load(name)
-        out[name] = {p: render(s, size=SIZE, precision=p) for p in ("fp32", "fp64")}
+        out[name] = {p: render(s, RenderRequest(size=SIZE, precision=p)) for p in ("fp32", "fp64")}
     return out
 
 
 @pytest.mark.parametrize("name", scenes.bundled())
 def test_fp32_and_fp64_id_maps_agree_off_the_edge_band(renders, name):
     r32, r64 = renders[name]["fp32"], renders[name]["fp64"]
-    differ = r32.prim != r64.prim
-    assert not np.any(differ & ~edge_band(r64.prim)), "fp32/fp64 IDs differ away from an edge"
+    differ = r32.ids != r64.ids
+    assert not np.any(differ & ~edge_band(r64.ids)), "fp32/fp64 IDs differ away from an edge"
     assert differ.sum() <= 1e-3 * differ.size  # measured: 0 to 3 pixels of 256000
     colour = np.abs(r32.colour - r64.colour).max(axis=2) > 2 / 255
     assert colour.sum() <= 1e-3 * colour.size  # measured: 13-14 pixels (far checker edges)
@@ -42,12 +43,12 @@ def test_no_nan_or_inf(renders, name):
     for r in renders[name].values():
         for arr in (r.colour, r.depth, r.normal):
             assert np.all(np.isfinite(arr))
-        assert r.prim.min() >= -2 and r.prim.max() < len(scenes.load(name).primitives)
+        assert r.ids.min() >= -2 and r.ids.max() < len(scenes.load(name).primitives)
 
 
 def test_scene1_shows_its_primitives(renders):
     s = scenes.load("goruntu1")
-    seen = {s.primitives[i].name for i in np.unique(renders["goruntu1"]["fp64"].prim) if i >= 0}
+    seen = {s.primitives[i].name for i in np.unique(renders["goruntu1"]["fp64"].ids) if i >= 0}
     # P6 is only a cut (its surfaces appear flipped inside the gate); P7 hides under the lintel
     assert {"P10", "P1", "P3", "P4", "P9", "P5", "P8", "P6"} <= seen
 
@@ -57,7 +58,7 @@ def test_normals_face_the_eye(renders):
         r = renders[name]["fp64"]
         cam = scenes.Camera.from_scene(scenes.load(name), SIZE)
         d = cam.ray_directions()
-        hit = r.prim >= 0
+        hit = r.ids >= 0
         facing = np.sum(d * r.normal, axis=2)[hit]
         assert np.mean(facing < 0) > 0.999, name
 
@@ -92,12 +93,12 @@ def test_scene1_program_has_its_kinds():
 def test_programs_are_cached_on_disk(tmp_path, monkeypatch):
     monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))
     scene = simple_scene([Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], size=(16, 10))
-    first = render(scene, relative_tolerance=3e-7)  # a tolerance no other test uses: a new program
+    first = render(scene, RenderRequest(csg_tolerance=3e-7))  # a tolerance no other test uses: a new program
     assert list(tmp_path.glob("*.bin"))
     monkeypatch.setattr(build, "_programs", {})
-    again = render(scene, relative_tolerance=3e-7)
+    again = render(scene, RenderRequest(csg_tolerance=3e-7))
     assert again.cached
-    assert np.array_equal(first.prim, again.prim)
+    assert np.array_equal(first.ids, again.ids)
 
 
 def test_window_outside_xrange_yrange_is_black():
@@ -108,14 +109,14 @@ def test_window_outside_xrange_yrange_is_black():
     )
     r = render(s)
     full = render(scenes.load("goruntu2"))
-    assert np.all(r.colour[:100] == 0) and np.all(r.prim[:, :80] == -1) and np.all(r.prim[:, 240:] == -1)
+    assert np.all(r.colour[:100] == 0) and np.all(r.ids[:, :80] == -1) and np.all(r.ids[:, 240:] == -1)
     assert np.array_equal(r.colour[100:, 80:240], full.colour[100:, 80:240])
 
 
 def test_samples_smooth_edges_but_keep_flat_areas():
     s = scenes.load("goruntu2")
-    one, four = render(s, size=(160, 100)), render(s, size=(160, 100), samples=4)
-    assert np.array_equal(one.prim, four.prim)  # AOVs from the pixel centre
+    one, four = render(s, RenderRequest(size=(160, 100))), render(s, RenderRequest(size=(160, 100), samples=4))
+    assert np.array_equal(one.ids, four.ids)  # AOVs from the pixel centre
     levels_one = len(np.unique(one.colour[..., 1]))
     levels_four = len(np.unique(four.colour[..., 1]))
     assert levels_four > levels_one
@@ -166,16 +167,18 @@ def test_bvh_and_interpreter_give_the_same_picture(monkeypatch):
     prims = [Sphere((-200.0 + 40 * (i % 10), -100.0 + 40 * (i // 10), 40.0), 15.0, "A3", f"S{i}") for i in range(60)]
     s = dataclasses.replace(base, primitives=(base.primitives[0], *prims), csg=())
     monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 10**6)
-    with_bvh = render(s, size=(160, 100), precision="fp64")
-    assert "trace_bvh_solid" in raycast.kernel_source(program.pack(s, size=(160, 100), precision="fp64"))
+    with_bvh = render(s, RenderRequest(size=(160, 100), precision="fp64"))
+    assert "trace_bvh_solid" in raycast.kernel_source(program.pack(s, RenderRequest(size=(160, 100), precision="fp64")))
     monkeypatch.setattr(program, "BVH_MIN_SOLIDS", 10**6)
-    without = render(s, size=(160, 100), precision="fp64")
-    assert "trace_bvh_solid" not in raycast.kernel_source(program.pack(s, size=(160, 100), precision="fp64"))
+    without = render(s, RenderRequest(size=(160, 100), precision="fp64"))
+    assert "trace_bvh_solid" not in raycast.kernel_source(
+        program.pack(s, RenderRequest(size=(160, 100), precision="fp64"))
+    )
     monkeypatch.setattr(program, "BVH_MIN_SOLIDS", 8)
     monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
-    interpreted = render(s, size=(160, 100), precision="fp64")
+    interpreted = render(s, RenderRequest(size=(160, 100), precision="fp64"))
     assert "GENERIC_TRACE" in interpreted.defines
     for other in (without, interpreted):
-        assert np.array_equal(with_bvh.prim, other.prim)
+        assert np.array_equal(with_bvh.ids, other.ids)
         assert np.allclose(with_bvh.colour, other.colour, atol=1e-6)
-    assert len(np.unique(with_bvh.prim)) > 30
+    assert len(np.unique(with_bvh.ids)) > 30

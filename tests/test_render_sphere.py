@@ -10,6 +10,7 @@ from harness.flags import edge_band
 from reference_renderer import render
 from scenes import Camera
 from scenes.model import Lamp, Material, Sphere
+from scenes.request import RenderRequest
 
 from .strategies import simple_scene
 
@@ -42,14 +43,14 @@ def _exact_inside(cam: Camera) -> np.ndarray:
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
 def test_silhouette_is_the_projected_conic(precision):
     scene = _scene((320, 200))
-    result = render(scene, precision=precision)
+    result = render(scene, RenderRequest(precision=precision))
     exact = _exact_inside(Camera.from_scene(scene))
-    got = result.prim == 0
+    got = result.ids == 0
     wrong = got != exact
     assert exact.sum() > 2000  # the sphere covers a good part of the picture
     assert not np.any(wrong & ~edge_band(exact)), "silhouette differs outside the 1-pixel band"
     assert wrong.sum() <= 0.01 * edge_band(exact).sum()
-    assert set(np.unique(result.prim)) == {-1, 0}
+    assert set(np.unique(result.ids)) == {-1, 0}
 
 
 def _expected_colours(cam: Camera, cut: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -82,7 +83,7 @@ def _expected_colours(cam: Camera, cut: float) -> tuple[np.ndarray, np.ndarray, 
 def test_shading_equals_hand_computed_colours(precision, tol, specular, cut):
     scene = _scene()
     cam = Camera.from_scene(scene)
-    result = render(scene, precision=precision, specular=specular)
+    result = render(scene, RenderRequest(precision=precision, specular=specular))
     want, cos, index = _expected_colours(cam, cut)
     inside = _exact_inside(cam) & ~edge_band(_exact_inside(cam))
     chosen = {
@@ -103,8 +104,8 @@ def test_shading_equals_hand_computed_colours(precision, tol, specular, cut):
 def test_specular_cut_is_what_differs_between_thesis_and_blinn():
     scene = _scene()
     cam = Camera.from_scene(scene)
-    thesis = render(scene, precision="fp64", specular="thesis").colour
-    blinn = render(scene, precision="fp64", specular="blinn").colour
+    thesis = render(scene, RenderRequest(precision="fp64", specular="thesis")).colour
+    blinn = render(scene, RenderRequest(precision="fp64", specular="blinn")).colour
     _, cos, index = _expected_colours(cam, 0.0)
     inside = _exact_inside(cam) & ~edge_band(_exact_inside(cam))
     differs = np.any(np.abs(thesis - blinn) > 1e-12, axis=2)

@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 
 from harness.cli import main
+from harness.renderers import openscad, process
 from harness.report import write_atomic
 from scenes import images
-from translators import tools
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = (32, 20)
@@ -164,10 +164,10 @@ def test_convert_render_with_wrong_output_is_one_line_and_writes_no_picture(tmp_
 def test_cut_short_mesh_export_is_a_tool_error(tmp_path, monkeypatch):
     whole = (80 * b"\0") + (2).to_bytes(4, "little") + 100 * b"\0"  # a binary STL of two triangles
     monkeypatch.setenv("CSGCHECK_OPENSCAD", str(_fake_tool(tmp_path, "whole", whole, '"$2"')))
-    assert tools.run_openscad("cube(1);", "out.stl", "cube")[0] == whole
+    assert openscad.run_openscad("cube(1);", "out.stl", "cube")[0] == whole
     monkeypatch.setenv("CSGCHECK_OPENSCAD", str(_fake_tool(tmp_path, "cut", whole[:120], '"$2"')))
-    with pytest.raises(tools.ToolError, match="not a whole STL file"):
-        tools.run_openscad("cube(1);", "out.stl", "cube")
+    with pytest.raises(process.ToolError, match="not a whole STL file"):
+        openscad.run_openscad("cube(1);", "out.stl", "cube")
 
 
 # ------------------------------------------------------------------ (4) nothing left running

@@ -12,6 +12,7 @@ from harness import stress, tradeoff
 from harness.cli import main
 from reference_renderer import render
 from scenes import transform
+from scenes.request import RenderRequest
 
 
 def test_fp64_is_unchanged_across_the_whole_sweep():
@@ -45,15 +46,15 @@ def test_extreme_scenes_stay_finite_and_robust_formula_beats_textbook():
 
 def test_thin_slab_is_seen():
     s = scenes.read(stress.EXTREME / "thin_slab.rt")
-    r = render(s, size=(160, 100), precision="fp64")
-    assert (r.prim == 1).mean() > 0.03  # measured 3.9 %: the slab from above
+    r = render(s, RenderRequest(size=(160, 100), precision="fp64"))
+    assert (r.ids == 1).mean() > 0.03  # measured 3.9 %: the slab from above
 
 
 def test_similarity_transform_keeps_every_primitive_in_place_on_screen():
     s = scenes.load("goruntu1")
-    base = render(s, size=(160, 100), precision="fp64").prim
+    base = render(s, RenderRequest(size=(160, 100), precision="fp64")).ids
     for scale, shift in ((1e-6, (0, 0, 0)), (1e6, (0, 0, 0)), (1.0, (1e9, 7.5e8, 0.0))):
-        moved = render(transform.similarity(s, scale, shift), size=(160, 100), precision="fp64").prim
+        moved = render(transform.similarity(s, scale, shift), RenderRequest(size=(160, 100), precision="fp64")).ids
         assert np.mean(moved == base) > 0.999, (scale, shift)
 
 
@@ -104,7 +105,7 @@ def test_stress_command_writes_plot(tmp_path, capsys):
 def test_faces_an_ulp_apart_are_regularised_like_coincident_ones(name):
     s = scenes.read(stress.EXTREME / f"{name}.rt")
     exact = scenes.read(stress.EXTREME / "ulp_faces_m1.rt")
-    r = render(s, size=(160, 100), precision="fp64")
+    r = render(s, RenderRequest(size=(160, 100), precision="fp64"))
     # the gate shows its opening: P6's front face never shows
-    assert not np.any((r.prim == 2) & (r.surface == 2))
-    assert np.mean(r.prim == render(exact, size=(160, 100), precision="fp64").prim) > 0.999
+    assert not np.any((r.ids == 2) & (r.surface == 2))
+    assert np.mean(r.ids == render(exact, RenderRequest(size=(160, 100), precision="fp64")).ids) > 0.999

@@ -15,12 +15,15 @@ from PIL import Image
 
 import scenes
 from harness.cli import main
+from harness.renderers import mesh as meshcast
+from harness.renderers import openscad, povray, process
 from reference_renderer import program, render
 from scenes import Camera, csg, images
 from scenes.geometry import primitive_bounds
 from scenes.inside import inside_tree
 from scenes.model import Cone, Cylinder, Material, Sphere
-from translators import mesh, meshcast, pov, scad, tools
+from scenes.request import RenderRequest
+from translators import mesh, pov, scad
 
 from .strategies import simple_scene
 
@@ -49,7 +52,7 @@ def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys
 def test_povray_renders_both_modes(name):
     s = scenes.load(name)
     for mode in pov.MODES:
-        run = tools.run_povray(pov.translate(s, mode).text, (160, 100), name)
+        run = povray.run_povray(pov.translate(s, mode).text, (160, 100), name)
         assert run.image.dtype == np.uint16 and run.image.max() > 0
         assert run.trace_seconds is not None and run.wall_seconds > 0
     ids = pov.decode_ids((run.image >> 8).astype(np.uint8))
@@ -60,11 +63,11 @@ def test_povray_renders_both_modes(name):
 def test_openscad_preview_and_stl_export(name, tmp_path):
     s = scenes.load(name)
     tr = scad.translate(s, tol_px=2.0, size=(160, 100))
-    png, _, _ = tools.run_openscad(tr.text, "out.png", name, ["--imgsize=160,100", *tr.camera_args])
+    png, _, _ = openscad.run_openscad(tr.text, "out.png", name, ["--imgsize=160,100", *tr.camera_args])
     img = np.asarray(Image.open(BytesIO(png)).convert("RGB"))
     ids = scad.decode_preview(img, len(s.primitives))
     assert (ids >= 0).mean() > 0.3
-    stl, _, _ = tools.run_openscad(tr.text, "out.stl", name, timeout=240)
+    stl, _, _ = openscad.run_openscad(tr.text, "out.stl", name, timeout=240)
     assert stl.lstrip().startswith(b"solid") and stl.count(b"facet normal") > 100
 
 
@@ -134,12 +137,12 @@ def test_small_sphere_centroid_within_half_a_pixel_everywhere():
         size=SIZE,
     )
     want = Camera.from_scene(s).project(dot.loc)[:2]
-    ref = render(s, precision="fp64").prim == 0
-    pov_ids = pov.decode_ids((tools.run_povray(pov.translate(s, "id").text, SIZE).image >> 8).astype(np.uint8))
+    ref = render(s, RenderRequest(precision="fp64")).ids == 0
+    pov_ids = pov.decode_ids((povray.run_povray(pov.translate(s, "id").text, SIZE).image >> 8).astype(np.uint8))
     tr = scad.translate(s, size=SIZE)
-    png, _, _ = tools.run_openscad(tr.text, "out.png", "dot", [f"--imgsize={SIZE[0]},{SIZE[1]}", *tr.camera_args])
+    png, _, _ = openscad.run_openscad(tr.text, "out.png", "dot", [f"--imgsize={SIZE[0]},{SIZE[1]}", *tr.camera_args])
     scad_ids = scad.decode_preview(np.asarray(Image.open(BytesIO(png)).convert("RGB")), 1)
-    cast = meshcast.cast(s, mesh.triangles(mesh.build(s, size=SIZE)), SIZE).prim
+    cast = meshcast.cast(s, mesh.triangles(mesh.build(s, size=SIZE)), SIZE).ids
     for label, m in (
         ("reference", ref),
         ("povray", pov_ids == 0),
@@ -152,13 +155,13 @@ def test_small_sphere_centroid_within_half_a_pixel_everywhere():
 
 def _agreement(name: str) -> dict[str, float]:
     s = scenes.load(name)
-    ref = render(s, size=SIZE, precision="fp64", specular="blinn")
-    pov_id = pov.decode_ids((tools.run_povray(pov.translate(s, "id").text, SIZE, name).image >> 8).astype(np.uint8))
-    shaded = tools.run_povray(pov.translate(s, "shaded").text, SIZE, name).image / 65535.0
-    cast = meshcast.cast(s, mesh.triangles(mesh.build(s, size=SIZE)), SIZE).prim
+    ref = render(s, RenderRequest(size=SIZE, precision="fp64", specular="blinn"))
+    pov_id = pov.decode_ids((povray.run_povray(pov.translate(s, "id").text, SIZE, name).image >> 8).astype(np.uint8))
+    shaded = povray.run_povray(pov.translate(s, "shaded").text, SIZE, name).image / 65535.0
+    cast = meshcast.cast(s, mesh.triangles(mesh.build(s, size=SIZE)), SIZE).ids
     return {
-        "pov_id": float((pov_id == ref.prim).mean()),
-        "mesh_id": float((cast == ref.prim).mean()),
+        "pov_id": float((pov_id == ref.ids).mean()),
+        "mesh_id": float((cast == ref.ids).mean()),
         "pov_shaded": float((np.abs(shaded - np.clip(ref.colour, 0, 1)).max(axis=2) <= 2 / 255).mean()),
     }
 
@@ -171,10 +174,10 @@ def test_scenes_without_coincident_faces_agree_with_the_reference(name):
 
 def test_nudge_removes_scene1_coincident_face_disagreement():
     s = scenes.load("goruntu1")
-    ref = render(s, size=(320, 200), precision="fp64").prim
+    ref = render(s, RenderRequest(size=(320, 200), precision="fp64")).ids
 
     def pov_ids(nudge: float) -> np.ndarray:
-        img = tools.run_povray(pov.translate(s, "id", nudge=nudge).text, (320, 200)).image
+        img = povray.run_povray(pov.translate(s, "id", nudge=nudge).text, (320, 200)).image
         return pov.decode_ids((img >> 8).astype(np.uint8))
 
     plain, nudged = (pov_ids(0.0) == ref).mean(), (pov_ids(1e-4) == ref).mean()
@@ -213,30 +216,32 @@ def test_names_cannot_inject_code(tmp_path):
         assert "sphere { <0,0,0>, 1000" not in text and "cube(1000)" not in text and '"' not in text
         assert all(line.count("//") <= 1 for line in text.splitlines() if evil[:2] in line)
     # the evil names change nothing in the pictures
-    a = tools.run_povray(pov.translate(s, "id").text, (160, 100)).image
-    b = tools.run_povray(pov.translate(base, "id").text, (160, 100)).image
+    a = povray.run_povray(pov.translate(s, "id").text, (160, 100)).image
+    b = povray.run_povray(pov.translate(base, "id").text, (160, 100)).image
     assert np.array_equal(a, b)
 
 
 def test_missing_failing_hanging_and_blank_tools(tmp_path, monkeypatch):
     with monkeypatch.context() as m:
         m.setenv("CSGCHECK_POVRAY", str(tmp_path / "no-such-povray"))
-        with pytest.raises(tools.ToolMissingError, match="Debian package povray"):
-            tools.run_povray("#version 3.7;", (8, 8), "x")
-    with pytest.raises(tools.ToolError, match=r"povray failed on broken: exit code 1") as info:
-        tools.run_povray("#version 3.7;\nsphere { <0,0,0> 1 pigment { rgb 1 } }\nthis is not sdl\n", (8, 8), "broken")
+        with pytest.raises(process.ToolMissingError, match="Debian package povray"):
+            povray.run_povray("#version 3.7;", (8, 8), "x")
+    with pytest.raises(process.ToolError, match=r"povray failed on broken: exit code 1") as info:
+        povray.run_povray("#version 3.7;\nsphere { <0,0,0> 1 pigment { rgb 1 } }\nthis is not sdl\n", (8, 8), "broken")
     assert "Parse Error" in str(info.value)
     hang = tmp_path / "hang.sh"
     hang.write_text("#!/bin/sh\nsleep 30\n")
     hang.chmod(0o755)
     with monkeypatch.context() as m:
         m.setenv("CSGCHECK_POVRAY", str(hang))
-        with pytest.raises(tools.ToolError, match="timed out after 1 s"):
-            tools.run_povray("#version 3.7;", (8, 8), "x", timeout=1)
-    with pytest.raises(tools.ToolError, match="blank image|empty result"):
-        tools.run_openscad("difference() { cube(1); cube(3, center=true); }", "out.png", "empty", ["--imgsize=32,32"])
-    with pytest.raises(tools.ToolError, match="openscad failed on typo: exit code 1"):
-        tools.run_openscad("cube(1;", "out.png", "typo", ["--imgsize=32,32"])
+        with pytest.raises(process.ToolError, match="timed out after 1 s"):
+            povray.run_povray("#version 3.7;", (8, 8), "x", timeout=1)
+    with pytest.raises(process.ToolError, match="blank image|empty result"):
+        openscad.run_openscad(
+            "difference() { cube(1); cube(3, center=true); }", "out.png", "empty", ["--imgsize=32,32"]
+        )
+    with pytest.raises(process.ToolError, match="openscad failed on typo: exit code 1"):
+        openscad.run_openscad("cube(1;", "out.png", "typo", ["--imgsize=32,32"])
 
 
 def test_tessellation_meets_the_pixel_tolerance():

@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 
 import scenes
-from harness import diagnose, limits
+from harness import limits
 from harness.compare import compare
+from harness.flags import Diagnosis
+from scenes.request import RenderRequest
 
 SIZE = (320, 200)
 UNSEEN = sorted(scenes.UNSEEN.glob("*.rt"))
@@ -25,14 +27,14 @@ def test_there_are_the_scenes_of_the_issue():
 
 @pytest.mark.parametrize("path", UNSEEN, ids=[p.stem for p in UNSEEN])
 def test_unseen_scene_has_no_unexplained_flag(path: Path):
-    cmp = compare(scenes.read(path), SIZE)
+    cmp = compare(scenes.read(path), RenderRequest(size=SIZE))
     assert not cmp.failures, cmp.failures
     assert [f.to_json() for f in cmp.unexplained] == []
     if path.stem == "g1_scaled_1e4":
         (far,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_MAX_DISTANCE]
         assert far.share > 0.2
     if path.stem == "g1_shifted_1e7":
-        undecided = [f for f in cmp.flags if f.diagnosis == diagnose.CANNOT_DECIDE]
+        undecided = [f for f in cmp.flags if f.diagnosis is Diagnosis.CANNOT_DECIDE]
         assert undecided and {f.renderer for f in undecided} == {"scad"}
         assert all("cannot decide which surface is in front" in f.detail for f in undecided)
     if path.stem == "g1_scaled_1e-5":
@@ -43,11 +45,11 @@ def test_unseen_scene_has_no_unexplained_flag(path: Path):
         explained = [f for f in cmp.flags if f.diagnosis == limits.Limit.POV_TOLERANCES.value]
         assert explained and all(not (f.mask & ~tol.mask).any() for f in explained)
     if path.stem == "flake_flat":
-        assert cmp.outputs["scad"].detail["passes"] == 3
+        assert cmp.outputs["scad"].timings["passes"] == 3
         assert cmp.classification["scad"].undecided < 0.002 * SIZE[0] * SIZE[1]
 
 
 def test_thesis_scale_coincident_faces_are_still_resolved_by_the_nudge():
-    cmp = compare(scenes.load("goruntu1"), SIZE, ("ref", "scad"))
+    cmp = compare(scenes.load("goruntu1"), RenderRequest(size=SIZE), ("ref", "scad"))
     flags = [f for f in cmp.flags if f.category == "classification"]
     assert flags and all(f.diagnosis == "coincident surfaces" for f in flags)

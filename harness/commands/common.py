@@ -205,14 +205,59 @@ def check_output_folder(path: str | Path, option: str) -> Path:
 
 
 def renderers_arg(text: str) -> list[str]:
-    """``ref,pov,scad,mesh`` (a subset; the reference is always included)."""
-    from ..renderers import RENDERERS
-
+    """``ref,pov,scad,mesh,NAME`` as a list of names (checked against the declared renderers
+    by :func:`chosen_renderers`)."""
     names = [t.strip() for t in text.split(",") if t.strip()]
-    bad = [n for n in names if n not in RENDERERS]
-    if bad:
-        raise argparse.ArgumentTypeError(f"unknown renderer '{bad[0]}', expected some of {','.join(RENDERERS)}")
-    return ["ref", *[n for n in names if n != "ref"]]
+    if not names:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' names no renderer (e.g. ref,pov,mine)")
+    return names
+
+
+def add_renderer_options(parser: argparse.ArgumentParser) -> None:
+    """``--renderers``, ``--renderer NAME=COMMAND`` and ``--config FILE``: which renderers to
+    compare, a user's own among them (harness/renderers/external.py)."""
+    from ..renderers import BUILTIN, CONFIG_NAME
+
+    parser.add_argument(
+        "--renderers",
+        type=renderers_arg,
+        default=list(BUILTIN),
+        help=f"comma-separated renderers: some of {','.join(BUILTIN)} and any declared with --renderer or in "
+        f"{CONFIG_NAME} (the reference is always included)",
+    )
+    parser.add_argument(
+        "--renderer",
+        action="append",
+        default=[],
+        metavar="NAME[:ENC]=COMMAND",
+        help="declare a renderer of your own: COMMAND with {scene} {width} {height} {out} (run without a shell), "
+        "ENC the encoding of its colour.png, srgb (default) or linear; repeatable",
+    )
+    parser.add_argument(
+        "--config", metavar="FILE", help=f"renderer declarations (TOML; default ./{CONFIG_NAME} if there is one)"
+    )
+
+
+def chosen_renderers(args: argparse.Namespace) -> list:
+    """The renderers ``args`` names, the reference first (its --max-memory set); a UsageError
+    for an unknown name or a declaration that breaks the contract."""
+    from ..renderers import ContractError, declared, resolve
+
+    try:
+        externals = declared(args.config, args.renderer)
+        return resolve(args.renderers, externals, max_memory=getattr(args, "max_memory", None))
+    except ContractError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def add_precision(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """``--precision fp32|fp64`` with the render request's default."""
+    from scenes.request import Precision, RenderRequest
+
+    default = RenderRequest().precision.value
+    parser.add_argument(
+        "--precision", choices=[p.value for p in Precision], default=default, help=help or f"default {default}"
+    )
 
 
 def add_max_memory(parser: argparse.ArgumentParser) -> None:

@@ -6,15 +6,18 @@ import argparse
 import json
 from pathlib import Path
 
+from scenes.request import RenderRequest
+
 from ..compare import compare
-from ..renderers import LABELS, RENDERERS
 from ..report import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
 from .common import (
     SSIM_MIN_SIDE,
     add_max_memory,
+    add_precision,
+    add_renderer_options,
     check_output_folder,
+    chosen_renderers,
     load_scene,
-    renderers_arg,
     require_ssim_size,
     ssim_size_arg,
 )
@@ -26,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
         require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     if args.out:
         check_output_folder(args.out, "--out")
-    cmp = compare(scene, args.size, args.renderers, args.precision, max_memory=args.max_memory)
+    renderers = chosen_renderers(args)
+    cmp = compare(scene, RenderRequest(size=args.size, precision=args.precision), renderers)
     if args.out:
         write_scene(cmp, Path(args.out))
     if args.json:
@@ -34,17 +38,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{scene.name} at {cmp.size[0]}x{cmp.size[1]}: {cmp.status}")
         for r, c in cmp.classification.items():
-            print(f"  {LABELS[r]:<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}")
+            print(
+                f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
+            )
         if cmp.shading:
             s = cmp.shading
             print(f"  shading vs POV-Ray: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
         for r, e in cmp.failures.items():
-            print(f"  {LABELS[r]} FAILED: {e.splitlines()[0]}")
+            print(f"  {cmp.label(r)} FAILED: {e.splitlines()[0]}")
         for k, f in enumerate(cmp.flags, 1):
             side = f.sides[0] if f.sides else {}
             print(
-                f"  flag {k}: {f.category} vs {LABELS[f.renderer]}, {f.area} px at {f.box}: "
-                f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis}"
+                f"  flag {k}: {f.category.value} vs {cmp.label(f.renderer)}, {f.area} px at {f.box}: "
+                f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis_text}"
                 + ("" if f.explained else " (UNEXPLAINED)")
             )
         if args.out:
@@ -60,7 +66,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="compare one scene across renderers",
         description="Render SCENE with each renderer at one size, compare (SSIM, FLIP, ID agreement), flag the "
         "disagreements and diagnose them. Exit 0 agree/explained, 1 unexplained, 2 usage, 3 a renderer failed.",
-        epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1",
+        epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1; with a renderer of your own: "
+        "csgcheck compare goruntu1 --renderers ref,pov,mine --renderer 'mine=my-renderer {scene} {width} {height} "
+        "{out}' (README: Put your renderer under test)",
     )
     p.add_argument("scene", metavar="SCENE")
     p.add_argument(
@@ -68,10 +76,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=ssim_size_arg,
         help=f"WxH (default the scene's XRES x YRES; at least {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} for SSIM)",
     )
-    p.add_argument(
-        "--renderers", type=renderers_arg, default=list(RENDERERS), help="comma-separated subset of ref,pov,scad,mesh"
-    )
-    p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64")
+    add_renderer_options(p)
+    add_precision(p, "of the reference renderer (default fp64)")
     p.add_argument("--out", metavar="DIR", help="write the pictures, maps and a page there")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     add_max_memory(p)

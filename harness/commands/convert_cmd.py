@@ -8,12 +8,12 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from scenes import images
-from translators import mesh, meshcast, palette, pov, scad, tools
+from scenes.request import RenderRequest
+from translators import mesh, palette, pov, scad
 
 from ..errors import UsageError
+from ..renderers import MeshCaster, OpenScad, PovRay, RenderOutput
 from .common import check_output_file, finite_float, load_scene, size_arg
 
 FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
@@ -31,47 +31,33 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_file(args.output if args.output else f"{scene.name}.{fmt}", "-o")
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     report: dict[str, object] = {"scene": scene.name, "format": fmt, "output": str(out), "size": list(size)}
-    try:
-        if fmt == "pov":
-            tr = pov.translate(scene, args.mode, size, args.nudge)
-            report.update(mode=args.mode, deviations=tr.deviations, notes=tr.notes)
-            _refuse_if_strict(args, tr.deviations)
-            rendered = tools.run_povray(tr.text, size, scene.name) if args.render else None
-            _write_text(out, tr.text)
-            if rendered is not None:
-                png = out.with_suffix(".png")
-                images.write(png, (rendered.image.astype(np.uint32) * 255 // 65535).astype(np.uint8))
-                report.update(
-                    rendered=str(png),
-                    trace_seconds=rendered.trace_seconds,
-                    wall_seconds=rendered.wall_seconds,
-                )
-        elif fmt == "scad":
-            tr = scad.translate(scene, args.tolerance_px, size, args.nudge)
-            report.update(deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation))
-            _refuse_if_strict(args, tr.deviations)
-            rendered = None
-            if args.render:
-                rendered = tools.run_openscad(
-                    tr.text, "out.png", scene.name, [f"--imgsize={size[0]},{size[1]}", *tr.camera_args]
-                )
-            _write_text(out, tr.text)
-            if rendered is not None:
-                png = out.with_suffix(".png")
-                images.write_bytes_atomic(png, rendered[0])
-                report.update(rendered=str(png), wall_seconds=rendered[1])
-        else:
-            ms = mesh.build(scene, args.tolerance_px, size)
-            tm = mesh.triangles(ms)
-            report.update(triangles=tm.count, tessellation=_tess(scene, ms.tessellation), deviations=[])
-            mesh.export(tm, out, fmt)
-            if args.render:
-                cast = meshcast.cast(scene, tm, size)
-                png = out.with_suffix(".png")
-                images.write(png, images.quantize(palette.id_colours(cast.prim, len(scene.primitives))))
-                report.update(rendered=str(png), trace_seconds=cast.trace_seconds)
-    except tools.ToolError as exc:
-        raise UsageError(str(exc).splitlines()[0]) from None
+    request = RenderRequest(size=size, nudge=args.nudge, tessellation_px=args.tolerance_px)
+    if fmt == "pov":
+        tr = pov.translate(scene, args.mode, size, args.nudge)
+        report.update(mode=args.mode, deviations=tr.deviations, notes=tr.notes)
+        _refuse_if_strict(args, tr.deviations)
+        ids_only = args.mode == "id"
+        rendered = _render(PovRay(), scene, request.replace(aovs=ids_only, shaded=not ids_only), args.render)
+        _write_text(out, tr.text)
+    elif fmt == "scad":
+        tr = scad.translate(scene, args.tolerance_px, size, args.nudge)
+        report.update(deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation))
+        _refuse_if_strict(args, tr.deviations)
+        rendered = _render(OpenScad(), scene, request, args.render)
+        _write_text(out, tr.text)
+    else:
+        ms = mesh.build(scene, args.tolerance_px, size)
+        tm = mesh.triangles(ms)
+        report.update(triangles=tm.count, tessellation=_tess(scene, ms.tessellation), deviations=[])
+        rendered = _render(MeshCaster(), scene, request, args.render)
+        mesh.export(tm, out, fmt)
+    if rendered is not None:
+        png = out.with_suffix(".png")
+        picture = (
+            rendered.colour if rendered.colour is not None else palette.id_colours(rendered.ids, len(scene.primitives))
+        )
+        images.write(png, images.quantize(picture))
+        report.update(rendered=str(png), seconds=rendered.seconds, **rendered.timings)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         print()
@@ -82,6 +68,17 @@ def run(args: argparse.Namespace) -> int:
         for d in devs:
             print(f"  deviation: {d}")
     return 0
+
+
+def _render(renderer, scene, request: RenderRequest, wanted: bool) -> RenderOutput | None:
+    """``renderer``'s render of the scene when ``--render`` asks for one (None otherwise);
+    a failure is a UsageError (one line, exit 2), raised before anything is written."""
+    if not wanted:
+        return None
+    rendered = renderer.render(scene, request)
+    if not rendered.ok:
+        raise UsageError(rendered.failure.splitlines()[0])
+    return rendered
 
 
 def _tess(scene, tess) -> list[dict[str, object]]:

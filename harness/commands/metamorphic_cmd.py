@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+from scenes.request import Precision, RenderRequest
+
 from .. import metamorphic
 from .common import load_scene, size_arg
 
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    results = metamorphic.check(scene, args.size, args.precision)
+    results = metamorphic.check(scene, RenderRequest(size=args.size, precision=args.precision))
     print(metamorphic.describe(results))
     return 0 if all(r.ok for r in results) else 1
 
@@ -27,5 +29,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("scene", metavar="SCENE")
     p.add_argument("--size", type=size_arg)
-    p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64")
+    p.add_argument("--precision", choices=[p.value for p in Precision], default=RenderRequest().precision.value)
     p.set_defaults(run=run)

@@ -8,13 +8,25 @@ from pathlib import Path
 
 import numpy as np
 
+from reference_renderer import faults as planted
 from reference_renderer import raycast as reference
 from reference_renderer.build import BuildError, OpenCLUnavailableError
 from reference_renderer.program import ProgramError
 from scenes import images
+from scenes.request import RenderRequest
 
 from ..errors import UsageError
-from .common import add_max_memory, check_output_file, finite_float, int_range, load_scene, size_arg
+from ..renderers import external
+from .common import (
+    add_max_memory,
+    add_precision,
+    check_output_file,
+    finite_float,
+    int_range,
+    load_scene,
+    require,
+    size_arg,
+)
 
 
 def default_output(scene) -> Path:
@@ -46,7 +58,7 @@ def save_aov(path: Path, result: reference.RenderResult) -> None:
     with images.atomic_output(path) as f:
         np.savez_compressed(
             f,
-            prim=result.prim,
+            prim=result.ids,
             surface=result.surface,
             depth=result.depth,
             normal=result.normal,
@@ -54,23 +66,45 @@ def save_aov(path: Path, result: reference.RenderResult) -> None:
         )
 
 
+def save_ids(path: Path, prim: np.ndarray) -> None:
+    """The ID map as the external-renderer contract reads it (harness/renderers/external.py):
+    a 16-bit grey PNG of the primitive index + 1 (0 background, 65535 a lamp), or an .npy of
+    the index itself (-1 background, -2 a lamp)."""
+    if path.suffix.lower() == ".npy":
+        with images.atomic_output(path) as f:
+            np.save(f, prim.astype(np.int32))
+        return
+    ids = np.where(prim == -2, external.LAMP_ID, prim + 1).astype(np.uint16)
+    images.write(path, ids)
+
+
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     out = check_output_file(args.output if args.output else default_output(scene), "-o")
     if args.aov:
         check_output_file(args.aov, "--aov")
+    if args.ids:
+        check_output_file(args.ids, "--ids")
+        require(Path(args.ids).suffix.lower() in (".png", ".npy"), f"--ids {args.ids}: expected a .png or .npy file")
+        require(
+            Path(args.ids).suffix.lower() == ".npy" or len(scene.primitives) < external.LAMP_ID - 1,
+            f"--ids {args.ids}: {len(scene.primitives)} primitives do not fit a 16-bit PNG; write a .npy",
+        )
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     try:
         result = reference.render(
             scene,
-            size=size,
-            precision=args.precision,
-            samples=args.samples,
-            specular=args.specular,
-            relative_tolerance=args.csg_tolerance,
+            RenderRequest(
+                size=size,
+                precision=args.precision,
+                samples=args.samples,
+                specular=args.specular,
+                csg_tolerance=args.csg_tolerance,
+                faults=args.fault,
+                aovs=bool(args.aov or args.ids),
+            ),
             device=args.device,
             progress=_Bar(size[0] * size[1] * args.samples**2 > 2_000_000),
-            aovs=bool(args.aov),
             max_memory=args.max_memory,
         )
     except (OpenCLUnavailableError, ProgramError, ValueError) as exc:
@@ -80,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     images.write_colour(out, result.colour, 16 if args.sixteen else 8)
     if args.aov:
         save_aov(Path(args.aov), result)
+    if args.ids:
+        save_ids(Path(args.ids), result.ids)
     w, h = size
     print(
         f"{out}: {w}x{h} {args.precision} {args.samples}x{args.samples} spp, "
@@ -96,12 +132,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="render a scene with the reference renderer",
         description="Render SCENE (a .rt file or a bundled name) with the thesis algorithm on OpenCL "
         "(PoCL). Linear colour clamped to [0, 1], no gamma.",
-        epilog="example: csgcheck render scenes/goruntu1.rt -o g1.png --size 640x400 --aov g1.npz",
+        epilog="example: csgcheck render scenes/goruntu1.rt -o g1.png --size 640x400 --aov g1.npz; as a renderer "
+        "under test (README): csgcheck render {scene} --size {width}x{height} -o {out}/colour.png --16bit "
+        "--ids {out}/ids.png",
     )
     p.add_argument("scene", metavar="SCENE")
     p.add_argument("-o", "--output", help="PNG to write (default: OUTFILE with .png, lower case)")
     p.add_argument("--size", type=size_arg, help="WxH (default: the scene's XRES x YRES)")
-    p.add_argument("--precision", choices=reference.PRECISIONS, default="fp32")
+    add_precision(p)
     p.add_argument(
         "--samples",
         type=int_range(1, reference.MAX_SAMPLES, "samples"),
@@ -124,6 +162,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--16bit", dest="sixteen", action="store_true", help="16-bit PNG")
     p.add_argument("--aov", metavar="NPZ", help="also write the AOVs (prim, surface, depth, normal, colour)")
+    p.add_argument(
+        "--ids",
+        metavar="FILE",
+        help="also write the ID map: .png (16-bit, primitive index + 1, 0 background, 65535 a lamp) or .npy",
+    )
+    p.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        choices=planted.FAULTS,
+        metavar="NAME",
+        help="plant a self-test fault (to see that a harness catches it); repeatable",
+    )
     p.add_argument("--device", metavar="P:D", help="OpenCL platform:device indices (default PoCL CPU)")
     add_max_memory(p)
     p.set_defaults(run=run)

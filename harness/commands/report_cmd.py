@@ -14,19 +14,21 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import scenes
+from scenes.request import RenderRequest
 
 from ..errors import UsageError
-from ..renderers import RENDERERS
 from ..report import now, unique_slugs, write_atomic, write_index
 from ..runs import init_worker, scene_job, scene_report, stop_worker
 from .common import (
     SSIM_MIN_SIDE,
     add_max_memory,
+    add_precision,
+    add_renderer_options,
     check_output_file,
     check_output_folder,
+    chosen_renderers,
     int_range,
     load_scene,
-    renderers_arg,
     require_ssim_size,
     ssim_size_arg,
 )
@@ -35,10 +37,8 @@ from .common import (
 WORKER_GRACE = 5.0
 
 
-def _tools() -> str:
-    from translators import tools
-
-    return f"{tools.povray_version()}, {tools.openscad_version()}"
+def _tools(renderers) -> str:
+    return ", ".join(r.version() for r in renderers[1:])
 
 
 def _device() -> str:
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         for scene in loaded:
             require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     out = check_output_folder(args.output, "-o")
-    renderers = tuple(args.renderers)
+    renderers = chosen_renderers(args)
     baseline = None
     if args.update_baseline and not args.baseline:
         raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"baseline {args.baseline}: cannot read it ({exc})") from None
     elif args.baseline and not args.update_baseline:
         raise UsageError(f"baseline {args.baseline} does not exist (make one with --update-baseline)")
-    info = {"generated": now(), "tools": _tools(), "precision": args.precision, "device": _device()}
+    info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
     folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
     summaries = _run_all(specs, folders, args, renderers)
     result = write_index(out, summaries, info, baseline)
@@ -86,6 +86,10 @@ def run(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
+def _request(args) -> RenderRequest:
+    return RenderRequest(size=args.size, precision=args.precision)
+
+
 def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, object]]:
     from tqdm import tqdm
 
@@ -98,17 +102,7 @@ def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, obje
             summaries = []
             for spec, folder in zip(specs, folders, strict=True):
                 bar.set_postfix_str(str(spec))
-                summaries.append(
-                    scene_report(
-                        spec,
-                        folder,
-                        args.size,
-                        renderers,
-                        args.precision,
-                        progress=lambda _: bar.update(),
-                        max_memory=args.max_memory,
-                    )
-                )
+                summaries.append(scene_report(spec, folder, _request(args), renderers, progress=lambda _: bar.update()))
             return summaries
         return _run_parallel(specs, folders, args, renderers, lambda: bar.update(steps_per_scene))
     finally:
@@ -123,11 +117,7 @@ def _run_parallel(specs, folders: list[Path], args, renderers, done) -> list[dic
     futures: list[Future] = []
     try:
         for spec, folder in zip(specs, folders, strict=True):
-            futures.append(
-                pool.submit(
-                    scene_job, spec, str(folder), args.size, renderers, args.precision, max_memory=args.max_memory
-                )
-            )
+            futures.append(pool.submit(scene_job, spec, str(folder), _request(args), renderers))
         summaries = []
         for fut in futures:
             summaries.append(fut.result())
@@ -195,9 +185,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=ssim_size_arg,
         help=f"WxH for every scene (default each scene's XRES x YRES; W, H >= {SSIM_MIN_SIDE} for SSIM)",
     )
-    p.add_argument(
-        "--renderers", type=renderers_arg, default=list(RENDERERS), help="comma-separated subset of ref,pov,scad,mesh"
-    )
-    p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64", help="of the reference renderer")
+    add_renderer_options(p)
+    add_precision(p, "of the reference renderer (default fp64)")
     add_max_memory(p)
     p.set_defaults(run=run)

@@ -211,7 +211,7 @@ inline int hits_bounds(__global const real *bb, real3 o, real3 d, real lo, real 
 
 #define MODE_NEAREST 0
 #define MODE_ANY 1
-#define MODE_SPANS 2 /* tests: stop at the first top-level solid, leave its list on the stack */
+#define MODE_SPANS 2 /* kernel tests: stop at the first top-level solid, its list left on the stack */
 
 /* Stack operations shared by the interpreter below and the scene's generated code. */
 inline void push_span(SpanStack *st, int hit, real t0, real t1, int c0, int c1) {
@@ -251,8 +251,10 @@ inline int root_span(real t0, real t1, int c0, int c1, real tmin, real *best, in
     return (t > tmin) ? 2 : 0;
 }
 
-/* The list on top is a top-level solid: check its spans and pop it; 1 for a MODE_ANY hit. */
+/* The list on top is a top-level solid: check its spans and pop it; 1 for a MODE_ANY hit.
+ * MODE_SPANS (the kernel tests): 1, the list left on top of the stack. */
 inline int root_done(SpanStack *st, real tmin, real *best, int *best_code, int mode) {
+    if (mode == MODE_SPANS) return 1;
     int first = st->start[st->depth - 1], top = st->start[st->depth];
     for (int k = first; k < top; ++k) {
         int r = root_span(st->t0[k], st->t1[k], st->c0[k], st->c1[k], tmin, best, best_code, mode);
@@ -261,6 +263,14 @@ inline int root_done(SpanStack *st, real tmin, real *best, int *best_code, int m
     }
     st->depth = 0;
     return 0;
+}
+
+/* A top-level solid that is one primitive (the generated code keeps its span off the
+ * stack): root_span's verdict, 1 to stop. MODE_SPANS: its list pushed, and stop. */
+inline int leaf_root(SpanStack *st, int hit, real t0, real t1, int c0, int c1, real tmin, real *best,
+                     int *best_code, int mode) {
+    if (mode == MODE_SPANS) { push_span(st, hit, t0, t1, c0, c1); return 1; }
+    return hit && root_span(t0, t1, c0, c1, tmin, best, best_code, mode) == 1;
 }
 
 inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *best, int *best_code, int mode) {
@@ -278,12 +288,16 @@ inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *be
     return 0;
 }
 
-/* Run instructions [pc, end) of the CSG program along the ray (the interpreter).
- * MODE_NEAREST: the first span end beyond tmin and before *best over every top-level
- * solid in the range goes into *best, *best_code. MODE_ANY: returns 1 as soon as a
- * top-level solid has a span overlapping (tmin, *best). MODE_SPANS (tests): returns the
- * span count of the first top-level solid and leaves its list on the stack. BEGIN jumps
- * are absolute, so a range must hold whole top-level solids. */
+/* trace_scene, the one CSG evaluator of a render (and of the kernel tests, debug.cl), is
+ * either the scene's generated straight-line code (program.py: scene_code) or, for scenes
+ * too large to compile that way, the interpreter below. Either returns 1 to stop:
+ * MODE_NEAREST: the first span end beyond tmin and before *best over every top-level solid
+ * goes into *best, *best_code (returns 0). MODE_ANY: 1 as soon as a top-level solid has a
+ * span overlapping (tmin, *best). MODE_SPANS: 1 at the first top-level solid, its list on
+ * top of the stack. */
+#ifdef GENERIC_TRACE
+/* Run instructions [pc, end) of the CSG program along the ray. BEGIN jumps are absolute,
+ * so a range must hold whole top-level solids. */
 inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
                      real *best, int *best_code, int mode, int pc, int end) {
     st->depth = 0;
@@ -307,7 +321,6 @@ inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tm
             }
             break;
         case OP_ROOT:
-            if (mode == MODE_SPANS) return st->start[st->depth] - st->start[st->depth - 1];
             if (root_done(st, tmin, best, best_code, mode)) return 1;
             ++pc;
             break;
@@ -320,15 +333,6 @@ inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tm
     return 0;
 }
 
-/* The whole program, then the polygons. */
-inline int run_program(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
-                       real *best, int *best_code, int mode) {
-    int r = run_range(g, st, o, d, tmin, best, best_code, mode, 0, g->prog_len);
-    if (r || mode == MODE_SPANS) return r;
-    return polygons_hit(g, o, d, tmin, best, best_code, mode);
-}
-
-#ifdef GENERIC_TRACE
 /* trace_scene without generated code (scenes too large to compile as straight-line
  * code in reasonable time, program.py: GENERATED_MAX_INSTRUCTIONS). The host's TOP
  * table (program.py: TOP_LAYOUT) lists the instruction ranges of the unbounded

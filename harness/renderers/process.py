@@ -1,5 +1,7 @@
-"""Running the real POV-Ray and OpenSCAD from Python: timeouts, parsed timings, and
-every failure raised as a ToolError naming the tool, the scene and its stderr tail.
+"""Running outside programs (POV-Ray, OpenSCAD, a user's renderer) from Python: timeouts,
+and every failure raised as a ToolError naming the tool, the scene and its stderr tail. The
+renderer modules beside this one build the command lines and check the outputs; no other
+module of the project starts a process.
 
 Each tool runs in a process group of its own (a new session), and the whole group is
 ended when the run times out or is interrupted (KeyboardInterrupt, or the CLI's SIGTERM
@@ -20,12 +22,9 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
-
-from scenes import images
 
 #: Debian packages that provide each tool.
 PACKAGES = {"povray": "povray", "openscad": "openscad", "xvfb-run": "xvfb (and xauth)"}
@@ -178,15 +177,14 @@ def _start(cmd: list[str], tool: str, scene: str, cwd: str) -> subprocess.Popen:
         )
     except OSError as exc:
         _START.leave()  # a stop held back goes first
-        raise ToolMissingError(
-            tool, scene, f"cannot run {cmd[0]} ({exc.strerror}); install the Debian package {PACKAGES[tool]}"
-        ) from None
+        hint = f"; install the Debian package {PACKAGES[tool]}" if tool in PACKAGES else ""
+        raise ToolMissingError(tool, scene, f"cannot run {cmd[0]} ({exc.strerror}){hint}") from None
     except BaseException:
         _START.thread = None
         raise
 
 
-def _run(cmd: list[str], tool: str, scene: str, timeout: float, cwd: str) -> tuple[subprocess.CompletedProcess, float]:
+def run(cmd: list[str], tool: str, scene: str, timeout: float, cwd: str) -> tuple[subprocess.CompletedProcess, float]:
     """Run ``cmd`` in ``cwd`` in its own session; a ToolError when it cannot start or times out.
 
     Whatever way the run ends (finished, timed out, interrupted), no process of its group
@@ -233,188 +231,22 @@ def _leftover_output(proc: subprocess.Popen) -> tuple[str, str]:
         return "", ""
 
 
-_TRACE = re.compile(r"Trace Time:.*\(\s*([0-9.]+) seconds\)")
-
-
-def trace_seconds(stderr: str) -> float | None:
-    """POV-Ray's own trace time from its statistics (``Trace Time: ... (4.149 seconds)``)."""
-    m = _TRACE.search(stderr)
-    return float(m.group(1)) if m else None
-
-
-def run_povray(
-    source: str,
-    size: tuple[int, int],
-    scene: str = "scene",
-    antialias: str | None = None,
-    threads: int = 2,
-    timeout: float = DEFAULT_TIMEOUT,
-) -> ToolRun:
-    """Render SDL ``source`` at ``size`` to a linear 16-bit image (``+FP16``, no gamma).
-
-    ``antialias`` is POV's ``+A`` threshold (e.g. ``"0.3"``, with ``+AM2 +R3 -J``) or None.
-    """
-    exe = find("povray")
-    with tempfile.TemporaryDirectory(prefix="csgcheck-pov-") as tmp:
-        Path(tmp, "scene.pov").write_text(source)
-        aa = ["-A"] if antialias is None else [f"+A{antialias}", "+AM2", "+R3", "-J"]
-        cmd = [
-            exe,
-            "-D",
-            f"+W{size[0]}",
-            f"+H{size[1]}",
-            *aa,
-            "+FP16",
-            "File_Gamma=1.0",
-            f"+WT{threads}",
-            "+Oout.ppm",
-            "+Iscene.pov",
-        ]
-        proc, wall = _run(cmd, "povray", scene, timeout, tmp)
-        out = Path(tmp, "out.ppm")
-        if proc.returncode != 0 or not out.is_file():
-            raise ToolError("povray", scene, f"exit code {proc.returncode}", proc.stderr)
-        img = povray_image(out.read_bytes(), size, scene, proc.stderr)
-    return ToolRun(img, wall, trace_seconds(proc.stderr), proc.stderr, cmd)
-
-
-def _check_size(tool: str, scene: str, width: int, height: int, size: tuple[int, int] | None, stderr: str) -> None:
+def check_size(tool: str, scene: str, width: int, height: int, size: tuple[int, int] | None, stderr: str) -> None:
+    """A ToolError unless an output of ``width`` x ``height`` is of ``size`` (None: any)."""
     if size is not None and (width, height) != tuple(size):
         raise ToolError(tool, scene, f"output is {width}x{height}, expected {size[0]}x{size[1]}", stderr)
 
 
-def povray_image(data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
-    """POV-Ray's ``+FP16`` output checked and decoded: an ``(H, W, 3)`` uint16 array.
-
-    Raises ToolError unless ``data`` is a whole binary PPM with 16 bits per sample
-    (maxval 65535: what ``+FP16`` asks for) of ``size`` (width, height; None: any).
-    A blank picture is not refused: a scene may show nothing.
-    """
-    try:
-        img, maxval = images.decode_ppm(data, "output")
-    except images.PngError as exc:
-        raise ToolError("povray", scene, f"unreadable output ({exc})", stderr) from None
-    if maxval != 65535:
-        raise ToolError(
-            "povray", scene, f"output has maxval {maxval} (bit depth {maxval.bit_length()}), expected 16-bit", stderr
-        )
-    _check_size("povray", scene, img.shape[1], img.shape[0], size, stderr)
-    return img
-
-
-def openscad_image(data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
-    """OpenSCAD's preview checked and decoded: an ``(H, W, 3)`` uint8 RGB array.
-
-    Raises ToolError unless ``data`` is a whole, uncorrupted 8-bit RGB or RGBA PNG of
-    ``size`` (width, height; None: any) with more than one colour (OpenSCAD writes a blank
-    picture with exit code 0 when it has nothing to show).
-    """
-    from PIL import Image
-
-    try:
-        head = images.header(data)
-    except images.PngError as exc:
-        raise ToolError("openscad", scene, f"unreadable output ({exc})", stderr) from None
-    if head.depth != 8 or head.colour not in (2, 6):
-        raise ToolError(
-            "openscad",
-            scene,
-            f"output PNG has bit depth {head.depth}, colour type {head.colour}; expected 8-bit RGB or RGBA",
-            stderr,
-        )
-    _check_size("openscad", scene, head.width, head.height, size, stderr)
-    try:
-        with Image.open(BytesIO(data), formats=["PNG"]) as im:
-            im.load()
-            img = np.asarray(im.convert("RGB"))
-    except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken file
-        raise ToolError("openscad", scene, f"unreadable output PNG ({exc})", stderr) from None
-    if np.all(img == img[0, 0]):
-        raise ToolError("openscad", scene, "blank image (one colour everywhere) with exit code 0", stderr)
-    return img
-
-
-def _check_mesh(data: bytes, suffix: str, scene: str, stderr: str) -> None:
-    """An STL (ASCII or binary) or OFF export that is whole, as far as its framing tells."""
-    if suffix == ".stl":
-        if data.lstrip().startswith(b"solid") and b"endsolid" in data[-1024:]:
-            return
-        if len(data) >= 84 and len(data) == 84 + 50 * int.from_bytes(data[80:84], "little"):
-            return
-        raise ToolError("openscad", scene, f"output is not a whole STL file ({len(data)} bytes)", stderr)
-    if suffix == ".off" and not data.lstrip().startswith(b"OFF"):
-        raise ToolError("openscad", scene, "output is not an OFF file", stderr)
-
-
-def _version(tool: str, label: str, pattern: str) -> str:
+def version(tool: str, label: str, pattern: str) -> str:
+    """``label`` and the version ``pattern`` finds in ``tool --version`` (or why there is none)."""
     try:
         exe = find(tool)
     except ToolMissingError:
         return f"{label} missing"
     with tempfile.TemporaryDirectory(prefix="csgcheck-version-") as tmp:
         try:
-            proc, _ = _run([exe, "--version"], tool, "--version", min(10.0, DEFAULT_TIMEOUT), tmp)
+            proc, _ = run([exe, "--version"], tool, "--version", min(10.0, DEFAULT_TIMEOUT), tmp)
         except ToolError:
             return f"{label} (did not answer --version)"
     m = re.search(pattern, proc.stdout + proc.stderr)
     return f"{label} {m.group(1)}" if m else f"{label} (unknown version)"
-
-
-def povray_version() -> str:
-    """``POV-Ray 3.7.0.10`` or similar (``missing``, or a note when it does not answer)."""
-    return _version("povray", "POV-Ray", r"POV-Ray\s+([0-9.]+\S*)")
-
-
-def openscad_version() -> str:
-    """``OpenSCAD 2021.01`` or similar."""
-    return _version("openscad", "OpenSCAD", r"version\s+(\S+)")
-
-
-def run_openscad(
-    source: str,
-    output: str,
-    scene: str = "scene",
-    args: list[str] | None = None,
-    timeout: float = DEFAULT_TIMEOUT,
-) -> tuple[bytes, float, str]:
-    """Run OpenSCAD on ``source`` writing ``output`` (its suffix picks the format: .png
-    preview under ``xvfb-run``, .stl/.off export); returns (bytes, wall seconds, stderr).
-
-    Raises ToolError on a non-zero exit, a missing or empty file, an ``ERROR:`` or
-    ``WARNING:`` about an empty top-level object, and an output that is not what was asked
-    for: a PNG that is not a whole 8-bit RGB(A) picture of the ``--imgsize`` in ``args``, or
-    a blank (one-colour) one, which OpenSCAD also produces with exit code 0
-    (:func:`openscad_image`); an STL or OFF that is cut short.
-    """
-    exe = find("openscad")
-    suffix = Path(output).suffix.lower()
-    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
-        Path(tmp, "scene.scad").write_text(source)
-        cmd = [exe, "-o", f"out{suffix}", *(args or []), "scene.scad"]
-        if suffix == ".png":
-            cmd = [find("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", *cmd]
-        proc, wall = _run(cmd, "openscad", scene, timeout, tmp)
-        out = Path(tmp, f"out{suffix}")
-        if proc.returncode != 0:
-            raise ToolError("openscad", scene, f"exit code {proc.returncode}", proc.stderr)
-        if not out.is_file() or out.stat().st_size == 0:
-            raise ToolError("openscad", scene, "no output file (or an empty one)", proc.stderr)
-        if re.search(
-            r"^(ERROR:|WARNING: (No top level geometry|Current top level object is empty))", proc.stderr, re.M
-        ):
-            raise ToolError("openscad", scene, "empty result", proc.stderr)
-        data = out.read_bytes()
-    if suffix == ".png":
-        openscad_image(data, _imgsize(args or []), scene, proc.stderr)
-    else:
-        _check_mesh(data, suffix, scene, proc.stderr)
-    return data, wall, proc.stderr
-
-
-def _imgsize(args: list[str]) -> tuple[int, int] | None:
-    """The (width, height) of an ``--imgsize=W,H`` argument, if any."""
-    for a in args:
-        m = re.fullmatch(r"--imgsize=(\d+),(\d+)", a)
-        if m:
-            return int(m.group(1)), int(m.group(2))
-    return None

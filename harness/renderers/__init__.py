@@ -1,0 +1,184 @@
+"""Every renderer the harness runs, behind one interface (:mod:`.interface`):
+``renderer.render(scene, request) -> RenderOutput``.
+
+==========  ==============================================  =====================
+name        module                                          what it gives
+==========  ==============================================  =====================
+``ref``     :mod:`.reference` (the thesis algorithm, PoCL)  colour, IDs and AOVs
+``pov``     :mod:`.povray` (SDL translation, ``povray``)    colour and IDs
+``scad``    :mod:`.openscad` (preview under ``xvfb-run``)   colour and IDs
+``mesh``    :mod:`.mesh` (manifold3d mesh, Embree)          IDs, depth, normal
+any other   :mod:`.external` (a user's program)             colour, IDs if written
+==========  ==============================================  =====================
+
+A user's renderers are declared in a ``csgcheck.toml`` (:func:`load_config`) or on the
+command line (:func:`parse_declaration`), and are then named like the built-in ones.
+Outside programs are started only by :mod:`.process`, through the renderer modules.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import tomllib
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+from .cache import RenderCache
+from .external import ColourEncoding, ContractError, ExternalRenderer
+from .interface import UNDECIDED, Renderer, RenderOutput
+from .mesh import MeshCaster
+from .openscad import OpenScad
+from .povray import PovRay
+from .reference import Reference
+
+#: The built-in renderers, the reference first.
+BUILTIN = ("ref", "pov", "scad", "mesh")
+#: The file the commands read renderer declarations from when it is in the current folder.
+CONFIG_NAME = "csgcheck.toml"
+#: Keys of a ``[renderers.NAME]`` table.
+CONFIG_KEYS = {"command": list, "colour": str, "label": str, "timeout": (int, float)}
+
+__all__ = [
+    "BUILTIN",
+    "UNDECIDED",
+    "ColourEncoding",
+    "ContractError",
+    "ExternalRenderer",
+    "MeshCaster",
+    "OpenScad",
+    "PovRay",
+    "Reference",
+    "RenderCache",
+    "RenderOutput",
+    "Renderer",
+    "builtin",
+    "load_config",
+    "parse_declaration",
+    "resolve",
+]
+
+
+def builtin(name: str, max_memory: int | None = None, device: str | None = None) -> Renderer:
+    """The built-in renderer ``name`` (``max_memory`` and ``device`` are the reference's)."""
+    if name == "ref":
+        return Reference(device, max_memory)
+    makers = {"pov": PovRay, "scad": OpenScad, "mesh": MeshCaster}
+    if name not in makers:
+        raise ContractError(f"unknown renderer '{name}', expected one of {', '.join(BUILTIN)}")
+    return makers[name]()
+
+
+def parse_declaration(text: str) -> ExternalRenderer:
+    """``--renderer NAME[:ENCODING]=TEMPLATE``: TEMPLATE split like a shell splits words
+    (``shlex``; nothing is run through a shell), ENCODING ``srgb`` (default) or ``linear``."""
+    m = re.fullmatch(r"\s*([^=:\s]+)(?::(\w+))?\s*=(.*)", text, re.S)
+    if not m:
+        raise ContractError(f"'{text}' is not NAME=COMMAND (e.g. mine='my-renderer {{scene}} {{out}}')")
+    name, encoding, template = m.groups()
+    try:
+        argv = tuple(shlex.split(template))
+    except ValueError as exc:
+        raise ContractError(f"renderer {name}: cannot split the command ({exc})") from None
+    return ExternalRenderer(name, argv, encoding or ColourEncoding.SRGB)
+
+
+def _line(text: str, name: str, key: str | None = None) -> int:
+    """Line (1-based) in ``text`` of the ``[renderers.NAME]`` header, or of ``key`` in that
+    table (the header's line when not found)."""
+    lines = text.splitlines()
+    header = rf"\s*\[\s*renderers\s*\.\s*\"?{re.escape(name)}\"?\s*\]\s*(#.*)?"
+    start = next((k for k, line in enumerate(lines) if re.fullmatch(header, line)), None)
+    if start is None:
+        return 1
+    if key is not None:
+        for k in range(start + 1, len(lines)):
+            if lines[k].lstrip().startswith("["):
+                break
+            if re.match(rf"\s*\"?{re.escape(key)}\"?\s*=", lines[k]):
+                return k + 1
+    return start + 1
+
+
+def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
+    """The renderers declared in the TOML file ``path``: one ``[renderers.NAME]`` table each,
+    with ``command`` (a list of strings with placeholders), and optionally ``colour``
+    (``srgb`` or ``linear``), ``label`` and ``timeout`` (seconds).
+
+    Raises :class:`ContractError` as ``FILE:LINE:COLUMN: message``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+        data = tomllib.loads(text)
+    except OSError as exc:
+        raise ContractError(f"{path}: cannot read it ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ContractError(f"{path}:1:1: not UTF-8 text ({exc.reason})") from None
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
+        where = f"{m.group(1)}:{m.group(2)}" if m else "1:1"
+        raise ContractError(f"{path}:{where}: {str(exc).split(' (at ')[0]}") from None
+    unknown = sorted(set(data) - {"renderers"})
+    if unknown:
+        raise ContractError(f"{path}:1:1: unknown table [{unknown[0]}], expected [renderers.NAME]")
+    out = {}
+    for name, table in data.get("renderers", {}).items():
+        where = f"{path}:{_line(text, name)}:1"
+        if not isinstance(table, dict):
+            raise ContractError(f"{where}: renderers.{name} is not a table")
+        for key, value in table.items():
+            at = f"{path}:{_line(text, name, key)}:1"
+            if key not in CONFIG_KEYS:
+                raise ContractError(
+                    f"{at}: unknown key {key!r} in [renderers.{name}], expected {', '.join(CONFIG_KEYS)}"
+                )
+            if not isinstance(value, CONFIG_KEYS[key]) or isinstance(value, bool):
+                raise ContractError(f"{at}: {key} = {value!r} has the wrong type in [renderers.{name}]")
+        command = table.get("command")
+        if not command or not all(isinstance(a, str) for a in command):
+            at = f"{path}:{_line(text, name, 'command')}:1"
+            raise ContractError(f'{at}: [renderers.{name}] needs command = ["program", "{{scene}}", ...]')
+        try:
+            out[name] = ExternalRenderer(
+                name, tuple(command), table.get("colour", "srgb"), table.get("label", ""), table.get("timeout")
+            )
+        except ContractError as exc:
+            raise ContractError(f"{where}: {exc}") from None
+    return out
+
+
+def declared(config: str | Path | None, declarations: Iterable[str] = ()) -> dict[str, ExternalRenderer]:
+    """The user's renderers: those of ``config`` (None: ``./csgcheck.toml`` if there is one),
+    then each ``--renderer`` declaration (a later one of the same name wins)."""
+    path = Path(config) if config is not None else Path(CONFIG_NAME)
+    out = load_config(path) if config is not None or path.is_file() else {}
+    for text in declarations:
+        r = parse_declaration(text)
+        out[r.name] = r
+    for name in out:
+        if name in BUILTIN:
+            raise ContractError(f"renderer name '{name}' is a built-in renderer's; choose another")
+    return out
+
+
+def resolve(
+    names: Sequence[str],
+    externals: Mapping[str, ExternalRenderer] | None = None,
+    max_memory: int | None = None,
+    device: str | None = None,
+) -> list[Renderer]:
+    """The renderers called ``names``, the reference first (added when missing)."""
+    externals = externals or {}
+    out: list[Renderer] = [builtin("ref", max_memory, device)]
+    for name in dict.fromkeys(names):
+        if name == "ref":
+            continue
+        if name in externals:
+            out.append(externals[name])
+        elif name in BUILTIN:
+            out.append(builtin(name))
+        else:
+            known = [*BUILTIN, *externals]
+            raise ContractError(f"unknown renderer '{name}', expected some of {','.join(known)}")
+    return out

@@ -1,0 +1,237 @@
+"""A user's own renderer under test, through a documented contract (README, "Put your
+renderer under test").
+
+The contract
+------------
+The renderer is a program run with an argv template, without a shell. The template's
+placeholders are filled in per render:
+
+``{scene}``
+    the scene as an ``.RT`` file the harness writes (``scenes.write``: what the harness holds,
+    read back exactly by ``scenes.read``);
+``{width}``, ``{height}``
+    the picture's size in pixels;
+``{out}``
+    an empty folder the program writes its pictures into.
+
+``{{`` and ``}}`` stand for literal braces. Into ``{out}`` the program writes:
+
+``colour.png`` (required)
+    the picture, 8- or 16-bit, grey, grey + alpha, RGB or RGBA; its encoding is declared
+    with the renderer: ``linear`` (the values are linear radiance in [0, 1]) or ``srgb`` (the
+    sRGB transfer function, IEC 61966-2-1, undone before comparing).
+``ids.png`` or ``ids.npy`` (optional)
+    which primitive each pixel shows: ``ids.png`` a 16-bit grey PNG of the primitive's index
+    in file order + 1 (0 background, 65535 a lamp); ``ids.npy`` an integer (H, W) array of
+    the index (-1 background, -2 a lamp). With it the renderer gets classification and
+    shading flags; without, shading flags only.
+
+A program that cannot be started, exits with a non-zero code, runs past its timeout, or
+writes a missing, unreadable, wrong-size or blank (one colour everywhere) picture is a failed
+render: the failure is shown on the report page and the command exits 3.
+"""
+
+from __future__ import annotations
+
+import re
+import string
+import tempfile
+import time
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+import numpy as np
+
+import scenes
+from scenes import Scene, images
+from scenes.request import RenderRequest
+
+from . import process
+from .interface import RenderOutput
+
+#: The placeholders an argv template may use.
+PLACEHOLDERS = ("scene", "width", "height", "out")
+#: A renderer's name: what ``--renderers`` and the report call it.
+NAME = re.compile(r"[a-z][a-z0-9_-]{0,31}")
+#: ID value of a lamp in ``ids.png``.
+LAMP_ID = 65535
+
+
+class ColourEncoding(StrEnum):
+    """How ``colour.png`` encodes colour."""
+
+    LINEAR = "linear"
+    SRGB = "srgb"
+
+
+class ContractError(ValueError):
+    """A renderer declaration that breaks the contract (a bad name, template or encoding)."""
+
+
+def check_template(argv: tuple[str, ...]) -> None:
+    """Raise :class:`ContractError` unless every placeholder of ``argv`` is one of
+    :data:`PLACEHOLDERS` and the braces are balanced."""
+    if not argv:
+        raise ContractError("the command is empty; expected a program and its arguments")
+    for arg in argv:
+        try:
+            fields = [f for _, f, spec, conv in string.Formatter().parse(arg) if f is not None]
+        except ValueError as exc:
+            raise ContractError(f"argument {arg!r}: {exc} (write {{{{ and }}}} for literal braces)") from None
+        for f in fields:
+            if f not in PLACEHOLDERS:
+                raise ContractError(
+                    f"argument {arg!r}: unknown placeholder {{{f}}}, expected one of "
+                    + ", ".join(f"{{{p}}}" for p in PLACEHOLDERS)
+                )
+
+
+@dataclass(frozen=True)
+class ExternalRenderer:
+    """A user's renderer declared by name, argv template and colour encoding.
+
+    Attributes
+    ----------
+    name : str
+        Lower-case letters, digits, ``-`` and ``_`` (not a built-in renderer's name).
+    argv : tuple of str
+        The program and its arguments with placeholders (see the module docstring).
+    colour : ColourEncoding
+        The encoding of ``colour.png``.
+    label : str
+        Name for people (default: the name).
+    timeout : float, optional
+        Seconds a render may take (default the request's, else ``$CSGCHECK_TOOL_TIMEOUT``).
+    """
+
+    name: str
+    argv: tuple[str, ...]
+    colour: ColourEncoding = ColourEncoding.SRGB
+    label: str = ""
+    timeout: float | None = None
+
+    has_ids = True  # may give an ID map: whether it did is read from each output
+    honours = frozenset({"size", "timeout"})
+
+    def __post_init__(self):
+        if not NAME.fullmatch(self.name):
+            raise ContractError(
+                f"renderer name {self.name!r}: expected a lower-case letter, then letters, digits, '-' or '_'"
+            )
+        object.__setattr__(self, "argv", tuple(str(a) for a in self.argv))
+        check_template(self.argv)
+        try:
+            object.__setattr__(self, "colour", ColourEncoding(self.colour))
+        except ValueError:
+            raise ContractError(
+                f"renderer {self.name}: colour {self.colour!r}, expected one of "
+                + ", ".join(e.value for e in ColourEncoding)
+            ) from None
+        if not self.label:
+            object.__setattr__(self, "label", self.name)
+        if self.timeout is not None and not self.timeout > 0:
+            raise ContractError(f"renderer {self.name}: timeout {self.timeout}, expected seconds > 0")
+
+    def version(self) -> str:
+        return f"{self.label} ({' '.join(self.argv[:1])})"
+
+    def command(self, scene_file: Path, size: tuple[int, int], out: Path) -> list[str]:
+        """The argv of one render, placeholders filled in."""
+        values = {"scene": str(scene_file), "width": str(size[0]), "height": str(size[1]), "out": str(out)}
+        return [a.format_map(values) for a in self.argv]
+
+    def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
+        """Run the program on ``scene`` (see the module docstring); a failure is returned."""
+        request = request.resolved(scene)
+        out = RenderOutput(self.name, version=self.version())
+        t0 = time.perf_counter()
+        try:
+            out.colour, out.ids = self._run(scene, request)
+        except process.ToolError as exc:
+            out.failure = str(exc)
+        out.seconds = time.perf_counter() - t0
+        out.timings = {"wall_seconds": out.seconds}
+        return out
+
+    def _run(self, scene: Scene, request: RenderRequest) -> tuple[np.ndarray, np.ndarray | None]:
+        timeout = self.timeout or request.timeout or process.DEFAULT_TIMEOUT
+        with tempfile.TemporaryDirectory(prefix=f"csgcheck-{self.name}-") as tmp:
+            scene_file, folder = Path(tmp, "scene.rt"), Path(tmp, "out")
+            folder.mkdir()
+            scenes.write(scene, scene_file)
+            cmd = self.command(scene_file, request.size, folder)
+            proc, _ = process.run(cmd, self.name, scene.name, timeout, tmp)
+            if proc.returncode != 0:
+                raise process.ToolError(self.name, scene.name, f"exit code {proc.returncode}", proc.stderr)
+            colour = read_colour(folder, request.size, self, scene.name, proc.stderr)
+            ids = read_ids(folder, request.size, len(scene.primitives), self.name, scene.name, proc.stderr)
+        return colour, ids
+
+
+def srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    """The sRGB electro-optical transfer function (IEC 61966-2-1) on values in [0, 1]."""
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def read_colour(folder: Path, size, renderer: ExternalRenderer, scene: str, stderr: str) -> np.ndarray:
+    """``colour.png`` as linear float32 RGB, checked (whole, 8/16-bit, of ``size``, not blank)."""
+    path = folder / "colour.png"
+    if not path.is_file():
+        raise process.ToolError(renderer.name, scene, "wrote no colour.png into the output folder", stderr)
+    try:
+        img = images.read(path)
+    except images.PngError as exc:
+        raise process.ToolError(renderer.name, scene, f"colour.png is unreadable ({exc})", stderr) from None
+    process.check_size(renderer.name, scene, img.shape[1], img.shape[0], size, stderr)
+    top = 65535.0 if img.dtype == np.uint16 else 255.0
+    rgb = img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, axis=2)
+    if np.all(rgb == rgb[0, 0]):
+        raise process.ToolError(renderer.name, scene, "colour.png is blank (one colour everywhere)", stderr)
+    value = rgb.astype(np.float64) / top
+    if renderer.colour is ColourEncoding.SRGB:
+        value = srgb_to_linear(value)
+    return value.astype(np.float32)
+
+
+def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr: str) -> np.ndarray | None:
+    """``ids.png`` or ``ids.npy`` as an int32 ID map (-1 background, -2 a lamp), checked; None
+    when the program wrote neither."""
+    png, npy = folder / "ids.png", folder / "ids.npy"
+    if png.is_file():
+        try:
+            img = images.read(png)
+        except images.PngError as exc:
+            raise process.ToolError(name, scene, f"ids.png is unreadable ({exc})", stderr) from None
+        if img.dtype != np.uint16 or img.shape[2] != 1:
+            raise process.ToolError(
+                name,
+                scene,
+                f"ids.png has {img.shape[2]} channel(s) of {img.dtype.itemsize * 8} bits; expected "
+                "one 16-bit grey channel",
+                stderr,
+            )
+        raw = img[..., 0].astype(np.int64)
+        ids = np.where(raw == LAMP_ID, -2, raw - 1)
+    elif npy.is_file():
+        try:
+            ids = np.load(npy, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise process.ToolError(name, scene, f"ids.npy is unreadable ({exc})", stderr) from None
+        if ids.ndim != 2 or not np.issubdtype(ids.dtype, np.integer):
+            raise process.ToolError(
+                name, scene, f"ids.npy is a {ids.ndim}-d {ids.dtype} array; expected a 2-d integer one", stderr
+            )
+    else:
+        return None
+    process.check_size(name, scene, ids.shape[1], ids.shape[0], size, stderr)
+    bad = (ids < -2) | (ids >= primitives)
+    if bad.any():
+        value = int(ids[bad][0])
+        raise process.ToolError(
+            name,
+            scene,
+            f"the ID map names primitive {value}; the scene has {primitives} (0 to {primitives - 1})",
+            stderr,
+        )
+    return ids.astype(np.int32)

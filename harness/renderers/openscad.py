@@ -1,0 +1,175 @@
+"""OpenSCAD as a renderer: the scene translated to an OpenSCAD program
+(``translators.scad``), previewed by the real ``openscad`` under ``xvfb-run`` once per colour
+pass of the ID palette, and decoded to primitive indices. This is the one module that starts
+OpenSCAD (its exports too: ``csgcheck convert --render``, the benchmarks).
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+from scenes import Scene, images
+from scenes.request import RenderRequest
+from translators import scad
+from translators.palette import passes
+
+from . import process
+from .interface import RenderOutput
+
+
+def openscad_image(data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
+    """OpenSCAD's preview checked and decoded: an ``(H, W, 3)`` uint8 RGB array.
+
+    Raises process.ToolError unless ``data`` is a whole, uncorrupted 8-bit RGB or RGBA PNG of
+    ``size`` (width, height; None: any) with more than one colour (OpenSCAD writes a blank
+    picture with exit code 0 when it has nothing to show).
+    """
+    from PIL import Image
+
+    try:
+        head = images.header(data)
+    except images.PngError as exc:
+        raise process.ToolError("openscad", scene, f"unreadable output ({exc})", stderr) from None
+    if head.depth != 8 or head.colour not in (2, 6):
+        raise process.ToolError(
+            "openscad",
+            scene,
+            f"output PNG has bit depth {head.depth}, colour type {head.colour}; expected 8-bit RGB or RGBA",
+            stderr,
+        )
+    process.check_size("openscad", scene, head.width, head.height, size, stderr)
+    try:
+        with Image.open(BytesIO(data), formats=["PNG"]) as im:
+            im.load()
+            img = np.asarray(im.convert("RGB"))
+    except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken file
+        raise process.ToolError("openscad", scene, f"unreadable output PNG ({exc})", stderr) from None
+    if np.all(img == img[0, 0]):
+        raise process.ToolError("openscad", scene, "blank image (one colour everywhere) with exit code 0", stderr)
+    return img
+
+
+def _check_mesh(data: bytes, suffix: str, scene: str, stderr: str) -> None:
+    """An STL (ASCII or binary) or OFF export that is whole, as far as its framing tells."""
+    if suffix == ".stl":
+        if data.lstrip().startswith(b"solid") and b"endsolid" in data[-1024:]:
+            return
+        if len(data) >= 84 and len(data) == 84 + 50 * int.from_bytes(data[80:84], "little"):
+            return
+        raise process.ToolError("openscad", scene, f"output is not a whole STL file ({len(data)} bytes)", stderr)
+    if suffix == ".off" and not data.lstrip().startswith(b"OFF"):
+        raise process.ToolError("openscad", scene, "output is not an OFF file", stderr)
+
+
+def run_openscad(
+    source: str,
+    output: str,
+    scene: str = "scene",
+    args: list[str] | None = None,
+    timeout: float | None = None,
+) -> tuple[bytes, float, str]:
+    """Run OpenSCAD on ``source`` writing ``output`` (its suffix picks the format: .png
+    preview under ``xvfb-run``, .stl/.off export); returns (bytes, wall seconds, stderr).
+
+    Raises process.ToolError on a non-zero exit, a missing or empty file, an ``ERROR:`` or
+    ``WARNING:`` about an empty top-level object, and an output that is not what was asked
+    for: a PNG that is not a whole 8-bit RGB(A) picture of the ``--imgsize`` in ``args``, or
+    a blank (one-colour) one, which OpenSCAD also produces with exit code 0
+    (:func:`openscad_image`); an STL or OFF that is cut short.
+    """
+    exe = process.find("openscad")
+    timeout = timeout or process.DEFAULT_TIMEOUT
+    suffix = Path(output).suffix.lower()
+    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
+        Path(tmp, "scene.scad").write_text(source)
+        cmd = [exe, "-o", f"out{suffix}", *(args or []), "scene.scad"]
+        if suffix == ".png":
+            cmd = [process.find("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", *cmd]
+        proc, wall = process.run(cmd, "openscad", scene, timeout, tmp)
+        out = Path(tmp, f"out{suffix}")
+        if proc.returncode != 0:
+            raise process.ToolError("openscad", scene, f"exit code {proc.returncode}", proc.stderr)
+        if not out.is_file() or out.stat().st_size == 0:
+            raise process.ToolError("openscad", scene, "no output file (or an empty one)", proc.stderr)
+        if re.search(
+            r"^(ERROR:|WARNING: (No top level geometry|Current top level object is empty))", proc.stderr, re.M
+        ):
+            raise process.ToolError("openscad", scene, "empty result", proc.stderr)
+        data = out.read_bytes()
+    if suffix == ".png":
+        openscad_image(data, _imgsize(args or []), scene, proc.stderr)
+    else:
+        _check_mesh(data, suffix, scene, proc.stderr)
+    return data, wall, proc.stderr
+
+
+def _imgsize(args: list[str]) -> tuple[int, int] | None:
+    """The (width, height) of an ``--imgsize=W,H`` argument, if any."""
+    for a in args:
+        m = re.fullmatch(r"--imgsize=(\d+),(\d+)", a)
+        if m:
+            return int(m.group(1)), int(m.group(2))
+    return None
+
+
+@functools.cache
+def version() -> str:
+    """``OpenSCAD 2021.01`` or similar, asked once per process."""
+    return process.version("openscad", "OpenSCAD", r"version\s+(\S+)")
+
+
+def preview(scene: Scene, request: RenderRequest, id_pass: int = 0) -> tuple[np.ndarray, float, scad.ScadTranslation]:
+    """One preview of ``scene`` (colour pass ``id_pass`` of the palette) as an (H, W, 3)
+    uint8 array, its wall seconds and the translation; raises ``process.ToolError``."""
+    size = request.resolved(scene).size
+    tr = scad.translate(scene, request.tessellation_px, size, request.nudge, id_pass=id_pass)
+    png, seconds, _ = run_openscad(
+        tr.text, "out.png", scene.name, [f"--imgsize={size[0]},{size[1]}", *tr.camera_args], timeout=request.timeout
+    )
+    return openscad_image(png, size, scene.name), seconds, tr
+
+
+class OpenScad:
+    """OpenSCAD 2021's preview through the program translation (:mod:`translators.scad`).
+
+    A scene of more primitives than the palette tells apart is previewed once per base-16
+    digit of the index (``translators.palette.passes``); pixels that no colour names for
+    sure are ``UNDECIDED``, left out of the comparison."""
+
+    name = "scad"
+    label = "OpenSCAD"
+    has_ids = True
+    honours = frozenset({"size", "nudge", "timeout", "tessellation_px"})
+
+    def version(self) -> str:
+        return version()
+
+    def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
+        request = request.resolved(scene)
+        out = RenderOutput(self.name, version=self.version())
+        t0 = time.perf_counter()
+        try:
+            shots = [preview(scene, request, k) for k in range(passes(len(scene.primitives)))]
+            previews = [img for img, _, _ in shots]
+            out.ids = scad.decode_passes(previews, len(scene.primitives))
+            out.colour = previews[0].astype(np.float32) / 255.0
+            out.timings = {
+                "wall_seconds": sum(s for _, s, _ in shots),
+                "passes": len(previews),
+                "undecided": int((out.ids == scad.UNDECIDED).sum()),
+            }
+            tr = shots[-1][2]
+            out.deviation_px = {i: t.deviation_px for i, t in enumerate(tr.tessellation) if t is not None}
+            far = 0.9 * float(scad.view(scene, request.size)["far"])
+            out.slab_radius = {i: far for i, p in enumerate(scene.primitives) if p.kind in ("GROUND", "PLANE")}
+        except process.ToolError as exc:
+            out.failure = str(exc)
+        out.seconds = time.perf_counter() - t0
+        return out

@@ -1,0 +1,130 @@
+"""POV-Ray as a renderer: the scene translated to SDL (``translators.pov``), rendered twice by
+the real ``povray`` (an ID pass, each primitive a flat colour, and the shaded picture), as a
+linear 16-bit image (``+FP16 File_Gamma=1.0``). This is the one module that starts POV-Ray.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from scenes import Scene, images
+from scenes.request import RenderRequest
+from translators import pov
+
+from . import process
+from .interface import RenderOutput
+
+_TRACE = re.compile(r"Trace Time:.*\(\s*([0-9.]+) seconds\)")
+
+
+def trace_seconds(stderr: str) -> float | None:
+    """POV-Ray's own trace time from its statistics (``Trace Time: ... (4.149 seconds)``)."""
+    m = _TRACE.search(stderr)
+    return float(m.group(1)) if m else None
+
+
+def run_povray(
+    source: str,
+    size: tuple[int, int],
+    scene: str = "scene",
+    antialias: float | None = None,
+    threads: int = 2,
+    timeout: float | None = None,
+) -> process.ToolRun:
+    """Render SDL ``source`` at ``size`` to a linear 16-bit image (``+FP16``, no gamma).
+
+    ``antialias`` is POV's ``+A`` threshold (e.g. 0.3, with ``+AM2 +R3 -J``) or None.
+    """
+    exe = process.find("povray")
+    timeout = timeout or process.DEFAULT_TIMEOUT
+    with tempfile.TemporaryDirectory(prefix="csgcheck-pov-") as tmp:
+        Path(tmp, "scene.pov").write_text(source)
+        aa = ["-A"] if antialias is None else [f"+A{antialias:g}", "+AM2", "+R3", "-J"]
+        cmd = [
+            exe,
+            "-D",
+            f"+W{size[0]}",
+            f"+H{size[1]}",
+            *aa,
+            "+FP16",
+            "File_Gamma=1.0",
+            f"+WT{threads}",
+            "+Oout.ppm",
+            "+Iscene.pov",
+        ]
+        proc, wall = process.run(cmd, "povray", scene, timeout, tmp)
+        out = Path(tmp, "out.ppm")
+        if proc.returncode != 0 or not out.is_file():
+            raise process.ToolError("povray", scene, f"exit code {proc.returncode}", proc.stderr)
+        img = povray_image(out.read_bytes(), size, scene, proc.stderr)
+    return process.ToolRun(img, wall, trace_seconds(proc.stderr), proc.stderr, cmd)
+
+
+def povray_image(data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
+    """POV-Ray's ``+FP16`` output checked and decoded: an ``(H, W, 3)`` uint16 array.
+
+    Raises ToolError unless ``data`` is a whole binary PPM with 16 bits per sample
+    (maxval 65535: what ``+FP16`` asks for) of ``size`` (width, height; None: any).
+    A blank picture is not refused: a scene may show nothing.
+    """
+    try:
+        img, maxval = images.decode_ppm(data, "output")
+    except images.PngError as exc:
+        raise process.ToolError("povray", scene, f"unreadable output ({exc})", stderr) from None
+    if maxval != 65535:
+        raise process.ToolError(
+            "povray", scene, f"output has maxval {maxval} (bit depth {maxval.bit_length()}), expected 16-bit", stderr
+        )
+    process.check_size("povray", scene, img.shape[1], img.shape[0], size, stderr)
+    return img
+
+
+@functools.cache
+def version() -> str:
+    """``POV-Ray 3.7.0.10`` or similar (``missing``, or a note when it does not answer),
+    asked once per process."""
+    return process.version("povray", "POV-Ray", r"POV-Ray\s+([0-9.]+\S*)")
+
+
+def id_pass(scene: Scene, request: RenderRequest) -> np.ndarray:
+    """POV-Ray's ID map of ``scene`` (raises ``process.ToolError``): the translation's ID
+    pass, whose 8-bit colour code is the high byte of each 16-bit sample."""
+    size = request.resolved(scene).size
+    run = run_povray(pov.translate(scene, "id", size, request.nudge).text, size, scene.name, timeout=request.timeout)
+    return pov.decode_ids((run.image >> 8).astype(np.uint8))
+
+
+class PovRay:
+    """POV-Ray 3.7 through the SDL translation (:mod:`translators.pov`)."""
+
+    name = "pov"
+    label = "POV-Ray"
+    has_ids = True
+    honours = frozenset({"size", "nudge", "timeout", "aovs", "shaded", "antialias"})
+
+    def version(self) -> str:
+        return version()
+
+    def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
+        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``."""
+        request = request.resolved(scene)
+        out = RenderOutput(self.name, version=self.version())
+        t0 = time.perf_counter()
+        try:
+            if request.aovs:
+                out.ids = id_pass(scene, request)
+            if request.shaded:
+                source = pov.translate(scene, "shaded", request.size, request.nudge).text
+                run = run_povray(source, request.size, scene.name, request.antialias, timeout=request.timeout)
+                out.colour = run.image.astype(np.float32) / 65535.0
+                out.timings = {"trace_seconds": run.trace_seconds, "wall_seconds": run.wall_seconds}
+        except process.ToolError as exc:
+            out.failure = str(exc)
+        out.seconds = time.perf_counter() - t0
+        return out

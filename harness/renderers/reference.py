@@ -1,0 +1,68 @@
+"""The reference renderer (``reference_renderer``: the thesis algorithm in OpenCL on PoCL)
+behind the harness's renderer interface."""
+
+from __future__ import annotations
+
+import time
+
+from reference_renderer import raycast
+from scenes import Scene
+from scenes.request import RenderRequest
+
+from .interface import RenderOutput
+
+#: What the reference reads of a request (the nudge, timeout, tessellation and
+#: anti-aliasing belong to other renderers).
+HONOURS = frozenset(
+    {"size", "precision", "samples", "specular", "csg_tolerance", "terms_off", "faults", "pov_tolerances", "aovs"}
+)
+
+
+class Reference:
+    """The thesis's CSG ray casting; every AOV, fp32 or fp64.
+
+    Parameters
+    ----------
+    device : str, optional
+        ``PLATFORM:DEVICE`` OpenCL indices (default PoCL's CPU device).
+    max_memory : int, optional
+        Bytes one render may hold (None: ``raycast.default_max_memory``); a render over it
+        raises ``reference_renderer.program.ResourceError`` (a user's limit, not a failure
+        of the renderer).
+    """
+
+    name = "ref"
+    label = "reference"
+    has_ids = True
+    honours = HONOURS
+
+    def __init__(self, device: str | None = None, max_memory: int | None = None):
+        self.device, self.max_memory = device, max_memory
+
+    def version(self) -> str:
+        from reference_renderer import build
+
+        try:
+            return f"csgcheck reference on {build.get_device(self.device).description}"
+        except build.OpenCLUnavailableError as exc:
+            return f"reference unavailable ({str(exc).splitlines()[0]})"
+
+    def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
+        t0 = time.perf_counter()
+        r = raycast.render(scene, request, device=self.device, max_memory=self.max_memory)
+        return RenderOutput(
+            self.name,
+            colour=r.colour,
+            ids=r.ids,
+            surface=r.surface,
+            depth=r.depth,
+            normal=r.normal,
+            seconds=time.perf_counter() - t0,
+            timings={
+                "render_seconds": r.seconds,
+                "build_seconds": r.build_seconds,
+                "cached": r.cached,
+                "tolerance": r.tolerance,
+            },
+            version=f"csgcheck reference on {r.device}",
+        )
