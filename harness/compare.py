@@ -310,7 +310,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
 
     for flag in region_flags:
         if flag.kind is Kind.REGION:
-            diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged, precision)
+            diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision)
         cmp.flags.append(flag)
         if flag.diagnosis is Diagnosis.COINCIDENT_SURFACES:
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask

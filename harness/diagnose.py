@@ -131,7 +131,7 @@ def diagnose_classification(
     flag: Flag,
     ref,
     other_ids: np.ndarray,
-    nudged_ids: Callable[[], np.ndarray | None],
+    nudged_ids: Callable[[], np.ndarray | None] | None,
     precision: float = 0.0,
 ) -> None:
     """Set ``flag.diagnosis`` for an ID disagreement (in place). ``precision`` is how far
@@ -153,6 +153,12 @@ def diagnose_classification(
             f"{precision:.3g} at coordinates up to {magnitude:.3g} (harness/limits.py), so a nudge that tells the "
             f"surfaces apart would be over {MAX_NUDGE:g} of the scene's size of {extent:.3g}: it cannot decide which "
             "surface is in front here"
+        )
+        return
+    if nudged_ids is None:
+        flag.detail = (
+            f"{pair} coincide at {100 * share:.0f} % of the pixels, but this renderer takes no nudge: whether the "
+            "coincidence accounts for the region cannot be tested"
         )
         return
     nudged = nudged_ids()
