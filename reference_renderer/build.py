@@ -113,6 +113,26 @@ def get_device(spec: str | None = None) -> Device:
 _CHECKSUM_BYTES = 32
 
 
+def _options() -> list[str]:
+    return ["-cl-std=CL1.2", *EXTRA_OPTIONS]
+
+
+def _digest(device: Device, src: str) -> str:
+    """The cache key of ``src`` built for ``device``: a hash of the device, the options and
+    the source (whose defines are written into it)."""
+    parts = [device.device.name, device.device.platform.version, " ".join(_options()), src]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+
+def is_cached(device: Device, src: str) -> bool:
+    """Whether ``src`` is built already (in this process, or on disk): its build costs nothing."""
+    digest = _digest(device, src)
+    with _lock:
+        if (str(id(device.context)), digest) in _programs:
+            return True
+    return (cache_dir() / f"{digest}.bin").is_file()
+
+
 def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
     """The built program for ``src`` and whether it came from a cache (memory or disk).
 
@@ -124,14 +144,49 @@ def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
     """
     import pyopencl as cl
 
-    options = ["-cl-std=CL1.2", *EXTRA_OPTIONS]
-    digest = hashlib.sha256(
-        "\0".join([device.device.name, device.device.platform.version, " ".join(options), src]).encode()
-    ).hexdigest()
+    options = _options()
+    digest = _digest(device, src)
     mem_key = (str(id(device.context)), digest)
     with _lock:
         if mem_key in _programs:
             return _programs[mem_key], True
+    program, cached = _on_big_stack(lambda: _build_or_load(cl, device, src, digest, options, warm_up))
+    with _lock:
+        _programs[mem_key] = program
+    return program, cached
+
+
+#: Stack of the thread a kernel is built on. PoCL's LLVM recurses deeply on a large kernel,
+#: and a thread's default stack (8 MB here) overflowed building the generic program in a
+#: Dask worker's thread: a segmentation fault, where the main thread built it (measured on
+#: generated scene 7 of seed 5; harness/generate.py). Only the pages touched are committed.
+BUILD_STACK_BYTES = 512 << 20
+
+
+def _on_big_stack(fn):
+    """``fn()`` on a thread of :data:`BUILD_STACK_BYTES` of stack, its result or exception."""
+    out: dict[str, object] = {}
+
+    def run() -> None:
+        try:
+            out["value"] = fn()
+        except BaseException as exc:  # handed to the caller's thread
+            out["error"] = exc
+
+    previous = threading.stack_size(BUILD_STACK_BYTES)
+    try:
+        worker = threading.Thread(target=run, name="csgcheck-kernel-build", daemon=True)
+        worker.start()
+    finally:
+        threading.stack_size(previous)
+    worker.join()
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
+
+
+def _build_or_load(cl, device: Device, src: str, digest: str, options: list[str], warm_up) -> tuple[object, bool]:
+    """The program from the disk cache or built (and stored), warmed up once."""
     path = cache_dir() / f"{digest}.bin"
     program, cached = None, False
     binary = _load(path)
@@ -153,8 +208,6 @@ def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
         _store(path, program.get_info(cl.program_info.BINARIES)[0])
     if warm_up is not None:
         warm_up(cl, device, program)
-    with _lock:
-        _programs[mem_key] = program
     return program, cached
 
 

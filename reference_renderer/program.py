@@ -271,6 +271,8 @@ class Packed:
     mats: np.ndarray
     lamps: np.ndarray
     n_lamps: int
+    #: polygons in ``polys`` (which holds one dummy entry when there are none)
+    n_polys: int
     program_length: int
     scene_code: str
     tolerance: float
@@ -282,6 +284,8 @@ class Packed:
     scratch_bytes: int
     span_cap: int
     max_stack: int
+    #: a generic program (pack(..., generic=True)): one build serves many scenes
+    generic: bool = False
 
 
 def _material_record(scene: Scene, name: str) -> list[float]:
@@ -294,9 +298,35 @@ def _material_record(scene: Scene, name: str) -> list[float]:
     return rec
 
 
-def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
+#: Features every generic program has compiled in (:func:`pack` with ``generic=True``).
+GENERIC_FEATURES = (
+    "HAS_SPHERE",
+    "HAS_BOX",
+    "HAS_CYLINDER",
+    "HAS_CONE",
+    "HAS_HALFSPACE",
+    "HAS_POLYGON",
+    "HAS_LAMPS",
+    "HAS_SHADOWS",
+    "HAS_REFLECTION",
+    "HAS_CHECKER",
+)
+
+
+def _bucket(n: int, least: int) -> int:
+    """``n`` rounded up to a power of two, at least ``least`` (so that the span stacks of
+    many trees share one generic program)."""
+    return max(least, 1 << max(0, n - 1).bit_length())
+
+
+def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = False) -> Packed:
     """Pack ``scene`` for the kernel as ``request`` asks (default :class:`RenderRequest`);
-    the planted faults of ``request.faults`` are applied first (:mod:`.faults`)."""
+    the planted faults of ``request.faults`` are applied first (:mod:`.faults`).
+
+    ``generic``: a program that does not depend on the scene's tree or the kinds it uses
+    (the interpreted tracer, every feature compiled in, span stacks rounded up to powers of
+    two), so that one build serves many scenes; a one-off scene whose specialised build
+    would take longer than its render runs faster on it (``raycast.Program``)."""
     from scenes import pixel_window
 
     if len(scene.primitives) > MAX_PRIMITIVES:
@@ -326,8 +356,10 @@ def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
         -1, 6
     )
     root_boxes = root_boxes + np.array([-pad] * 3 + [pad] * 3)
-    generic = len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS
     if generic:
+        prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
+    interpreted = generic or len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS
+    if interpreted:
         code = ""
         top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds))
     else:
@@ -348,7 +380,7 @@ def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
     ray_bytes = span_stack_bytes(prog.span_cap, prog.max_stack, precision)
     if ray_bytes > PRIVATE_SPAN_BYTES:
         defines["SPANS_GLOBAL"] = "1"
-    if generic:
+    if interpreted:
         defines["GENERIC_TRACE"] = "1"
     for kind, flag in (
         ("SPHERE", "HAS_SPHERE"),
@@ -371,6 +403,8 @@ def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
         defines["NO_AOV"] = "1"
     if any(m.texture == "CHECKER" for m in scene.materials):
         defines["HAS_CHECKER"] = "1"
+    if generic:
+        defines.update(dict.fromkeys(GENERIC_FEATURES, "1"))
     defines.update(planted.kernel_defines(request.faults))
     for term in request.terms_off:
         defines[TERMS[term]] = "1"
@@ -418,6 +452,7 @@ def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
         mats=mats.astype(dtype),
         lamps=lamps.astype(dtype),
         n_lamps=len(scene.lamps),
+        n_polys=len(polys),
         program_length=len(prog.instructions),
         scene_code=code,
         tolerance=tol,
@@ -427,6 +462,7 @@ def pack(scene: Scene, request: RenderRequest | None = None) -> Packed:
         scratch_bytes=ray_bytes if "SPANS_GLOBAL" in defines else 0,
         span_cap=prog.span_cap,
         max_stack=prog.max_stack,
+        generic=generic,
     )
 
 

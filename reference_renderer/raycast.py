@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -20,6 +21,29 @@ from scenes import Scene
 from scenes.request import MAX_SAMPLES, Precision, RenderRequest, Specular  # noqa: F401  (MAX_SAMPLES re-exported)
 
 from . import build, program
+
+
+class Program(StrEnum):
+    """Which kernel program renders a scene (measured in ``benchmarks/build_vs_render.py``).
+
+    SPECIALISED: the scene's own (generated tracer, only the kinds and features it uses):
+    the fastest render, but about 1 s of build for every new scene. GENERIC: one program
+    for every scene with the same options (``program.pack(..., generic=True)``): built once,
+    renders up to about 2.5x slower. AUTO: the specialised program when it is built already,
+    else the generic one for renders of up to :data:`GENERIC_MAX_PIXELS` pixel samples,
+    where its extra render time stays under a specialised build.
+    """
+
+    SPECIALISED = "specialised"
+    GENERIC = "generic"
+    AUTO = "auto"
+
+
+#: Pixel samples up to which AUTO prefers the generic program to building a specialised one:
+#: a specialised build takes about 1.0 s (0.86-1.33 s on random scenes), the interpreted
+#: tracer costs at most 0.25 us more per pixel sample (goruntu1 at 320x200: 11.8 ms against
+#: 27.5 ms), so the two cost the same at about 4 million pixel samples.
+GENERIC_MAX_PIXELS = 4_000_000
 
 PRECISIONS = tuple(p.value for p in Precision)
 SPECULARS = tuple(s.value for s in Specular)
@@ -117,6 +141,8 @@ class RenderResult:
     cached: bool
     device: str
     defines: dict[str, str] = field(default_factory=dict)
+    #: which program rendered it
+    program: Program = Program.SPECIALISED
 
 
 def kernel_source(packed: program.Packed, extra_files: tuple[str, ...] = ()) -> str:
@@ -136,6 +162,7 @@ def render(
     device: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     max_memory: int | None = None,
+    kind: Program = Program.SPECIALISED,
 ) -> RenderResult:
     """Render ``scene`` with the thesis algorithm on OpenCL.
 
@@ -157,6 +184,8 @@ def render(
     max_memory : int, optional
         Bytes the render may hold (default :func:`default_max_memory`); a larger estimate
         raises :class:`program.ResourceError` before anything is allocated.
+    kind : Program
+        The scene's own program (default), the generic one, or the cheaper of the two.
 
     Returns
     -------
@@ -164,9 +193,9 @@ def render(
     """
     import pyopencl as cl
 
-    request = request or RenderRequest()
+    request = (request or RenderRequest()).resolved(scene)
     dev = build.get_device(device)
-    packed = program.pack(scene, request)
+    packed = choose_program(dev, scene, request, Program(kind))
     aovs = request.aovs
     check_memory(packed, aovs, default_max_memory() if max_memory is None else max_memory)
     t_build = time.perf_counter()
@@ -185,7 +214,21 @@ def render(
         cached=cached,
         device=dev.description,
         defines=packed.defines,
+        program=Program.GENERIC if packed.generic else Program.SPECIALISED,
     )
+
+
+def choose_program(dev: build.Device, scene: Scene, request: RenderRequest, kind: Program) -> program.Packed:
+    """The packed scene for the program ``kind`` asks for (see :class:`Program`)."""
+    if kind is Program.GENERIC:
+        return program.pack(scene, request, generic=True)
+    special = program.pack(scene, request)
+    if kind is Program.SPECIALISED or build.is_cached(dev, kernel_source(special)):
+        return special
+    w, h = request.size
+    if w * h * request.samples**2 <= GENERIC_MAX_PIXELS:
+        return program.pack(scene, request, generic=True)
+    return special
 
 
 def _inputs(cl, ctx, packed: program.Packed, scratch_pixels: int) -> list:
@@ -209,7 +252,7 @@ def _inputs(cl, ctx, packed: program.Packed, scratch_pixels: int) -> list:
         buf(packed.data),
         buf(packed.bounds.reshape(-1)),
         buf(packed.polys),
-        np.int32(len(packed.polys) if "HAS_POLYGON" in packed.defines else 0),
+        np.int32(packed.n_polys),
         buf(packed.mats.reshape(-1)),
         buf(packed.lamps.reshape(-1)),
         np.int32(packed.n_lamps),

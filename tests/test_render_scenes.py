@@ -182,3 +182,23 @@ def test_bvh_and_interpreter_give_the_same_picture(monkeypatch):
         assert np.array_equal(with_bvh.ids, other.ids)
         assert np.allclose(with_bvh.colour, other.colour, atol=1e-6)
     assert len(np.unique(with_bvh.ids)) > 30
+
+
+def test_the_generic_program_renders_what_the_specialised_one_does():
+    """One generic program serves every scene (issue 12: a one-off scene's build takes ~100
+    times its render); its pictures must be the specialised program's, bit for bit, and the
+    same from run to run (a feature compiled in that the scene does not use must not read
+    past its data: polygons counted from a dummy entry once made them vary)."""
+    from harness.generate import GeneratorOptions, generate
+
+    cases = [scenes.load(n) for n in scenes.bundled()] + [generate(5, i, GeneratorOptions((48, 30))) for i in range(8)]
+    for s in cases:
+        request = RenderRequest(size=(48, 30))
+        special = render(s, request, kind=raycast.Program.SPECIALISED)
+        generic = [render(s, request, kind=raycast.Program.GENERIC) for _ in range(2)]
+        assert generic[0].program is raycast.Program.GENERIC and "GENERIC_TRACE" in generic[0].defines
+        for g in generic:
+            assert np.array_equal(g.ids, special.ids), s.name
+            assert np.array_equal(g.colour, special.colour), s.name
+    auto = render(cases[-1], RenderRequest(size=(48, 30)), kind=raycast.Program.AUTO)
+    assert auto.program is raycast.Program.SPECIALISED  # built just above: no reason to interpret it

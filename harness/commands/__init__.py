@@ -3,6 +3,7 @@
 from . import (
     compare_cmd,
     convert_cmd,
+    fuzz_cmd,
     metamorphic_cmd,
     render_cmd,
     report_cmd,
@@ -19,6 +20,7 @@ COMMANDS = (
     convert_cmd,
     compare_cmd,
     report_cmd,
+    fuzz_cmd,
     metamorphic_cmd,
     selftest_cmd,
     study_cmds,

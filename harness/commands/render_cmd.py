@@ -12,6 +12,7 @@ from reference_renderer import faults as planted
 from reference_renderer import raycast as reference
 from reference_renderer.build import BuildError, OpenCLUnavailableError
 from reference_renderer.program import ProgramError
+from reference_renderer.raycast import Program
 from scenes import images
 from scenes.request import RenderRequest
 
@@ -106,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
             device=args.device,
             progress=_Bar(size[0] * size[1] * args.samples**2 > 2_000_000),
             max_memory=args.max_memory,
+            kind=Program(args.program),
         )
     except (OpenCLUnavailableError, ProgramError, ValueError) as exc:
         raise UsageError(str(exc)) from None
@@ -174,6 +176,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         choices=planted.FAULTS,
         metavar="NAME",
         help="plant a self-test fault (to see that a harness catches it); repeatable",
+    )
+    p.add_argument(
+        "--program",
+        choices=[k.value for k in Program],
+        default=Program.SPECIALISED.value,
+        help="the scene's own kernel (default), a generic one built once for many scenes, or auto: the "
+        "generic one when the specialised build would take longer than the render",
     )
     p.add_argument("--device", metavar="P:D", help="OpenCL platform:device indices (default PoCL CPU)")
     add_max_memory(p)

@@ -33,6 +33,8 @@ from .common import (
     ssim_size_arg,
 )
 
+#: Seconds to wait for a --scheduler to answer.
+CONNECT_SECONDS = 10
 #: Seconds a stopped worker gets to end its scene's tools before it is killed.
 WORKER_GRACE = 5.0
 
@@ -98,12 +100,14 @@ def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, obje
         total=len(specs) * steps_per_scene, desc="report", unit="step", file=sys.stderr, disable=not sys.stderr.isatty()
     )
     try:
-        if args.jobs <= 1:
+        if args.jobs <= 1 and not args.scheduler:
             summaries = []
             for spec, folder in zip(specs, folders, strict=True):
                 bar.set_postfix_str(str(spec))
                 summaries.append(scene_report(spec, folder, _request(args), renderers, progress=lambda _: bar.update()))
             return summaries
+        if args.scheduler:
+            return _run_on_dask(specs, folders, args, renderers, lambda: bar.update(steps_per_scene))
         return _run_parallel(specs, folders, args, renderers, lambda: bar.update(steps_per_scene))
     finally:
         bar.close()
@@ -130,6 +134,29 @@ def _run_parallel(specs, folders: list[Path], args, renderers, done) -> list[dic
         raise
     pool.shutdown()
     return summaries
+
+
+def _run_on_dask(specs, folders: list[Path], args, renderers, done) -> list[dict[str, object]]:
+    """The scenes as tasks of the Dask cluster at ``args.scheduler`` (the report folder must be
+    on a file system its workers see); a task whose worker dies is run again elsewhere."""
+    from dask.distributed import Client
+
+    try:
+        client = Client(args.scheduler, timeout=CONNECT_SECONDS)
+    except OSError as exc:
+        raise UsageError(f"--scheduler {args.scheduler}: cannot reach it ({exc})") from None
+    try:
+        futures = [
+            client.submit(scene_report, spec, str(folder.absolute()), _request(args), renderers, pure=False, retries=2)
+            for spec, folder in zip(specs, folders, strict=True)
+        ]
+        summaries = []
+        for fut in futures:
+            summaries.append(fut.result())
+            done()
+        return summaries
+    finally:
+        client.close()
 
 
 def _stop_pool(pool: ProcessPoolExecutor, futures: list[Future]) -> None:
@@ -187,5 +214,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_renderer_options(p)
     add_precision(p, "of the reference renderer (default fp64)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="render the scenes on a running Dask cluster (tcp://HOST:8786) instead of --jobs processes",
+    )
     add_max_memory(p)
     p.set_defaults(run=run)

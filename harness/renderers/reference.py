@@ -29,6 +29,10 @@ class Reference:
         Bytes one render may hold (None: ``raycast.default_max_memory``); a render over it
         raises ``reference_renderer.program.ResourceError`` (a user's limit, not a failure
         of the renderer).
+    program : raycast.Program
+        The scene's own kernel program (default: the report's figures), the generic one, or
+        the cheaper of the two for the render at hand (AUTO: what fuzzing uses, where every
+        scene is new and the build would dominate).
     """
 
     name = "ref"
@@ -36,8 +40,13 @@ class Reference:
     has_ids = True
     honours = HONOURS
 
-    def __init__(self, device: str | None = None, max_memory: int | None = None):
-        self.device, self.max_memory = device, max_memory
+    def __init__(
+        self,
+        device: str | None = None,
+        max_memory: int | None = None,
+        program: raycast.Program = raycast.Program.SPECIALISED,
+    ):
+        self.device, self.max_memory, self.program = device, max_memory, raycast.Program(program)
 
     def version(self) -> str:
         from reference_renderer import build
@@ -49,7 +58,7 @@ class Reference:
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         t0 = time.perf_counter()
-        r = raycast.render(scene, request, device=self.device, max_memory=self.max_memory)
+        r = raycast.render(scene, request, device=self.device, max_memory=self.max_memory, kind=self.program)
         return RenderOutput(
             self.name,
             colour=r.colour,
@@ -63,6 +72,7 @@ class Reference:
                 "build_seconds": r.build_seconds,
                 "cached": r.cached,
                 "tolerance": r.tolerance,
+                "program": r.program.value,
             },
             version=f"csgcheck reference on {r.device}",
         )

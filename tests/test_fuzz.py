@@ -1,0 +1,166 @@
+"""Differential fuzzing on a real Dask LocalCluster (harness/fuzz.py): the same seed gives the
+same scenes whatever the workers; a fault planted in the reference is found and reduced to a
+scene of at most three primitives; fuzz and report run on a two-worker cluster; a worker
+killed mid-run loses no scene. The generator's scenes are valid and varied."""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import signal
+import sys
+
+import pytest
+
+import scenes
+from harness import fuzz, generate, reduce
+from harness.cli import main
+from harness.renderers import ExternalRenderer, Reference
+from reference_renderer.raycast import Program
+from scenes.model import CsgLine
+
+SIZE = (32, 20)
+#: The reference through the contract, clean (csgcheck render, its generic program: a new
+#: scene needs no build).
+CLEAN = ExternalRenderer(
+    "clean",
+    (
+        sys.executable,
+        "-m",
+        "harness",
+        "render",
+        "{scene}",
+        "--size",
+        "{width}x{height}",
+        "-o",
+        "{out}/colour.png",
+        "--16bit",
+        "--ids",
+        "{out}/ids.png",
+        "--program",
+        "auto",
+    ),
+    "linear",
+)
+
+
+@pytest.fixture(scope="module")
+def client():
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def _options(**changes) -> fuzz.FuzzOptions:
+    base = fuzz.FuzzOptions(
+        seed=5,
+        count=8,
+        renderers=(Reference(program=Program.AUTO),),
+        generator=generate.GeneratorOptions(size=SIZE),
+        metamorphic=False,
+        reduce_budget=0,
+    )
+    return fuzz.FuzzOptions(**{**base.__dict__, **changes})
+
+
+def test_generated_scenes_are_valid_and_cover_the_format():
+    kinds, ops, specials = collections.Counter(), collections.Counter(), 0
+    rdepths, windows, checkers, lamps, scales = set(), 0, 0, set(), []
+    for i in range(300):
+        s = generate.generate(11, i)
+        assert scenes.read_text(scenes.write_text(s)) == s  # what every renderer reads back
+        kinds.update(p.kind for p in s.primitives)
+        ops.update(line.op for line in s.csg)
+        rdepths.add(s.environment.rdepth)
+        lamps.add(len(s.lamps))
+        windows += s.resolution.xrange != (0.0, 1.0)
+        checkers += any(m.texture == "CHECKER" for m in s.materials)
+        scales.append(max(abs(c) for c in s.observer.obspos))
+        specials += len(s.primitives) > 8
+    assert set(kinds) == {"SPHERE", "BOX", "CONE", "CYLINDER", "GROUND", "PLANE", "POLYGON"}
+    assert set(ops) == {"+", "*", "-"} and rdepths == {1, 2, 3, 4} and lamps == {1, 2, 3}
+    assert windows >= 5 and checkers > 30 and specials > 0
+    assert max(scales) / min(scales) > 1e9  # scales over twelve orders of magnitude
+    assert generate.generate(11, 7) == generate.generate(11, 7) != generate.generate(12, 7)
+
+
+def test_the_same_seed_gives_the_same_scenes_on_one_and_two_workers(tmp_path, client):
+    options = _options()
+    two = fuzz.run(options, tmp_path / "two", client=client)
+    one = fuzz.run(options, tmp_path / "one", workers=1)
+    assert two.workers == 2 and one.workers == 1
+    assert one.digests == two.digests and [i for i, _ in one.digests] == list(range(8))
+    lines = [json.loads(x) for x in (tmp_path / "one" / "scenes.jsonl").read_text().splitlines()]
+    assert sorted(x["index"] for x in lines) == list(range(8))
+    assert json.loads((tmp_path / "two" / "findings.json").read_text())["scenes"] == 8
+
+
+def test_a_fault_planted_in_the_reference_is_found_and_reduced(tmp_path, client):
+    """The reference with its shadows left out against itself, clean, through the renderer
+    contract: the first finding is the fault's, and it reduces to at most three primitives."""
+    options = _options(
+        seed=3,
+        count=100,
+        renderers=(Reference(program=Program.AUTO), CLEAN),
+        faults=frozenset({"no-shadows"}),
+        reduce_budget=40,
+        stop_after=1,
+    )
+    result = fuzz.run(options, tmp_path / "f", client=client)
+    assert result.scenes <= 100 and result.findings
+    (entry,) = result.findings.values()
+    assert entry["signature"][:3] == ["flag", "ref/clean", "shading"], entry
+    assert entry["primitives_after"] <= 3, entry
+    folder = tmp_path / "f" / entry["folder"]
+    small = scenes.read(folder / "reduced.rt")
+    assert len(small.primitives) == entry["primitives_after"] and small.lamps
+    assert (folder / "index.html").is_file() and (folder / "original.rt").is_file()
+    on_disk = json.loads((tmp_path / "f" / "findings.json").read_text())
+    assert on_disk["findings"][0]["key"] == entry["key"]
+
+
+def test_a_killed_worker_loses_no_scene(tmp_path, client):
+    pids = list(client.run(os.getpid).values())
+    killed = []
+
+    def kill_one(result: fuzz.FuzzResult) -> None:
+        if result.scenes == 1 and not killed:
+            os.kill(pids[0], signal.SIGKILL)  # the nanny starts a new worker; its tasks go elsewhere
+            killed.append(pids[0])
+
+    result = fuzz.run(_options(seed=9, count=10), tmp_path / "k", client=client, progress=kill_one)
+    assert killed and result.scenes == 10
+    assert [i for i, _ in result.digests] == list(range(10))
+    client.wait_for_workers(2, timeout=60)
+
+
+def test_report_runs_on_the_cluster(tmp_path, client, capsys):
+    out = tmp_path / "rep"
+    args = ["report", "goruntu2", "features", "--size", "48x30", "--renderers", "ref,mesh", "-o", str(out)]
+    assert main([*args, "--scheduler", client.scheduler.address]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [s["scene"] for s in summary["scenes"]] == ["goruntu2", "features"]
+    assert (out / "goruntu2" / "index.html").is_file()
+    assert main([*args, "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "cannot reach it" in capsys.readouterr().err
+
+
+def test_reduction_edits_keep_scenes_valid():
+    s = scenes.load("goruntu2")
+    small = reduce.drop_primitive(s, s.primitive_index("P2"))
+    assert "P2" not in {p.name for p in small.primitives}
+    assert scenes.read_text(scenes.write_text(small)) == small  # its CSG lines still form a forest
+    collapsed = reduce.collapse(s, "C3", keep_left=True)  # the nose P4 * P5 -> P4
+    assert "P5" not in {p.name for p in collapsed.primitives}
+    assert CsgLine("P4", "P", "P5", "P", "*", "C3") not in collapsed.csg
+    assert scenes.read_text(scenes.write_text(collapsed)) == collapsed
+    assert reduce.round_numbers(s, 2).observer.obspos == (450.0, -850.0, 300.0)
+    assert reduce.round_numbers(s, 1).observer.obspos == (400.0, -800.0, 300.0)  # half to even
+    # a reduction keeps only what holds: here "has a sphere", down to one sphere
+    r = reduce.reduce(s, lambda c: any(p.kind == "SPHERE" for p in c.primitives), budget=100)
+    assert [p.kind for p in r.scene.primitives] == ["SPHERE"] and r.checks <= 100
