@@ -41,6 +41,7 @@ bench: setup
 	$(PY) benchmarks/bench.py
 	$(PY) benchmarks/compile_time.py
 	$(PY) benchmarks/memory.py
+	$(PY) benchmarks/fuzz_rate.py
 
 report: setup
 	$(PY) -m harness report -o reports --jobs $(JOBS)

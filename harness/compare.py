@@ -34,6 +34,7 @@ from .flags import (
     tessellation_band,
 )
 from .renderers import BUILTIN, UNDECIDED, RenderCache, Renderer, RenderOutput, builtin
+from .renderers.openscad import BLANK
 
 
 @dataclass
@@ -254,6 +255,7 @@ def compare(
         cmp.outputs[name] = out
         cmp.timings[name] = out.seconds
         tick(name)
+    _blank_outputs(cmp)
     for name, out in cmp.outputs.items():
         if out.ok and out.ids is not None:
             _classify(cmp, name, out)
@@ -267,6 +269,21 @@ def compare(
             _shade_against_reference(cmp, name, out)
     cmp.timings["total"] = time.perf_counter() - t0
     return cmp
+
+
+def _blank_outputs(cmp: Comparison) -> None:
+    """A renderer that drew nothing (OpenSCAD's blank preview, its exit code 0) has failed
+    where the reference shows primitives; where the reference shows none either (a CSG
+    result that is empty), it is right."""
+    from scenes import pixel_window
+
+    i0, i1, j0, j1 = pixel_window(cmp.scene.resolution, cmp.size)
+    shown = int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
+    for name, out in cmp.outputs.items():
+        if out.ok and out.timings.get("blank") and shown:
+            out.failure = (
+                f"{name} failed on {cmp.scene.name}: {BLANK}, where the reference shows {shown} pixels of primitives"
+            )
 
 
 def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
@@ -462,7 +479,7 @@ def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _plausibility(cmp: Comparison) -> None:
     """Flag every picture that does not show the scene (harness/plausibility.py): renderers
     that agree on empty sky would otherwise agree."""
-    may, must = plausibility.coverage(cmp.scene, cmp.size)
+    may, must, expect = plausibility.coverage(cmp.scene, cmp.size)
     pictures = {"ref": cmp.ref.ids}
     pictures.update({k: o.ids for k, o in cmp.outputs.items() if o.ok and o.ids is not None})
     for name, ids in pictures.items():
@@ -472,7 +489,7 @@ def _plausibility(cmp: Comparison) -> None:
         for prediction in cmp.predictions:
             if prediction.renderer == name:
                 excused |= prediction.mask
-        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must & ~excused)
+        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must & ~excused, expect)
         if why is None:
             continue
         mask = must & ~foreground if must.any() else foreground & ~may

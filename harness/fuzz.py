@@ -113,6 +113,9 @@ def _kinds(scene: Scene, ids: np.ndarray) -> str:
 
 
 def _flag_findings(cmp: Comparison) -> list[Finding]:
+    """A finding per unexplained flag, signed as issue 12 defines it: the renderer pair, the
+    category, the kinds of the primitives the flagged pixels show (in either picture), and
+    the diagnosis; the flag's shape (region, edge band...) only in the detail."""
     out = []
     for f in cmp.unexplained:
         mask = f.mask if f.mask is not None else np.ones_like(cmp.ref.ids, bool)
@@ -122,8 +125,8 @@ def _flag_findings(cmp: Comparison) -> list[Finding]:
             shown.append(other.ids[mask])
         kinds = _kinds(cmp.scene, np.concatenate(shown))
         code = f.diagnosis.name + (f":{f.term}" if f.term else "")
-        signature = ("flag", f"ref/{f.renderer}", f.category.value, f.kind.value, kinds, code)
-        out.append(Finding(signature, f"{f.area} px at {f.box}: {f.detail}"))
+        signature = ("flag", f"ref/{f.renderer}", f.category.value, kinds, code)
+        out.append(Finding(signature, f"{f.kind.value}, {f.area} px at {f.box}: {f.detail}"))
     return out
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy import ndimage
 
-from scenes import Scene
+from scenes import Scene, csg
 from scenes.geometry import primitive_bounds
 
 #: Least share of the must-be-covered pixels a picture has to show.
@@ -62,23 +62,48 @@ def _box_corners(b: np.ndarray) -> np.ndarray:
     return np.array([[b[k + 3] if (i >> k) & 1 else b[k] for k in range(3)] for i in range(8)])
 
 
-def coverage(scene: Scene, size) -> tuple[np.ndarray, np.ndarray]:
-    """``(may, must)``: pixels where the scene may appear (the union of the projected
+def union_reachable(scene: Scene) -> set[int]:
+    """Primitives that are part of the picture whatever else the scene holds: a root, or
+    reached from one through unions only. A primitive under an intersection or a difference
+    may be cut away entirely (``A * B`` of disjoint solids is empty; a ground subtracted from
+    is no longer an endless plane), so nothing can be required of it."""
+    out: set[int] = set()
+
+    def walk(tree) -> None:
+        if isinstance(tree, csg.Leaf):
+            out.add(tree.index)
+        elif tree.op == "+":
+            walk(tree.left)
+            walk(tree.right)
+
+    for tree in csg.forest(scene):
+        walk(tree)
+    return out
+
+
+def coverage(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(may, must, expect)``: pixels where the scene may appear (the union of the projected
     bounds, the ground's side of the horizon, everything for another half-space or a box
-    reaching behind the eye) and pixels it must cover (the ground's side of the horizon:
-    an endless plane covers it whatever stands on it)."""
+    reaching behind the eye); pixels it must cover (the ground's side of the horizon where
+    the ground is :func:`union_reachable`: an endless plane covers it whatever stands on it);
+    and where the union-reachable primitives' bounds project (some of which must show)."""
     w, h = size
     may = np.zeros((h, w), bool)
     must = np.zeros((h, w), bool)
+    expect = np.zeros((h, w), bool)
+    sure = union_reachable(scene)
     eye, *_, d = _rays(scene, size)
     centres = np.stack(np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5), axis=2).reshape(-1, 2)
     boxes = [primitive_bounds(p) for p in scene.primitives]
     boxes += [np.array([*(np.array(lp.loc) - lp.radius), *(np.array(lp.loc) + lp.radius)]) for lp in scene.lamps]
-    for p, b in zip([*scene.primitives, *[None] * len(scene.lamps)], boxes, strict=True):
+    n = len(scene.primitives)
+    for k, (p, b) in enumerate(zip([*scene.primitives, *[None] * len(scene.lamps)], boxes, strict=True)):
+        required = k >= n or k in sure  # lamps are always drawn
         if p is not None and p.kind == "GROUND":
             side = d[..., 2] < 0 if eye[2] > 0 else d[..., 2] > 0
             may |= side
-            must |= side
+            if required:
+                must |= side
             continue
         if not np.all(np.isfinite(b)):
             may[:] = True
@@ -89,8 +114,11 @@ def coverage(scene: Scene, size) -> tuple[np.ndarray, np.ndarray]:
             continue
         hull = _hull(px)
         inside = PolygonPath(hull).contains_points(centres, radius=1e-9).reshape(h, w)
-        may |= ndimage.binary_dilation(inside, iterations=2) | _touched(px, size)
-    return may, must
+        region = ndimage.binary_dilation(inside, iterations=2) | _touched(px, size)
+        may |= region
+        if required and k < n:
+            expect |= inside
+    return may, must, expect
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
@@ -124,8 +152,11 @@ def _touched(px: np.ndarray, size) -> np.ndarray:
     return out
 
 
-def check(scene: Scene, size, foreground: np.ndarray, may: np.ndarray, must: np.ndarray) -> str | None:
-    """Why a picture with this ``foreground`` does not show the scene, or None."""
+def check(
+    scene: Scene, size, foreground: np.ndarray, may: np.ndarray, must: np.ndarray, expect: np.ndarray | None = None
+) -> str | None:
+    """Why a picture with this ``foreground`` does not show the scene, or None (``expect``:
+    where primitives that cannot be cut away project; None: anywhere the scene may appear)."""
     window = _window(scene, size)
     must, may = must & window, may | ~window
     if must.sum() > 0.01 * must.size:
@@ -141,8 +172,9 @@ def check(scene: Scene, size, foreground: np.ndarray, may: np.ndarray, must: np.
             f"draws {100 * stray:.1f} % of the picture where no primitive's bounds project "
             f"(at most {100 * MAX_STRAY:.0f} %): the camera looks elsewhere"
         )
-    if not must.any() and may.mean() > 0.01 and not foreground.any():
-        return "shows nothing although the scene's bounds project into the picture"
+    expect = may if expect is None else expect & window
+    if not must.any() and expect.mean() > 0.01 and not foreground.any():
+        return "shows nothing although primitives no CSG operation can remove project into the picture"
     return None
 
 

@@ -56,7 +56,7 @@ def test_clean_pictures_are_plausible(bundled_scene):
 
     size = (160, 100)
     ref = render(bundled_scene, RenderRequest(size=size, precision="fp32"))
-    may, must = plausibility.coverage(bundled_scene, size)
+    may, must, _ = plausibility.coverage(bundled_scene, size)
     assert plausibility.check(bundled_scene, size, ref.ids != -1, may, must) is None
     assert not np.any((ref.ids != -1) & ~may), "the reference draws outside the scene's projected bounds"
 
@@ -64,6 +64,6 @@ def test_clean_pictures_are_plausible(bundled_scene):
 def test_a_picture_of_empty_sky_is_implausible():
     s = scenes.load("goruntu3")
     size = (160, 100)
-    may, must = plausibility.coverage(s, size)
+    may, must, _ = plausibility.coverage(s, size)
     why = plausibility.check(s, size, np.zeros((100, 160), bool), may, must)
     assert why is not None and "shows 0 %" in why

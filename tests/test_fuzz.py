@@ -164,3 +164,23 @@ def test_reduction_edits_keep_scenes_valid():
     # a reduction keeps only what holds: here "has a sphere", down to one sphere
     r = reduce.reduce(s, lambda c: any(p.kind == "SPHERE" for p in c.primitives), budget=100)
     assert [p.kind for p in r.scene.primitives] == ["SPHERE"] and r.checks <= 100
+
+
+def test_fuzz_finding_a_csg_result_that_is_empty_shows_nothing_everywhere():
+    """Found by fuzzing (seed 1, scene 6: two cones and the ground, intersected, are empty):
+    the reference shows nothing, OpenSCAD writes a blank preview with exit code 0, and neither
+    is wrong. The harness had called the blank preview a failed render and the reference's
+    empty picture implausible (it required the ground's side of the horizon)."""
+    from harness import plausibility
+    from harness.compare import compare
+    from scenes.request import RenderRequest
+
+    s = generate.generate(1, 6)
+    assert [line.op for line in s.csg] == ["*", "*"] and plausibility.union_reachable(s) == set()
+    cmp = compare(s, RenderRequest(size=(48, 30)), ["ref", "scad"])
+    assert not (cmp.ref.ids >= 0).any()
+    assert cmp.failures == {} and cmp.flags == [] and cmp.outputs["scad"].timings["blank"]
+    g2 = scenes.load("goruntu2")
+    reachable = {g2.primitives[i].name for i in plausibility.union_reachable(g2)}
+    assert {"P7", "P10"} <= reachable  # the hat and the ground, joined by unions
+    assert not {"P1", "P2", "P3", "P6"} & reachable  # the head is carved, the eyes and the mouth subtracted

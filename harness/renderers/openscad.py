@@ -24,7 +24,9 @@ from . import process
 from .interface import RenderOutput
 
 
-def openscad_image(data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
+def openscad_image(
+    data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "", allow_blank: bool = False
+) -> np.ndarray:
     """OpenSCAD's preview checked and decoded: an ``(H, W, 3)`` uint8 RGB array.
 
     Raises process.ToolError unless ``data`` is a whole, uncorrupted 8-bit RGB or RGBA PNG of
@@ -51,8 +53,8 @@ def openscad_image(data: bytes, size: tuple[int, int] | None, scene: str = "scen
             img = np.asarray(im.convert("RGB"))
     except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken file
         raise process.ToolError("openscad", scene, f"unreadable output PNG ({exc})", stderr) from None
-    if np.all(img == img[0, 0]):
-        raise process.ToolError("openscad", scene, "blank image (one colour everywhere) with exit code 0", stderr)
+    if not allow_blank and is_blank(img):
+        raise process.ToolError("openscad", scene, BLANK, stderr)
     return img
 
 
@@ -68,12 +70,22 @@ def _check_mesh(data: bytes, suffix: str, scene: str, stderr: str) -> None:
         raise process.ToolError("openscad", scene, "output is not an OFF file", stderr)
 
 
+def is_blank(img: np.ndarray) -> bool:
+    """One colour everywhere: what OpenSCAD writes, with exit code 0, when it draws nothing."""
+    return bool(np.all(img == img[0, 0]))
+
+
+#: How a blank preview is reported.
+BLANK = "blank image (one colour everywhere) with exit code 0"
+
+
 def run_openscad(
     source: str,
     output: str,
     scene: str = "scene",
     args: list[str] | None = None,
     timeout: float | None = None,
+    allow_empty: bool = False,
 ) -> tuple[bytes, float, str]:
     """Run OpenSCAD on ``source`` writing ``output`` (its suffix picks the format: .png
     preview under ``xvfb-run``, .stl/.off export); returns (bytes, wall seconds, stderr).
@@ -82,7 +94,9 @@ def run_openscad(
     ``WARNING:`` about an empty top-level object, and an output that is not what was asked
     for: a PNG that is not a whole 8-bit RGB(A) picture of the ``--imgsize`` in ``args``, or
     a blank (one-colour) one, which OpenSCAD also produces with exit code 0
-    (:func:`openscad_image`); an STL or OFF that is cut short.
+    (:func:`openscad_image`); an STL or OFF that is cut short. ``allow_empty``: an empty
+    result and a blank preview are returned, not raised (the harness judges them against
+    the reference: a scene whose CSG result is empty shows nothing).
     """
     exe = process.find("openscad")
     timeout = timeout or process.DEFAULT_TIMEOUT
@@ -98,13 +112,14 @@ def run_openscad(
             raise process.ToolError("openscad", scene, f"exit code {proc.returncode}", proc.stderr)
         if not out.is_file() or out.stat().st_size == 0:
             raise process.ToolError("openscad", scene, "no output file (or an empty one)", proc.stderr)
-        if re.search(
-            r"^(ERROR:|WARNING: (No top level geometry|Current top level object is empty))", proc.stderr, re.M
+        if re.search(r"^ERROR:", proc.stderr, re.M) or (
+            not allow_empty
+            and re.search(r"^WARNING: (No top level geometry|Current top level object is empty)", proc.stderr, re.M)
         ):
             raise process.ToolError("openscad", scene, "empty result", proc.stderr)
         data = out.read_bytes()
     if suffix == ".png":
-        openscad_image(data, _imgsize(args or []), scene, proc.stderr)
+        openscad_image(data, _imgsize(args or []), scene, proc.stderr, allow_blank=allow_empty)
     else:
         _check_mesh(data, suffix, scene, proc.stderr)
     return data, wall, proc.stderr
@@ -130,10 +145,9 @@ def preview(scene: Scene, request: RenderRequest, id_pass: int = 0) -> tuple[np.
     uint8 array, its wall seconds and the translation; raises ``process.ToolError``."""
     size = request.resolved(scene).size
     tr = scad.translate(scene, request.tessellation_px, size, request.nudge, id_pass=id_pass)
-    png, seconds, _ = run_openscad(
-        tr.text, "out.png", scene.name, [f"--imgsize={size[0]},{size[1]}", *tr.camera_args], timeout=request.timeout
-    )
-    return openscad_image(png, size, scene.name), seconds, tr
+    args = [f"--imgsize={size[0]},{size[1]}", *tr.camera_args]
+    png, seconds, _ = run_openscad(tr.text, "out.png", scene.name, args, timeout=request.timeout, allow_empty=True)
+    return openscad_image(png, size, scene.name, allow_blank=True), seconds, tr
 
 
 class OpenScad:
@@ -164,6 +178,8 @@ class OpenScad:
                 "wall_seconds": sum(s for _, s, _ in shots),
                 "passes": len(previews),
                 "undecided": int((out.ids == scad.UNDECIDED).sum()),
+                # drew nothing: right for a scene that shows nothing (compare decides)
+                "blank": all(is_blank(img) for img in previews),
             }
             tr = shots[-1][2]
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(tr.tessellation) if t is not None}
