@@ -121,12 +121,15 @@ class Comparison:
         )
 
     def render(self, name: str, **changes) -> RenderOutput:
-        """Renderer ``name``'s render of this scene with ``changes`` to the request (cached)."""
-        return self.cache.render(self.renderers[name], self.scene, self.request.replace(**changes))
+        """Renderer ``name``'s render of this scene with ``changes`` to the request (cached),
+        seen through the scene's XRANGE x YRANGE window (:func:`in_window`)."""
+        out = self.cache.render(self.renderers[name], self.scene, self.request.replace(**changes))
+        return in_window(out, self.scene, self.size)
 
     def rendered(self, name: str, **changes) -> RenderOutput | None:
         """That render if it was made already, else None."""
-        return self.cache.peek(self.renderers[name], self.scene, self.request.replace(**changes))
+        out = self.cache.peek(self.renderers[name], self.scene, self.request.replace(**changes))
+        return None if out is None else in_window(out, self.scene, self.size)
 
     @property
     def failures(self) -> dict[str, str]:
@@ -177,6 +180,28 @@ class Comparison:
             "predictions": [p.to_json() for p in self.predictions],
             "timings": self.timings,
         }
+
+
+def in_window(out: RenderOutput, scene: Scene, size: tuple[int, int]) -> RenderOutput:
+    """``out`` with everything outside the scene's XRANGE x YRANGE window cleared, as the
+    reference draws it (thesis §5: only the window is traced; black, background outside).
+    POV-Ray, OpenSCAD and the mesh always draw the whole frame (found by fuzzing: a window
+    flagged the whole frame outside it); a renderer of your own may do either."""
+    from scenes import pixel_window
+
+    i0, i1, j0, j1 = pixel_window(scene.resolution, size)
+    if (i0, i1, j0, j1) == (0, size[0], 0, size[1]) or not out.ok:
+        return out
+    outside = np.ones((size[1], size[0]), bool)
+    outside[j0:j1, i0:i1] = False
+    changes = {}
+    for name, fill in (("colour", 0.0), ("ids", -1), ("surface", 0), ("depth", 0.0), ("normal", 0.0)):
+        a = getattr(out, name)
+        if a is not None and a.shape[:2] == outside.shape:
+            a = a.copy()
+            a[outside] = fill
+            changes[name] = a
+    return dataclasses.replace(out, **changes)
 
 
 def _version(cmp: Comparison, name: str) -> str:

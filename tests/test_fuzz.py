@@ -184,3 +184,17 @@ def test_fuzz_finding_a_csg_result_that_is_empty_shows_nothing_everywhere():
     reachable = {g2.primitives[i].name for i in plausibility.union_reachable(g2)}
     assert {"P7", "P10"} <= reachable  # the hat and the ground, joined by unions
     assert not {"P1", "P2", "P3", "P6"} & reachable  # the head is carved, the eyes and the mouth subtracted
+
+
+def test_fuzz_finding_a_window_is_compared_inside_it():
+    """Found by fuzzing (seed 1, scene 3, XRANGE 0.45 0.86, YRANGE 0.37 0.64): the reference
+    traces only the window, POV-Ray, OpenSCAD and the mesh draw the whole frame, and the whole
+    frame outside the window was flagged. Every picture is now seen through the window."""
+    from harness.compare import compare
+    from scenes.request import RenderRequest
+
+    s = generate.generate(1, 3)
+    assert s.resolution.xrange != (0.0, 1.0)
+    cmp = compare(s, RenderRequest(size=(96, 60)), ["ref", "pov", "mesh"])
+    assert cmp.failures == {} and [f.to_json() for f in cmp.unexplained] == []
+    assert (cmp.outputs["pov"].ids[:, :40] == -1).all()  # left of XRANGE's 0.45: nothing
