@@ -72,6 +72,7 @@ class Limit(Enum):
     POV_TOLERANCES = "POV-Ray's absolute tolerances"
     POV_MIN_HIT = "POV-Ray's minimum hit distance"
     POV_SPHERE_EPSILON = "POV-Ray's sphere grazing cut"
+    POV_POLYGON_DEGENERATE = "POV-Ray's degenerate-polygon test"
     SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
     SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
     SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
@@ -84,6 +85,8 @@ SOURCES = {
     "configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), configbackend.h:168 (MAX_DISTANCE 1e7 on reflected rays)",
     Limit.POV_MIN_HIT: "POV-Ray source/backend/configbackend.h:170 (MIN_ISECT_DEPTH 1e-4), render/trace.cpp:353",
     Limit.POV_SPHERE_EPSILON: "POV-Ray source/backend/shape/spheres.cpp:221 (t_Half_Chord_Squared > EPSILON 1e-10)",
+    Limit.POV_POLYGON_DEGENERATE: "POV-Ray source/backend/shape/polygon.cpp Polygon::Compute_Polygon "
+    "(|u|^2, |u x v|^2 > EPSILON 1e-10, frame.h; |d| <= ZERO_TOLERANCE 1e-10; else DEGENERATE_FLAG, never intersected)",
     Limit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
     Limit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
     Limit.SCAD_FLOAT32: "OpenSCAD src/renderer.cc:137-169 (vertices to OpenGL, transformed in float32)",
@@ -148,6 +151,39 @@ def _sphere_rims(scene: Scene, d: np.ndarray) -> np.ndarray:
     return rim
 
 
+#: POV-Ray's absolute tolerances of its polygon set-up (polygon.cpp Compute_Polygon): squared
+#: lengths at or below EPSILON (frame.h) count as zero, and a vertex farther than
+#: ZERO_TOLERANCE from the plane of the first three makes the polygon non-coplanar.
+POV_EPSILON = 1.0e-10
+POV_POLYGON_ZERO_TOLERANCE = 1.0e-10
+
+
+def pov_polygon_degenerate(vertices) -> bool:
+    """Whether POV-Ray flags the polygon of ``vertices`` (the translation closes it by
+    repeating the first) degenerate and never intersects it: Compute_Polygon's search for
+    an edge u with |u|^2 > EPSILON and a vertex v with |v|^2 > EPSILON and |u x v|^2 >
+    EPSILON from the first vertex, then every vertex within ZERO_TOLERANCE of that plane.
+    These are absolute: a polygon under about 3e-3 units across is dropped (found by
+    fuzzing: a polygon of a scene scaled by 1e-6)."""
+    pts = np.array([*vertices, vertices[0]], float)
+    o, n = pts[0], len(pts)
+    i = 1
+    while i < n and np.sum((pts[i] - o) ** 2) <= POV_EPSILON:
+        i += 1
+    if i == n:
+        return True
+    u = pts[i] - o
+    for j in range(i + 1, n):
+        v = pts[j] - o
+        w = np.cross(u, v)
+        if np.sum(v**2) > POV_EPSILON and np.sum(w**2) > POV_EPSILON:
+            break
+    else:
+        return True
+    w = w / np.linalg.norm(w)
+    return bool(np.any(np.abs((pts - o) @ w) > POV_POLYGON_ZERO_TOLERANCE))
+
+
 def povray(scene: Scene, ref, size=None) -> list[Prediction]:
     """POV-Ray's predicted regions for the ID comparison: visible hits beyond the reach of
     their primitive's intersection code, nearer than its minimum hit distance, or on the
@@ -179,6 +215,16 @@ def povray(scene: Scene, ref, size=None) -> list[Prediction]:
                 f"{min(p.radius for p in scene.primitives if p.kind == 'SPHERE'):.3g} or more): POV-Ray drops the hit",
             )
         )
+    dropped = [i for i, p in enumerate(scene.primitives) if p.kind == "POLYGON" and pov_polygon_degenerate(p.vertices)]
+    shown = np.isin(ref.ids, dropped) if dropped else np.zeros_like(visible)
+    if shown.any():
+        names = ", ".join(scene.primitives[i].name for i in dropped)
+        evidence = (
+            f"POV-Ray flags {names} degenerate (its edges' squared lengths or cross products are at most "
+            f"{POV_EPSILON:g}, or a vertex lies more than {POV_POLYGON_ZERO_TOLERANCE:g} off its plane) and never "
+            "draws it"
+        )
+        out.append(Prediction(Limit.POV_POLYGON_DEGENERATE, "pov", shown, evidence))
     near = visible & (ref.depth < POV_MIN_HIT)
     if near.any():
         t = ref.depth[near]

@@ -102,3 +102,29 @@ def _directions(s):
     from scenes import Camera
 
     return Camera.from_scene(s, SIZE).ray_directions()
+
+
+def test_povray_drops_polygons_its_absolute_epsilon_calls_degenerate():
+    """Found by fuzzing (seed 1, scene 9: a scene scaled by 1e-6): POV-Ray's Compute_Polygon
+    takes squared lengths under 1e-10 as zero, so a polygon a few thousandths across is never
+    drawn. Reproduced with POV-Ray alone: the features scene's polygon, scaled by 1e-6, is
+    missing from its ID pass, and predicted; at full size it is drawn, and not predicted."""
+    from harness.renderers import PovRay
+    from scenes import transform
+
+    base = scenes.load("features")
+    k = next(i for i, p in enumerate(base.primitives) if p.kind == "POLYGON")
+    for scale, dropped in ((1.0, False), (1e-6, True)):
+        s = transform.similarity(base, scale)
+        assert limits.pov_polygon_degenerate(s.primitives[k].vertices) is dropped
+        ref = render(s, RenderRequest(size=SIZE))
+        pov = PovRay().render(s, RenderRequest(size=SIZE, shaded=False))
+        assert pov.ok, pov.failure
+        shown = ref.ids == k
+        assert shown.sum() > 50
+        drawn = int(((pov.ids == k) & shown).sum())
+        assert drawn == 0 if dropped else drawn > 0.9 * shown.sum()
+        predicted = [p for p in limits.povray(s, ref, SIZE) if p.limit is limits.Limit.POV_POLYGON_DEGENERATE]
+        assert bool(predicted) is dropped
+        if dropped:
+            assert np.array_equal(predicted[0].mask, shown)
