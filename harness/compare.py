@@ -514,7 +514,10 @@ def _plausibility(cmp: Comparison) -> None:
         for prediction in cmp.predictions:
             if prediction.renderer == name:
                 excused |= prediction.mask
-        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must & ~excused, expect)
+        # another renderer must show what the reference shows of the primitives no CSG removes,
+        # but for what its documented limits excuse (POV-Ray's dropped polygons)
+        mine = expect if name == "ref" else expect & (cmp.ref.ids >= 0)
+        why = plausibility.check(cmp.scene, cmp.size, foreground, may, must & ~excused, mine & ~excused)
         if why is None:
             continue
         mask = must & ~foreground if must.any() else foreground & ~may
