@@ -70,7 +70,7 @@ class FuzzOptions:
     generator: generate.GeneratorOptions = field(default_factory=generate.GeneratorOptions)
     faults: frozenset[str] = frozenset()
     metamorphic: bool = True
-    reduce_budget: int = 60
+    reduce_budget: int = 40
     stop_after: int | None = None
 
 

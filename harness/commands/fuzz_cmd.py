@@ -125,9 +125,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--reduce-budget",
         type=int_range(0, 10000, "reduce-budget"),
-        default=60,
+        default=40,
         metavar="N",
-        help="most checks a reduction may take (default 60; 0: no reduction)",
+        help="most checks a reduction may take (default 40; 0: no reduction)",
     )
     p.add_argument("--stop-after", type=int_range(1, None, "stop-after"), metavar="K", help="stop after K findings")
     p.add_argument("-o", "--output", default="out/fuzz", help="folder for findings.json and the cases")
