@@ -306,9 +306,8 @@ def _blank_outputs(cmp: Comparison) -> None:
     shown = int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
     for name, out in cmp.outputs.items():
         if out.ok and out.timings.get("blank") and shown:
-            out.failure = (
-                f"{name} failed on {cmp.scene.name}: {BLANK}, where the reference shows {shown} pixels of primitives"
-            )
+            why = f"{name} failed on {cmp.scene.name}: {BLANK}, where the reference shows {shown} pixels of primitives"
+            cmp.outputs[name] = dataclasses.replace(out, failure=why)  # the cached render stays as it was
 
 
 def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
