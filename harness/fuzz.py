@@ -35,6 +35,8 @@ from .report import slug, write_atomic, write_scene
 
 #: Times a task is tried again after its worker died or it raised (dask ``retries``).
 RETRIES = 2
+#: Seconds to wait for a ``--scheduler`` to answer.
+CONNECT_SECONDS = 10
 
 
 @dataclass(frozen=True)
@@ -271,7 +273,7 @@ def _client(scheduler: str | None, workers: int | None):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        return Client(scheduler, timeout=CONNECT_SECONDS), None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
     return Client(cluster), cluster
