@@ -417,7 +417,7 @@ def _write_reduced(writer: _Writer, key: str, value: Reduced, options: FuzzOptio
     (folder / "reduced.rt").write_text(value.text)
     entry["folder"] = folder.name
     try:
-        scene = scenes.read_text(value.text, f"{folder.name}/reduced.rt")
+        scene = dataclasses.replace(scenes.read_text(value.text, f"{folder.name}/reduced.rt"), name=key)
         renderers = _renderers_for(value.signature, options.renderers)
         cmp = compare(scene, RenderRequest(faults=options.faults), renderers, cache=RenderCache())
         write_scene(cmp, folder)
