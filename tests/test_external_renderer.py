@@ -141,6 +141,7 @@ def test_declarations_that_break_the_contract_are_one_line_usage_errors(tmp_path
         "mine:gamma=prog {out}": "colour 'gamma'",
         "pov=prog {out}": "is a built-in renderer's",
         "mine=": "the command is empty",
+        "mine=prog {out:d}": "argument '{out:d}'",
     }
     for text, message in cases.items():
         code = main(["compare", "goruntu2", "--renderers", "ref,mine", "--renderer", text])
@@ -165,6 +166,7 @@ def test_declarations_read_and_travel():
     assert r.argv == ("my-renderer", "--in", "{scene}", "-W", "{width}", "-H", "{height}", "{out}/x y")
     assert r.colour is external.ColourEncoding.LINEAR
     assert r.command("s.rt", (4, 3), "o") == ["my-renderer", "--in", "s.rt", "-W", "4", "-H", "3", "o/x y"]
+    assert parse_declaration("m=p {width:04d}").command("s.rt", (64, 40), "o") == ["p", "0064"]
     assert pickle.loads(pickle.dumps(r)) == r  # to --jobs workers
     assert declared(None, ["a=x {out}", "a=y {out}"])["a"].argv == ("y", "{out}")
 

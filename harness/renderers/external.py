@@ -69,6 +69,11 @@ class ContractError(ValueError):
     """A renderer declaration that breaks the contract (a bad name, template or encoding)."""
 
 
+def _values(scene_file, size: tuple[int, int], out) -> dict[str, object]:
+    """What the placeholders stand for (the sizes as integers, so ``{width:04d}`` works)."""
+    return {"scene": str(scene_file), "width": int(size[0]), "height": int(size[1]), "out": str(out)}
+
+
 def check_template(argv: tuple[str, ...]) -> None:
     """Raise :class:`ContractError` unless every placeholder of ``argv`` is one of
     :data:`PLACEHOLDERS` and the braces are balanced."""
@@ -76,7 +81,7 @@ def check_template(argv: tuple[str, ...]) -> None:
         raise ContractError("the command is empty; expected a program and its arguments")
     for arg in argv:
         try:
-            fields = [f for _, f, spec, conv in string.Formatter().parse(arg) if f is not None]
+            fields = [f for _, f, _, _ in string.Formatter().parse(arg) if f is not None]
         except ValueError as exc:
             raise ContractError(f"argument {arg!r}: {exc} (write {{{{ and }}}} for literal braces)") from None
         for f in fields:
@@ -85,6 +90,10 @@ def check_template(argv: tuple[str, ...]) -> None:
                     f"argument {arg!r}: unknown placeholder {{{f}}}, expected one of "
                     + ", ".join(f"{{{p}}}" for p in PLACEHOLDERS)
                 )
+        try:  # a format spec or conversion that cannot apply ({width:x<}) fails here, not mid-run
+            arg.format_map(_values("scene.rt", (64, 40), "out"))
+        except (ValueError, TypeError) as exc:
+            raise ContractError(f"argument {arg!r}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -138,8 +147,7 @@ class ExternalRenderer:
 
     def command(self, scene_file: Path, size: tuple[int, int], out: Path) -> list[str]:
         """The argv of one render, placeholders filled in."""
-        values = {"scene": str(scene_file), "width": str(size[0]), "height": str(size[1]), "out": str(out)}
-        return [a.format_map(values) for a in self.argv]
+        return [a.format_map(_values(scene_file, size, out)) for a in self.argv]
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         """Run the program on ``scene`` (see the module docstring); a failure is returned."""
