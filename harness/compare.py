@@ -31,6 +31,7 @@ from .flags import (
     far_band,
     regions,
     sides,
+    slab_band,
     tessellation_band,
 )
 from .renderers import BUILTIN, UNDECIDED, RenderCache, Renderer, RenderOutput, builtin
@@ -316,7 +317,10 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     mismatch = (ref.ids != out.ids) & decided
     band = edge_band(ref.ids)
     tess = tessellation_band(scene, ref.ids, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
-    far = far_band(ref.ids, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
+    if out.slabs:
+        far = slab_band(scene, cmp.size, ref.ids, ref.depth, out.slabs)
+    else:
+        far = far_band(ref.ids, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
     for prediction in _limit_predictions(cmp, name):
         cmp.predictions.append(prediction)
         far = far | prediction.mask

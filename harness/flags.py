@@ -154,11 +154,64 @@ def tessellation_band(
 
 
 def far_band(ref_ids: np.ndarray, ref_depth: np.ndarray, slab_radius: dict[int, float]) -> np.ndarray:
-    """Pixels where the reference sees a half-space farther than its slab reaches."""
+    """Pixels where the reference sees a half-space farther than its slab reaches (the rule
+    when only the slabs' reach is known; :func:`slab_band` when their shape is)."""
     out = np.zeros(ref_ids.shape, bool)
     for i, radius in slab_radius.items():
         out |= (ref_ids == i) & (ref_depth > 0.98 * radius)
     return ndimage.binary_dilation(out, iterations=1) if out.any() else out
+
+
+def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, slabs: dict) -> np.ndarray:
+    """Pixels whose ray, from the eye to the reference's hit (to infinity on background),
+    passes through a part of a half-space that its finite slab leaves out: there the
+    stand-in and the half-space differ, whatever the CSG tree makes of them. The slab is
+    the translation's own (``translators.mesh.half_space_slab``: a square about the eye's
+    foot, twice the scene's size deep). Found by fuzzing: an eye inside a half-space deeper
+    than its slab, and a subtrahend's slab ending before the minuend's, changed whole
+    pictures that the far band (the visible half-space's reach only) did not predict."""
+    from scenes import Camera
+
+    cam = Camera.from_scene(scene, size)
+    d = cam.ray_directions().reshape(-1, 3)
+    eye = np.array(cam.eye)
+    hit = np.where(ref_ids.reshape(-1) == -1, np.inf, ref_depth.reshape(-1).astype(float))
+    out = np.zeros(len(d), bool)
+    extent = scene_extent_size(scene)
+    eps = 1e-9 * max(extent, float(np.abs(eye).max()))
+    for i, slab in slabs.items():
+        p = scene.primitives[i]
+        n = np.array([0.0, 0.0, 1.0]) if p.kind == "GROUND" else np.array(p.normal)
+        offset = 0.0 if p.kind == "GROUND" else p.offset
+        s0, sd = float(n @ eye + offset), d @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cross = -s0 / sd
+        lo = np.where(sd < 0, np.maximum(0.0, cross), 0.0)  # where the ray is inside the half-space
+        hi = np.where(sd > 0, np.minimum(hit, cross), hit)
+        inside = (lo <= hi + eps) & ~((sd == 0) & (s0 > 0)) & ~((sd > 0) & (s0 > 0))
+        a, b = _box_interval(np.array(slab.loc), np.array([slab.v1, slab.v2, slab.v3]), eye, d)
+        out |= inside & ((a > b) | (lo < a - eps) | (hi > b + eps))
+    out = out.reshape(ref_ids.shape)
+    return ndimage.binary_dilation(out, iterations=1) if out.any() else out
+
+
+def scene_extent_size(scene: Scene) -> float:
+    from scenes.geometry import scene_extent
+
+    return scene_extent(scene)[0]
+
+
+def _box_interval(loc: np.ndarray, edges: np.ndarray, eye: np.ndarray, d: np.ndarray):
+    """The parameter interval ``[a, b]`` of rays ``eye + t d`` inside the parallelepiped
+    ``loc + edges^T [0, 1]^3`` (a > b: missed)."""
+    inv = np.linalg.inv(edges.T)
+    o = inv @ (eye - loc)
+    q = d @ inv.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0, t1 = (0.0 - o) / q, (1.0 - o) / q
+    lo_t = np.where(q == 0, np.where((o >= 0) & (o <= 1), -np.inf, np.inf), np.minimum(t0, t1))
+    hi_t = np.where(q == 0, np.where((o >= 0) & (o <= 1), np.inf, -np.inf), np.maximum(t0, t1))
+    return lo_t.max(axis=1), hi_t.min(axis=1)
 
 
 def regions(mask: np.ndarray) -> list[np.ndarray]:

@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -216,3 +217,24 @@ def test_fuzz_finding_a_polygon_povray_drops_is_predicted_not_implausible():
     assert not (cmp.outputs["pov"].ids >= 0).any() and (cmp.ref.ids >= 0).any()
     assert [f.to_json() for f in cmp.unexplained] == []
     assert limits.Limit.POV_POLYGON_DEGENERATE in {p.limit for p in cmp.predictions}
+
+
+CASES = Path(__file__).resolve().parent / "fuzz_cases"
+
+
+@pytest.mark.parametrize("path", sorted(CASES.glob("slab_*.rt")), ids=lambda p: p.stem)
+def test_fuzz_finding_a_half_space_slab_is_predicted_where_it_leaves_the_half_space(path):
+    """Found by fuzzing: the mesh and OpenSCAD stand in for a PLANE or the ground with a
+    finite slab (a square about the eye's foot, twice the scene's size deep), and the far band
+    covered only where the visible half-space itself lay beyond the slab's reach. A ray that
+    passes through a part of any half-space its slab leaves out (a subtrahend's slab ending
+    first, an eye deep inside the half-space) may show anything: those pixels are predicted
+    from the slabs' own geometry (flags.slab_band), and the reduced scenes agree."""
+    from harness.compare import compare
+    from scenes.request import RenderRequest
+
+    s = scenes.read(path)
+    cmp = compare(s, RenderRequest(), ["ref", "mesh", "scad"])
+    assert cmp.failures == {}
+    assert [f.to_json() for f in cmp.unexplained if f.renderer in ("mesh", "scad")] == []
+    assert any(c.predicted_share > 0 for c in cmp.classification.values())  # the band is used

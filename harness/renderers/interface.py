@@ -45,6 +45,8 @@ class RenderOutput:
         Per primitive, its tessellation's largest deviation in pixels (OpenSCAD, mesh).
     slab_radius : dict
         Per half-space primitive, how far its finite stand-in reaches (OpenSCAD, mesh).
+    slabs : dict
+        Per half-space primitive, its finite stand-in (``translators.mesh.Slab``).
     failure : str or None
         Why there is no picture: the tool's message and stderr tail.
     """
@@ -60,6 +62,7 @@ class RenderOutput:
     version: str = ""
     deviation_px: dict[int, float] = field(default_factory=dict)
     slab_radius: dict[int, float] = field(default_factory=dict)
+    slabs: dict[int, object] = field(default_factory=dict)
     failure: str | None = None
 
     @property
