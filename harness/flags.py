@@ -167,17 +167,18 @@ def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, sl
     passes through a part of a half-space that its finite slab leaves out: there the
     stand-in and the half-space differ, whatever the CSG tree makes of them. The slab is
     the translation's own (``translators.mesh.half_space_slab``: a square about the eye's
-    foot, twice the scene's size deep). Found by fuzzing: an eye inside a half-space deeper
-    than its slab, and a subtrahend's slab ending before the minuend's, changed whole
-    pictures that the far band (the visible half-space's reach only) did not predict."""
+    foot, twice the scene's size deep). Found by fuzzing: a subtrahend's slab ending before
+    the minuend's, and rays inside a half-space beyond its slab, changed pictures (whole
+    ones at times) that the far band (the visible half-space's reach only) did not predict."""
     from scenes import Camera
+    from scenes.geometry import scene_extent
 
     cam = Camera.from_scene(scene, size)
     d = cam.ray_directions().reshape(-1, 3)
     eye = np.array(cam.eye)
     hit = np.where(ref_ids.reshape(-1) == -1, np.inf, ref_depth.reshape(-1).astype(float))
     out = np.zeros(len(d), bool)
-    extent = scene_extent_size(scene)
+    extent = scene_extent(scene)[0]
     eps = 1e-9 * max(extent, float(np.abs(eye).max()))
     for i, slab in slabs.items():
         p = scene.primitives[i]
@@ -193,12 +194,6 @@ def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, sl
         out |= inside & ((a > b) | (lo < a - eps) | (hi > b + eps))
     out = out.reshape(ref_ids.shape)
     return ndimage.binary_dilation(out, iterations=1) if out.any() else out
-
-
-def scene_extent_size(scene: Scene) -> float:
-    from scenes.geometry import scene_extent
-
-    return scene_extent(scene)[0]
 
 
 def _box_interval(loc: np.ndarray, edges: np.ndarray, eye: np.ndarray, d: np.ndarray):
