@@ -28,7 +28,6 @@ from .flags import (
     Kind,
     bounding_box,
     edge_band,
-    far_band,
     regions,
     sides,
     slab_band,
@@ -317,10 +316,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     mismatch = (ref.ids != out.ids) & decided
     band = edge_band(ref.ids)
     tess = tessellation_band(scene, ref.ids, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
-    if out.slabs:
-        far = slab_band(scene, cmp.size, ref.ids, ref.depth, out.slabs)
-    else:
-        far = far_band(ref.ids, ref.depth, out.slab_radius) if out.slab_radius else np.zeros_like(band)
+    far = slab_band(scene, cmp.size, ref.ids, ref.depth, out.slabs) if out.slabs else np.zeros_like(band)
     for prediction in _limit_predictions(cmp, name):
         cmp.predictions.append(prediction)
         far = far | prediction.mask

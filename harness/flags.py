@@ -7,8 +7,8 @@ Predicted, per pixel, for a classification (ID map) comparison:
   reference's map (an edge may fall either side of a pixel centre);
 - the tessellation band of a mesh renderer: within ``ceil(d) + 1`` pixels of an edge
   of a curved primitive whose tessellation deviates by ``d`` pixels (its sagitta);
-- the far band: a half-space seen beyond the reach of the finite slab standing in for
-  it (OpenSCAD's far clipping plane).
+- the slab band: rays through a part of a half-space that the finite slab standing in
+  for it leaves out (:func:`slab_band`; OpenSCAD's far clipping plane cuts its slabs).
 
 What is left is grouped into regions (8-connected after closing gaps of two pixels, so
 speckles on a shared face make one region); each becomes a :class:`Flag`. A band may
@@ -153,15 +153,6 @@ def tessellation_band(
     return out
 
 
-def far_band(ref_ids: np.ndarray, ref_depth: np.ndarray, slab_radius: dict[int, float]) -> np.ndarray:
-    """Pixels where the reference sees a half-space farther than its slab reaches (the rule
-    when only the slabs' reach is known; :func:`slab_band` when their shape is)."""
-    out = np.zeros(ref_ids.shape, bool)
-    for i, radius in slab_radius.items():
-        out |= (ref_ids == i) & (ref_depth > 0.98 * radius)
-    return ndimage.binary_dilation(out, iterations=1) if out.any() else out
-
-
 def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, slabs: dict) -> np.ndarray:
     """Pixels whose ray, from the eye to the reference's hit (to infinity on background),
     passes through a part of a half-space that its finite slab leaves out: there the
@@ -169,7 +160,7 @@ def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, sl
     the translation's own (``translators.mesh.half_space_slab``: a square about the eye's
     foot, twice the scene's size deep). Found by fuzzing: a subtrahend's slab ending before
     the minuend's, and rays inside a half-space beyond its slab, changed pictures (whole
-    ones at times) that the far band (the visible half-space's reach only) did not predict."""
+    ones at times) that a band of the visible half-space's own reach did not predict."""
     from scenes import Camera
     from scenes.geometry import scene_extent
 

@@ -45,7 +45,6 @@ class Program(StrEnum):
 #: 27.5 ms), so the two cost the same at about 4 million pixel samples.
 GENERIC_MAX_PIXELS = 4_000_000
 
-PRECISIONS = tuple(p.value for p in Precision)
 SPECULARS = tuple(s.value for s in Specular)
 #: Rows per kernel launch on long renders (for the progress callback).
 BAND_ROWS = 64

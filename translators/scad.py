@@ -94,6 +94,8 @@ class ScadTranslation:
     deviations: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     tessellation: list[Tessellation | None] = field(default_factory=list)
+    #: per half-space primitive, the finite slab standing in for it (``mesh.half_space_slab``)
+    slabs: dict[int, meshes.Slab] = field(default_factory=dict)
 
 
 def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
@@ -187,7 +189,7 @@ def translate(
         lines.append(_object(scene, tree, ms, colours))
     for k, lp in enumerate(scene.lamps):
         lines.append(f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}")
-    return ScadTranslation("\n".join(lines) + "\n", _camera_args(vp), deviations, notes, ms.tessellation)
+    return ScadTranslation("\n".join(lines) + "\n", _camera_args(vp), deviations, notes, ms.tessellation, ms.slabs)
 
 
 def _camera_args(vp: dict[str, object]) -> list[str]:

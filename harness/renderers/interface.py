@@ -43,10 +43,9 @@ class RenderOutput:
         The tool and its version (``POV-Ray 3.7.0.10``), for the report.
     deviation_px : dict
         Per primitive, its tessellation's largest deviation in pixels (OpenSCAD, mesh).
-    slab_radius : dict
-        Per half-space primitive, how far its finite stand-in reaches (OpenSCAD, mesh).
     slabs : dict
-        Per half-space primitive, its finite stand-in (``translators.mesh.Slab``).
+        Per half-space primitive, its finite stand-in and so its reach (OpenSCAD, mesh:
+        ``translators.mesh.Slab``).
     failure : str or None
         Why there is no picture: the tool's message and stderr tail.
     """
@@ -61,7 +60,6 @@ class RenderOutput:
     timings: dict[str, object] = field(default_factory=dict)
     version: str = ""
     deviation_px: dict[int, float] = field(default_factory=dict)
-    slab_radius: dict[int, float] = field(default_factory=dict)
     slabs: dict[int, object] = field(default_factory=dict)
     failure: str | None = None
 

@@ -114,7 +114,6 @@ class MeshCaster:
                 "trace_seconds": hits.trace_seconds,
             }
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(ms.tessellation) if t is not None}
-            out.slab_radius = {i: float(np.linalg.norm(slab.v1) / 2) for i, slab in ms.slabs.items()}
             out.slabs = dict(ms.slabs)
         except Exception as exc:  # manifold or Embree failing on a scene is a renderer failure
             out.failure = f"mesh failed on {scene.name}: {exc}"

@@ -15,10 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from scenes import Camera, Scene, images, transform
-from scenes.geometry import scene_extent
+from scenes import Scene, images
 from scenes.request import RenderRequest
-from translators import mesh as meshes
 from translators import scad
 from translators.palette import passes
 
@@ -185,12 +183,7 @@ class OpenScad:
             }
             tr = shots[-1][2]
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(tr.tessellation) if t is not None}
-            far = 0.9 * float(scad.view(scene, request.size)["far"])
-            out.slab_radius = {i: far for i, p in enumerate(scene.primitives) if p.kind in ("GROUND", "PLANE")}
-            # the translation's own slabs (of the scene as nudged, as the translation builds them)
-            built = transform.nudge(scene, request.nudge, scene_extent(scene)[0]) if request.nudge else scene
-            cam = Camera.from_scene(built, request.size)
-            out.slabs = {i: meshes.half_space_slab(built, built.primitives[i], cam, far) for i in out.slab_radius}
+            out.slabs = dict(tr.slabs)
         except process.ToolError as exc:
             out.failure = str(exc)
         out.seconds = time.perf_counter() - t0
