@@ -245,8 +245,8 @@ class _Writer:
     ``findings.json`` (rewritten atomically after every change), and per distinct finding a
     folder with ``original.rt``, ``reduced.rt`` and the reduced scene's page."""
 
-    def __init__(self, out: Path, options: FuzzOptions):
-        self.out, self.options = out, options
+    def __init__(self, out: Path):
+        self.out = out
         out.mkdir(parents=True, exist_ok=True)
         self.log = open(out / "scenes.jsonl", "w")  # noqa: SIM115 - kept open for the run
 
@@ -302,7 +302,7 @@ def run(
     cluster = None
     if own:
         client, cluster = _client(scheduler, workers)
-    writer = _Writer(out, options)
+    writer = _Writer(out)
     result = FuzzResult(workers=len(client.scheduler_info().get("workers", {})))
     t0 = time.perf_counter()
     deadline = t0 + 60 * options.minutes if options.minutes else math.inf

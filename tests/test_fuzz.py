@@ -6,10 +6,10 @@ killed mid-run loses no scene. The generator's scenes are valid and varied."""
 from __future__ import annotations
 
 import collections
+import dataclasses
 import json
 import os
 import signal
-import sys
 from pathlib import Path
 
 import pytest
@@ -21,29 +21,12 @@ from harness.renderers import ExternalRenderer, Reference
 from reference_renderer.raycast import Program
 from scenes.model import CsgLine
 
+from .test_external_renderer import SELF
+
 SIZE = (32, 20)
 #: The reference through the contract, clean (csgcheck render, its generic program: a new
 #: scene needs no build).
-CLEAN = ExternalRenderer(
-    "clean",
-    (
-        sys.executable,
-        "-m",
-        "harness",
-        "render",
-        "{scene}",
-        "--size",
-        "{width}x{height}",
-        "-o",
-        "{out}/colour.png",
-        "--16bit",
-        "--ids",
-        "{out}/ids.png",
-        "--program",
-        "auto",
-    ),
-    "linear",
-)
+CLEAN = ExternalRenderer("clean", (*SELF, "--program", "auto"), "linear")
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +49,7 @@ def _options(**changes) -> fuzz.FuzzOptions:
         metamorphic=False,
         reduce_budget=0,
     )
-    return fuzz.FuzzOptions(**{**base.__dict__, **changes})
+    return dataclasses.replace(base, **changes)
 
 
 def test_generated_scenes_are_valid_and_cover_the_format():

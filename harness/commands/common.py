@@ -250,6 +250,20 @@ def chosen_renderers(args: argparse.Namespace) -> list:
         raise UsageError(str(exc)) from None
 
 
+def add_fault_option(parser: argparse.ArgumentParser, purpose: str) -> None:
+    """``--fault NAME`` (repeatable): a planted fault of ``reference_renderer.faults``."""
+    from reference_renderer import faults
+
+    parser.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        choices=faults.FAULTS,
+        metavar="NAME",
+        help=f"plant a fault in the reference ({purpose}); repeatable",
+    )
+
+
 def add_precision(parser: argparse.ArgumentParser, help: str | None = None) -> None:
     """``--precision fp32|fp64`` with the render request's default."""
     from scenes.request import Precision, RenderRequest

@@ -6,7 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from reference_renderer import faults as planted
 from reference_renderer.raycast import Program
 
 from .. import fuzz, generate
@@ -14,6 +13,7 @@ from ..errors import UsageError
 from ..renderers import Reference
 from .common import (
     SSIM_MIN_SIDE,
+    add_fault_option,
     add_renderer_options,
     check_output_folder,
     chosen_renderers,
@@ -113,14 +113,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--workers", type=int_range(1, 256, "workers"), metavar="N", help="embedded cluster's workers (default: cores)"
     )
-    p.add_argument(
-        "--fault",
-        action="append",
-        default=[],
-        choices=planted.FAULTS,
-        metavar="NAME",
-        help="plant a fault in the reference (to see that fuzzing finds it); repeatable",
-    )
+    add_fault_option(p, "to see that fuzzing finds it")
     p.add_argument("--no-metamorphic", action="store_true", help="leave out the metamorphic checks")
     p.add_argument(
         "--reduce-budget",

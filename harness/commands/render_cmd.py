@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 
-from reference_renderer import faults as planted
 from reference_renderer import raycast as reference
 from reference_renderer.build import BuildError, OpenCLUnavailableError
 from reference_renderer.program import ProgramError
@@ -19,6 +18,7 @@ from scenes.request import RenderRequest
 from ..errors import UsageError
 from ..renderers import external
 from .common import (
+    add_fault_option,
     add_max_memory,
     add_precision,
     check_output_file,
@@ -169,14 +169,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="also write the ID map: .png (16-bit, primitive index + 1, 0 background, 65535 a lamp) or .npy",
     )
-    p.add_argument(
-        "--fault",
-        action="append",
-        default=[],
-        choices=planted.FAULTS,
-        metavar="NAME",
-        help="plant a self-test fault (to see that a harness catches it); repeatable",
-    )
+    add_fault_option(p, "to see that a harness catches it")
     p.add_argument(
         "--program",
         choices=[k.value for k in Program],

@@ -36,7 +36,6 @@ from __future__ import annotations
 import re
 import string
 import tempfile
-import time
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -48,7 +47,7 @@ from scenes import Scene, images
 from scenes.request import RenderRequest
 
 from . import process
-from .interface import RenderOutput
+from .interface import RenderOutput, attempt
 
 #: The placeholders an argv template may use.
 PLACEHOLDERS = ("scene", "width", "height", "out")
@@ -152,13 +151,8 @@ class ExternalRenderer:
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         """Run the program on ``scene`` (see the module docstring); a failure is returned."""
         request = request.resolved(scene)
-        out = RenderOutput(self.name, version=self.version())
-        t0 = time.perf_counter()
-        try:
+        with attempt(self) as out:
             out.colour, out.ids = self._run(scene, request)
-        except process.ToolError as exc:
-            out.failure = str(exc)
-        out.seconds = time.perf_counter() - t0
         out.timings = {"wall_seconds": out.seconds}
         return out
 

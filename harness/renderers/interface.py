@@ -10,6 +10,9 @@ cache key (:mod:`.cache`), and POV-Ray rendered once serves every reference vari
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -96,6 +99,26 @@ class Renderer(Protocol):
     def version(self) -> str:
         """The tool and its version, or why it is not known (``POV-Ray missing``)."""
         ...
+
+
+@contextmanager
+def attempt(
+    renderer: Renderer, catch: type[BaseException] | tuple = (), describe: Callable[[BaseException], str] = str
+) -> Iterator[RenderOutput]:
+    """A new :class:`RenderOutput` of ``renderer``, filled in by the ``with`` block and timed
+    over it; an exception of ``catch`` (default ``process.ToolError``) raised in the block
+    becomes its failure (``describe(exc)``), so that a render returns a failure, never raises."""
+    from .process import ToolError
+
+    catch = catch or ToolError
+    out = RenderOutput(renderer.name, version=renderer.version())
+    t0 = time.perf_counter()
+    try:
+        yield out
+    except catch as exc:
+        out.failure = describe(exc)
+    finally:
+        out.seconds = time.perf_counter() - t0
 
 
 def key(renderer: Renderer, scene: Scene, request: RenderRequest) -> tuple:

@@ -16,7 +16,7 @@ from scenes.request import RenderRequest
 from translators import mesh as meshes
 from translators.mesh import TriangleMesh
 
-from .interface import RenderOutput
+from .interface import RenderOutput, attempt
 
 
 @dataclass
@@ -100,9 +100,8 @@ class MeshCaster:
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         request = request.resolved(scene)
-        out = RenderOutput(self.name, version=self.version())
-        t0 = time.perf_counter()
-        try:
+        # manifold or Embree failing on a scene is a renderer failure
+        with attempt(self, Exception, lambda exc: f"mesh failed on {scene.name}: {exc}") as out:
             s = transform.nudge(scene, request.nudge, scene_extent(scene)[0]) if request.nudge else scene
             ms = meshes.build(s, request.tessellation_px, request.size)
             tm = meshes.triangles(ms)
@@ -115,7 +114,4 @@ class MeshCaster:
             }
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(ms.tessellation) if t is not None}
             out.slabs = dict(ms.slabs)
-        except Exception as exc:  # manifold or Embree failing on a scene is a renderer failure
-            out.failure = f"mesh failed on {scene.name}: {exc}"
-        out.seconds = time.perf_counter() - t0
         return out

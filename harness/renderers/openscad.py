@@ -9,7 +9,6 @@ from __future__ import annotations
 import functools
 import re
 import tempfile
-import time
 from io import BytesIO
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from translators import scad
 from translators.palette import passes
 
 from . import process
-from .interface import RenderOutput
+from .interface import RenderOutput, attempt
 
 
 def openscad_image(
@@ -167,9 +166,7 @@ class OpenScad:
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         request = request.resolved(scene)
-        out = RenderOutput(self.name, version=self.version())
-        t0 = time.perf_counter()
-        try:
+        with attempt(self) as out:
             shots = [preview(scene, request, k) for k in range(passes(len(scene.primitives)))]
             previews = [img for img, _, _ in shots]
             out.ids = scad.decode_passes(previews, len(scene.primitives))
@@ -184,7 +181,4 @@ class OpenScad:
             tr = shots[-1][2]
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(tr.tessellation) if t is not None}
             out.slabs = dict(tr.slabs)
-        except process.ToolError as exc:
-            out.failure = str(exc)
-        out.seconds = time.perf_counter() - t0
         return out

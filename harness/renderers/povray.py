@@ -8,7 +8,6 @@ from __future__ import annotations
 import functools
 import re
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ from scenes.request import RenderRequest
 from translators import pov
 
 from . import process
-from .interface import RenderOutput
+from .interface import RenderOutput, attempt
 
 _TRACE = re.compile(r"Trace Time:.*\(\s*([0-9.]+) seconds\)")
 
@@ -114,9 +113,7 @@ class PovRay:
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``."""
         request = request.resolved(scene)
-        out = RenderOutput(self.name, version=self.version())
-        t0 = time.perf_counter()
-        try:
+        with attempt(self) as out:
             if request.aovs:
                 out.ids = id_pass(scene, request)
             if request.shaded:
@@ -124,7 +121,4 @@ class PovRay:
                 run = run_povray(source, request.size, scene.name, request.antialias, timeout=request.timeout)
                 out.colour = run.image.astype(np.float32) / 65535.0
                 out.timings = {"trace_seconds": run.trace_seconds, "wall_seconds": run.wall_seconds}
-        except process.ToolError as exc:
-            out.failure = str(exc)
-        out.seconds = time.perf_counter() - t0
         return out
