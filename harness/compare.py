@@ -28,6 +28,7 @@ from .flags import (
     Kind,
     bounding_box,
     edge_band,
+    light_path_band,
     regions,
     sides,
     slab_band,
@@ -195,7 +196,7 @@ def in_window(out: RenderOutput, scene: Scene, size: tuple[int, int]) -> RenderO
     outside = np.ones((size[1], size[0]), bool)
     outside[j0:j1, i0:i1] = False
     changes = {}
-    for name, fill in (("colour", 0.0), ("ids", -1), ("surface", 0), ("depth", 0.0), ("normal", 0.0)):
+    for name, fill in (("colour", 0.0), ("ids", -1), ("surface", 0), ("depth", 0.0), ("normal", 0.0), ("path", 0)):
         a = getattr(out, name)
         if a is not None and a.shape[:2] == outside.shape:
             a = a.copy()
@@ -299,12 +300,17 @@ def compare(
 def _blank_outputs(cmp: Comparison) -> None:
     """A renderer that drew nothing (OpenSCAD's blank preview, its exit code 0) has failed
     where the reference shows primitives; where the reference shows none either (a CSG
-    result that is empty), it is right."""
+    result that is empty), it is right. OpenSCAD with the eye inside a solid is predicted
+    wholly instead (limits: OpenCSG with the camera inside)."""
     from scenes import pixel_window
 
     i0, i1, j0, j1 = pixel_window(cmp.scene.resolution, cmp.size)
     shown = int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
+    # with the eye inside a solid, OpenSCAD's whole preview is a predicted limit (OpenCSG)
+    eye_inside = bool(limits.solids_around_eye(cmp.scene, cmp.size))
     for name, out in cmp.outputs.items():
+        if name == "scad" and eye_inside:
+            continue
         if out.ok and out.timings.get("blank") and shown:
             why = f"{name} failed on {cmp.scene.name}: {BLANK}, where the reference shows {shown} pixels of primitives"
             cmp.outputs[name] = dataclasses.replace(out, failure=why)  # the cached render stays as it was
@@ -495,6 +501,35 @@ def _pov_tolerances(cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, 
     return rest & region & ~_differ(emulated, pov_colour)
 
 
+def _pov_inside_solid(
+    cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray
+) -> tuple[np.ndarray, str]:
+    """The pixels of ``rest`` that POV-Ray's shading inside a solid explains, and the
+    evidence: inside the predicted region (limits.inside_solid_region: the eye inside a
+    solid), where the reference at blinn re-rendered with POV-Ray's two rules agrees with
+    POV-Ray."""
+    region, names = limits.inside_solid_region(cmp.scene, cmp.ref, cmp.size)
+    if not (rest & region).any():
+        return np.zeros_like(rest), ""
+    cmp.predictions.append(
+        limits.Prediction(
+            limits.Limit.POV_INSIDE_SOLID,
+            "pov",
+            region,
+            f"the eye lies inside the solid of {', '.join(names)}: the {int(region.sum())} pixels showing a "
+            "surface are reached by rays inside it",
+        )
+    )
+    emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
+    detail = (
+        "the reference with POV-Ray's rules inside a solid (normals turned towards the ray, a feeler blocked only "
+        f"by a surface it crosses) agrees: the eye is inside the solid of {', '.join(names)}, where the thesis's "
+        "reading keeps normals outward and lets a solid block a feeler that runs inside it "
+        f"({limits.SOURCES[limits.Limit.POV_INSIDE_SOLID]})"
+    )
+    return rest & region & ~_differ(emulated, pov_colour), detail
+
+
 def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pixels whose colours differ by more than the shading threshold (largest channel)."""
     return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) > SHADING_THRESHOLD
@@ -625,10 +660,14 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
         if nudged.ok and nudged.colour is not None:
             coincident = rest & ~_differ(blinn, nudged.colour) & _differ(pov.colour, nudged.colour)
             rest &= ~coincident
+    facing, facing_detail = _pov_inside_solid(cmp, blinn, pov.colour, rest)
+    rest &= ~facing
     tolerant = np.zeros_like(mask)
     if rest.any():
         tolerant = _pov_tolerances(cmp, blinn, pov.colour, rest)
         rest &= ~tolerant
+    path_edge = _on_light_path_edges(cmp, rest)
+    rest &= ~path_edge
     for sub, diagnosis, detail in (
         (
             spec,
@@ -650,6 +689,8 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
             f"{limits.SOURCES[limits.Limit.POV_TOLERANCES]}): this scene is {scene_extent(scene)[0]:.3g} across, "
             f"seen from up to {float(cmp.ref.depth.max()):.3g}",
         ),
+        (facing, Diagnosis.POV_INSIDE_SOLID, facing_detail),
+        (path_edge, Diagnosis.LIGHT_PATH_EDGE, LIGHT_PATH_DETAIL),
     ):
         for flag in _region_flags(cmp, Category.SHADING, "pov", sub, pov.ids):
             flag.diagnosis, flag.explained, flag.detail = diagnosis, True, detail
@@ -664,6 +705,22 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
         cmp.flags.append(flag)
 
 
+#: The evidence of a light-path-edge diagnosis.
+LIGHT_PATH_DETAIL = (
+    "the reference's light path changes between each of these pixels and a neighbour (what a "
+    "reflected ray meets, which lamps' feelers are blocked, which checker tile shows): a reflection's, "
+    "shadow's or tile's edge crosses the pixel, and which side its centre's secondary ray takes "
+    "depends on rounding the renderers do not share, as a silhouette's does (harness/flags.py)"
+)
+
+
+def _on_light_path_edges(cmp: Comparison, mask: np.ndarray) -> np.ndarray:
+    """The pixels of ``mask`` on the reference's light-path band (flags.light_path_band)."""
+    if cmp.ref.path is None or not mask.any():
+        return np.zeros_like(mask)
+    return mask & light_path_band(cmp.ref.path, cmp.ref.ids)
+
+
 def _term_variants(cmp: Comparison, specular: Specular) -> dict[str, np.ndarray]:
     """The reference's colour with one term changed, per term (diagnose.term_variants)."""
     return {
@@ -675,12 +732,18 @@ def _term_variants(cmp: Comparison, specular: Specular) -> dict[str, np.ndarray]
 def _shade_against_reference(cmp: Comparison, name: str, out: RenderOutput) -> None:
     """A user's renderer's colour against the reference's, where their IDs agree (or, for a
     renderer without IDs, everywhere off the reference's edges). No documented limit of it is
-    known, so nothing is explained; each flag names the term that accounts for it, if one
-    does (the specular cut among them: the reference at --specular blinn)."""
+    known, so what is explained is only what the reference's own picture leaves open (the
+    light-path band, as the silhouette band); each other flag names the term that accounts
+    for it, if one does (the specular cut among them: the reference at --specular blinn)."""
     ref = cmp.ref
     same = ref.ids == out.ids if out.ids is not None else np.ones_like(ref.ids, bool)
     mask = same & ~edge_band(ref.ids) & _differ(ref.colour, out.colour)
-    flags = _region_flags(cmp, Category.SHADING, name, mask, out.ids if out.ids is not None else ref.ids)
+    other_ids = out.ids if out.ids is not None else ref.ids
+    path_edge = _on_light_path_edges(cmp, mask)
+    for flag in _region_flags(cmp, Category.SHADING, name, path_edge, other_ids):
+        flag.diagnosis, flag.explained, flag.detail = Diagnosis.LIGHT_PATH_EDGE, True, LIGHT_PATH_DETAIL
+        cmp.flags.append(flag)
+    flags = _region_flags(cmp, Category.SHADING, name, mask & ~path_edge, other_ids)
     if not flags:
         return
     variants = {"specular cut": cmp.reference(specular=Specular.BLINN).colour, **_term_variants(cmp, Specular.THESIS)}

@@ -10,6 +10,18 @@ Predicted, per pixel, for a classification (ID map) comparison:
 - the slab band: rays through a part of a half-space that the finite slab standing in
   for it leaves out (:func:`slab_band`; OpenSCAD's far clipping plane cuts its slabs).
 
+Predicted for a shading (colour) comparison, beyond the silhouette band:
+
+- the light-path band: pixels whose light path (the reference's ``path`` AOV: what each
+  level of the pixel centre's ray tree meets, which lamps' feelers are blocked, which
+  checker tile shows) differs from an 8-neighbour's. A reflected silhouette, a shadow's
+  edge or a tile's edge crosses such a pixel: whether its centre's secondary ray lands on
+  one side or the other depends on rounding no two renderers share (POV-Ray's normals,
+  its feelers' start points), as a primary edge does for the silhouette band. An edge is
+  a curve, so its band is two pixels wide: only band pixels next to a pixel off the band
+  count. Where the light path changes at every pixel there is no edge but noise (shadow
+  acne: the planted no-offset fault), and nothing there is explained.
+
 What is left is grouped into regions (8-connected after closing gaps of two pixels, so
 speckles on a shared face make one region); each becomes a :class:`Flag`. A band may
 also hide a systematic error (a camera off by a pixel moves every edge), so the share
@@ -67,6 +79,8 @@ class Diagnosis(StrEnum):
     SPECULAR_CUT = "specular cut"
     COINCIDENT_SHADOW_RAYS = "coincident surfaces in shadow rays"
     POV_TOLERANCES = "POV-Ray's absolute tolerances"
+    POV_INSIDE_SOLID = "POV-Ray's shading inside a solid"
+    LIGHT_PATH_EDGE = "on an edge of a reflection, shadow or tile"
     #: attributed, not explained: one shading term (``Flag.term``) accounts for it
     TERM = "term"
     #: attributed, not explained: it lies where one term (``Flag.term``) matters
@@ -136,6 +150,16 @@ def edge_band(ids: np.ndarray) -> np.ndarray:
             if dx or dy:
                 band |= p[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] != ids
     return band
+
+
+def light_path_band(path: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """Pixels off the silhouette band whose light-path signature differs from an
+    8-neighbour's (the reference's ``path`` AOV) and that have an 8-neighbour where it does
+    not: the edges a reflection, a shadow or a checker tile draws inside one surface, not
+    the noise of a light path that changes everywhere."""
+    band = edge_band(path)
+    beside_edge = ndimage.binary_dilation(~band, structure=np.ones((3, 3), bool))
+    return band & beside_edge & ~edge_band(ids)
 
 
 def tessellation_band(

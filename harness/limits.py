@@ -30,6 +30,24 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
   (``pov_tolerances``), in ``harness.compare``: the region where they change its picture
   is the prediction, and a flag there is explained only where that render agrees with
   POV-Ray.
+- Seen from inside a solid, POV-Ray shades by two rules the thesis's reading does not
+  share: every surface normal is turned towards the ray that meets it (source/backend/
+  render/trace.cpp:464-467; the reading keeps normals outward, a difference's right
+  operand's inward), and a shadow feeler is blocked only by a surface it crosses
+  (trace.cpp:1969-1975: an intersection between the point and the lamp; the reading blocks
+  it by any solid it runs through, a span overlapping it). They differ only for rays that
+  run inside a solid, which needs the eye inside a top-level solid (a PLANE's half-space is
+  the usual one): no ray from outside every solid reaches a point inside one without
+  meeting its surface first. The region is then every pixel showing a surface
+  (``inside_solid_region``), and a flag there is explained only where the reference
+  re-rendered with POV-Ray's two rules (``pov_inside``) agrees with POV-Ray
+  (``harness.compare``).
+- OpenSCAD's preview draws the CSG model with OpenCSG (1.5.0 here, Debian libopencsg1,
+  which OpenSCAD 2021.01 links), whose image-based algorithms render wrongly when the camera
+  is inside the CSG model: "rendering errors usually happen if the camera is inside of the
+  geometry" (OpenCSG doc/news.html, 18-Jan-2025, the 1.7.0 release that improved it;
+  doc/index.html, "My camera is inside of the CSG model"). With the eye inside a top-level
+  solid the whole preview is predicted (a blank one included).
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
   view axis is clipped.
@@ -73,9 +91,11 @@ class Limit(Enum):
     POV_MIN_HIT = "POV-Ray's minimum hit distance"
     POV_SPHERE_EPSILON = "POV-Ray's sphere grazing cut"
     POV_POLYGON_DEGENERATE = "POV-Ray's degenerate-polygon test"
+    POV_INSIDE_SOLID = "POV-Ray's shading inside a solid"
     SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
     SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
     SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
+    SCAD_EYE_INSIDE = "OpenCSG with the camera inside"
 
 
 #: Where each limit is documented.
@@ -87,9 +107,14 @@ SOURCES = {
     Limit.POV_SPHERE_EPSILON: "POV-Ray source/backend/shape/spheres.cpp:221 (t_Half_Chord_Squared > EPSILON 1e-10)",
     Limit.POV_POLYGON_DEGENERATE: "POV-Ray source/backend/shape/polygon.cpp Polygon::Compute_Polygon "
     "(|u|^2, |u x v|^2 > EPSILON 1e-10, frame.h; |d| <= ZERO_TOLERANCE 1e-10; else DEGENERATE_FLAG, never intersected)",
+    Limit.POV_INSIDE_SOLID: "POV-Ray source/backend/render/trace.cpp:464-467 (if dot(rawnormal, ray.Direction) > 0, "
+    "rawnormal = -rawnormal), 1969-1975 (a feeler is blocked by an intersection found before the lamp)",
     Limit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
     Limit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
     Limit.SCAD_FLOAT32: "OpenSCAD src/renderer.cc:137-169 (vertices to OpenGL, transformed in float32)",
+    Limit.SCAD_EYE_INSIDE: "OpenCSG doc/news.html (18-Jan-2025: rendering errors usually happen if the camera is "
+    "inside "
+    "of the geometry; improved in 1.7.0), doc/index.html (camera inside of the CSG model); libopencsg1 1.5.0 here",
 }
 
 
@@ -233,6 +258,29 @@ def povray(scene: Scene, ref, size=None) -> list[Prediction]:
     return out
 
 
+def inside_solid_region(scene: Scene, ref, size=None) -> tuple[np.ndarray, list[str]]:
+    """Where POV-Ray shades rays that run inside a solid: every pixel showing a surface
+    when the eye lies inside a top-level solid (no surface lies between the eye and the
+    first hit, so every ray starts inside it), none otherwise; and the names of the
+    primitives of the solids that contain the eye."""
+    names = solids_around_eye(scene, size or ref.ids.shape[::-1])
+    return (ref.ids >= 0) & bool(names), names
+
+
+def solids_around_eye(scene: Scene, size) -> list[str]:
+    """The names of the primitives of the top-level solids that contain the eye."""
+    from scenes import csg
+    from scenes.inside import inside_tree
+
+    eye = np.array([Camera.from_scene(scene, size).eye], float)
+    return [
+        scene.primitives[leaf.index].name
+        for tree in csg.forest(scene)
+        if inside_tree(scene, tree, eye)[0]
+        for leaf in csg.leaves(tree)
+    ]
+
+
 def _eye_z(scene: Scene, size, ref) -> np.ndarray:
     """Distance of each visible hit along the view axis (OpenGL's eye-space depth)."""
     cam = Camera.from_scene(scene, size)
@@ -244,6 +292,17 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
     plane, and edges within the float32 error of the geometry at the scene's coordinates."""
     out: list[Prediction] = []
+    around = solids_around_eye(scene, size)
+    if around:
+        out.append(
+            Prediction(
+                Limit.SCAD_EYE_INSIDE,
+                "scad",
+                np.ones(ref.ids.shape, bool),
+                f"the eye lies inside the solid of {', '.join(around)}: OpenCSG 1.5.0 draws the preview wrongly "
+                "with the camera inside the model",
+            )
+        )
     visible = ref.ids >= 0
     z = _eye_z(scene, size, ref)
     near, far = SCAD_NEAR * view_distance, SCAD_FAR * view_distance

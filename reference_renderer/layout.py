@@ -36,6 +36,7 @@ PARAM_LAYOUT = (
     ("SHADOW_TOL", 1),
     ("MIN_HIT", 1),
     ("MAX_DIST", 1),
+    ("POV_INSIDE", 1),
 )
 #: Per-primitive material record (shade.cl, M_* and MAT_STRIDE): the reflectances, the
 #: exponent, whether it is a checker, the two tiles' colours and the cube frequency TILE.

@@ -16,6 +16,7 @@ import numpy as np
 
 from scenes import Camera, Scene, csg
 from scenes.geometry import axial_frame, primitive_bounds, scene_extent
+from scenes.inside import inside_scene
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 from scenes.request import RenderRequest, Term
 
@@ -163,7 +164,12 @@ def split_top_unions(trees: tuple[csg.Tree, ...]) -> tuple[csg.Tree, ...]:
     The picture is the union of its top-level solids, so a root that is itself a union
     adds nothing but a bigger bounding box (scene 1's C10 = C9 + ground is unbounded):
     its operands are traced as separate solids, each with its own box. Exact for rays
-    that start outside every solid (all rays here: eye rays and offset secondary rays).
+    that start outside every solid: then every ray runs outside them (the solids are
+    closed; secondary rays start off a surface on the ray's side), and a union's nearest
+    surface is its operands' nearest. Not for a ray inside an operand, whose union's
+    surface is where it leaves every operand (Table 5.1), not where it enters another:
+    :func:`pack` keeps the unions whole when the eye lies inside a solid (found by fuzzing:
+    the eye inside a PLANE's half-space saw the faces of a box united with it).
     """
     out: list[csg.Tree] = []
     stack = list(reversed(trees))
@@ -349,7 +355,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     solids = tuple(t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"))
     polys = [t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"]
     leaf_bounds = [primitive_bounds(p) for p in scene.primitives]
-    roots = split_top_unions(solids)
+    roots = solids if inside_scene(scene, np.array([cam.eye]))[0] else split_top_unions(solids)
     pad = max(tol, 1e-12 * scene_size)
     prog = compile_program(roots, leaf_bounds, pad=pad)
     root_boxes = np.array([csg.fold(t, lambda leaf: leaf_bounds[leaf.index], _node_bounds_of) for t in roots]).reshape(
@@ -433,6 +439,9 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         "SHADOW_TOL": POV_SHADOW_TOLERANCE if request.pov_tolerances else 0.0,
         "MIN_HIT": POV_MIN_HIT if request.pov_tolerances else 0.0,
         "MAX_DIST": POV_MAX_DISTANCE if request.pov_tolerances else 0.0,
+        # POV-Ray's shading from inside a solid (normals towards the ray, feelers blocked
+        # only by surfaces crossed), emulated on request; else the thesis's reading
+        "POV_INSIDE": 1.0 if request.pov_inside else 0.0,
     }
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]

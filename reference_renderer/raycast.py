@@ -52,7 +52,7 @@ BAND_ROWS = 64
 
 #: Bytes per pixel of the host arrays: linear colour (3 float32), and with the AOVs ids,
 #: surface, depth (4 bytes each) and normal (3 float32).
-COLOUR_BYTES, AOV_BYTES = 12, 24
+COLOUR_BYTES, AOV_BYTES = 12, 28
 #: Most bytes of span scratch in one launch (large trees are launched in runs of pixels).
 SCRATCH_BUDGET = 256 << 20
 #: Bytes of everything else a render holds: the process itself (Python, numpy, PoCL: 250-300 MB
@@ -125,6 +125,10 @@ class RenderResult:
     normal : (H, W, 3) float32
         Outward normal of the visible surface (flipped for a difference's right
         operand); 0 for background and lamps.
+    path : (H, W) uint32
+        The light-path signature of the pixel centre's ray tree (render.cl ``traceray``):
+        equal at two pixels when every level meets the same surface with the same lamps
+        shadowed and the same checker tile.
     """
 
     colour: np.ndarray
@@ -132,6 +136,7 @@ class RenderResult:
     surface: np.ndarray | None
     depth: np.ndarray | None
     normal: np.ndarray | None
+    path: np.ndarray | None
     precision: str
     samples: int
     tolerance: float
@@ -276,7 +281,7 @@ def _warm_up(cl, device: build.Device, prog) -> None:
     args = [dummy_r, dummy_r, np.int32(0)] + [dummy_r] * 5 + [np.int32(0), dummy_r, dummy_r, np.int32(0)]
     args += [dummy_r, dummy_r, dummy_r]
     args += [np.int32(0), np.int32(0), np.int32(1), np.int32(0), np.int32(0), np.int32(1)]
-    args += [dummy_r] * 5
+    args += [dummy_r] * 6
     kernel.set_args(*args)
     cl.enqueue_nd_range_kernel(device.queue, kernel, (program.LOCAL_SIZE,), (program.LOCAL_SIZE,))
     device.queue.finish()
@@ -305,12 +310,13 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
             np.zeros((h, w), np.int32),
             np.zeros((h, w), np.float32),
             np.zeros((h, w, 3), np.float32),
+            np.zeros((h, w), np.uint32),
         )
         outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=a) for a in full]
     else:
         full = (colour,)
         dummy = cl.Buffer(ctx, mf.WRITE_ONLY, 64)
-        outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=colour), *([dummy] * 4)]
+        outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=colour), *([dummy] * 5)]
     kernel = cl.Kernel(prog, "render")
     for first in range(0, pixels, max(run, 1)):
         count = min(run, pixels - first)
@@ -325,4 +331,4 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
     for b, a in zip(outs, full):  # make the host copies current (a no-op on PoCL's CPU device)
         cl.enqueue_map_buffer(queue, b, cl.map_flags.READ, 0, a.shape, a.dtype)[0].base.release()
     queue.finish()
-    return full if aovs else (colour, None, None, None, None)
+    return full if aovs else (colour, None, None, None, None, None)

@@ -80,6 +80,13 @@ class RenderRequest:
     pov_tolerances : bool
         The reference emulates POV-Ray's absolute tolerances (to predict where POV-Ray must
         differ; never for its own picture).
+    pov_inside : bool
+        The reference shades what is seen from inside a solid as POV-Ray does: every
+        normal turned towards the ray that meets it (source/backend/render/trace.cpp:
+        464-467), a shadow feeler blocked only by a surface it crosses (trace.cpp:
+        1969-1975), where the thesis's reading keeps normals outward and blocks a feeler by
+        any solid it runs through (to predict where POV-Ray must differ; never for its own
+        picture).
     aovs : bool
         Whether the ID map (and surface, depth, normal where the renderer has them) is wanted.
     shaded : bool
@@ -101,6 +108,7 @@ class RenderRequest:
     faults: frozenset[str] = field(default_factory=frozenset)
     timeout: float | None = None
     pov_tolerances: bool = False
+    pov_inside: bool = False
     aovs: bool = True
     shaded: bool = True
     tessellation_px: float = 0.25

@@ -188,8 +188,27 @@ def _deviations(scene: Scene, mode: str) -> list[str]:
     return out
 
 
+def eye_inside(scene: Scene) -> bool:
+    """Whether the eye lies inside a top-level solid: then rays run inside solids, where a
+    POV-Ray ``union`` shows its children's inner surfaces (source/backend/shape/csg.cpp
+    CSGUnion::All_Intersections keeps every child's hits) and ``merge`` does not (CSGMerge::
+    All_Intersections drops the hits inside another child), as the thesis's union of spans
+    (Table 5.1) does not show them. From outside every solid no ray meets an inner surface,
+    so ``union`` (faster) is written there."""
+    import numpy as np
+
+    from scenes import Camera
+    from scenes.inside import inside_scene
+
+    return bool(inside_scene(scene, np.array([Camera.from_scene(scene).eye]))[0])
+
+
 def _notes(scene: Scene, yres: int) -> list[str]:
     notes = []
+    if eye_inside(scene):
+        notes.append(
+            "eye-inside-solid: the eye lies inside a solid, so unions are written as merge (no inner surfaces)"
+        )
     if any(isinstance(p, (Ground, Plane)) for p in scene.primitives):
         obs = scene.observer
         height = abs(obs.obspos[2]) if any(isinstance(p, Ground) for p in scene.primitives) else 1.0
@@ -247,8 +266,9 @@ def translate(
         _camera(scene),
     ]
     lines += _lights(scene, mode)
+    union = "merge" if eye_inside(scene) else "union"
     for tree in csg.forest(scene):
-        lines.append(_object(scene, tree, mode))
+        lines.append(_object(scene, tree, mode, union))
     return Translation("\n".join(lines) + "\n", mode, deviations, notes)
 
 
@@ -274,9 +294,10 @@ def _lights(scene: Scene, mode: str) -> list[str]:
     return out
 
 
-def _object(scene: Scene, tree: csg.Tree, mode: str) -> str:
-    """A top-level solid as nested SDL (iteratively built, any depth)."""
-    words = {"+": "union", "*": "intersection", "-": "difference"}
+def _object(scene: Scene, tree: csg.Tree, mode: str, union: str = "union") -> str:
+    """A top-level solid as nested SDL (iteratively built, any depth); ``union`` is the
+    word for ``+`` (``merge`` where the eye lies inside a solid: :func:`eye_inside`)."""
+    words = {"+": union, "*": "intersection", "-": "difference"}
     text: dict[int, str] = {}
     for node in csg.postorder(tree):
         if isinstance(node, csg.Leaf):

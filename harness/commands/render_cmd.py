@@ -63,6 +63,7 @@ def save_aov(path: Path, result: reference.RenderResult) -> None:
             surface=result.surface,
             depth=result.depth,
             normal=result.normal,
+            path=result.path,
             colour=result.colour,
         )
 

@@ -36,8 +36,9 @@ class RenderOutput:
     ids : (H, W) int32 or None
         Index in ``Scene.primitives`` of the visible primitive per pixel; -1 background,
         -2 a lamp, :data:`UNDECIDED` not known for sure. None: the renderer has no ID map.
-    surface, depth, normal : arrays or None
-        Where the renderer has them (the reference: see ``reference_renderer.RenderResult``).
+    surface, depth, normal, path : arrays or None
+        Where the renderer has them (the reference: see ``reference_renderer.RenderResult``;
+        ``path`` is its light-path signature, whose edges the light-path band marks).
     seconds : float
         Wall time of the whole render.
     timings : dict
@@ -59,6 +60,7 @@ class RenderOutput:
     surface: np.ndarray | None = None
     depth: np.ndarray | None = None
     normal: np.ndarray | None = None
+    path: np.ndarray | None = None
     seconds: float = 0.0
     timings: dict[str, object] = field(default_factory=dict)
     version: str = ""

@@ -14,7 +14,18 @@ from .interface import RenderOutput
 #: What the reference reads of a request (the nudge, timeout, tessellation and
 #: anti-aliasing belong to other renderers).
 HONOURS = frozenset(
-    {"size", "precision", "samples", "specular", "csg_tolerance", "terms_off", "faults", "pov_tolerances", "aovs"}
+    {
+        "size",
+        "precision",
+        "samples",
+        "specular",
+        "csg_tolerance",
+        "terms_off",
+        "faults",
+        "pov_tolerances",
+        "pov_inside",
+        "aovs",
+    }
 )
 
 
@@ -66,6 +77,7 @@ class Reference:
             surface=r.surface,
             depth=r.depth,
             normal=r.normal,
+            path=r.path,
             seconds=time.perf_counter() - t0,
             timings={
                 "render_seconds": r.seconds,

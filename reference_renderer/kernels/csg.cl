@@ -212,6 +212,11 @@ inline int hits_bounds(__global const real *bb, real3 o, real3 d, real lo, real 
 #define MODE_NEAREST 0
 #define MODE_ANY 1
 #define MODE_SPANS 2 /* kernel tests: stop at the first top-level solid, its list left on the stack */
+/* MODE_ANY counting only surfaces crossed in (tmin, *best), not a solid the ray starts or
+ * ends in: POV-Ray's shadow test (trace.cpp:1969-1975: a feeler from inside a solid to a
+ * lamp inside it is not blocked), for the harness's emulation of it (shade.cl,
+ * P_POV_INSIDE) */
+#define MODE_CROSSING 3
 
 /* Stack operations shared by the interpreter below and the scene's generated code. */
 inline void push_span(SpanStack *st, int hit, real t0, real t1, int c0, int c1) {
@@ -239,11 +244,14 @@ inline void combine_top(SpanStack *st, int op, real tol) {
     st->start[st->depth] = a + n;
 }
 
-/* One span of a top-level solid: MODE_ANY: does it overlap (tmin, *best)? MODE_NEAREST:
- * is its first end beyond tmin nearer than *best (then it is recorded)? Returns 1 for a
- * MODE_ANY overlap, 2 when the search of this solid's spans can stop, 0 to go on. */
+/* One span of a top-level solid: MODE_ANY: does it overlap (tmin, *best)? MODE_CROSSING:
+ * does one of its surfaces lie in (tmin, *best)? MODE_NEAREST: is its first end beyond tmin
+ * nearer than *best (then it is recorded)? Returns 1 for a MODE_ANY or MODE_CROSSING hit, 2
+ * when the search of this solid's spans can stop, 0 to go on. */
 inline int root_span(real t0, real t1, int c0, int c1, real tmin, real *best, int *best_code, int mode) {
     if (mode == MODE_ANY) return (t1 > tmin && t0 < *best) ? 1 : 0;
+    if (mode == MODE_CROSSING)
+        return ((c0 != NO_SURFACE && t0 > tmin && t0 < *best) || (c1 != NO_SURFACE && t1 > tmin && t1 < *best)) ? 1 : 0;
     real t = t0;
     int c = c0;
     if (!(t > tmin)) { t = t1; c = c1; } /* the ray starts inside */
@@ -279,7 +287,7 @@ inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *be
         int prim = g->polys[k];
         real t;
         if (polygon_hit(g->data + g->offsets[prim], o, d, tmin, *best, &t)) {
-            if (mode == MODE_ANY) return 1;
+            if (mode == MODE_ANY || mode == MODE_CROSSING) return 1;
             *best = t;
             *best_code = CODE(prim, 0);
         }

@@ -71,8 +71,16 @@ inline real3 camera_ray(__constant real *P, real px, real py) {
     return normalize(flength * cload3(P + P_FORWARD) + x * cload3(P + P_RIGHT) + y * cload3(P + P_UP));
 }
 
+/* One step of the light-path signature: an FNV-1a style mix of a 32-bit word. */
+inline uint path_mix(uint path, uint word) { return (path ^ word) * 0x01000193u; }
+
+/* TRACERAY. `path` receives the ray tree's light-path signature: a hash of what each level
+ * meets (surface code, lamp or miss) and of its discrete shading decisions (which lamps'
+ * feelers are blocked, the checker's tile: local_colour's events). Where it changes between
+ * neighbouring pixels the picture has an edge no ID map shows: a reflected silhouette, a
+ * shadow's edge, a tile's edge (the harness's light-path band, harness/flags.py). */
 inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real3 o, real3 d, Hit *first,
-                      real3 *first_normal) {
+                      real3 *first_normal, uint *path) {
     __constant real *P = li->params;
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
     real3 through = (real3)(R(1.0), R(1.0), R(1.0));
@@ -83,7 +91,8 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
     for (int depth = 1; depth <= RDEPTH; ++depth) {
 #endif
         Hit h = nearest_hit(g, st, li, o, d);
-        if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); }
+        if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); *path = 0x811c9dc5u; }
+        *path = path_mix(*path, (uint)(h.code + 3));
         if (h.code == NO_SURFACE) break;
         if (h.code <= -2) { /* a lamp: its intensity, no reflection (DistEffect 0) */
             colour += through * cload3(P + P_LOCLWGT) * load3(li->lamps + LAMP_STRIDE * (-2 - h.code) + L_INTENS);
@@ -95,11 +104,18 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
         /* a polygon is a two-sided surface: it faces the ray that hits it (as in POV-Ray) */
         if (g->kinds[CODE_PRIM(h.code)] == K_POLYGON && dot(n, d) > R(0.0)) n = -n;
 #endif
+        /* POV-Ray turns every normal towards the ray (trace.cpp:464-467) where the thesis's
+         * reading keeps it outward: emulated on request (harness only, with its shadow rule,
+         * shade.cl; P_POV_INSIDE 0 otherwise), it differs where a ray meets a surface from
+         * inside its solid */
+        if (P[P_POV_INSIDE] != R(0.0) && dot(n, d) > R(0.0)) n = -n;
 #ifdef FAULT_INWARD_NORMALS
         n = -n;
 #endif
         if (depth == 1) *first_normal = n;
-        colour += through * cload3(P + P_LOCLWGT) * local_colour(g, st, li, CODE_PRIM(h.code), p, n, d, o, h.t);
+        uint events = 0u;
+        colour += through * cload3(P + P_LOCLWGT) * local_colour(g, st, li, CODE_PRIM(h.code), p, n, d, o, h.t, &events);
+        *path = path_mix(*path, events);
 #ifdef HAS_REFLECTION
         if (!reflect_step(P, depth, p, n, h.t, &o, &d, &through, &weight)) break;
 #else
@@ -125,7 +141,7 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
                      __global const int *top, __global real *scratch_r, __global int *scratch_i,
                      int i0, int j0, int win_w, int run_first, int count, int stride,
                      __global float *colour_out, __global int *prim_out, __global int *surf_out,
-                     __global float *depth_out, __global float *normal_out) {
+                     __global float *depth_out, __global float *normal_out, __global uint *path_out) {
     int item = get_global_id(0);
     if (item >= count) return;
     int i = i0 + (run_first + item) % win_w, j = j0 + (run_first + item) / win_w;
@@ -143,8 +159,10 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     real3 sum = (real3)(R(0.0), R(0.0), R(0.0));
     Hit first;
     real3 first_n;
+    uint path;
 #if SAMPLES == 1
-    sum = traceray(&g, &st, &li, eye, camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5)), &first, &first_n);
+    sum = traceray(&g, &st, &li, eye, camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5)), &first, &first_n,
+                   &path);
 #else
     for (int sy = 0; sy < SAMPLES; ++sy)
         for (int sx = 0; sx < SAMPLES; ++sx) {
@@ -154,21 +172,14 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
             real py = (real)j + ((real)sy + jy) / (real)SAMPLES;
             Hit hs;
             real3 ns;
-            sum += traceray(&g, &st, &li, eye, camera_ray(params, px, py), &hs, &ns);
+            uint ps;
+            sum += traceray(&g, &st, &li, eye, camera_ray(params, px, py), &hs, &ns, &ps);
         }
     sum /= (real)(SAMPLES * SAMPLES);
+#ifndef NO_AOV
     /* the AOVs come from the ray through the pixel centre */
-    {
-        real3 d = camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5));
-        first = nearest_hit(&g, &st, &li, eye, d);
-        first_n = (real3)(R(0.0), R(0.0), R(0.0));
-        if (first.code >= 0) {
-            first_n = surface_normal(&g, first.code, hit_point(&g, eye, d, first));
-#ifdef HAS_POLYGON
-            if (g.kinds[CODE_PRIM(first.code)] == K_POLYGON && dot(first_n, d) > R(0.0)) first_n = -first_n;
+    traceray(&g, &st, &li, eye, camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5)), &first, &first_n, &path);
 #endif
-        }
-    }
 #endif
     int k = j * stride + i;
     colour_out[3 * k + 0] = (float)sum.x;
@@ -185,5 +196,6 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     normal_out[3 * k + 0] = (float)first_n.x;
     normal_out[3 * k + 1] = (float)first_n.y;
     normal_out[3 * k + 2] = (float)first_n.z;
+    path_out[k] = path;
 #endif
 }

@@ -9,6 +9,9 @@
  *             (0.6 for --specular thesis, 0 for --specular blinn)
  * tile is TILE1 or TILE2 for a CHECKER material (project reading: a 3-D checker of
  * cubes of side 1/TILE, TILE1 where the index sum is even), white otherwise.
+ *
+ * `events` collects the discrete decisions of one hit, for the light-path AOV (render.cl):
+ * bit k % 31 when lamp k faces the point but its feeler is blocked, bit 31 the tile.
  */
 
 /* the material record (M_*, MAT_STRIDE) and the lamp record (L_*, LAMP_STRIDE): defines
@@ -39,7 +42,7 @@ inline real3 hit_error(real3 p, real3 o, real t, real3 d, real offset_abs, real 
  * with the tolerance widened to this precision's error. Without it, a face lying on a
  * boundary (a box face at a multiple of 1/TILE) speckles with both tiles, each pixel
  * deciding by the rounding of its hit point. */
-inline real3 tile_colour(__global const real *m, real3 p, real3 err) {
+inline real3 tile_colour(__global const real *m, real3 p, real3 err, uint *events) {
 #ifdef HAS_CHECKER
     if (m[M_CHECKER] != R(0.0)) {
 #ifdef FAULT_CHECKER_SIZE
@@ -51,6 +54,7 @@ inline real3 tile_colour(__global const real *m, real3 p, real3 err) {
 #ifdef FAULT_CHECKER_PARITY
         parity ^= 1;
 #endif
+        *events |= (uint)parity << 31;
         return parity ? load3(m + M_TILE2) : load3(m + M_TILE1);
     }
 #endif
@@ -76,9 +80,9 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 }
 
 inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
-                          real3 n, real3 dir, real3 ray_o, real t) {
+                          real3 n, real3 dir, real3 ray_o, real t, uint *events) {
     __global const real *m = li->mats + MAT_STRIDE * prim;
-    real3 tile = tile_colour(m, p, hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], CHECKER_ULPS));
+    real3 tile = tile_colour(m, p, hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], CHECKER_ULPS), events);
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
 #ifndef NO_AMBIENT
     colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;
@@ -106,14 +110,20 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
          * hide) */
         real near = fmax(li->params[P_SHADOW_TOL], li->params[P_MIN_HIT]);
         reach -= li->params[P_SHADOW_TOL];
-        int code;
+        int code, blocked = 0;
         if (near > R(0.0)) {
             real t_self = fmin(near, R(4.0) * length(hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], OFFSET_ULPS)));
             int self = NO_SURFACE;
             trace_scene(g, st, origin, towards, R(0.0), &t_self, &self, MODE_NEAREST);
-            if (self != NO_SURFACE && CODE_PRIM(self) == prim) continue;
+            blocked = self != NO_SURFACE && CODE_PRIM(self) == prim;
         }
-        if (reach > near && trace_scene(g, st, origin, towards, near, &reach, &code, MODE_ANY)) continue;
+        /* POV-Ray's rule when emulated: only surfaces crossed block (csg.cl, MODE_CROSSING) */
+        int mode = li->params[P_POV_INSIDE] != R(0.0) ? MODE_CROSSING : MODE_ANY;
+        if (!blocked && reach > near) blocked = trace_scene(g, st, origin, towards, near, &reach, &code, mode);
+        if (blocked) {
+            *events |= 1u << (k % 31); /* lamp k faced but shadowed (bit 31: the checker's tile) */
+            continue;
+        }
 #endif
         real3 intens = load3(lamp + L_INTENS);
 #ifdef FAULT_LAMP_GREY
