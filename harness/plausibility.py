@@ -19,8 +19,9 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy import ndimage
 
-from scenes import Scene, csg
+from scenes import Camera, Scene, csg
 from scenes.geometry import primitive_bounds
+from scenes.inside import inside_tree
 
 #: Least share of the must-be-covered pixels a picture has to show.
 MIN_SHOWN = 0.5
@@ -66,7 +67,11 @@ def union_reachable(scene: Scene) -> set[int]:
     """Primitives that are part of the picture whatever else the scene holds: a root, or
     reached from one through unions only. A primitive under an intersection or a difference
     may be cut away entirely (``A * B`` of disjoint solids is empty; a ground subtracted from
-    is no longer an endless plane), so nothing can be required of it."""
+    is no longer an endless plane), so nothing can be required of it. Nor of a solid that
+    contains the eye: seen from inside, its operands' surfaces lie inside the union, and
+    the ray may never leave it (found by fuzzing: the eye inside a PLANE's half-space united
+    with a cone, looking along the plane)."""
+    eye = np.array([Camera.from_scene(scene).eye])
     out: set[int] = set()
 
     def walk(tree) -> None:
@@ -77,7 +82,8 @@ def union_reachable(scene: Scene) -> set[int]:
             walk(tree.right)
 
     for tree in csg.forest(scene):
-        walk(tree)
+        if not inside_tree(scene, tree, eye)[0]:
+            walk(tree)
     return out
 
 

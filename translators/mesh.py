@@ -180,16 +180,33 @@ class TriangleMesh:
         return len(self.triangles)
 
 
-def triangles(ms: MeshScene) -> TriangleMesh:
-    """The union's mesh with each triangle's primitive (from ``run_original_id``)."""
-    mesh = ms.union().to_mesh64()
+def triangles(ms: MeshScene, separate: bool = False) -> TriangleMesh:
+    """The union's mesh with each triangle's primitive (from ``run_original_id``), or with
+    ``separate`` every top-level solid's own mesh side by side: what a ray caster needs,
+    since the reference traces each top-level solid by itself (its nearest surface over
+    them). The two differ only for rays inside a solid (found by fuzzing: with the eye inside
+    a PLANE's half-space, solids standing in it vanished inside the union)."""
+    parts = [_tagged(ms, solid) for solid in ms.solids] if separate else [_tagged(ms, ms.union())]
+    if not parts:
+        return TriangleMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int32))
+    first = np.cumsum([0] + [len(v) for v, _, _ in parts[:-1]])
+    return TriangleMesh(
+        np.concatenate([v for v, _, _ in parts]),
+        np.concatenate([t + k for (_, t, _), k in zip(parts, first, strict=True)]),
+        np.concatenate([p for _, _, p in parts]),
+    )
+
+
+def _tagged(ms: MeshScene, solid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One manifold's vertices, triangles and each triangle's primitive."""
+    mesh = solid.to_mesh64()
     verts = np.asarray(mesh.vert_properties, float)[:, :3]
     tris = np.asarray(mesh.tri_verts, np.int64).reshape(-1, 3)
     prim = np.full(len(tris), -1, np.int32)
     run_index = np.asarray(mesh.run_index, np.int64) // 3
     for k, oid in enumerate(np.asarray(mesh.run_original_id)):
         prim[run_index[k] : run_index[k + 1]] = ms.original_ids.get(int(oid), -1)
-    return TriangleMesh(verts, tris, prim)
+    return verts, tris, prim
 
 
 def export(mesh: TriangleMesh, path: str | Path, fmt: str | None = None) -> None:

@@ -18,6 +18,14 @@ from translators.mesh import TriangleMesh
 
 from .interface import RenderOutput, attempt
 
+#: Largest half-space slab radius, in scene sizes. Embree intersects in float32, so a
+#: vertex at distance R from the eye carries about R 2^-24 of error, and a slab's long
+#: triangles, reaching to the horizon (thousands of scene sizes from a high eye), let rays
+#: through the holes a boolean cut in them (found by fuzzing: a slab 6000 scene sizes
+#: across showed its face inside a united box). At 1000 sizes the error is 6e-5 of the
+#: scene; the part of the half-space beyond the slab is predicted (flags.slab_band).
+MAX_SLAB_RADIUS = 1000.0
+
 
 @dataclass
 class MeshCast:
@@ -103,8 +111,8 @@ class MeshCaster:
         # manifold or Embree failing on a scene is a renderer failure
         with attempt(self, Exception, lambda exc: f"mesh failed on {scene.name}: {exc}") as out:
             s = transform.nudge(scene, request.nudge, scene_extent(scene)[0]) if request.nudge else scene
-            ms = meshes.build(s, request.tessellation_px, request.size)
-            tm = meshes.triangles(ms)
+            ms = meshes.build(s, request.tessellation_px, request.size, MAX_SLAB_RADIUS * scene_extent(s)[0])
+            tm = meshes.triangles(ms, separate=True)
             hits = cast(s, tm, request.size)
             out.ids, out.depth, out.normal = hits.ids, hits.depth, hits.normal
             out.timings = {
