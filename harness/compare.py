@@ -300,14 +300,14 @@ def compare(
 def _blank_outputs(cmp: Comparison) -> None:
     """A renderer that drew nothing (OpenSCAD's blank preview, its exit code 0) has failed
     where the reference shows primitives; where the reference shows none either (a CSG
-    result that is empty), it is right. OpenSCAD with the eye inside a solid is predicted
+    result that is empty), it is right. OpenSCAD with the eye inside a primitive is predicted
     wholly instead (limits: OpenCSG with the camera inside)."""
     from scenes import pixel_window
 
     i0, i1, j0, j1 = pixel_window(cmp.scene.resolution, cmp.size)
     shown = int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
-    # with the eye inside a solid, OpenSCAD's whole preview is a predicted limit (OpenCSG)
-    eye_inside = bool(limits.solids_around_eye(cmp.scene, cmp.size))
+    # with the eye inside a primitive, OpenSCAD's whole preview is a predicted limit (OpenCSG)
+    eye_inside = bool(limits.primitives_around_eye(cmp.scene, cmp.size))
     for name, out in cmp.outputs.items():
         if name == "scad" and eye_inside:
             continue
@@ -321,7 +321,11 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     decided = out.ids != UNDECIDED  # pixels whose colour names no primitive for sure are left out
     mismatch = (ref.ids != out.ids) & decided
     band = edge_band(ref.ids)
-    tess = tessellation_band(scene, ref.ids, out.ids, out.deviation_px) if out.deviation_px else np.zeros_like(band)
+    tess = (
+        tessellation_band(scene, ref.ids, out.ids, out.deviation_px, ref.depth)
+        if out.deviation_px
+        else np.zeros_like(band)
+    )
     far = slab_band(scene, cmp.size, ref.ids, ref.depth, out.slabs) if out.slabs else np.zeros_like(band)
     for prediction in _limit_predictions(cmp, name):
         cmp.predictions.append(prediction)

@@ -17,10 +17,10 @@ Predicted for a shading (colour) comparison, beyond the silhouette band:
   checker tile shows) differs from an 8-neighbour's. A reflected silhouette, a shadow's
   edge or a tile's edge crosses such a pixel: whether its centre's secondary ray lands on
   one side or the other depends on rounding no two renderers share (POV-Ray's normals,
-  its feelers' start points), as a primary edge does for the silhouette band. An edge is
-  a curve, so its band is two pixels wide: only band pixels next to a pixel off the band
-  count. Where the light path changes at every pixel there is no edge but noise (shadow
-  acne: the planted no-offset fault), and nothing there is explained.
+  its feelers' start points), as a primary edge does for the silhouette band. An edge
+  parts regions: only the border between two regions of a few pixels each counts. Where
+  the light path breaks into specks there is no edge but noise (shadow acne: the planted
+  no-offset fault), and nothing there is explained.
 
 What is left is grouped into regions (8-connected after closing gaps of two pixels, so
 speckles on a shared face make one region); each becomes a :class:`Flag`. A band may
@@ -50,6 +50,7 @@ SCATTER_RATE = 5e-4
 #: Colour difference (largest channel, linear) that counts as a shading disagreement.
 SHADING_THRESHOLD = 2 / 255
 CURVED = ("SPHERE", "CYLINDER", "CONE")
+FLOAT32_EPS = float(np.finfo(np.float32).eps)
 
 
 class Category(StrEnum):
@@ -153,28 +154,87 @@ def edge_band(ids: np.ndarray) -> np.ndarray:
 
 
 def light_path_band(path: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """Pixels off the silhouette band whose light-path signature differs from an
-    8-neighbour's (the reference's ``path`` AOV) and that have an 8-neighbour where it does
-    not: the edges a reflection, a shadow or a checker tile draws inside one surface, not
-    the noise of a light path that changes everywhere."""
-    band = edge_band(path)
-    beside_edge = ndimage.binary_dilation(~band, structure=np.ones((3, 3), bool))
-    return band & beside_edge & ~edge_band(ids)
+    """Pixels off the silhouette band on the border of two regions of different light-path
+    signature (the reference's ``path`` AOV, either of its parts), each region of at least
+    :data:`LIGHT_PATH_MIN_REGION` pixels: the edges a reflection, a shadow or a checker tile
+    draws inside one surface, not the noise of a light path that changes everywhere."""
+    out = np.zeros(path.shape, bool)
+    # the two parts of the signature (render.cl traceray): what the levels meet and which
+    # feelers are blocked, and the checker tiles (aliased tiles are noise, not the edge of
+    # a reflection drawn over them)
+    for part in (path & 0xFFFFFF, path >> 24):
+        big = _component_sizes(part) >= LIGHT_PATH_MIN_REGION
+        p, b = np.pad(part, 1, mode="edge"), np.pad(big, 1)
+        h, w = part.shape
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dx or dy:
+                    q = p[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+                    out |= big & b[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] & (q != part)
+    return out & ~edge_band(ids)
+
+
+#: Pixels a region of one light path must have for its border to count as an edge: shadow
+#: acne (the planted no-offset fault) breaks a surface into specks of one or two pixels.
+LIGHT_PATH_MIN_REGION = 4
+
+
+def _component_sizes(values: np.ndarray) -> np.ndarray:
+    """Per pixel, the size of its 4-connected region of equal values."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    h, w = values.shape
+    idx = np.arange(h * w).reshape(h, w)
+    right, down = values[:, 1:] == values[:, :-1], values[1:, :] == values[:-1, :]
+    rows = np.concatenate([idx[:, :-1][right], idx[:-1, :][down]])
+    cols = np.concatenate([idx[:, 1:][right], idx[1:, :][down]])
+    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(h * w, h * w))
+    _, labels = connected_components(graph, directed=False)
+    return np.bincount(labels)[labels].reshape(h, w)
 
 
 def tessellation_band(
-    scene: Scene, ref_ids: np.ndarray, other_ids: np.ndarray, deviation_px: dict[int, float]
+    scene: Scene,
+    ref_ids: np.ndarray,
+    other_ids: np.ndarray,
+    deviation_px: dict[int, float],
+    ref_depth: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Pixels near an edge of a tessellated curved primitive, ``ceil(d) + 1`` wide."""
+    """Pixels near an edge of a tessellated curved primitive, ``ceil(d) + 1`` wide: an edge
+    it shows, or (given the reference's depth) an edge whose visible hit lies within
+    ``d + 1.5`` pixel footprints of its surface, where it cuts another primitive without
+    showing itself (found by fuzzing: a box intersected with a sphere lost the rim of its
+    face that the sphere's inscribed tessellation cuts away)."""
     out = np.zeros(ref_ids.shape, bool)
     edges = edge_band(ref_ids)
+    hits = _hit_points(scene, ref_ids, ref_depth) if ref_depth is not None else None
     for i, dev in deviation_px.items():
         if scene.primitives[i].kind not in CURVED:
             continue
         near = edges & ((ref_ids == i) | (other_ids == i) | ndimage.binary_dilation(ref_ids == i))
+        if hits is not None:
+            points, footprint = hits
+            at = edges & (ref_ids >= 0)
+            from scenes.inside import surface_distance
+
+            gap = np.full(ref_ids.shape, np.inf)
+            gap[at] = surface_distance(scene.primitives[i], points[at])
+            near |= at & (gap <= (dev + 1.5) * footprint)
         if near.any():
             out |= ndimage.binary_dilation(near, iterations=math.ceil(dev) + 1)
     return out
+
+
+def _hit_points(scene: Scene, ref_ids: np.ndarray, ref_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's hit point per pixel and the pixel's footprint there (scene units)."""
+    from scenes import Camera
+
+    h, w = ref_ids.shape
+    cam = Camera.from_scene(scene, (w, h))
+    depth = ref_depth.astype(float)
+    points = np.array(cam.eye) + depth[..., None] * cam.ray_directions()
+    return points, depth * (cam.height / cam.yres) / cam.flength
 
 
 def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, slabs: dict) -> np.ndarray:
@@ -194,7 +254,9 @@ def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, sl
     hit = np.where(ref_ids.reshape(-1) == -1, np.inf, ref_depth.reshape(-1).astype(float))
     out = np.zeros(len(d), bool)
     extent = scene_extent(scene)[0]
-    eps = 1e-9 * max(extent, float(np.abs(eye).max()))
+    # the reference's depth is float32: a ray meeting the half-space just where it is hit
+    # must not fall out for its rounding
+    eps = 1e-9 * max(extent, float(np.abs(eye).max())) + 4 * FLOAT32_EPS * np.where(np.isfinite(hit), hit, 0.0)
     for i, slab in slabs.items():
         p = scene.primitives[i]
         n = np.array([0.0, 0.0, 1.0]) if p.kind == "GROUND" else np.array(p.normal)

@@ -46,8 +46,9 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
   which OpenSCAD 2021.01 links), whose image-based algorithms render wrongly when the camera
   is inside the CSG model: "rendering errors usually happen if the camera is inside of the
   geometry" (OpenCSG doc/news.html, 18-Jan-2025, the 1.7.0 release that improved it;
-  doc/index.html, "My camera is inside of the CSG model"). With the eye inside a top-level
-  solid the whole preview is predicted (a blank one included).
+  doc/index.html, "My camera is inside of the CSG model", and inside of subtracted
+  primitives). OpenCSG draws the normalised tree's primitives one by one, so with the eye
+  inside any primitive the whole preview is predicted (a blank one included).
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
   view axis is clipped.
@@ -267,6 +268,16 @@ def inside_solid_region(scene: Scene, ref, size=None) -> tuple[np.ndarray, list[
     return (ref.ids >= 0) & bool(names), names
 
 
+def primitives_around_eye(scene: Scene, size) -> list[str]:
+    """The names of the primitives whose solid contains the eye (OpenCSG renders the
+    normalised CSG tree's primitives one by one, so any of them counts, a subtracted one
+    the most: OpenCSG doc/index.html, camera inside of subtracted primitives)."""
+    from scenes.inside import inside_primitive
+
+    eye = np.array([Camera.from_scene(scene, size).eye], float)
+    return [p.name for p in scene.primitives if inside_primitive(p, eye)[0]]
+
+
 def solids_around_eye(scene: Scene, size) -> list[str]:
     """The names of the primitives of the top-level solids that contain the eye."""
     from scenes import csg
@@ -292,15 +303,15 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
     plane, and edges within the float32 error of the geometry at the scene's coordinates."""
     out: list[Prediction] = []
-    around = solids_around_eye(scene, size)
+    around = primitives_around_eye(scene, size)
     if around:
         out.append(
             Prediction(
                 Limit.SCAD_EYE_INSIDE,
                 "scad",
                 np.ones(ref.ids.shape, bool),
-                f"the eye lies inside the solid of {', '.join(around)}: OpenCSG 1.5.0 draws the preview wrongly "
-                "with the camera inside the model",
+                f"the eye lies inside {', '.join(around)}: OpenCSG 1.5.0 draws the preview wrongly with the camera "
+                "inside the model's primitives",
             )
         )
     visible = ref.ids >= 0

@@ -127,8 +127,8 @@ class RenderResult:
         operand); 0 for background and lamps.
     path : (H, W) uint32
         The light-path signature of the pixel centre's ray tree (render.cl ``traceray``):
-        equal at two pixels when every level meets the same surface with the same lamps
-        shadowed and the same checker tile.
+        bits 0-23 a hash of the surfaces every level meets and the lamps shadowed there,
+        bits 24-31 the checker tile of each of the first 8 levels.
     """
 
     colour: np.ndarray

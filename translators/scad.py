@@ -222,6 +222,23 @@ def _sphere_polyhedron(centre, radius: float, segments: int) -> str:
     return f"polyhedron(points=[{pts}], faces=[{faces}]);"
 
 
+#: OpenSCAD 2021.01 sanitizes every polygon() through Clipper, in integers of 2^-16 units
+#: (src/GeometryEvaluator.cc:614-616, src/clipper-utils.h:8 CLIPPER_SCALE = 1 << 16): a
+#: polygon a few 1e-5 across loses its shape (found by fuzzing). The 2D points are written
+#: in a unit of their own, a power of two that makes the largest POLYGON_SPAN, and the
+#: multmatrix scales them back: the rounding is then 2^-16 / POLYGON_SPAN of the polygon's
+#: size at any scale (Clipper's integers hold 2^62).
+POLYGON_SPAN = 2.0**20
+
+
+def polygon_unit(pts: list[tuple[float, float]]) -> float:
+    """The power of two by which a polygon's 2D points are divided (see POLYGON_SPAN)."""
+    extent = max((max(abs(a), abs(b)) for a, b in pts), default=0.0)
+    if extent == 0.0:
+        return 1.0
+    return 2.0 ** math.floor(math.log2(extent / POLYGON_SPAN))
+
+
 def _leaf(scene: Scene, i: int, ms: meshes.MeshScene, colours) -> str:
     p = scene.primitives[i]
     head = f"color({array(colours[i])}) // {comment_text(p.name)}\n"
@@ -241,7 +258,10 @@ def _leaf(scene: Scene, i: int, ms: meshes.MeshScene, colours) -> str:
     assert isinstance(p, Polygon)
     mat, pts = meshes.polygon_frame(p)
     thick = meshes.polygon_thickness(scene)
-    pts2 = ", ".join(f"[{number(a)}, {number(b)}]" for a, b in pts)
+    unit = polygon_unit(pts)
+    mat = mat.copy()
+    mat[:, :2] *= unit
+    pts2 = ", ".join(f"[{number(a / unit)}, {number(b / unit)}]" for a, b in pts)
     return head + (
         f"multmatrix({_matrix(mat)}) translate([0, 0, {number(-thick / 2)}]) "
         f"linear_extrude(height={number(thick)}) polygon([{pts2}]);"

@@ -74,25 +74,27 @@ inline real3 camera_ray(__constant real *P, real px, real py) {
 /* One step of the light-path signature: an FNV-1a style mix of a 32-bit word. */
 inline uint path_mix(uint path, uint word) { return (path ^ word) * 0x01000193u; }
 
-/* TRACERAY. `path` receives the ray tree's light-path signature: a hash of what each level
- * meets (surface code, lamp or miss) and of its discrete shading decisions (which lamps'
- * feelers are blocked, the checker's tile: local_colour's events). Where it changes between
- * neighbouring pixels the picture has an edge no ID map shows: a reflected silhouette, a
- * shadow's edge, a tile's edge (the harness's light-path band, harness/flags.py). */
+/* TRACERAY. `path` receives the ray tree's light-path signature: in its low 24 bits a hash
+ * of what each level meets (surface code, lamp or miss) and which lamps' feelers are
+ * blocked there (local_colour's events), in its high 8 bits the checker tile of each of the
+ * first 8 levels. Where it changes between neighbouring pixels the picture has an edge no
+ * ID map shows: a reflected silhouette, a shadow's edge, a tile's edge (the harness's
+ * light-path band, harness/flags.py, which tells the two parts' edges from noise apart). */
 inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real3 o, real3 d, Hit *first,
                       real3 *first_normal, uint *path) {
     __constant real *P = li->params;
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
     real3 through = (real3)(R(1.0), R(1.0), R(1.0));
     real3 weight = cload3(P + P_MAXWGT);
+    uint hash = 0x811c9dc5u, tiles = 0u;
 #ifdef FAULT_RDEPTH_THREE
     for (int depth = 1; depth <= min(RDEPTH, 3); ++depth) {
 #else
     for (int depth = 1; depth <= RDEPTH; ++depth) {
 #endif
         Hit h = nearest_hit(g, st, li, o, d);
-        if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); *path = 0x811c9dc5u; }
-        *path = path_mix(*path, (uint)(h.code + 3));
+        if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); }
+        hash = path_mix(hash, (uint)(h.code + 3));
         if (h.code == NO_SURFACE) break;
         if (h.code <= -2) { /* a lamp: its intensity, no reflection (DistEffect 0) */
             colour += through * cload3(P + P_LOCLWGT) * load3(li->lamps + LAMP_STRIDE * (-2 - h.code) + L_INTENS);
@@ -115,13 +117,15 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
         if (depth == 1) *first_normal = n;
         uint events = 0u;
         colour += through * cload3(P + P_LOCLWGT) * local_colour(g, st, li, CODE_PRIM(h.code), p, n, d, o, h.t, &events);
-        *path = path_mix(*path, events);
+        hash = path_mix(hash, events & 0x7fffffffu);
+        if (depth <= 8) tiles |= (events >> 31) << (depth - 1);
 #ifdef HAS_REFLECTION
         if (!reflect_step(P, depth, p, n, h.t, &o, &d, &through, &weight)) break;
 #else
         break;
 #endif
     }
+    *path = (hash & 0xffffffu) | (tiles << 24);
     return colour;
 }
 

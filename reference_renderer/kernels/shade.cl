@@ -10,8 +10,9 @@
  * tile is TILE1 or TILE2 for a CHECKER material (project reading: a 3-D checker of
  * cubes of side 1/TILE, TILE1 where the index sum is even), white otherwise.
  *
- * `events` collects the discrete decisions of one hit, for the light-path AOV (render.cl):
- * bit k % 31 when lamp k faces the point but its feeler is blocked, bit 31 the tile.
+ * `events` collects the discrete decisions of one hit, for the light-path AOV (render.cl
+ * traceray): bit k % 31 when lamp k faces the point but its feeler is blocked, bit 31 the
+ * tile.
  */
 
 /* the material record (M_*, MAT_STRIDE) and the lamp record (L_*, LAMP_STRIDE): defines

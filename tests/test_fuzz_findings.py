@@ -1,0 +1,133 @@
+"""Regressions of the findings of the 2000-scene fuzz run (issue 12): each reduced scene in
+tests/fuzz_cases/ with the cause that was fixed or predicted (README, "Fuzzing")."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scenes
+from harness import limits
+from harness.compare import compare
+from harness.flags import Diagnosis, Kind, light_path_band
+from scenes import Camera, csg
+from scenes.inside import inside_tree
+from scenes.request import RenderRequest
+
+CASES = Path(__file__).resolve().parent / "fuzz_cases"
+
+
+def case(name: str):
+    return scenes.read(CASES / f"{name}.rt")
+
+
+def unexplained(cmp, renderers) -> list[dict]:
+    return [f.to_json() for f in cmp.unexplained if f.renderer in renderers]
+
+
+def test_eye_inside_a_union_sees_where_the_ray_leaves_it():
+    """The reference split a union at the top into separate solids, exact only for rays
+    outside every solid: with the eye inside a PLANE's half-space united with a box, it
+    showed the box's face where the ray enters the box, inside the union. Every visible hit
+    of a solid around the eye must be where the ray leaves it (inside just before, outside
+    just after), and the mesh (manifold's union) and POV-Ray (written as merge) agree."""
+    from reference_renderer import raycast
+    from translators import pov
+
+    s = case("eye_in_union_with_plane")
+    size = (96, 60)
+    r = raycast.render(s, RenderRequest(size=size))
+    cam = Camera.from_scene(s, size)
+    (root,) = [t for t in csg.forest(s) if inside_tree(s, t, np.array([cam.eye]))[0]]
+    at = r.ids >= 0
+    d = cam.ray_directions()[at]
+    t = r.depth[at].astype(float)[:, None]
+    eps = 1e-6 * float(t.max())
+    before = inside_tree(s, root, np.array(cam.eye) + (t - eps) * d)
+    after = inside_tree(s, root, np.array(cam.eye) + (t + eps) * d)
+    assert at.sum() > 1000 and before.all() and not after.any()
+    assert "merge {" in pov.translate(s).text and "union {" not in pov.translate(s).text
+    cmp = compare(s, RenderRequest(size=size), ["ref", "mesh"])
+    assert cmp.classification["mesh"].agreement > 0.999 and unexplained(cmp, ["mesh"]) == []
+
+
+def test_pov_shading_seen_from_inside_a_solid_is_predicted_and_emulated():
+    """With the eye inside a PLANE's half-space, POV-Ray turns the normals towards the ray
+    (trace.cpp:464-467) and lets a feeler that runs inside the solid reach the lamp
+    (trace.cpp:1969-1975); the thesis's reading does neither. The reference with both rules
+    agrees with POV-Ray, so every flag is explained by that limit, not left unexplained."""
+    from reference_renderer import raycast
+
+    s = case("pov_inside_solid")
+    plain = raycast.render(s, RenderRequest()).colour
+    emulated = raycast.render(s, RenderRequest(pov_inside=True)).colour
+    assert np.abs(plain - emulated).max() > 0.3  # the rules change the picture
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert unexplained(cmp, ["pov"]) == []
+    assert any(f.diagnosis is Diagnosis.POV_INSIDE_SOLID for f in cmp.flags)
+    assert limits.Limit.POV_INSIDE_SOLID in {p.limit for p in cmp.predictions}
+
+
+@pytest.mark.parametrize("name", ["light_path_reflected_sphere", "light_path_self_shadow"])
+def test_edges_of_reflections_and_shadows_are_the_light_path_band(name):
+    """A reflected silhouette or a shadow's edge is an edge no ID map shows: pixels on it
+    differ between POV-Ray and the reference by which side their secondary ray takes. The
+    reference's light-path AOV marks them, and they are explained as such."""
+    s = case(name)
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert unexplained(cmp, ["pov"]) == []
+    assert any(f.diagnosis is Diagnosis.LIGHT_PATH_EDGE for f in cmp.flags)
+
+
+def test_light_path_band_is_an_edge_not_noise():
+    """Two pixels wide along a step of the light path, of either part of the signature; not
+    where it breaks into specks (a checkerboard of single pixels: shadow acne, the planted
+    no-offset fault, must stay unexplained)."""
+    ids = np.zeros((40, 40), np.int32)
+    for value in (7, 1 << 24):
+        step = np.zeros((40, 40), np.uint32)
+        step[:, 20:] = value
+        band = light_path_band(step, ids)
+        assert band[:, 19:21].all() and band.sum() == 80
+    specks = (np.indices((40, 40)).sum(axis=0) % 2).astype(np.uint32)
+    assert not light_path_band(specks, ids).any()
+    assert not light_path_band(step, step.astype(np.int32)).any()  # the silhouette band is apart
+
+
+def test_openscad_tiny_polygon_keeps_its_shape():
+    """OpenSCAD sanitizes every polygon() through Clipper in integers of 2^-16 units
+    (GeometryEvaluator.cc:614-616, clipper-utils.h:8): a polygon 1e-4 across moved by
+    pixels. Its points are now written in a power-of-two unit of their own."""
+    from translators import scad
+    from translators.mesh import polygon_frame
+
+    s = case("scad_tiny_polygon")
+    text = scad.translate(s).text
+    assert "polygon([" in text
+    _, pts = polygon_frame(s.primitives[0])
+    unit = scad.polygon_unit(pts)
+    span = max(max(abs(a), abs(b)) for a, b in pts) / unit
+    assert np.log2(unit) == int(np.log2(unit)) and scad.POLYGON_SPAN <= span < 2 * scad.POLYGON_SPAN
+    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    assert cmp.classification["scad"].agreement > 0.995 and unexplained(cmp, ["scad"]) == []
+
+
+@pytest.mark.parametrize(
+    "name", ["mesh_solids_inside_plane", "tessellated_cut", "eye_in_union_looking_along", "scad_eye_in_subtrahend"]
+)
+def test_mesh_and_openscad_findings_agree_or_are_predicted(name):
+    """The mesh traces each top-level solid by itself, with slabs of at most 1000 scene
+    sizes (Embree is float32); a curved primitive that cuts another without showing itself
+    has its tessellation band; nothing is required of a solid around the eye; OpenCSG 1.5.0
+    with the eye inside a primitive is predicted over the whole preview."""
+    s = case(name)
+    cmp = compare(s, RenderRequest(), ["ref", "mesh", "scad"])
+    assert cmp.failures == {}
+    assert unexplained(cmp, ["mesh", "scad", "ref"]) == []
+    assert not any(f.kind is Kind.PLAUSIBILITY for f in cmp.flags)
+    if name == "scad_eye_in_subtrahend":
+        assert limits.Limit.SCAD_EYE_INSIDE in {p.limit for p in cmp.predictions}
+    if name == "mesh_solids_inside_plane":
+        assert cmp.classification["mesh"].agreement > 0.99
