@@ -485,9 +485,15 @@ def _pov_tolerances(cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, 
     """The pixels of ``rest`` that POV-Ray's absolute shadow and minimum-hit tolerances
     explain: where the reference at blinn, re-rendered with them, changes and agrees with
     POV-Ray. The pixels where the tolerances change the picture are recorded as a
-    prediction (an explanation must match one: a fault there still differs from POV-Ray)."""
+    prediction (an explanation must match one: a fault there still differs from POV-Ray).
+    With the eye inside a solid both renders follow POV-Ray's rules there too (found by
+    fuzzing: a scene 1e-4 across seen from inside a PLANE needed both)."""
     ref, scene = cmp.ref, cmp.scene
-    emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_tolerances=True).colour
+    # with the eye inside a solid, on top of POV-Ray's rules there (_pov_inside_solid)
+    inside = bool(limits.solids_around_eye(scene, cmp.size))
+    emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_tolerances=True, pov_inside=inside).colour
+    if inside:
+        blinn = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
     region = _differ(emulated, blinn) & (ref.ids >= 0)
     if not region.any():
         return np.zeros_like(rest)
@@ -530,6 +536,28 @@ def _pov_inside_solid(
         f"by a surface it crosses) agrees: the eye is inside the solid of {', '.join(names)}, where the thesis's "
         "reading keeps normals outward and lets a solid block a feeler that runs inside it "
         f"({limits.SOURCES[limits.Limit.POV_INSIDE_SOLID]})"
+    )
+    return rest & region & ~_differ(emulated, pov_colour), detail
+
+
+def _pov_dropped_polygons(
+    cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray
+) -> tuple[np.ndarray, str]:
+    """The pixels of ``rest`` that POV-Ray's leaving out its degenerate polygons explains
+    beyond their own pixels (their shadows and reflections: limits.pov_polygon_degenerate,
+    polygon.cpp Compute_Polygon), and the evidence: where the reference at blinn without
+    those polygons changes and agrees with POV-Ray."""
+    scene = cmp.scene
+    names = {p.name for p in scene.primitives if p.kind == "POLYGON" and limits.pov_polygon_degenerate(p.vertices)}
+    in_csg = {n for line in scene.csg for n in (line.left, line.right)}
+    if not names or names & in_csg or not rest.any():
+        return np.zeros_like(rest), ""
+    without = dataclasses.replace(scene, primitives=tuple(p for p in scene.primitives if p.name not in names))
+    emulated = cmp.reference(scene=without, specular=Specular.BLINN, aovs=False).colour
+    region = _differ(emulated, blinn) & (cmp.ref.ids >= 0)
+    detail = (
+        f"the reference without {', '.join(sorted(names))}, which POV-Ray calls degenerate and never draws, agrees: "
+        f"their shadows and reflections are missing too ({limits.SOURCES[limits.Limit.POV_POLYGON_DEGENERATE]})"
     )
     return rest & region & ~_differ(emulated, pov_colour), detail
 
@@ -666,6 +694,8 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
             rest &= ~coincident
     facing, facing_detail = _pov_inside_solid(cmp, blinn, pov.colour, rest)
     rest &= ~facing
+    dropped, dropped_detail = _pov_dropped_polygons(cmp, blinn, pov.colour, rest)
+    rest &= ~dropped
     tolerant = np.zeros_like(mask)
     if rest.any():
         tolerant = _pov_tolerances(cmp, blinn, pov.colour, rest)
@@ -694,6 +724,7 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
             f"seen from up to {float(cmp.ref.depth.max()):.3g}",
         ),
         (facing, Diagnosis.POV_INSIDE_SOLID, facing_detail),
+        (dropped, Diagnosis.POV_DROPPED_POLYGON, dropped_detail),
         (path_edge, Diagnosis.LIGHT_PATH_EDGE, LIGHT_PATH_DETAIL),
     ):
         for flag in _region_flags(cmp, Category.SHADING, "pov", sub, pov.ids):
@@ -719,10 +750,17 @@ LIGHT_PATH_DETAIL = (
 
 
 def _on_light_path_edges(cmp: Comparison, mask: np.ndarray) -> np.ndarray:
-    """The pixels of ``mask`` on the reference's light-path band (flags.light_path_band)."""
+    """The regions of ``mask`` (as flags group them) that lie wholly on the reference's
+    light-path band (flags.light_path_band): a disagreement that reaches off the band is not
+    an edge's, and none of it is explained (a fault changing a whole surface stays whole)."""
+    out = np.zeros_like(mask)
     if cmp.ref.path is None or not mask.any():
-        return np.zeros_like(mask)
-    return mask & light_path_band(cmp.ref.path, cmp.ref.ids)
+        return out
+    band = light_path_band(cmp.ref.path, cmp.ref.ids)
+    for region in regions(mask):
+        if not (region & ~band).any():
+            out |= region
+    return out
 
 
 def _term_variants(cmp: Comparison, specular: Specular) -> dict[str, np.ndarray]:

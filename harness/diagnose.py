@@ -144,6 +144,15 @@ def diagnose_classification(
     if share < COINCIDENT_SHARE:
         flag.detail = f"no coincident surfaces at the hit points ({100 * share:.0f} % of the pixels)"
         return
+    named = united_names(scene, size, region, ref, other_ids, precision)
+    if named >= RESOLVED_SHARE:
+        flag.diagnosis, flag.explained = Diagnosis.UNITED_SURFACES, True
+        flag.detail = (
+            f"{pair} coincide at {100 * share:.0f} % of the pixels; at {100 * named:.0f} % the other renderer names "
+            "a primitive united with the reference's whose surface passes through the reference's visible point: "
+            "one surface of the union under either name (no nudge moves a union's operands)"
+        )
+        return
     extent, magnitude = scene_extent(scene)
     nudge = nudge_for(scene, precision)
     if nudge is None:
@@ -177,6 +186,58 @@ def diagnose_classification(
             f"{pair} coincide at {100 * share:.0f} % of the pixels, but --nudge {nudge:.3g} resolves "
             f"only {100 * (1 - remaining):.0f} %"
         )
+
+
+def united(scene: Scene, i: int, j: int) -> bool:
+    """Whether primitives ``i`` and ``j`` meet first in a union: in different top-level
+    solids (the picture is their union) or under a ``+`` node before any other."""
+    from scenes import csg
+
+    for tree in csg.forest(scene):
+        found: dict[int, set[int]] = {}
+        for node in csg.postorder(tree):
+            if isinstance(node, csg.Leaf):
+                found[id(node)] = {node.index}
+                continue
+            inside = found.pop(id(node.left)) | found.pop(id(node.right))
+            if i in inside and j in inside:
+                return node.op == "+"
+            found[id(node)] = inside
+    return True
+
+
+def united_names(scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndarray, precision: float) -> float:
+    """The share of ``region`` where the other renderer names a primitive united with the
+    reference's (:func:`united`) whose surface passes through the reference's visible point
+    (within :data:`COINCIDENCE` of the scene's size, or ``precision``): the two name one
+    point of one surface (found by fuzzing: boxes sharing faces in a union)."""
+    return float(united_pixels(scene, size, region, ref, other_ids, precision).sum() / max(region.sum(), 1))
+
+
+def united_pixels(
+    scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndarray, precision: float = 0.0
+) -> np.ndarray:
+    """The pixels of ``region`` that :func:`united_names` counts."""
+    out = np.zeros(region.shape, bool)
+    at = region & (ref.ids >= 0) & (other_ids >= 0)
+    if not at.any():
+        return out
+    cam = Camera.from_scene(scene, size)
+    q = np.array(cam.eye) + ref.depth[at].astype(float)[:, None] * cam.ray_directions()[at]
+    tol = max(
+        COINCIDENCE * scene_extent(scene)[0],
+        precision,
+        4 * float(np.finfo(np.float32).eps) * float(ref.depth[at].max()),
+    )
+    mine, theirs = ref.ids[at], other_ids[at]
+    ok = np.zeros(len(q), bool)
+    for a, b in set(zip(mine.tolist(), theirs.tolist(), strict=True)):
+        if a == b or not united(scene, a, b):
+            continue
+        sel = (mine == a) & (theirs == b)
+        ok[sel] = surface_distance(scene.primitives[b], q[sel]) < tol
+    out[at] = ok
+    return out
 
 
 #: The thesis's cut of the specular term (thesis §3: index > 0.6).

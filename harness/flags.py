@@ -76,10 +76,12 @@ class Diagnosis(StrEnum):
 
     UNEXPLAINED = "unexplained"
     COINCIDENT_SURFACES = "coincident surfaces"
+    UNITED_SURFACES = "one surface of a union, two names"
     CANNOT_DECIDE = "cannot decide here"
     SPECULAR_CUT = "specular cut"
     COINCIDENT_SHADOW_RAYS = "coincident surfaces in shadow rays"
     POV_TOLERANCES = "POV-Ray's absolute tolerances"
+    POV_DROPPED_POLYGON = "POV-Ray's degenerate polygons left out"
     POV_INSIDE_SOLID = "POV-Ray's shading inside a solid"
     LIGHT_PATH_EDGE = "on an edge of a reflection, shadow or tile"
     #: attributed, not explained: one shading term (``Flag.term``) accounts for it

@@ -26,6 +26,7 @@ from scenes.geometry import scene_extent
 from scenes.model import CsgLine, Plane, Sphere
 from scenes.request import RenderRequest
 
+from .diagnose import united_pixels
 from .flags import edge_band
 from .renderers import Reference, RenderCache, Renderer
 
@@ -197,7 +198,8 @@ def check(
     request = (request or RenderRequest()).resolved(scene)
     reference = reference or Reference()
     cache = cache if cache is not None else RenderCache()
-    base = cache.render(reference, scene, request).ids
+    base_out = cache.render(reference, scene, request)
+    base = base_out.ids
     band = edge_band(base)
     results = []
     for name, fn in TRANSFORMS.items():
@@ -208,6 +210,9 @@ def check(
         lut = np.array(t.origin + [-2, -1])  # index -2 -> lamp, -1 -> background
         mapped = np.where(ids >= 0, lut[np.maximum(ids, 0)], ids)
         differ = mapped != base
+        # a surface that united primitives share may bear either name, by their order (found
+        # by fuzzing: boxes sharing faces in a union, its operands swapped)
+        differ &= ~united_pixels(scene, request.size, differ, base_out, mapped)
         outside = int((differ & ~band).sum())
         share = float((differ & band).sum() / max(band.sum(), 1))
         ok = outside == 0 and share <= BAND_SHARE

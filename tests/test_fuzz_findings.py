@@ -131,3 +131,60 @@ def test_mesh_and_openscad_findings_agree_or_are_predicted(name):
         assert limits.Limit.SCAD_EYE_INSIDE in {p.limit for p in cmp.predictions}
     if name == "mesh_solids_inside_plane":
         assert cmp.classification["mesh"].agreement > 0.99
+
+
+def test_a_union_s_shared_face_may_bear_either_name():
+    """Two boxes sharing three faces in a union: POV-Ray and the mesh name the shared faces
+    after the other box. No nudge moves a union's operands, so the coincidence diagnosis
+    could not test it; the other renderer's primitive is united with the reference's and its
+    surface passes through the reference's visible point, which makes it one surface."""
+    from harness.diagnose import united
+
+    s = case("union_shared_faces")
+    assert united(s, 0, 1)
+    cmp = compare(s, RenderRequest(), ["ref", "pov", "mesh"])
+    assert unexplained(cmp, ["pov", "mesh"]) == []
+    assert {f.renderer for f in cmp.flags if f.diagnosis is Diagnosis.UNITED_SURFACES} == {"pov", "mesh"}
+
+
+def test_united_is_false_under_a_difference_or_intersection():
+    s = case("eye_in_union_looking_along")
+    from harness.diagnose import united
+
+    assert united(s, 0, 1)  # P1 + P2
+    t = scenes.read_text(
+        (CASES / "union_shared_faces.rt").read_text().replace("P3 P P1 P + C1", "P3 P P1 P - C1"), "minus"
+    )
+    assert not united(t, 0, 1)
+
+
+@pytest.mark.parametrize("name", ["pov_dropped_polygon_shadow", "pov_tiny_inside_plane"])
+def test_pov_shading_of_documented_limits_beyond_their_own_pixels(name):
+    """A polygon POV-Ray drops (polygon.cpp Compute_Polygon) casts no shadow there either:
+    the reference without it agrees. A scene 1e-4 across seen from inside a PLANE needs
+    POV-Ray's tolerances and its rules inside a solid together."""
+    s = case(name)
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert unexplained(cmp, ["pov"]) == []
+    wanted = Diagnosis.POV_DROPPED_POLYGON if name == "pov_dropped_polygon_shadow" else Diagnosis.POV_TOLERANCES
+    assert any(f.diagnosis is wanted for f in cmp.flags)
+
+
+def test_swapping_a_union_s_operands_may_rename_shared_faces_only():
+    """Swapping the operands of a union whose boxes share faces renames those faces (either
+    name is right), which the metamorphic check failed; it now ignores exactly the pixels
+    whose two names are united primitives through whose surfaces the visible point passes,
+    and still fails where the picture's geometry changes."""
+    from harness import metamorphic
+
+    s = case("union_swap_renames_shared_faces")
+    results = {r.name: r for r in metamorphic.check(s)}
+    assert results["union operands swapped"].ok
+    from harness.diagnose import united_pixels
+    from harness.renderers import Reference
+
+    out = Reference().render(s, RenderRequest().resolved(s))
+    big = out.ids == s.primitive_index("P3")
+    renamed = np.where(big, s.primitive_index("P5"), out.ids)  # P5 shares only some of P3's faces
+    shared = united_pixels(s, out.ids.shape[::-1], big, out, renamed)
+    assert big.sum() > 100 and 0 < shared.sum() < big.sum()
