@@ -12,7 +12,7 @@ import numpy as np
 from scipy import ndimage
 
 from reference_renderer.program import POV_MAX_DISTANCE, POV_MIN_HIT, POV_SHADOW_TOLERANCE
-from scenes import Scene
+from scenes import Scene, transform
 from scenes.geometry import scene_extent
 from scenes.request import RenderRequest, Specular, Term
 
@@ -339,7 +339,15 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     if near_flags.any():
         near_flags = ndimage.binary_dilation(near_flags, iterations=3)
     plain_band = band & ~tess & ~far & ~near_flags
-    rate = float((mismatch & plain_band).sum() / max(plain_band.sum(), 1))
+    # a pixel whose two names are primitives both passing through the visible point is a tie
+    # of coincident surfaces, not a moved edge (found by fuzzing: a box a few pixels across
+    # flush with its subtrahend is all edge band)
+    shifted = mismatch & plain_band
+    if shifted.any():
+        shifted &= ~diagnose.united_pixels(
+            scene, cmp.size, shifted, ref, out.ids, limits.precision_units(name, scene), union=False
+        )
+    rate = float(shifted.sum() / max(plain_band.sum(), 1))
     cmp.classification[name] = Classification(
         name,
         metrics.id_agreement(ref.ids, out.ids, decided),
@@ -359,9 +367,14 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         o = cmp.render(name, nudge=nudge, shaded=False) if nudges else None
         return o.ids if o is not None and o.ok else None
 
+    def nudged_reference() -> np.ndarray:
+        return cmp.reference(scene=transform.nudge(scene, nudge, scene_extent(scene)[0])).ids
+
     for flag in region_flags:
         if flag.kind is Kind.REGION:
-            diagnose.diagnose_classification(scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision)
+            diagnose.diagnose_classification(
+                scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision, nudged_reference
+            )
         cmp.flags.append(flag)
         if flag.diagnosis is Diagnosis.COINCIDENT_SURFACES:
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask

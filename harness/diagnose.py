@@ -133,11 +133,15 @@ def diagnose_classification(
     other_ids: np.ndarray,
     nudged_ids: Callable[[], np.ndarray | None] | None,
     precision: float = 0.0,
+    nudged_reference: Callable[[], np.ndarray] | None = None,
 ) -> None:
     """Set ``flag.diagnosis`` for an ID disagreement (in place). ``precision`` is how far
     the other renderer may misplace a surface at the scene's coordinates (scene units,
     harness/limits.py): where coincident surfaces are not resolved by a nudge smaller
-    than that, the renderer cannot decide the question here."""
+    than that, the renderer cannot decide the question here. ``nudged_reference`` gives the
+    reference's IDs of the same nudged scene: where the reference names the region's surface
+    with one primitive throughout (a tie-break, not the speckle of a coincidence decided by
+    rounding) and the nudged pictures agree, the renderers break a tie differently."""
     region = flag.mask
     hit, pair = coincident_pixels(scene, size, region, ref.depth, precision)
     share = float(hit.mean()) if hit.size else 0.0
@@ -181,10 +185,22 @@ def diagnose_classification(
             f"{pair} coincide at {100 * share:.0f} % of the pixels; with --nudge {nudge:.3g} "
             f"{100 * (1 - remaining):.0f} % of the region agrees"
         )
-    else:
+        return
+    flag.detail = (
+        f"{pair} coincide at {100 * share:.0f} % of the pixels, but --nudge {nudge:.3g} resolves "
+        f"only {100 * (1 - remaining):.0f} %"
+    )
+    names = np.unique(ref.ids[region])
+    if nudged_reference is None or len(names) != 1:
+        return
+    both = float((nudged_reference()[region] == nudged[region]).mean())
+    if both >= RESOLVED_SHARE:
+        flag.diagnosis, flag.explained = Diagnosis.COINCIDENT_TIE, True
         flag.detail = (
-            f"{pair} coincide at {100 * share:.0f} % of the pixels, but --nudge {nudge:.3g} resolves "
-            f"only {100 * (1 - remaining):.0f} %"
+            f"{pair} coincide at {100 * share:.0f} % of the pixels, where the reference names the surface "
+            f"{scene.primitives[int(names[0])].name} throughout: a tie the renderers break differently; with both "
+            f"scenes nudged by {nudge:.3g}, {100 * both:.0f} % of the region agrees (found by fuzzing: a subtrahend "
+            "flush with its minuend)"
         )
 
 
@@ -215,9 +231,10 @@ def united_names(scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndar
 
 
 def united_pixels(
-    scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndarray, precision: float = 0.0
+    scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndarray, precision: float = 0.0, union: bool = True
 ) -> np.ndarray:
-    """The pixels of ``region`` that :func:`united_names` counts."""
+    """The pixels of ``region`` that :func:`united_names` counts (``union`` False: any two
+    primitives whose surfaces both pass through the reference's visible point)."""
     out = np.zeros(region.shape, bool)
     at = region & (ref.ids >= 0) & (other_ids >= 0)
     if not at.any():
@@ -232,7 +249,7 @@ def united_pixels(
     mine, theirs = ref.ids[at], other_ids[at]
     ok = np.zeros(len(q), bool)
     for a, b in set(zip(mine.tolist(), theirs.tolist(), strict=True)):
-        if a == b or not united(scene, a, b):
+        if a == b or (union and not united(scene, a, b)):
             continue
         sel = (mine == a) & (theirs == b)
         ok[sel] = surface_distance(scene.primitives[b], q[sel]) < tol

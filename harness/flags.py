@@ -77,6 +77,7 @@ class Diagnosis(StrEnum):
     UNEXPLAINED = "unexplained"
     COINCIDENT_SURFACES = "coincident surfaces"
     UNITED_SURFACES = "one surface of a union, two names"
+    COINCIDENT_TIE = "coincident surfaces, a tie broken differently"
     CANNOT_DECIDE = "cannot decide here"
     SPECULAR_CUT = "specular cut"
     COINCIDENT_SHADOW_RAYS = "coincident surfaces in shadow rays"

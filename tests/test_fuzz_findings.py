@@ -188,3 +188,18 @@ def test_swapping_a_union_s_operands_may_rename_shared_faces_only():
     renamed = np.where(big, s.primitive_index("P5"), out.ids)  # P5 shares only some of P3's faces
     shared = united_pixels(s, out.ids.shape[::-1], big, out, renamed)
     assert big.sum() > 100 and 0 < shared.sum() < big.sum()
+
+
+def test_a_subtrahend_flush_with_its_minuend_is_a_tie_broken_differently():
+    """The most common finding of the 2000-scene run (45 scenes): a box minus a box whose far
+    face lies on the minuend's near face. The reference names the face after the minuend
+    throughout, the three other renderers after the subtrahend; nudged alike (the subtrahend
+    grown), all agree. At the scene's 96x60 the box is all edge band, where such ties no
+    longer count as moved edges; at 480x300 the regions are diagnosed as the tie."""
+    s = case("flush_subtrahend_tie")
+    small = compare(s, RenderRequest(), ["ref", "mesh", "pov"])
+    assert small.unexplained == [] and max(c.edge_band_rate for c in small.classification.values()) <= 0.08
+    big = compare(s, RenderRequest(size=(480, 300)), ["ref", "mesh", "pov"])
+    assert big.unexplained == []
+    ties = {f.renderer for f in big.flags if f.diagnosis is Diagnosis.COINCIDENT_TIE}
+    assert ties == {"mesh", "pov"}
