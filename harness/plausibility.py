@@ -114,7 +114,10 @@ def coverage(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not np.all(np.isfinite(b)):
             may[:] = True
             continue
-        px = _project(scene, size, _box_corners(b))
+        # a polygon by its own vertices: seen edge-on it may cover no pixel centre (found by
+        # fuzzing), however large its bounding box's outline
+        corners = np.array(p.vertices, float) if p is not None and p.kind == "POLYGON" else _box_corners(b)
+        px = _project(scene, size, corners)
         if px is None:
             may[:] = True
             continue

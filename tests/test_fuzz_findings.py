@@ -203,3 +203,31 @@ def test_a_subtrahend_flush_with_its_minuend_is_a_tie_broken_differently():
     assert big.unexplained == []
     ties = {f.renderer for f in big.flags if f.diagnosis is Diagnosis.COINCIDENT_TIE}
     assert ties == {"mesh", "pov"}
+
+
+def test_an_edge_on_polygon_may_cover_no_pixel():
+    """A polygon seen almost edge-on (its normal 89.9 degrees from the eye) falls between the
+    pixel centres of every renderer; plausibility required something of its bounding box's
+    outline and flagged the reference. It now asks only what the polygon itself covers."""
+    from harness import plausibility
+
+    s = case("edge_on_polygon")
+    _, _, expect = plausibility.coverage(s, (96, 60))
+    assert expect.sum() < 0.01 * expect.size
+    cmp = compare(s, RenderRequest(), ["ref", "pov", "mesh"])
+    assert cmp.status == "agree"
+
+
+def test_openscad_sees_a_lone_plane_that_fills_the_view():
+    """A lone PLANE 6e5 from the eye: OpenSCAD's view distance took no account of planes (9,
+    so the far plane at 900 cut everything), and its picture, the plane's colour everywhere,
+    was taken for a blank preview. The plane's distance now bounds the view distance, and
+    only the background colour everywhere is blank."""
+    from harness.renderers.openscad import is_blank
+    from translators import scad
+
+    s = case("scad_lone_plane")
+    assert scad.view(s, (24, 15))["vpd"] > 1e6
+    assert is_blank(np.full((4, 4, 3), scad.BACKGROUND, np.uint8)) and not is_blank(np.full((4, 4, 3), 65, np.uint8))
+    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    assert cmp.failures == {} and cmp.classification["scad"].agreement == 1.0

@@ -122,7 +122,7 @@ def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]
 
 def _nearest_visible(scene: Scene, eye, ahead, flength: float) -> float:
     """A lower bound on the distance of the nearest thing in view (bounding spheres of the
-    finite primitives; the ground below the frustum's bottom edge)."""
+    finite primitives; the ground below the frustum's bottom edge; a plane's distance)."""
     from scenes.geometry import primitive_bounds
 
     best = math.inf
@@ -137,6 +137,11 @@ def _nearest_visible(scene: Scene, eye, ahead, flength: float) -> float:
             low_z = -math.sin(tilt_down)
             reach = abs(eye[2]) / -low_z if low_z < 0 else abs(eye[2]) + 1.0
             best = min(best, reach)
+        elif isinstance(p, Plane):
+            # no point of the plane is nearer than the eye's distance to it (found by fuzzing:
+            # a lone PLANE 1e5 away fell beyond the far plane of the default view distance)
+            height = abs(float(np.dot(p.normal, eye)) + p.offset)
+            best = min(best, height if height > 0 else 1.0)
     return best if math.isfinite(best) else 1.0
 
 

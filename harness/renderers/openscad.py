@@ -70,12 +70,16 @@ def _check_mesh(data: bytes, suffix: str, scene: str, stderr: str) -> None:
 
 
 def is_blank(img: np.ndarray) -> bool:
-    """One colour everywhere: what OpenSCAD writes, with exit code 0, when it draws nothing."""
-    return bool(np.all(img == img[0, 0]))
+    """The background colour everywhere: what OpenSCAD writes, with exit code 0, when it
+    draws nothing. One colour of the model everywhere is a picture (found by fuzzing: a lone
+    PLANE filling the view)."""
+    from translators.scad import BACKGROUND
+
+    return bool(np.all(img == np.array(BACKGROUND, img.dtype)))
 
 
 #: How a blank preview is reported.
-BLANK = "blank image (one colour everywhere) with exit code 0"
+BLANK = "blank image (the background colour everywhere) with exit code 0"
 
 
 def run_openscad(
