@@ -25,13 +25,14 @@ def test_estimate_counts_colour_and_aovs():
     packed = program.pack(_huge())
     px = 16384 * 16384
     assert raycast.estimate_memory(packed, aovs=False) == px * 12 + raycast.FIXED_BYTES
-    assert raycast.estimate_memory(packed, aovs=True) == px * 36 + raycast.FIXED_BYTES
+    assert raycast.estimate_memory(packed, aovs=True) == px * 40 + raycast.FIXED_BYTES  # the path AOV too
 
 
 def test_render_past_the_limit_fails_before_allocating():
     tracemalloc.start()
     try:
-        with pytest.raises(program.ResourceError, match=r"16384x16384 with AOVs needs about 9\.\d\d GiB.*--max-memory"):
+        want = r"16384x16384 with AOVs needs about 10\.\d\d GiB.*--max-memory"
+        with pytest.raises(program.ResourceError, match=want):
             render(_huge(), max_memory=2 << 30)
         _, peak = tracemalloc.get_traced_memory()
     finally:

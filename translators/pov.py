@@ -197,10 +197,9 @@ def eye_inside(scene: Scene) -> bool:
     so ``union`` (faster) is written there."""
     import numpy as np
 
-    from scenes import Camera
     from scenes.inside import inside_scene
 
-    return bool(inside_scene(scene, np.array([Camera.from_scene(scene).eye]))[0])
+    return bool(inside_scene(scene, np.array([scene.observer.obspos], float))[0])
 
 
 def _notes(scene: Scene, yres: int) -> list[str]:
