@@ -143,19 +143,20 @@ def diagnose_classification(
     with one primitive throughout (a tie-break, not the speckle of a coincidence decided by
     rounding) and the nudged pictures agree, the renderers break a tie differently."""
     region = flag.mask
-    hit, pair = coincident_pixels(scene, size, region, ref.depth, precision)
-    share = float(hit.mean()) if hit.size else 0.0
-    if share < COINCIDENT_SHARE:
-        flag.detail = f"no coincident surfaces at the hit points ({100 * share:.0f} % of the pixels)"
-        return
+    # checked first: it needs no crossing search (a standalone POLYGON on a face has none)
     named = united_names(scene, size, region, ref, other_ids, precision)
     if named >= RESOLVED_SHARE:
         flag.diagnosis, flag.explained = Diagnosis.UNITED_SURFACES, True
         flag.detail = (
-            f"{pair} coincide at {100 * share:.0f} % of the pixels; at {100 * named:.0f} % the other renderer names "
-            "a primitive united with the reference's whose surface passes through the reference's visible point: "
-            "one surface of the union under either name (no nudge moves a union's operands)"
+            f"at {100 * named:.0f} % of the pixels the other renderer names a primitive united with the reference's "
+            "whose surface passes through the reference's visible point: one surface of the union under either "
+            "name (no nudge moves a union's operands)"
         )
+        return
+    hit, pair = coincident_pixels(scene, size, region, ref.depth, precision)
+    share = float(hit.mean()) if hit.size else 0.0
+    if share < COINCIDENT_SHARE:
+        flag.detail = f"no coincident surfaces at the hit points ({100 * share:.0f} % of the pixels)"
         return
     extent, magnitude = scene_extent(scene)
     nudge = nudge_for(scene, precision)

@@ -31,19 +31,27 @@ def renderers_of(signature: list[str]) -> list[str]:
     return names if len(names) > 1 else ["ref", "pov", "scad", "mesh"]
 
 
-def recheck(run: Path) -> list[dict]:
-    import scenes
+def status_of(scene, signature: list[str]) -> tuple[str, collections.Counter]:
+    """The finding's status now and the diagnoses (or failed transformations) behind it."""
+    from harness import metamorphic
     from harness.compare import compare
     from scenes.request import RenderRequest
+
+    if signature[0] == "metamorphic":  # the same check again, not a comparison
+        failed = [r.name for r in metamorphic.check(scene) if not r.ok]
+        return ("unexplained" if failed else "agree"), collections.Counter(failed)
+    cmp = compare(scene, RenderRequest(), renderers_of(signature))
+    return cmp.status, collections.Counter(flag.diagnosis_text for flag in cmp.flags)
+
+
+def recheck(run: Path) -> list[dict]:
+    import scenes
 
     rows = []
     for f in json.loads((run / "findings.json").read_text())["findings"]:
         scene = scenes.read(run / f["folder"] / "reduced.rt")
-        names = renderers_of(f["signature"])
         try:
-            cmp = compare(scene, RenderRequest(), names)
-            status = cmp.status
-            diagnoses = collections.Counter(flag.diagnosis_text for flag in cmp.flags)
+            status, diagnoses = status_of(scene, f["signature"])
         except Exception as exc:  # noqa: BLE001 - a crash is a finding of its own here
             status, diagnoses = f"crash: {type(exc).__name__}: {exc}", collections.Counter()
         rows.append(
