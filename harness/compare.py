@@ -524,9 +524,7 @@ def _pov_tolerances(cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, 
     return rest & region & ~_differ(emulated, pov_colour)
 
 
-def _pov_inside_solid(
-    cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray
-) -> tuple[np.ndarray, str]:
+def _pov_inside_solid(cmp: Comparison, pov_colour: np.ndarray, rest: np.ndarray) -> tuple[np.ndarray, str]:
     """The pixels of ``rest`` that POV-Ray's shading inside a solid explains, and the
     evidence: inside the predicted region (limits.inside_solid_region: the eye inside a
     solid), where the reference at blinn re-rendered with POV-Ray's two rules agrees with
@@ -705,7 +703,7 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
         if nudged.ok and nudged.colour is not None:
             coincident = rest & ~_differ(blinn, nudged.colour) & _differ(pov.colour, nudged.colour)
             rest &= ~coincident
-    facing, facing_detail = _pov_inside_solid(cmp, blinn, pov.colour, rest)
+    facing, facing_detail = _pov_inside_solid(cmp, pov.colour, rest)
     rest &= ~facing
     dropped, dropped_detail = _pov_dropped_polygons(cmp, blinn, pov.colour, rest)
     rest &= ~dropped
