@@ -573,6 +573,39 @@ def _pov_dropped_polygons(
     return rest & region & ~_differ(emulated, pov_colour), detail
 
 
+#: Scenes whose size lies outside these bounds are far from the lengths POV-Ray's absolute
+#: tolerances are set for (MIN_ISECT_DEPTH 1e-4, SHADOW_TOLERANCE 1e-3, DEPTH_TOLERANCE 1e-6
+#: of its shape tests, MAX_DISTANCE 1e7: configbackend.h, trace.cpp, the shapes' .cpp files).
+POV_SIZE_RANGE = (0.1, 1e3)
+
+
+def _pov_rescaled(cmp: Comparison, blinn: np.ndarray, rest: np.ndarray) -> tuple[np.ndarray, str]:
+    """The pixels of ``rest`` that POV-Ray's absolute lengths explain, and the evidence: for
+    a scene far from unit size (:data:`POV_SIZE_RANGE`), POV-Ray's render of the same scene
+    scaled to unit size, eye and lamps with it, agrees with the reference (at blinn) there. The
+    reference does not depend on the scale (its tolerances are relative: the metamorphic
+    check "scale scene and eye"), so a fault of it stays where it was; POV-Ray's documented
+    absolute tolerances are what the scale changes (found by fuzzing: 14 of 20 open POV-Ray
+    findings of scenes 1e-4 across agreed once scaled, beyond what the tolerances emulated
+    by ``pov_tolerances`` cover)."""
+    size = scene_extent(cmp.scene)[0]
+    if not rest.any() or POV_SIZE_RANGE[0] <= size <= POV_SIZE_RANGE[1]:
+        return np.zeros_like(rest), ""
+    scaled = transform.similarity(cmp.scene, 1.0 / size)
+    out = cmp.cache.render(cmp.renderers["pov"], scaled, cmp.request)
+    if not out.ok or out.colour is None:
+        return np.zeros_like(rest), ""
+    out = in_window(out, cmp.scene, cmp.size)
+    agree = rest & (out.ids == cmp.ref.ids) & ~_differ(blinn, out.colour)
+    detail = (
+        f"POV-Ray's render of this scene scaled by {1.0 / size:.3g} to unit size (eye and lamps with it) agrees "
+        f"here: this scene, {size:.3g} across, is far from the lengths POV-Ray's absolute tolerances are set for "
+        "(MIN_ISECT_DEPTH 1e-4, SHADOW_TOLERANCE 1e-3, DEPTH_TOLERANCE 1e-6, MAX_DISTANCE 1e7), and the reference "
+        "does not depend on the scale"
+    )
+    return agree, detail
+
+
 def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pixels whose colours differ by more than the shading threshold (largest channel)."""
     return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) > SHADING_THRESHOLD
@@ -711,6 +744,8 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
     if rest.any():
         tolerant = _pov_tolerances(cmp, blinn, pov.colour, rest)
         rest &= ~tolerant
+    rescaled, rescaled_detail = _pov_rescaled(cmp, blinn, rest)
+    rest &= ~rescaled
     path_edge = _on_light_path_edges(cmp, rest)
     rest &= ~path_edge
     for sub, diagnosis, detail in (
@@ -736,6 +771,7 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
         ),
         (facing, Diagnosis.POV_INSIDE_SOLID, facing_detail),
         (dropped, Diagnosis.POV_DROPPED_POLYGON, dropped_detail),
+        (rescaled, Diagnosis.POV_ABSOLUTE_SIZE, rescaled_detail),
         (path_edge, Diagnosis.LIGHT_PATH_EDGE, LIGHT_PATH_DETAIL),
     ):
         for flag in _region_flags(cmp, Category.SHADING, "pov", sub, pov.ids):

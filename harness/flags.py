@@ -84,6 +84,7 @@ class Diagnosis(StrEnum):
     POV_TOLERANCES = "POV-Ray's absolute tolerances"
     POV_DROPPED_POLYGON = "POV-Ray's degenerate polygons left out"
     POV_INSIDE_SOLID = "POV-Ray's shading inside a solid"
+    POV_ABSOLUTE_SIZE = "POV-Ray's absolute lengths (the scene rescaled agrees)"
     LIGHT_PATH_EDGE = "on an edge of a reflection, shadow or tile"
     #: attributed, not explained: one shading term (``Flag.term``) accounts for it
     TERM = "term"

@@ -231,3 +231,26 @@ def test_openscad_sees_a_lone_plane_that_fills_the_view():
     assert is_blank(np.full((4, 4, 3), scad.BACKGROUND, np.uint8)) and not is_blank(np.full((4, 4, 3), 65, np.uint8))
     cmp = compare(s, RenderRequest(), ["ref", "scad"])
     assert cmp.failures == {} and cmp.classification["scad"].agreement == 1.0
+
+
+def test_pov_ray_s_absolute_lengths_are_shown_by_the_rescaled_scene():
+    """A scene 3e-4 across: shadows and reflections differ beyond what the emulated tolerances
+    cover. The same scene scaled to unit size (eye and lamps with it) agrees with POV-Ray,
+    and the reference itself does not depend on the scale, so the cause is POV-Ray's absolute
+    lengths; a scene of unit size is not given that explanation."""
+    from harness import metamorphic
+    from harness.compare import POV_SIZE_RANGE
+    from scenes.geometry import scene_extent
+
+    s = case("pov_tiny_scene_rescaled")
+    assert scene_extent(s)[0] < POV_SIZE_RANGE[0]
+    assert all(r.ok for r in metamorphic.check(s) if r.name == "scale scene and eye")
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert unexplained(cmp, ["pov"]) == []
+    assert any(f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in cmp.flags)
+    from scenes import transform
+
+    unit = transform.similarity(s, 1.0 / scene_extent(s)[0])
+    assert not any(
+        f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in compare(unit, RenderRequest(), ["ref", "pov"]).flags
+    )
