@@ -330,6 +330,12 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     for prediction in _limit_predictions(cmp, name):
         cmp.predictions.append(prediction)
         far = far | prediction.mask
+    if name == "pov":  # POV-Ray's absolute lengths: its render of the rescaled scene names these right
+        rescaled, detail = _pov_rescaled(cmp, None, mismatch & ~(tess | far))
+        for flag in _region_flags(cmp, Category.CLASSIFICATION, name, rescaled & ~band, out.ids):
+            flag.diagnosis, flag.explained, flag.detail = Diagnosis.POV_ABSOLUTE_SIZE, True, detail
+            cmp.flags.append(flag)
+        far = far | rescaled  # nor do the edge checks look there again (the band's pixels too)
     predicted = band | tess | far
     region_flags = _region_flags(cmp, Category.CLASSIFICATION, name, mismatch & ~predicted, out.ids)
     # the band's share of disagreement, away from the flagged regions (they have their own edges)
@@ -579,7 +585,7 @@ def _pov_dropped_polygons(
 POV_SIZE_RANGE = (0.1, 1e3)
 
 
-def _pov_rescaled(cmp: Comparison, blinn: np.ndarray, rest: np.ndarray) -> tuple[np.ndarray, str]:
+def _pov_rescaled(cmp: Comparison, blinn: np.ndarray | None, rest: np.ndarray) -> tuple[np.ndarray, str]:
     """The pixels of ``rest`` that POV-Ray's absolute lengths explain, and the evidence: for
     a scene far from unit size (:data:`POV_SIZE_RANGE`), POV-Ray's render of the same scene
     scaled to unit size, eye and lamps with it, agrees with the reference (at blinn) there. The
@@ -587,7 +593,7 @@ def _pov_rescaled(cmp: Comparison, blinn: np.ndarray, rest: np.ndarray) -> tuple
     check "scale scene and eye"), so a fault of it stays where it was; POV-Ray's documented
     absolute tolerances are what the scale changes (found by fuzzing: 14 of 20 open POV-Ray
     findings of scenes 1e-4 across agreed once scaled, beyond what the tolerances emulated
-    by ``pov_tolerances`` cover)."""
+    by ``pov_tolerances`` cover). ``blinn`` None: the IDs alone (a classification flag)."""
     size = scene_extent(cmp.scene)[0]
     if not rest.any() or POV_SIZE_RANGE[0] <= size <= POV_SIZE_RANGE[1]:
         return np.zeros_like(rest), ""
@@ -596,7 +602,9 @@ def _pov_rescaled(cmp: Comparison, blinn: np.ndarray, rest: np.ndarray) -> tuple
     if not out.ok or out.colour is None:
         return np.zeros_like(rest), ""
     out = in_window(out, cmp.scene, cmp.size)
-    agree = rest & (out.ids == cmp.ref.ids) & ~_differ(blinn, out.colour)
+    agree = rest & (out.ids == cmp.ref.ids)
+    if blinn is not None:
+        agree &= ~_differ(blinn, out.colour)
     detail = (
         f"POV-Ray's render of this scene scaled by {1.0 / size:.3g} to unit size (eye and lamps with it) agrees "
         f"here: this scene, {size:.3g} across, is far from the lengths POV-Ray's absolute tolerances are set for "

@@ -254,3 +254,13 @@ def test_pov_ray_s_absolute_lengths_are_shown_by_the_rescaled_scene():
     assert not any(
         f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in compare(unit, RenderRequest(), ["ref", "pov"]).flags
     )
+
+
+def test_pov_ray_s_absolute_lengths_move_edges_of_a_huge_scene():
+    """A box and a polygon 1.9e6 across: POV-Ray's edges differ from the reference's by a
+    pixel (its edge-shift and edge-band checks flagged them); its render of the scene scaled
+    to unit size names every pixel as the reference does, so the IDs are explained too."""
+    s = case("pov_huge_scene_rescaled")
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert cmp.classification["pov"].agreement < 1.0
+    assert unexplained(cmp, ["pov"]) == []
