@@ -307,7 +307,7 @@ def _blank_outputs(cmp: Comparison) -> None:
     i0, i1, j0, j1 = pixel_window(cmp.scene.resolution, cmp.size)
     shown = int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
     # with the eye inside a primitive, OpenSCAD's whole preview is a predicted limit (OpenCSG)
-    eye_inside = bool(limits.primitives_around_eye(cmp.scene, cmp.size))
+    eye_inside = bool(limits.primitives_around_eye(cmp.scene))
     for name, out in cmp.outputs.items():
         if name == "scad" and eye_inside:
             continue
@@ -351,7 +351,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     shifted = mismatch & plain_band
     if shifted.any():
         shifted &= ~diagnose.united_pixels(
-            scene, cmp.size, shifted, ref, out.ids, limits.precision_units(name, scene), union=False
+            scene, shifted, ref, out.ids, limits.precision_units(name, scene), union=False
         )
     rate = float(shifted.sum() / max(plain_band.sum(), 1))
     cmp.classification[name] = Classification(
@@ -509,7 +509,7 @@ def _pov_tolerances(cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, 
     fuzzing: a scene 1e-4 across seen from inside a PLANE needed both)."""
     ref, scene = cmp.ref, cmp.scene
     # with the eye inside a solid, on top of POV-Ray's rules there (_pov_inside_solid)
-    inside = bool(limits.solids_around_eye(scene, cmp.size))
+    inside = bool(limits.solids_around_eye(scene))
     emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_tolerances=True, pov_inside=inside).colour
     if inside:
         blinn = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour

@@ -29,7 +29,7 @@ from scenes.inside import inside_primitive, surface_distance
 from scenes.model import Material
 from scenes.request import Term
 
-from .flags import SHADING_THRESHOLD, Diagnosis, Flag
+from .flags import FLOAT32_EPS, SHADING_THRESHOLD, Diagnosis, Flag, hit_points
 
 #: Nudge used to test a coincident-surface diagnosis (fraction of the scene size), at
 #: least NUDGE_PRECISION times what the renderer may misplace a surface by at the scene's
@@ -144,7 +144,7 @@ def diagnose_classification(
     rounding) and the nudged pictures agree, the renderers break a tie differently."""
     region = flag.mask
     # checked first: it needs no crossing search (a standalone POLYGON on a face has none)
-    named = united_names(scene, size, region, ref, other_ids, precision)
+    named = united_names(scene, region, ref, other_ids, precision)
     if named >= RESOLVED_SHARE:
         flag.diagnosis, flag.explained = Diagnosis.UNITED_SURFACES, True
         flag.detail = (
@@ -223,16 +223,16 @@ def united(scene: Scene, i: int, j: int) -> bool:
     return True
 
 
-def united_names(scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndarray, precision: float) -> float:
+def united_names(scene: Scene, region: np.ndarray, ref, other_ids: np.ndarray, precision: float) -> float:
     """The share of ``region`` where the other renderer names a primitive united with the
     reference's (:func:`united`) whose surface passes through the reference's visible point
     (within :data:`COINCIDENCE` of the scene's size, or ``precision``): the two name one
     point of one surface (found by fuzzing: boxes sharing faces in a union)."""
-    return float(united_pixels(scene, size, region, ref, other_ids, precision).sum() / max(region.sum(), 1))
+    return float(united_pixels(scene, region, ref, other_ids, precision).sum() / max(region.sum(), 1))
 
 
 def united_pixels(
-    scene: Scene, size, region: np.ndarray, ref, other_ids: np.ndarray, precision: float = 0.0, union: bool = True
+    scene: Scene, region: np.ndarray, ref, other_ids: np.ndarray, precision: float = 0.0, union: bool = True
 ) -> np.ndarray:
     """The pixels of ``region`` that :func:`united_names` counts (``union`` False: any two
     primitives whose surfaces both pass through the reference's visible point)."""
@@ -240,13 +240,8 @@ def united_pixels(
     at = region & (ref.ids >= 0) & (other_ids >= 0)
     if not at.any():
         return out
-    cam = Camera.from_scene(scene, size)
-    q = np.array(cam.eye) + ref.depth[at].astype(float)[:, None] * cam.ray_directions()[at]
-    tol = max(
-        COINCIDENCE * scene_extent(scene)[0],
-        precision,
-        4 * float(np.finfo(np.float32).eps) * float(ref.depth[at].max()),
-    )
+    q = hit_points(scene, ref.ids, ref.depth)[0][at]
+    tol = max(COINCIDENCE * scene_extent(scene)[0], precision, 4 * FLOAT32_EPS * float(ref.depth[at].max()))
     mine, theirs = ref.ids[at], other_ids[at]
     ok = np.zeros(len(q), bool)
     for a, b in set(zip(mine.tolist(), theirs.tolist(), strict=True)):

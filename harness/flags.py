@@ -210,9 +210,11 @@ def tessellation_band(
     ``d + 1.5`` pixel footprints of its surface, where it cuts another primitive without
     showing itself (found by fuzzing: a box intersected with a sphere lost the rim of its
     face that the sphere's inscribed tessellation cuts away)."""
+    from scenes.inside import surface_distance
+
     out = np.zeros(ref_ids.shape, bool)
     edges = edge_band(ref_ids)
-    hits = _hit_points(scene, ref_ids, ref_depth) if ref_depth is not None else None
+    hits = hit_points(scene, ref_ids, ref_depth) if ref_depth is not None else None
     for i, dev in deviation_px.items():
         if scene.primitives[i].kind not in CURVED:
             continue
@@ -220,8 +222,6 @@ def tessellation_band(
         if hits is not None:
             points, footprint = hits
             at = edges & (ref_ids >= 0)
-            from scenes.inside import surface_distance
-
             gap = np.full(ref_ids.shape, np.inf)
             gap[at] = surface_distance(scene.primitives[i], points[at])
             near |= at & (gap <= (dev + 1.5) * footprint)
@@ -230,7 +230,7 @@ def tessellation_band(
     return out
 
 
-def _hit_points(scene: Scene, ref_ids: np.ndarray, ref_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def hit_points(scene: Scene, ref_ids: np.ndarray, ref_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The reference's hit point per pixel and the pixel's footprint there (scene units)."""
     from scenes import Camera
 

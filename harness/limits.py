@@ -264,32 +264,39 @@ def inside_solid_region(scene: Scene, ref, size=None) -> tuple[np.ndarray, list[
     when the eye lies inside a top-level solid (no surface lies between the eye and the
     first hit, so every ray starts inside it), none otherwise; and the names of the
     primitives of the solids that contain the eye."""
-    names = solids_around_eye(scene, size or ref.ids.shape[::-1])
+    names = solids_around_eye(scene)
     return (ref.ids >= 0) & bool(names), names
 
 
-def primitives_around_eye(scene: Scene, size) -> list[str]:
+def primitives_around_eye(scene: Scene) -> list[str]:
     """The names of the primitives whose solid contains the eye (OpenCSG renders the
     normalised CSG tree's primitives one by one, so any of them counts, a subtracted one
     the most: OpenCSG doc/index.html, camera inside of subtracted primitives)."""
     from scenes.inside import inside_primitive
 
-    eye = np.array([Camera.from_scene(scene, size).eye], float)
+    eye = np.array([scene.observer.obspos], float)
     return [p.name for p in scene.primitives if inside_primitive(p, eye)[0]]
 
 
-def solids_around_eye(scene: Scene, size) -> list[str]:
-    """The names of the primitives of the top-level solids that contain the eye."""
-    from scenes import csg
+def contains_eye(scene: Scene, tree) -> bool:
+    """Whether the solid ``tree`` (a ``csg.Tree`` of ``scene``) contains the eye (``OBSPOS``)."""
     from scenes.inside import inside_tree
 
-    eye = np.array([Camera.from_scene(scene, size).eye], float)
-    return [
-        scene.primitives[leaf.index].name
-        for tree in csg.forest(scene)
-        if inside_tree(scene, tree, eye)[0]
-        for leaf in csg.leaves(tree)
-    ]
+    return bool(inside_tree(scene, tree, np.array([scene.observer.obspos], float))[0])
+
+
+def roots_around_eye(scene: Scene) -> list:
+    """The top-level solids (``csg.forest``) that contain the eye."""
+    from scenes import csg
+
+    return [tree for tree in csg.forest(scene) if contains_eye(scene, tree)]
+
+
+def solids_around_eye(scene: Scene) -> list[str]:
+    """The names of the primitives of the top-level solids that contain the eye."""
+    from scenes import csg
+
+    return [scene.primitives[leaf.index].name for tree in roots_around_eye(scene) for leaf in csg.leaves(tree)]
 
 
 def _eye_z(scene: Scene, size, ref) -> np.ndarray:
@@ -303,7 +310,7 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
     plane, and edges within the float32 error of the geometry at the scene's coordinates."""
     out: list[Prediction] = []
-    around = primitives_around_eye(scene, size)
+    around = primitives_around_eye(scene)
     if around:
         out.append(
             Prediction(

@@ -212,7 +212,7 @@ def check(
         differ = mapped != base
         # a surface that united primitives share may bear either name, by their order (found
         # by fuzzing: boxes sharing faces in a union, its operands swapped)
-        differ &= ~united_pixels(scene, request.size, differ, base_out, mapped)
+        differ &= ~united_pixels(scene, differ, base_out, mapped)
         outside = int((differ & ~band).sum())
         share = float((differ & band).sum() / max(band.sum(), 1))
         ok = outside == 0 and share <= BAND_SHARE

@@ -19,9 +19,10 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy import ndimage
 
-from scenes import Camera, Scene, csg
+from scenes import Scene, csg
 from scenes.geometry import primitive_bounds
-from scenes.inside import inside_tree
+
+from .limits import contains_eye
 
 #: Least share of the must-be-covered pixels a picture has to show.
 MIN_SHOWN = 0.5
@@ -71,7 +72,6 @@ def union_reachable(scene: Scene) -> set[int]:
     contains the eye: seen from inside, its operands' surfaces lie inside the union, and
     the ray may never leave it (found by fuzzing: the eye inside a PLANE's half-space united
     with a cone, looking along the plane)."""
-    eye = np.array([Camera.from_scene(scene).eye])
     out: set[int] = set()
 
     def walk(tree) -> None:
@@ -82,7 +82,7 @@ def union_reachable(scene: Scene) -> set[int]:
             walk(tree.right)
 
     for tree in csg.forest(scene):
-        if not inside_tree(scene, tree, eye)[0]:
+        if not contains_eye(scene, tree):
             walk(tree)
     return out
 

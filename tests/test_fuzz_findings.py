@@ -186,7 +186,7 @@ def test_swapping_a_union_s_operands_may_rename_shared_faces_only():
     out = Reference().render(s, RenderRequest().resolved(s))
     big = out.ids == s.primitive_index("P3")
     renamed = np.where(big, s.primitive_index("P5"), out.ids)  # P5 shares only some of P3's faces
-    shared = united_pixels(s, out.ids.shape[::-1], big, out, renamed)
+    shared = united_pixels(s, big, out, renamed)
     assert big.sum() > 100 and 0 < shared.sum() < big.sum()
 
 
