@@ -27,6 +27,7 @@ from .flags import (
     Flag,
     Kind,
     bounding_box,
+    cutting_deviation,
     edge_band,
     light_path_band,
     regions,
@@ -345,14 +346,20 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     if near_flags.any():
         near_flags = ndimage.binary_dilation(near_flags, iterations=3)
     plain_band = band & ~tess & ~far & ~near_flags
+    precision = limits.precision_units(name, scene)
+    nudge = diagnose.nudge_for(scene, precision) or 0.0
+    nudges = "nudge" in cmp.renderers[name].honours
+    tried = None
+    if nudge and nudges:  # the nudge decides coincident surfaces in the band too (found by fuzzing:
+        # two boxes sharing a face, intersected, which POV-Ray shows as a hole and, nudged, as a face)
+        tied = diagnose.coincident_pixels(scene, cmp.size, mismatch & band & ~far, ref.depth, precision)[0]
+        tried = (cmp.render if tied.any() else cmp.rendered)(name, nudge=nudge, shaded=False)
     # a pixel whose two names are primitives both passing through the visible point is a tie
     # of coincident surfaces, not a moved edge (found by fuzzing: a box a few pixels across
-    # flush with its subtrahend is all edge band)
-    shifted = mismatch & plain_band
+    # flush with its subtrahend is all edge band); nor is one the nudge changes
+    shifted = mismatch & plain_band & ~_moved_by_nudge(out, tried)
     if shifted.any():
-        shifted &= ~diagnose.united_pixels(
-            scene, shifted, ref, out.ids, limits.precision_units(name, scene), union=False
-        )
+        shifted &= ~diagnose.united_pixels(scene, shifted, ref, out.ids, precision, union=False)
     rate = float(shifted.sum() / max(plain_band.sum(), 1))
     cmp.classification[name] = Classification(
         name,
@@ -365,9 +372,6 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         undecided=int((~decided).sum()),
     )
     label = cmp.label(name)
-    precision = limits.precision_units(name, scene)
-    nudge = diagnose.nudge_for(scene, precision) or 0.0
-    nudges = "nudge" in cmp.renderers[name].honours
 
     def nudged() -> np.ndarray | None:
         o = cmp.render(name, nudge=nudge, shaded=False) if nudges else None
@@ -386,7 +390,6 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
     if name in cmp.nudged_regions and nudged() is not None:
         cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
-    tried = cmp.rendered(name, nudge=nudge, shaded=False) if nudge and nudges else None
     cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, tried))
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
@@ -433,6 +436,15 @@ def _after_nudge(
     return flags
 
 
+def _moved_by_nudge(out: RenderOutput, nudged: RenderOutput | None) -> np.ndarray:
+    """Pixels (and their neighbours) whose ID the nudged render changes: which of coincident
+    surfaces shows there is the question the coincidence diagnosis answers, not an edge's place."""
+    if nudged is None or not nudged.ok or nudged.ids is None:
+        return np.zeros(out.ids.shape, bool)
+    moved = nudged.ids != out.ids
+    return ndimage.binary_dilation(moved, iterations=1) if moved.any() else moved
+
+
 def _edge_shifts(
     cmp: Comparison, name: str, out: RenderOutput, predicted: np.ndarray, nudged: RenderOutput | None
 ) -> list[Flag]:
@@ -448,16 +460,22 @@ def _edge_shifts(
         if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
             flagged |= f.mask
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
-    if nudged is not None and nudged.ok and nudged.ids is not None:
-        moved = nudged.ids != out.ids
-        ignore |= ndimage.binary_dilation(moved, iterations=1) if moved.any() else moved
-    flags = []
+    ignore |= _moved_by_nudge(out, nudged)
+    flags, envelope = [], None
     for shift in silhouette.shifts(ref.ids, out.ids, ignore):
-        limit = silhouette.allowed(silhouette.neighbour_deviation(ref.ids, out.ids, shift.prim, out.deviation_px))
-        if abs(shift.pixels) <= limit:
-            continue
         k = shift.prim
         m = ((ref.ids == k) != (out.ids == k)) & ~ignore
+        deviation = silhouette.neighbour_deviation(ref.ids, out.ids, k, out.deviation_px)
+        if out.deviation_px:
+            deviation = max(deviation, cutting_deviation(cmp.scene, m, ref.ids, ref.depth, out.deviation_px))
+        limit = silhouette.allowed(deviation)
+        if abs(shift.pixels) > limit and out.deviation:  # judged again without what tessellation explains
+            if envelope is None:
+                envelope = _tessellation_envelope(cmp, out)
+            again = [s for s in silhouette.shifts(ref.ids, out.ids, ignore | envelope) if s.prim == k]
+            shift = again[0] if again else dataclasses.replace(shift, pixels=0.0)
+        if abs(shift.pixels) <= limit:
+            continue
         prim = cmp.scene.primitives[k]
         way = "outside" if shift.pixels > 0 else "inside"
         flags.append(
@@ -475,6 +493,23 @@ def _edge_shifts(
             )
         )
     return flags
+
+
+def _tessellation_envelope(cmp: Comparison, out: RenderOutput) -> np.ndarray:
+    """Pixels where a tessellated renderer's ID differs from the reference's but matches the
+    reference's render of a scene at either end of what its tessellation may draw
+    (``transform.inscribed``: the primitives that add to a solid shrunk by their deviation, or
+    the subtracted ones): an inscribed polygon moves an edge inward by anything from nothing
+    to its sagitta, so along a straight edge on the pixel grid (a cylinder's side seen
+    square) a whole row of pixel centres flips or none does, a mean displacement of one
+    pixel per row that no allowance of a fraction of a pixel covers (found by fuzzing).
+    A fault that moves the reference's edge farther than the tessellation does stays."""
+    agree = np.zeros(out.ids.shape, bool)
+    for polarity in (1, -1):
+        scene = transform.inscribed(cmp.scene, out.deviation, polarity)
+        if scene != cmp.scene:
+            agree |= cmp.reference(scene=scene).ids == out.ids
+    return agree & (cmp.ref.ids != out.ids)
 
 
 def _specular_cut_check(cmp: Comparison) -> None:
@@ -593,7 +628,9 @@ def _pov_rescaled(cmp: Comparison, blinn: np.ndarray | None, rest: np.ndarray) -
     check "scale scene and eye"), so a fault of it stays where it was; POV-Ray's documented
     absolute tolerances are what the scale changes (found by fuzzing: 14 of 20 open POV-Ray
     findings of scenes 1e-4 across agreed once scaled, beyond what the tolerances emulated
-    by ``pov_tolerances`` cover). ``blinn`` None: the IDs alone (a classification flag)."""
+    by ``pov_tolerances`` cover). ``blinn`` None: the IDs alone (a classification flag). With
+    the eye inside a solid the reference follows POV-Ray's rules there (``pov_inside``), which
+    the scale does not change."""
     size = scene_extent(cmp.scene)[0]
     if not rest.any() or POV_SIZE_RANGE[0] <= size <= POV_SIZE_RANGE[1]:
         return np.zeros_like(rest), ""
@@ -604,6 +641,8 @@ def _pov_rescaled(cmp: Comparison, blinn: np.ndarray | None, rest: np.ndarray) -
     out = in_window(out, cmp.scene, cmp.size)
     agree = rest & (out.ids == cmp.ref.ids)
     if blinn is not None:
+        if limits.solids_around_eye(cmp.scene):  # POV-Ray's rules inside a solid hold at any scale
+            blinn = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
         agree &= ~_differ(blinn, out.colour)
     detail = (
         f"POV-Ray's render of this scene scaled by {1.0 / size:.3g} to unit size (eye and lamps with it) agrees "
@@ -612,6 +651,28 @@ def _pov_rescaled(cmp: Comparison, blinn: np.ndarray | None, rest: np.ndarray) -
         "does not depend on the scale"
     )
     return agree, detail
+
+
+#: The evidence of the thesis's cut at reflected hits.
+REFLECTED_CUT_DETAIL = (
+    "the reference at --specular blinn agrees, and with RDEPTH 1 its thesis and blinn renders agree here: "
+    "the light the two specular models differ by comes by reflection, from the thesis's cut at N.H <= 0.6 at "
+    "a reflected hit (the cut at visible hits is predicted from the AOVs; a reflected hit has none)"
+)
+
+
+def _reflected_cut(cmp: Comparison, candidates: np.ndarray) -> np.ndarray:
+    """The pixels of ``candidates`` (where the reference at blinn agrees with POV-Ray but the
+    cut at the visible hit is not predicted) whose thesis-versus-blinn difference vanishes
+    without reflection: the cut acts at a reflected hit. A cut at the wrong threshold still
+    shows at visible hits (:func:`_specular_cut_check`)."""
+    scene = cmp.scene
+    if scene.environment.rdepth <= 1 or not candidates.any():
+        return np.zeros_like(candidates)
+    direct = dataclasses.replace(scene, environment=dataclasses.replace(scene.environment, rdepth=1))
+    thesis = cmp.reference(scene=direct, aovs=False).colour
+    blinn = cmp.reference(scene=direct, specular=Specular.BLINN, aovs=False).colour
+    return candidates & ~_differ(thesis, blinn)
 
 
 def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -738,6 +799,8 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
     cut_region = diagnose.specular_cut_region(scene, cmp.size, ref)
     spec = mask & ~_differ(blinn, pov.colour) & cut_region
     rest = mask & ~spec
+    reflected_spec = _reflected_cut(cmp, rest & ~_differ(blinn, pov.colour))
+    rest &= ~reflected_spec
     coincident = np.zeros_like(mask)
     if rest.any():
         nudged = cmp.render("pov", nudge=pov_nudge)
@@ -763,6 +826,7 @@ def _shade(cmp: Comparison, pov: RenderOutput) -> None:
             "the reference at --specular blinn agrees: the thesis's cut at N.H <= 0.6, "
             "which POV-Ray cannot express (the translation's documented deviation)",
         ),
+        (reflected_spec, Diagnosis.SPECULAR_CUT, REFLECTED_CUT_DETAIL),
         (
             coincident,
             Diagnosis.COINCIDENT_SHADOW_RAYS,

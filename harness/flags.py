@@ -230,6 +230,30 @@ def tessellation_band(
     return out
 
 
+def cutting_deviation(
+    scene: Scene, mask: np.ndarray, ref_ids: np.ndarray, ref_depth: np.ndarray, deviation_px: dict[int, float]
+) -> float:
+    """The largest tessellation deviation (pixels) of a curved primitive that cuts the
+    surfaces shown at ``mask`` without showing itself there: the reference's hit points of
+    most of those pixels lie within ``d + 1.5`` footprints of its surface, as for
+    :func:`tessellation_band`. An edge it makes moves with its polygons (found by fuzzing:
+    the rim of a ground face cut by a sphere lay 0.1 px inside the mesh's, a disk
+    inscribed in the circle, with neither edge's own primitive curved)."""
+    from scenes.inside import surface_distance
+
+    at = mask & (ref_ids >= 0)
+    if not at.any():
+        return 0.0
+    points, footprint = hit_points(scene, ref_ids, ref_depth)
+    out = 0.0
+    for i, dev in deviation_px.items():
+        if scene.primitives[i].kind in CURVED and dev > out:
+            gap = surface_distance(scene.primitives[i], points[at])
+            if np.mean(gap <= (dev + 1.5) * footprint[at]) >= 0.5:
+                out = dev
+    return out
+
+
 def hit_points(scene: Scene, ref_ids: np.ndarray, ref_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The reference's hit point per pixel and the pixel's footprint there (scene units)."""
     from scenes import Camera

@@ -109,9 +109,18 @@ def neighbour_deviation(ref: np.ndarray, other: np.ndarray, k: int, deviation_px
     return max((deviation_px.get(i, 0.0) for i in near), default=0.0)
 
 
+#: The most by which the Cauchy-Crofton length of a straight edge falls short (an edge
+#: along the pixel grid: pi/4 of its length), so the most by which a displacement read
+#: over it exceeds the true one.
+CROFTON_SHORTFALL = 4 / math.pi
+
+
 def allowed(deviation_px: float) -> float:
     """The largest mean displacement (pixels, either way) allowed for a primitive whose
     other rendering is tessellated with deviation ``deviation_px`` (0 for an exact
     renderer): an inscribed tessellation draws a solid smaller and a subtracted one's
-    hole smaller, so the sign depends on the primitive's place in the tree."""
-    return deviation_px + MAX_SHIFT_PX
+    hole smaller, so the sign depends on the primitive's place in the tree. A straight
+    silhouette (a cylinder's side) can lie the whole deviation inside all along, read up
+    to :data:`CROFTON_SHORTFALL` times too far (found by fuzzing: a cylinder of deviation
+    0.23 px read 0.283 px)."""
+    return CROFTON_SHORTFALL * deviation_px + MAX_SHIFT_PX

@@ -74,6 +74,41 @@ def nudge(scene: Scene, eps: float, size: float) -> Scene:
     return dataclasses.replace(scene, primitives=prims)
 
 
+def polarities(scene: Scene) -> dict[int, int]:
+    """Per primitive in a CSG tree, +1 where growing it grows the tree's solid (it is
+    subtracted an even number of times on its way to the root), -1 where it shrinks it
+    (an odd number: the right operand of an odd number of ``-`` nodes). Iterative, for
+    trees of any depth."""
+    out: dict[int, int] = {}
+    for tree in csg.forest(scene):
+        stack = [(tree, 1)]
+        while stack:
+            node, sign = stack.pop()
+            if isinstance(node, csg.Leaf):
+                out[node.index] = sign
+            else:
+                stack.append((node.left, sign))
+                stack.append((node.right, -sign if node.op == "-" else sign))
+    return out
+
+
+def inscribed(scene: Scene, deviation: dict[int, float], polarity: int) -> Scene:
+    """The scene with each tessellated curved primitive of the given ``polarity`` (see
+    :func:`polarities`; standalone primitives count as +1) drawn with its radius less its
+    tessellation's ``deviation`` (scene units): a polygon inscribed in a circle of radius r
+    contains the circle of radius ``r - deviation``, so a tessellated primitive lies between
+    the two. With ``polarity`` +1 this is the smallest solid a tessellated renderer may
+    draw, with -1 the largest (subtrahends shrunk)."""
+    signs = polarities(scene)
+
+    def shrink(i: int, p: Primitive) -> Primitive:
+        if i not in deviation or signs.get(i, 1) != polarity or not isinstance(p, (Sphere, Cylinder, Cone)):
+            return p
+        return dataclasses.replace(p, radius=max(p.radius - deviation[i], 0.5 * p.radius))
+
+    return dataclasses.replace(scene, primitives=tuple(shrink(i, p) for i, p in enumerate(scene.primitives)))
+
+
 def _affine_point(v, scale: float, shift) -> tuple[float, float, float]:
     return tuple(scale * v[k] + shift[k] for k in range(3))  # type: ignore[return-value]
 

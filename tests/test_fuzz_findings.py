@@ -71,14 +71,40 @@ def test_pov_shading_seen_from_inside_a_solid_is_predicted_and_emulated():
 
 
 @pytest.mark.parametrize("name", ["light_path_reflected_sphere", "light_path_self_shadow"])
-def test_edges_of_reflections_and_shadows_are_the_light_path_band(name):
-    """A reflected silhouette or a shadow's edge is an edge no ID map shows: pixels on it
-    differ between POV-Ray and the reference by which side their secondary ray takes. The
-    reference's light-path AOV marks them, and they are explained as such."""
+def test_light_path_pixels_that_the_cut_explains_are_the_cut(name):
+    """Pixels along a reflected silhouette or a shadow's edge, on the light-path band, were
+    first explained as that edge: the reference at blinn agrees with POV-Ray there and,
+    without reflection, the two specular models agree, so they are the thesis's cut at a
+    reflected hit, the stronger evidence (a render that matches). At blinn nothing differs."""
+    from harness.compare import REFLECTED_CUT_DETAIL
+    from scenes.request import Specular
+
     s = case(name)
     cmp = compare(s, RenderRequest(), ["ref", "pov"])
-    assert unexplained(cmp, ["pov"]) == []
-    assert any(f.diagnosis is Diagnosis.LIGHT_PATH_EDGE for f in cmp.flags)
+    assert unexplained(cmp, ["pov"]) == [] and cmp.flags
+    assert all(f.diagnosis is Diagnosis.SPECULAR_CUT for f in cmp.flags)
+    reflected = [f for f in cmp.flags if f.detail == REFLECTED_CUT_DETAIL]
+    assert reflected and any((light_path_band(cmp.ref.path, cmp.ref.ids) & f.mask).any() for f in reflected)
+    assert compare(s, RenderRequest(specular=Specular.BLINN), ["ref", "pov"]).status == "agree"
+
+
+def test_only_regions_wholly_on_the_light_path_band_are_its_edges():
+    """A disagreement on the band is explained as a light-path edge; one reaching off it is
+    not, in any part (a fault changing a whole surface stays whole)."""
+    from types import SimpleNamespace
+
+    from harness.compare import _on_light_path_edges
+
+    ids = np.zeros((40, 40), np.int32)
+    path = np.zeros((40, 40), np.uint32)
+    path[:, 20:] = 7
+    cmp = SimpleNamespace(ref=SimpleNamespace(path=path, ids=ids))
+    on = np.zeros((40, 40), bool)
+    on[5:9, 19:21] = True
+    assert (_on_light_path_edges(cmp, on) == on).all()
+    across = on.copy()
+    across[5:9, 19:26] = True
+    assert not _on_light_path_edges(cmp, across).any()
 
 
 def test_light_path_band_is_an_edge_not_noise():
@@ -264,3 +290,177 @@ def test_pov_ray_s_absolute_lengths_move_edges_of_a_huge_scene():
     cmp = compare(s, RenderRequest(), ["ref", "pov"])
     assert cmp.classification["pov"].agreement < 1.0
     assert unexplained(cmp, ["pov"]) == []
+
+
+def test_the_thesis_cut_at_a_reflected_hit_is_the_specular_cut():
+    """A sphere mirrors the ground's highlight; the thesis's cut removes part of it at the
+    reflected hit, where no AOV predicts it. The reference at blinn agrees with POV-Ray,
+    and with RDEPTH 1 its thesis and blinn renders agree there: the region is the cut, not
+    the shadows term a re-render at blinn happened to match."""
+    import dataclasses
+
+    from harness.compare import REFLECTED_CUT_DETAIL
+    from scenes.request import Specular
+
+    s = case("reflected_specular_cut")
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert unexplained(cmp, ["pov"]) == []
+    (flag,) = [f for f in cmp.flags if f.detail == REFLECTED_CUT_DETAIL]
+    assert flag.diagnosis is Diagnosis.SPECULAR_CUT and flag.area > 20
+    direct = dataclasses.replace(s, environment=dataclasses.replace(s.environment, rdepth=1))
+    models = (Specular.THESIS, Specular.BLINN)
+    thesis, blinn = (cmp.reference(specular=k).colour[flag.mask] for k in models)
+    assert np.abs(thesis - blinn).max() > 0.01  # the cut matters there with reflection
+    thesis, blinn = (cmp.reference(scene=direct, specular=k).colour[flag.mask] for k in models)
+    assert np.abs(thesis - blinn).max() < 1e-6  # and not without it
+
+
+def test_a_tiny_scene_seen_from_inside_is_rescaled_under_pov_ray_s_inside_rules():
+    """A scene 0.01 across with the eye inside a PLANE's half-space: POV-Ray's render of it
+    rescaled to unit size is compared with the reference under POV-Ray's rules inside a
+    solid (which no scale changes), and explains what the tolerances did not."""
+    s = case("tiny_scene_eye_inside_plane")
+    assert limits.solids_around_eye(s)
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    assert unexplained(cmp, ["pov"]) == []
+    assert any(f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE and f.category.value == "shading" for f in cmp.flags)
+
+
+def test_a_tie_of_coincident_faces_in_the_edge_band_is_decided_by_the_nudge():
+    """Two boxes sharing a face, intersected, a few pixels on screen: POV-Ray shows the
+    ground through the shared face (its inside tests reject both), all in the edge band,
+    which the edge-shift check read as the ground's silhouette moving. The rays cross two
+    coincident surfaces there, and POV-Ray nudged shows a face: no edge moved."""
+    from harness import diagnose
+
+    s = case("intersection_of_flush_boxes")
+    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    pov, ref = cmp.render("pov"), cmp.ref
+    hole = (pov.ids == 3) & (ref.ids >= 0) & (ref.ids != 3)  # the ground, P7, through the boxes
+    assert hole.sum() >= 5
+    nudge = diagnose.nudge_for(s, limits.precision_units("pov", s))
+    assert diagnose.coincident_pixels(s, cmp.size, hole, ref.depth)[0].all()
+    assert (cmp.render("pov", nudge=nudge, shaded=False).ids[hole] != 3).all()
+    assert cmp.status == "agree"
+
+
+def test_an_edge_a_tessellated_sphere_cuts_moves_with_its_polygons():
+    """A ground face cut by a sphere: the mesh's rim is the inscribed polygon's, 0.1 px
+    inside at 384x240 though neither the ground nor the polygon beyond is curved. The
+    allowance follows the sphere whose surface the edge's hits lie on
+    (flags.cutting_deviation); the edge is judged at two sizes."""
+    from harness.flags import cutting_deviation
+
+    s = case("ground_face_cut_by_sphere")
+    for size in ((96, 60), (384, 240)):
+        cmp = compare(s, RenderRequest(size=size), ["ref", "mesh"])
+        assert unexplained(cmp, ["mesh"]) == [], size
+    mesh = cmp.render("mesh")
+    rim = (cmp.ref.ids == 3) & (mesh.ids == 1)  # the ground's face shown as the polygon below
+    assert rim.sum() >= 5
+    assert cutting_deviation(s, rim, cmp.ref.ids, cmp.ref.depth, mesh.deviation_px) == mesh.deviation_px[0]
+    assert cutting_deviation(s, cmp.ref.ids == 1, cmp.ref.ids, cmp.ref.depth, mesh.deviation_px) == 0.0
+
+
+def test_embree_s_ill_conditioned_triangles_are_intersected_in_float64():
+    """A PLANE's slab face cut by a united box: manifold3d triangulates it with a sliver from
+    corner to corner through the hole. Embree's float32 test puts its hit at 692 instead of
+    422 (the ground behind showed on 172 pixels); the error bound finds the sliver, float64
+    finds 422, and the mesh now names the pixels as the reference does."""
+    from embreex import rtcore_scene as rtcs
+    from embreex.mesh_construction import TriangleMesh as EmbreeMesh
+
+    from harness.renderers.mesh import ILL_CONDITIONED, MAX_SLAB_RADIUS, exact_hits, t_error_bound
+    from scenes.geometry import scene_extent
+    from translators import mesh as meshes
+
+    s = case("slab_sliver_triangle")
+    size = (96, 60)
+    cam = Camera.from_scene(s, size)
+    ms = meshes.build(s, RenderRequest().resolved(s).tessellation_px, size, MAX_SLAB_RADIUS * scene_extent(s)[0])
+    tm = meshes.triangles(ms, separate=True)
+    rel = tm.vertices - np.array(cam.eye)
+    a, b, c = (rel[tm.triangles[:, k]] for k in range(3))
+    d = cam.ray_directions()[51, 34][None]
+    t, k = exact_hits(a, b, c, d)
+    assert abs(t[0] - 422.139) < 1e-2 and tm.primitive[k[0]] == 2  # P4, the plane
+    sliver = k[0]
+    assert t_error_bound(a, b, c)[sliver] > 100 * ILL_CONDITIONED
+    es = rtcs.EmbreeScene()
+    EmbreeMesh(es, np.stack([a[sliver], b[sliver], c[sliver]]).astype(np.float32), np.array([[0, 1, 2]], np.int32))
+    embree_t = es.run(np.zeros((1, 3), np.float32), d.astype(np.float32), output=1)["tfar"][0]
+    assert abs(embree_t - t[0]) > 100  # float32 alone is far off
+    assert np.median(t_error_bound(a, b, c)) < ILL_CONDITIONED  # most triangles stay with Embree
+    cmp = compare(s, RenderRequest(size=size), ["ref", "mesh"])
+    assert cmp.status == "agree" and cmp.classification["mesh"].agreement > 0.99
+
+
+def test_a_straight_edge_on_the_pixel_grid_stays_within_the_tessellation_envelope():
+    """A vertical cylinder seen level: its side's silhouette runs along a pixel column, so
+    the inscribed prism flips the whole column or none (0.42 px mean over the silhouette,
+    beyond any fraction-of-a-pixel allowance). Those pixels match the reference with the
+    cylinder's radius less its deviation; a cylinder drawn 15 % wider (about two pixels) still shows."""
+    import dataclasses
+
+    from scenes import transform
+
+    s = case("cylinder_edge_on_pixel_grid")
+    cmp = compare(s, RenderRequest(), ["ref", "mesh"])
+    assert cmp.status == "agree"
+    mesh = cmp.render("mesh")
+    column = (cmp.ref.ids == 0) & (mesh.ids != 0)
+    assert column.sum() >= 12
+    inner = cmp.reference(scene=transform.inscribed(s, mesh.deviation, 1)).ids
+    assert (inner[column] == mesh.ids[column]).all()
+    # a reference drawing the cylinder 15 % wider: its extra pixels are mostly outside the envelope
+    from reference_renderer import raycast
+
+    prims = tuple(dataclasses.replace(p, radius=1.15 * p.radius) if p.kind == "CYLINDER" else p for p in s.primitives)
+    wider = dataclasses.replace(s, primitives=prims)
+    faulty = raycast.render(wider, RenderRequest()).ids
+    extra = (faulty == 0) & (mesh.ids != 0)
+    faulty_inner = raycast.render(transform.inscribed(wider, mesh.deviation, 1), RenderRequest()).ids
+    assert extra.sum() > column.sum() and (faulty_inner[extra] == mesh.ids[extra]).mean() < 0.5
+
+
+def test_polarities_and_the_inscribed_scene():
+    """A primitive subtracted an odd number of times has polarity -1; ``inscribed`` shrinks
+    only the curved primitives of the polarity asked for."""
+    from scenes import transform
+
+    s = case("notch_flush_with_box")  # (P5 - P6) + P3, with the cone P2 standalone
+    names = [p.name for p in s.primitives]
+    signs = {names[i]: v for i, v in transform.polarities(s).items()}
+    assert signs == {"P5": 1, "P6": -1, "P3": 1, "P2": 1}
+    dev = {i: 1e-5 for i, p in enumerate(s.primitives)}
+    plus, minus = transform.inscribed(s, dev, 1), transform.inscribed(s, dev, -1)
+    radius = {p.name: p.radius for p in plus.primitives if p.kind in ("SPHERE", "CONE")}
+    assert radius["P3"] == s.primitives[names.index("P3")].radius - 1e-5  # sphere, in the tree, +1
+    assert radius["P2"] == s.primitives[names.index("P2")].radius - 1e-5  # standalone counts as +1
+    assert minus == s  # the only subtracted primitive is a box: nothing to shrink
+
+
+def test_openscad_s_near_plane_keeps_a_lamp_near_the_eye():
+    """A lamp 8000 from the eye, the primitives 34000: OpenSCAD's near plane (0.1 of the
+    view distance, GLView.cc:93) was set from the primitives alone and clipped the lamp.
+    The view distance now counts the lamps, and OpenSCAD shows it."""
+    from translators import scad
+
+    s = case("lamp_near_eye")
+    (lamp,) = s.lamps
+    gap = float(np.linalg.norm(np.array(s.observer.obspos) - np.array(lamp.loc))) - lamp.radius
+    assert limits.SCAD_NEAR * scad.view(s)["vpd"] < gap
+    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    assert cmp.status == "agree"
+    assert (cmp.render("scad").ids == -2).sum() > 30  # the lamp's pixels
+
+
+def test_openscad_s_coincident_face_over_a_notch_is_decided_by_the_nudge():
+    """A box minus a quarter of itself, three faces flush, a few pixels across: OpenCSG
+    draws the coincident face over the notch, all in the edge band (9 % of it). The rays
+    cross coincident surfaces there and OpenSCAD nudged shows the notch, so those pixels
+    are a coincidence's, not edges that moved."""
+    s = case("notch_flush_with_box")
+    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    assert cmp.classification["scad"].agreement < 1.0
+    assert unexplained(cmp, ["scad"]) == []

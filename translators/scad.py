@@ -122,10 +122,15 @@ def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]
 
 def _nearest_visible(scene: Scene, eye, ahead, flength: float) -> float:
     """A lower bound on the distance of the nearest thing in view (bounding spheres of the
-    finite primitives; the ground below the frustum's bottom edge; a plane's distance)."""
+    finite primitives; the ground below the frustum's bottom edge; a plane's distance; the
+    lamps' spheres, which the program draws too: found by fuzzing, a lamp nearer than a
+    tenth of the view distance was clipped away)."""
     from scenes.geometry import primitive_bounds
 
     best = math.inf
+    for lamp in scene.lamps:
+        r = lamp.radius
+        best = min(best, max(float(np.linalg.norm(np.array(eye) - np.array(lamp.loc))) - r, 1e-3 * r))
     for p in scene.primitives:
         b = primitive_bounds(p)
         if np.all(np.isfinite(b)):

@@ -47,6 +47,8 @@ class RenderOutput:
         The tool and its version (``POV-Ray 3.7.0.10``), for the report.
     deviation_px : dict
         Per primitive, its tessellation's largest deviation in pixels (OpenSCAD, mesh).
+    deviation : dict
+        The same in scene units: the inscribed surface lies within it of the true one.
     slabs : dict
         Per half-space primitive, its finite stand-in and so its reach (OpenSCAD, mesh:
         ``translators.mesh.Slab``).
@@ -65,6 +67,7 @@ class RenderOutput:
     timings: dict[str, object] = field(default_factory=dict)
     version: str = ""
     deviation_px: dict[int, float] = field(default_factory=dict)
+    deviation: dict[int, float] = field(default_factory=dict)
     slabs: dict[int, object] = field(default_factory=dict)
     failure: str | None = None
 

@@ -39,8 +39,63 @@ class MeshCast:
     triangles: int
 
 
+#: Triangles whose distance along a ray Embree's float32 test may get wrong by more than
+#: this share of it (:func:`t_error_bound`, 128 float32 ulps; a well-shaped triangle seen
+#: square reads about 4) are intersected in float64 instead: the rest stay within the
+#: float32 precision the harness allows the mesh (limits.precision_units). Found by
+#: fuzzing: a half-space slab's face,
+#: cut by a united box, was triangulated by manifold3d into a sliver from corner to corner
+#: through the hole (edges 6.7e5 long, 1.3e7 of doubled area); Embree put its hit 692 from
+#: the eye instead of 422 and showed the ground behind it on 172 pixels.
+ILL_CONDITIONED = 2.0**-16
+_EPS32 = float(np.finfo(np.float32).eps)
+
+
+def t_error_bound(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Per triangle (vertices ``(n, 3)`` relative to the ray origin, float64), a first-order
+    bound on the relative error of the hit distance a float32 test computes: the geometric
+    normal ``Ng = e1 x e2`` carries ``eps |e1| |e2|`` of error, the distance ``Ng.v0 / Ng.d``
+    then ``eps |v0| |e1| |e2| / (|Ng| h)`` relative to itself, ``h`` the origin's distance
+    from the triangle's plane (large for slivers, far vertices and planes seen edge-on)."""
+    e1, e2 = b - a, c - a
+    ng = np.cross(e1, e2)
+    area2 = np.linalg.norm(ng, axis=1)
+    reach = np.max([np.linalg.norm(v, axis=1) for v in (a, b, c)], axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        height = np.abs(np.einsum("ij,ij->i", ng, a)) / area2
+        bound = 4 * _EPS32 * reach * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1) / (area2 * height)
+    return np.where(np.isfinite(bound), bound, np.inf)
+
+
+def exact_hits(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, chunk: int = 1 << 20):
+    """Nearest hit (distance, triangle index; inf and -1 for none) of rays from the origin
+    along ``d`` ``(m, 3)`` with the triangles ``a, b, c`` in float64 (Moller-Trumbore), one
+    triangle at a time over all rays: for the few ill-conditioned triangles."""
+    best_t = np.full(len(d), np.inf)
+    best = np.full(len(d), -1, np.int64)
+    for k in range(len(a)):
+        e1, e2 = b[k] - a[k], c[k] - a[k]
+        for lo in range(0, len(d), chunk):
+            dd = d[lo : lo + chunk]
+            p = np.cross(dd, e2)
+            det = p @ e1
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / det
+                s = -a[k]
+                u = (p @ s) * inv
+                q = np.cross(s, e1)
+                v = (dd @ q) * inv
+                t = (q @ e2) * inv
+            hit = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < best_t[lo : lo + chunk])
+            best_t[lo : lo + chunk] = np.where(hit, t, best_t[lo : lo + chunk])
+            best[lo : lo + chunk] = np.where(hit, k, best[lo : lo + chunk])
+    return best_t, best
+
+
 def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, lamps=True) -> MeshCast:
-    """Cast one ray per pixel centre through ``mesh`` (plus the lamp spheres)."""
+    """Cast one ray per pixel centre through ``mesh`` (plus the lamp spheres): Embree over
+    the well-conditioned triangles, float64 over the others (:data:`ILL_CONDITIONED`), the
+    nearer hit kept, its distance and normal computed in float64."""
     from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh as EmbreeMesh
 
@@ -49,21 +104,36 @@ def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, 
     verts, tris, labels = mesh.vertices, mesh.triangles, mesh.primitive
     if lamps and scene.lamps:
         verts, tris, labels = _with_lamps(scene, verts, tris, labels)
+    rel = np.asarray(verts, float) - eye
+    a, b, c = rel[tris[:, 0]], rel[tris[:, 1]], rel[tris[:, 2]]
+    bad = t_error_bound(a, b, c) > ILL_CONDITIONED
+    good_idx, bad_idx = np.nonzero(~bad)[0], np.nonzero(bad)[0]
+    d = cam.ray_directions().reshape(-1, 3)
     t0 = time.perf_counter()
-    es = rtcs.EmbreeScene()
-    EmbreeMesh(es, (verts - eye).astype(np.float32), tris.astype(np.int32))
-    t1 = time.perf_counter()
-    d = cam.ray_directions().reshape(-1, 3).astype(np.float32)
-    o = np.zeros_like(d)
-    hit = es.run(o, d, output=1)
+    tri = np.full(len(d), -1, np.int64)
+    if len(good_idx):
+        es = rtcs.EmbreeScene()
+        EmbreeMesh(es, rel.astype(np.float32), tris[good_idx].astype(np.int32))
+        t1 = time.perf_counter()
+        found = es.run(np.zeros((len(d), 3), np.float32), d.astype(np.float32), output=1)["primID"]
+        tri = np.where(found >= 0, good_idx[np.maximum(found, 0)], -1)
+    else:
+        t1 = time.perf_counter()
+    ng = np.cross(b - a, c - a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(tri >= 0, np.einsum("ij,ij->i", ng[tri], a[tri]) / np.einsum("ij,ij->i", ng[tri], d), np.inf)
+    if len(bad_idx):
+        t_bad, k = exact_hits(a[bad_idx], b[bad_idx], c[bad_idx], d)
+        nearer = (k >= 0) & (t_bad < t)
+        tri = np.where(nearer, bad_idx[np.maximum(k, 0)], tri)
+        t = np.where(nearer, t_bad, t)
     t2 = time.perf_counter()
-    tri = hit["primID"]
     h, w = cam.yres, cam.xres
     prim = np.where(tri >= 0, labels[np.maximum(tri, 0)], -1).astype(np.int32)
-    depth = np.where(tri >= 0, hit["tfar"], 0.0).astype(np.float32)
-    ng = hit["Ng"].astype(np.float64)
-    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
-    normal = np.where((tri >= 0)[:, None], ng, 0.0).astype(np.float32)
+    depth = np.where(tri >= 0, t, 0.0).astype(np.float32)
+    n = ng[np.maximum(tri, 0)]
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    normal = np.where((tri >= 0)[:, None], n, 0.0).astype(np.float32)
     return MeshCast(prim.reshape(h, w), depth.reshape(h, w), normal.reshape(h, w, 3), t1 - t0, t2 - t1, len(tris))
 
 
@@ -121,5 +191,6 @@ class MeshCaster:
                 "trace_seconds": hits.trace_seconds,
             }
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(ms.tessellation) if t is not None}
+            out.deviation = {i: t.deviation for i, t in enumerate(ms.tessellation) if t is not None}
             out.slabs = dict(ms.slabs)
         return out

@@ -184,5 +184,6 @@ class OpenScad:
             }
             tr = shots[-1][2]
             out.deviation_px = {i: t.deviation_px for i, t in enumerate(tr.tessellation) if t is not None}
+            out.deviation = {i: t.deviation for i, t in enumerate(tr.tessellation) if t is not None}
             out.slabs = dict(tr.slabs)
         return out
