@@ -11,8 +11,16 @@ from __future__ import annotations
 KINDS = {"SPHERE": 0, "BOX": 1, "CYLINDER": 2, "CONE": 3, "GROUND": 4, "PLANE": 4, "POLYGON": 5}
 KIND_NAMES = {"SPHERE": 0, "BOX": 1, "CYLINDER": 2, "CONE": 3, "HALFSPACE": 4, "POLYGON": 5}
 #: CSG instruction opcodes (csg.cl's instruction set).
-OP_LEAF, OP_UNION, OP_INTER, OP_DIFF, OP_BEGIN, OP_ROOT = range(6)
-OPCODES = {"LEAF": OP_LEAF, "UNION": OP_UNION, "INTER": OP_INTER, "DIFF": OP_DIFF, "BEGIN": OP_BEGIN, "ROOT": OP_ROOT}
+OP_LEAF, OP_UNION, OP_INTER, OP_DIFF, OP_BEGIN, OP_ROOT, OP_SET = range(7)
+OPCODES = {
+    "LEAF": OP_LEAF,
+    "UNION": OP_UNION,
+    "INTER": OP_INTER,
+    "DIFF": OP_DIFF,
+    "BEGIN": OP_BEGIN,
+    "ROOT": OP_ROOT,
+    "SET": OP_SET,
+}
 OPS = {"+": OP_UNION, "*": OP_INTER, "-": OP_DIFF}
 
 # Layout of the parameter block (indices become P_* defines).
@@ -56,8 +64,11 @@ LAMP_LAYOUT = (("LOC", 3), ("RADIUS", 1), ("INTENS", 3))
 # indices become TOP_* defines): the counts of unbounded solids and BVH nodes and where
 # the BVH's node boxes start in the bounds. Then come 2 ints (first, end instruction) per
 # unbounded solid, 2 (first, count) per BVH node, and 2 (first, end) per bounded solid in
+# BVH order. SETS_BASE is where the offsets of the operand sets' records (OP_SET) start,
+# one per set; a record is its BVH's node count and the index of its node boxes in the
+# bounds, 2 ints (first, count) per node, and 2 (first, end instruction) per member in
 # BVH order.
-TOP_LAYOUT = (("N_INLINE", 1), ("N_NODES", 1), ("BVH_BASE", 1))
+TOP_LAYOUT = (("N_INLINE", 1), ("N_NODES", 1), ("BVH_BASE", 1), ("SETS_BASE", 1))
 
 
 def offsets(layout: tuple[tuple[str, int], ...]) -> dict[str, int]:

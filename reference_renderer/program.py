@@ -31,6 +31,7 @@ from .layout import (  # noqa: F401  (re-exported: the layout's names as the hos
     OP_INTER,
     OP_LEAF,
     OP_ROOT,
+    OP_SET,
     OP_UNION,
     OPS,
     PARAM_COUNT,
@@ -139,13 +140,62 @@ def csg_tolerance(scene: Scene, precision: str, relative: float | None = None) -
 # ------------------------------------------------------------------ the CSG program
 @dataclass
 class CsgProgram:
-    """Postfix instructions ``(op, a, b, c)``, node bounds and the stack sizes they need."""
+    """Postfix instructions ``(op, a, b, c)``, node bounds and the stack sizes they need;
+    the operand sets (OP_SET) and their members' instruction blocks, which follow the
+    top-level solids' code (``instructions[main_end:]``)."""
 
     instructions: list[tuple[int, int, int, int]] = field(default_factory=list)
     bounds: list[np.ndarray] = field(default_factory=list)
     max_stack: int = 1
     span_cap: int = 1
     max_leaves: int = 0
+    sets: list[OperandSet] = field(default_factory=list)
+    main_end: int = 0
+
+
+#: Fewest operands of a union, or subtrahends of a difference chain, that the interpreted
+#: tracer traces as an operand set (issue 13: a 1000-deep difference chain tested every
+#: subtrahend's box along every ray, 1000 guards, for the few it meets).
+SET_MIN = 8
+
+
+@dataclass
+class OperandSet:
+    """A union of many operands traced through a BVH over their boxes (OP_SET, csg.cl):
+    a ray combines only the members whose boxes it meets. ``A - B1 - ... - Bn`` is traced
+    as ``A - (B1 + ... + Bn)``, the same solid (regularised once instead of n times)."""
+
+    members: list[csg.Tree]
+    boxes: list[np.ndarray]
+    #: (first, end) instruction of each member's block
+    blocks: list[tuple[int, int]] = field(default_factory=list)
+    #: spans the union may hold (its leaves), most lists and spans a member's block needs
+    leaves: int = 0
+    lists: int = 1
+    spans: int = 1
+
+
+def union_operands(tree: csg.Tree) -> list[csg.Tree]:
+    """The operands of the maximal union rooted at ``tree`` (nested ``+`` flattened), left
+    to right; ``[tree]`` when it is not a union."""
+    out, stack = [], [tree]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, csg.Node) and t.op == "+":
+            stack += [t.right, t.left]
+        else:
+            out.append(t)
+    return out
+
+
+def difference_chain(tree: csg.Tree) -> tuple[csg.Tree, list[csg.Tree]]:
+    """``(A, [B1, ..., Bn])`` for a left-deep chain ``A - B1 - ... - Bn`` (``n`` 0 when
+    ``tree`` is not a difference)."""
+    subs = []
+    while isinstance(tree, csg.Node) and tree.op == "-":
+        subs.append(tree.right)
+        tree = tree.left
+    return tree, subs[::-1]
 
 
 def _node_bounds_of(n: csg.Node, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -182,25 +232,46 @@ def split_top_unions(trees: tuple[csg.Tree, ...]) -> tuple[csg.Tree, ...]:
     return tuple(out)
 
 
-def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], pad: float) -> CsgProgram:
+def compile_program(
+    trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], pad: float, sets: bool = False
+) -> CsgProgram:
     """Flatten the forest to postfix with BEGIN guards (bounding boxes and early outs).
 
     An inner node gets a BEGIN with its bounding box unless the box is the one already
     tested by an enclosing guard (a difference chain shares its first operand's box);
     the right operand of an intersection or difference gets one that also skips it
-    when the left list is empty.
+    when the left list is empty. With ``sets`` (the interpreted tracer), a union of at
+    least :data:`SET_MIN` operands, or the subtrahends of a difference chain as long,
+    becomes one OP_SET over an :class:`OperandSet`, whose members' blocks follow the
+    top-level solids' code (members hold no sets of their own).
     """
     prog = CsgProgram()
     unbounded = np.array([-math.inf] * 3 + [math.inf] * 3)
 
-    def emit(root: csg.Tree) -> None:
+    def padded(bb: np.ndarray) -> np.ndarray:
+        bb = bb.copy()
+        bb[:3] -= pad
+        bb[3:] += pad
+        return bb
+
+    def guard(bb: np.ndarray, skip_if_empty: bool) -> int:
+        prog.bounds.append(bb)
+        prog.instructions.append((OP_BEGIN, len(prog.bounds) - 1, -1, int(skip_if_empty)))
+        return len(prog.instructions) - 1
+
+    def new_set(members: list[csg.Tree], bounds: dict[int, np.ndarray]) -> int:
+        prog.sets.append(OperandSet(members, [padded(bounds[id(m)]) for m in members]))
+        return len(prog.sets) - 1
+
+    def emit(root: csg.Tree, with_sets: bool) -> None:
         bounds: dict[int, np.ndarray] = {}
         for n in csg.postorder(root):
             if isinstance(n, csg.Leaf):
                 bounds[id(n)] = leaf_bounds[n.index]
             else:
                 bounds[id(n)] = _node_bounds_of(n, bounds[id(n.left)], bounds[id(n.right)])
-        # work items: ("enter", tree, skip_if_empty, enclosing box) or ("close", op, guard index)
+        # work items: ("enter", tree, skip_if_empty, enclosing box), ("set", members, box,
+        # skip_if_empty) or ("close", op, guard index)
         work: list[tuple] = [("enter", root, False, unbounded)]
         while work:
             item = work.pop()
@@ -212,16 +283,31 @@ def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], 
                     code, a, _, c = prog.instructions[at]
                     prog.instructions[at] = (code, a, len(prog.instructions), c)
                 continue
+            if item[0] == "set":
+                _, members, bb, skip_if_empty = item
+                at = guard(bb, skip_if_empty)
+                prog.instructions.append((OP_SET, new_set(members, bounds), 0, 0))
+                work.append(("close", None, at))
+                continue
             _, tree, skip_if_empty, enclosing = item
-            bb = bounds[id(tree)].copy()
-            bb[:3] -= pad
-            bb[3:] += pad
-            guard = skip_if_empty or (isinstance(tree, csg.Node) and not np.array_equal(bb, enclosing))
+            bb = padded(bounds[id(tree)])
+            if with_sets and isinstance(tree, csg.Node):
+                operands = union_operands(tree)
+                base, subs = difference_chain(tree)
+                if len(operands) >= SET_MIN:
+                    work.append(("set", operands, bb, skip_if_empty))
+                    continue
+                if len(subs) >= SET_MIN:
+                    sub_boxes = np.array([bounds[id(b)] for b in subs])
+                    box = np.concatenate([sub_boxes[:, :3].min(axis=0), sub_boxes[:, 3:].max(axis=0)])
+                    at = guard(bb, skip_if_empty) if skip_if_empty or not np.array_equal(bb, enclosing) else None
+                    work.append(("close", "-", at))
+                    work.append(("set", subs, padded(box), True))
+                    work.append(("enter", base, False, bb if at is not None else enclosing))
+                    continue
             at = None
-            if guard:
-                prog.bounds.append(bb)
-                at = len(prog.instructions)
-                prog.instructions.append((OP_BEGIN, len(prog.bounds) - 1, -1, int(skip_if_empty)))
+            if skip_if_empty or (isinstance(tree, csg.Node) and not np.array_equal(bb, enclosing)):
+                at = guard(bb, skip_if_empty)
                 enclosing = bb
             if isinstance(tree, csg.Leaf):
                 prog.instructions.append((OP_LEAF, tree.index, 0, 0))
@@ -234,21 +320,38 @@ def compile_program(trees: tuple[csg.Tree, ...], leaf_bounds: list[np.ndarray], 
     for tree in trees:
         leaves = sum(1 for _ in csg.leaves(tree))
         prog.max_leaves = max(prog.max_leaves, leaves)
-        emit(tree)
+        emit(tree, sets)
         prog.instructions.append((OP_ROOT, 0, 0, 0))
-    prog.max_stack, prog.span_cap = _stack_needs(prog.instructions)
+    prog.main_end = len(prog.instructions)
+    for s in prog.sets:  # the members' blocks, after every top-level solid
+        for member in s.members:
+            start = len(prog.instructions)
+            emit(member, False)
+            s.blocks.append((start, len(prog.instructions)))
+            lists, spans = _stack_needs(prog.instructions[start:])
+            s.lists, s.spans = max(s.lists, lists), max(s.spans, spans)
+        s.leaves = sum(1 for m in s.members for _ in csg.leaves(m))
+    prog.max_stack, prog.span_cap = _stack_needs(prog.instructions[: prog.main_end], prog.sets)
     if not prog.bounds:
         prog.bounds.append(np.zeros(6))
     return prog
 
 
-def _stack_needs(instructions: list[tuple[int, int, int, int]]) -> tuple[int, int]:
+def _stack_needs(
+    instructions: list[tuple[int, int, int, int]], sets: list[OperandSet] | None = None
+) -> tuple[int, int]:
     """Most lists on the stack and most spans (a list of a subtree with L leaves holds at
-    most L spans; COMBINE writes its result above the top before moving it down)."""
+    most L spans; COMBINE writes its result above the top before moving it down). An
+    OP_SET holds its union's list while a member's block runs above it."""
     stack: list[int] = []
     most_lists, most_spans = 1, 1
-    for op, *_ in instructions:
-        if op == OP_LEAF:
+    for op, a, *_ in instructions:
+        if op == OP_SET:
+            s = (sets or [])[a]
+            most_lists = max(most_lists, len(stack) + 1 + s.lists)
+            most_spans = max(most_spans, sum(stack) + s.leaves + s.spans, sum(stack) + 2 * s.leaves)
+            stack.append(s.leaves)
+        elif op == OP_LEAF:
             stack.append(1)
         elif op in (OP_UNION, OP_INTER, OP_DIFF):
             b, a = stack.pop(), stack.pop()
@@ -365,9 +468,13 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     if generic:
         prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
     interpreted = generic or len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS
+    if interpreted:  # the interpreter traces long unions and difference chains through a BVH
+        prog = compile_program(roots, leaf_bounds, pad=pad, sets=True)
+        if generic:
+            prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
     if interpreted:
         code = ""
-        top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds))
+        top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds), prog.sets)
     else:
         code, bvh_boxes = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
         top = np.zeros(TOP_HEADER, np.int32)
@@ -493,11 +600,15 @@ def _root_ranges(instructions: list[tuple[int, int, int, int]]) -> list[tuple[in
 
 
 def top_table(
-    instructions: list[tuple[int, int, int, int]], root_boxes: np.ndarray, bvh_base: int
+    instructions: list[tuple[int, int, int, int]],
+    root_boxes: np.ndarray,
+    bvh_base: int,
+    sets: list[OperandSet] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The TOP table of the interpreted tracer (:data:`TOP_LAYOUT`) and the BVH's node
     boxes to append to the bounds at ``bvh_base``: the same split into unbounded solids
-    and a BVH over the bounded ones as :func:`scene_code` generates."""
+    and a BVH over the bounded ones as :func:`scene_code` generates; then the operand
+    sets' records, each with a BVH of one member per leaf, whose node boxes follow."""
     ranges = _root_ranges(instructions)
     bounded = [k for k in range(len(ranges)) if k < len(root_boxes) and np.all(np.isfinite(root_boxes[k]))]
     if len(bounded) < BVH_MIN_SOLIDS:
@@ -515,7 +626,21 @@ def top_table(
     table = header + [x for k in inline for x in ranges[k]]
     table += [x for node in nodes for x in node]
     table += [x for local in order for x in ranges[bounded[local]]]
-    return np.array(table, np.int32), node_boxes
+    sets = sets or []
+    header_at = len(table)
+    table[TOP_OFFSETS["SETS_BASE"]] = header_at
+    table += [0] * len(sets)
+    boxes = [node_boxes.reshape(-1, 6)]
+    base = bvh_base + len(node_boxes)
+    for k, s in enumerate(sets):
+        set_nodes, set_boxes, set_order = build_bvh(np.array(s.boxes).reshape(-1, 6), leaf_size=1)
+        table[header_at + k] = len(table)
+        table += [len(set_nodes), base]
+        table += [x for node in set_nodes for x in node]
+        table += [x for local in set_order for x in s.blocks[local]]
+        boxes.append(set_boxes)
+        base += len(set_boxes)
+    return np.array(table, np.int32), np.concatenate(boxes)
 
 
 def kernel_files(defines: dict[str, str]) -> list[str]:
@@ -607,7 +732,7 @@ def _split_roots(instructions) -> list[list[tuple[int, int, int, int]]]:
 BVH_MIN_SOLIDS, BVH_LEAF_SIZE = 8, 4
 
 
-def build_bvh(boxes: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray, list[int]]:
+def build_bvh(boxes: np.ndarray, leaf_size: int = BVH_LEAF_SIZE) -> tuple[list[tuple[int, int]], np.ndarray, list[int]]:
     """A bounding volume hierarchy over boxes ``(n, 6)`` by median splits on the widest
     axis of the centres: nodes ``(first, count)`` (count > 0: a leaf of ``order[first :
     first + count]``; count 0: children ``first`` and ``first + 1``), their boxes, and
@@ -620,7 +745,7 @@ def build_bvh(boxes: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray, lis
         slot, items = work.pop()
         b = boxes[items]
         node_boxes[slot] = np.concatenate([b[:, :3].min(0), b[:, 3:].max(0)])
-        if len(items) <= BVH_LEAF_SIZE:
+        if len(items) <= leaf_size:
             nodes[slot] = (len(order), len(items))
             order += items
             continue

@@ -109,3 +109,48 @@ def test_cli_renders_and_compares_a_deep_chain(tmp_path, size):
         assert proc.returncode == 0, (args[0], proc.returncode, proc.stderr[-2000:])
         assert "Traceback" not in proc.stderr
     assert (tmp_path / "c.png").stat().st_size > 0
+
+
+def subtracted_union_scene(leaves: int) -> scenes.Scene:
+    """A slab minus one union of ``leaves - 1`` spheres (the chain's dimples, built as
+    ``SLAB - (S0 + S1 + ...)``), and a sphere intersected with the slab's copy."""
+    chain = chain_scene(leaves)
+    spheres = chain.primitives[1:]
+    lines, prev, klass = [], spheres[0].name, "P"
+    for i, s in enumerate(spheres[1:]):
+        lines.append(CsgLine(prev, klass, s.name, "P", "+", f"U{i}"))
+        prev, klass = f"U{i}", "C"
+    lines.append(CsgLine("SLAB", "P", prev, "C", "-", "ROOT"))
+    return dataclasses.replace(chain, csg=tuple(lines))
+
+
+@pytest.mark.parametrize("precision", ["fp32", "fp64"])
+@pytest.mark.parametrize("make", [chain_scene, subtracted_union_scene])
+def test_operand_sets_draw_what_the_interpreter_draws_without_them(monkeypatch, make, precision):
+    """Issue 13: a long union, or the subtrahends of a difference chain, traced as one
+    operand set through a BVH (OP_SET) draws the same picture as the guard-per-operand
+    program: the same IDs, colour within 1e-4 in fp64 (1e-3 in fp32)."""
+    scene = make(200)
+    request = RenderRequest(size=(160, 100), precision=precision)
+    with_sets = render(scene, request)
+    monkeypatch.setattr(program, "SET_MIN", 10**9)
+    without = render(scene, request)
+    assert "GENERIC_TRACE" in with_sets.defines and len(np.unique(with_sets.ids)) > 50
+    assert np.array_equal(with_sets.ids, without.ids)
+    assert np.abs(with_sets.colour - without.colour).max() < (1e-4 if precision == "fp64" else 1e-3)
+
+
+def test_a_difference_chain_is_one_operand_set():
+    """A 1024-leaf chain compiles to a guard, one SET over 1023 members (each a block of
+    its own) and one DIFF: the top-level solid's code no longer grows with the chain."""
+    packed = program.pack(chain_scene(1024), RenderRequest(precision="fp64"))
+    prog = packed.program.tolist()
+    sets = [ins for ins in prog if ins[0] == program.OP_SET]
+    assert len(sets) == 1
+    main = prog[: next(k for k, ins in enumerate(prog) if ins[0] == program.OP_ROOT) + 1]
+    assert len(main) < 10 and [ins[0] for ins in main].count(program.OP_DIFF) == 1
+    top = packed.top
+    record = top[top[program.TOP_OFFSETS["SETS_BASE"]]]
+    n_nodes = top[record]
+    members = top[record + 2 + 2 * n_nodes :].reshape(-1, 2)
+    assert len(members) == 1023 and (members[:, 1] > members[:, 0]).all()

@@ -464,3 +464,20 @@ def test_openscad_s_coincident_face_over_a_notch_is_decided_by_the_nudge():
     cmp = compare(s, RenderRequest(), ["ref", "scad"])
     assert cmp.classification["scad"].agreement < 1.0
     assert unexplained(cmp, ["scad"]) == []
+
+
+def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
+    """Two spheres intersected cover one pixel in the reference; OpenSCAD's inscribed polygons
+    cover none and its preview is blank. The smallest picture its tessellation may draw, the
+    reference with the spheres shrunk by their deviation, shows nothing either, so the blank
+    is no failure; an exact renderer's blank would still be one."""
+    from harness.compare import _shown_inscribed
+    from harness.renderers.interface import RenderOutput
+
+    s = case("scad_blank_one_pixel_lens")
+    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    assert int((cmp.ref.ids >= 0).sum()) >= 1 and cmp.render("scad").timings.get("blank")
+    assert cmp.failures == {} and cmp.status == "agree"
+    window = (0, cmp.size[0], 0, cmp.size[1])
+    assert _shown_inscribed(cmp, cmp.render("scad"), window) == 0
+    assert _shown_inscribed(cmp, RenderOutput("exact"), window) == int((cmp.ref.ids >= 0).sum())

@@ -14,6 +14,10 @@
  *                                   (right operand of * or -), push an empty list and
  *                                   jump to after
  *   ROOT                            the list on top is a top-level solid: use it, pop it
+ *   SET   (set)                     push the union of the operand set's members whose
+ *                                   boxes the ray meets, found through the set's BVH
+ *                                   (interpreted tracer only: program.py OperandSet; a
+ *                                   member is a block of LEAF, BEGIN and operators)
  * Requires MAX_STACK (lists on the stack) and SPAN_CAP (spans on it) from the host.
  */
 
@@ -304,6 +308,54 @@ inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *be
  * span overlapping (tmin, *best). MODE_SPANS: 1 at the first top-level solid, its list on
  * top of the stack. */
 #ifdef GENERIC_TRACE
+/* Run an operand set member's block [pc, end): it pushes the member's list. */
+inline void run_block(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin, real best, int pc, int end) {
+    while (pc < end) {
+        int4 ins = g->prog[pc];
+        if (ins.x == OP_LEAF) {
+            real t0, t1; int c0, c1;
+            int hit = leaf_span(g, ins.y, o, d, &t0, &t1, &c0, &c1);
+            push_span(st, hit, t0, t1, c0, c1);
+            ++pc;
+        } else if (ins.x == OP_BEGIN) {
+            if ((ins.w && top_empty(st)) || !hits_bounds(g->bounds + 6 * ins.y, o, d, tmin, best)) {
+                push_empty(st);
+                pc = ins.z;
+            } else {
+                ++pc;
+            }
+        } else {
+            combine_top(st, ins.x, g->tol);
+            ++pc;
+        }
+    }
+}
+
+/* SET: push the union of the members of operand set `set` whose boxes the ray meets
+ * within (tmin, best): its BVH (one member per leaf) is traversed, each member met is
+ * run and united with what is on top. A ray pays for the members it meets, not for all
+ * (issue 13: the subtrahends of a 1000-deep difference chain). */
+inline void run_set(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin, real best, int set) {
+    __global const int *rec = g->top + g->top[g->top[TOP_SETS_BASE] + set];
+    int n_nodes = rec[0], base = rec[1];
+    __global const int *nodes = rec + 2;
+    __global const int *blocks = nodes + 2 * n_nodes;
+    push_empty(st);
+    int todo[64];
+    int sp = 0;
+    todo[sp++] = 0;
+    while (sp > 0) {
+        int n = todo[--sp];
+        if (!hits_bounds(g->bounds + 6 * (base + n), o, d, tmin, best)) continue;
+        int first = nodes[2 * n], count = nodes[2 * n + 1];
+        if (count == 0) { todo[sp++] = first + 1; todo[sp++] = first; continue; }
+        for (int k = first; k < first + count; ++k) {
+            run_block(g, st, o, d, tmin, best, blocks[2 * k], blocks[2 * k + 1]);
+            combine_top(st, OP_UNION, g->tol);
+        }
+    }
+}
+
 /* Run instructions [pc, end) of the CSG program along the ray. BEGIN jumps are absolute,
  * so a range must hold whole top-level solids. */
 inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,
@@ -313,6 +365,10 @@ inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tm
     while (pc < end) {
         int4 ins = g->prog[pc];
         switch (ins.x) {
+        case OP_SET:
+            run_set(g, st, o, d, tmin, *best, ins.y);
+            ++pc;
+            break;
         case OP_LEAF: {
             real t0, t1; int c0, c1;
             int hit = leaf_span(g, ins.y, o, d, &t0, &t1, &c0, &c1);
