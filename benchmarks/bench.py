@@ -59,7 +59,7 @@ def section_povray(repeats: int, size=(1920, 1200)) -> None:
     )
     print(
         f"{'scene':<10} {'POV trace':>10} {'POV wall':>9} {'fp32':>8} {'fp64':>8} {'fp32+AOV':>9} "
-        f"{'fp32/trace':>11} {'fp64/trace':>11} {'fp32/wall':>10}"
+        f"{'fp32/trace':>11} {'fp64/trace':>11} {'fp32/wall':>10} {'fp32/fp64':>10} {'fp32 peak':>10}"
     )
     for name in ("goruntu1", "goruntu2", "goruntu3"):
         s = scenes.load(name)
@@ -67,10 +67,15 @@ def section_povray(repeats: int, size=(1920, 1200)) -> None:
         f32, f64 = ours(s, size, "fp32", repeats), ours(s, size, "fp64", repeats)
         f32a = ours(s, size, "fp32", repeats, aovs=True)
         rate = lambda t: px / t / 1e6  # noqa: E731
+        share = flops_per_pixel(s) * px / f32 / 1e9 / peak_gflops()
         print(
             f"{name:<10} {rate(trace):10.2f} {rate(wall):9.2f} {rate(f32):8.2f} {rate(f64):8.2f} {rate(f32a):9.2f} "
-            f"{trace / f32:10.1f}x {trace / f64:10.1f}x {wall / f32:9.1f}x"
+            f"{trace / f32:10.1f}x {trace / f64:10.1f}x {wall / f32:9.1f}x {f64 / f32:9.2f}x {100 * share:9.2f}%"
         )
+    print(
+        "(fp32/fp64: the fp32 rate over the fp64 rate; fp32 peak: the static flop count of section 4 at the "
+        "fp32 rate, as a share of the machine's fp32 peak)"
+    )
 
 
 _CGAL_TIME = re.compile(r"Total rendering time:\s*(\d+):(\d+):([0-9.]+)")
@@ -154,17 +159,26 @@ FLOPS = {
 }
 
 
-def section_flops(repeats: int, size=(1920, 1200)) -> None:
+def flops_per_pixel(s: scenes.Scene) -> int:
+    """Static flop count of one pixel: every top-level solid tested by the primary ray and by
+    one shadow feeler, each primitive once, four guards each, and the lamps' shading."""
+    per_trace = sum(FLOPS[p.kind] for p in s.primitives) + 4 * FLOPS["bounds"]
+    return FLOPS["ray"] + 2 * per_trace + FLOPS["shade"] * len(s.lamps)
+
+
+def peak_gflops() -> float:
+    """The machine's fp32 peak: 2 AVX-512 FMA units x 16 lanes x 2 flops at ~3 GHz a core."""
     import os
 
+    return (os.cpu_count() or 1) * 3.0e9 * 2 * 16 * 2 / 1e9
+
+
+def section_flops(repeats: int, size=(1920, 1200)) -> None:
     s = scenes.load("goruntu1")
-    # every top-level solid tested by the primary ray and by one shadow feeler, each primitive once
-    per_trace = sum(FLOPS[p.kind] for p in s.primitives) + 4 * FLOPS["bounds"]
-    per_pixel = FLOPS["ray"] + 2 * per_trace + FLOPS["shade"] * len(s.lamps)
+    per_pixel = flops_per_pixel(s)
     t = ours(s, size, "fp32", repeats)
     achieved = per_pixel * size[0] * size[1] / t / 1e9
-    cores = os.cpu_count() or 1
-    peak = cores * 3.0e9 * 2 * 16 * 2 / 1e9  # 2 AVX-512 FMA units x 16 lanes x 2 flops at ~3 GHz
+    peak = peak_gflops()
     print(
         f"\n4. arithmetic rate, thesis scene 1 fp32 at {size[0]}x{size[1]}: at most {per_pixel} flop per pixel "
         f"(static count), {achieved:.2f} GFLOP/s achieved against a peak of ~{peak:.0f} GFLOP/s "
