@@ -42,6 +42,7 @@ bench: setup
 	$(PY) benchmarks/compile_time.py
 	$(PY) benchmarks/memory.py
 	$(PY) benchmarks/fuzz_rate.py
+	$(PY) benchmarks/simd_candidates.py
 
 report: setup
 	$(PY) -m harness report -o reports --jobs $(JOBS)
