@@ -300,31 +300,31 @@ def compare(
 
 def _blank_outputs(cmp: Comparison) -> None:
     """A renderer that drew nothing (OpenSCAD's blank preview, its exit code 0) has failed
-    where the reference shows primitives that its tessellation must show too; where the
-    reference shows none either (a CSG result that is empty), it is right. OpenSCAD with
-    the eye inside a primitive is predicted wholly instead (limits: OpenCSG with the camera
-    inside)."""
+    where some pixel must show a primitive (:func:`_required_pixels`); where none must (a CSG
+    result that is empty, a primitive too small for the tessellation, a frame wholly
+    predicted), it is right."""
     from scenes import pixel_window
 
-    i0, i1, j0, j1 = pixel_window(cmp.scene.resolution, cmp.size)
+    window = pixel_window(cmp.scene.resolution, cmp.size)
+    i0, i1, j0, j1 = window
     shown = int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
-    # with the eye inside a primitive, OpenSCAD's whole preview is a predicted limit (OpenCSG)
-    eye_inside = bool(limits.primitives_around_eye(cmp.scene))
     for name, out in cmp.outputs.items():
-        if name == "scad" and eye_inside:
-            continue
-        if out.ok and out.timings.get("blank") and shown and _shown_inscribed(cmp, out, (i0, i1, j0, j1)):
+        if out.ok and out.timings.get("blank") and shown and _required_pixels(cmp, name, out, window):
             why = f"{name} failed on {cmp.scene.name}: {BLANK}, where the reference shows {shown} pixels of primitives"
             cmp.outputs[name] = dataclasses.replace(out, failure=why)  # the cached render stays as it was
 
 
-def _shown_inscribed(cmp: Comparison, out: RenderOutput, window: tuple[int, int, int, int]) -> int:
-    """Pixels of the window that a tessellated renderer must show: those the reference shows
-    with the primitives that add to a solid shrunk by their deviation (the smallest picture
-    between the tessellation's bounds, ``transform.inscribed``); every pixel the reference
-    shows for an exact renderer (found by fuzzing: an intersection of two spheres covering
-    one pixel, which OpenSCAD's inscribed polygons left empty)."""
+def _required_pixels(cmp: Comparison, name: str, out: RenderOutput, window: tuple[int, int, int, int]) -> int:
+    """Pixels of the window that renderer ``name`` must show a primitive at: none where its
+    whole frame is predicted (OpenSCAD with the eye inside a primitive: OpenCSG with the
+    camera inside, limits.py); for a tessellated renderer, those the reference shows with
+    the primitives that add to a solid shrunk by their deviation (the smallest picture
+    between the tessellation's bounds, ``transform.inscribed``: found by fuzzing, two
+    spheres intersected in a one-pixel lens that OpenSCAD's inscribed polygons left empty);
+    else every pixel the reference shows."""
     i0, i1, j0, j1 = window
+    if name == "scad" and limits.primitives_around_eye(cmp.scene):
+        return 0
     if not out.deviation:
         return int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
     inner = cmp.reference(scene=transform.inscribed(cmp.scene, out.deviation, 1))

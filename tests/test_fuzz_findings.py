@@ -471,7 +471,7 @@ def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
     cover none and its preview is blank. The smallest picture its tessellation may draw, the
     reference with the spheres shrunk by their deviation, shows nothing either, so the blank
     is no failure; an exact renderer's blank would still be one."""
-    from harness.compare import _shown_inscribed
+    from harness.compare import _required_pixels
     from harness.renderers.interface import RenderOutput
 
     s = case("scad_blank_one_pixel_lens")
@@ -479,5 +479,5 @@ def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
     assert int((cmp.ref.ids >= 0).sum()) >= 1 and cmp.render("scad").timings.get("blank")
     assert cmp.failures == {} and cmp.status == "agree"
     window = (0, cmp.size[0], 0, cmp.size[1])
-    assert _shown_inscribed(cmp, cmp.render("scad"), window) == 0
-    assert _shown_inscribed(cmp, RenderOutput("exact"), window) == int((cmp.ref.ids >= 0).sum())
+    assert _required_pixels(cmp, "scad", cmp.render("scad"), window) == 0
+    assert _required_pixels(cmp, "exact", RenderOutput("exact"), window) == int((cmp.ref.ids >= 0).sum())
