@@ -749,7 +749,8 @@ def build_bvh(boxes: np.ndarray, leaf_size: int = BVH_LEAF_SIZE) -> tuple[list[t
             nodes[slot] = (len(order), len(items))
             order += items
             continue
-        centres = (b[:, :3] + b[:, 3:]) / 2
+        with np.errstate(invalid="ignore"):  # an unbounded box (a half-space) has no centre: 0
+            centres = np.nan_to_num((b[:, :3] + b[:, 3:]) / 2, nan=0.0, posinf=0.0, neginf=0.0)
         axis = int(np.argmax(centres.max(0) - centres.min(0)))
         ranked = [items[k] for k in np.argsort(centres[:, axis], kind="stable")]
         half = len(ranked) // 2

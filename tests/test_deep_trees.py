@@ -124,14 +124,31 @@ def subtracted_union_scene(leaves: int) -> scenes.Scene:
     return dataclasses.replace(chain, csg=tuple(lines))
 
 
+def intersected_union_scene(leaves: int) -> scenes.Scene:
+    """The slab intersected with one union of spheres and a tilted PLANE (an unbounded
+    member of the set, whose box has no centre)."""
+    from scenes.model import Plane
+
+    chain = chain_scene(leaves - 1)
+    prims = [*chain.primitives, Plane((0.3, 0.2, 1.0, -40.0), "M", "PL")]
+    names = [p.name for p in prims[1:]]
+    lines, prev, klass = [], names[0], "P"
+    for i, n in enumerate(names[1:]):
+        lines.append(CsgLine(prev, klass, n, "P", "+", f"U{i}"))
+        prev, klass = f"U{i}", "C"
+    lines.append(CsgLine("SLAB", "P", prev, "C", "*", "ROOT"))
+    return dataclasses.replace(chain, primitives=tuple(prims), csg=tuple(lines))
+
+
 @pytest.mark.parametrize("precision", ["fp32", "fp64"])
-@pytest.mark.parametrize("make", [chain_scene, subtracted_union_scene])
+@pytest.mark.parametrize("make", [chain_scene, subtracted_union_scene, intersected_union_scene])
 def test_operand_sets_draw_what_the_interpreter_draws_without_them(monkeypatch, make, precision):
     """Issue 13: a long union, or the subtrahends of a difference chain, traced as one
     operand set through a BVH (OP_SET) draws the same picture as the guard-per-operand
     program: the same IDs, colour within 1e-4 in fp64 (1e-3 in fp32)."""
     scene = make(200)
     request = RenderRequest(size=(160, 100), precision=precision)
+    assert any(ins[0] == program.OP_SET for ins in program.pack(scene, request).program.tolist())
     with_sets = render(scene, request)
     monkeypatch.setattr(program, "SET_MIN", 10**9)
     without = render(scene, request)
