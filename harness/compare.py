@@ -363,11 +363,13 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     precision = limits.precision_units(name, scene)
     nudge = diagnose.nudge_for(scene, precision) or 0.0
     nudges = "nudge" in cmp.renderers[name].honours
-    tried = None
-    if nudge and nudges:  # the nudge decides coincident surfaces in the band too (found by fuzzing:
-        # two boxes sharing a face, intersected, which POV-Ray shows as a hole and, nudged, as a face)
-        tied = diagnose.coincident_pixels(scene, cmp.size, mismatch & band & ~far, ref.depth, precision)[0]
-        tried = (cmp.render if tied.any() else cmp.rendered)(name, nudge=nudge, shaded=False)
+    tried = cmp.rendered(name, nudge=nudge, shaded=False) if nudge and nudges else None
+    # the nudge decides coincident surfaces in the band too (found by fuzzing: two boxes sharing a
+    # face, intersected, which POV-Ray shows as a hole and, nudged, as a face); the crossing search
+    # runs only when no nudged render exists yet
+    tied = nudge and nudges and tried is None
+    if tied and diagnose.coincident_pixels(scene, cmp.size, mismatch & band & ~far, ref.depth, precision)[0].any():
+        tried = cmp.render(name, nudge=nudge, shaded=False)
     # a pixel whose two names are primitives both passing through the visible point is a tie
     # of coincident surfaces, not a moved edge (found by fuzzing: a box a few pixels across
     # flush with its subtrahend is all edge band); nor is one the nudge changes

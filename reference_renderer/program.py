@@ -221,15 +221,7 @@ def split_top_unions(trees: tuple[csg.Tree, ...]) -> tuple[csg.Tree, ...]:
     :func:`pack` keeps the unions whole when the eye lies inside a solid (found by fuzzing:
     the eye inside a PLANE's half-space saw the faces of a box united with it).
     """
-    out: list[csg.Tree] = []
-    stack = list(reversed(trees))
-    while stack:
-        t = stack.pop()
-        if isinstance(t, csg.Node) and t.op == "+":
-            stack += [t.right, t.left]
-        else:
-            out.append(t)
-    return tuple(out)
+    return tuple(operand for tree in trees for operand in union_operands(tree))
 
 
 def compile_program(
