@@ -21,7 +21,7 @@ from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 from scenes.request import RenderRequest, Term
 
 from . import faults as planted
-from . import layout
+from . import layout, packet
 from .layout import (  # noqa: F401  (re-exported: the layout's names as the host uses them)
     KINDS,
     LAMP_STRIDE,
@@ -387,6 +387,8 @@ class Packed:
     max_stack: int
     #: a generic program (pack(..., generic=True)): one build serves many scenes
     generic: bool = False
+    #: pixels per work item: packet.h's LANES for the packet tracer, 1 for the interpreter
+    lanes: int = 1
 
 
 def _material_record(scene: Scene, name: str) -> list[float]:
@@ -459,7 +461,9 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     root_boxes = root_boxes + np.array([-pad] * 3 + [pad] * 3)
     if generic:
         prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
-    interpreted = generic or len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS
+    interpreted = (
+        generic or len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS or prog.max_leaves > packet.PACKET_MAX_SPANS
+    )
     if interpreted:  # the interpreter traces long unions and difference chains through a BVH
         prog = compile_program(roots, leaf_bounds, pad=pad, sets=True)
         if generic:
@@ -483,10 +487,13 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     if precision == "fp64":
         defines["REAL_DOUBLE"] = "1"
     ray_bytes = span_stack_bytes(prog.span_cap, prog.max_stack, precision)
-    if ray_bytes > PRIVATE_SPAN_BYTES:
+    if interpreted and ray_bytes > PRIVATE_SPAN_BYTES:
         defines["SPANS_GLOBAL"] = "1"
     if interpreted:
         defines["GENERIC_TRACE"] = "1"
+    else:
+        defines["PACKET"] = "1"
+        defines["PACKET_SPANS"] = str(max(1, prog.max_leaves))
     for kind, flag in (
         ("SPHERE", "HAS_SPHERE"),
         ("BOX", "HAS_BOX"),
@@ -571,7 +578,14 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         span_cap=prog.span_cap,
         max_stack=prog.max_stack,
         generic=generic,
+        lanes=1 if interpreted else packet_lanes(precision),
     )
+
+
+def packet_lanes(precision: str) -> int:
+    """Rays per work item of the packet tracer: one AVX-512 register of reals
+    (packet.h: LANES)."""
+    return 8 if precision == "fp64" else 16
 
 
 def span_stack_bytes(span_cap: int, max_stack: int, precision: str) -> int:
@@ -652,63 +666,23 @@ def kernel_files(defines: dict[str, str]) -> list[str]:
         files.append("halfspace.cl")
     if "HAS_POLYGON" in defines:
         files.append("polygon.cl")
-    files += ["csg.cl", "shade.cl"]
+    files.append("csg.cl")
+    if "PACKET" in defines:  # the scene's trace_packet follows these (raycast.kernel_source)
+        files += PACKET_FILES
+    files.append("shade.cl")
     if "HAS_REFLECTION" in defines:
         files.append("reflect.cl")
     files.append("render.cl")
+    if "PACKET" in defines:
+        files.append("packet_render.cl")
     return files
 
 
+#: The packet tracer's files before the scene's generated trace_packet.
+PACKET_FILES = ["packet.h", "packet_prims.cl", "packet_csg.cl"]
+
+
 # ------------------------------------------------------------------ the generated tracer
-_LEAF_CALLS = {
-    0: "hit = sphere_span(g->data + {off}, o, d, &t0, &t1); f0 = f1 = 0;",
-    1: "hit = box_span(g->data + {off}, o, d, &t0, &t1, &f0, &f1);",
-    2: "hit = cylinder_span(g->data + {off}, o, d, &t0, &t1, &f0, &f1);",
-    3: "hit = cone_span(g->data + {off}, o, d, &t0, &t1, &f0, &f1);",
-    4: "hit = halfspace_span(g->data + {off}, o, d, &t0, &t1); f0 = f1 = 0;",
-}
-
-
-def _leaf_code(kind: int, prim: int, offset: int) -> str:
-    call = _LEAF_CALLS[kind].format(off=offset)
-    if kind == 4:  # half-spaces have ends at infinity
-        codes = f"c0 = isinf(t0) ? NO_SURFACE : CODE({prim}, 0); c1 = isinf(t1) ? NO_SURFACE : CODE({prim}, 0);"
-    else:
-        codes = f"c0 = CODE({prim}, f0); c1 = CODE({prim}, f1);"
-    return f"t0 = t1 = R(0.0); {call} {codes}"
-
-
-def _root_body(instructions, kinds, offsets) -> list[str]:
-    """Straight-line code for the instructions of one top-level solid (ending in ROOT)."""
-    body: list[str] = []
-    closes: list[int] = []
-    i = 0
-    while i < len(instructions):
-        while closes and closes[-1] == i:
-            closes.pop()
-            body.append("}")
-        op, a, b, c = instructions[i]
-        if op == OP_LEAF and i + 1 < len(instructions) and instructions[i + 1][0] == OP_ROOT and not closes:
-            body.append(f"{{ {_leaf_code(int(kinds[a]), a, int(offsets[a]))}")
-            body.append("  if (leaf_root(st, hit, t0, t1, c0, c1, tmin, best, best_code, mode)) return 1; }")
-            i += 2
-            continue
-        if op == OP_LEAF:
-            body.append(f"{_leaf_code(int(kinds[a]), a, int(offsets[a]))} push_span(st, hit, t0, t1, c0, c1);")
-        elif op == OP_BEGIN:
-            skip = "top_empty(st) || " if c else ""
-            body.append(
-                f"if ({skip}!hits_bounds(g->bounds + {6 * a}, o, d, tmin, *best)) {{ push_empty(st); }} else {{"
-            )
-            closes.append(b)
-        elif op == OP_ROOT:
-            body.append("if (root_done(st, tmin, best, best_code, mode)) return 1;")
-        else:
-            body.append(f"combine_top(st, {op}, g->tol);")
-        i += 1
-    return body + ["}"] * len(closes)
-
-
 def _split_roots(instructions) -> list[list[tuple[int, int, int, int]]]:
     """The instruction list cut after every ROOT, re-based so BEGIN jumps are local."""
     out, start = [], 0
@@ -758,53 +732,19 @@ def scene_code(
     instructions: list[tuple[int, int, int, int]],
     kinds: np.ndarray,
     offsets: np.ndarray,
-    root_boxes: np.ndarray | None = None,
-    bvh_base: int = 0,
+    root_boxes: np.ndarray,
+    bounds_base: int,
 ) -> tuple[str, np.ndarray]:
-    """OpenCL C for ``trace_scene``: the CSG program as straight-line code with the
-    primitive kinds and data offsets as constants, so each leaf calls its own span
-    function directly; a top-level solid that is a single primitive needs no span stack.
-    With many bounded top-level solids (a flat union of many primitives), those go into a
-    BVH traversed per ray. Same semantics as the interpreter of csg.cl (GENERIC_TRACE).
+    """OpenCL C for the scene's ``trace_packet`` (:mod:`.packet`): its CSG program over
+    packets of rays, with the primitive kinds and data offsets as constants. With many
+    bounded top-level solids (a flat union of many primitives), those go into a BVH
+    traversed per packet. Same semantics as the interpreter of csg.cl (GENERIC_TRACE).
 
-    Returns the source and the BVH node boxes to append to the bounds (at ``bvh_base``)."""
+    Returns the source and the boxes to append to the bounds (at ``bounds_base``)."""
     roots = _split_roots(instructions)
-    boxes = np.zeros((0, 6)) if root_boxes is None else root_boxes
-    bounded = [k for k in range(len(roots)) if k < len(boxes) and np.all(np.isfinite(boxes[k]))]
-    use_bvh = len(bounded) >= BVH_MIN_SOLIDS
-    inline = [k for k in range(len(roots)) if not use_bvh or k not in bounded]
-    head = (
-        "inline int trace_scene(const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,\n"
-        "                       real *best, int *best_code, int mode) {\n"
-        "    real t0, t1;\n    int f0, f1, c0, c1, hit;\n    st->depth = 0;\n    st->start[0] = 0;\n"
-    )
-    lines = [line for k in inline for line in _root_body(roots[k], kinds, offsets)]
-    out = ["/* generated by reference_renderer/program.py: scene_code() */"]
-    node_boxes = np.zeros((0, 6))
-    if use_bvh:
-        nodes, node_boxes, order = build_bvh(boxes[bounded])
-        cases = []
-        for pos, local in enumerate(order):
-            body = "\n".join("        " + line for line in _root_body(roots[bounded[local]], kinds, offsets))
-            cases.append(f"    case {pos}: {{\n{body}\n        break; }}")
-        out.append("__constant int BVH_NODES[] = {" + ", ".join(f"{a}, {b}" for a, b in nodes) + "};")
-        out.append(
-            "inline int trace_bvh_solid(int which, const Geometry *g, SpanStack *st, real3 o, real3 d, real tmin,\n"
-            "                           real *best, int *best_code, int mode) {\n"
-            "    real t0, t1;\n    int f0, f1, c0, c1, hit;\n    st->depth = 0;\n    st->start[0] = 0;\n"
-            "    switch (which) {\n" + "\n".join(cases) + "\n    default: break;\n    }\n    return 0;\n}"
-        )
-        lines += [
-            "{ int todo[64]; int sp = 0; todo[sp++] = 0;",
-            "  while (sp > 0) {",
-            "    int n = todo[--sp];",
-            f"    if (!hits_bounds(g->bounds + 6 * ({bvh_base} + n), o, d, tmin, *best)) continue;",
-            "    int first = BVH_NODES[2 * n], count = BVH_NODES[2 * n + 1];",
-            "    if (count == 0) { todo[sp++] = first + 1; todo[sp++] = first; continue; }",
-            "    for (int k = first; k < first + count; ++k)",
-            "      if (trace_bvh_solid(k, g, st, o, d, tmin, best, best_code, mode)) return 1;",
-            "  } }",
-        ]
-    body = "\n".join("    " + line for line in lines)
-    out.append(head + body + "\n    return polygons_hit(g, o, d, tmin, best, best_code, mode);\n}\n")
-    return "\n".join(out) + "\n", node_boxes
+    bounded = [k for k in range(len(roots)) if k < len(root_boxes) and np.all(np.isfinite(root_boxes[k]))]
+    bvh = None
+    if len(bounded) >= BVH_MIN_SOLIDS:
+        nodes, node_boxes, order = build_bvh(root_boxes[bounded])
+        bvh = (bounded, nodes, node_boxes, order)
+    return packet.packet_code(roots, kinds, offsets, root_boxes, bounds_base, bvh)

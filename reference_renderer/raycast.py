@@ -153,7 +153,7 @@ def kernel_source(packed: program.Packed, extra_files: tuple[str, ...] = ()) -> 
     """The specialised OpenCL source for a packed scene: the kernel files it needs, with the
     scene's generated tracer after csg.cl (``extra_files``: test kernels appended)."""
     files = program.kernel_files(packed.defines)
-    cut = files.index("csg.cl") + 1
+    cut = files.index(program.PACKET_FILES[-1] if "PACKET" in packed.defines else "csg.cl") + 1
     head = build.source(packed.defines, files[:cut])
     tail = build.source({}, [*files[cut:], *extra_files])
     return head + packed.scene_code + tail
@@ -266,9 +266,11 @@ def _inputs(cl, ctx, packed: program.Packed, scratch_pixels: int) -> list:
     ]
 
 
-def _global_size(count: int) -> int:
-    """``count`` work items rounded up to whole work groups of :data:`program.LOCAL_SIZE`."""
-    return -(-count // program.LOCAL_SIZE) * program.LOCAL_SIZE
+def _global_size(count: int, lanes: int = 1) -> int:
+    """Work items for ``count`` pixels, ``lanes`` per item, rounded up to whole work
+    groups of :data:`program.LOCAL_SIZE`."""
+    items = -(-count // lanes)
+    return -(-items // program.LOCAL_SIZE) * program.LOCAL_SIZE
 
 
 def _warm_up(cl, device: build.Device, prog) -> None:
@@ -324,7 +326,7 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
             *inputs, np.int32(i0), np.int32(j0), np.int32(win_w), np.int32(first), np.int32(count), np.int32(w), *outs
         )
         local = program.LOCAL_SIZE
-        cl.enqueue_nd_range_kernel(queue, kernel, (_global_size(count),), (local,))
+        cl.enqueue_nd_range_kernel(queue, kernel, (_global_size(count, packed.lanes),), (local,))
         queue.finish()
         if progress is not None:
             progress((first + count) // win_w, j1 - j0)

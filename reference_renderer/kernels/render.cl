@@ -7,10 +7,29 @@
  * (MAXWGT * REFLWGT^k) is below MINWGT, at a lamp or on a miss (black background).
  */
 
+/* POV-Ray's MAX_DISTANCE when emulated (else far is 0): is the hit of code at t along the
+ * unit direction d dropped? Far sphere, plane and polygon hits are; cones' and cylinders'
+ * limit is in the object space of the unit shape (radius and height 1: the ray parameter
+ * there is t |M^-1 d|, POV-Ray cones.cpp:157-283). */
+inline int beyond_far(const Geometry *g, real far, int code, real t, real3 d) {
+    int prim = CODE_PRIM(code), kind = g->kinds[prim];
+    real scale = R(0.0);
+    if (kind == K_SPHERE || kind == K_HALFSPACE || kind == K_POLYGON) scale = R(1.0);
+    if (kind == K_CYLINDER || kind == K_CONE) {
+        __global const real *s = g->data + g->offsets[prim];
+        real along = dot(d, load3(s + 9));
+        real across = sqrt(fmax(R(1.0) - along * along, R(0.0)));
+        scale = hypot(along / s[13], across / s[12]);
+    }
+    return t * scale > far;
+}
+
 typedef struct {
     real t;
     int code; /* surface code, or -2 - lamp for a lamp, NO_SURFACE for a miss */
 } Hit;
+
+#ifndef PACKET
 
 inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, real3 o, real3 d) {
     Hit h;
@@ -18,22 +37,8 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
     h.code = NO_SURFACE;
     real tmin = li->params[P_MIN_HIT]; /* 0, or POV-Ray's MIN_ISECT_DEPTH when emulated */
     trace_scene(g, st, o, d, tmin, &h.t, &h.code, MODE_NEAREST);
-    /* POV-Ray's MAX_DISTANCE when emulated (else 0): far sphere, plane and polygon hits
-     * dropped; cones' and cylinders' limit is in the object space of the unit shape (radius
-     * and height 1: the ray parameter there is t |M^-1 d|, POV-Ray cones.cpp:157-283) */
     real far = li->params[P_MAX_DIST];
-    if (far > R(0.0) && h.code >= 0) {
-        int prim = CODE_PRIM(h.code), kind = g->kinds[prim];
-        real scale = R(0.0);
-        if (kind == K_SPHERE || kind == K_HALFSPACE || kind == K_POLYGON) scale = R(1.0);
-        if (kind == K_CYLINDER || kind == K_CONE) {
-            __global const real *s = g->data + g->offsets[prim];
-            real along = dot(d, load3(s + 9));
-            real across = sqrt(fmax(R(1.0) - along * along, R(0.0)));
-            scale = hypot(along / s[13], across / s[12]);
-        }
-        if (h.t * scale > far) { h.t = BIG; h.code = NO_SURFACE; }
-    }
+    if (far > R(0.0) && h.code >= 0 && beyond_far(g, far, h.code, h.t, d)) { h.t = BIG; h.code = NO_SURFACE; }
 #ifdef HAS_LAMPS
     /* lamps are spheres in the scene, visible to every traced ray (thesis 3) */
     for (int k = 0; k < li->n_lamps; ++k) {
@@ -50,6 +55,7 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
 #endif
     return h;
 }
+#endif
 
 /* The hit point, on the plane exactly for half-spaces. */
 inline real3 hit_point(const Geometry *g, real3 o, real3 d, Hit h) {
@@ -61,6 +67,43 @@ inline real3 hit_point(const Geometry *g, real3 o, real3 d, Hit h) {
     return p;
 }
 
+/* The point and normal of a hit on a surface (code >= 0) of the ray o + t d: the point
+ * on the plane exactly for half-spaces; a polygon is a two-sided surface facing the ray
+ * that hits it (as in POV-Ray); POV-Ray turns every normal towards the ray
+ * (trace.cpp:464-467) where the thesis's reading keeps it outward: emulated on request
+ * (harness only, with its shadow rule, shade.cl; P_POV_INSIDE 0 otherwise), it differs
+ * where a ray meets a surface from inside its solid. */
+inline void surface_at(const Geometry *g, __constant real *P, int code, real3 o, real3 d, real t, real3 *p,
+                       real3 *n) {
+    Hit h = {t, code};
+    *p = hit_point(g, o, d, h);
+    *n = surface_normal(g, code, *p);
+#ifdef HAS_POLYGON
+    if (g->kinds[CODE_PRIM(code)] == K_POLYGON && dot(*n, d) > R(0.0)) *n = -*n;
+#endif
+    if (P[P_POV_INSIDE] != R(0.0) && dot(*n, d) > R(0.0)) *n = -*n;
+#ifdef FAULT_INWARD_NORMALS
+    *n = -*n;
+#endif
+}
+
+/* The AOVs of pixel k from its first hit (code, t, normal) and light path. */
+inline void write_aovs(int k, int code, real t, real3 n, uint path, __global int *prim_out, __global int *surf_out,
+                       __global float *depth_out, __global float *normal_out, __global uint *path_out) {
+    if (code == NO_SURFACE) {
+        prim_out[k] = -1; surf_out[k] = 0; depth_out[k] = 0.0f;
+    } else if (code <= -2) {
+        prim_out[k] = -2; surf_out[k] = -2 - code; depth_out[k] = (float)t;
+    } else {
+        prim_out[k] = CODE_PRIM(code); surf_out[k] = CODE_SURF(code); depth_out[k] = (float)t;
+    }
+    normal_out[3 * k + 0] = (float)n.x;
+    normal_out[3 * k + 1] = (float)n.y;
+    normal_out[3 * k + 2] = (float)n.z;
+    path_out[k] = path;
+}
+
+#ifndef PACKET
 inline real3 camera_ray(__constant real *P, real px, real py) {
     real x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
     real y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
@@ -100,20 +143,8 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
             colour += through * cload3(P + P_LOCLWGT) * load3(li->lamps + LAMP_STRIDE * (-2 - h.code) + L_INTENS);
             break;
         }
-        real3 p = hit_point(g, o, d, h);
-        real3 n = surface_normal(g, h.code, p);
-#ifdef HAS_POLYGON
-        /* a polygon is a two-sided surface: it faces the ray that hits it (as in POV-Ray) */
-        if (g->kinds[CODE_PRIM(h.code)] == K_POLYGON && dot(n, d) > R(0.0)) n = -n;
-#endif
-        /* POV-Ray turns every normal towards the ray (trace.cpp:464-467) where the thesis's
-         * reading keeps it outward: emulated on request (harness only, with its shadow rule,
-         * shade.cl; P_POV_INSIDE 0 otherwise), it differs where a ray meets a surface from
-         * inside its solid */
-        if (P[P_POV_INSIDE] != R(0.0) && dot(n, d) > R(0.0)) n = -n;
-#ifdef FAULT_INWARD_NORMALS
-        n = -n;
-#endif
+        real3 p, n;
+        surface_at(g, P, h.code, o, d, h.t, &p, &n);
         if (depth == 1) *first_normal = n;
         uint events = 0u;
         colour += through * cload3(P + P_LOCLWGT) * local_colour(g, st, li, CODE_PRIM(h.code), p, n, d, o, h.t, &events);
@@ -190,16 +221,7 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     colour_out[3 * k + 1] = (float)sum.y;
     colour_out[3 * k + 2] = (float)sum.z;
 #ifndef NO_AOV
-    if (first.code == NO_SURFACE) {
-        prim_out[k] = -1; surf_out[k] = 0; depth_out[k] = 0.0f;
-    } else if (first.code <= -2) {
-        prim_out[k] = -2; surf_out[k] = -2 - first.code; depth_out[k] = (float)first.t;
-    } else {
-        prim_out[k] = CODE_PRIM(first.code); surf_out[k] = CODE_SURF(first.code); depth_out[k] = (float)first.t;
-    }
-    normal_out[3 * k + 0] = (float)first_n.x;
-    normal_out[3 * k + 1] = (float)first_n.y;
-    normal_out[3 * k + 2] = (float)first_n.z;
-    path_out[k] = path;
+    write_aovs(k, first.code, first.t, first_n, path, prim_out, surf_out, depth_out, normal_out, path_out);
 #endif
 }
+#endif

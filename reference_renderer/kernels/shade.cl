@@ -80,6 +80,7 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 #endif
 }
 
+#ifndef PACKET /* the packet tracer's is packet_render.cl's local_colour_v */
 inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
                           real3 n, real3 dir, real3 ray_o, real t, uint *events) {
     __global const real *m = li->mats + MAT_STRIDE * prim;
@@ -151,3 +152,4 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
 #endif
     return colour;
 }
+#endif

@@ -1,0 +1,339 @@
+/* packet_render.cl: TRACERAY and GETLOCLCOL (render.cl, shade.cl, reflect.cl) for a
+ * packet of LANES pixels per work item (issue 13), with the scene's trace_packet.
+ *
+ * Lanes follow render.cl's ray tree each on its own: a lane leaves the loop on a miss, a
+ * lamp or the end of its tree, and the packet stops when no lane goes on. The steps
+ * whose work differs per lane in kind rather than value (a hit's point and normal by its
+ * primitive's kind, its material and checker tile) run lane by lane through render.cl's
+ * and shade.cl's own functions; the rest (camera rays, lamps, feelers, Blinn's terms,
+ * reflection) runs on whole packets. Shadow feelers are any-hit packet queries: a lane
+ * drops out at its first blocker and the feeler stops when every lane is decided, and
+ * a solid is skipped when no lane's feeler meets its box between the point and the lamp.
+ */
+
+#define LANE_IDS_8 0, 1, 2, 3, 4, 5, 6, 7
+#ifdef REAL_DOUBLE
+#define LANE_IDS ((intV)(LANE_IDS_8))
+#define as_uintV as_uint8
+#else
+#define LANE_IDS ((intV)(LANE_IDS_8, 8, 9, 10, 11, 12, 13, 14, 15))
+#define as_uintV as_uint16
+#endif
+
+inline V3 camera_ray_v(__constant real *P, realV px, realV py) {
+    realV x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
+    realV y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
+    real flength = P[P_FLENGTH];
+#ifdef FAULT_FLENGTH_DEFAULT
+    flength = R(3.5);
+#endif
+    V3 f = v3b(flength * cload3(P + P_FORWARD));
+    return v3norm(v3add(v3add(f, v3scale(x, v3b(cload3(P + P_RIGHT)))), v3scale(y, v3b(cload3(P + P_UP)))));
+}
+
+inline uintV path_mix_v(uintV path, uintV word) { return (path ^ word) * 0x01000193u; }
+
+inline uintV hash3_v(uintV a, uintV b, uint c) {
+    uintV h = a * 0x8da6b343u ^ b * 0xd8163841u ^ c * 0xcb1ab31fu;
+    h ^= h >> 16; h *= 0x7feb352du; h ^= h >> 15; h *= 0x846ca68bu; h ^= h >> 16;
+    return h;
+}
+
+/* render.cl's nearest_hit for the lanes of `live`: the hit's ray parameter, and its
+ * surface code in *code (a lamp -2 - k, NO_SURFACE for a miss or a lane not live). */
+inline realV nearest_hit_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *code) {
+    realV t = BIG;
+    intV c = NO_SURFACE;
+    real tmin = li->params[P_MIN_HIT];
+    trace_packet(g, o, d, (realV)(tmin), &t, &c, MODE_NEAREST, live, 0);
+    real far = li->params[P_MAX_DIST];
+    if (far > R(0.0)) { /* POV-Ray's MAX_DISTANCE when emulated: lane by lane */
+        real ts[LANES], dx[LANES], dy[LANES], dz[LANES];
+        int cs[LANES];
+        vstoreR(t, 0, ts); vstoreI(c, 0, cs);
+        vstoreR(d.x, 0, dx); vstoreR(d.y, 0, dy); vstoreR(d.z, 0, dz);
+        for (int k = 0; k < LANES; ++k)
+            if (cs[k] >= 0 && beyond_far(g, far, cs[k], ts[k], (real3)(dx[k], dy[k], dz[k]))) {
+                ts[k] = BIG; cs[k] = NO_SURFACE;
+            }
+        t = vloadR(0, ts); c = vloadI(0, cs);
+    }
+#ifdef HAS_LAMPS
+    for (int k = 0; k < li->n_lamps; ++k) {
+        realV t0, t1;
+        maskV h = live & sphere_span_v(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1);
+        realV tl = select(t1, t0, t0 > R(0.0));
+        maskV nearer = h & (tl > tmin) & (tl < t);
+        if (far > R(0.0)) nearer &= ~(tl > far);
+        t = select(t, tl, nearer);
+        c = select(c, (intV)(-2 - k), IM(nearer));
+    }
+#endif
+    *code = c;
+    return t;
+}
+
+/* What a hit shows, lane by lane (render.cl's surface_at and shade.cl's tile_colour and
+ * material record): point, normal, tile, the tile's event bit and the reflectances. */
+typedef struct {
+    V3 p, n, tile, amb, dif, spc;
+    realV gloss;
+    uintV events;
+} SurfaceV;
+
+inline SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V3 d, realV t, intV code, maskV live) {
+    real a[22][LANES];
+    int cs[LANES], on[LANES];
+    uint ev[LANES];
+    vstoreR(o.x, 0, a[0]); vstoreR(o.y, 0, a[1]); vstoreR(o.z, 0, a[2]);
+    vstoreR(d.x, 0, a[3]); vstoreR(d.y, 0, a[4]); vstoreR(d.z, 0, a[5]);
+    vstoreR(t, 0, a[6]);
+    vstoreI(code, 0, cs); vstoreI(IM(live), 0, on);
+    for (int k = 0; k < LANES; ++k) {
+        ev[k] = 0u;
+        if (!on[k]) {
+            for (int f = 0; f < 22; ++f) a[f][k] = R(0.0);
+            continue;
+        }
+        real3 ro = (real3)(a[0][k], a[1][k], a[2][k]), rd = (real3)(a[3][k], a[4][k], a[5][k]);
+        real3 p, n;
+        surface_at(g, li->params, cs[k], ro, rd, a[6][k], &p, &n);
+        __global const real *m = li->mats + MAT_STRIDE * CODE_PRIM(cs[k]);
+        real3 tile = tile_colour(m, p, hit_error(p, ro, a[6][k], rd, li->params[P_OFFSET_ABS], CHECKER_ULPS), &ev[k]);
+        real v[15] = {p.x, p.y, p.z, n.x, n.y, n.z, tile.x, tile.y, tile.z,
+                      m[M_AMB], m[M_AMB + 1], m[M_AMB + 2], m[M_DIF], m[M_DIF + 1], m[M_DIF + 2]};
+        for (int f = 0; f < 15; ++f) a[7 + f][k] = v[f];
+        a[0][k] = m[M_SPC]; a[1][k] = m[M_SPC + 1]; a[2][k] = m[M_SPC + 2]; a[3][k] = m[M_GLOSS];
+    }
+    SurfaceV s;
+    s.p = v3(vloadR(0, a[7]), vloadR(0, a[8]), vloadR(0, a[9]));
+    s.n = v3(vloadR(0, a[10]), vloadR(0, a[11]), vloadR(0, a[12]));
+    s.tile = v3(vloadR(0, a[13]), vloadR(0, a[14]), vloadR(0, a[15]));
+    s.amb = v3(vloadR(0, a[16]), vloadR(0, a[17]), vloadR(0, a[18]));
+    s.dif = v3(vloadR(0, a[19]), vloadR(0, a[20]), vloadR(0, a[21]));
+    s.spc = v3(vloadR(0, a[0]), vloadR(0, a[1]), vloadR(0, a[2]));
+    s.gloss = vloadR(0, a[3]);
+    s.events = vloadI(0, ev);
+    return s;
+}
+
+/* shade.cl's hit_error and offset_origin on packets. */
+inline V3 hit_error_v(V3 p, V3 o, realV t, V3 d, real offset_abs, real ulps) {
+    V3 e = v3add(v3add(v3abs(o), v3abs(v3scale(t, d))), v3abs(p));
+    return v3add(v3scale((realV)(ulps * REAL_EPS), e), v3b((real3)(offset_abs)));
+}
+
+inline V3 offset_origin_v(V3 p, V3 n, V3 o, realV t, V3 d, real offset_abs) {
+#ifdef FAULT_NO_OFFSET
+    return p;
+#else
+    V3 err = hit_error_v(p, o, t, d, offset_abs, OFFSET_ULPS);
+    V3 q = v3add(p, v3scale(v3dot(v3abs(n), err), n));
+    q.x = nextafter(q.x, select((realV)(-BIG), (realV)(BIG), n.x > R(0.0)));
+    q.y = nextafter(q.y, select((realV)(-BIG), (realV)(BIG), n.y > R(0.0)));
+    q.z = nextafter(q.z, select((realV)(-BIG), (realV)(BIG), n.z > R(0.0)));
+    return q;
+#endif
+}
+
+/* shade.cl's local_colour for the lanes of `live` hit on primitives `prim`. */
+inline V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
+                         maskV live) {
+    __constant real *P = li->params;
+    V3 colour = v3b((real3)(R(0.0)));
+#ifndef NO_AMBIENT
+    colour = v3mul(v3mul(v3b(cload3(P + P_AMBIENT)), s->amb), s->tile);
+#endif
+#ifdef HAS_LAMPS
+    V3 origin = offset_origin_v(s->p, s->n, ray_o, t, dir, P[P_OFFSET_ABS]);
+    for (int k = 0; k < li->n_lamps; ++k) {
+        __global const real *lamp = li->lamps + LAMP_STRIDE * k;
+        real3 at = load3(lamp + L_LOC);
+        V3 to_lamp = v3sub(v3b(at), s->p);
+        realV dist = v3len(to_lamp);
+        V3 l = v3(to_lamp.x / dist, to_lamp.y / dist, to_lamp.z / dist);
+        realV cosang = v3dot(s->n, l);
+        maskV lit = live & (cosang > R(0.0));
+        if (!any(lit)) continue;
+#if defined(HAS_SHADOWS) && !defined(NO_SHADOWS)
+        V3 from = v3sub(v3b(at), origin);
+        V3 towards = v3norm(from);
+        realV reach = v3len(from) - lamp[L_RADIUS];
+#ifdef FAULT_SHADOW_PAST_LAMP
+        reach = BIG;
+#endif
+        real near = fmax(P[P_SHADOW_TOL], P[P_MIN_HIT]);
+        reach -= P[P_SHADOW_TOL];
+        maskV blocked = 0;
+        if (near > R(0.0)) { /* POV-Ray's tolerances emulated: the point's own primitive near it blocks */
+            realV t_self = fmin((realV)(near), R(4.0) * v3len(hit_error_v(s->p, ray_o, t, dir, P[P_OFFSET_ABS], OFFSET_ULPS)));
+            intV self = NO_SURFACE;
+            trace_packet(g, origin, towards, (realV)(R(0.0)), &t_self, &self, MODE_NEAREST, lit, 0);
+            blocked = lit & RM(self != NO_SURFACE) & RM(CODE_PRIM(self) == prim);
+        }
+        int mode = P[P_POV_INSIDE] != R(0.0) ? MODE_CROSSING : MODE_ANY;
+        maskV ask = lit & ~blocked & (reach > near);
+        if (any(ask)) {
+            intV unused = NO_SURFACE;
+            blocked |= trace_packet(g, origin, towards, (realV)(near), &reach, &unused, mode, ask, 0);
+        }
+        s->events |= select((uintV)(0u), (uintV)(1u << (k % 31)), IM(blocked));
+        lit &= ~blocked;
+        if (!any(lit)) continue;
+#endif
+        real3 intens = load3(lamp + L_INTENS);
+#ifdef FAULT_LAMP_GREY
+        intens = (real3)((intens.x + intens.y + intens.z) / R(3.0));
+#endif
+        V3 diffuse = v3mul(v3mul(v3scale(cosang, s->dif), s->tile), v3b(intens));
+        colour = v3sel(colour, v3add(colour, diffuse), lit);
+        V3 h = v3norm(v3sub(l, dir));
+        realV index = v3dot(s->n, h);
+        real cut = (real)SPECULAR_CUT;
+#ifdef FAULT_CUT_LOW
+        if (cut > R(0.0)) cut = R(0.45);
+#endif
+#ifdef FAULT_CUT_HIGH
+        if (cut > R(0.0)) cut = R(0.75);
+#endif
+        maskV shiny = lit & (index > cut);
+        if (any(shiny)) {
+            realV gloss = s->gloss;
+#ifdef FAULT_GLOSS_PLUS_ONE
+            gloss += R(1.0);
+#endif
+            V3 specular = v3mul(v3scale(pow(index, gloss), s->spc), v3b(intens));
+            colour = v3sel(colour, v3add(colour, specular), shiny);
+        }
+    }
+#endif
+    return colour;
+}
+
+/* reflect.cl's reflect_step for the lanes of `live`: returns the lanes that go on. */
+inline maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t, V3 *o, V3 *d, V3 *through, V3 *weight,
+                       maskV live) {
+    real3 minw = cload3(P + P_MINWGT);
+    if (depth == RDEPTH) return (maskV)(0);
+    live &= ~((weight->x < minw.x) & (weight->y < minw.y) & (weight->z < minw.z));
+    V3 r = v3sub(*d, v3scale(R(2.0) * v3dot(*d, n), n));
+    V3 side = v3sel(v3neg(n), n, v3dot(r, n) >= R(0.0));
+    *o = v3sel(*o, offset_origin_v(p, side, *o, t, *d, P[P_OFFSET_ABS]), live);
+    *d = v3sel(*d, v3norm(r), live);
+    V3 w = v3b(cload3(P + P_REFLWGT));
+    *through = v3sel(*through, v3mul(*through, w), live);
+    *weight = v3sel(*weight, v3mul(*weight, w), live);
+    return live;
+}
+
+/* render.cl's traceray for a packet: colour, and the first hit's code, ray parameter,
+ * normal and the light-path signature. */
+inline V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *first_code, realV *first_t,
+                     V3 *first_n, uintV *path) {
+    __constant real *P = li->params;
+    V3 colour = v3b((real3)(R(0.0))), through = v3b((real3)(R(1.0))), weight = v3b(cload3(P + P_MAXWGT));
+    V3 loclwgt = v3b(cload3(P + P_LOCLWGT));
+    uintV hash = 0x811c9dc5u, tiles = 0u;
+    *first_code = NO_SURFACE;
+    *first_t = R(0.0);
+    *first_n = v3b((real3)(R(0.0)));
+#ifdef FAULT_RDEPTH_THREE
+    for (int depth = 1; depth <= min(RDEPTH, 3); ++depth) {
+#else
+    for (int depth = 1; depth <= RDEPTH; ++depth) {
+#endif
+        intV code;
+        realV t = nearest_hit_v(g, li, o, d, live, &code);
+        if (depth == 1) { *first_code = code; *first_t = t; }
+        hash = select(hash, path_mix_v(hash, as_uintV(code + 3)), IM(live));
+        live &= RM(code != NO_SURFACE);
+#ifdef HAS_LAMPS
+        for (int k = 0; k < li->n_lamps; ++k) { /* a lamp: its intensity, no reflection */
+            maskV at = live & RM(code == -2 - k);
+            V3 light = v3mul(v3mul(through, loclwgt), v3b(load3(li->lamps + LAMP_STRIDE * k + L_INTENS)));
+            colour = v3sel(colour, v3add(colour, light), at);
+            live &= ~at;
+        }
+#endif
+        if (!any(live)) break;
+        SurfaceV s = surfaces_v(g, li, o, d, t, code, live);
+        if (depth == 1) *first_n = s.n;
+        V3 here = local_colour_v(g, li, CODE_PRIM(code), &s, d, o, t, live);
+        colour = v3sel(colour, v3add(colour, v3mul(v3mul(through, loclwgt), here)), live);
+        hash = select(hash, path_mix_v(hash, s.events & 0x7fffffffu), IM(live));
+        if (depth <= 8) tiles = select(tiles, tiles | ((s.events >> 31) << (depth - 1)), IM(live));
+#ifdef HAS_REFLECTION
+        live = reflect_v(P, depth, s.p, s.n, t, &o, &d, &through, &weight, live);
+        if (!any(live)) break;
+#else
+        break;
+#endif
+    }
+    *path = (hash & 0xffffffu) | (tiles << 24);
+    return colour;
+}
+
+/* One work item per LANES pixels of a run of `count` pixels of the window (render.cl's
+ * kernel, whose arguments it shares; the host launches count / LANES work items). */
+__kernel void render(__constant real *params, __global const int4 *prog, int prog_len,
+                     __global const int *kinds, __global const int *offsets, __global const real *data,
+                     __global const real *bounds, __global const int *polys, int n_polys,
+                     __global const real *mats, __global const real *lamps, int n_lamps,
+                     __global const int *top, __global real *scratch_r, __global int *scratch_i,
+                     int i0, int j0, int win_w, int run_first, int count, int stride,
+                     __global float *colour_out, __global int *prim_out, __global int *surf_out,
+                     __global float *depth_out, __global float *normal_out, __global uint *path_out) {
+    int first = get_global_id(0) * LANES;
+    if (first >= count) return;
+    intV lane = first + LANE_IDS;
+    maskV valid = RM(lane < count);
+    intV pixel = run_first + lane;
+    intV i = i0 + pixel % win_w, j = j0 + pixel / win_w;
+    Geometry g = {prog, prog_len, kinds, offsets, data, bounds, polys, n_polys, params[P_CSG_TOL], top};
+    Lighting li = {params, mats, lamps, n_lamps};
+    V3 eye = v3b(cload3(params + P_EYE));
+    intV pi = i;
+#ifdef FAULT_CAMERA_SHIFT
+    pi += 1;
+#endif
+    intV code;
+    realV t;
+    V3 n;
+    uintV path;
+#if SAMPLES == 1
+    V3 sum = traceray_v(&g, &li, eye, camera_ray_v(params, convert_realV(pi) + R(0.5), convert_realV(j) + R(0.5)),
+                        valid, &code, &t, &n, &path);
+#else
+    V3 sum = v3b((real3)(R(0.0)));
+    for (int sy = 0; sy < SAMPLES; ++sy)
+        for (int sx = 0; sx < SAMPLES; ++sx) {
+            uintV h = hash3_v(as_uintV(i), as_uintV(j), (uint)(sy * SAMPLES + sx));
+            realV jx = convert_realV(h & 0xffffu) / R(65536.0), jy = convert_realV(h >> 16) / R(65536.0);
+            realV px = convert_realV(pi) + ((real)sx + jx) / (real)SAMPLES;
+            realV py = convert_realV(j) + ((real)sy + jy) / (real)SAMPLES;
+            sum = v3add(sum, traceray_v(&g, &li, eye, camera_ray_v(params, px, py), valid, &code, &t, &n, &path));
+        }
+    sum = v3scale((realV)(R(1.0) / (real)(SAMPLES * SAMPLES)), sum);
+#ifndef NO_AOV
+    /* the AOVs come from the ray through the pixel centre */
+    traceray_v(&g, &li, eye, camera_ray_v(params, convert_realV(pi) + R(0.5), convert_realV(j) + R(0.5)), valid,
+               &code, &t, &n, &path);
+#endif
+#endif
+    real out[7][LANES];
+    int is[LANES], js[LANES], cs[LANES];
+    uint ps[LANES];
+    vstoreR(sum.x, 0, out[0]); vstoreR(sum.y, 0, out[1]); vstoreR(sum.z, 0, out[2]);
+    vstoreR(t, 0, out[3]); vstoreR(n.x, 0, out[4]); vstoreR(n.y, 0, out[5]); vstoreR(n.z, 0, out[6]);
+    vstoreI(i, 0, is); vstoreI(j, 0, js); vstoreI(code, 0, cs); vstoreI(path, 0, ps);
+    for (int l = 0; l < LANES && first + l < count; ++l) {
+        int k = js[l] * stride + is[l];
+        colour_out[3 * k + 0] = (float)out[0][l];
+        colour_out[3 * k + 1] = (float)out[1][l];
+        colour_out[3 * k + 2] = (float)out[2][l];
+#ifndef NO_AOV
+        write_aovs(k, cs[l], out[3][l], (real3)(out[4][l], out[5][l], out[6][l]), ps[l], prim_out, surf_out,
+                   depth_out, normal_out, path_out);
+#endif
+    }
+}

@@ -1,0 +1,216 @@
+"""The packet tracer's generated code (issue 13): ``trace_packet`` for one scene.
+
+The CSG program of each top-level solid (postfix, with BEGIN guards: ``program.py``) is
+parsed back into its tree of leaves, guards and operators, and written out as OpenCL C
+over packets of rays (``kernels/packet_csg.cl``): each leaf calls its kind's packet span
+function with its data offset as a constant, each guard tests its box for the packet's
+lanes and skips its subtree when no lane meets it, and each operator merges its operands'
+lists, whose capacities (their leaves) are constants, so the lists live in registers.
+Same semantics as the interpreter of ``csg.cl`` (GENERIC_TRACE), lane by lane; the
+kernel tests compare the two (tests/test_csg_combine.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .layout import OP_BEGIN, OP_DIFF, OP_INTER, OP_LEAF, OP_ROOT, OP_UNION
+
+#: Most spans a top-level solid's list may hold in the packet tracer (its leaves): a
+#: merge costs the square of its lists' capacities, so larger trees go to the
+#: interpreter (program.pack).
+PACKET_MAX_SPANS = 16
+
+
+@dataclass(frozen=True)
+class Leaf:
+    """A primitive's span."""
+
+    prim: int
+
+
+@dataclass(frozen=True)
+class Guard:
+    """BEGIN: the body where the ray meets box ``bound`` (and, with ``skip``, where the
+    left operand's list is not empty), else the empty list."""
+
+    bound: int
+    skip: bool
+    body: Leaf | Guard | Combine
+
+
+@dataclass(frozen=True)
+class Combine:
+    """COMBINE of two operands by ``op`` (OP_UNION, OP_INTER, OP_DIFF)."""
+
+    op: int
+    left: Leaf | Guard | Combine
+    right: Leaf | Guard | Combine
+
+
+Node = Leaf | Guard | Combine
+
+
+def parse(instructions: list[tuple[int, int, int, int]]) -> Node:
+    """The tree of one top-level solid from its instructions (ending in ROOT, BEGIN jumps
+    relative to its first instruction)."""
+    values: list[Node] = []
+    guards: list[tuple[int, int, bool, int]] = []  # (after, bound, skip, values below it)
+    for k, (op, a, b, c) in enumerate(instructions):
+        while guards and guards[-1][0] == k:
+            _, bound, skip, depth = guards.pop()
+            body = values.pop()
+            assert len(values) == depth, "a guard's block pushes one list"
+            values.append(Guard(bound, skip, body))
+        if op == OP_ROOT:
+            break
+        if op == OP_LEAF:
+            values.append(Leaf(a))
+        elif op == OP_BEGIN:
+            guards.append((b, a, bool(c), len(values)))
+        elif op in (OP_UNION, OP_INTER, OP_DIFF):
+            right, left = values.pop(), values.pop()
+            values.append(Combine(op, left, right))
+        else:
+            raise ValueError(f"opcode {op} has no packet form")
+    assert len(values) == 1 and not guards, "one solid per ROOT"
+    return values[0]
+
+
+def capacity(node: Node) -> int:
+    """Most spans the node's list holds: its leaves."""
+    if isinstance(node, Leaf):
+        return 1
+    if isinstance(node, Guard):
+        return capacity(node.body)
+    return capacity(node.left) + capacity(node.right)
+
+
+_SPAN_CALLS = {
+    0: "maskV hit = sphere_span_v(g->data + {off}, o, d, &t0, &t1);",
+    1: "maskV hit = box_span_v(g->data + {off}, o, d, &t0, &t1, &f0, &f1);",
+    2: "maskV hit = cylinder_span_v(g->data + {off}, o, d, &t0, &t1, &f0, &f1);",
+    3: "maskV hit = cone_span_v(g->data + {off}, o, d, &t0, &t1, &f0, &f1);",
+    4: "maskV hit = halfspace_span_v(g->data + {off}, o, d, &t0, &t1);",
+}
+
+
+class _Writer:
+    """Writes the code of one solid's tree, naming its lists and masks uniquely."""
+
+    def __init__(self, kinds: np.ndarray, offsets: np.ndarray) -> None:
+        self.kinds, self.offsets = kinds, offsets
+        self.lines: list[str] = []
+        self.count = 0
+
+    def fresh(self, prefix: str) -> str:
+        self.count += 1
+        return f"{prefix}{self.count}"
+
+    def node(self, node: Node, live: str, target: str, left: str | None = None) -> None:
+        """Code that writes ``node``'s list for the lanes of mask ``live`` into ListV
+        ``target`` (``left``: the list of the left operand, for a skipping guard)."""
+        if isinstance(node, Leaf):
+            kind, off = int(self.kinds[node.prim]), int(self.offsets[node.prim])
+            call = _SPAN_CALLS[kind].format(off=off)
+            self.lines.append(f"{{ realV t0, t1; intV f0 = 0, f1 = 0; {call}")
+            self.lines.append(f"  list_leaf(&{target}, {live} & hit, t0, t1, f0, f1, {node.prim}); }}")
+        elif isinstance(node, Guard):
+            mask = self.fresh("m")
+            cond = f"{live} & hits_bounds_v(g->bounds + {6 * node.bound}, o, d, tmin, *best)"
+            if node.skip:
+                assert left is not None, "a skipping guard guards a right operand"
+                cond += f" & RM({left}.n > 0)"
+            self.lines.append(f"{{ maskV {mask} = {cond}; {target}.n = 0; if (any({mask})) {{")
+            self.node(node.body, mask, target)
+            self.lines.append("} }")
+        else:
+            a, b = self.fresh("A"), self.fresh("B")
+            self.lines.append(f"{{ ListV {a}, {b};")
+            self.node(node.left, live, a)
+            self.node(node.right, live, b, left=a)
+            ka, kb = capacity(node.left), capacity(node.right)
+            self.lines.append(f"  combine_v({node.op}, &{a}, {ka}, &{b}, {kb}, &{target}, g->tol); }}")
+
+    def solid(self, tree: Node, box: int | None, spans_exit: str, after: str) -> None:
+        """Code for one top-level solid: its list, then csg.cl's root_done for the lanes
+        of ``live``; ``box``: a bound whose test lets the packet skip a one-leaf solid."""
+        test = "any(live)" if box is None else f"any(live & hits_bounds_v(g->bounds + {6 * box}, o, d, tmin, *best))"
+        cap = capacity(tree)
+        self.lines.append(f"if ({test}) {{ ListV R;")
+        self.node(tree, "live", "R")
+        self.lines.append(f"  if (mode == MODE_SPANS) {{ list_copy(spans, &R, {cap}, live); {spans_exit} }}")
+        self.lines.append(f"  maskV rh = root_list_v(&R, {cap}, tmin, best, best_code, mode, live); {after} }}")
+
+
+_SIGNATURE = (
+    "(const Geometry *g, V3 o, V3 d, realV tmin, realV *best, intV *best_code, int mode, maskV live, ListV *spans)"
+)
+
+
+def packet_code(
+    roots: list[list[tuple[int, int, int, int]]],
+    kinds: np.ndarray,
+    offsets: np.ndarray,
+    root_boxes: np.ndarray,
+    bounds_base: int,
+    bvh: tuple[list[int], list[tuple[int, int]], np.ndarray, list[int]] | None,
+) -> tuple[str, np.ndarray]:
+    """OpenCL C for ``trace_packet`` (packet_csg.cl's interface): the top-level solids
+    ``roots`` (each one's instructions), those in ``bvh`` (``(solids, nodes, node boxes,
+    order)`` from program.build_bvh) traversed through it per packet, the others in turn,
+    then the polygons. Returns the source and the boxes to append to the bounds at
+    ``bounds_base``: each one-leaf solid's box, then the BVH's nodes."""
+    in_bvh = set(bvh[0]) if bvh else set()
+    boxes: list[np.ndarray] = []
+    box_of: dict[int, int] = {}
+    trees = [parse(r) for r in roots]
+    for k, tree in enumerate(trees):
+        if isinstance(tree, Leaf) and k < len(root_boxes) and np.all(np.isfinite(root_boxes[k])):
+            box_of[k] = bounds_base + len(boxes)
+            boxes.append(root_boxes[k])
+    out = ["/* generated by reference_renderer/packet.py: packet_code() */"]
+    body = _Writer(kinds, offsets)
+    for k, tree in enumerate(trees):
+        if k not in in_bvh:
+            body.solid(tree, box_of.get(k), "return live;", "hit |= rh; live &= ~rh; if (!any(live)) return hit;")
+    if bvh:
+        solids, nodes, node_boxes, order = bvh
+        bvh_base = bounds_base + len(boxes)
+        boxes += list(node_boxes)
+        cases = _Writer(kinds, offsets)
+        for pos, local in enumerate(order):
+            k = solids[local]
+            cases.lines.append(f"case {pos}: {{")
+            cases.solid(trees[k], None, "return live;", "return rh;")
+            cases.lines.append("  return (maskV)(0); }")
+        out.append("__constant int BVH_NODES[] = {" + ", ".join(f"{a}, {b}" for a, b in nodes) + "};")
+        out.append(
+            f"inline maskV trace_bvh_solid(int which, {_SIGNATURE[1:]} {{\n    switch (which) {{\n"
+            + "\n".join("    " + line for line in cases.lines)
+            + "\n    default: break;\n    }\n    return (maskV)(0);\n}"
+        )
+        body.lines += [
+            "{ int todo[64]; int sp = 0; todo[sp++] = 0;",
+            "  while (sp > 0) {",
+            "    int n = todo[--sp];",
+            f"    maskV m = live & hits_bounds_v(g->bounds + 6 * ({bvh_base} + n), o, d, tmin, *best);",
+            "    if (!any(m)) continue;",
+            "    int first = BVH_NODES[2 * n], count = BVH_NODES[2 * n + 1];",
+            "    if (count == 0) { todo[sp++] = first + 1; todo[sp++] = first; continue; }",
+            "    for (int k = first; k < first + count; ++k) {",
+            "      maskV rh = trace_bvh_solid(k, g, o, d, tmin, best, best_code, mode, m, spans);",
+            "      if (mode == MODE_SPANS) return rh;",
+            "      hit |= rh; live &= ~rh; m &= ~rh;",
+            "      if (!any(live)) return hit;",
+            "    }",
+            "  } }",
+        ]
+    code = "\n".join("    " + line for line in body.lines)
+    out.append(
+        f"inline maskV trace_packet{_SIGNATURE} {{\n    maskV hit = 0;\n{code}\n"
+        "    return hit | polygons_hit_v(g, o, d, tmin, best, best_code, mode, live & ~hit);\n}\n"
+    )
+    return "\n".join(out) + "\n", np.array(boxes).reshape(-1, 6)
