@@ -119,7 +119,7 @@ class _Writer:
             self.lines.append(f"  list_leaf(&{target}, {live} & hit, t0, t1, f0, f1, {node.prim}); }}")
         elif isinstance(node, Guard):
             mask = self.fresh("m")
-            cond = f"{live} & hits_bounds_v(g->bounds + {6 * node.bound}, o, d, tmin, *best)"
+            cond = f"{live} & hits_bounds_v(g->bounds + {6 * node.bound}, o, d, inv, tmin, *best)"
             if node.skip:
                 assert left is not None, "a skipping guard guards a right operand"
                 cond += f" & RM({left}.n > 0)"
@@ -137,7 +137,7 @@ class _Writer:
     def solid(self, tree: Node, box: int | None, spans_exit: str, after: str) -> None:
         """Code for one top-level solid: its list, then csg.cl's root_done for the lanes
         of ``live``; ``box``: a bound whose test lets the packet skip a one-leaf solid."""
-        test = "any(live)" if box is None else f"any(live & hits_bounds_v(g->bounds + {6 * box}, o, d, tmin, *best))"
+        test = "any(live)" if box is None else f"any(live & hits_bounds_v(g->bounds + {6 * box}, o, d, inv, tmin, *best))"
         cap = capacity(tree)
         self.lines.append(f"if ({test}) {{ ListV R;")
         self.node(tree, "live", "R")
@@ -188,7 +188,7 @@ def packet_code(
             cases.lines.append("  return (maskV)(0); }")
         out.append("__constant int BVH_NODES[] = {" + ", ".join(f"{a}, {b}" for a, b in nodes) + "};")
         out.append(
-            f"inline maskV trace_bvh_solid(int which, {_SIGNATURE[1:]} {{\n    switch (which) {{\n"
+            f"PACKET_INLINE maskV trace_bvh_solid(int which, V3 inv, {_SIGNATURE[1:]} {{\n    switch (which) {{\n"
             + "\n".join("    " + line for line in cases.lines)
             + "\n    default: break;\n    }\n    return (maskV)(0);\n}"
         )
@@ -196,12 +196,12 @@ def packet_code(
             "{ int todo[64]; int sp = 0; todo[sp++] = 0;",
             "  while (sp > 0) {",
             "    int n = todo[--sp];",
-            f"    maskV m = live & hits_bounds_v(g->bounds + 6 * ({bvh_base} + n), o, d, tmin, *best);",
+            f"    maskV m = live & hits_bounds_v(g->bounds + 6 * ({bvh_base} + n), o, d, inv, tmin, *best);",
             "    if (!any(m)) continue;",
             "    int first = BVH_NODES[2 * n], count = BVH_NODES[2 * n + 1];",
             "    if (count == 0) { todo[sp++] = first + 1; todo[sp++] = first; continue; }",
             "    for (int k = first; k < first + count; ++k) {",
-            "      maskV rh = trace_bvh_solid(k, g, o, d, tmin, best, best_code, mode, m, spans);",
+            "      maskV rh = trace_bvh_solid(k, inv, g, o, d, tmin, best, best_code, mode, m, spans);",
             "      if (mode == MODE_SPANS) return rh;",
             "      hit |= rh; live &= ~rh; m &= ~rh;",
             "      if (!any(live)) return hit;",
@@ -210,7 +210,9 @@ def packet_code(
         ]
     code = "\n".join("    " + line for line in body.lines)
     out.append(
-        f"inline maskV trace_packet{_SIGNATURE} {{\n    maskV hit = 0;\n{code}\n"
+        f"maskV trace_packet{_SIGNATURE} {{\n    maskV hit = 0;\n"
+        "    V3 inv = v3((realV)(R(1.0)) / d.x, (realV)(R(1.0)) / d.y, (realV)(R(1.0)) / d.z);\n"
+        f"{code}\n"
         "    return hit | polygons_hit_v(g, o, d, tmin, best, best_code, mode, live & ~hit);\n}\n"
     )
     return "\n".join(out) + "\n", np.array(boxes).reshape(-1, 6)

@@ -18,6 +18,11 @@
 #ifndef PACKET_H
 #define PACKET_H
 
+/* Every packet function is inlined into its caller: a list's capacity and a query's mode
+ * are constants there, so the merge loops unroll and the lists stay in registers (called,
+ * combine_v ran its loops over lists in memory: 12 % of an fp64 frame, perf). */
+#define PACKET_INLINE inline __attribute__((always_inline))
+
 #ifdef REAL_DOUBLE
 #define LANES 8
 typedef double8 realV;
@@ -53,44 +58,26 @@ typedef struct {
     realV x, y, z;
 } V3;
 
-inline V3 v3(realV x, realV y, realV z) { V3 r = {x, y, z}; return r; }
-inline V3 v3b(real3 a) { return v3((realV)(a.x), (realV)(a.y), (realV)(a.z)); }
-inline V3 v3add(V3 a, V3 b) { return v3(a.x + b.x, a.y + b.y, a.z + b.z); }
-inline V3 v3sub(V3 a, V3 b) { return v3(a.x - b.x, a.y - b.y, a.z - b.z); }
-inline V3 v3mul(V3 a, V3 b) { return v3(a.x * b.x, a.y * b.y, a.z * b.z); }
-inline V3 v3scale(realV s, V3 a) { return v3(s * a.x, s * a.y, s * a.z); }
-inline V3 v3neg(V3 a) { return v3(-a.x, -a.y, -a.z); }
-inline V3 v3abs(V3 a) { return v3(fabs(a.x), fabs(a.y), fabs(a.z)); }
+PACKET_INLINE V3 v3(realV x, realV y, realV z) { V3 r = {x, y, z}; return r; }
+PACKET_INLINE V3 v3b(real3 a) { return v3((realV)(a.x), (realV)(a.y), (realV)(a.z)); }
+PACKET_INLINE V3 v3add(V3 a, V3 b) { return v3(a.x + b.x, a.y + b.y, a.z + b.z); }
+PACKET_INLINE V3 v3sub(V3 a, V3 b) { return v3(a.x - b.x, a.y - b.y, a.z - b.z); }
+PACKET_INLINE V3 v3mul(V3 a, V3 b) { return v3(a.x * b.x, a.y * b.y, a.z * b.z); }
+PACKET_INLINE V3 v3scale(realV s, V3 a) { return v3(s * a.x, s * a.y, s * a.z); }
+PACKET_INLINE V3 v3neg(V3 a) { return v3(-a.x, -a.y, -a.z); }
+PACKET_INLINE V3 v3abs(V3 a) { return v3(fabs(a.x), fabs(a.y), fabs(a.z)); }
 /* the scalar tracer's formulas lane by lane: a lane agrees with it to rounding (the
  * order of dot()'s terms and fused multiply-adds are the compiler's), which the tests
  * bound (ID maps outside the edge band, colour to 1e-4 in fp64) */
-inline realV v3dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline realV v3dotb(real3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline realV v3len(V3 a) { return sqrt(v3dot(a, a)); }
-inline V3 v3norm(V3 a) { realV l = v3len(a); return v3(a.x / l, a.y / l, a.z / l); }
-inline V3 v3sel(V3 a, V3 b, maskV m) { return v3(select(a.x, b.x, m), select(a.y, b.y, m), select(a.z, b.z, m)); }
+PACKET_INLINE realV v3dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+PACKET_INLINE realV v3dotb(real3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+PACKET_INLINE realV v3len(V3 a) { return sqrt(v3dot(a, a)); }
+/* one division, not three (in fp64 a division costs more than the rest of a normalisation;
+ * the result moves by an ulp) */
+PACKET_INLINE V3 v3norm(V3 a) { return v3scale((realV)(R(1.0)) / v3len(a), a); }
+PACKET_INLINE V3 v3sel(V3 a, V3 b, maskV m) { return v3(select(a.x, b.x, m), select(a.y, b.y, m), select(a.z, b.z, m)); }
 
-/* Lane k of a packet, and a packet from per-lane values (the few steps that differ per
- * lane in kind, not only in value: a hit's normal, its material). */
-inline real lane_r(realV v, int k) { real a[LANES]; vstoreR(v, 0, a); return a[k]; }
-inline int lane_i(intV v, int k) { int a[LANES]; vstoreI(v, 0, a); return a[k]; }
-
-/* base[index[k]] in each lane k: a gather (AVX-512 vgather) */
-inline realV gather_r(__global const real *base, intV index) {
-    int ix[LANES];
-    real out[LANES];
-    vstoreI(index, 0, ix);
-    for (int k = 0; k < LANES; ++k) out[k] = base[ix[k]];
-    return vloadR(0, out);
-}
-inline V3 gather3(__global const real *base, intV index) {
-    return v3(gather_r(base, index), gather_r(base + 1, index), gather_r(base + 2, index));
-}
-inline intV gather_i(__global const int *base, intV index) {
-    int ix[LANES], out[LANES];
-    vstoreI(index, 0, ix);
-    for (int k = 0; k < LANES; ++k) out[k] = base[ix[k]];
-    return vloadI(0, out);
-}
+/* Lane k of a packet. */
+PACKET_INLINE int lane_i(intV v, int k) { int a[LANES]; vstoreI(v, 0, a); return a[k]; }
 
 #endif

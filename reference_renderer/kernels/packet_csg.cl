@@ -21,7 +21,7 @@ typedef struct {
 } ListV;
 
 /* A primitive's list: its span where the lane's ray meets it (csg.cl: leaf_span's codes). */
-inline void list_leaf(ListV *l, maskV hit, realV t0, realV t1, intV f0, intV f1, int prim) {
+PACKET_INLINE void list_leaf(ListV *l, maskV hit, realV t0, realV t1, intV f0, intV f1, int prim) {
     l->t0[0] = t0;
     l->t1[0] = t1;
     l->c0[0] = select(CODE(prim, f0), (intV)(NO_SURFACE), IM(isinf(t0)));
@@ -29,7 +29,7 @@ inline void list_leaf(ListV *l, maskV hit, realV t0, realV t1, intV f0, intV f1,
     l->n = select((intV)(0), (intV)(1), IM(hit));
 }
 
-inline maskV table_5_1_v(int op, maskV in_a, maskV in_b) {
+PACKET_INLINE maskV table_5_1_v(int op, maskV in_a, maskV in_b) {
 #ifdef FAULT_SWAP_UNION_INTER
     if (op == OP_UNION) op = OP_INTER; else if (op == OP_INTER) op = OP_UNION;
 #endif
@@ -39,7 +39,7 @@ inline maskV table_5_1_v(int op, maskV in_a, maskV in_b) {
 }
 
 /* Write span (t0, c0, t1, c1) to slot n of the lanes of `m` (slots [0, cap)). */
-inline void list_put(ListV *l, int cap, intV n, maskV m, realV t0, intV c0, realV t1, intV c1) {
+PACKET_INLINE void list_put(ListV *l, int cap, intV n, maskV m, realV t0, intV c0, realV t1, intV c1) {
     for (int k = 0; k < cap; ++k) {
         maskV at = m & RM(n == k);
         l->t0[k] = select(l->t0[k], t0, at);
@@ -50,7 +50,7 @@ inline void list_put(ListV *l, int cap, intV n, maskV m, realV t0, intV c0, real
 }
 
 /* End e of a list of capacity cap in each lane (e per lane; BIG and NO_SURFACE past it). */
-inline realV list_end(const ListV *l, int cap, intV e, intV *code) {
+PACKET_INLINE realV list_end(const ListV *l, int cap, intV e, intV *code) {
     realV t = BIG;
     intV c = NO_SURFACE;
     for (int k = 0; k < 2 * cap; ++k) {
@@ -63,7 +63,7 @@ inline realV list_end(const ListV *l, int cap, intV e, intV *code) {
 }
 
 /* COMBINE of lists A (capacity ka) and B (kb) by op into O (capacity ka + kb). */
-inline void combine_v(int op, const ListV *a, int ka, const ListV *b, int kb, ListV *o, real tol) {
+PACKET_INLINE void combine_v(int op, const ListV *a, int ka, const ListV *b, int kb, ListV *o, real tol) {
     int ko = ka + kb;
     intV i = 0, j = 0, ea = 2 * a->n, eb = 2 * b->n, n = 0;
     maskV in_a = 0, in_b = 0, in_r = 0, held = 0;
@@ -112,7 +112,7 @@ inline void combine_v(int op, const ListV *a, int ka, const ListV *b, int kb, Li
 /* csg.cl's root_span for the lanes of `valid`: MODE_ANY and MODE_CROSSING return the
  * lanes hit; MODE_NEAREST records the lanes' nearer ends and returns the lanes whose
  * search of this solid stops (an end beyond tmin). */
-inline maskV root_span_v(realV t0, realV t1, intV c0, intV c1, realV tmin, realV *best, intV *best_code, int mode,
+PACKET_INLINE maskV root_span_v(realV t0, realV t1, intV c0, intV c1, realV tmin, realV *best, intV *best_code, int mode,
                          maskV valid) {
     if (mode == MODE_ANY) return valid & (t1 > tmin) & (t0 < *best);
     if (mode == MODE_CROSSING)
@@ -128,7 +128,7 @@ inline maskV root_span_v(realV t0, realV t1, intV c0, intV c1, realV tmin, realV
 }
 
 /* csg.cl's root_done: the spans of a top-level solid's list (capacity cap) in order. */
-inline maskV root_list_v(const ListV *l, int cap, realV tmin, realV *best, intV *best_code, int mode, maskV live) {
+PACKET_INLINE maskV root_list_v(const ListV *l, int cap, realV tmin, realV *best, intV *best_code, int mode, maskV live) {
     maskV hit = 0, stop = ~live;
     for (int k = 0; k < cap; ++k) {
         maskV valid = ~stop & RM(k < l->n);
@@ -140,7 +140,7 @@ inline maskV root_list_v(const ListV *l, int cap, realV tmin, realV *best, intV 
 }
 
 /* MODE_SPANS (the kernel tests): the list of the lanes of `live` copied out. */
-inline void list_copy(ListV *to, const ListV *from, int cap, maskV live) {
+PACKET_INLINE void list_copy(ListV *to, const ListV *from, int cap, maskV live) {
     for (int k = 0; k < cap; ++k) {
         to->t0[k] = from->t0[k]; to->t1[k] = from->t1[k]; to->c0[k] = from->c0[k]; to->c1[k] = from->c1[k];
     }
@@ -149,7 +149,7 @@ inline void list_copy(ListV *to, const ListV *from, int cap, maskV live) {
 
 /* csg.cl's polygons_hit for the lanes of `live`: returns the lanes hit (MODE_ANY,
  * MODE_CROSSING) or records nearer hits (MODE_NEAREST). */
-inline maskV polygons_hit_v(const Geometry *g, V3 o, V3 d, realV tmin, realV *best, intV *best_code, int mode,
+PACKET_INLINE maskV polygons_hit_v(const Geometry *g, V3 o, V3 d, realV tmin, realV *best, intV *best_code, int mode,
                             maskV live) {
     maskV hit = 0;
 #ifdef HAS_POLYGON

@@ -5,7 +5,7 @@
  * lanes' values are meaningless. tests/test_csg_combine.py compares the packet tracer's
  * span lists with the interpreter's, which calls the scalar files. */
 
-inline void stable_roots_v(realV a, realV b, realV c, realV disc, realV *t0, realV *t1) {
+PACKET_INLINE void stable_roots_v(realV a, realV b, realV c, realV disc, realV *t0, realV *t1) {
     realV q = -(b + copysign(sqrt(disc), b));
     realV r0 = c / q, r1 = q / a;
     maskV flat = q == R(0.0);
@@ -15,7 +15,7 @@ inline void stable_roots_v(realV a, realV b, realV c, realV disc, realV *t0, rea
     *t1 = fmax(r0, r1);
 }
 
-inline maskV sphere_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1) {
+PACKET_INLINE maskV sphere_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1) {
     V3 f = v3sub(o, v3b(load3(s)));
     real r = s[3];
     realV b = v3dot(f, d);
@@ -31,36 +31,41 @@ inline maskV sphere_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV 
     return disc > R(0.0);
 }
 
-inline maskV box_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1, intV *f0, intV *f1) {
+/* One slab of the box: face ids 2i (a_i = 0) and 2i + 1 (a_i = 1). */
+PACKET_INLINE maskV box_slab_v(__global const real *row_at, int i, V3 q, V3 d, realV *enter, realV *leave, intV *fin,
+                               intV *fout) {
+    real3 row = load3(row_at);
+    realV a = v3dotb(row, q), b = v3dotb(row, d);
+    maskV parallel = b == R(0.0); /* parallel to the slab: in it or not; no 0 * inf NaN */
+    realV ta = -a / b, tb = (R(1.0) - a) / b;
+    maskV swap = ta > tb;
+    realV lo = select(ta, tb, swap), hi = select(tb, ta, swap);
+    intV fa = select((intV)(2 * i), (intV)(2 * i + 1), IM(swap));
+    intV fb = select((intV)(2 * i + 1), (intV)(2 * i), IM(swap));
+    maskV in = ~parallel & (lo > *enter), out = ~parallel & (hi < *leave);
+    *enter = select(*enter, lo, in);
+    *fin = select(*fin, fa, IM(in));
+    *leave = select(*leave, hi, out);
+    *fout = select(*fout, fb, IM(out));
+    return ~(parallel & (a < R(0.0) | a > R(1.0)));
+}
+
+PACKET_INLINE maskV box_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1, intV *f0, intV *f1) {
     V3 q = v3sub(o, v3b(load3(s)));
     realV enter = -BIG, leave = BIG;
     intV fin = 0, fout = 1;
-    maskV ok = (maskV)(-1);
-    for (int i = 0; i < 3; ++i) {
-        real3 row = load3(s + 3 + 3 * i);
-        realV a = v3dotb(row, q), b = v3dotb(row, d);
-        maskV parallel = b == R(0.0);
-        ok &= ~(parallel & (a < R(0.0) | a > R(1.0)));
-        realV ta = -a / b, tb = (R(1.0) - a) / b;
-        maskV swap = ta > tb;
-        realV lo = select(ta, tb, swap), hi = select(tb, ta, swap);
-        intV fa = select((intV)(2 * i), (intV)(2 * i + 1), IM(swap));
-        intV fb = select((intV)(2 * i + 1), (intV)(2 * i), IM(swap));
-        maskV in = ~parallel & (lo > enter), out = ~parallel & (hi < leave);
-        enter = select(enter, lo, in);
-        fin = select(fin, fa, IM(in));
-        leave = select(leave, hi, out);
-        fout = select(fout, fb, IM(out));
-    }
+    maskV ok = box_slab_v(s + 3, 0, q, d, &enter, &leave, &fin, &fout);
+    ok &= box_slab_v(s + 6, 1, q, d, &enter, &leave, &fin, &fout);
+    ok &= box_slab_v(s + 9, 2, q, d, &enter, &leave, &fin, &fout);
     *t0 = enter; *t1 = leave; *f0 = fin; *f1 = fout;
     return ok & (enter < leave);
 }
 
-inline V3 to_local_v(__global const real *s, V3 p) {
+PACKET_INLINE V3 to_local_v(__global const real *s, V3 p) {
     return v3(v3dotb(load3(s + 3), p), v3dotb(load3(s + 6), p), v3dotb(load3(s + 9), p));
 }
 
-inline maskV cap_slab_v(realV oz, realV dz, real h, realV *t0, realV *t1, intV *f0, intV *f1) {
+PACKET_INLINE maskV cap_slab_v(realV oz, realV dz, real h, realV *t0, realV *t1, intV *f0, intV *f1) {
     maskV flat = dz == R(0.0);
     realV ta = -oz / dz, tb = (h - oz) / dz;
     maskV up = ta < tb;
@@ -71,7 +76,7 @@ inline maskV cap_slab_v(realV oz, realV dz, real h, realV *t0, realV *t1, intV *
     return ~(flat & (oz < R(0.0) | oz > h));
 }
 
-inline maskV cylinder_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1, intV *f0, intV *f1) {
+PACKET_INLINE maskV cylinder_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1, intV *f0, intV *f1) {
     V3 lo = to_local_v(s, v3sub(o, v3b(load3(s)))), ld = to_local_v(s, d);
     real r = s[12], h = s[13];
     realV zs0, zs1;
@@ -96,7 +101,7 @@ inline maskV cylinder_span_v(__global const real *s, V3 o, V3 d, realV *t0, real
     return ok & (*t0 < *t1);
 }
 
-inline maskV cone_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1, intV *f0, intV *f1) {
+PACKET_INLINE maskV cone_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1, intV *f0, intV *f1) {
     V3 lo = to_local_v(s, v3sub(o, v3b(load3(s)))), ld = to_local_v(s, d);
     real r = s[12], h = s[13];
     realV zs0, zs1;
@@ -141,7 +146,7 @@ inline maskV cone_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t
     return ok & (e0 < e1);
 }
 
-inline maskV halfspace_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1) {
+PACKET_INLINE maskV halfspace_span_v(__global const real *s, V3 o, V3 d, realV *t0, realV *t1) {
     real3 n = load3(s);
     realV so = v3dotb(n, o) + s[3], sd = v3dotb(n, d);
     maskV parallel = sd == R(0.0);
@@ -152,7 +157,7 @@ inline maskV halfspace_span_v(__global const real *s, V3 o, V3 d, realV *t0, rea
     return ~(parallel & (so > R(0.0)));
 }
 
-inline maskV polygon_hit_v(__global const real *s, V3 o, V3 d, realV tmin, realV tmax, realV *t) {
+PACKET_INLINE maskV polygon_hit_v(__global const real *s, V3 o, V3 d, realV tmin, realV tmax, realV *t) {
     real3 n = load3(s);
     realV sd = v3dotb(n, d);
     realV th = -(v3dotb(n, o) + s[3]) / sd;
@@ -175,18 +180,59 @@ inline maskV polygon_hit_v(__global const real *s, V3 o, V3 d, realV tmin, realV
     return ok & RM((crossings & 1) == 1);
 }
 
+/* One axis of the slab test: narrows [lo, hi] to the slab mn <= o + t d <= mx (inv = 1 / d:
+ * a packet's guards share its three divisions, which in fp64 cost more than the rest of
+ * a box test; the window moves by an ulp, far inside the boxes' padding). */
+PACKET_INLINE maskV slab_v(real mn, real mx, realV o, realV d, realV inv, realV *lo, realV *hi) {
+    maskV parallel = d == R(0.0);
+    realV ta = (mn - o) * inv, tb = (mx - o) * inv;
+    *lo = select(fmax(*lo, fmin(ta, tb)), *lo, parallel);
+    *hi = select(fmin(*hi, fmax(ta, tb)), *hi, parallel);
+    return ~(parallel & (o < mn | o > mx)) & ~(*lo > *hi);
+}
+
 /* Slab test of the packet against a box within [lo, hi] per lane (csg.cl: hits_bounds). */
-inline maskV hits_bounds_v(__global const real *bb, V3 o, V3 d, realV lo, realV hi) {
-    realV oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
-    maskV ok = (maskV)(-1);
-    for (int k = 0; k < 3; ++k) {
-        real mn = bb[k], mx = bb[3 + k];
-        maskV parallel = dd[k] == R(0.0);
-        ok &= ~(parallel & (oo[k] < mn | oo[k] > mx));
-        realV ta = (mn - oo[k]) / dd[k], tb = (mx - oo[k]) / dd[k];
-        lo = select(fmax(lo, fmin(ta, tb)), lo, parallel);
-        hi = select(fmin(hi, fmax(ta, tb)), hi, parallel);
-        ok &= ~(lo > hi);
-    }
-    return ok;
+PACKET_INLINE maskV hits_bounds_v(__global const real *bb, V3 o, V3 d, V3 inv, realV lo, realV hi) {
+    maskV ok = slab_v(bb[0], bb[3], o.x, d.x, inv.x, &lo, &hi);
+    ok &= slab_v(bb[1], bb[4], o.y, d.y, inv.y, &lo, &hi);
+    return ok & slab_v(bb[2], bb[5], o.z, d.z, inv.z, &lo, &hi);
+}
+
+/* The primitives' outward normals at points p of the lanes (sphere.cl, box.cl,
+ * cylinder.cl, cone.cl, halfspace.cl: surface ids as there). */
+PACKET_INLINE V3 from_local_v(__global const real *s, V3 p) {
+    return v3add(v3add(v3scale(p.x, v3b(load3(s + 3))), v3scale(p.y, v3b(load3(s + 6)))), v3scale(p.z, v3b(load3(s + 9))));
+}
+
+PACKET_INLINE V3 sphere_normal_v(__global const real *s, V3 p) { return v3norm(v3sub(p, v3b(load3(s)))); }
+
+PACKET_INLINE V3 box_normal_v(__global const real *s, intV surf) {
+    intV axis = surf >> 1;
+    V3 row = v3sel(v3sel(v3b(load3(s + 3)), v3b(load3(s + 6)), RM(axis == 1)), v3b(load3(s + 9)), RM(axis == 2));
+    /* the gradient of a_i points out of the face a_i = 1 whatever the handedness */
+    return v3norm(v3sel(v3neg(row), row, RM((surf & 1) == 1)));
+}
+
+PACKET_INLINE V3 cap_normal_v(__global const real *s, intV surf, V3 side) {
+    V3 w = v3b(load3(s + 9));
+    return v3sel(v3sel(side, v3neg(w), RM(surf == 1)), w, RM(surf == 2));
+}
+
+PACKET_INLINE V3 cylinder_normal_v(__global const real *s, V3 p, intV surf) {
+    V3 lp = to_local_v(s, v3sub(p, v3b(load3(s))));
+    return cap_normal_v(s, surf, v3norm(from_local_v(s, v3(lp.x, lp.y, (realV)(R(0.0))))));
+}
+
+PACKET_INLINE V3 cone_normal_v(__global const real *s, V3 p, intV surf) {
+    real r = s[12], h = s[13];
+    V3 lp = to_local_v(s, v3sub(p, v3b(load3(s))));
+    real k2 = (r / h) * (r / h);
+    return cap_normal_v(s, surf, v3norm(from_local_v(s, v3(lp.x, lp.y, k2 * (h - lp.z)))));
+}
+
+/* The hit point moved exactly onto the plane (halfspace.cl: halfspace_snap). */
+PACKET_INLINE V3 halfspace_snap_v(__global const real *s, V3 p) {
+    real3 n = load3(s);
+    if (n.x == R(0.0) && n.y == R(0.0)) { p.z = (realV)(-s[3] / n.z); return p; }
+    return v3sub(p, v3scale(v3dotb(n, p) + s[3], v3b(n)));
 }

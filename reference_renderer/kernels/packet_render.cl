@@ -20,7 +20,7 @@
 #define as_uintV as_uint16
 #endif
 
-inline V3 camera_ray_v(__constant real *P, realV px, realV py) {
+PACKET_INLINE V3 camera_ray_v(__constant real *P, realV px, realV py) {
     realV x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
     realV y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
     real flength = P[P_FLENGTH];
@@ -31,9 +31,9 @@ inline V3 camera_ray_v(__constant real *P, realV px, realV py) {
     return v3norm(v3add(v3add(f, v3scale(x, v3b(cload3(P + P_RIGHT)))), v3scale(y, v3b(cload3(P + P_UP)))));
 }
 
-inline uintV path_mix_v(uintV path, uintV word) { return (path ^ word) * 0x01000193u; }
+PACKET_INLINE uintV path_mix_v(uintV path, uintV word) { return (path ^ word) * 0x01000193u; }
 
-inline uintV hash3_v(uintV a, uintV b, uint c) {
+PACKET_INLINE uintV hash3_v(uintV a, uintV b, uint c) {
     uintV h = a * 0x8da6b343u ^ b * 0xd8163841u ^ c * 0xcb1ab31fu;
     h ^= h >> 16; h *= 0x7feb352du; h ^= h >> 15; h *= 0x846ca68bu; h ^= h >> 16;
     return h;
@@ -41,7 +41,7 @@ inline uintV hash3_v(uintV a, uintV b, uint c) {
 
 /* render.cl's nearest_hit for the lanes of `live`: the hit's ray parameter, and its
  * surface code in *code (a lamp -2 - k, NO_SURFACE for a miss or a lane not live). */
-inline realV nearest_hit_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *code) {
+PACKET_INLINE realV nearest_hit_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *code) {
     realV t = BIG;
     intV c = NO_SURFACE;
     real tmin = li->params[P_MIN_HIT];
@@ -73,57 +73,13 @@ inline realV nearest_hit_v(const Geometry *g, const Lighting *li, V3 o, V3 d, ma
     return t;
 }
 
-/* What a hit shows, lane by lane (render.cl's surface_at and shade.cl's tile_colour and
- * material record): point, normal, tile, the tile's event bit and the reflectances. */
-typedef struct {
-    V3 p, n, tile, amb, dif, spc;
-    realV gloss;
-    uintV events;
-} SurfaceV;
-
-inline SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V3 d, realV t, intV code, maskV live) {
-    real a[22][LANES];
-    int cs[LANES], on[LANES];
-    uint ev[LANES];
-    vstoreR(o.x, 0, a[0]); vstoreR(o.y, 0, a[1]); vstoreR(o.z, 0, a[2]);
-    vstoreR(d.x, 0, a[3]); vstoreR(d.y, 0, a[4]); vstoreR(d.z, 0, a[5]);
-    vstoreR(t, 0, a[6]);
-    vstoreI(code, 0, cs); vstoreI(IM(live), 0, on);
-    for (int k = 0; k < LANES; ++k) {
-        ev[k] = 0u;
-        if (!on[k]) {
-            for (int f = 0; f < 22; ++f) a[f][k] = R(0.0);
-            continue;
-        }
-        real3 ro = (real3)(a[0][k], a[1][k], a[2][k]), rd = (real3)(a[3][k], a[4][k], a[5][k]);
-        real3 p, n;
-        surface_at(g, li->params, cs[k], ro, rd, a[6][k], &p, &n);
-        __global const real *m = li->mats + MAT_STRIDE * CODE_PRIM(cs[k]);
-        real3 tile = tile_colour(m, p, hit_error(p, ro, a[6][k], rd, li->params[P_OFFSET_ABS], CHECKER_ULPS), &ev[k]);
-        real v[15] = {p.x, p.y, p.z, n.x, n.y, n.z, tile.x, tile.y, tile.z,
-                      m[M_AMB], m[M_AMB + 1], m[M_AMB + 2], m[M_DIF], m[M_DIF + 1], m[M_DIF + 2]};
-        for (int f = 0; f < 15; ++f) a[7 + f][k] = v[f];
-        a[0][k] = m[M_SPC]; a[1][k] = m[M_SPC + 1]; a[2][k] = m[M_SPC + 2]; a[3][k] = m[M_GLOSS];
-    }
-    SurfaceV s;
-    s.p = v3(vloadR(0, a[7]), vloadR(0, a[8]), vloadR(0, a[9]));
-    s.n = v3(vloadR(0, a[10]), vloadR(0, a[11]), vloadR(0, a[12]));
-    s.tile = v3(vloadR(0, a[13]), vloadR(0, a[14]), vloadR(0, a[15]));
-    s.amb = v3(vloadR(0, a[16]), vloadR(0, a[17]), vloadR(0, a[18]));
-    s.dif = v3(vloadR(0, a[19]), vloadR(0, a[20]), vloadR(0, a[21]));
-    s.spc = v3(vloadR(0, a[0]), vloadR(0, a[1]), vloadR(0, a[2]));
-    s.gloss = vloadR(0, a[3]);
-    s.events = vloadI(0, ev);
-    return s;
-}
-
 /* shade.cl's hit_error and offset_origin on packets. */
-inline V3 hit_error_v(V3 p, V3 o, realV t, V3 d, real offset_abs, real ulps) {
+PACKET_INLINE V3 hit_error_v(V3 p, V3 o, realV t, V3 d, real offset_abs, real ulps) {
     V3 e = v3add(v3add(v3abs(o), v3abs(v3scale(t, d))), v3abs(p));
     return v3add(v3scale((realV)(ulps * REAL_EPS), e), v3b((real3)(offset_abs)));
 }
 
-inline V3 offset_origin_v(V3 p, V3 n, V3 o, realV t, V3 d, real offset_abs) {
+PACKET_INLINE V3 offset_origin_v(V3 p, V3 n, V3 o, realV t, V3 d, real offset_abs) {
 #ifdef FAULT_NO_OFFSET
     return p;
 #else
@@ -136,8 +92,120 @@ inline V3 offset_origin_v(V3 p, V3 n, V3 o, realV t, V3 d, real offset_abs) {
 #endif
 }
 
+/* What a hit shows: point, normal, checker tile (and its event bit) and reflectances
+ * (render.cl's surface_at, shade.cl's tile_colour and material record). The lanes are
+ * taken one primitive at a time, so that the primitive's kind, data and material are the
+ * same in every lane it covers: a coherent packet meets few primitives. */
+typedef struct {
+    V3 p, n, tile, amb, dif, spc;
+    realV gloss;
+    uintV events;
+} SurfaceV;
+
+/* The lowest lane of `m` (one of them is set). */
+PACKET_INLINE int first_lane(maskV m) {
+    int on[LANES];
+    vstoreI(IM(m), 0, on);
+    int k = 0;
+    while (k < LANES - 1 && !on[k]) ++k;
+    return k;
+}
+
+/* surface_at for the lanes of `m`, all on primitive prim. */
+PACKET_INLINE void surface_of(const Geometry *g, __constant real *P, int prim, intV code, V3 o, V3 d, realV t, V3 *p,
+                              V3 *n) {
+    __global const real *s = g->data + g->offsets[prim];
+    int kind = g->kinds[prim];
+    intV surf = (code >> 1) & 7;
+    *p = v3add(o, v3scale(t, d));
+    *n = v3b((real3)(R(0.0), R(0.0), R(1.0)));
+    switch (kind) {
+#ifdef HAS_SPHERE
+    case K_SPHERE: *n = sphere_normal_v(s, *p); break;
+#endif
+#ifdef HAS_BOX
+    case K_BOX: *n = box_normal_v(s, surf); break;
+#endif
+#ifdef HAS_CYLINDER
+    case K_CYLINDER: *n = cylinder_normal_v(s, *p, surf); break;
+#endif
+#ifdef HAS_CONE
+    case K_CONE: *n = cone_normal_v(s, *p, surf); break;
+#endif
+#ifdef HAS_HALFSPACE
+    case K_HALFSPACE: *p = halfspace_snap_v(s, *p); *n = v3b(load3(s)); break;
+#endif
+#ifdef HAS_POLYGON
+    case K_POLYGON: *n = v3b(load3(s)); break;
+#endif
+    default: break;
+    }
+#ifndef FAULT_NO_DIFF_FLIP
+    *n = v3sel(*n, v3neg(*n), RM((code & 1) == 1));
+#endif
+    maskV towards = v3dot(*n, d) > R(0.0);
+#ifdef HAS_POLYGON
+    if (kind == K_POLYGON) *n = v3sel(*n, v3neg(*n), towards);
+    towards = v3dot(*n, d) > R(0.0);
+#endif
+    if (P[P_POV_INSIDE] != R(0.0)) *n = v3sel(*n, v3neg(*n), towards);
+#ifdef FAULT_INWARD_NORMALS
+    *n = v3neg(*n);
+#endif
+}
+
+/* tile_colour of material m at points p (error err) of the lanes. */
+PACKET_INLINE V3 tile_colour_v(__global const real *m, V3 p, V3 err, uintV *events) {
+#ifdef HAS_CHECKER
+    if (m[M_CHECKER] != R(0.0)) {
+#ifdef FAULT_CHECKER_SIZE
+        real f = R(0.5) * m[M_TILE];
+#else
+        real f = m[M_TILE];
+#endif
+        V3 q = v3(floor((p.x + err.x) * f), floor((p.y + err.y) * f), floor((p.z + err.z) * f));
+        intV parity = convert_intV(q.x + q.y + q.z) & 1;
+#ifdef FAULT_CHECKER_PARITY
+        parity ^= 1;
+#endif
+        *events |= as_uintV(parity) << 31;
+        return v3sel(v3b(load3(m + M_TILE1)), v3b(load3(m + M_TILE2)), RM(parity == 1));
+    }
+#endif
+    return v3b((real3)(R(1.0)));
+}
+
+PACKET_INLINE SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V3 d, realV t, intV code, maskV live) {
+    SurfaceV s;
+    V3 zero = v3b((real3)(R(0.0)));
+    s.p = s.n = s.tile = s.amb = s.dif = s.spc = zero;
+    s.gloss = R(0.0);
+    s.events = 0u;
+    intV prim = CODE_PRIM(code);
+    maskV todo = live;
+    while (any(todo)) {
+        int pk = lane_i(prim, first_lane(todo));
+        maskV m = todo & RM(prim == pk);
+        todo &= ~m;
+        V3 p, n;
+        surface_of(g, li->params, pk, code, o, d, t, &p, &n);
+        __global const real *mat = li->mats + MAT_STRIDE * pk;
+        uintV events = 0u;
+        V3 tile = tile_colour_v(mat, p, hit_error_v(p, o, t, d, li->params[P_OFFSET_ABS], CHECKER_ULPS), &events);
+        s.p = v3sel(s.p, p, m);
+        s.n = v3sel(s.n, n, m);
+        s.tile = v3sel(s.tile, tile, m);
+        s.amb = v3sel(s.amb, v3b(load3(mat + M_AMB)), m);
+        s.dif = v3sel(s.dif, v3b(load3(mat + M_DIF)), m);
+        s.spc = v3sel(s.spc, v3b(load3(mat + M_SPC)), m);
+        s.gloss = select(s.gloss, (realV)(mat[M_GLOSS]), m);
+        s.events = select(s.events, events, IM(m));
+    }
+    return s;
+}
+
 /* shade.cl's local_colour for the lanes of `live` hit on primitives `prim`. */
-inline V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
+PACKET_INLINE V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
                          maskV live) {
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0)));
@@ -150,8 +218,7 @@ inline V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, Surfa
         __global const real *lamp = li->lamps + LAMP_STRIDE * k;
         real3 at = load3(lamp + L_LOC);
         V3 to_lamp = v3sub(v3b(at), s->p);
-        realV dist = v3len(to_lamp);
-        V3 l = v3(to_lamp.x / dist, to_lamp.y / dist, to_lamp.z / dist);
+        V3 l = v3norm(to_lamp);
         realV cosang = v3dot(s->n, l);
         maskV lit = live & (cosang > R(0.0));
         if (!any(lit)) continue;
@@ -211,7 +278,7 @@ inline V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, Surfa
 }
 
 /* reflect.cl's reflect_step for the lanes of `live`: returns the lanes that go on. */
-inline maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t, V3 *o, V3 *d, V3 *through, V3 *weight,
+PACKET_INLINE maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t, V3 *o, V3 *d, V3 *through, V3 *weight,
                        maskV live) {
     real3 minw = cload3(P + P_MINWGT);
     if (depth == RDEPTH) return (maskV)(0);
@@ -228,7 +295,7 @@ inline maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t, V3 *o
 
 /* render.cl's traceray for a packet: colour, and the first hit's code, ray parameter,
  * normal and the light-path signature. */
-inline V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *first_code, realV *first_t,
+PACKET_INLINE V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *first_code, realV *first_t,
                      V3 *first_n, uintV *path) {
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0))), through = v3b((real3)(R(1.0))), weight = v3b(cload3(P + P_MAXWGT));
