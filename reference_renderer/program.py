@@ -44,7 +44,8 @@ from .layout import (  # noqa: F401  (re-exported: the layout's names as the hos
 
 #: Largest number of primitives in a scene.
 MAX_PRIMITIVES = 1 << 20
-#: Largest CSG program traced by generated straight-line code; larger ones run the
+#: Largest CSG program traced by generated packet code (:mod:`.packet`); larger ones,
+#: and those with a top-level solid of more than packet.PACKET_MAX_SPANS leaves, run the
 #: interpreter (GENERIC_TRACE), whose build time does not grow with the scene. Measured
 #: in benchmarks/compile_time.py: PoCL's compile of the generated code grows faster
 #: than linearly with its length.

@@ -17,9 +17,10 @@ def _dtype(precision: str):
     return np.float64 if precision == "fp64" else np.float32
 
 
-def _launch(dev, prog, name: str, n: int, args: list, cap: int, dt):
-    """Run kernel ``name`` over ``n`` items with ``args``, then three outputs (a count, span
-    ends and surface codes of up to ``cap`` spans per item); returns the span lists."""
+def _launch(dev, prog, name: str, n: int, args: list, cap: int, dt, items: int | None = None):
+    """Run kernel ``name`` for ``n`` rays or pairs (in ``items`` work items, default ``n``)
+    with ``args``, then three outputs (a count, span ends and surface codes of up to ``cap``
+    spans per ray); returns the span lists."""
     ctx, q, mf = dev.context, dev.queue, cl.mem_flags
     n_out = np.zeros(n, np.int32)
     o_t = np.zeros((n, cap, 2), dt)
@@ -27,7 +28,7 @@ def _launch(dev, prog, name: str, n: int, args: list, cap: int, dt):
     outs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in (n_out, o_t, o_c)]
     kern = cl.Kernel(prog, name)
     kern.set_args(*args, *outs)  # the input buffers in args stay alive until finish()
-    cl.enqueue_nd_range_kernel(q, kern, (n,), None)
+    cl.enqueue_nd_range_kernel(q, kern, (items or n,), None)
     for host, dev_buf in zip((n_out, o_t, o_c), outs, strict=True):
         cl.enqueue_copy(q, host, dev_buf)
     q.finish()
@@ -47,14 +48,20 @@ def _program(defines: dict[str, str], files: list[str]):
     return dev, prog
 
 
-def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9):
+def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9, packet: bool = False):
     """Run the kernel's COMBINE on ``pairs`` of (op, A, B) with A, B lists of
-    (t0, c0, t1, c1); returns the result lists in the same form."""
+    (t0, c0, t1, c1); returns the result lists in the same form. ``packet``: the packet
+    tracer's (packet_csg.cl, LANES pairs a work item; the lists must be regular, as the
+    tracer's are), else csg.cl's."""
     defines = {"MAX_STACK": "2", "SPAN_CAP": str(4 * PAIR_SPANS), "PAIR_SPANS": str(PAIR_SPANS)}
     defines.update(layout.defines())
     if precision == "fp64":
         defines["REAL_DOUBLE"] = "1"
-    dev, prog = _program(defines, ["real.h", "csg.cl", "debug.cl"])
+    files = ["real.h", "csg.cl", "debug.cl"]
+    if packet:
+        defines["PACKET_SPANS"] = str(2 * PAIR_SPANS)
+        files = ["real.h", "csg.cl", "packet.h", "packet_csg.cl", "debug.cl"]
+    dev, prog = _program(defines, files)
     n = len(pairs)
     dt = _dtype(precision)
     ops = np.array([OP_CODES[op] for op, _, _ in pairs], np.int32)
@@ -70,7 +77,11 @@ def combine_lists(pairs, precision: str = "fp64", tol: float = 1e-9):
                 arr_t[k, i] = (t0, t1)
                 arr_c[k, i] = (c0, c1)
     inputs = [_buffer(dev, x) for x in (ops, na, nb, a_t, a_c, b_t, b_c)]
-    return _launch(dev, prog, "combine_pairs", n, [*inputs, dt(tol)], 2 * PAIR_SPANS, dt)
+    if not packet:
+        return _launch(dev, prog, "combine_pairs", n, [*inputs, dt(tol)], 2 * PAIR_SPANS, dt)
+    lanes = program.packet_lanes(precision)
+    args = [*inputs, dt(tol), np.int32(n)]
+    return _launch(dev, prog, "combine_pairs_packet", n, args, 2 * PAIR_SPANS, dt, items=-(-n // lanes))
 
 
 def root_spans(
@@ -82,8 +93,8 @@ def root_spans(
     relative_tolerance: float | None = None,
 ):
     """The span list of the scene's first top-level solid along each ray (t0, c0, t1, c1), as
-    the render computes it (``trace_scene``: the scene's generated code, or the interpreter
-    when the scene is packed for it)."""
+    the render computes it (the scene's generated ``trace_packet``, or the interpreter's
+    ``trace_scene`` when the scene is packed for it)."""
     packed = program.pack(scene, RenderRequest(precision=precision, csg_tolerance=relative_tolerance))
     packed.defines["PAIR_SPANS"] = str(PAIR_SPANS)
     dev = build.get_device()
@@ -96,5 +107,5 @@ def root_spans(
     inputs += [np.int32(packed.program_length)]
     inputs += [_buffer(dev, x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1))]
     inputs += [_buffer(dev, x) for x in (packed.polys, packed.top)]
-    inputs += [_buffer(dev, rays.reshape(-1)), dt(tmin)]
-    return _launch(dev, prog, "root_spans", n, inputs, cap, dt)
+    inputs += [_buffer(dev, rays.reshape(-1)), dt(tmin), np.int32(n)]
+    return _launch(dev, prog, "root_spans", n, inputs, cap, dt, items=-(-n // packed.lanes))

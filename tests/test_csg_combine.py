@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from reference_renderer import program
-from scenes.model import Box, CsgLine
+from scenes.model import Box, Cone, CsgLine, Cylinder, Plane, Sphere
+from scenes.request import RenderRequest
 
 from . import kernels, table51
 from .strategies import simple_scene
@@ -64,8 +65,15 @@ def _unique_ends(a, b) -> set[float]:
     return {e for e in ends if ends.count(e) == 1}
 
 
-def _check(pairs, precision):
-    got = kernels.combine_lists(pairs, precision=precision, tol=TOL)
+def _regular(spans):
+    """A list as the tracer holds one: regularised (table51.combine with the empty list)."""
+    return table51.combine("+", spans, [], TOL)
+
+
+def _check(pairs, precision, packet: bool = False):
+    if packet:  # the packet tracer's lists are regular (combine_v relies on it)
+        pairs = [(op, _regular(a), _regular(b)) for op, a, b in pairs]
+    got = kernels.combine_lists(pairs, precision=precision, tol=TOL, packet=packet)
     for (op, a, b), result in zip(pairs, got):
         want = table51.combine(op, a, b, TOL)
         assert [(s[0], s[2]) for s in result] == [(s[0], s[2]) for s in want], (op, a, b)
@@ -88,6 +96,37 @@ def test_kernel_combine_matches_python_table_5_1_fp64(seed):
 def test_kernel_combine_matches_python_table_5_1_fp32(seed):
     rng = random.Random(seed)
     _check([span_pair(rng) for _ in range(1000)], "fp32")
+
+
+@settings(max_examples=4, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_packet_combine_matches_python_table_5_1(seed):
+    """packet_csg.cl's combine_v, lane by lane, on the same pairs (regularised): fp64 and fp32."""
+    rng = random.Random(seed)
+    pairs = [span_pair(rng) for _ in range(1000)]
+    pairs += [(op, a, []) for op, a, _ in pairs[:40]] + [(op, [], b) for op, _, b in pairs[40:80]]
+    _check(pairs, "fp64", packet=True)
+    _check(pairs[:400], "fp32", packet=True)
+
+
+def test_a_leaf_sliver_minus_nothing_vanishes_in_both_tracers(monkeypatch):
+    """A sphere's chord no longer than the tolerance, minus a box no ray meets: the packet
+    tracer takes its shortcut for an operand empty in every lane (packet_csg.cl:
+    list_alone), the interpreter the full merge; both drop the sliver and keep a longer
+    chord."""
+    ball = Sphere((0.0, 0.0, 0.0), 50.0, "M", "S")
+    away = Box((500.0, 500.0, 500.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 10.0), "M", "B")
+    scene = simple_scene([ball, away], csg=[CsgLine("S", "P", "B", "P", "-", "C")])
+    chords = np.linspace(0.5, 8.0, 64)  # the tolerance is 1e-3 of the scene's size
+    heights = np.sqrt(50.0**2 - (chords / 2) ** 2)
+    origins = np.stack([-200.0 + 0 * heights, np.zeros_like(heights), heights], axis=1)
+    dirs = np.tile([1.0, 0.0, 0.0], (len(chords), 1))
+    tol = program.csg_tolerance(scene, "fp64", 1e-3)
+    assert chords.min() < tol < chords.max()
+    for limit in (64, 0):  # the packet tracer, then the interpreter
+        monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", limit)
+        lists = kernels.root_spans(scene, origins, dirs, "fp64", relative_tolerance=1e-3)
+        assert [len(s) for s in lists] == [int(c > tol) for c in chords], limit
 
 
 def test_difference_flips_codes_of_the_right_operand():
@@ -182,18 +221,52 @@ def test_box_union_box_sharing_a_face_leaves_no_seam():
         assert all(sp[0][1] >> 4 == 0 and sp[0][3] >> 4 == 1 for sp in lists), precision
 
 
-def test_generated_and_interpreted_tracers_give_the_same_spans(monkeypatch):
-    """The kernel tests run the render's own evaluator, ``trace_scene``: the scene's generated
-    straight-line code, or the interpreter for scenes too large to compile that way. Both
-    are exercised here on the same tree and must give the same span lists."""
+def _same_spans(packet, interpreted, precision: str) -> None:
+    """The two tracers' lists: the same surfaces, ends equal to rounding (the packet
+    tracer's dot products and fused multiply-adds are its compiler's)."""
+    ulps = 8 * float(np.finfo(np.float64 if precision == "fp64" else np.float32).eps)
+    assert [[(c0, c1) for _, c0, _, c1 in s] for s in packet] == [[(c0, c1) for _, c0, _, c1 in s] for s in interpreted]
+    for p, q in zip(packet, interpreted, strict=True):
+        for (p0, _, p1, _), (q0, _, q1, _) in zip(p, q, strict=True):
+            for x, y in ((p0, q0), (p1, q1)):
+                assert x == y or abs(x - y) <= ulps * max(abs(x), abs(y)), (x, y)
+
+
+def test_packet_and_interpreted_tracers_give_the_same_spans(monkeypatch):
+    """The kernel tests run the render's own evaluator: the scene's generated packet code
+    (``trace_packet``), or the interpreter for scenes too large to compile that way. Both
+    are exercised here on trees of every operator and kind, along rays that hit, graze
+    and miss, and must give the same span lists."""
     a, b = _tilted_boxes(17.0)
     c = Box((10.0, 10.0, 10.0), (30.0, 0.0, 0.0), (0.0, 30.0, 0.0), (0.0, 0.0, 30.0), "M", "C3")
-    scene = simple_scene([a, b, c], csg=[CsgLine("A", "P", "B", "P", "-", "D"), CsgLine("D", "C", "C3", "P", "+", "E")])
+    ball = Sphere((40.0, 20.0, 40.0), 30.0, "M", "S")
+    post = Cylinder((30.0, 30.0, -20.0), (0.3, 0.1, 1.0), 18.0, 120.0, "M", "Y")
+    spike = Cone((50.0, 40.0, 90.0), (0.0, 0.2, 1.0), 25.0, 80.0, "M", "K")
+    floor = Plane((0.1, 0.2, 1.0, -15.0), "M", "H")
+    lines = [
+        CsgLine("A", "P", "B", "P", "-", "D"),
+        CsgLine("D", "C", "C3", "P", "+", "E"),
+        CsgLine("S", "P", "Y", "P", "+", "F"),
+        CsgLine("F", "C", "K", "P", "-", "G"),
+        CsgLine("G", "C", "H", "P", "*", "I"),
+        CsgLine("E", "C", "I", "C", "+", "J"),
+        CsgLine("J", "C", "BIG", "P", "*", "L"),  # not a union: one top-level solid
+    ]
+    big = Box((-500.0, -500.0, -500.0), (1000.0, 0.0, 0.0), (0.0, 1000.0, 0.0), (0.0, 0.0, 1000.0), "M", "BIG")
+    scene = simple_scene([a, b, c, ball, post, spike, floor, big], csg=lines)
     origins, dirs = _front_rays(a, n=500)
-    generated = kernels.root_spans(scene, origins, dirs, "fp64")
-    assert "GENERIC_TRACE" not in program.pack(scene).defines
-    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
-    assert "GENERIC_TRACE" in program.pack(scene).defines
-    interpreted = kernels.root_spans(scene, origins, dirs, "fp64")
-    assert generated == interpreted
-    assert sum(len(s) for s in generated) >= 500  # every ray meets the solid
+    rng = np.random.default_rng(5)
+    wide = rng.normal(size=(700, 3)) * [0.4, 1.0, 0.4] + [0.0, 1.0, 0.0]
+    origins = np.concatenate([origins, np.tile([40.0, -300.0, 40.0], (700, 1))])
+    dirs = np.concatenate([dirs, wide / np.linalg.norm(wide, axis=1)[:, None]])
+    for precision in ("fp64", "fp32"):
+        monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 64)
+        assert "PACKET" in program.pack(scene, RenderRequest(precision=precision)).defines
+        packet = kernels.root_spans(scene, origins, dirs, precision)
+        monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
+        assert "GENERIC_TRACE" in program.pack(scene, RenderRequest(precision=precision)).defines
+        interpreted = kernels.root_spans(scene, origins, dirs, precision)
+        _same_spans(packet, interpreted, precision)
+        assert sum(1 for s in packet if s) >= 500  # the first 500 rays meet the solid
+        assert sum(1 for s in packet if not s) >= 50  # and some miss it
+        assert sum(1 for s in packet if len(s) >= 2) >= 20  # some cross it more than once

@@ -81,17 +81,6 @@ def test_chain_spans_live_in_global_scratch():
     assert packed.scratch_bytes > program.PRIVATE_SPAN_BYTES
 
 
-def test_interpreter_and_generated_tracer_agree_on_bundled_scenes(monkeypatch, bundled_scene):
-    """The interpreted tracer, used for large programs, draws what the generated one does."""
-    generated = render(bundled_scene, RenderRequest(size=(160, 100), precision="fp64"))
-    assert "GENERIC_TRACE" not in generated.defines
-    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
-    interpreted = render(bundled_scene, RenderRequest(size=(160, 100), precision="fp64"))
-    assert "GENERIC_TRACE" in interpreted.defines
-    assert np.array_equal(generated.ids, interpreted.ids)
-    assert np.abs(generated.colour - interpreted.colour).max() < 1e-6
-
-
 @pytest.mark.parametrize("size", ["160x100", "161x100"])
 def test_cli_renders_and_compares_a_deep_chain(tmp_path, size):
     """Issue 9 case 1 as a user meets it: `csgcheck render` and `compare` on a 256-leaf

@@ -222,7 +222,7 @@ inline int hits_bounds(__global const real *bb, real3 o, real3 d, real lo, real 
  * P_POV_INSIDE) */
 #define MODE_CROSSING 3
 
-/* Stack operations shared by the interpreter below and the scene's generated code. */
+/* Stack operations of the interpreter below. */
 inline void push_span(SpanStack *st, int hit, real t0, real t1, int c0, int c1) {
     int top = st->start[st->depth];
     if (hit) { st->t0[top] = t0; st->t1[top] = t1; st->c0[top] = c0; st->c1[top] = c1; }
@@ -277,14 +277,6 @@ inline int root_done(SpanStack *st, real tmin, real *best, int *best_code, int m
     return 0;
 }
 
-/* A top-level solid that is one primitive (the generated code keeps its span off the
- * stack): root_span's verdict, 1 to stop. MODE_SPANS: its list pushed, and stop. */
-inline int leaf_root(SpanStack *st, int hit, real t0, real t1, int c0, int c1, real tmin, real *best,
-                     int *best_code, int mode) {
-    if (mode == MODE_SPANS) { push_span(st, hit, t0, t1, c0, c1); return 1; }
-    return hit && root_span(t0, t1, c0, c1, tmin, best, best_code, mode) == 1;
-}
-
 inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *best, int *best_code, int mode) {
 #ifdef HAS_POLYGON
     for (int k = 0; k < g->n_polys; ++k) {
@@ -300,9 +292,10 @@ inline int polygons_hit(const Geometry *g, real3 o, real3 d, real tmin, real *be
     return 0;
 }
 
-/* trace_scene, the one CSG evaluator of a render (and of the kernel tests, debug.cl), is
- * either the scene's generated straight-line code (program.py: scene_code) or, for scenes
- * too large to compile that way, the interpreter below. Either returns 1 to stop:
+/* The CSG evaluator of a render (and of the kernel tests, debug_spans.cl) is either the
+ * scene's generated packet code (trace_packet: program.py scene_code, packet_csg.cl) or,
+ * for scenes too large to compile that way, the interpreter below, trace_scene. Either
+ * stops early (trace_packet per lane):
  * MODE_NEAREST: the first span end beyond tmin and before *best over every top-level solid
  * goes into *best, *best_code (returns 0). MODE_ANY: 1 as soon as a top-level solid has a
  * span overlapping (tmin, *best). MODE_SPANS: 1 at the first top-level solid, its list on
@@ -397,8 +390,8 @@ inline int run_range(const Geometry *g, SpanStack *st, real3 o, real3 d, real tm
     return 0;
 }
 
-/* trace_scene without generated code (scenes too large to compile as straight-line
- * code in reasonable time, program.py: GENERATED_MAX_INSTRUCTIONS). The host's TOP
+/* trace_scene without generated code (scenes too large to compile as generated code in
+ * reasonable time, program.py: GENERATED_MAX_INSTRUCTIONS). The host's TOP
  * table (program.py: TOP_LAYOUT) lists the instruction ranges of the unbounded
  * top-level solids, traced in turn, and a BVH over the bounded ones whose node boxes
  * follow the guards' boxes in g->bounds. Same semantics as the generated code. */

@@ -18,9 +18,12 @@
 #ifndef PACKET_H
 #define PACKET_H
 
-/* Every packet function is inlined into its caller: a list's capacity and a query's mode
- * are constants there, so the merge loops unroll and the lists stay in registers (called,
- * combine_v ran its loops over lists in memory: 12 % of an fp64 frame, perf). */
+/* Every packet function but the scene's trace_packet is inlined into its caller: a
+ * list's capacity is a constant there, so the merge loops unroll and the lists stay in
+ * registers (called, combine_v ran its loops over lists in memory: 12 % of an fp64 frame,
+ * perf). trace_packet, called for the primary ray, the feelers and their self test, is
+ * left to the compiler: forced inline it took the build of scene 1 from 2.6 to 8 s and
+ * rendered no faster. */
 #define PACKET_INLINE inline __attribute__((always_inline))
 
 #ifdef REAL_DOUBLE

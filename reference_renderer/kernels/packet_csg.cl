@@ -29,10 +29,17 @@ PACKET_INLINE void list_leaf(ListV *l, maskV hit, realV t0, realV t1, intV f0, i
     l->n = select((intV)(0), (intV)(1), IM(hit));
 }
 
-PACKET_INLINE maskV table_5_1_v(int op, maskV in_a, maskV in_b) {
+/* The operator Table 5.1 applies (the planted fault swaps union and intersection). */
+PACKET_INLINE int table_op(int op) {
 #ifdef FAULT_SWAP_UNION_INTER
-    if (op == OP_UNION) op = OP_INTER; else if (op == OP_INTER) op = OP_UNION;
+    if (op == OP_UNION) return OP_INTER;
+    if (op == OP_INTER) return OP_UNION;
 #endif
+    return op;
+}
+
+PACKET_INLINE maskV table_5_1_v(int op, maskV in_a, maskV in_b) {
+    op = table_op(op);
     if (op == OP_UNION) return in_a | in_b;
     if (op == OP_INTER) return in_a & in_b;
     return in_a & ~in_b;
@@ -62,8 +69,30 @@ PACKET_INLINE realV list_end(const ListV *l, int cap, intV e, intV *code) {
     return t;
 }
 
-/* COMBINE of lists A (capacity ka) and B (kb) by op into O (capacity ka + kb). */
+/* O = L regularised, for a list that is its own merge with the empty list: a list of
+ * capacity above 1 is a COMBINE's result, already regular (its gaps and spans longer
+ * than tol), and a leaf's one span is dropped if it is a sliver. */
+PACKET_INLINE void list_alone(ListV *o, const ListV *l, int cap, real tol) {
+    for (int k = 0; k < cap; ++k) {
+        o->t0[k] = l->t0[k]; o->t1[k] = l->t1[k]; o->c0[k] = l->c0[k]; o->c1[k] = l->c1[k];
+    }
+    o->n = cap > 1 ? l->n : select(l->n, (intV)(0), IM(~(l->t1[0] - l->t0[0] > tol)));
+}
+
+/* COMBINE of lists A (capacity ka) and B (kb) by op into O (capacity ka + kb). When one
+ * list is empty in every lane the merge is the other list alone, or empty: the right
+ * operand of a difference chain misses most packets that meet its minuend. */
 PACKET_INLINE void combine_v(int op, const ListV *a, int ka, const ListV *b, int kb, ListV *o, real tol) {
+    if (!any(b->n > 0)) {
+        if (table_op(op) == OP_INTER) o->n = 0;
+        else list_alone(o, a, ka, tol);
+        return;
+    }
+    if (!any(a->n > 0)) {
+        if (table_op(op) == OP_UNION) list_alone(o, b, kb, tol);
+        else o->n = 0;
+        return;
+    }
     int ko = ka + kb;
     intV i = 0, j = 0, ea = 2 * a->n, eb = 2 * b->n, n = 0;
     maskV in_a = 0, in_b = 0, in_r = 0, held = 0;

@@ -2,13 +2,14 @@
  * packet of LANES pixels per work item (issue 13), with the scene's trace_packet.
  *
  * Lanes follow render.cl's ray tree each on its own: a lane leaves the loop on a miss, a
- * lamp or the end of its tree, and the packet stops when no lane goes on. The steps
- * whose work differs per lane in kind rather than value (a hit's point and normal by its
- * primitive's kind, its material and checker tile) run lane by lane through render.cl's
- * and shade.cl's own functions; the rest (camera rays, lamps, feelers, Blinn's terms,
- * reflection) runs on whole packets. Shadow feelers are any-hit packet queries: a lane
- * drops out at its first blocker and the feeler stops when every lane is decided, and
- * a solid is skipped when no lane's feeler meets its box between the point and the lamp.
+ * lamp or the end of its tree, and the packet stops when no lane goes on. What a hit
+ * shows (point, normal, material, checker tile) is worked out one primitive at a time
+ * over the lanes that hit it, so that the kind, data and material are uniform there (a
+ * coherent packet meets few primitives); the rest (camera rays, lamps, feelers, Blinn's
+ * terms, reflection) runs on whole packets. Shadow feelers are any-hit packet queries: a
+ * lane drops out at its first blocker and the feeler stops when every lane is decided,
+ * and a solid is skipped when no lane's feeler meets its box between the point and the
+ * lamp (packet.py).
  */
 
 #define LANE_IDS_8 0, 1, 2, 3, 4, 5, 6, 7
@@ -204,6 +205,18 @@ PACKET_INLINE SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V
     return s;
 }
 
+/* pow(x, y) in the lanes of `on` (1 elsewhere), lane by lane: PoCL 3.1's pow on double8
+ * is wrong in ordinary lanes when the others hold 0, an infinity or NaN (0.49090412259101868
+ * to the 8th came out 0.8634 beside seven zeros, not 0.003373; found by
+ * tests/test_render_sphere.py's hand-computed Blinn colours, which saw infinities). */
+PACKET_INLINE realV pow_lanes(realV x, realV y, maskV on) {
+    real xs[LANES], ys[LANES], out[LANES];
+    int ons[LANES];
+    vstoreR(x, 0, xs); vstoreR(y, 0, ys); vstoreI(IM(on), 0, ons);
+    for (int k = 0; k < LANES; ++k) out[k] = ons[k] ? pow(xs[k], ys[k]) : R(1.0);
+    return vloadR(0, out);
+}
+
 /* shade.cl's local_colour for the lanes of `live` hit on primitives `prim`. */
 PACKET_INLINE V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
                          maskV live) {
@@ -269,7 +282,7 @@ PACKET_INLINE V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim
 #ifdef FAULT_GLOSS_PLUS_ONE
             gloss += R(1.0);
 #endif
-            V3 specular = v3mul(v3scale(pow(index, gloss), s->spc), v3b(intens));
+            V3 specular = v3mul(v3scale(pow_lanes(index, gloss, shiny), s->spc), v3b(intens));
             colour = v3sel(colour, v3add(colour, specular), shiny);
         }
     }
