@@ -137,7 +137,9 @@ class _Writer:
     def solid(self, tree: Node, box: int | None, spans_exit: str, after: str) -> None:
         """Code for one top-level solid: its list, then csg.cl's root_done for the lanes
         of ``live``; ``box``: a bound whose test lets the packet skip a one-leaf solid."""
-        test = "any(live)" if box is None else f"any(live & hits_bounds_v(g->bounds + {6 * box}, o, d, inv, tmin, *best))"
+        test = "any(live)"
+        if box is not None:
+            test = f"any(live & hits_bounds_v(g->bounds + {6 * box}, o, d, inv, tmin, *best))"
         cap = capacity(tree)
         self.lines.append(f"if ({test}) {{ ListV R;")
         self.node(tree, "live", "R")
