@@ -388,8 +388,9 @@ class Packed:
     max_stack: int
     #: a generic program (pack(..., generic=True)): one build serves many scenes
     generic: bool = False
-    #: pixels per work item: packet.h's LANES for the packet tracer, 1 for the interpreter
-    lanes: int = 1
+    #: pixels per work item, (across, down): a tile of packet.h's LANES for the packet
+    #: tracer, one pixel for the interpreter
+    tile: tuple[int, int] = (1, 1)
 
 
 def _material_record(scene: Scene, name: str) -> list[float]:
@@ -495,6 +496,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     else:
         defines["PACKET"] = "1"
         defines["PACKET_SPANS"] = str(max(1, prog.max_leaves))
+        defines["PACKET_TILE_W"] = str(packet_tile(precision)[0])
     for kind, flag in (
         ("SPHERE", "HAS_SPHERE"),
         ("BOX", "HAS_BOX"),
@@ -579,7 +581,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         span_cap=prog.span_cap,
         max_stack=prog.max_stack,
         generic=generic,
-        lanes=1 if interpreted else packet_lanes(precision),
+        tile=(1, 1) if interpreted else packet_tile(precision),
     )
 
 
@@ -587,6 +589,19 @@ def packet_lanes(precision: str) -> int:
     """Rays per work item of the packet tracer: one AVX-512 register of reals
     (packet.h: LANES)."""
     return 8 if precision == "fp64" else 16
+
+
+#: Pixels across a packet's tile (its rows: LANES / PACKET_TILE_W). Measured A/B in one
+#: process at 1920x1200 (2026-12-15): fp32 4x4 against 16x1 took 0.095 s against 0.098 s
+#: (scene 1) and 0.082 against 0.090 (scene 2); fp64 8x1 against 4x2 0.143 against 0.157
+#: and 0.126 against 0.125. A square tile meets fewer silhouettes, so fewer packets split.
+PACKET_TILE_W = {"fp32": 4, "fp64": 8}
+
+
+def packet_tile(precision: str) -> tuple[int, int]:
+    """The packet tracer's tile of pixels per work item, (across, down)."""
+    across = PACKET_TILE_W[precision]
+    return across, packet_lanes(precision) // across
 
 
 def span_stack_bytes(span_cap: int, max_stack: int, precision: str) -> int:

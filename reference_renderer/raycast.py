@@ -266,10 +266,19 @@ def _inputs(cl, ctx, packed: program.Packed, scratch_pixels: int) -> list:
     ]
 
 
-def _global_size(count: int, lanes: int = 1) -> int:
-    """Work items for ``count`` pixels, ``lanes`` per item, rounded up to whole work
-    groups of :data:`program.LOCAL_SIZE`."""
-    items = -(-count // lanes)
+def _work_items(packed: program.Packed, count: int, win_w: int) -> int:
+    """Work items for a run of ``count`` pixels of a window ``win_w`` wide: one a pixel
+    for the interpreter, one a tile (``packed.tile``) of the run's rows for the packet
+    tracer."""
+    tile_w, tile_h = packed.tile
+    if tile_w * tile_h == 1:
+        return count
+    assert count % win_w == 0, "a packet tracer's run is whole rows"
+    return -(-win_w // tile_w) * -(-(count // win_w) // tile_h)
+
+
+def _global_size(items: int) -> int:
+    """``items`` work items rounded up to whole work groups of :data:`program.LOCAL_SIZE`."""
     return -(-items // program.LOCAL_SIZE) * program.LOCAL_SIZE
 
 
@@ -326,7 +335,7 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
             *inputs, np.int32(i0), np.int32(j0), np.int32(win_w), np.int32(first), np.int32(count), np.int32(w), *outs
         )
         local = program.LOCAL_SIZE
-        cl.enqueue_nd_range_kernel(queue, kernel, (_global_size(count, packed.lanes),), (local,))
+        cl.enqueue_nd_range_kernel(queue, kernel, (_global_size(_work_items(packed, count, win_w)),), (local,))
         queue.finish()
         if progress is not None:
             progress((first + count) // win_w, j1 - j0)

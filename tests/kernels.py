@@ -108,4 +108,5 @@ def root_spans(
     inputs += [_buffer(dev, x) for x in (packed.kinds, packed.offsets, packed.data, packed.bounds.reshape(-1))]
     inputs += [_buffer(dev, x) for x in (packed.polys, packed.top)]
     inputs += [_buffer(dev, rays.reshape(-1)), dt(tmin), np.int32(n)]
-    return _launch(dev, prog, "root_spans", n, inputs, cap, dt, items=-(-n // packed.lanes))
+    lanes = program.packet_lanes(precision) if "PACKET" in packed.defines else 1
+    return _launch(dev, prog, "root_spans", n, inputs, cap, dt, items=-(-n // lanes))

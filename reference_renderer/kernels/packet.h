@@ -25,6 +25,11 @@
  * left to the compiler: forced inline it took the build of scene 1 from 2.6 to 8 s and
  * rendered no faster. */
 #define PACKET_INLINE inline __attribute__((always_inline))
+/* The few large steps of a packet's ray tree (its surfaces, its shading, the tree itself)
+ * are called, not inlined: PoCL's build time grows faster than a function's size, and
+ * called they took the build of scene 1 from 3.5 to 2.2 s (fp32; 2.6 to 2.1 s in fp64)
+ * for 3-4 % of its render time (A/B in one process). */
+#define PACKET_CALL __attribute__((noinline))
 
 #ifdef REAL_DOUBLE
 #define LANES 8

@@ -13,6 +13,7 @@
  */
 
 #define LANE_IDS_8 0, 1, 2, 3, 4, 5, 6, 7
+#define TILE_H (LANES / PACKET_TILE_W)
 #ifdef REAL_DOUBLE
 #define LANE_IDS ((intV)(LANE_IDS_8))
 #define as_uintV as_uint8
@@ -113,7 +114,7 @@ PACKET_INLINE int first_lane(maskV m) {
 }
 
 /* surface_at for the lanes of `m`, all on primitive prim. */
-PACKET_INLINE void surface_of(const Geometry *g, __constant real *P, int prim, intV code, V3 o, V3 d, realV t, V3 *p,
+PACKET_CALL void surface_of(const Geometry *g, __constant real *P, int prim, intV code, V3 o, V3 d, realV t, V3 *p,
                               V3 *n) {
     __global const real *s = g->data + g->offsets[prim];
     int kind = g->kinds[prim];
@@ -176,7 +177,7 @@ PACKET_INLINE V3 tile_colour_v(__global const real *m, V3 p, V3 err, uintV *even
     return v3b((real3)(R(1.0)));
 }
 
-PACKET_INLINE SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V3 d, realV t, intV code, maskV live) {
+PACKET_CALL SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V3 d, realV t, intV code, maskV live) {
     SurfaceV s;
     V3 zero = v3b((real3)(R(0.0)));
     s.p = s.n = s.tile = s.amb = s.dif = s.spc = zero;
@@ -218,7 +219,7 @@ PACKET_INLINE realV pow_lanes(realV x, realV y, maskV on) {
 }
 
 /* shade.cl's local_colour for the lanes of `live` hit on primitives `prim`. */
-PACKET_INLINE V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
+PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
                          maskV live) {
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0)));
@@ -308,7 +309,7 @@ PACKET_INLINE maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t
 
 /* render.cl's traceray for a packet: colour, and the first hit's code, ray parameter,
  * normal and the light-path signature. */
-PACKET_INLINE V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *first_code, realV *first_t,
+PACKET_CALL V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *first_code, realV *first_t,
                      V3 *first_n, uintV *path) {
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0))), through = v3b((real3)(R(1.0))), weight = v3b(cload3(P + P_MAXWGT));
@@ -353,8 +354,9 @@ PACKET_INLINE V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, m
     return colour;
 }
 
-/* One work item per LANES pixels of a run of `count` pixels of the window (render.cl's
- * kernel, whose arguments it shares; the host launches count / LANES work items). */
+/* One work item per tile of LANES pixels of a run of `count` pixels of the window, whole
+ * rows (render.cl's kernel, whose arguments it shares; the host launches a work item per
+ * tile, raycast._work_items). */
 __kernel void render(__constant real *params, __global const int4 *prog, int prog_len,
                      __global const int *kinds, __global const int *offsets, __global const real *data,
                      __global const real *bounds, __global const int *polys, int n_polys,
@@ -363,12 +365,14 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
                      int i0, int j0, int win_w, int run_first, int count, int stride,
                      __global float *colour_out, __global int *prim_out, __global int *surf_out,
                      __global float *depth_out, __global float *normal_out, __global uint *path_out) {
-    int first = get_global_id(0) * LANES;
-    if (first >= count) return;
-    intV lane = first + LANE_IDS;
-    maskV valid = RM(lane < count);
-    intV pixel = run_first + lane;
-    intV i = i0 + pixel % win_w, j = j0 + pixel / win_w;
+    /* the packet: a tile of PACKET_TILE_W x TILE_H pixels of the run, which is whole rows */
+    int rows = count / win_w, across = (win_w + PACKET_TILE_W - 1) / PACKET_TILE_W;
+    int tx = get_global_id(0) % across, ty = get_global_id(0) / across;
+    if (ty * TILE_H >= rows) return;
+    intV x = tx * PACKET_TILE_W + LANE_IDS % PACKET_TILE_W, y = ty * TILE_H + LANE_IDS / PACKET_TILE_W;
+    intV on = (x < win_w) & (y < rows);
+    maskV valid = RM(on);
+    intV i = i0 + x, j = j0 + run_first / win_w + y;
     Geometry g = {prog, prog_len, kinds, offsets, data, bounds, polys, n_polys, params[P_CSG_TOL], top};
     Lighting li = {params, mats, lamps, n_lamps};
     V3 eye = v3b(cload3(params + P_EYE));
@@ -406,7 +410,10 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
     vstoreR(sum.x, 0, out[0]); vstoreR(sum.y, 0, out[1]); vstoreR(sum.z, 0, out[2]);
     vstoreR(t, 0, out[3]); vstoreR(n.x, 0, out[4]); vstoreR(n.y, 0, out[5]); vstoreR(n.z, 0, out[6]);
     vstoreI(i, 0, is); vstoreI(j, 0, js); vstoreI(code, 0, cs); vstoreI(path, 0, ps);
-    for (int l = 0; l < LANES && first + l < count; ++l) {
+    int ons[LANES];
+    vstoreI(on, 0, ons);
+    for (int l = 0; l < LANES; ++l) {
+        if (!ons[l]) continue;
         int k = js[l] * stride + is[l];
         colour_out[3 * k + 0] = (float)out[0][l];
         colour_out[3 * k + 1] = (float)out[1][l];
