@@ -5,9 +5,11 @@ For 10 ... 5000 spheres, as a flat union (standalone primitives, traced through 
 as a deep tree (a slab minus a chain of spheres), each build starts from empty caches
 (ours and PoCL's, in temporary folders): ``build`` is the OpenCL build plus the first
 launch (PoCL compiles the work-group function then), ``render`` the render that follows
-at 160x100. ``generated`` is the straight-line tracer the renderer uses up to
-``program.GENERATED_MAX_INSTRUCTIONS`` instructions; ``interpreted`` the GENERIC_TRACE
-program used beyond. Generated builds above ``--generated-max`` primitives are skipped
+at 160x100. ``generated`` is the scene's packet tracer (reference_renderer/packet.py),
+which the renderer uses up to ``program.GENERATED_MAX_INSTRUCTIONS`` instructions (and
+``packet.PACKET_MAX_SPANS`` leaves a top-level solid); ``interpreted`` the GENERIC_TRACE
+program used beyond ("interp." marks a generated column that the packet limit sent to the
+interpreter). Generated builds above ``--generated-max`` primitives are skipped
 (minutes each). One process per measurement: PoCL's caches are per process.
 
 Usage: ``.venv/bin/python benchmarks/compile_time.py [--counts 10,100,1000,5000]``.
@@ -71,6 +73,8 @@ def main(argv=None) -> int:
                     cells += ["skipped", "-"]
                 elif "error" in m:
                     cells += [m["error"][:16], "-"]
+                elif m is gen and m["generic"]:  # a solid of more leaves than a packet list holds
+                    cells += [f"{m['build']:.2f} interp.", f"{m['render']:.3f}"]
                 else:
                     cells += [f"{m['build']:.2f}", f"{m['render']:.3f}"]
             print(f"{n:>10} {'deep' if deep else 'flat':<5} {cells[0]:>16} {cells[1]:>8} {cells[2]:>18} {cells[3]:>8}")
