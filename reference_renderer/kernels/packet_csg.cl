@@ -142,7 +142,7 @@ PACKET_INLINE void combine_v(int op, const ListV *a, int ka, const ListV *b, int
  * lanes hit; MODE_NEAREST records the lanes' nearer ends and returns the lanes whose
  * search of this solid stops (an end beyond tmin). */
 PACKET_INLINE maskV root_span_v(realV t0, realV t1, intV c0, intV c1, realV tmin, realV *best, intV *best_code, int mode,
-                         maskV valid) {
+                                maskV valid) {
     if (mode == MODE_ANY) return valid & (t1 > tmin) & (t0 < *best);
     if (mode == MODE_CROSSING)
         return valid & ((RM(c0 != NO_SURFACE) & (t0 > tmin) & (t0 < *best)) |
@@ -179,7 +179,7 @@ PACKET_INLINE void list_copy(ListV *to, const ListV *from, int cap, maskV live) 
 /* csg.cl's polygons_hit for the lanes of `live`: returns the lanes hit (MODE_ANY,
  * MODE_CROSSING) or records nearer hits (MODE_NEAREST). */
 PACKET_INLINE maskV polygons_hit_v(const Geometry *g, V3 o, V3 d, realV tmin, realV *best, intV *best_code, int mode,
-                            maskV live) {
+                                   maskV live) {
     maskV hit = 0;
 #ifdef HAS_POLYGON
     for (int k = 0; k < g->n_polys && any(live); ++k) {

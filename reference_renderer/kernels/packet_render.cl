@@ -113,9 +113,10 @@ PACKET_INLINE int first_lane(maskV m) {
     return k;
 }
 
-/* surface_at for the lanes of `m`, all on primitive prim. */
+/* render.cl's surface_at on primitive prim, for the lanes that hit it (the other lanes'
+ * values are meaningless). */
 PACKET_CALL void surface_of(const Geometry *g, __constant real *P, int prim, intV code, V3 o, V3 d, realV t, V3 *p,
-                              V3 *n) {
+                            V3 *n) {
     __global const real *s = g->data + g->offsets[prim];
     int kind = g->kinds[prim];
     intV surf = (code >> 1) & 7;
@@ -220,7 +221,7 @@ PACKET_INLINE realV pow_lanes(realV x, realV y, maskV on) {
 
 /* shade.cl's local_colour for the lanes of `live` hit on primitives `prim`. */
 PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, SurfaceV *s, V3 dir, V3 ray_o, realV t,
-                         maskV live) {
+                              maskV live) {
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0)));
 #ifndef NO_AMBIENT
@@ -293,7 +294,7 @@ PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, 
 
 /* reflect.cl's reflect_step for the lanes of `live`: returns the lanes that go on. */
 PACKET_INLINE maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t, V3 *o, V3 *d, V3 *through, V3 *weight,
-                       maskV live) {
+                              maskV live) {
     real3 minw = cload3(P + P_MINWGT);
     if (depth == RDEPTH) return (maskV)(0);
     live &= ~((weight->x < minw.x) & (weight->y < minw.y) & (weight->z < minw.z));
@@ -310,7 +311,7 @@ PACKET_INLINE maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t
 /* render.cl's traceray for a packet: colour, and the first hit's code, ray parameter,
  * normal and the light-path signature. */
 PACKET_CALL V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, maskV live, intV *first_code, realV *first_t,
-                     V3 *first_n, uintV *path) {
+                           V3 *first_n, uintV *path) {
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0))), through = v3b((real3)(R(1.0))), weight = v3b(cload3(P + P_MAXWGT));
     V3 loclwgt = v3b(cload3(P + P_LOCLWGT));
