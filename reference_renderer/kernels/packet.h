@@ -44,6 +44,7 @@ typedef uint8 uintV;
 #define IM(m) convert_int8(m)
 #define RM(m) convert_long8(m)
 #define convert_realV convert_double8
+#define convert_floatV convert_float8
 #define convert_intV convert_int8
 #else
 #define LANES 16
@@ -58,6 +59,7 @@ typedef uint16 uintV;
 #define IM(m) (m)
 #define RM(m) (m)
 #define convert_realV convert_float16
+#define convert_floatV convert_float16
 #define convert_intV convert_int16
 #endif
 

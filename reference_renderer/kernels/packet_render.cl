@@ -207,16 +207,15 @@ PACKET_CALL SurfaceV surfaces_v(const Geometry *g, const Lighting *li, V3 o, V3 
     return s;
 }
 
-/* pow(x, y) in the lanes of `on` (1 elsewhere), lane by lane: PoCL 3.1's pow on double8
- * is wrong in ordinary lanes when the others hold 0, an infinity or NaN (0.49090412259101868
- * to the 8th came out 0.8634 beside seven zeros, not 0.003373; found by
- * tests/test_render_sphere.py's hand-computed Blinn colours, which saw infinities). */
+/* pow(x, y) in the lanes of `on` (1 elsewhere), with 1 for both in the other lanes:
+ * PoCL 3.1's pow on double8 is wrong in ordinary lanes when the others hold 0, an
+ * infinity or NaN (0.49090412259101868 to the 8th came out 0.8634 beside seven zeros, not
+ * 0.003373; found by tests/test_render_sphere.py's hand-computed Blinn colours, which saw
+ * infinities), as the lanes of unlit points may. Lane by lane instead, PoCL's scalar pow
+ * took 28 % of an fp32 frame. */
 PACKET_INLINE realV pow_lanes(realV x, realV y, maskV on) {
-    real xs[LANES], ys[LANES], out[LANES];
-    int ons[LANES];
-    vstoreR(x, 0, xs); vstoreR(y, 0, ys); vstoreI(IM(on), 0, ons);
-    for (int k = 0; k < LANES; ++k) out[k] = ons[k] ? pow(xs[k], ys[k]) : R(1.0);
-    return vloadR(0, out);
+    realV one = R(1.0);
+    return pow(select(one, x, on), select(one, y, on));
 }
 
 /* shade.cl's local_colour for the lanes of `live` hit on primitives `prim`. */
@@ -405,23 +404,30 @@ __kernel void render(__constant real *params, __global const int4 *prog, int pro
                &code, &t, &n, &path);
 #endif
 #endif
-    real out[7][LANES];
-    int is[LANES], js[LANES], cs[LANES];
-    uint ps[LANES];
-    vstoreR(sum.x, 0, out[0]); vstoreR(sum.y, 0, out[1]); vstoreR(sum.z, 0, out[2]);
-    vstoreR(t, 0, out[3]); vstoreR(n.x, 0, out[4]); vstoreR(n.y, 0, out[5]); vstoreR(n.z, 0, out[6]);
-    vstoreI(i, 0, is); vstoreI(j, 0, js); vstoreI(code, 0, cs); vstoreI(path, 0, ps);
+    /* the colour row by row of the tile, interleaved RGB; the AOVs lane by lane */
+    float rgb[3 * LANES];
+    float xs[LANES], ys[LANES], zs[LANES];
+    vstoreR(convert_floatV(sum.x), 0, xs); vstoreR(convert_floatV(sum.y), 0, ys); vstoreR(convert_floatV(sum.z), 0, zs);
+    for (int l = 0; l < LANES; ++l) { rgb[3 * l] = xs[l]; rgb[3 * l + 1] = ys[l]; rgb[3 * l + 2] = zs[l]; }
     int ons[LANES];
     vstoreI(on, 0, ons);
+    for (int r = 0; r < TILE_H; ++r) {
+        if (!ons[r * PACKET_TILE_W]) break;
+        int row = lane_i(j, r * PACKET_TILE_W) * stride + lane_i(i, r * PACKET_TILE_W);
+        int across = min(PACKET_TILE_W, win_w - tx * PACKET_TILE_W);
+        __global float *c = colour_out + 3 * row;
+        for (int q = 0; q < 3 * across; ++q) c[q] = rgb[3 * r * PACKET_TILE_W + q];
+    }
+#ifndef NO_AOV
+    real out[4][LANES];
+    int is[LANES], js[LANES], cs[LANES];
+    uint ps[LANES];
+    vstoreR(t, 0, out[0]); vstoreR(n.x, 0, out[1]); vstoreR(n.y, 0, out[2]); vstoreR(n.z, 0, out[3]);
+    vstoreI(i, 0, is); vstoreI(j, 0, js); vstoreI(code, 0, cs); vstoreI(path, 0, ps);
     for (int l = 0; l < LANES; ++l) {
         if (!ons[l]) continue;
-        int k = js[l] * stride + is[l];
-        colour_out[3 * k + 0] = (float)out[0][l];
-        colour_out[3 * k + 1] = (float)out[1][l];
-        colour_out[3 * k + 2] = (float)out[2][l];
-#ifndef NO_AOV
-        write_aovs(k, cs[l], out[3][l], (real3)(out[4][l], out[5][l], out[6][l]), ps[l], prim_out, surf_out,
-                   depth_out, normal_out, path_out);
-#endif
+        write_aovs(js[l] * stride + is[l], cs[l], out[0][l], (real3)(out[1][l], out[2][l], out[3][l]), ps[l], prim_out,
+                   surf_out, depth_out, normal_out, path_out);
     }
+#endif
 }
