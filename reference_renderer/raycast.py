@@ -151,7 +151,8 @@ class RenderResult:
 
 def kernel_source(packed: program.Packed, extra_files: tuple[str, ...] = ()) -> str:
     """The specialised OpenCL source for a packed scene: the kernel files it needs, with the
-    scene's generated tracer after csg.cl (``extra_files``: test kernels appended)."""
+    scene's generated tracer after csg.cl and the packet tracer's files (``extra_files``:
+    test kernels appended)."""
     files = program.kernel_files(packed.defines)
     cut = files.index(program.PACKET_FILES[-1] if "PACKET" in packed.defines else "csg.cl") + 1
     head = build.source(packed.defines, files[:cut])
