@@ -262,21 +262,12 @@ PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, 
         lit &= ~blocked;
         if (!any(lit)) continue;
 #endif
-        real3 intens = load3(lamp + L_INTENS);
-#ifdef FAULT_LAMP_GREY
-        intens = (real3)((intens.x + intens.y + intens.z) / R(3.0));
-#endif
+        real3 intens = lamp_intensity(lamp);
         V3 diffuse = v3mul(v3mul(v3scale(cosang, s->dif), s->tile), v3b(intens));
         colour = v3sel(colour, v3add(colour, diffuse), lit);
         V3 h = v3norm(v3sub(l, dir));
         realV index = v3dot(s->n, h);
-        real cut = (real)SPECULAR_CUT;
-#ifdef FAULT_CUT_LOW
-        if (cut > R(0.0)) cut = R(0.45);
-#endif
-#ifdef FAULT_CUT_HIGH
-        if (cut > R(0.0)) cut = R(0.75);
-#endif
+        real cut = specular_cut();
         maskV shiny = lit & (index > cut);
         if (any(shiny)) {
             realV gloss = s->gloss;
@@ -355,16 +346,9 @@ PACKET_CALL V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, mas
 }
 
 /* One work item per tile of LANES pixels of a run of `count` pixels of the window, whole
- * rows (render.cl's kernel, whose arguments it shares; the host launches a work item per
- * tile, raycast._work_items). */
-__kernel void render(__constant real *params, __global const int4 *prog, int prog_len,
-                     __global const int *kinds, __global const int *offsets, __global const real *data,
-                     __global const real *bounds, __global const int *polys, int n_polys,
-                     __global const real *mats, __global const real *lamps, int n_lamps,
-                     __global const int *top, __global real *scratch_r, __global int *scratch_i,
-                     int i0, int j0, int win_w, int run_first, int count, int stride,
-                     __global float *colour_out, __global int *prim_out, __global int *surf_out,
-                     __global float *depth_out, __global float *normal_out, __global uint *path_out) {
+ * rows (render.cl's kernel, whose arguments, RENDER_ARGS, it shares; the host launches a
+ * work item per tile, raycast._work_items). */
+__kernel void render(RENDER_ARGS) {
     /* the packet: a tile of PACKET_TILE_W x TILE_H pixels of the run, which is whole rows */
     int rows = count / win_w, across = (win_w + PACKET_TILE_W - 1) / PACKET_TILE_W;
     int tx = get_global_id(0) % across, ty = get_global_id(0) / across;

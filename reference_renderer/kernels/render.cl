@@ -24,6 +24,17 @@ inline int beyond_far(const Geometry *g, real far, int code, real t, real3 d) {
     return t * scale > far;
 }
 
+/* The render kernel's arguments, one list for the one-ray kernel below and the packet
+ * kernel (packet_render.cl): the host sets them alike (raycast._inputs, _run). */
+#define RENDER_ARGS                                                                                  \
+    __constant real *params, __global const int4 *prog, int prog_len, __global const int *kinds,     \
+        __global const int *offsets, __global const real *data, __global const real *bounds,         \
+        __global const int *polys, int n_polys, __global const real *mats, __global const real *lamps, \
+        int n_lamps, __global const int *top, __global real *scratch_r, __global int *scratch_i,     \
+        int i0, int j0, int win_w, int run_first, int count, int stride, __global float *colour_out, \
+        __global int *prim_out, __global int *surf_out, __global float *depth_out,                   \
+        __global float *normal_out, __global uint *path_out
+
 typedef struct {
     real t;
     int code; /* surface code, or -2 - lamp for a lamp, NO_SURFACE for a miss */
@@ -169,14 +180,7 @@ inline uint hash3(uint a, uint b, uint c) {
 /* One work item per pixel of a run of `count` pixels of the window, from its pixel
  * `run_first` in row-major order (the host launches the window in runs sized so that
  * the span scratch of a large tree fits its memory budget). */
-__kernel void render(__constant real *params, __global const int4 *prog, int prog_len,
-                     __global const int *kinds, __global const int *offsets, __global const real *data,
-                     __global const real *bounds, __global const int *polys, int n_polys,
-                     __global const real *mats, __global const real *lamps, int n_lamps,
-                     __global const int *top, __global real *scratch_r, __global int *scratch_i,
-                     int i0, int j0, int win_w, int run_first, int count, int stride,
-                     __global float *colour_out, __global int *prim_out, __global int *surf_out,
-                     __global float *depth_out, __global float *normal_out, __global uint *path_out) {
+__kernel void render(RENDER_ARGS) {
     int item = get_global_id(0);
     if (item >= count) return;
     int i = i0 + (run_first + item) % win_w, j = j0 + (run_first + item) / win_w;

@@ -80,6 +80,27 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 #endif
 }
 
+/* Lamp k's intensity and the specular cut, as both tracers use them (the planted faults
+ * of the lamp term live here, once). */
+inline real3 lamp_intensity(__global const real *lamp) {
+    real3 intens = load3(lamp + L_INTENS);
+#ifdef FAULT_LAMP_GREY
+    intens = (real3)((intens.x + intens.y + intens.z) / R(3.0));
+#endif
+    return intens;
+}
+
+inline real specular_cut(void) {
+    real cut = (real)SPECULAR_CUT;
+#ifdef FAULT_CUT_LOW
+    if (cut > R(0.0)) cut = R(0.45);
+#endif
+#ifdef FAULT_CUT_HIGH
+    if (cut > R(0.0)) cut = R(0.75);
+#endif
+    return cut;
+}
+
 #ifndef PACKET /* the packet tracer's is packet_render.cl's local_colour_v */
 inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
                           real3 n, real3 dir, real3 ray_o, real t, uint *events) {
@@ -127,20 +148,11 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
             continue;
         }
 #endif
-        real3 intens = load3(lamp + L_INTENS);
-#ifdef FAULT_LAMP_GREY
-        intens = (real3)((intens.x + intens.y + intens.z) / R(3.0));
-#endif
+        real3 intens = lamp_intensity(lamp);
         colour += cosang * load3(m + M_DIF) * tile * intens;
         real3 h = normalize(l - dir);
         real index = dot(n, h);
-        real cut = (real)SPECULAR_CUT;
-#ifdef FAULT_CUT_LOW
-        if (cut > R(0.0)) cut = R(0.45);
-#endif
-#ifdef FAULT_CUT_HIGH
-        if (cut > R(0.0)) cut = R(0.75);
-#endif
+        real cut = specular_cut();
         if (index > cut) {
             real gloss = m[M_GLOSS];
 #ifdef FAULT_GLOSS_PLUS_ONE
