@@ -109,7 +109,12 @@ def test_a_failing_renderer_gives_exit_3_with_the_failure_on_the_page(tmp_path, 
     }
     command = "/no/such/renderer {out}" if case == "missing" else _script(tmp_path, case, bodies[case])
     argv = ", ".join(json.dumps(a) for a in command.split())
-    (tmp_path / "csgcheck.toml").write_text(f'[renderers.bad]\ncommand = [{argv}]\ntimeout = 1\nlabel = "my {case}"\n')
+    # Only the hanging renderer gets the 1 s limit: the others start Python with numpy, which on a loaded CI
+    # machine can itself take over a second.
+    timeout = 1 if case == "hanging" else 120
+    (tmp_path / "csgcheck.toml").write_text(
+        f'[renderers.bad]\ncommand = [{argv}]\ntimeout = {timeout}\nlabel = "my {case}"\n'
+    )
     monkeypatch.chdir(tmp_path)  # the commands read ./csgcheck.toml
     out = tmp_path / "page"
     code = main(["compare", "goruntu2", "--size", "48x30", "--renderers", "ref,bad", "--out", str(out)])
