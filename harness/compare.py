@@ -90,7 +90,6 @@ class Comparison:
     predictions: list[limits.Prediction] = field(default_factory=list)
     #: the reference at --specular blinn without shadows (the cut check's render, reused as
     #: the shadows term's variant)
-    blinn_unshadowed: np.ndarray | None = field(default=None, repr=False)
     #: per renderer, the pixels explained as coincident surfaces: compared again, IDs and
     #: shading, against that renderer's nudged render (an explanation must not hide a fault)
     nudged_regions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
@@ -531,14 +530,21 @@ def _tessellation_envelope(cmp: Comparison, out: RenderOutput) -> np.ndarray:
 def _specular_cut_check(cmp: Comparison) -> None:
     """Check the reference's specular cut against its prediction pixel by pixel
     (diagnose.specular_cut_violations): POV-Ray has no cut, so a cut at a lower threshold
-    would move the reference towards it and pass every comparison."""
+    would move the reference towards it and pass every comparison. Both renders are at
+    RDEPTH 1, so the light they differ by is the visible hit's alone and must equal the
+    prediction both ways: with reflection a cut at a higher threshold removes more light
+    than predicted, which reflected highlights would otherwise hide (found by the
+    self-test: ``specular-cut-high`` on ``scenes/unseen/mirror_corridor.rt``)."""
     scene = cmp.scene
     if not scene.lamps or not any(max(m.spcrfl) > 0 for m in scene.materials):
         return
-    unshadowed = {spec: cmp.reference(specular=spec, terms_off={Term.SHADOWS}, aovs=False).colour for spec in Specular}
-    cmp.blinn_unshadowed = unshadowed[Specular.BLINN]
+    direct = _direct(scene)
+    unshadowed = {
+        spec: cmp.reference(scene=direct, specular=spec, terms_off={Term.SHADOWS}, aovs=False).colour
+        for spec in Specular
+    }
     bad = diagnose.specular_cut_violations(
-        scene, cmp.size, cmp.ref, unshadowed[Specular.THESIS], unshadowed[Specular.BLINN]
+        direct, cmp.size, cmp.ref, unshadowed[Specular.THESIS], unshadowed[Specular.BLINN]
     )
     bad &= ~edge_band(cmp.ref.ids)
     for flag in _region_flags(cmp, Category.SHADING, "ref", bad, cmp.ref.ids):
@@ -685,10 +691,17 @@ def _reflected_cut(cmp: Comparison, candidates: np.ndarray) -> np.ndarray:
     scene = cmp.scene
     if scene.environment.rdepth <= 1 or not candidates.any():
         return np.zeros_like(candidates)
-    direct = dataclasses.replace(scene, environment=dataclasses.replace(scene.environment, rdepth=1))
+    direct = _direct(scene)
     thesis = cmp.reference(scene=direct, aovs=False).colour
     blinn = cmp.reference(scene=direct, specular=Specular.BLINN, aovs=False).colour
     return candidates & ~_differ(thesis, blinn)
+
+
+def _direct(scene: Scene) -> Scene:
+    """``scene`` without reflection (RDEPTH 1): the visible hit's light alone."""
+    if scene.environment.rdepth <= 1:
+        return scene
+    return dataclasses.replace(scene, environment=dataclasses.replace(scene.environment, rdepth=1))
 
 
 def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -310,16 +310,15 @@ def specular_cut_violations(
     scene: Scene, size, ref, thesis_unshadowed: np.ndarray, blinn_unshadowed: np.ndarray
 ) -> np.ndarray:
     """Pixels where the reference's own cut is not the thesis's: its blinn-minus-thesis
-    difference (both without shadows) falls short of the predicted removed light, or, in a
-    scene without reflection, exceeds it. A cut at another threshold shows here even
-    where POV-Ray (which has no cut) cannot tell."""
+    difference (both without shadows and, for ``scene`` with reflection, both at RDEPTH 1)
+    falls short of the predicted removed light or exceeds it. A cut at another threshold
+    shows here even where POV-Ray (which has no cut) cannot tell."""
+    if scene.environment.rdepth > 1:
+        raise ValueError("the cut check needs renders without reflection (RDEPTH 1): reflected highlights add to it")
     expected = specular_cut_terms(scene, size, ref)
     measured = blinn_unshadowed.astype(float) - thesis_unshadowed.astype(float)
-    short = (expected - measured).max(axis=2) > CUT_CHECK_TOLERANCE
-    if scene.environment.rdepth > 1:  # reflected highlights add to the difference
-        return short & (ref.ids >= 0)
-    over = (measured - expected).max(axis=2) > CUT_CHECK_TOLERANCE
-    return (short | over) & (ref.ids >= 0)
+    wrong = np.abs(expected - measured).max(axis=2) > CUT_CHECK_TOLERANCE
+    return wrong & (ref.ids >= 0)
 
 
 def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:

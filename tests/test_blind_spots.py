@@ -7,6 +7,8 @@ thesis scene has, and a camera fault in the code every renderer shared
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -110,26 +112,29 @@ def _nudge_zone(others) -> np.ndarray:
 
 
 @pytest.mark.parametrize("fault", ["specular-cut-low", "specular-cut-high"])
-@pytest.mark.parametrize("name", ["goruntu2", "features"])
+@pytest.mark.parametrize("name", ["goruntu2", "features", "mirror_corridor"])
 def test_specular_cut_at_another_threshold_is_caught(others, fault, name):
-    cmp = compare(scenes.load(name), RenderRequest(size=SIZE, faults={fault}), ("ref", "pov"), cache=others(name))
+    """By the reference's own check, in scenes with reflection too (features, and the
+    RDEPTH 4 corridor, where a higher cut hid behind the reflected cut's explanation)."""
+    cmp = compare(_scene(name), RenderRequest(size=SIZE, faults={fault}), ("ref", "pov"), cache=others(name))
     shading = [f for f in cmp.unexplained if f.category == "shading"]
-    assert shading, [f.to_json() for f in cmp.flags]
-    if fault == "specular-cut-low" or name == "goruntu2":
-        # the reference's own check; a higher cut in a reflective scene (features) shows
-        # instead as differences from POV-Ray outside the predicted cut region
-        assert any("specular cut is not the thesis's" in f.detail for f in shading)
+    assert any("specular cut is not the thesis's" in f.detail for f in shading), [f.to_json() for f in cmp.flags]
 
 
-def test_predicted_cut_terms_equal_the_reference_without_shadows():
-    """The prediction is exact: blinn minus thesis, shadows off, is the predicted removed
-    light at every pixel of a scene without reflection."""
-    s = scenes.load("goruntu2")
+@pytest.mark.parametrize("name", ["goruntu2", "mirror_corridor"])
+def test_predicted_cut_terms_equal_the_reference_without_shadows(name):
+    """The prediction is exact: blinn minus thesis, shadows and reflection off, is the
+    predicted removed light at every pixel; with reflection the check refuses."""
+    s = _scene(name)
+    if s.environment.rdepth > 1:
+        with pytest.raises(ValueError, match="RDEPTH 1"):
+            diagnose.specular_cut_violations(s, SIZE, None, None, None)
+        s = dataclasses.replace(s, environment=dataclasses.replace(s.environment, rdepth=1))
     ref = render(s, RenderRequest(size=SIZE, precision="fp64"))
     thesis = render(s, RenderRequest(size=SIZE, precision="fp64", terms_off=("shadows",))).colour
     blinn = render(s, RenderRequest(size=SIZE, precision="fp64", specular="blinn", terms_off=("shadows",))).colour
     expected = diagnose.specular_cut_terms(s, SIZE, ref)
-    assert expected.max() > 0.01
+    assert expected.max() > diagnose.CUT_CHECK_TOLERANCE  # the scene shows the cut
     assert np.abs((blinn - thesis) - expected).max() < 1e-4
     assert not diagnose.specular_cut_violations(s, SIZE, ref, thesis, blinn).any()
 
