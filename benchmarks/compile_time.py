@@ -44,7 +44,7 @@ print(json.dumps({{"build": r.build_seconds, "render": r.seconds, "generic": "GE
 def measure(n: int, deep: bool, generated: bool, precision: str) -> dict:
     """One fresh build and render in a child process with empty caches."""
     with tempfile.TemporaryDirectory(prefix="csgcheck-bench-") as tmp:
-        env = dict(os.environ, CSGCHECK_CACHE=tmp, POCL_CACHE_DIR=tmp, POCL_KERNEL_CACHE="0")
+        env = dict(os.environ, CSGCHECK_CACHE=tmp, POCL_CACHE_DIR=tmp)  # both empty; PoCL keeps the build
         threshold = 10**9 if generated else -1
         code = _CHILD.format(root=str(ROOT), threshold=threshold, n=n, deep=deep, precision=precision)
         proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=3600)

@@ -14,7 +14,9 @@ Usage: ``.venv/bin/python benchmarks/fuzz_rate.py [--scenes N]``.
 from __future__ import annotations
 
 import argparse
+import atexit
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -22,7 +24,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-os.environ.setdefault("POCL_KERNEL_CACHE", "0")  # PoCL's own cache would hide the build
+# an empty PoCL kernel cache of the run's own: every build is a real one, built as csgcheck builds
+if "POCL_CACHE_DIR" not in os.environ:
+    os.environ["POCL_CACHE_DIR"] = tempfile.mkdtemp(prefix="csgcheck-bench-pocl-")
+    atexit.register(shutil.rmtree, os.environ["POCL_CACHE_DIR"], True)
 
 from benchmarks.machine import describe  # noqa: E402
 from harness import fuzz, generate  # noqa: E402

@@ -1,6 +1,11 @@
 """Building the kernel: the OpenCL context, the scene-specialised source and an on-disk
 cache of built programs keyed by a hash of the source and its defines.
 
+On PoCL the cache holds a record per program, not its binary: PoCL keeps every build in
+its own kernel cache, keyed by the source and options, and asking it for the binary costs
+a second compile of the work-group function (measured: 1.08 s of a 3.4 s build of thesis
+scene 1). Other platforms get the binary, checksummed.
+
 Habit from PyOpenCL: one function makes every ``-D`` define (here written into the
 source itself, so the hash covers them); a failed build says its options and where the
 source was saved.
@@ -25,6 +30,10 @@ INSTALL_HINT = (
 
 #: Extra OpenCL build options for experiments (``$CSGCHECK_CL_OPTIONS``); part of the cache key.
 EXTRA_OPTIONS = os.environ.get("CSGCHECK_CL_OPTIONS", "").split()
+
+#: Keep program binaries in the cache even where the platform caches its builds itself
+#: (``$CSGCHECK_KERNEL_BINARIES=1``): for a PoCL whose kernel cache is on, a cost without a gain.
+KEEP_BINARIES_ENV = "CSGCHECK_KERNEL_BINARIES"
 
 
 class OpenCLUnavailableError(RuntimeError):
@@ -124,13 +133,36 @@ def _digest(device: Device, src: str) -> str:
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
 
+def platform_caches_builds(device: Device) -> bool:
+    """Whether the platform keeps built programs itself, so that the cache needs only a
+    record of each: PoCL with its kernel cache on. That cache is on (in Debian's build: a
+    second build of thesis scene 1's source took 0.05 s against 1.2 s) unless
+    ``$POCL_KERNEL_CACHE`` is set to a value not starting with 1 (PoCL 3.1
+    lib/CL/pocl_runtime_config.c:85-91, pocl_cache.c:453), is keyed by the source and
+    options (pocl_cache.c:364-400, ``build_program_compute_hash``) and writes each entry
+    to a temporary file renamed into place (lib/CL/pocl_file_util.c:206-277), so a killed
+    run leaves no broken entry. ``$CSGCHECK_KERNEL_BINARIES=1`` keeps binaries anyway."""
+    if os.environ.get(KEEP_BINARIES_ENV, "").startswith("1"):
+        return False
+    if "Portable Computing Language" not in device.device.platform.name:
+        return False
+    setting = os.environ.get("POCL_KERNEL_CACHE")
+    return setting is None or setting.startswith("1")
+
+
+def _entry(device: Device, digest: str) -> Path:
+    """The cache entry of a program: a record (``.built``) where the platform keeps the
+    build, else the checksummed binary (``.bin``)."""
+    return cache_dir() / f"{digest}.{'built' if platform_caches_builds(device) else 'bin'}"
+
+
 def is_cached(device: Device, src: str) -> bool:
     """Whether ``src`` is built already (in this process, or on disk): its build costs nothing."""
     digest = _digest(device, src)
     with _lock:
         if (str(id(device.context)), digest) in _programs:
             return True
-    return (cache_dir() / f"{digest}.bin").is_file()
+    return _entry(device, digest).is_file()
 
 
 def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
@@ -187,7 +219,9 @@ def _on_big_stack(fn):
 
 def _build_or_load(cl, device: Device, src: str, digest: str, options: list[str], warm_up) -> tuple[object, bool]:
     """The program from the disk cache or built (and stored), warmed up once."""
-    path = cache_dir() / f"{digest}.bin"
+    path = _entry(device, digest)
+    if path.suffix == ".built":
+        return _build_recorded(cl, device, src, digest, options, warm_up, path)
     program, cached = None, False
     binary = _load(path)
     if binary is not None:
@@ -197,18 +231,36 @@ def _build_or_load(cl, device: Device, src: str, digest: str, options: list[str]
         except cl.Error:
             program = None
     if program is None:
-        try:
-            program = cl.Program(device.context, src).build(options=options)
-        except cl.Error as exc:
-            saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
-            saved.write_text(src)
-            raise BuildError(
-                f"kernel build failed (options {' '.join(options)}, source saved as {saved}):\n{exc}"
-            ) from None
+        program = _compile(cl, device, src, digest, options)
         _store(path, program.get_info(cl.program_info.BINARIES)[0])
     if warm_up is not None:
         warm_up(cl, device, program)
     return program, cached
+
+
+def _build_recorded(cl, device: Device, src: str, digest: str, options: list[str], warm_up, path: Path):
+    """Build from source where the platform keeps its builds (it serves a program it has
+    built from its own cache), then record the build: ``cached`` says the record was there."""
+    cached = path.is_file()
+    program = _compile(cl, device, src, digest, options)
+    if warm_up is not None:
+        warm_up(cl, device, program)
+    if not cached:
+        _store(path, digest.encode())
+    return program, cached
+
+
+def _compile(cl, device: Device, src: str, digest: str, options: list[str]):
+    """``src`` built from source; a failure raises :class:`BuildError` naming the options
+    and the saved source."""
+    try:
+        return cl.Program(device.context, src).build(options=options)
+    except cl.Error as exc:
+        saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
+        saved.write_text(src)
+        raise BuildError(
+            f"kernel build failed (options {' '.join(options)}, source saved as {saved}):\n{exc}"
+        ) from None
 
 
 def _load(path: Path) -> bytes | None:

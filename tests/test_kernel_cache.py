@@ -1,6 +1,7 @@
 """The on-disk cache of built kernels survives damage (issue 9): an entry that is
 truncated or altered is detected by its checksum, removed and rebuilt, never handed to
-PoCL (which crashes the process on a broken binary)."""
+PoCL (which crashes the process on a broken binary). On PoCL, whose own kernel cache keeps
+every build, the cache holds a record per program instead of its binary."""
 
 from __future__ import annotations
 
@@ -15,8 +16,8 @@ import pytest
 from tests.conftest import ROOT
 
 
-def _render(cache: Path, out: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, CSGCHECK_CACHE=str(cache))
+def _render(cache: Path, out: Path, **env_changes: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, CSGCHECK_CACHE=str(cache), **env_changes)
     cmd = [sys.executable, "-m", "harness", "render", "goruntu2", "--size", "40x25", "-o", str(out)]
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT)
 
@@ -29,7 +30,8 @@ def _entry_ok(path: Path) -> bool:
 @pytest.mark.parametrize("damage", ["truncated", "flipped", "empty"])
 def test_damaged_cache_entry_is_rebuilt(tmp_path, damage):
     cache = tmp_path / "cache"
-    first = _render(cache, tmp_path / "a.png")
+    binaries = {"CSGCHECK_KERNEL_BINARIES": "1"}  # binaries, as on a platform that keeps no builds
+    first = _render(cache, tmp_path / "a.png", **binaries)
     assert first.returncode == 0, first.stderr
     (entry,) = cache.glob("*.bin")
     assert _entry_ok(entry)
@@ -40,11 +42,25 @@ def test_damaged_cache_entry_is_rebuilt(tmp_path, damage):
         entry.write_bytes(data[:-100] + bytes(b ^ 0xFF for b in data[-100:]))
     else:
         entry.write_bytes(b"")
-    second = _render(cache, tmp_path / "b.png")
+    second = _render(cache, tmp_path / "b.png", **binaries)
     assert second.returncode == 0, second.stderr
     assert "Traceback" not in second.stderr
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert _entry_ok(entry), "the damaged entry should have been replaced by a good one"
     assert "build cached" not in second.stdout, "a damaged entry must not count as a cache hit"
-    third = _render(cache, tmp_path / "c.png")
+    third = _render(cache, tmp_path / "c.png", **binaries)
     assert third.returncode == 0 and "build cached" in third.stdout
+
+
+def test_on_pocl_the_cache_records_builds_and_pocl_keeps_them(tmp_path):
+    """No binary is asked of PoCL (that costs a second compile of the work-group function):
+    the record makes the second render a cache hit, and PoCL's own cache (a fresh one here)
+    holds the build."""
+    cache, pocl = tmp_path / "cache", tmp_path / "pocl"
+    first = _render(cache, tmp_path / "a.png", POCL_CACHE_DIR=str(pocl))
+    assert first.returncode == 0, first.stderr
+    assert not list(cache.glob("*.bin")) and len(list(cache.glob("*.built"))) == 1
+    assert list(pocl.rglob("program.bc")), "PoCL's own cache keeps the build"
+    second = _render(cache, tmp_path / "b.png", POCL_CACHE_DIR=str(pocl))
+    assert second.returncode == 0 and "build cached" in second.stdout
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()

@@ -94,7 +94,8 @@ def test_programs_are_cached_on_disk(tmp_path, monkeypatch):
     monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))
     scene = simple_scene([Sphere((0.0, 0.0, 0.0), 10.0, "M", "S")], size=(16, 10))
     first = render(scene, RenderRequest(csg_tolerance=3e-7))  # a tolerance no other test uses: a new program
-    assert list(tmp_path.glob("*.bin"))
+    kept = "*.built" if build.platform_caches_builds(build.get_device()) else "*.bin"  # a record on PoCL
+    assert list(tmp_path.glob(kept))
     monkeypatch.setattr(build, "_programs", {})
     again = render(scene, RenderRequest(csg_tolerance=3e-7))
     assert again.cached
