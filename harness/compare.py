@@ -88,8 +88,6 @@ class Comparison:
     timings: dict[str, float] = field(default_factory=dict)
     #: the other renderers' documented limits as predicted regions (harness/limits.py)
     predictions: list[limits.Prediction] = field(default_factory=list)
-    #: the reference at --specular blinn without shadows (the cut check's render, reused as
-    #: the shadows term's variant)
     #: per renderer, the pixels explained as coincident surfaces: compared again, IDs and
     #: shading, against that renderer's nudged render (an explanation must not hide a fault)
     nudged_regions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
@@ -396,7 +394,9 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         return cmp.reference(scene=transform.nudge(scene, nudge, scene_extent(scene)[0])).ids
 
     for flag in region_flags:
-        if flag.kind is Kind.REGION:
+        # isolated pixels too (found by fuzzing: a box inside another, sharing three faces, whose
+        # two names the renderers give the shared faces pixel by pixel along the inner box's edge)
+        if flag.kind in (Kind.REGION, Kind.SCATTERED):
             diagnose.diagnose_classification(
                 scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision, nudged_reference
             )
@@ -468,7 +468,10 @@ def _edge_shifts(
     edge-band pixels does not see a sphere drawn 1 % too large. Left out: the predicted
     regions, the flagged regions and their edges, and where a coincidence was tested,
     every pixel the nudge changes (which surface is in front there is the question the
-    coincidence diagnosis answers)."""
+    coincidence diagnosis answers), and every pixel whose two names are primitives both
+    passing through the reference's visible point, as in the edge band's rate (found by
+    fuzzing: the inner one of two boxes sharing three faces seemed to move by 0.07 px
+    where the renderers name the shared faces either way along its edge)."""
     ref = cmp.ref
     flagged = np.zeros_like(predicted)
     for f in cmp.flags:
@@ -476,6 +479,8 @@ def _edge_shifts(
             flagged |= f.mask
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
     ignore |= _moved_by_nudge(out, nudged)
+    precision = limits.precision_units(name, cmp.scene)
+    ignore |= diagnose.united_pixels(cmp.scene, ref.ids != out.ids, ref, out.ids, precision, union=False)
     flags, envelope = [], None
     for shift in silhouette.shifts(ref.ids, out.ids, ignore):
         k = shift.prim

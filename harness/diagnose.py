@@ -324,7 +324,7 @@ def specular_cut_violations(
 def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:
     """The reference re-renders changing one term each: per term, the scene to render and
     the changes to the request (only the terms the scene has). Without shadows only the
-    colour is needed (the specular cut check renders the same)."""
+    colour is needed (the specular cut check renders the same where there is no reflection)."""
     out: dict[str, tuple[Scene, dict[str, object]]] = {}
     if scene.lamps:
         out["shadows"] = (scene, {"terms_off": {Term.SHADOWS}, "aovs": False})

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import scenes
-from harness import limits
+from harness import limits, selftest
 from harness.compare import compare
 from harness.flags import Diagnosis, Kind, light_path_band
 from scenes import Camera, csg
@@ -171,6 +171,20 @@ def test_a_union_s_shared_face_may_bear_either_name():
     cmp = compare(s, RenderRequest(), ["ref", "pov", "mesh"])
     assert unexplained(cmp, ["pov", "mesh"]) == []
     assert {f.renderer for f in cmp.flags if f.diagnosis is Diagnosis.UNITED_SURFACES} == {"pov", "mesh"}
+
+
+@pytest.mark.parametrize(("name", "other"), [("box_in_box_mesh_edge", "mesh"), ("box_in_box_top_level", "pov")])
+def test_a_box_inside_a_box_sharing_faces_is_one_surface_at_isolated_pixels_and_edges(name, other):
+    """Isolated pixels and the inner box's edge, where the other renderer names the shared
+    faces after either box: they are judged as the regions are (one surface of a union, two
+    names), not as a moved silhouette; the same scene with a box drawn wrong still fails."""
+    s = case(name)
+    cmp = compare(s, RenderRequest(), ["ref", other])
+    assert unexplained(cmp, [other]) == []
+    kinds = {f.kind for f in cmp.flags if f.diagnosis is Diagnosis.UNITED_SURFACES}
+    assert Kind.SCATTERED in kinds and not any(f.kind is Kind.EDGE_SHIFT for f in cmp.flags)
+    (row,) = selftest.run(s, ["box-v2-v3-swap"], (4 * s.resolution.xres, 4 * s.resolution.yres))
+    assert row.relevant and row.caught, row
 
 
 def test_united_is_false_under_a_difference_or_intersection():
