@@ -51,7 +51,13 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
   inside any primitive the whole preview is predicted (a blank one included).
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
-  view axis is clipped.
+  view axis is clipped. Where a surface crosses the far plane, the clipped edge is
+  rasterised at window positions of a limited precision: OpenGL requires at least 4
+  subpixel bits (``SUBPIXEL_BITS``, minimum 4 among the OpenGL 2.1 specification's
+  implementation-dependent values), so a pixel
+  whose centre lies within 1/16 px of that edge may fall on either side of it (found by
+  fuzzing: a ground whose hits on the horizon row lay 0.0003 px inside the far plane's
+  edge, at eye depth 8211 against 8235, shown as background).
 - OpenSCAD hands the geometry to OpenGL, whose fixed-function pipeline transforms it in
   float32 (src/renderer.cc:137-169, ``glVertex3d`` into Mesa): a vertex at coordinate
   magnitude M moves by up to about M 2^-22 once the eye is subtracted, so edges move by
@@ -306,6 +312,34 @@ def _eye_z(scene: Scene, size, ref) -> np.ndarray:
     return ref.depth * (d @ np.array(cam.forward))
 
 
+#: The window-position precision OpenGL guarantees (``GL_SUBPIXEL_BITS`` >= 4): 1/16 px.
+GL_SUBPIXEL = 1.0 / 16
+
+
+def near_far_edge(scene: Scene, size, ref, far: float) -> np.ndarray:
+    """Visible pixels on the near side of the far plane within :data:`GL_SUBPIXEL` of where
+    their surface crosses it: the ray through a point that far from the pixel centre, up,
+    down, left or right, meets the surface's tangent plane at the hit (the normal AOV; exact
+    for a PLANE, the ground and a box) beyond ``far`` along the view axis, or not at all."""
+    visible = (ref.ids >= 0) & (_eye_z(scene, size, ref) <= far)
+    out = np.zeros(ref.ids.shape, bool)
+    if not visible.any():
+        return out
+    cam = Camera.from_scene(scene, size)
+    eye, forward = np.array(cam.eye), np.array(cam.forward)
+    centre = cam.ray_directions()
+    hit = eye + ref.depth[..., None].astype(float) * centre
+    n = ref.normal.astype(float)
+    reach = np.einsum("...i,...i->...", n, hit - eye)
+    for dx, dy in ((GL_SUBPIXEL, 0.0), (-GL_SUBPIXEL, 0.0), (0.0, GL_SUBPIXEL), (0.0, -GL_SUBPIXEL)):
+        d = cam.ray_directions((0.5 + dx, 0.5 + dy))
+        facing = np.einsum("...i,...i->...", n, d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.where(facing * reach > 0, reach / facing, np.inf) * (d @ forward)
+        out |= visible & (z > far)
+    return out
+
+
 def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
     plane, and edges within the float32 error of the geometry at the scene's coordinates."""
@@ -327,6 +361,12 @@ def openscad(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
     for limit, mask, what in (
         (Limit.SCAD_NEAR_CLIP, visible & (z < near), f"nearer than the near plane at {near:.4g}"),
         (Limit.SCAD_FAR_CLIP, visible & (z > far), f"beyond the far plane at {far:.4g}"),
+        (
+            Limit.SCAD_FAR_CLIP,
+            near_far_edge(scene, size, ref, far),
+            f"within {GL_SUBPIXEL:g} px of where the surface crosses the far plane at {far:.4g} "
+            "(GL_SUBPIXEL_BITS >= 4)",
+        ),
     ):
         if mask.any():
             zs = z[mask]

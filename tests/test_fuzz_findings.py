@@ -469,6 +469,24 @@ def test_openscad_s_near_plane_keeps_a_lamp_near_the_eye():
     assert (cmp.render("scad").ids == -2).sum() > 30  # the lamp's pixels
 
 
+def test_openscad_s_far_plane_edge_is_predicted_within_the_rasteriser_s_precision():
+    """On the horizon row the ground lies just inside OpenSCAD's far plane (100 view
+    distances, GLView.cc:93) and OpenSCAD shows the background: the clipped edge is within
+    1/16 px of the pixel centres, finer than the window positions OpenGL guarantees. The
+    band is that row alone: the rows below, far from the edge, are still compared."""
+    from translators import scad
+
+    s = case("scad_far_plane_horizon")
+    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    assert unexplained(cmp, ["scad"]) == []
+    size = (s.resolution.xres, s.resolution.yres)
+    far = limits.SCAD_FAR * scad.view(s)["vpd"]
+    edge = limits.near_far_edge(s, size, cmp.ref, far)
+    assert np.unique(np.nonzero(edge)[0]).tolist() == [3]  # the horizon row
+    z = limits._eye_z(s, size, cmp.ref)
+    assert np.all(z[edge] < far) and np.all(z[edge] > 0.99 * far)
+
+
 def test_openscad_s_coincident_face_over_a_notch_is_decided_by_the_nudge():
     """A box minus a quarter of itself, three faces flush, a few pixels across: OpenCSG
     draws the coincident face over the notch, all in the edge band (9 % of it). The rays
