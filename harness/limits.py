@@ -54,8 +54,8 @@ Sources (POV-Ray tag v3.7.0.10, OpenSCAD tag openscad-2021.01):
   view axis is clipped. Where a surface crosses the far plane, the clipped edge is
   rasterised at window positions of a limited precision: OpenGL requires at least 4
   subpixel bits (``SUBPIXEL_BITS``, minimum 4 among the OpenGL 2.1 specification's
-  implementation-dependent values), so a pixel
-  whose centre lies within 1/16 px of that edge may fall on either side of it (found by
+  implementation-dependent values), so a pixel whose centre lies within 1/16 px of that
+  edge may fall on either side of it (found by
   fuzzing: a ground whose hits on the horizon row lay 0.0003 px inside the far plane's
   edge, at eye depth 8211 against 8235, shown as background).
 - OpenSCAD hands the geometry to OpenGL, whose fixed-function pipeline transforms it in
@@ -317,11 +317,16 @@ GL_SUBPIXEL = 1.0 / 16
 
 
 def near_far_edge(scene: Scene, size, ref, far: float) -> np.ndarray:
-    """Visible pixels on the near side of the far plane within :data:`GL_SUBPIXEL` of where
-    their surface crosses it: the ray through a point that far from the pixel centre, up,
-    down, left or right, meets the surface's tangent plane at the hit (the normal AOV; exact
-    for a PLANE, the ground and a box) beyond ``far`` along the view axis, or not at all."""
-    visible = (ref.ids >= 0) & (_eye_z(scene, size, ref) <= far)
+    """Visible pixels of flat surfaces (the ground, a PLANE, a POLYGON, a box's face) on the
+    near side of the far plane within :data:`GL_SUBPIXEL` of where their surface crosses it:
+    the ray through a point that far from the pixel centre, up, down, left or right, meets
+    the surface's plane (the normal AOV at the hit) beyond ``far`` along the view axis. A
+    curved surface's tangent plane would put every grazing silhouette there."""
+    from scenes.model import Box, Ground, Plane, Polygon
+
+    flat = np.array([isinstance(p, (Box, Ground, Plane, Polygon)) for p in scene.primitives])
+    shown = ref.ids >= 0
+    visible = shown & flat[np.where(shown, ref.ids, 0)] & (_eye_z(scene, size, ref) <= far)
     out = np.zeros(ref.ids.shape, bool)
     if not visible.any():
         return out
@@ -335,7 +340,7 @@ def near_far_edge(scene: Scene, size, ref, far: float) -> np.ndarray:
         d = cam.ray_directions((0.5 + dx, 0.5 + dy))
         facing = np.einsum("...i,...i->...", n, d)
         with np.errstate(divide="ignore", invalid="ignore"):
-            z = np.where(facing * reach > 0, reach / facing, np.inf) * (d @ forward)
+            z = np.where(facing * reach > 0, reach / facing, 0.0) * (d @ forward)
         out |= visible & (z > far)
     return out
 

@@ -485,6 +485,9 @@ def test_openscad_s_far_plane_edge_is_predicted_within_the_rasteriser_s_precisio
     assert np.unique(np.nonzero(edge)[0]).tolist() == [3]  # the horizon row
     z = limits._eye_z(s, size, cmp.ref)
     assert np.all(z[edge] < far) and np.all(z[edge] > 0.99 * far)
+    # a far plane just beyond the ground's farthest hit puts the band on that row; nothing
+    # predicts the cylinder's silhouette, whose grazing tangent planes would reach any plane
+    assert not (limits.near_far_edge(s, size, cmp.ref, 1.001 * z.max()) & (cmp.ref.ids == 0)).any()
 
 
 def test_openscad_s_coincident_face_over_a_notch_is_decided_by_the_nudge():
