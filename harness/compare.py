@@ -405,7 +405,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
     if name in cmp.nudged_regions and nudged() is not None:
         cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
-    cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, tried))
+    cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, tried, precision))
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
         flag = Flag(
@@ -461,7 +461,12 @@ def _moved_by_nudge(out: RenderOutput, nudged: RenderOutput | None) -> np.ndarra
 
 
 def _edge_shifts(
-    cmp: Comparison, name: str, out: RenderOutput, predicted: np.ndarray, nudged: RenderOutput | None
+    cmp: Comparison,
+    name: str,
+    out: RenderOutput,
+    predicted: np.ndarray,
+    nudged: RenderOutput | None,
+    precision: float,
 ) -> list[Flag]:
     """Flag each primitive whose silhouette has moved, on average, by more than a
     renderer of that kind may move it (harness/silhouette.py): a share of disagreeing
@@ -469,7 +474,8 @@ def _edge_shifts(
     regions, the flagged regions and their edges, and where a coincidence was tested,
     every pixel the nudge changes (which surface is in front there is the question the
     coincidence diagnosis answers), and every pixel whose two names are primitives both
-    passing through the reference's visible point, as in the edge band's rate (found by
+    passing through the reference's visible point within ``precision`` (the renderer's,
+    harness/limits.py), as in the edge band's rate (found by
     fuzzing: the inner one of two boxes sharing three faces seemed to move by 0.07 px
     where the renderers name the shared faces either way along its edge)."""
     ref = cmp.ref
@@ -479,7 +485,6 @@ def _edge_shifts(
             flagged |= f.mask
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
     ignore |= _moved_by_nudge(out, nudged)
-    precision = limits.precision_units(name, cmp.scene)
     ignore |= diagnose.united_pixels(cmp.scene, ref.ids != out.ids, ref, out.ids, precision, union=False)
     flags, envelope = [], None
     for shift in silhouette.shifts(ref.ids, out.ids, ignore):

@@ -324,15 +324,15 @@ def near_far_edge(scene: Scene, size, ref, far: float) -> np.ndarray:
     curved surface's tangent plane would put every grazing silhouette there."""
     from scenes.model import Box, Ground, Plane, Polygon
 
-    flat = np.array([isinstance(p, (Box, Ground, Plane, Polygon)) for p in scene.primitives])
-    shown = ref.ids >= 0
-    visible = shown & flat[np.where(shown, ref.ids, 0)] & (_eye_z(scene, size, ref) <= far)
-    out = np.zeros(ref.ids.shape, bool)
-    if not visible.any():
-        return out
     cam = Camera.from_scene(scene, size)
     eye, forward = np.array(cam.eye), np.array(cam.forward)
     centre = cam.ray_directions()
+    flat = np.array([isinstance(p, (Box, Ground, Plane, Polygon)) for p in scene.primitives])
+    shown = ref.ids >= 0
+    visible = shown & flat[np.where(shown, ref.ids, 0)] & (ref.depth * (centre @ forward) <= far)
+    out = np.zeros(ref.ids.shape, bool)
+    if not visible.any():
+        return out
     hit = eye + ref.depth[..., None].astype(float) * centre
     n = ref.normal.astype(float)
     reach = np.einsum("...i,...i->...", n, hit - eye)

@@ -395,12 +395,12 @@ __kernel void render(RENDER_ARGS) {
     for (int l = 0; l < LANES; ++l) { rgb[3 * l] = xs[l]; rgb[3 * l + 1] = ys[l]; rgb[3 * l + 2] = zs[l]; }
     int ons[LANES];
     vstoreI(on, 0, ons);
+    int width = min(PACKET_TILE_W, win_w - tx * PACKET_TILE_W); /* the tile's pixels in the window */
     for (int r = 0; r < TILE_H; ++r) {
         if (!ons[r * PACKET_TILE_W]) break;
         int row = lane_i(j, r * PACKET_TILE_W) * stride + lane_i(i, r * PACKET_TILE_W);
-        int across = min(PACKET_TILE_W, win_w - tx * PACKET_TILE_W);
         __global float *c = colour_out + 3 * row;
-        for (int q = 0; q < 3 * across; ++q) c[q] = rgb[3 * r * PACKET_TILE_W + q];
+        for (int q = 0; q < 3 * width; ++q) c[q] = rgb[3 * r * PACKET_TILE_W + q];
     }
 #ifndef NO_AOV
     real out[4][LANES];

@@ -80,7 +80,7 @@ inline real3 offset_origin(real3 p, real3 n, real3 o, real t, real3 d, real offs
 #endif
 }
 
-/* Lamp k's intensity and the specular cut, as both tracers use them (the planted faults
+/* A lamp's intensity and the specular cut, as both tracers use them (the planted faults
  * of the lamp term live here, once). */
 inline real3 lamp_intensity(__global const real *lamp) {
     real3 intens = load3(lamp + L_INTENS);
