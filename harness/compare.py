@@ -35,7 +35,7 @@ from .flags import (
     slab_band,
     tessellation_band,
 )
-from .renderers import BUILTIN, UNDECIDED, RenderCache, Renderer, RenderOutput, builtin
+from .renderers import BUILTIN, FULL, UNDECIDED, RenderCache, Renderer, RendererModel, RenderOutput, builtin
 from .renderers.openscad import BLANK
 
 
@@ -91,6 +91,9 @@ class Comparison:
     #: per renderer, the pixels explained as coincident surfaces: compared again, IDs and
     #: shading, against that renderer's nudged render (an explanation must not hide a fault)
     nudged_regions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    #: the model the reference renders here (renderers/model.py): the full thesis model, or
+    #: in :meth:`under` a renderer's declared one
+    model: RendererModel = FULL
 
     @property
     def size(self) -> tuple[int, int]:
@@ -114,10 +117,20 @@ class Comparison:
 
     def reference(self, scene: Scene | None = None, **changes) -> RenderOutput:
         """The reference's render of this scene (or ``scene``) with ``changes`` to the
-        request (cached)."""
-        return self.cache.render(
-            self.renderers["ref"], scene if scene is not None else self.scene, self.request.replace(**changes)
-        )
+        request (cached), of this comparison's :attr:`model`."""
+        scene = scene if scene is not None else self.scene
+        scene, request = self.model.apply(scene, self.request.replace(**changes))
+        return self.cache.render(self.renderers["ref"], scene, request)
+
+    def under(self, model: RendererModel) -> Comparison:
+        """This comparison as a renderer declaring ``model`` is judged: the reference renders
+        that model (:meth:`reference`, and :attr:`ref` its render), everything else (the
+        flags, the figures, the cache) is shared with this one."""
+        if model == self.model:
+            return self
+        view = dataclasses.replace(self, model=model)
+        view.ref = view.reference()
+        return view
 
     def render(self, name: str, **changes) -> RenderOutput:
         """Renderer ``name``'s render of this scene with ``changes`` to the request (cached),
@@ -155,7 +168,8 @@ class Comparison:
             "precision": self.precision,
             "status": self.status,
             "renderers": {
-                name: {"label": r.label, "version": _version(self, name)} for name, r in self.renderers.items()
+                name: {"label": r.label, "version": _version(self, name), "model": model_of(r).describe()}
+                for name, r in self.renderers.items()
             },
             "failures": self.failures,
             "classification": {
@@ -282,17 +296,23 @@ def compare(
     _blank_outputs(cmp)
     for name, out in cmp.outputs.items():
         if out.ok and out.ids is not None:
-            _classify(cmp, name, out)
+            _classify(cmp.under(model_of(named[name])), name, out)
     _plausibility(cmp)
     _specular_cut_check(cmp)
     pov = cmp.outputs.get("pov")
     if pov is not None and pov.ok and pov.colour is not None:
         _shade(cmp, pov)
     for name, out in cmp.outputs.items():
-        if name not in BUILTIN and out.ok and out.colour is not None:
-            _shade_against_reference(cmp, name, out)
+        model = model_of(named[name])
+        if name not in BUILTIN and out.ok and out.colour is not None and model.shaded:
+            _shade_against_reference(cmp.under(model), name, out)
     cmp.timings["total"] = time.perf_counter() - t0
     return cmp
+
+
+def model_of(renderer: Renderer) -> RendererModel:
+    """What ``renderer`` declares it models (renderers/model.py; the full model if nothing)."""
+    return getattr(renderer, "model", FULL)
 
 
 def _blank_outputs(cmp: Comparison) -> None:
@@ -926,6 +946,7 @@ def _term_variants(cmp: Comparison, specular: Specular) -> dict[str, np.ndarray]
     return {
         term: cmp.reference(scene=scene, specular=specular, **changes).colour
         for term, (scene, changes) in diagnose.term_variants(cmp.scene).items()
+        if cmp.model.has(term)
     }
 
 
@@ -946,7 +967,9 @@ def _shade_against_reference(cmp: Comparison, name: str, out: RenderOutput) -> N
     flags = _region_flags(cmp, Category.SHADING, name, mask & ~path_edge, other_ids)
     if not flags:
         return
-    variants = {"specular cut": cmp.reference(specular=Specular.BLINN).colour, **_term_variants(cmp, Specular.THESIS)}
+    variants = _term_variants(cmp, Specular.THESIS)
+    if cmp.model.has("specular cut"):
+        variants = {"specular cut": cmp.reference(specular=Specular.BLINN).colour, **variants}
     selective = diagnose.selective_terms(ref.colour, variants, ref.ids != -1)
     for flag in flags:
         diagnose.diagnose_shading(flag, ref.colour, out.colour, variants, selective)

@@ -323,7 +323,8 @@ def specular_cut_violations(
 
 def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:
     """The reference re-renders changing one term each: per term, the scene to render and
-    the changes to the request (only the terms the scene has). Without shadows only the
+    the changes to the request (only the terms the scene has): shadows, ambient, reflection,
+    the diffuse term (DIFRFL 0), the specular term (SPCRFL 0) and the checker. Without shadows only the
     colour is needed (the specular cut check renders the same where there is no reflection)."""
     out: dict[str, tuple[Scene, dict[str, object]]] = {}
     if scene.lamps:
@@ -332,6 +333,12 @@ def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:
     if scene.environment.rdepth > 1:
         env = dataclasses.replace(scene.environment, rdepth=1)
         out["reflection"] = (dataclasses.replace(scene, environment=env), {})
+    if scene.lamps and any(max(m.difrfl) > 0 for m in scene.materials):
+        flat = tuple(dataclasses.replace(m, difrfl=(0.0, 0.0, 0.0)) for m in scene.materials)
+        out["diffuse"] = (dataclasses.replace(scene, materials=flat), {})
+    if scene.lamps and any(max(m.spcrfl) > 0 for m in scene.materials):
+        dull = tuple(dataclasses.replace(m, spcrfl=(0.0, 0.0, 0.0)) for m in scene.materials)
+        out["specular"] = (dataclasses.replace(scene, materials=dull), {})
     if any(m.check is not None for m in scene.materials):
         plain = tuple(
             Material(m.type, "DUZ", m.ambrfl, m.difrfl, m.spcrfl, m.gloss) if m.check else m for m in scene.materials
@@ -355,6 +362,31 @@ def selective_terms(base: np.ndarray, variants: dict[str, np.ndarray], foregroun
     return out
 
 
+def term_scale(
+    region: np.ndarray, base: np.ndarray, other: np.ndarray, variants: dict[str, np.ndarray]
+) -> tuple[str, float, float] | None:
+    """The term whose contribution, scaled, accounts for the difference over ``region``: per
+    term, its contribution ``c = base - variant`` and the least-squares factor ``a`` of
+    ``other - base = a c``; the term whose fitted difference leaves at least
+    :data:`TERM_SHARE` of the region within the shading threshold, with ``1 + a`` (the other
+    renderer's term as a multiple of the reference's) and that share. None when no term fits
+    or the fitted term changes nothing visible (``|a c|`` under the threshold)."""
+    r = np.clip(other[region], 0, 1).astype(float) - np.clip(base[region], 0, 1)
+    best = None
+    for term, colour in variants.items():
+        c = np.clip(base[region], 0, 1).astype(float) - np.clip(colour[region], 0, 1)
+        cc = float((c * c).sum())
+        if cc <= 0:
+            continue
+        a = float((r * c).sum() / cc)
+        if np.abs(a * c).max() <= SHADING_THRESHOLD:
+            continue
+        share = float((np.abs(r - a * c).max(axis=1) <= SHADING_THRESHOLD).mean())
+        if share >= TERM_SHARE and (best is None or share > best[2]):
+            best = (term, 1.0 + a, share)
+    return best
+
+
 def diagnose_shading(
     flag: Flag, base: np.ndarray, other_colour: np.ndarray, variants: dict[str, np.ndarray], selective: set[str]
 ) -> None:
@@ -372,6 +404,15 @@ def diagnose_shading(
         flag.detail = (
             f"re-rendered with the {best} term changed, {100 * fixed[best]:.0f} % of the region agrees: "
             "the renderers differ in that term"
+        )
+        return
+    scaled = term_scale(region, base, other_colour, variants)
+    if scaled is not None:
+        term, factor, share = scaled
+        flag.diagnosis, flag.term = Diagnosis.TERM_SCALE, term
+        flag.detail = (
+            f"the other renderer's colour is the reference's with its {term} term times {factor:.3g} at "
+            f"{100 * share:.0f} % of the region (least squares over the region): a bug in that term"
         )
         return
     candidates = {t: v for t, v in inside.items() if t in selective}

@@ -90,6 +90,9 @@ class Diagnosis(StrEnum):
     TERM = "term"
     #: attributed, not explained: it lies where one term (``Flag.term``) matters
     TERM_REGION = "term region"
+    #: attributed, not explained: the other renderer's colour is the reference's with one
+    #: term (``Flag.term``) scaled (an ambient counted twice, a diffuse term lost)
+    TERM_SCALE = "term scaled"
 
 
 @dataclass
@@ -119,6 +122,8 @@ class Flag:
             return f"{self.term} term"
         if self.diagnosis is Diagnosis.TERM_REGION:
             return f"in the {self.term} region"
+        if self.diagnosis is Diagnosis.TERM_SCALE:
+            return f"{self.term} term scaled"
         return self.diagnosis.value
 
     def key(self) -> str:

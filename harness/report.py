@@ -22,9 +22,9 @@ import numpy as np
 from scenes import images
 from translators.palette import id_colours
 
-from .compare import Comparison
+from .compare import Comparison, model_of
 from .flags import Category
-from .renderers import BUILTIN
+from .renderers import BUILTIN, FULL
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: A metric counts as worse than the baseline beyond these margins.
@@ -176,7 +176,14 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
         elif name == "scad" and out.colour is not None:
             save("scad", out.colour, "OpenSCAD preview (colours name primitives)")
         elif out.colour is not None:
-            save(stem, out.colour, f"{label}, its colour.png (linear)")
+            model = model_of(cmp.renderers[name])
+            if model != FULL:  # what it is compared with: the reference of its declared model
+                view = cmp.under(model)
+                save(f"{stem}_model_ref", view.ref.colour, f"the reference as {label} models it ({model.describe()})")
+            save(stem, out.colour, f"{label}, its colour.png (decoded to linear)")
+            if model != FULL:
+                diff = np.abs(np.clip(view.ref.colour, 0, 1) - out.colour).max(axis=2)
+                save(f"{stem}_absdiff", _heat(diff, 0.1), f"|reference of its model − {label}| (white = 0.1 or more)")
         if out.ids is not None:
             save(f"{stem}_ids", id_colours(out.ids, n), f"{label}: visible primitive per pixel")
         if name in cmp.classification:

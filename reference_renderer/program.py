@@ -59,7 +59,7 @@ PRIVATE_SPAN_BYTES = 4096
 LOCAL_SIZE = 16
 
 #: Shading terms the harness can switch off to attribute a disagreement (kernel defines).
-TERMS = {Term.SHADOWS: "NO_SHADOWS", Term.AMBIENT: "NO_AMBIENT"}
+TERMS = {Term.SHADOWS: "NO_SHADOWS", Term.AMBIENT: "NO_AMBIENT", Term.LAMPS: "NO_LAMP_SPHERES"}
 
 #: POV-Ray 3.7's absolute tolerances, which the reference emulates with
 #: ``pov_tolerances`` (to predict where POV-Ray must differ; never for its own picture):

@@ -35,10 +35,14 @@ class Specular(StrEnum):
 
 
 class Term(StrEnum):
-    """Shading terms that can be left out, to attribute a disagreement to one of them."""
+    """Shading terms the reference can leave out (kernel defines): to attribute a
+    disagreement to one of them, and to render a renderer's declared model
+    (``harness.renderers.model``). ``LAMPS``: the lamps' spheres are not drawn (they still
+    light the scene)."""
 
     SHADOWS = "shadows"
     AMBIENT = "ambient"
+    LAMPS = "lamps"
 
 
 #: Most N of N x N samples per pixel.

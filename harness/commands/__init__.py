@@ -10,6 +10,7 @@ from . import (
     scenes_cmd,
     selftest_cmd,
     study_cmds,
+    suggest_cmd,
     validate,
 )
 
@@ -23,5 +24,6 @@ COMMANDS = (
     fuzz_cmd,
     metamorphic_cmd,
     selftest_cmd,
+    suggest_cmd,
     study_cmds,
 )

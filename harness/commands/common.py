@@ -221,9 +221,9 @@ def add_renderer_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--renderers",
         type=renderers_arg,
-        default=list(BUILTIN),
+        default=None,
         help=f"comma-separated renderers: some of {','.join(BUILTIN)} and any declared with --renderer or in "
-        f"{CONFIG_NAME} (the reference is always included)",
+        f"{CONFIG_NAME} (the reference is always included; default the built-in ones and every declared one)",
     )
     parser.add_argument(
         "--renderer",
@@ -236,16 +236,26 @@ def add_renderer_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config", metavar="FILE", help=f"renderer declarations (TOML; default ./{CONFIG_NAME} if there is one)"
     )
+    parser.add_argument(
+        "--model",
+        action="append",
+        default=[],
+        metavar="NAME:KEY=VALUE,...",
+        help="what your renderer NAME models, e.g. mine:shadows=false,specular=none,reflection=0 (keys: "
+        "shadows, specular, reflection, local_weight, lamps_visible, ambient, checker, samples, shaded; "
+        "as [renderers.NAME.model] in the config); repeatable",
+    )
 
 
 def chosen_renderers(args: argparse.Namespace) -> list:
     """The renderers ``args`` names, the reference first (its --max-memory set); a UsageError
     for an unknown name or a declaration that breaks the contract."""
-    from ..renderers import ContractError, declared, resolve
+    from ..renderers import BUILTIN, ContractError, declared, resolve
 
     try:
-        externals = declared(args.config, args.renderer)
-        return resolve(args.renderers, externals, max_memory=getattr(args, "max_memory", None))
+        externals = declared(args.config, args.renderer, getattr(args, "model", ()))
+        names = args.renderers if args.renderers is not None else [*BUILTIN, *externals]
+        return resolve(names, externals, max_memory=getattr(args, "max_memory", None))
     except ContractError as exc:
         raise UsageError(str(exc)) from None
 

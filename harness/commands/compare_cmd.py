@@ -45,7 +45,10 @@ def run(args: argparse.Namespace) -> int:
             s = cmp.shading
             print(f"  shading vs POV-Ray: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
         for r, e in cmp.failures.items():
-            print(f"  {cmp.label(r)} FAILED: {e.splitlines()[0]}")
+            first, *tail = e.splitlines()
+            print(f"  {cmp.label(r)} FAILED: {first}")
+            for line in tail[-8:]:  # the tail of its stderr (process.ToolError)
+                print(f"    | {line[:200]}")
         for k, f in enumerate(cmp.flags, 1):
             side = f.sides[0] if f.sides else {}
             print(

@@ -82,6 +82,11 @@ def run(args: argparse.Namespace) -> int:
         n_un = sum(1 for f in s["flags"] if not f["explained"])
         fails = f", {len(s['failures'])} renderer(s) failed" if s["failures"] else ""
         print(f"{s['scene']:<12} {s['status']:<15} {len(s['flags'])} flag(s), {n_un} unexplained{fails}")
+        for r, why in s["failures"].items():  # each failure's first line and the tail of the tool's stderr
+            first, *tail = why.splitlines()
+            print(f"  {r} FAILED: {first}")
+            for line in tail[-8:]:
+                print(f"    | {line[:200]}")
     for r in result.regressions:
         print(f"regression: {r}")
     print(f"report: {result.index} (exit {result.exit_code})")

@@ -18,6 +18,7 @@ Outside programs are started only by :mod:`.process`, through the renderer modul
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shlex
 import tomllib
@@ -28,6 +29,7 @@ from .cache import RenderCache
 from .external import ColourEncoding, ContractError, ExternalRenderer
 from .interface import UNDECIDED, Renderer, RenderOutput
 from .mesh import MeshCaster
+from .model import FULL, ModelError, RendererModel, SpecularModel
 from .openscad import OpenScad
 from .povray import PovRay
 from .reference import Reference
@@ -37,7 +39,7 @@ BUILTIN = ("ref", "pov", "scad", "mesh")
 #: The file the commands read renderer declarations from when it is in the current folder.
 CONFIG_NAME = "csgcheck.toml"
 #: Keys of a ``[renderers.NAME]`` table.
-CONFIG_KEYS = {"command": list, "colour": str, "label": str, "timeout": (int, float)}
+CONFIG_KEYS = {"command": list, "colour": str, "label": str, "timeout": (int, float), "model": dict}
 
 __all__ = [
     "BUILTIN",
@@ -45,6 +47,10 @@ __all__ = [
     "ColourEncoding",
     "ContractError",
     "ExternalRenderer",
+    "FULL",
+    "ModelError",
+    "RendererModel",
+    "SpecularModel",
     "MeshCaster",
     "OpenScad",
     "PovRay",
@@ -55,6 +61,7 @@ __all__ = [
     "builtin",
     "load_config",
     "parse_declaration",
+    "parse_model",
     "resolve",
 ]
 
@@ -80,30 +87,54 @@ def parse_declaration(text: str) -> ExternalRenderer:
         argv = tuple(shlex.split(template))
     except ValueError as exc:
         raise ContractError(f"renderer {name}: cannot split the command ({exc})") from None
-    return ExternalRenderer(name, argv, encoding or ColourEncoding.SRGB)
+    return ExternalRenderer(name, argv, encoding or ColourEncoding.SRGB, folder=str(Path.cwd()))
 
 
-def _line(text: str, name: str, key: str | None = None) -> int:
-    """Line (1-based) in ``text`` of the ``[renderers.NAME]`` header, or of ``key`` in that
-    table (the header's line when not found)."""
+def _header(lines: list[str], path: tuple[str, ...]) -> int | None:
+    """Index in ``lines`` of the TOML table header ``[a.b.c]`` of ``path``, or None."""
+    parts = r"\s*\.\s*".join(rf"\"?{re.escape(p)}\"?" for p in path)
+    pattern = rf"\s*\[\s*{parts}\s*\]\s*(#.*)?"
+    return next((k for k, line in enumerate(lines) if re.fullmatch(pattern, line)), None)
+
+
+def _key_in(lines: list[str], start: int, key: str) -> tuple[int, int] | None:
+    """(line index, column) of ``key =`` in the table whose header is line ``start``."""
+    for k in range(start + 1, len(lines)):
+        if lines[k].lstrip().startswith("["):
+            break
+        m = re.match(rf"(\s*)\"?{re.escape(key)}\"?\s*=", lines[k])
+        if m:
+            return k, len(m.group(1)) + 1
+    return None
+
+
+def _where(path: Path, text: str, name: str, key: str | None = None, sub: str | None = None) -> str:
+    """``FILE:LINE:COLUMN`` of ``key`` in ``[renderers.NAME]`` (or of ``key`` in its ``sub``
+    table: a ``[renderers.NAME.SUB]`` table or an inline ``SUB = {...}``); the nearest header
+    when the key is not found."""
     lines = text.splitlines()
-    header = rf"\s*\[\s*renderers\s*\.\s*\"?{re.escape(name)}\"?\s*\]\s*(#.*)?"
-    start = next((k for k, line in enumerate(lines) if re.fullmatch(header, line)), None)
-    if start is None:
-        return 1
-    if key is not None:
-        for k in range(start + 1, len(lines)):
-            if lines[k].lstrip().startswith("["):
-                break
-            if re.match(rf"\s*\"?{re.escape(key)}\"?\s*=", lines[k]):
-                return k + 1
-    return start + 1
+    table = _header(lines, ("renderers", name))
+    if sub is not None:
+        own = _header(lines, ("renderers", name, sub))
+        if own is not None:
+            at = _key_in(lines, own, key) if key else None
+            return f"{path}:{at[0] + 1}:{at[1]}" if at else f"{path}:{own + 1}:1"
+        at = _key_in(lines, table, sub) if table is not None else None
+        if at is not None:  # an inline table: the key's column on its line
+            col = lines[at[0]].find(key, at[1]) if key else -1
+            return f"{path}:{at[0] + 1}:{col + 1 if col >= 0 else at[1]}"
+    if table is None:
+        return f"{path}:1:1"
+    at = _key_in(lines, table, key) if key else None
+    return f"{path}:{at[0] + 1}:{at[1]}" if at else f"{path}:{table + 1}:1"
 
 
 def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
     """The renderers declared in the TOML file ``path``: one ``[renderers.NAME]`` table each,
     with ``command`` (a list of strings with placeholders), and optionally ``colour``
-    (``srgb`` or ``linear``), ``label`` and ``timeout`` (seconds).
+    (``srgb`` or ``linear``), ``label``, ``timeout`` (seconds) and a ``[renderers.NAME.model]``
+    table (:class:`~.model.RendererModel`: what it models). Each command runs in the file's
+    folder, so its relative paths are the file's.
 
     Raises :class:`ContractError` as ``FILE:LINE:COLUMN: message``.
     """
@@ -119,38 +150,70 @@ def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
         where = f"{m.group(1)}:{m.group(2)}" if m else "1:1"
         raise ContractError(f"{path}:{where}: {str(exc).split(' (at ')[0]}") from None
+    except RecursionError:
+        raise ContractError(f"{path}:1:1: nested too deeply to read (arrays or tables inside each other)") from None
     unknown = sorted(set(data) - {"renderers"})
     if unknown:
         raise ContractError(f"{path}:1:1: unknown table [{unknown[0]}], expected [renderers.NAME]")
+    tables = data.get("renderers", {})
+    if not isinstance(tables, dict):
+        line = next((k for k, t in enumerate(text.splitlines()) if re.match(r"\s*renderers\s*=", t)), 0)
+        raise ContractError(f"{path}:{line + 1}:1: renderers = {tables!r:.40}: expected [renderers.NAME] tables")
     out = {}
-    for name, table in data.get("renderers", {}).items():
-        where = f"{path}:{_line(text, name)}:1"
+    for name, table in tables.items():
+        where = _where(path, text, name)
         if not isinstance(table, dict):
             raise ContractError(f"{where}: renderers.{name} is not a table")
         for key, value in table.items():
-            at = f"{path}:{_line(text, name, key)}:1"
+            at = _where(path, text, name, key)
             if key not in CONFIG_KEYS:
                 raise ContractError(
                     f"{at}: unknown key {key!r} in [renderers.{name}], expected {', '.join(CONFIG_KEYS)}"
                 )
             if not isinstance(value, CONFIG_KEYS[key]) or isinstance(value, bool):
-                raise ContractError(f"{at}: {key} = {value!r} has the wrong type in [renderers.{name}]")
+                raise ContractError(f"{at}: {key} = {value!r:.40} has the wrong type in [renderers.{name}]")
         command = table.get("command")
         if not command or not all(isinstance(a, str) for a in command):
-            at = f"{path}:{_line(text, name, 'command')}:1"
+            at = _where(path, text, name, "command")
             raise ContractError(f'{at}: [renderers.{name}] needs command = ["program", "{{scene}}", ...]')
         try:
+            declared_model = RendererModel.from_mapping(
+                table.get("model", {}), lambda key, n=name: f"{_where(path, text, n, key, 'model')}: "
+            )
+        except ModelError as exc:
+            raise ContractError(f"{exc} (in [renderers.{name}.model])") from None
+        try:
             out[name] = ExternalRenderer(
-                name, tuple(command), table.get("colour", "srgb"), table.get("label", ""), table.get("timeout")
+                name,
+                tuple(command),
+                table.get("colour", "srgb"),
+                table.get("label", ""),
+                table.get("timeout"),
+                declared_model,
+                str(path.absolute().parent),
             )
         except ContractError as exc:
             raise ContractError(f"{where}: {exc}") from None
     return out
 
 
-def declared(config: str | Path | None, declarations: Iterable[str] = ()) -> dict[str, ExternalRenderer]:
+def parse_model(text: str) -> tuple[str, RendererModel]:
+    """``--model NAME:KEY=VALUE[,KEY=VALUE...]``: renderer NAME's model (:class:`RendererModel`)."""
+    name, sep, pairs = text.partition(":")
+    if not sep or not name.strip():
+        raise ContractError(f"'{text[:40]}' is not NAME:KEY=VALUE,... (e.g. mine:shadows=false,specular=none)")
+    try:
+        return name.strip(), RendererModel.parse(pairs)
+    except ModelError as exc:
+        raise ContractError(f"--model {name.strip()}: {exc}") from None
+
+
+def declared(
+    config: str | Path | None, declarations: Iterable[str] = (), models: Iterable[str] = ()
+) -> dict[str, ExternalRenderer]:
     """The user's renderers: those of ``config`` (None: ``./csgcheck.toml`` if there is one),
-    then each ``--renderer`` declaration (a later one of the same name wins)."""
+    then each ``--renderer`` declaration (a later one of the same name wins), then each
+    ``--model NAME:...`` (it replaces the model of renderer NAME)."""
     path = Path(config) if config is not None else Path(CONFIG_NAME)
     out = load_config(path) if config is not None or path.is_file() else {}
     for text in declarations:
@@ -159,6 +222,12 @@ def declared(config: str | Path | None, declarations: Iterable[str] = ()) -> dic
     for name in out:
         if name in BUILTIN:
             raise ContractError(f"renderer name '{name}' is a built-in renderer's; choose another")
+    for text in models:
+        name, m = parse_model(text)
+        if name not in out:
+            known = ", ".join(out) or "none"
+            raise ContractError(f"--model {name}: no renderer of your own is called {name!r} (declared: {known})")
+        out[name] = dataclasses.replace(out[name], model=m)
     return out
 
 

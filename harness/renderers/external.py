@@ -12,7 +12,17 @@ placeholders are filled in per render:
 ``{width}``, ``{height}``
     the picture's size in pixels;
 ``{out}``
-    an empty folder the program writes its pictures into.
+    an empty folder the program writes its pictures into;
+``{nudge}``
+    the nudge of this render as a share of the scene's size (0 but when the harness tests
+    coincident faces). The scene written to ``{scene}`` is then already nudged (every
+    subtracted or intersected operand grown by that share, ``scenes.transform.nudge``, as the
+    translators' ``--nudge`` does), so any renderer can be asked for it; the value is for a
+    renderer that wants to know.
+
+The program runs in ``folder`` (the folder of the ``csgcheck.toml`` that declares it, or
+the current folder for ``--renderer``), so relative paths in the command resolve as its
+author wrote them.
 
 ``{{`` and ``}}`` stand for literal braces. Into ``{out}`` the program writes:
 
@@ -28,7 +38,11 @@ placeholders are filled in per render:
 
 A program that cannot be started, exits with a non-zero code, runs past its timeout, or
 writes a missing, unreadable, wrong-size or blank (one colour everywhere) picture is a failed
-render: the failure is shown on the report page and the command exits 3.
+render: the failure, with the tail of the program's stderr, is shown on the console and the
+report page, and the command exits 3.
+
+What the renderer models of the thesis's shading is its declared :class:`~.model.RendererModel`
+(``model``): the harness compares it with the reference's render of that model.
 """
 
 from __future__ import annotations
@@ -43,14 +57,16 @@ from pathlib import Path
 import numpy as np
 
 import scenes
-from scenes import Scene, images
+from scenes import Scene, images, transform
+from scenes.geometry import scene_extent
 from scenes.request import RenderRequest
 
 from . import process
 from .interface import RenderOutput, attempt
+from .model import FULL, RendererModel
 
 #: The placeholders an argv template may use.
-PLACEHOLDERS = ("scene", "width", "height", "out")
+PLACEHOLDERS = ("scene", "width", "height", "out", "nudge")
 #: A renderer's name: what ``--renderers`` and the report call it.
 NAME = re.compile(r"[a-z][a-z0-9_-]{0,31}")
 #: ID value of a lamp in ``ids.png``.
@@ -68,9 +84,15 @@ class ContractError(ValueError):
     """A renderer declaration that breaks the contract (a bad name, template or encoding)."""
 
 
-def _values(scene_file, size: tuple[int, int], out) -> dict[str, object]:
+def _values(scene_file, size: tuple[int, int], out, nudge: float = 0.0) -> dict[str, object]:
     """What the placeholders stand for (the sizes as integers, so ``{width:04d}`` works)."""
-    return {"scene": str(scene_file), "width": int(size[0]), "height": int(size[1]), "out": str(out)}
+    return {
+        "scene": str(scene_file),
+        "width": int(size[0]),
+        "height": int(size[1]),
+        "out": str(out),
+        "nudge": f"{nudge:.17g}",
+    }
 
 
 def check_template(argv: tuple[str, ...]) -> None:
@@ -111,6 +133,11 @@ class ExternalRenderer:
         Name for people (default: the name).
     timeout : float, optional
         Seconds a render may take (default the request's, else ``$CSGCHECK_TOOL_TIMEOUT``).
+    model : RendererModel
+        What it models of the thesis's shading (default all of it).
+    folder : str, optional
+        The folder it runs in, against which relative paths of ``argv`` resolve (None: the
+        current folder when the render starts).
     """
 
     name: str
@@ -118,9 +145,12 @@ class ExternalRenderer:
     colour: ColourEncoding = ColourEncoding.SRGB
     label: str = ""
     timeout: float | None = None
+    model: RendererModel = FULL
+    folder: str | None = None
 
     has_ids = True  # may give an ID map: whether it did is read from each output
-    honours = frozenset({"size", "timeout"})
+    #: the nudge too: the harness writes the nudged scene it renders (see the module docstring)
+    honours = frozenset({"size", "timeout", "nudge"})
 
     def __post_init__(self):
         if not NAME.fullmatch(self.name):
@@ -138,15 +168,19 @@ class ExternalRenderer:
             ) from None
         if not self.label:
             object.__setattr__(self, "label", self.name)
-        if self.timeout is not None and not self.timeout > 0:
+        if self.timeout is not None and not (self.timeout > 0 and self.timeout < float("inf")):
             raise ContractError(f"renderer {self.name}: timeout {self.timeout}, expected seconds > 0")
+        if not isinstance(self.model, RendererModel):
+            raise ContractError(f"renderer {self.name}: model {self.model!r} is not a RendererModel")
+        if self.folder is not None:
+            object.__setattr__(self, "folder", str(Path(self.folder).absolute()))
 
     def version(self) -> str:
         return f"{self.label} ({' '.join(self.argv[:1])})"
 
-    def command(self, scene_file: Path, size: tuple[int, int], out: Path) -> list[str]:
+    def command(self, scene_file: Path, size: tuple[int, int], out: Path, nudge: float = 0.0) -> list[str]:
         """The argv of one render, placeholders filled in."""
-        return [a.format_map(_values(scene_file, size, out)) for a in self.argv]
+        return [a.format_map(_values(scene_file, size, out, nudge)) for a in self.argv]
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         """Run the program on ``scene`` (see the module docstring); a failure is returned."""
@@ -161,9 +195,10 @@ class ExternalRenderer:
         with tempfile.TemporaryDirectory(prefix=f"csgcheck-{self.name}-") as tmp:
             scene_file, folder = Path(tmp, "scene.rt"), Path(tmp, "out")
             folder.mkdir()
-            scenes.write(scene, scene_file)
-            cmd = self.command(scene_file, request.size, folder)
-            proc, _ = process.run(cmd, self.name, scene.name, timeout, tmp)
+            written = transform.nudge(scene, request.nudge, scene_extent(scene)[0]) if request.nudge else scene
+            scenes.write(written, scene_file)
+            cmd = self.command(scene_file, request.size, folder, request.nudge)
+            proc, _ = process.run(cmd, self.name, scene.name, timeout, tmp, self.folder or str(Path.cwd()))
             if proc.returncode != 0:
                 raise process.ToolError(self.name, scene.name, f"exit code {proc.returncode}", proc.stderr)
             colour = read_colour(folder, request.size, self, scene.name, proc.stderr)

@@ -159,9 +159,11 @@ def hold_back(exc: BaseException) -> bool:
     return False
 
 
-def _start(cmd: list[str], tool: str, scene: str, cwd: str) -> subprocess.Popen:
+def _start(cmd: list[str], tool: str, scene: str, cwd: str, workdir: str | None = None) -> subprocess.Popen:
     """``cmd`` started in a session of its own, stop signals held back (see :func:`hold_back`);
-    the caller must call ``_START.leave()`` inside the block that ends the process group."""
+    the caller must call ``_START.leave()`` inside the block that ends the process group.
+    ``cwd`` is the run's temporary folder (``$TMPDIR``); ``workdir`` the folder it runs in, when
+    not that one (a user's renderer runs in its configuration's folder)."""
     _START.enter()
     try:
         return subprocess.Popen(
@@ -171,7 +173,7 @@ def _start(cmd: list[str], tool: str, scene: str, cwd: str) -> subprocess.Popen:
             stderr=subprocess.PIPE,
             text=True,
             errors="replace",
-            cwd=cwd,
+            cwd=workdir or cwd,
             env=_tool_env(cwd),
             start_new_session=True,
         )
@@ -184,14 +186,17 @@ def _start(cmd: list[str], tool: str, scene: str, cwd: str) -> subprocess.Popen:
         raise
 
 
-def run(cmd: list[str], tool: str, scene: str, timeout: float, cwd: str) -> tuple[subprocess.CompletedProcess, float]:
-    """Run ``cmd`` in ``cwd`` in its own session; a ToolError when it cannot start or times out.
+def run(
+    cmd: list[str], tool: str, scene: str, timeout: float, cwd: str, workdir: str | None = None
+) -> tuple[subprocess.CompletedProcess, float]:
+    """Run ``cmd`` in ``cwd`` (its temporary folder, also ``$TMPDIR``; ``workdir`` the folder it
+    runs in when another) in its own session; a ToolError when it cannot start or times out.
 
     Whatever way the run ends (finished, timed out, interrupted), no process of its group
     is left behind.
     """
     t0 = time.perf_counter()
-    proc = _start(cmd, tool, scene, cwd)
+    proc = _start(cmd, tool, scene, cwd, workdir)
     try:
         _START.leave()
         stdout, stderr = _communicate(proc, timeout)

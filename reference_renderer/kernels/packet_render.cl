@@ -60,7 +60,7 @@ PACKET_INLINE realV nearest_hit_v(const Geometry *g, const Lighting *li, V3 o, V
             }
         t = vloadR(0, ts); c = vloadI(0, cs);
     }
-#ifdef HAS_LAMPS
+#if defined(HAS_LAMPS) && !defined(NO_LAMP_SPHERES) /* render.cl's nearest_hit */
     for (int k = 0; k < li->n_lamps; ++k) {
         realV t0, t1;
         maskV h = live & sphere_span_v(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1);

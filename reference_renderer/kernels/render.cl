@@ -50,8 +50,9 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
     trace_scene(g, st, o, d, tmin, &h.t, &h.code, MODE_NEAREST);
     real far = li->params[P_MAX_DIST];
     if (far > R(0.0) && h.code >= 0 && beyond_far(g, far, h.code, h.t, d)) { h.t = BIG; h.code = NO_SURFACE; }
-#ifdef HAS_LAMPS
-    /* lamps are spheres in the scene, visible to every traced ray (thesis 3) */
+#if defined(HAS_LAMPS) && !defined(NO_LAMP_SPHERES)
+    /* lamps are spheres in the scene, visible to every traced ray (thesis 3); NO_LAMP_SPHERES:
+     * a renderer's model that draws no lamps (harness/renderers/model.py) */
     for (int k = 0; k < li->n_lamps; ++k) {
         real t0, t1;
         if (sphere_span(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1)) {
