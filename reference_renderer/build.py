@@ -18,6 +18,7 @@ import hashlib
 import os
 import tempfile
 import threading
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -226,7 +227,9 @@ def _build_or_load(cl, device: Device, src: str, digest: str, options: list[str]
     binary = _load(path)
     if binary is not None:
         try:
-            program = cl.Program(device.context, [device.device], [binary]).build()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", cl.CompilerWarning)
+                program = cl.Program(device.context, [device.device], [binary]).build()
             cached = True
         except cl.Error:
             program = None
@@ -254,7 +257,12 @@ def _compile(cl, device: Device, src: str, digest: str, options: list[str]):
     """``src`` built from source; a failure raises :class:`BuildError` naming the options
     and the saved source."""
     try:
-        return cl.Program(device.context, src).build(options=options)
+        # the compiler's remarks are not the user's business (PoCL on a CPU without AVX-512
+        # warns that the packet tracer's 8- and 16-wide vectors change the ABI); a failure
+        # still names its saved source below
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", cl.CompilerWarning)
+            return cl.Program(device.context, src).build(options=options)
     except cl.Error as exc:
         saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
         saved.write_text(src)
