@@ -1,5 +1,12 @@
-"""One scene rendered every way and compared: classification (ID maps) against each
-other renderer, shading against POV-Ray, flags with diagnoses."""
+"""One scene rendered every way and compared: the judge.
+
+Every renderer is judged the same way, by no renderer's name (issue 21): its ID map against
+the reference's (classification), its colour against the reference's where it declares a
+shading (``model.shaded``), the reference rendering exactly the model the renderer declares
+(``renderers/model.py``, :meth:`Comparison.under`). What is particular to a renderer comes
+from its adapter: its documented limits as predictor objects (``renderers/predictor.py``:
+regions predicted before comparing, explanations with their evidence after) and its
+relative precision. What is left is flagged and diagnosed (``diagnose.py``)."""
 
 from __future__ import annotations
 
@@ -11,7 +18,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from reference_renderer.program import POV_MAX_DISTANCE, POV_MIN_HIT, POV_SHADOW_TOLERANCE
 from scenes import Scene, transform
 from scenes.geometry import scene_extent
 from scenes.request import RenderRequest, Specular, Term
@@ -37,6 +43,7 @@ from .flags import (
 )
 from .renderers import BUILTIN, FULL, UNDECIDED, RenderCache, Renderer, RendererModel, RenderOutput, builtin
 from .renderers.openscad import BLANK
+from .renderers.predictor import ColourCase, Explanation, differ, direct, predictors_of, relative_precision_of
 
 
 @dataclass
@@ -56,7 +63,8 @@ class Classification:
 
 @dataclass
 class Shading:
-    """Reference colour against POV-Ray's (IDs agreeing or not)."""
+    """Reference colour (of the renderer's declared model) against one renderer's (IDs
+    agreeing or not)."""
 
     ssim: float
     flip: float
@@ -82,8 +90,8 @@ class Comparison:
     #: every render made for this comparison (the diagnoses' variants and nudges too)
     cache: RenderCache = field(default_factory=RenderCache, repr=False)
     classification: dict[str, Classification] = field(default_factory=dict)
-    #: the reference's colour against POV-Ray's
-    shading: Shading | None = None
+    #: the reference's colour against each renderer's whose colour is a shading
+    shading: dict[str, Shading] = field(default_factory=dict)
     flags: list[Flag] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     #: the other renderers' documented limits as predicted regions (harness/limits.py)
@@ -132,11 +140,23 @@ class Comparison:
         view.ref = view.reference()
         return view
 
-    def render(self, name: str, **changes) -> RenderOutput:
-        """Renderer ``name``'s render of this scene with ``changes`` to the request (cached),
-        seen through the scene's XRANGE x YRANGE window (:func:`in_window`)."""
-        out = self.cache.render(self.renderers[name], self.scene, self.request.replace(**changes))
+    def render(self, name: str, scene: Scene | None = None, **changes) -> RenderOutput:
+        """Renderer ``name``'s render of this scene (or ``scene``, a transform of it with the
+        same window) with ``changes`` to the request (cached), seen through the scene's
+        XRANGE x YRANGE window (:func:`in_window`)."""
+        scene = scene if scene is not None else self.scene
+        out = self.cache.render(self.renderers[name], scene, self.request.replace(**changes))
         return in_window(out, self.scene, self.size)
+
+    def precision_of(self, name: str) -> float:
+        """How far (scene units) renderer ``name`` may misplace a surface in this scene (its
+        adapter's relative precision at the scene's coordinates, harness/limits.py)."""
+        return limits.precision_units(relative_precision_of(self.renderers[name]), self.scene)
+
+    def nudge_of(self, name: str) -> float:
+        """The nudge that tells coincident surfaces apart for renderer ``name`` (at least
+        ``diagnose.NUDGE``; diagnose.nudge_for)."""
+        return diagnose.nudge_for(self.scene, self.precision_of(name)) or diagnose.NUDGE
 
     def rendered(self, name: str, **changes) -> RenderOutput | None:
         """That render if it was made already, else None."""
@@ -182,12 +202,9 @@ class Comparison:
                 }
                 for k, c in self.classification.items()
             },
-            "shading": None
-            if self.shading is None
-            else {
-                "ssim": self.shading.ssim,
-                "flip": self.shading.flip,
-                **{f"absdiff_{k}": v for k, v in self.shading.stats.items()},
+            "shading": {
+                name: {"ssim": s.ssim, "flip": s.flip, **{f"absdiff_{k}": v for k, v in s.stats.items()}}
+                for name, s in self.shading.items()
             },
             "flags": [f.to_json() for f in self.flags],
             "predictions": [p.to_json() for p in self.predictions],
@@ -293,19 +310,21 @@ def compare(
         cmp.outputs[name] = out
         cmp.timings[name] = out.seconds
         tick(name)
+    for name, out in cmp.outputs.items():
+        if out.ok:
+            view = cmp.under(model_of(named[name]))
+            for predictor in predictors_of(named[name]):
+                cmp.predictions.extend(predictor.regions(view, name))
     _blank_outputs(cmp)
     for name, out in cmp.outputs.items():
         if out.ok and out.ids is not None:
             _classify(cmp.under(model_of(named[name])), name, out)
     _plausibility(cmp)
     _specular_cut_check(cmp)
-    pov = cmp.outputs.get("pov")
-    if pov is not None and pov.ok and pov.colour is not None:
-        _shade(cmp, pov)
     for name, out in cmp.outputs.items():
         model = model_of(named[name])
-        if name not in BUILTIN and out.ok and out.colour is not None and model.shaded:
-            _shade_against_reference(cmp.under(model), name, out)
+        if out.ok and out.colour is not None and model.shaded:
+            _shade(cmp.under(model), name, out)
     cmp.timings["total"] = time.perf_counter() - t0
     return cmp
 
@@ -319,7 +338,8 @@ def _blank_outputs(cmp: Comparison) -> None:
     """A renderer that drew nothing (OpenSCAD's blank preview, its exit code 0) has failed
     where some pixel must show a primitive (:func:`_required_pixels`); where none must (a CSG
     result that is empty, a primitive too small for the tessellation, a frame wholly
-    predicted), it is right."""
+    predicted), it is right. Only a renderer whose adapter tells a blank picture from an
+    empty one (``timings["blank"]``) is asked."""
     from scenes import pixel_window
 
     window = pixel_window(cmp.scene.resolution, cmp.size)
@@ -332,20 +352,20 @@ def _blank_outputs(cmp: Comparison) -> None:
 
 
 def _required_pixels(cmp: Comparison, name: str, out: RenderOutput, window: tuple[int, int, int, int]) -> int:
-    """Pixels of the window that renderer ``name`` must show a primitive at: none where its
-    whole frame is predicted (OpenSCAD with the eye inside a primitive: OpenCSG with the
-    camera inside, limits.py); for a tessellated renderer, those the reference shows with
-    the primitives that add to a solid shrunk by their deviation (the smallest picture
-    between the tessellation's bounds, ``transform.inscribed``: found by fuzzing, two
-    spheres intersected in a one-pixel lens that OpenSCAD's inscribed polygons left empty);
-    else every pixel the reference shows."""
+    """Pixels of the window that renderer ``name`` must show a primitive at: those the
+    reference shows, but for the regions predicted for it (none where its whole frame is:
+    OpenSCAD with the eye inside a primitive, OpenCSG with the camera inside); for a
+    tessellated renderer, of the reference with the primitives that add to a solid shrunk by
+    their deviation (the smallest picture between the tessellation's bounds,
+    ``transform.inscribed``: found by fuzzing, two spheres intersected in a one-pixel lens
+    that OpenSCAD's inscribed polygons left empty)."""
     i0, i1, j0, j1 = window
-    if name == "scad" and limits.primitives_around_eye(cmp.scene):
-        return 0
-    if not out.deviation:
-        return int((cmp.ref.ids[j0:j1, i0:i1] >= 0).sum())
-    inner = cmp.reference(scene=transform.inscribed(cmp.scene, out.deviation, 1))
-    return int((inner.ids[j0:j1, i0:i1] >= 0).sum())
+    shown = cmp.ref if not out.deviation else cmp.reference(scene=transform.inscribed(cmp.scene, out.deviation, 1))
+    must = shown.ids >= 0
+    for prediction in cmp.predictions:
+        if prediction.renderer == name:
+            must &= ~prediction.mask
+    return int(must[j0:j1, i0:i1].sum())
 
 
 def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
@@ -359,15 +379,13 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         else np.zeros_like(band)
     )
     far = slab_band(scene, cmp.size, ref.ids, ref.depth, out.slabs) if out.slabs else np.zeros_like(band)
-    for prediction in _limit_predictions(cmp, name):
-        cmp.predictions.append(prediction)
-        far = far | prediction.mask
-    if name == "pov":  # POV-Ray's absolute lengths: its render of the rescaled scene names these right
-        rescaled, detail = _pov_rescaled(cmp, None, mismatch & ~(tess | far))
-        for flag in _region_flags(cmp, Category.CLASSIFICATION, name, rescaled & ~band, out.ids):
-            flag.diagnosis, flag.explained, flag.detail = Diagnosis.POV_ABSOLUTE_SIZE, True, detail
-            cmp.flags.append(flag)
-        far = far | rescaled  # nor do the edge checks look there again (the band's pixels too)
+    for prediction in cmp.predictions:
+        if prediction.renderer == name:
+            far = far | prediction.mask
+    for predictor in predictors_of(cmp.renderers[name]):  # the adapter's explanations of IDs
+        for explanation in predictor.explain_ids(cmp, name, mismatch & ~(tess | far)):
+            _explained_flags(cmp, Category.CLASSIFICATION, name, explanation, explanation.mask & ~band, out.ids)
+            far = far | explanation.mask  # nor do the edge checks look there again (the band's pixels too)
     predicted = band | tess | far
     region_flags = _region_flags(cmp, Category.CLASSIFICATION, name, mismatch & ~predicted, out.ids)
     # the band's share of disagreement, away from the flagged regions (they have their own edges)
@@ -377,7 +395,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     if near_flags.any():
         near_flags = ndimage.binary_dilation(near_flags, iterations=3)
     plain_band = band & ~tess & ~far & ~near_flags
-    precision = limits.precision_units(name, scene)
+    precision = cmp.precision_of(name)
     nudge = diagnose.nudge_for(scene, precision) or 0.0
     nudges = "nudge" in cmp.renderers[name].honours
     tried = cmp.rendered(name, nudge=nudge, shaded=False) if nudge and nudges else None
@@ -559,8 +577,10 @@ def _tessellation_envelope(cmp: Comparison, out: RenderOutput) -> np.ndarray:
 
 def _specular_cut_check(cmp: Comparison) -> None:
     """Check the reference's specular cut against its prediction pixel by pixel
-    (diagnose.specular_cut_violations): POV-Ray has no cut, so a cut at a lower threshold
-    would move the reference towards it and pass every comparison. Both renders are at
+    (diagnose.specular_cut_violations): a renderer without the cut (Blinn's specular, as
+    POV-Ray's translation draws it) is compared with the reference at blinn once the cut's
+    pixels are explained, so a cut at a lower threshold would move the reference towards it
+    and pass every comparison. Both renders are at
     RDEPTH 1, so the light they differ by is the visible hit's alone and must equal the
     prediction both ways: with reflection a cut at a higher threshold removes more light
     than predicted, which reflected highlights would otherwise hide (found by the
@@ -568,13 +588,12 @@ def _specular_cut_check(cmp: Comparison) -> None:
     scene = cmp.scene
     if not scene.lamps or not any(max(m.spcrfl) > 0 for m in scene.materials):
         return
-    direct = _direct(scene)
+    one = direct(scene)
     unshadowed = {
-        spec: cmp.reference(scene=direct, specular=spec, terms_off={Term.SHADOWS}, aovs=False).colour
-        for spec in Specular
+        spec: cmp.reference(scene=one, specular=spec, terms_off={Term.SHADOWS}, aovs=False).colour for spec in Specular
     }
     bad = diagnose.specular_cut_violations(
-        direct, cmp.size, cmp.ref, unshadowed[Specular.THESIS], unshadowed[Specular.BLINN]
+        one, cmp.size, cmp.ref, unshadowed[Specular.THESIS], unshadowed[Specular.BLINN]
     )
     bad &= ~edge_band(cmp.ref.ids)
     for flag in _region_flags(cmp, Category.SHADING, "ref", bad, cmp.ref.ids):
@@ -585,158 +604,6 @@ def _specular_cut_check(cmp: Comparison) -> None:
             f"{diagnose.CUT_CHECK_TOLERANCE:g} here"
         )
         cmp.flags.append(flag)
-
-
-def _pov_tolerances(cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """The pixels of ``rest`` that POV-Ray's absolute shadow and minimum-hit tolerances
-    explain: where the reference at blinn, re-rendered with them, changes and agrees with
-    POV-Ray. The pixels where the tolerances change the picture are recorded as a
-    prediction (an explanation must match one: a fault there still differs from POV-Ray).
-    With the eye inside a solid both renders follow POV-Ray's rules there too (found by
-    fuzzing: a scene 1e-4 across seen from inside a PLANE needed both)."""
-    ref, scene = cmp.ref, cmp.scene
-    # with the eye inside a solid, on top of POV-Ray's rules there (_pov_inside_solid)
-    inside = bool(limits.solids_around_eye(scene))
-    emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_tolerances=True, pov_inside=inside).colour
-    if inside:
-        blinn = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
-    region = _differ(emulated, blinn) & (ref.ids >= 0)
-    if not region.any():
-        return np.zeros_like(rest)
-    size = scene_extent(scene)[0]
-    cmp.predictions.append(
-        limits.Prediction(
-            limits.Limit.POV_TOLERANCES,
-            "pov",
-            region,
-            f"the reference with POV-Ray's tolerances ({POV_SHADOW_TOLERANCE:g} for shadow feelers, "
-            f"{POV_MIN_HIT:g} for any hit, {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size; "
-            f"{POV_MAX_DISTANCE:g} for reflected rays) changes {int(region.sum())} pixels",
-        )
-    )
-    return rest & region & ~_differ(emulated, pov_colour)
-
-
-def _pov_inside_solid(cmp: Comparison, pov_colour: np.ndarray, rest: np.ndarray) -> tuple[np.ndarray, str]:
-    """The pixels of ``rest`` that POV-Ray's shading inside a solid explains, and the
-    evidence: inside the predicted region (limits.inside_solid_region: the eye inside a
-    solid), where the reference at blinn re-rendered with POV-Ray's two rules agrees with
-    POV-Ray."""
-    region, names = limits.inside_solid_region(cmp.scene, cmp.ref, cmp.size)
-    if not (rest & region).any():
-        return np.zeros_like(rest), ""
-    cmp.predictions.append(
-        limits.Prediction(
-            limits.Limit.POV_INSIDE_SOLID,
-            "pov",
-            region,
-            f"the eye lies inside the solid of {', '.join(names)}: the {int(region.sum())} pixels showing a "
-            "surface are reached by rays inside it",
-        )
-    )
-    emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
-    detail = (
-        "the reference with POV-Ray's rules inside a solid (normals turned towards the ray, a feeler blocked only "
-        f"by a surface it crosses) agrees: the eye is inside the solid of {', '.join(names)}, where the thesis's "
-        "reading keeps normals outward and lets a solid block a feeler that runs inside it "
-        f"({limits.SOURCES[limits.Limit.POV_INSIDE_SOLID]})"
-    )
-    return rest & region & ~_differ(emulated, pov_colour), detail
-
-
-def _pov_dropped_polygons(
-    cmp: Comparison, blinn: np.ndarray, pov_colour: np.ndarray, rest: np.ndarray
-) -> tuple[np.ndarray, str]:
-    """The pixels of ``rest`` that POV-Ray's leaving out its degenerate polygons explains
-    beyond their own pixels (their shadows and reflections: limits.pov_polygon_degenerate,
-    polygon.cpp Compute_Polygon), and the evidence: where the reference at blinn without
-    those polygons changes and agrees with POV-Ray."""
-    scene = cmp.scene
-    names = {p.name for p in scene.primitives if p.kind == "POLYGON" and limits.pov_polygon_degenerate(p.vertices)}
-    in_csg = {n for line in scene.csg for n in (line.left, line.right)}
-    if not names or names & in_csg or not rest.any():
-        return np.zeros_like(rest), ""
-    without = dataclasses.replace(scene, primitives=tuple(p for p in scene.primitives if p.name not in names))
-    emulated = cmp.reference(scene=without, specular=Specular.BLINN, aovs=False).colour
-    region = _differ(emulated, blinn) & (cmp.ref.ids >= 0)
-    detail = (
-        f"the reference without {', '.join(sorted(names))}, which POV-Ray calls degenerate and never draws, agrees: "
-        f"their shadows and reflections are missing too ({limits.SOURCES[limits.Limit.POV_POLYGON_DEGENERATE]})"
-    )
-    return rest & region & ~_differ(emulated, pov_colour), detail
-
-
-#: Scenes whose size lies outside these bounds are far from the lengths POV-Ray's absolute
-#: tolerances are set for (MIN_ISECT_DEPTH 1e-4, SHADOW_TOLERANCE 1e-3, DEPTH_TOLERANCE 1e-6
-#: of its shape tests, MAX_DISTANCE 1e7: configbackend.h, trace.cpp, the shapes' .cpp files).
-POV_SIZE_RANGE = (0.1, 1e3)
-
-
-def _pov_rescaled(cmp: Comparison, blinn: np.ndarray | None, rest: np.ndarray) -> tuple[np.ndarray, str]:
-    """The pixels of ``rest`` that POV-Ray's absolute lengths explain, and the evidence: for
-    a scene far from unit size (:data:`POV_SIZE_RANGE`), POV-Ray's render of the same scene
-    scaled to unit size, eye and lamps with it, agrees with the reference (at blinn) there. The
-    reference does not depend on the scale (its tolerances are relative: the metamorphic
-    check "scale scene and eye"), so a fault of it stays where it was; POV-Ray's documented
-    absolute tolerances are what the scale changes (found by fuzzing: 14 of 20 open POV-Ray
-    findings of scenes 1e-4 across agreed once scaled, beyond what the tolerances emulated
-    by ``pov_tolerances`` cover). ``blinn`` None: the IDs alone (a classification flag). With
-    the eye inside a solid the reference follows POV-Ray's rules there (``pov_inside``), which
-    the scale does not change."""
-    size = scene_extent(cmp.scene)[0]
-    if not rest.any() or POV_SIZE_RANGE[0] <= size <= POV_SIZE_RANGE[1]:
-        return np.zeros_like(rest), ""
-    scaled = transform.similarity(cmp.scene, 1.0 / size)
-    out = cmp.cache.render(cmp.renderers["pov"], scaled, cmp.request)
-    if not out.ok or out.colour is None:
-        return np.zeros_like(rest), ""
-    out = in_window(out, cmp.scene, cmp.size)
-    agree = rest & (out.ids == cmp.ref.ids)
-    if blinn is not None:
-        if limits.solids_around_eye(cmp.scene):  # POV-Ray's rules inside a solid hold at any scale
-            blinn = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
-        agree &= ~_differ(blinn, out.colour)
-    detail = (
-        f"POV-Ray's render of this scene scaled by {1.0 / size:.3g} to unit size (eye and lamps with it) agrees "
-        f"here: this scene, {size:.3g} across, is far from the lengths POV-Ray's absolute tolerances are set for "
-        "(MIN_ISECT_DEPTH 1e-4, SHADOW_TOLERANCE 1e-3, DEPTH_TOLERANCE 1e-6, MAX_DISTANCE 1e7), and the reference "
-        "does not depend on the scale"
-    )
-    return agree, detail
-
-
-#: The evidence of the thesis's cut at reflected hits.
-REFLECTED_CUT_DETAIL = (
-    "the reference at --specular blinn agrees, and with RDEPTH 1 its thesis and blinn renders agree here: "
-    "the light the two specular models differ by comes by reflection, from the thesis's cut at N.H <= 0.6 at "
-    "a reflected hit (the cut at visible hits is predicted from the AOVs; a reflected hit has none)"
-)
-
-
-def _reflected_cut(cmp: Comparison, candidates: np.ndarray) -> np.ndarray:
-    """The pixels of ``candidates`` (where the reference at blinn agrees with POV-Ray but the
-    cut at the visible hit is not predicted) whose thesis-versus-blinn difference vanishes
-    without reflection: the cut acts at a reflected hit. A cut at the wrong threshold still
-    shows at visible hits (:func:`_specular_cut_check`)."""
-    scene = cmp.scene
-    if scene.environment.rdepth <= 1 or not candidates.any():
-        return np.zeros_like(candidates)
-    direct = _direct(scene)
-    thesis = cmp.reference(scene=direct, aovs=False).colour
-    blinn = cmp.reference(scene=direct, specular=Specular.BLINN, aovs=False).colour
-    return candidates & ~_differ(thesis, blinn)
-
-
-def _direct(scene: Scene) -> Scene:
-    """``scene`` without reflection (RDEPTH 1): the visible hit's light alone."""
-    if scene.environment.rdepth <= 1:
-        return scene
-    return dataclasses.replace(scene, environment=dataclasses.replace(scene.environment, rdepth=1))
-
-
-def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pixels whose colours differ by more than the shading threshold (largest channel)."""
-    return np.abs(np.clip(a, 0, 1) - np.clip(b, 0, 1)).max(axis=2) > SHADING_THRESHOLD
 
 
 def _plausibility(cmp: Comparison) -> None:
@@ -774,17 +641,6 @@ def _plausibility(cmp: Comparison) -> None:
                 mask=mask,
             )
         )
-
-
-def _limit_predictions(cmp: Comparison, name: str) -> list[limits.Prediction]:
-    """The documented limits of renderer ``name`` that apply to this scene, as regions."""
-    if name == "pov":
-        return limits.povray(cmp.scene, cmp.ref, cmp.size)
-    if name == "scad":
-        from translators.scad import view
-
-        return limits.openscad(cmp.scene, cmp.size, cmp.ref, float(view(cmp.scene, cmp.size)["vpd"]))
-    return []
 
 
 def _region_flags(cmp: Comparison, category: Category, name: str, mask: np.ndarray, other_ids) -> list[Flag]:
@@ -825,96 +681,69 @@ def _region_flags(cmp: Comparison, category: Category, name: str, mask: np.ndarr
     return out
 
 
-def _shade(cmp: Comparison, pov: RenderOutput) -> None:
-    """Shading against POV-Ray, where the IDs agree: each mismatching pixel is first tried
-    against the specular cut (the reference at blinn), then against coincident surfaces
-    (POV-Ray nudged), and what is left is attributed to a term."""
-    ref, scene = cmp.ref, cmp.scene
-    ssim, ssim_map = metrics.ssim(ref.colour, pov.colour)
-    flip, flip_map = metrics.flip(ref.colour, pov.colour)
-    diff = np.abs(np.clip(ref.colour, 0, 1) - pov.colour).max(axis=2)
-    cmp.shading = Shading(
-        ssim, flip, metrics.abs_diff_stats(ref.colour, pov.colour, SHADING_THRESHOLD), ssim_map, flip_map, diff
-    )
-    pov_ids, pov_colour = pov.ids, pov.colour
-    pov_nudge = diagnose.nudge_for(scene, limits.precision_units("pov", scene)) or diagnose.NUDGE
-    explained = cmp.nudged_regions.get("pov")
-    if explained is not None and explained.any():
-        # where the IDs are explained as coincident surfaces, shading is compared with the
-        # nudged render, which shows the reference's surface
-        nudged = cmp.render("pov", nudge=pov_nudge)
+def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
+    """Renderer ``name``'s colour against the reference's (of its declared model: ``cmp``
+    is the view :meth:`Comparison.under` gives) where their IDs agree (for a renderer without
+    IDs, everywhere off the reference's edges). Where the IDs were explained as coincident
+    surfaces, the renderer's nudged render stands in (it shows the reference's surface).
+    Each disagreeing pixel is offered to the adapter's predictors in turn (its documented
+    behaviour, each explanation with its evidence), then to the light-path band (the
+    reference's own picture leaves open which side of a shadow's or reflection's edge a
+    pixel centre takes); what is left is flagged, and each flag names the term that accounts
+    for it, if one does (``diagnose.diagnose_shading``)."""
+    ref = cmp.ref
+    renderer = cmp.renderers[name]
+    ids = out.ids if out.ids is not None else ref.ids
+    colour = out.colour
+    ssim, ssim_map = metrics.ssim(ref.colour, colour)
+    flip, flip_map = metrics.flip(ref.colour, colour)
+    diff = np.abs(np.clip(ref.colour, 0, 1) - colour).max(axis=2)
+    stats = metrics.abs_diff_stats(ref.colour, colour, SHADING_THRESHOLD)
+    cmp.shading[name] = Shading(ssim, flip, stats, ssim_map, flip_map, diff)
+    explained = cmp.nudged_regions.get(name)
+    if explained is not None and explained.any() and "nudge" in renderer.honours:
+        nudged = cmp.render(name, nudge=cmp.nudge_of(name))
         if nudged.ok and nudged.colour is not None:
-            pov_ids = np.where(explained, nudged.ids, pov.ids)
-            pov_colour = np.where(explained[..., None], nudged.colour, pov.colour)
-            diff = np.abs(np.clip(ref.colour, 0, 1) - pov_colour).max(axis=2)
-    mask = (ref.ids == pov_ids) & ~edge_band(ref.ids) & (diff > SHADING_THRESHOLD)
+            if nudged.ids is not None:
+                ids = np.where(explained, nudged.ids, ids)
+            colour = np.where(explained[..., None], nudged.colour, colour)
+    mask = (ref.ids == ids) & ~edge_band(ref.ids) & differ(ref.colour, colour)
     if not mask.any():
         return
-    pov = dataclasses.replace(pov, ids=pov_ids, colour=pov_colour)
-
-    blinn = cmp.reference(specular=Specular.BLINN).colour
-    # the cut explains a pixel only where it is predicted to matter (an explanation must
-    # match a prediction: a cut at another threshold is not the thesis's cut)
-    cut_region = diagnose.specular_cut_region(scene, cmp.size, ref)
-    spec = mask & ~_differ(blinn, pov.colour) & cut_region
-    rest = mask & ~spec
-    reflected_spec = _reflected_cut(cmp, rest & ~_differ(blinn, pov.colour))
-    rest &= ~reflected_spec
-    coincident = np.zeros_like(mask)
-    if rest.any():
-        nudged = cmp.render("pov", nudge=pov_nudge)
-        if nudged.ok and nudged.colour is not None:
-            coincident = rest & ~_differ(blinn, nudged.colour) & _differ(pov.colour, nudged.colour)
-            rest &= ~coincident
-    facing, facing_detail = _pov_inside_solid(cmp, pov.colour, rest)
-    rest &= ~facing
-    dropped, dropped_detail = _pov_dropped_polygons(cmp, blinn, pov.colour, rest)
-    rest &= ~dropped
-    tolerant = np.zeros_like(mask)
-    if rest.any():
-        tolerant = _pov_tolerances(cmp, blinn, pov.colour, rest)
-        rest &= ~tolerant
-    rescaled, rescaled_detail = _pov_rescaled(cmp, blinn, rest)
-    rest &= ~rescaled
-    path_edge = _on_light_path_edges(cmp, rest)
-    rest &= ~path_edge
-    for sub, diagnosis, detail in (
-        (
-            spec,
-            Diagnosis.SPECULAR_CUT,
-            "the reference at --specular blinn agrees: the thesis's cut at N.H <= 0.6, "
-            "which POV-Ray cannot express (the translation's documented deviation)",
-        ),
-        (reflected_spec, Diagnosis.SPECULAR_CUT, REFLECTED_CUT_DETAIL),
-        (
-            coincident,
-            Diagnosis.COINCIDENT_SHADOW_RAYS,
-            f"POV-Ray with --nudge {pov_nudge:.3g} agrees: shadow feelers pass coincident faces differently",
-        ),
-        (
-            tolerant,
-            Diagnosis.POV_TOLERANCES,
-            "the reference with POV-Ray's absolute tolerances agrees (a blocker within "
-            f"{POV_SHADOW_TOLERANCE:g} of the point or the lamp casts no shadow, no hit nearer than "
-            f"{POV_MIN_HIT:g}, no sphere, plane or polygon hit farther than {POV_MAX_DISTANCE:g} along any ray; "
-            f"{limits.SOURCES[limits.Limit.POV_TOLERANCES]}): this scene is {scene_extent(scene)[0]:.3g} across, "
-            f"seen from up to {float(cmp.ref.depth.max()):.3g}",
-        ),
-        (facing, Diagnosis.POV_INSIDE_SOLID, facing_detail),
-        (dropped, Diagnosis.POV_DROPPED_POLYGON, dropped_detail),
-        (rescaled, Diagnosis.POV_ABSOLUTE_SIZE, rescaled_detail),
-        (path_edge, Diagnosis.LIGHT_PATH_EDGE, LIGHT_PATH_DETAIL),
-    ):
-        for flag in _region_flags(cmp, Category.SHADING, "pov", sub, pov.ids):
-            flag.diagnosis, flag.explained, flag.detail = diagnosis, True, detail
-            cmp.flags.append(flag)
-    flags = _region_flags(cmp, Category.SHADING, "pov", rest, pov.ids)
+    case = ColourCase(colour, ids, mask.copy(), ref.colour)
+    for predictor in predictors_of(renderer):
+        for explanation in predictor.explain_colour(cmp, name, case):
+            _explained_flags(cmp, Category.SHADING, name, explanation, explanation.mask & case.rest, ids)
+            case.rest &= ~explanation.mask
+    path_edge = _on_light_path_edges(cmp, case.rest)
+    _explained_flags(
+        cmp,
+        Category.SHADING,
+        name,
+        Explanation(path_edge, Diagnosis.LIGHT_PATH_EDGE, LIGHT_PATH_DETAIL),
+        path_edge,
+        ids,
+    )
+    flags = _region_flags(cmp, Category.SHADING, name, case.rest & ~path_edge, ids)
     if not flags:
         return
-    variants = _term_variants(cmp, Specular.BLINN)
-    selective = diagnose.selective_terms(blinn, variants, ref.ids != -1)
+    variants = _term_variants(cmp, **case.changes)
+    if "specular" not in case.changes and cmp.model.has("specular cut"):
+        variants = {"specular cut": cmp.reference(specular=Specular.BLINN).colour, **variants}
+    selective = diagnose.selective_terms(case.base, variants, ref.ids != -1)
     for flag in flags:
-        diagnose.diagnose_shading(flag, blinn, pov.colour, variants, selective)
+        diagnose.diagnose_shading(flag, case.base, colour, variants, selective)
+        cmp.flags.append(flag)
+
+
+def _explained_flags(
+    cmp: Comparison, category: Category, name: str, explanation: Explanation, mask: np.ndarray, other_ids
+) -> None:
+    """The flags of ``mask`` (``explanation``'s pixels still open), each explained by it."""
+    if not mask.any():
+        return
+    for flag in _region_flags(cmp, category, name, mask, other_ids):
+        flag.diagnosis, flag.explained, flag.detail = explanation.diagnosis, True, explanation.detail
         cmp.flags.append(flag)
 
 
@@ -941,36 +770,11 @@ def _on_light_path_edges(cmp: Comparison, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def _term_variants(cmp: Comparison, specular: Specular) -> dict[str, np.ndarray]:
-    """The reference's colour with one term changed, per term (diagnose.term_variants)."""
+def _term_variants(cmp: Comparison, **changes) -> dict[str, np.ndarray]:
+    """The reference's colour with one term changed, per term the model has
+    (diagnose.term_variants), with ``changes`` to the request (the base a predictor chose)."""
     return {
-        term: cmp.reference(scene=scene, specular=specular, **changes).colour
-        for term, (scene, changes) in diagnose.term_variants(cmp.scene).items()
+        term: cmp.reference(scene=scene, **{**changes, **extra}).colour
+        for term, (scene, extra) in diagnose.term_variants(cmp.scene).items()
         if cmp.model.has(term)
     }
-
-
-def _shade_against_reference(cmp: Comparison, name: str, out: RenderOutput) -> None:
-    """A user's renderer's colour against the reference's, where their IDs agree (or, for a
-    renderer without IDs, everywhere off the reference's edges). No documented limit of it is
-    known, so what is explained is only what the reference's own picture leaves open (the
-    light-path band, as the silhouette band); each other flag names the term that accounts
-    for it, if one does (the specular cut among them: the reference at --specular blinn)."""
-    ref = cmp.ref
-    same = ref.ids == out.ids if out.ids is not None else np.ones_like(ref.ids, bool)
-    mask = same & ~edge_band(ref.ids) & _differ(ref.colour, out.colour)
-    other_ids = out.ids if out.ids is not None else ref.ids
-    path_edge = _on_light_path_edges(cmp, mask)
-    for flag in _region_flags(cmp, Category.SHADING, name, path_edge, other_ids):
-        flag.diagnosis, flag.explained, flag.detail = Diagnosis.LIGHT_PATH_EDGE, True, LIGHT_PATH_DETAIL
-        cmp.flags.append(flag)
-    flags = _region_flags(cmp, Category.SHADING, name, mask & ~path_edge, other_ids)
-    if not flags:
-        return
-    variants = _term_variants(cmp, Specular.THESIS)
-    if cmp.model.has("specular cut"):
-        variants = {"specular cut": cmp.reference(specular=Specular.BLINN).colour, **variants}
-    selective = diagnose.selective_terms(ref.colour, variants, ref.ids != -1)
-    for flag in flags:
-        diagnose.diagnose_shading(flag, ref.colour, out.colour, variants, selective)
-        cmp.flags.append(flag)

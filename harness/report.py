@@ -171,10 +171,9 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
         if not out.ok:
             continue
         stem = name if name in BUILTIN else f"renderer-{name}"  # a user's name cannot take a page file's
-        if name == "pov" and out.colour is not None:
-            save("pov", out.colour, "POV-Ray, shaded (linear 16-bit)")
-        elif name == "scad" and out.colour is not None:
-            save("scad", out.colour, "OpenSCAD preview (colours name primitives)")
+        caption = getattr(cmp.renderers[name], "colour_caption", None)
+        if caption is not None and out.colour is not None:
+            save(stem, out.colour, caption)
         elif out.colour is not None:
             model = model_of(cmp.renderers[name])
             if model != FULL:  # what it is compared with: the reference of its declared model
@@ -192,12 +191,17 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
                 _id_diff(cmp, name),
                 f"ID disagreement with {label}: blue predicted, red flagged, amber explained",
             )
-    if cmp.shading is not None:
-        save(
-            "absdiff", _heat(cmp.shading.diff_map, 0.1), "|reference − POV-Ray| (largest channel; white = 0.1 or more)"
-        )
-        save("ssim", _heat(1 - cmp.shading.ssim_map, 0.5), "1 − SSIM map (white = 0.5 or more)")
-        save("flip", _heat(cmp.shading.flip_map, 1.0), "FLIP error map")
+    for name, shading in cmp.shading.items():
+        label, stem = cmp.label(name), name if name in BUILTIN else f"renderer-{name}"
+        model = model_of(cmp.renderers[name])
+        if model == FULL:  # a declared model has its |Δ| against the reference of that model above
+            save(
+                f"{stem}_absdiff",
+                _heat(shading.diff_map, 0.1),
+                f"|reference − {label}| (largest channel; white = 0.1 or more)",
+            )
+        save(f"{stem}_ssim", _heat(1 - shading.ssim_map, 0.5), f"1 − SSIM map against {label} (white = 0.5 or more)")
+        save(f"{stem}_flip", _heat(shading.flip_map, 1.0), f"FLIP error map against {label}")
     summary = cmp.to_json()
     summary["folder"] = folder.name
     summary["metamorphic"] = [m.to_json() for m in metamorphic] if metamorphic is not None else None
@@ -249,11 +253,13 @@ def regressions(current: dict[str, object], baseline: dict[str, object]) -> list
                     f"{name}: ID agreement with {labels.get(r, r)} fell from {old['agreement']:.4f} "
                     f"to {c['agreement']:.4f}"
                 )
-        if s.get("shading") and b.get("shading"):
-            if s["shading"]["ssim"] < b["shading"]["ssim"] - REGRESSION_MARGINS["ssim"]:
-                out.append(f"{name}: SSIM fell from {b['shading']['ssim']:.4f} to {s['shading']['ssim']:.4f}")
-            if s["shading"]["flip"] > b["shading"]["flip"] + REGRESSION_MARGINS["flip"]:
-                out.append(f"{name}: FLIP rose from {b['shading']['flip']:.4f} to {s['shading']['flip']:.4f}")
+        old_shading = shadings(b)
+        for r, now in shadings(s).items():
+            was, who = old_shading.get(r), labels.get(r, r)
+            if was and now["ssim"] < was["ssim"] - REGRESSION_MARGINS["ssim"]:
+                out.append(f"{name}: SSIM against {who} fell from {was['ssim']:.4f} to {now['ssim']:.4f}")
+            if was and now["flip"] > was["flip"] + REGRESSION_MARGINS["flip"]:
+                out.append(f"{name}: FLIP against {who} rose from {was['flip']:.4f} to {now['flip']:.4f}")
         old_keys = {f["key"] for f in b.get("flags", [])}
         for f in s["flags"]:
             if f["key"] not in old_keys:
@@ -306,8 +312,8 @@ def write_index(
                 "status": s["status"],
                 "status_class": _status_class(s["status"]),
                 "agreement": {r: f"{100 * c['agreement']:.3f} %" for r, c in s["classification"].items()},
-                "ssim": f"{s['shading']['ssim']:.4f}" if s.get("shading") else "—",
-                "flip": f"{s['shading']['flip']:.4f}" if s.get("shading") else "—",
+                "ssim": _per_renderer(s, "ssim"),
+                "flip": _per_renderer(s, "flip"),
                 "explained": sum(1 for f in flags if f["explained"]),
                 "unexplained": sum(1 for f in flags if not f["explained"]),
                 "metamorphic": "—" if meta is None else ("all agree" if all(m["ok"] for m in meta) else "differs"),
@@ -344,3 +350,20 @@ def write_index(
 
 def now() -> str:
     return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def shadings(summary: dict) -> dict[str, dict]:
+    """A scene summary's shading figures by renderer (a summary written before issue 21 had
+    one, against POV-Ray, the only renderer then compared in colour)."""
+    shading = summary.get("shading") or {}
+    return {"pov": shading} if "ssim" in shading else shading
+
+
+def _per_renderer(summary: dict, key: str) -> str:
+    """One shading figure of a scene for the index: the value, after each renderer's label
+    when more than one renderer's colour was compared."""
+    figures = shadings(summary)
+    if len(figures) == 1:
+        return f"{next(iter(figures.values()))[key]:.4f}"
+    labels = {r: v.get("label", r) for r, v in summary.get("renderers", {}).items()}
+    return ", ".join(f"{labels.get(r, r)} {f[key]:.4f}" for r, f in figures.items()) or "—"

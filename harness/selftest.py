@@ -7,12 +7,13 @@ category. A fault that changes the picture and passes is a blind spot of the har
 the faulty render's IDs differ, or its colour by more than the shading threshold, outside
 every edge band (the clean reference's and each other renderer's, plain and nudged: an
 edge may fall either side of a pixel centre) and outside the regions where no renderer
-can witness the change (for a shading fault, POV-Ray's predicted limits: it cannot see a
-sphere beyond its maximum distance; for a classification fault, where every renderer has
-a predicted limit), or a silhouette that has moved on average by more than two exact
-renderers' may (:data:`harness.silhouette.MAX_SHIFT_PX`). A fault that moves a few
-edge-band pixels at random is not required to be caught (the band is where any two
-renderers may differ), nor one whose change the scene does not show (a reflection fault
+can witness the change (for a shading fault, where every renderer compared in colour has
+a predicted limit: POV-Ray cannot see a sphere beyond its maximum distance; for a
+classification fault, where every renderer has a predicted limit), or a silhouette that
+has moved on average by more than two exact renderers' may
+(:data:`harness.silhouette.MAX_SHIFT_PX`). A fault that moves a few edge-band pixels at
+random is not required to be caught (the band is where any two renderers may differ),
+nor one whose change the scene does not show (a reflection fault
 in a scene without mirrors).
 
 The faults are the twelve of :data:`reference_renderer.faults.SELF_TEST_FAULTS` and the
@@ -117,25 +118,24 @@ def changed_pixels(clean, faulty, ignore: np.ndarray | None = None) -> int:
 
 def unwitnessed(clean_cmp: Comparison) -> dict[str, np.ndarray]:
     """Per fault category, the pixels where no renderer can witness a change: every other
-    renderer's edge bands (plain and nudged renders alike), and for shading POV-Ray's
-    predicted limits, for classification the pixels under a predicted limit of every
-    renderer."""
+    renderer's edge bands (plain and nudged renders alike), and the pixels under a predicted
+    limit of every renderer compared in that category (in colour: those with a shading)."""
     shape = clean_cmp.ref.ids.shape
     bands = np.zeros(shape, bool)
     for out in [*clean_cmp.outputs.values(), *clean_cmp.cache.outputs()]:
         if out.renderer != "ref" and out.ok and out.ids is not None:
             bands |= edge_band(out.ids)
-    pov = np.zeros(shape, bool)
     every = np.ones(shape, bool) if clean_cmp.outputs else np.zeros(shape, bool)
+    shaded = np.ones(shape, bool) if clean_cmp.shading else np.zeros(shape, bool)
     for name in clean_cmp.outputs:
         mine = np.zeros(shape, bool)
         for p in clean_cmp.predictions:
             if p.renderer == name:
                 mine |= p.mask
         every &= mine
-        if name == "pov":
-            pov = mine
-    return {Category.SHADING: bands | pov, Category.CLASSIFICATION: bands | every}
+        if name in clean_cmp.shading:
+            shaded &= mine
+    return {Category.SHADING: bands | shaded, Category.CLASSIFICATION: bands | every}
 
 
 def run(

@@ -4,8 +4,13 @@ Scene and eye are scaled together (1e-6 ... 1e6) and moved together (1e3 ... 1e9
 version is rendered by the reference in fp64, in fp32, in fp32 with the textbook sphere
 formula (``b^2 - 4ac``, beside the robust one of RT Gems ch. 7), and by POV-Ray's ID pass.
 For every setting: the share of pixels showing the same primitive as the base-scale fp64
-render, and the count of NaN/Inf values. A renderer's breakdown magnitude is the first
-magnitude at which its agreement falls under :data:`BREAKDOWN`.
+render, for the reference's renders the share of those pixels (off the edge band) whose
+colour agrees with it too (within the shading threshold: every precision the reference
+ships is checked in colour as well as IDs, issue 21; the reference's colour does not depend
+on the scale or the offset once its checker, fixed in the world, is left out), and the
+count of NaN/Inf values. A renderer's breakdown
+magnitude is the first magnitude at which its agreement (or, its colour breakdown, its
+colour agreement) falls under :data:`BREAKDOWN`.
 
 Built cases beside the sweep (``scenes/extreme/`` holds them as files for the tests):
 grazing views (the eye nearly in a face's plane), tangencies (a sphere on the ground, two
@@ -15,6 +20,7 @@ by ±k ulp.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -25,7 +31,7 @@ import numpy as np
 from scenes import Scene, transform
 from scenes.request import RenderRequest
 
-from .flags import edge_band
+from .flags import SHADING_THRESHOLD, edge_band
 from .renderers import PovRay, Reference
 from .report import save_figure, study_page, write_atomic
 
@@ -51,35 +57,51 @@ class Point:
     agreement: float
     outside_band: int
     nonfinite: int
+    #: share of the pixels with the base's IDs, off its edge band, whose colour agrees with
+    #: the base's (None: no colour, POV-Ray's ID pass)
+    colour_agreement: float | None = None
 
     def to_json(self) -> dict[str, object]:
         return self.__dict__.copy()
 
 
-def _measure(
-    scene: Scene, size, base: np.ndarray, band: np.ndarray, sweep: str, magnitude: float, povray: bool
-) -> list[Point]:
+def colour_agreement(base, render, band: np.ndarray) -> float:
+    """Share of the pixels where ``render`` shows ``base``'s primitive, off ``band``, whose
+    colour agrees with ``base``'s within the shading threshold (largest channel)."""
+    same = (render.ids == base.ids) & ~band
+    if not same.any():
+        return 0.0
+    with np.errstate(invalid="ignore"):
+        close = np.abs(render.colour - base.colour).max(axis=2) <= SHADING_THRESHOLD
+    return float((close & same).sum() / same.sum())
+
+
+def _measure(scene: Scene, size, base, band: np.ndarray, sweep: str, magnitude: float, povray: bool) -> list[Point]:
     out = []
     for name, request in RENDERS.items():
         r = REFERENCE.render(scene, request.replace(size=size))
         bad = int((~np.isfinite(r.colour)).sum() + (~np.isfinite(r.depth)).sum())
-        differ = r.ids != base
-        out.append(Point(sweep, magnitude, name, float((~differ).mean()), int((differ & ~band).sum()), bad))
+        differ = r.ids != base.ids
+        agreement, outside = float((~differ).mean()), int((differ & ~band).sum())
+        out.append(Point(sweep, magnitude, name, agreement, outside, bad, colour_agreement(base, r, band)))
     if povray:
         pov = POVRAY.render(scene, POV_IDS.replace(size=size))
         if pov.ok:
-            differ = pov.ids != base
+            differ = pov.ids != base.ids
             out.append(Point(sweep, magnitude, "POV-Ray", float((~differ).mean()), int((differ & ~band).sum()), 0))
         else:
-            out.append(Point(sweep, magnitude, "POV-Ray", 0.0, int(base.size), 0))
+            out.append(Point(sweep, magnitude, "POV-Ray", 0.0, int(base.ids.size), 0))
     return out
 
 
 def sweep(scene: Scene, size: tuple[int, int], povray: bool = True, progress=None) -> list[Point]:
-    """The scale and translation sweeps (see the module docstring)."""
+    """The scale and translation sweeps (see the module docstring). The checker is left out
+    (its tiles are cubes of side 2/TILE at fixed world positions: scaling or moving the scene
+    moves it across them, a picture of its own, not a numerical change)."""
     tick = progress or (lambda _: None)
-    base = REFERENCE.render(scene, RENDERS["fp64"].replace(size=size)).ids
-    band = edge_band(base)
+    scene = without_checker(scene)
+    base = REFERENCE.render(scene, RENDERS["fp64"].replace(size=size))
+    band = edge_band(base.ids)
     points: list[Point] = []
     for s in SCALES:
         points += _measure(transform.similarity(scene, s), size, base, band, "scale", s, povray)
@@ -92,10 +114,13 @@ def sweep(scene: Scene, size: tuple[int, int], povray: bool = True, progress=Non
     return points
 
 
-def breakdown(points: list[Point], sweep_name: str, renderer: str) -> float | None:
+def breakdown(points: list[Point], sweep_name: str, renderer: str, colour: bool = False) -> float | None:
     """First magnitude (moving away from 1 for scale, upwards for translation) where the
-    agreement falls under BREAKDOWN; None if it never does."""
+    agreement (``colour``: the colour agreement) falls under BREAKDOWN; None if it never
+    does (or the renderer has no colour)."""
     pts = [p for p in points if p.sweep == sweep_name and p.renderer == renderer]
+    if colour:
+        pts = [dataclasses.replace(p, agreement=p.colour_agreement) for p in pts if p.colour_agreement is not None]
     if sweep_name == "scale":
         up = sorted((p for p in pts if p.magnitude >= 1), key=lambda p: p.magnitude)
         down = sorted((p for p in pts if p.magnitude <= 1), key=lambda p: -p.magnitude)
@@ -143,7 +168,13 @@ def write(
     folder.mkdir(parents=True, exist_ok=True)
     plot(points, folder / "stress.png", f"{scene.name} at {size[0]}x{size[1]}: agreement against magnitude")
     renderers = sorted({p.renderer for p in points})
-    breaks = {r: {s: breakdown(points, s, r) for s in ("scale", "translation")} for r in renderers}
+    breaks = {
+        r: {
+            **{s: breakdown(points, s, r) for s in ("scale", "translation")},
+            **{f"{s} colour": breakdown(points, s, r, colour=True) for s in ("scale", "translation")},
+        }
+        for r in renderers
+    }
     data = {
         "scene": scene.name,
         "size": list(size),
@@ -155,6 +186,7 @@ def write(
     rows = "\n".join(
         f"<tr><td>{p.sweep}</td><td class='num'>{p.magnitude:g}</td><td>{p.renderer}</td>"
         f"<td class='num {'bad' if p.agreement < BREAKDOWN else ''}'>{100 * p.agreement:.3f} %</td>"
+        f"<td class='num {'bad' if p.colour_agreement is not None and p.colour_agreement < BREAKDOWN else ''}'>{_percent(p.colour_agreement)}</td>"
         f"<td class='num'>{p.outside_band}</td><td class='num'>{p.nonfinite}</td></tr>"
         for p in points
     )
@@ -163,25 +195,31 @@ def write(
         return "none" if m is None else f"{m:g}"
 
     brows = "\n".join(
-        f"<tr><td>{r}</td><td>{fmt(b['scale'])}</td><td>{fmt(b['translation'])}</td></tr>" for r, b in breaks.items()
+        f"<tr><td>{r}</td><td>{fmt(b['scale'])}</td><td>{fmt(b['translation'])}</td>"
+        f"<td>{fmt(b['scale colour'])}</td><td>{fmt(b['translation colour'])}</td></tr>"
+        for r, b in breaks.items()
     )
     erows = "\n".join(
         f"<tr><td>{e['case']}</td><td>{e['renderer']}</td><td class='num'>{100 * e['agreement']:.3f} %</td>"
-        f"<td class='num'>{e['nonfinite']}</td></tr>"
+        f"<td class='num'>{_percent(e.get('colour_agreement'))}</td><td class='num'>{e['nonfinite']}</td></tr>"
         for e in (extremes or [])
     )
     body = (
-        f"<p>ID agreement with the base-scale fp64 render ({size[0]}x{size[1]}); breakdown below {100 * BREAKDOWN:.0f} %.</p>"
+        f"<p>ID agreement with the base-scale fp64 render ({size[0]}x{size[1]}), and for the reference's renders "
+        "colour agreement where the IDs agree (off the edge band, within 2/255); breakdown below "
+        f"{100 * BREAKDOWN:.0f} %.</p>"
         "<img src='stress.png' width='1000' alt='agreement against magnitude'>"
-        "<h2>Breakdown magnitudes</h2><table><tr><th>renderer</th><th>scale</th><th>translation</th></tr>"
+        "<h2>Breakdown magnitudes</h2><table><tr><th>renderer</th><th>scale</th><th>translation</th>"
+        "<th>scale (colour)</th><th>translation (colour)</th></tr>"
         f"{brows}</table>"
         + (
             f"<h2>Built extreme cases</h2><table><tr><th>case</th><th>renderer</th><th>ID agreement with fp64</th>"
-            f"<th>NaN/Inf</th></tr>{erows}</table>"
+            f"<th>colour agreement with fp64</th><th>NaN/Inf</th></tr>{erows}</table>"
             if extremes
             else ""
         )
         + "<h2>Every setting</h2><table><tr><th>sweep</th><th>magnitude</th><th>renderer</th><th>ID agreement</th>"
+        "<th>colour agreement</th>"
         f"<th>differing pixels off the edge band</th><th>NaN/Inf</th></tr>{rows}</table>"
     )
     write_atomic(folder / "index.html", study_page(f"Stability at the extremes: {scene.name}", body))
@@ -193,14 +231,23 @@ EXTREME = Path(__file__).resolve().parent.parent / "scenes" / "extreme"
 
 def extreme_cases(size: tuple[int, int] = (320, 200), povray: bool = True) -> list[dict[str, object]]:
     """Every scene in scenes/extreme/ by fp32, the fp32 textbook sphere and POV-Ray, each
-    against the fp64 render: ID agreement and NaN/Inf count."""
+    against the fp64 render: ID agreement, colour agreement (the reference's renders) and
+    NaN/Inf count."""
     import scenes
 
     out = []
     for path in sorted(EXTREME.glob("*.rt")):
         s = scenes.read(path)
         r64 = REFERENCE.render(s, RENDERS["fp64"].replace(size=size))
-        out.append({"case": path.stem, "renderer": "fp64", "agreement": 1.0, "nonfinite": _nonfinite(r64)})
+        out.append(
+            {
+                "case": path.stem,
+                "renderer": "fp64",
+                "agreement": 1.0,
+                "colour_agreement": 1.0,
+                "nonfinite": _nonfinite(r64),
+            }
+        )
         for name, request in list(RENDERS.items())[1:]:
             r = REFERENCE.render(s, request.replace(size=size))
             out.append(
@@ -208,6 +255,7 @@ def extreme_cases(size: tuple[int, int] = (320, 200), povray: bool = True) -> li
                     "case": path.stem,
                     "renderer": name,
                     "agreement": float((r.ids == r64.ids).mean()),
+                    "colour_agreement": colour_agreement(r64, r, edge_band(r64.ids)),
                     "nonfinite": _nonfinite(r),
                 }
             )
@@ -216,6 +264,18 @@ def extreme_cases(size: tuple[int, int] = (320, 200), povray: bool = True) -> li
             agreement = float((pov.ids == r64.ids).mean()) if pov.ok else 0.0
             out.append({"case": path.stem, "renderer": "POV-Ray", "agreement": agreement, "nonfinite": 0})
     return out
+
+
+def without_checker(scene: Scene) -> Scene:
+    """``scene`` with every CHECKER material plain (DUZ), as a renderer declaring
+    ``checker = false`` is rendered (renderers/model.py)."""
+    from .renderers.model import RendererModel
+
+    return RendererModel(checker=False).apply(scene, RenderRequest())[0]
+
+
+def _percent(share: float | None) -> str:
+    return "—" if share is None else f"{100 * share:.3f} %"
 
 
 def _nonfinite(r) -> int:

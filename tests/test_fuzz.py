@@ -189,17 +189,17 @@ def test_fuzz_finding_a_polygon_povray_drops_is_predicted_not_implausible():
     visible primitive): POV-Ray calls the polygon non-coplanar and draws nothing. The region
     is predicted (tests/test_limits.py reproduces the limit with POV-Ray alone), and an empty
     POV-Ray picture is not implausible where all the reference shows is that polygon."""
-    from harness import limits
     from harness.compare import compare
+    from harness.renderers import povray_limits
     from scenes.request import RenderRequest
 
     s = generate.generate(1, 26)
     (polygon,) = [p for p in s.primitives if p.kind == "POLYGON"]
-    assert limits.pov_polygon_degenerate(polygon.vertices)
+    assert povray_limits.pov_polygon_degenerate(polygon.vertices)
     cmp = compare(s, RenderRequest(size=(96, 60)), ["ref", "pov"])
     assert not (cmp.outputs["pov"].ids >= 0).any() and (cmp.ref.ids >= 0).any()
     assert [f.to_json() for f in cmp.unexplained] == []
-    assert limits.Limit.POV_POLYGON_DEGENERATE in {p.limit for p in cmp.predictions}
+    assert povray_limits.PovLimit.POV_POLYGON_DEGENERATE in {p.limit for p in cmp.predictions}
 
 
 CASES = Path(__file__).resolve().parent / "fuzz_cases"

@@ -12,6 +12,7 @@ import scenes
 from harness import limits, selftest
 from harness.compare import compare
 from harness.flags import Diagnosis, Kind, light_path_band
+from harness.renderers import openscad_limits, povray_limits
 from scenes import Camera, csg
 from scenes.inside import inside_tree
 from scenes.request import RenderRequest
@@ -67,7 +68,7 @@ def test_pov_shading_seen_from_inside_a_solid_is_predicted_and_emulated():
     cmp = compare(s, RenderRequest(), ["ref", "pov"])
     assert unexplained(cmp, ["pov"]) == []
     assert any(f.diagnosis is Diagnosis.POV_INSIDE_SOLID for f in cmp.flags)
-    assert limits.Limit.POV_INSIDE_SOLID in {p.limit for p in cmp.predictions}
+    assert povray_limits.PovLimit.POV_INSIDE_SOLID in {p.limit for p in cmp.predictions}
 
 
 @pytest.mark.parametrize("name", ["light_path_reflected_sphere", "light_path_self_shadow"])
@@ -76,7 +77,7 @@ def test_light_path_pixels_that_the_cut_explains_are_the_cut(name):
     first explained as that edge: the reference at blinn agrees with POV-Ray there and,
     without reflection, the two specular models agree, so they are the thesis's cut at a
     reflected hit, the stronger evidence (a render that matches). At blinn nothing differs."""
-    from harness.compare import REFLECTED_CUT_DETAIL
+    from harness.renderers.povray_limits import REFLECTED_CUT_DETAIL
     from scenes.request import Specular
 
     s = case(name)
@@ -154,7 +155,7 @@ def test_mesh_and_openscad_findings_agree_or_are_predicted(name):
     assert unexplained(cmp, ["mesh", "scad", "ref"]) == []
     assert not any(f.kind is Kind.PLAUSIBILITY for f in cmp.flags)
     if name == "scad_eye_in_subtrahend":
-        assert limits.Limit.SCAD_EYE_INSIDE in {p.limit for p in cmp.predictions}
+        assert openscad_limits.ScadLimit.SCAD_EYE_INSIDE in {p.limit for p in cmp.predictions}
     if name == "mesh_solids_inside_plane":
         assert cmp.classification["mesh"].agreement > 0.99
 
@@ -279,7 +280,7 @@ def test_pov_ray_s_absolute_lengths_are_shown_by_the_rescaled_scene():
     and the reference itself does not depend on the scale, so the cause is POV-Ray's absolute
     lengths; a scene of unit size is not given that explanation."""
     from harness import metamorphic
-    from harness.compare import POV_SIZE_RANGE
+    from harness.renderers.povray_limits import POV_SIZE_RANGE
     from scenes.geometry import scene_extent
 
     s = case("pov_tiny_scene_rescaled")
@@ -313,7 +314,7 @@ def test_the_thesis_cut_at_a_reflected_hit_is_the_specular_cut():
     the shadows term a re-render at blinn happened to match."""
     import dataclasses
 
-    from harness.compare import REFLECTED_CUT_DETAIL
+    from harness.renderers.povray_limits import REFLECTED_CUT_DETAIL
     from scenes.request import Specular
 
     s = case("reflected_specular_cut")
@@ -352,7 +353,7 @@ def test_a_tie_of_coincident_faces_in_the_edge_band_is_decided_by_the_nudge():
     pov, ref = cmp.render("pov"), cmp.ref
     hole = (pov.ids == 3) & (ref.ids >= 0) & (ref.ids != 3)  # the ground, P7, through the boxes
     assert hole.sum() >= 5
-    nudge = diagnose.nudge_for(s, limits.precision_units("pov", s))
+    nudge = diagnose.nudge_for(s, limits.precision_units(povray_limits.RELATIVE_PRECISION, s))
     assert diagnose.coincident_pixels(s, cmp.size, hole, ref.depth)[0].all()
     assert (cmp.render("pov", nudge=nudge, shaded=False).ids[hole] != 3).all()
     assert cmp.status == "agree"
@@ -463,7 +464,7 @@ def test_openscad_s_near_plane_keeps_a_lamp_near_the_eye():
     s = case("lamp_near_eye")
     (lamp,) = s.lamps
     gap = float(np.linalg.norm(np.array(s.observer.obspos) - np.array(lamp.loc))) - lamp.radius
-    assert limits.SCAD_NEAR * scad.view(s)["vpd"] < gap
+    assert openscad_limits.SCAD_NEAR * scad.view(s)["vpd"] < gap
     cmp = compare(s, RenderRequest(), ["ref", "scad"])
     assert cmp.status == "agree"
     assert (cmp.render("scad").ids == -2).sum() > 30  # the lamp's pixels
@@ -480,14 +481,14 @@ def test_openscad_s_far_plane_edge_is_predicted_within_the_rasteriser_s_precisio
     cmp = compare(s, RenderRequest(), ["ref", "scad"])
     assert unexplained(cmp, ["scad"]) == []
     size = (s.resolution.xres, s.resolution.yres)
-    far = limits.SCAD_FAR * scad.view(s)["vpd"]
-    edge = limits.near_far_edge(s, size, cmp.ref, far)
+    far = openscad_limits.SCAD_FAR * scad.view(s)["vpd"]
+    edge = openscad_limits.near_far_edge(s, size, cmp.ref, far)
     assert np.unique(np.nonzero(edge)[0]).tolist() == [3]  # the horizon row
-    z = limits._eye_z(s, size, cmp.ref)
+    z = limits.eye_z(s, size, cmp.ref)
     assert np.all(z[edge] < far) and np.all(z[edge] > 0.99 * far)
     # a far plane just beyond the ground's farthest hit puts the band on that row; nothing
     # predicts the cylinder's silhouette, whose grazing tangent planes would reach any plane
-    assert not (limits.near_far_edge(s, size, cmp.ref, 1.001 * z.max()) & (cmp.ref.ids == 0)).any()
+    assert not (openscad_limits.near_far_edge(s, size, cmp.ref, 1.001 * z.max()) & (cmp.ref.ids == 0)).any()
 
 
 def test_openscad_s_coincident_face_over_a_notch_is_decided_by_the_nudge():

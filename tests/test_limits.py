@@ -1,4 +1,5 @@
-"""The other renderers' numeric limits as predicted regions (harness/limits.py): each
+"""The other renderers' numeric limits as predicted regions (harness/renderers/
+povray_limits.py, openscad_limits.py): each
 prediction covers what its cause requires and no more, and the real tool differs from
 the reference exactly there."""
 
@@ -12,7 +13,7 @@ import pytest
 import scenes
 from harness import limits
 from harness.flags import edge_band
-from harness.renderers import PovRay
+from harness.renderers import PovRay, openscad_limits, povray_limits
 from reference_renderer import render
 from scenes import transform
 from scenes.request import RenderRequest
@@ -28,9 +29,9 @@ def scaled_1e4():
 
 def test_far_distance_region_is_the_pixels_beyond_the_cut_off(scaled_1e4):
     s, ref = scaled_1e4
-    (pred,) = limits.povray(s, ref)
-    assert pred.limit is limits.Limit.POV_MAX_DISTANCE
-    beyond = (ref.depth > limits.POV_MAX_DISTANCE) & (ref.ids >= 0)
+    (pred,) = povray_limits.regions(s, ref)
+    assert pred.limit is povray_limits.PovLimit.POV_MAX_DISTANCE
+    beyond = (ref.depth > povray_limits.POV_MAX_DISTANCE) & (ref.ids >= 0)
     # every predicted pixel is beyond the cut-off, on a primitive POV-Ray limits (here the
     # ground and the spheres; the boxes have no limit)
     assert not np.any(pred.mask & ~beyond)
@@ -44,7 +45,7 @@ def test_far_distance_region_is_the_pixels_beyond_the_cut_off(scaled_1e4):
 
 def test_povray_differs_exactly_in_the_predicted_far_region(scaled_1e4):
     s, ref = scaled_1e4
-    (pred,) = limits.povray(s, ref)
+    (pred,) = povray_limits.regions(s, ref)
     pov = PovRay().render(s, RenderRequest(size=SIZE, shaded=False))
     assert pov.ok, pov.failure
     off_band = ~edge_band(ref.ids)
@@ -62,14 +63,14 @@ def test_povray_differs_exactly_in_the_predicted_far_region(scaled_1e4):
 
 def test_no_far_region_at_the_thesis_scale():
     s = scenes.load("goruntu1")
-    assert limits.povray(s, render(s, RenderRequest(size=SIZE, precision="fp64"))) == []
+    assert povray_limits.regions(s, render(s, RenderRequest(size=SIZE, precision="fp64"))) == []
 
 
 def test_openscad_float32_error_grows_with_the_offset():
     s = scenes.load("goruntu1")
-    near = limits.float32_edge_error_px(s, SIZE, render(s, RenderRequest(size=SIZE, precision="fp64")))
+    near = openscad_limits.float32_edge_error_px(s, SIZE, render(s, RenderRequest(size=SIZE, precision="fp64")))
     moved = transform.similarity(s, 1.0, (1e7, 1e7, 0.0))
-    far = limits.float32_edge_error_px(moved, SIZE, render(moved, RenderRequest(size=SIZE, precision="fp64")))
+    far = openscad_limits.float32_edge_error_px(moved, SIZE, render(moved, RenderRequest(size=SIZE, precision="fp64")))
     assert near < 1e-3 and far > 0.5
     assert far / near == pytest.approx(limits.coordinate_magnitude(moved) / limits.coordinate_magnitude(s), rel=1e-6)
 
@@ -82,20 +83,20 @@ def test_povray_misses_the_rim_its_sphere_test_drops():
 
     s = transform.similarity(scenes.load("goruntu1"), 1e-6)
     cmp = compare(s, RenderRequest(size=SIZE), ("ref", "pov"))
-    (rim,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_SPHERE_EPSILON]
+    (rim,) = [p for p in cmp.predictions if p.limit is povray_limits.PovLimit.POV_SPHERE_EPSILON]
     assert rim.share > 0.001
     d = _directions(s)
     for i, p in enumerate(s.primitives):
         if p.kind != "SPHERE":
             continue
         # the rim of sphere i where the reference shows sphere i: POV-Ray shows something else
-        own = limits._sphere_rims(dataclasses.replace(s, primitives=(p,)), d) & (cmp.ref.ids == i)
+        own = povray_limits._sphere_rims(dataclasses.replace(s, primitives=(p,)), d) & (cmp.ref.ids == i)
         assert (rim.mask | ~own).all()
         if own.sum() > 10:
             assert (cmp.outputs["pov"].ids[own] != i).mean() > 0.9, (p.name, int(own.sum()))
     assert not [f for f in cmp.flags if f.kind == "edge-shift"]
     # at the thesis's own scale no pixel is that close to a rim
-    assert limits._sphere_rims(scenes.load("goruntu1"), _directions(scenes.load("goruntu1"))).sum() == 0
+    assert povray_limits._sphere_rims(scenes.load("goruntu1"), _directions(scenes.load("goruntu1"))).sum() == 0
 
 
 def _directions(s):
@@ -116,7 +117,7 @@ def test_povray_drops_polygons_its_absolute_epsilon_calls_degenerate():
     k = next(i for i, p in enumerate(base.primitives) if p.kind == "POLYGON")
     for scale, dropped in ((1.0, False), (1e-6, True)):
         s = transform.similarity(base, scale)
-        assert limits.pov_polygon_degenerate(s.primitives[k].vertices) is dropped
+        assert povray_limits.pov_polygon_degenerate(s.primitives[k].vertices) is dropped
         ref = render(s, RenderRequest(size=SIZE))
         pov = PovRay().render(s, RenderRequest(size=SIZE, shaded=False))
         assert pov.ok, pov.failure
@@ -124,7 +125,9 @@ def test_povray_drops_polygons_its_absolute_epsilon_calls_degenerate():
         assert shown.sum() > 50
         drawn = int(((pov.ids == k) & shown).sum())
         assert drawn == 0 if dropped else drawn > 0.9 * shown.sum()
-        predicted = [p for p in limits.povray(s, ref, SIZE) if p.limit is limits.Limit.POV_POLYGON_DEGENERATE]
+        predicted = [
+            p for p in povray_limits.regions(s, ref, SIZE) if p.limit is povray_limits.PovLimit.POV_POLYGON_DEGENERATE
+        ]
         assert bool(predicted) is dropped
         if dropped:
             assert np.array_equal(predicted[0].mask, shown)

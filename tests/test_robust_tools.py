@@ -134,7 +134,7 @@ def test_wrong_povray_output_is_a_renderer_failure(tmp_path, monkeypatch, capsys
     code, data, out = _compare_with_fake(tmp_path, monkeypatch, capsys, "povray", payload, "out.ppm")
     assert code == 3
     assert message in data["failures"]["pov"]
-    assert "pov" not in data["classification"] and data["shading"] is None  # nothing compared with it
+    assert "pov" not in data["classification"] and data["shading"] == {}  # nothing compared with it
     assert "mesh" in data["classification"]  # the others still ran
     page = (out / "index.html").read_text()
     assert "Renderers that failed" in page and message in page

@@ -96,7 +96,9 @@ def test_stress_command_writes_plot(tmp_path, capsys):
     assert code == 0
     folder = tmp_path / "stress-goruntu2"
     data = json.loads((folder / "stress.json").read_text())
-    assert data["breakdown"]["fp64"] == {"scale": None, "translation": None}
+    # fp64 changes neither its IDs nor its colour anywhere in the sweeps (the checker left out)
+    assert data["breakdown"]["fp64"] == dict.fromkeys(("scale", "translation", "scale colour", "translation colour"))
+    assert data["breakdown"]["fp32"]["translation colour"] is not None  # fp32 gives out in colour too
     assert (folder / "stress.png").stat().st_size > 10_000
     assert "fp64 unchanged across the sweep: yes" in capsys.readouterr().out
 
@@ -109,3 +111,21 @@ def test_faces_an_ulp_apart_are_regularised_like_coincident_ones(name):
     # the gate shows its opening: P6's front face never shows
     assert not np.any((r.ids == 2) & (r.surface == 2))
     assert np.mean(r.ids == render(exact, RenderRequest(size=(160, 100), precision="fp64")).ids) > 0.999
+
+
+def test_stress_checks_every_precision_in_colour_as_well_as_ids(monkeypatch):
+    """Every precision the reference ships is compared with the base fp64 render in colour
+    too (issue 21): fp32 agrees in colour wherever its IDs do at unit scale, and a
+    difference that leaves every ID in place (shadows left out, planted) is measured in
+    colour while the ID agreement stays whole. A colour-blind study passed it."""
+    s = scenes.load("goruntu2")
+    monkeypatch.setitem(stress.RENDERS, "fp32 no shadows", RenderRequest(precision="fp32", faults={"no-shadows"}))
+    base = stress.REFERENCE.render(s, RenderRequest(size=(160, 100), precision="fp64"))
+    points = stress._measure(s, (160, 100), base, stress.edge_band(base.ids), "scale", 1.0, povray=False)
+    by = {p.renderer: p for p in points}
+    assert by["fp32"].colour_agreement > 0.999 and by["fp64"].colour_agreement == 1.0
+    shadowless = by["fp32 no shadows"]
+    assert shadowless.agreement == by["fp32"].agreement  # the IDs cannot see it
+    assert shadowless.colour_agreement < stress.BREAKDOWN  # measured 0.965 on goruntu2 at 160x100
+    assert stress.breakdown(points, "scale", "fp32 no shadows", colour=True) == 1.0
+    assert stress.breakdown(points, "scale", "fp32 no shadows") is None

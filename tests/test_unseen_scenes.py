@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 import scenes
-from harness import limits
 from harness.compare import compare
 from harness.flags import Diagnosis
+from harness.renderers import povray_limits
 from scenes.request import RenderRequest
 
 SIZE = (320, 200)
@@ -31,7 +31,7 @@ def test_unseen_scene_has_no_unexplained_flag(path: Path):
     assert not cmp.failures, cmp.failures
     assert [f.to_json() for f in cmp.unexplained] == []
     if path.stem == "g1_scaled_1e4":
-        (far,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_MAX_DISTANCE]
+        (far,) = [p for p in cmp.predictions if p.limit is povray_limits.PovLimit.POV_MAX_DISTANCE]
         assert far.share > 0.2
     if path.stem == "g1_shifted_1e7":
         undecided = [f for f in cmp.flags if f.diagnosis is Diagnosis.CANNOT_DECIDE]
@@ -40,9 +40,9 @@ def test_unseen_scene_has_no_unexplained_flag(path: Path):
     if path.stem == "g1_scaled_1e-5":
         # POV-Ray's absolute tolerances (1e-3 of a scene 6e-3 across) lose contact shadows:
         # predicted by the reference re-rendered with them, and explained only inside that
-        (tol,) = [p for p in cmp.predictions if p.limit is limits.Limit.POV_TOLERANCES]
+        (tol,) = [p for p in cmp.predictions if p.limit is povray_limits.PovLimit.POV_TOLERANCES]
         assert 0.001 < tol.share < 0.05
-        explained = [f for f in cmp.flags if f.diagnosis == limits.Limit.POV_TOLERANCES.value]
+        explained = [f for f in cmp.flags if f.diagnosis == povray_limits.PovLimit.POV_TOLERANCES.value]
         assert explained and all(not (f.mask & ~tol.mask).any() for f in explained)
     if path.stem == "flake_flat":
         assert cmp.outputs["scad"].timings["passes"] == 3

@@ -112,6 +112,8 @@ class MeshScene:
     original_ids: dict[int, int] = field(default_factory=dict)  # manifold original id -> primitive
     tessellation: list[Tessellation | None] = field(default_factory=list)
     slabs: dict[int, Slab] = field(default_factory=dict)
+    #: every primitive's own manifold as built (before the CSG), by primitive index
+    leaves: dict[int, object] = field(default_factory=dict)
 
     def union(self):
         """All top-level solids as one manifold."""
@@ -133,7 +135,7 @@ def build(
 
     cam = Camera.from_scene(scene, size)
     out = MeshScene(tessellation=tessellate(scene, tol_px, size))
-    leaf_cache: dict[int, object] = {}
+    leaf_cache = out.leaves
 
     def leaf(i: int):
         p = scene.primitives[i]
@@ -228,3 +230,87 @@ def export(mesh: TriangleMesh, path: str | Path, fmt: str | None = None) -> None
 
 def _palette(n: int) -> np.ndarray:
     return np.array([(*c, 1.0) for c in palette(n)])
+
+
+#: Triangles measured at a time (:func:`measured_deviation`): bounds the memory of a fine sphere.
+DEVIATION_CHUNK = 1 << 17
+
+
+def measured_deviation(scene: Scene, ms: MeshScene) -> dict[int, float]:
+    """Per tessellated primitive (a sphere, cone or cylinder), the largest distance between
+    its mesh as built (``ms.leaves``) and its true surface (``scenes.inside.surface_distance``),
+    in scene units: what the renderer was given, measured, not the tessellation's formula
+    (issue 21). Each triangle is measured at its edge midpoints, its centroid and, where it
+    lies inside the triangle, its circumcentre (the point of a triangle inscribed in a sphere
+    nearest the centre, where the gap is largest; a circle's chord has its largest sagitta
+    at its midpoint, an edge or a diagonal of a side's quad); its vertices lie on the
+    surface. A CSG result's triangles are pieces of these, so its deviation is at most
+    this; OpenSCAD draws the same vertices (the translation writes the spheres as these
+    polyhedra, cylinders and cones under the same matrix and ``$fn``, openscad-manifold.md)."""
+    from scenes.inside import surface_distance
+
+    out: dict[int, float] = {}
+    for i, solid in ms.leaves.items():
+        if i >= len(ms.tessellation) or ms.tessellation[i] is None:
+            continue
+        mesh = solid.to_mesh64()
+        verts = np.asarray(mesh.vert_properties, float)[:, :3]
+        tris = np.asarray(mesh.tri_verts, np.int64).reshape(-1, 3)
+        worst = 0.0
+        for start in range(0, len(tris), DEVIATION_CHUNK):
+            t = verts[tris[start : start + DEVIATION_CHUNK]]
+            points = [(t[:, 0] + t[:, 1]) / 2, (t[:, 1] + t[:, 2]) / 2, (t[:, 2] + t[:, 0]) / 2, t.mean(axis=1)]
+            centre, inside = _circumcentres(t)
+            points.append(centre[inside])
+            worst = max(worst, float(surface_distance(scene.primitives[i], np.concatenate(points)).max()))
+        out[i] = max(worst, _rim_gap(scene.primitives[i], verts, tris))
+    return out
+
+
+def _rim_gap(p: Primitive, verts: np.ndarray, tris: np.ndarray) -> float:
+    """How far a cone's or cylinder's mesh draws a rim inside the true one: the largest
+    radial gap between an edge of the rim (the shortest chords whose ends lie on a rim
+    circle: the cap's diagonals join rim vertices too) and that circle, at the edge's
+    midpoint (the midpoint lies on the cap's plane, at no distance from the true
+    surface, yet the rim, a silhouette, has moved inward by the chord's sagitta; for a
+    cylinder it equals the side's, for a cone it is larger than the slanted side's gap)."""
+    if not isinstance(p, (Cone, Cylinder)):
+        return 0.0
+    base, _, _, w = axial_frame(p)
+    top = p.radius if isinstance(p, Cylinder) else 0.0
+    rel = verts - base
+    z = rel @ w
+    r = np.linalg.norm(rel - z[:, None] * w, axis=1)
+    worst = 0.0
+    for height, radius in ((0.0, p.radius), (p.height, top)):
+        if radius <= 0.0:
+            continue
+        tol = 1e-9 * max(p.radius, p.height)
+        on = (np.abs(z - height) <= tol) & (np.abs(r - radius) <= 1e-6 * radius)
+        edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        edges = edges[on[edges[:, 0]] & on[edges[:, 1]]]
+        if len(edges):  # the rim's own edges, not a cap's diagonals: the shortest chords
+            chord = np.linalg.norm(rel[edges[:, 0]] - rel[edges[:, 1]], axis=1)
+            edges = edges[chord <= (1 + 1e-6) * chord.min()]
+            mid = (rel[edges[:, 0]] + rel[edges[:, 1]]) / 2
+            mz = mid @ w
+            gap = radius - np.linalg.norm(mid - mz[:, None] * w, axis=1)
+            worst = max(worst, float(gap.max()))
+    return worst
+
+
+def _circumcentres(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each triangle's circumcentre (``t``: (N, 3, 3)) and whether it lies inside it."""
+    a, b = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    n = np.cross(a, b)
+    nn = np.einsum("ij,ij->i", n, n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = (
+            np.cross(n, a) * np.einsum("ij,ij->i", b, b)[:, None]
+            + np.cross(b, n) * np.einsum("ij,ij->i", a, a)[:, None]
+        ) / (2 * nn[:, None])
+        # barycentric coordinates of the circumcentre: inside when all are >= 0
+        u = np.einsum("ij,ij->i", np.cross(rel, b), n) / nn
+        v = np.einsum("ij,ij->i", np.cross(a, rel), n) / nn
+    inside = (nn > 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
+    return t[:, 0] + np.nan_to_num(rel), inside

@@ -96,6 +96,9 @@ class ScadTranslation:
     tessellation: list[Tessellation | None] = field(default_factory=list)
     #: per half-space primitive, the finite slab standing in for it (``mesh.half_space_slab``)
     slabs: dict[int, meshes.Slab] = field(default_factory=dict)
+    #: per tessellated primitive, the largest distance of its vertices' mesh from its true
+    #: surface, measured (``mesh.measured_deviation``: OpenSCAD draws the same vertices)
+    deviation: dict[int, float] = field(default_factory=dict)
 
 
 def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
@@ -199,7 +202,15 @@ def translate(
         lines.append(_object(scene, tree, ms, colours))
     for k, lp in enumerate(scene.lamps):
         lines.append(f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}")
-    return ScadTranslation("\n".join(lines) + "\n", _camera_args(vp), deviations, notes, ms.tessellation, ms.slabs)
+    return ScadTranslation(
+        "\n".join(lines) + "\n",
+        _camera_args(vp),
+        deviations,
+        notes,
+        ms.tessellation,
+        ms.slabs,
+        meshes.measured_deviation(scene, ms),
+    )
 
 
 def _camera_args(vp: dict[str, object]) -> list[str]:

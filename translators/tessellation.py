@@ -35,6 +35,11 @@ class Tessellation:
     deviation: float
     deviation_px: float
 
+    def pixels(self, deviation: float) -> float:
+        """``deviation`` (scene units, a measured one) in pixels at this primitive's nearest
+        distance from the eye, as :attr:`deviation_px` is :attr:`deviation`."""
+        return deviation * self.deviation_px / self.deviation if self.deviation > 0 else 0.0
+
 
 def pixels_per_unit(cam: Camera, distance: float) -> float:
     """Screen pixels covered by one scene unit at ``distance`` from the eye."""

@@ -41,9 +41,8 @@ def run(args: argparse.Namespace) -> int:
             print(
                 f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
             )
-        if cmp.shading:
-            s = cmp.shading
-            print(f"  shading vs POV-Ray: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
+        for r, s in cmp.shading.items():
+            print(f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
         for r, e in cmp.failures.items():
             first, *tail = e.splitlines()
             print(f"  {cmp.label(r)} FAILED: {first}")

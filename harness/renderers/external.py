@@ -64,6 +64,7 @@ from scenes.request import RenderRequest
 from . import process
 from .interface import RenderOutput, attempt
 from .model import FULL, RendererModel
+from .predictor import CoincidentShadowRays
 
 #: The placeholders an argv template may use.
 PLACEHOLDERS = ("scene", "width", "height", "out", "nudge")
@@ -151,6 +152,10 @@ class ExternalRenderer:
     has_ids = True  # may give an ID map: whether it did is read from each output
     #: the nudge too: the harness writes the nudged scene it renders (see the module docstring)
     honours = frozenset({"size", "timeout", "nudge"})
+    #: what the judge knows of a renderer of your own: which of coincident faces its shadow
+    #: feelers meet is decided by its render of the nudged scene, as for the built-ins; nothing
+    #: else of it is documented (its precision is taken as exact)
+    predictors = (CoincidentShadowRays(),)
 
     def __post_init__(self):
         if not NAME.fullmatch(self.name):

@@ -17,6 +17,7 @@ from translators import mesh as meshes
 from translators.mesh import TriangleMesh
 
 from .interface import RenderOutput, attempt
+from .model import RendererModel
 
 #: Largest half-space slab radius, in scene sizes. Embree intersects in float32, so a
 #: vertex at distance R from the eye carries about R 2^-24 of error, and a slab's long
@@ -39,10 +40,14 @@ class MeshCast:
     triangles: int
 
 
+#: Relative precision of the mesh's geometry at large coordinates: float32 vertices
+#: (manifold3d to_mesh) cast by Embree in float32 (ulp 2^-23).
+RELATIVE_PRECISION = 2.0**-23
+
 #: Triangles whose distance along a ray Embree's float32 test may get wrong by more than
 #: this share of it (:func:`t_error_bound`, 128 float32 ulps; a well-shaped triangle seen
 #: square reads about 4) are intersected in float64 instead: the rest stay within the
-#: float32 precision the harness allows the mesh (limits.precision_units). Found by
+#: float32 precision the harness allows the mesh (RELATIVE_PRECISION). Found by
 #: fuzzing: a half-space slab's face,
 #: cut by a united box, was triangulated by manifold3d into a sliver from corner to corner
 #: through the hole (edges 6.7e5 long, 1.3e7 of doubled area); Embree put its hit 692 from
@@ -172,6 +177,9 @@ class MeshCaster:
     label = "mesh (manifold3d + Embree)"
     has_ids = True
     honours = frozenset({"size", "nudge", "tessellation_px"})
+    #: IDs only: nothing of the shading is drawn
+    model = RendererModel(shaded=False)
+    relative_precision = RELATIVE_PRECISION
 
     def version(self) -> str:
         return version()
@@ -190,7 +198,8 @@ class MeshCaster:
                 "bvh_seconds": hits.build_seconds,
                 "trace_seconds": hits.trace_seconds,
             }
-            out.deviation_px = {i: t.deviation_px for i, t in enumerate(ms.tessellation) if t is not None}
-            out.deviation = {i: t.deviation for i, t in enumerate(ms.tessellation) if t is not None}
+            # the allowance is the mesh's own deviation, measured (translators.mesh.measured_deviation)
+            out.deviation = meshes.measured_deviation(s, ms)
+            out.deviation_px = {i: ms.tessellation[i].pixels(d) for i, d in out.deviation.items()}
             out.slabs = dict(ms.slabs)
         return out

@@ -19,8 +19,9 @@ from scenes.request import RenderRequest
 from translators import scad
 from translators.palette import passes
 
-from . import process
+from . import openscad_limits, process
 from .interface import RenderOutput, attempt
+from .model import RendererModel
 
 
 def openscad_image(
@@ -164,6 +165,13 @@ class OpenScad:
     label = "OpenSCAD"
     has_ids = True
     honours = frozenset({"size", "nudge", "timeout", "tessellation_px"})
+    #: its preview's colours name primitives: they are no shading to compare
+    model = RendererModel(shaded=False)
+    #: its documented behaviour (``openscad_limits.py``) and its precision, for the judge
+    predictors = openscad_limits.PREDICTORS
+    relative_precision = openscad_limits.FLOAT32_ERROR
+    #: what its colour is, for the report
+    colour_caption = "OpenSCAD preview (colours name primitives)"
 
     def version(self) -> str:
         return version()
@@ -183,7 +191,8 @@ class OpenScad:
                 "blank": all(is_blank(img) for img in previews),
             }
             tr = shots[-1][2]
-            out.deviation_px = {i: t.deviation_px for i, t in enumerate(tr.tessellation) if t is not None}
-            out.deviation = {i: t.deviation for i, t in enumerate(tr.tessellation) if t is not None}
+            # the allowance is the deviation of the vertices OpenSCAD was given, measured
+            out.deviation = tr.deviation
+            out.deviation_px = {i: tr.tessellation[i].pixels(d) for i, d in tr.deviation.items()}
             out.slabs = dict(tr.slabs)
         return out

@@ -16,8 +16,9 @@ from scenes import Scene, images
 from scenes.request import RenderRequest
 from translators import pov
 
-from . import process
+from . import povray_limits, process
 from .interface import RenderOutput, attempt
+from .model import FULL
 
 _TRACE = re.compile(r"Trace Time:.*\(\s*([0-9.]+) seconds\)")
 
@@ -106,6 +107,14 @@ class PovRay:
     label = "POV-Ray"
     has_ids = True
     honours = frozenset({"size", "nudge", "timeout", "aovs", "shaded", "antialias"})
+    #: its colour is the thesis's shading (with Blinn's specular: the cut is
+    #: :class:`~.povray_limits.SpecularCut`'s to explain), every term of it
+    model = FULL
+    #: its documented behaviour (``povray_limits.py``) and its precision, for the judge
+    predictors = povray_limits.PREDICTORS
+    relative_precision = povray_limits.RELATIVE_PRECISION
+    #: what its colour is, for the report
+    colour_caption = "POV-Ray, shaded (linear 16-bit)"
 
     def version(self) -> str:
         return version()
