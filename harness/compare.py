@@ -32,6 +32,7 @@ from .flags import (
     Diagnosis,
     Flag,
     Kind,
+    Verdict,
     bounding_box,
     cutting_deviation,
     edge_band,
@@ -170,15 +171,23 @@ class Comparison:
 
     @property
     def unexplained(self) -> list[Flag]:
-        return [f for f in self.flags if not f.explained]
+        return [f for f in self.flags if f.verdict is Verdict.UNEXPLAINED]
+
+    @property
+    def undecided(self) -> list[Flag]:
+        """Flags where the renderer's precision cannot decide the question (flags.Verdict)."""
+        return [f for f in self.flags if f.verdict is Verdict.UNDECIDED]
 
     @property
     def status(self) -> str:
-        """``agree``, ``explained``, ``unexplained`` or ``renderer failed``."""
+        """``agree``, ``explained``, ``undecided``, ``unexplained`` or ``renderer failed``:
+        the worst of its flags' verdicts."""
         if self.failures:
             return "renderer failed"
         if self.unexplained:
             return "unexplained"
+        if self.undecided:
+            return "undecided"
         return "explained" if self.flags else "agree"
 
     def to_json(self) -> dict[str, object]:

@@ -161,7 +161,8 @@ def diagnose_classification(
     extent, magnitude = scene_extent(scene)
     nudge = nudge_for(scene, precision)
     if nudge is None:
-        flag.diagnosis, flag.explained = Diagnosis.CANNOT_DECIDE, True
+        # undecided, not explained: nothing computed here says the renderer is right (issue 22)
+        flag.diagnosis, flag.explained = Diagnosis.CANNOT_DECIDE, False
         flag.detail = (
             f"{pair} coincide at {100 * share:.0f} % of the pixels; this renderer may misplace a surface by "
             f"{precision:.3g} at coordinates up to {magnitude:.3g} (harness/limits.py), so a nudge that tells the "

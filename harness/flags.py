@@ -95,6 +95,22 @@ class Diagnosis(StrEnum):
     TERM_SCALE = "term scaled"
 
 
+class Verdict(StrEnum):
+    """What a flag means for the run (issue 22): explained by a cause computed from the
+    scene and the renderer's documented behaviour; undecided, where the renderer's own
+    precision cannot tell the answer and no render decides it (shown and counted apart:
+    nothing is claimed there either way; ``--fail-undecided`` makes it fail the run); or
+    unexplained, which fails the run."""
+
+    EXPLAINED = "explained"
+    UNDECIDED = "undecided"
+    UNEXPLAINED = "unexplained"
+
+
+#: Diagnoses that decide nothing: the question is beyond what the renderer can answer.
+UNDECIDING = frozenset({Diagnosis.CANNOT_DECIDE})
+
+
 @dataclass
 class Flag:
     """One disagreement: what, where, between which primitives, and why."""
@@ -114,6 +130,13 @@ class Flag:
 
     def __post_init__(self):
         self.category, self.kind = Category(self.category), Kind(self.kind)
+
+    @property
+    def verdict(self) -> Verdict:
+        """Explained, undecided or unexplained (:class:`Verdict`)."""
+        if self.diagnosis in UNDECIDING:
+            return Verdict.UNDECIDED
+        return Verdict.EXPLAINED if self.explained else Verdict.UNEXPLAINED
 
     @property
     def diagnosis_text(self) -> str:
@@ -145,6 +168,7 @@ class Flag:
             "diagnosis_code": self.diagnosis.name,
             "term": self.term,
             "explained": self.explained,
+            "verdict": self.verdict.value,
             "detail": self.detail,
             "key": self.key(),
         }

@@ -1,7 +1,8 @@
 """The regression report: per scene pictures, difference maps and flags, an index over
 scenes, a JSON summary beside it, and the comparison with a stored baseline.
 
-Exit codes (like OpenImageIO's ``idiff``): 0 everything agrees or is explained, 1 an
+Exit codes (like OpenImageIO's ``idiff``): 0 everything agrees, is explained or undecided
+(``flags.Verdict``: shown and counted apart; ``fail_undecided`` makes it 1), 1 an
 unexplained flag, a failed metamorphic check or a regression against the baseline, 2 a
 usage or scene error, 3 a renderer could not run (the report is still written).
 """
@@ -23,7 +24,7 @@ from scenes import images
 from translators.palette import id_colours
 
 from .compare import Comparison, model_of
-from .flags import Category
+from .flags import Category, Verdict
 from .renderers import BUILTIN, FULL
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -108,16 +109,24 @@ def _enlarge(img: np.ndarray, scale: int):
     return Image.fromarray(images.quantize(img)).resize((img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST)
 
 
+#: How each verdict is drawn (8-bit RGB): amber explained, blue undecided, red unexplained.
+VERDICT_COLOURS = {
+    Verdict.EXPLAINED: (255, 176, 0),
+    Verdict.UNDECIDED: (110, 140, 255),
+    Verdict.UNEXPLAINED: (255, 40, 40),
+}
+
+
 def _outline(img: np.ndarray, flags, scale: int) -> np.ndarray:
     """``img`` enlarged ``scale`` times with every flag's box drawn (red unexplained,
-    amber explained) and numbered."""
+    amber explained, blue undecided) and numbered."""
     from PIL import ImageDraw
 
     big = _enlarge(img, scale)
     draw = ImageDraw.Draw(big)
     for k, f in enumerate(flags, 1):
         x0, y0, x1, y1 = f.box
-        colour = (255, 176, 0) if f.explained else (255, 40, 40)
+        colour = VERDICT_COLOURS[f.verdict]
         draw.rectangle([x0 * scale - 1, y0 * scale - 1, (x1 + 1) * scale, (y1 + 1) * scale], outline=colour, width=2)
         draw.text((x0 * scale + 2, y0 * scale + 1), str(k), fill=colour)
     return np.asarray(big)
@@ -136,7 +145,7 @@ def _id_diff(cmp: Comparison, name: str) -> np.ndarray:
     out[c.mismatch & c.predicted] = (0.3, 0.5, 1.0)
     for f in cmp.flags:
         if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
-            out[f.mask] = (1.0, 0.7, 0.0) if f.explained else (1.0, 0.15, 0.15)
+            out[f.mask] = np.array(VERDICT_COLOURS[f.verdict]) / 255
     return out
 
 
@@ -232,7 +241,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
 
 
 def _status_class(status: str) -> str:
-    return {"agree": "agree", "explained": "explained"}.get(status, "unexplained")
+    return {"agree": "agree", "explained": "explained", "undecided": "undecided"}.get(status, "unexplained")
 
 
 # ------------------------------------------------------------------ baseline
@@ -279,9 +288,10 @@ class ReportResult:
     regressions: list[str] = field(default_factory=list)
 
 
-def exit_code(scene_summaries: list[dict[str, object]], regress: list[str]) -> int:
+def exit_code(scene_summaries: list[dict[str, object]], regress: list[str], fail_undecided: bool = False) -> int:
     """0, 1 or 3 as in the module docstring."""
     bad = any(s["status"] == "unexplained" for s in scene_summaries)
+    bad |= fail_undecided and any(f.get("verdict") == "undecided" for s in scene_summaries for f in s["flags"])
     bad |= any(m and not all(x["ok"] for x in m) for m in (s.get("metamorphic") for s in scene_summaries))
     if bad or regress:
         return EXIT_FAIL
@@ -291,12 +301,17 @@ def exit_code(scene_summaries: list[dict[str, object]], regress: list[str]) -> i
 
 
 def write_index(
-    folder: Path, scene_summaries: list[dict[str, object]], info: dict[str, str], baseline=None
+    folder: Path,
+    scene_summaries: list[dict[str, object]],
+    info: dict[str, str],
+    baseline=None,
+    fail_undecided: bool = False,
 ) -> ReportResult:
-    """The index page and ``summary.json``, with the baseline comparison."""
+    """The index page and ``summary.json``, with the baseline comparison (``fail_undecided``:
+    an undecided flag fails the run too)."""
     summary = {"generated": info["generated"], "tools": info["tools"], "scenes": scene_summaries}
     regress = regressions(summary, baseline) if baseline else []
-    code = exit_code(scene_summaries, regress)
+    code = exit_code(scene_summaries, regress, fail_undecided)
     summary["regressions"] = regress
     summary["exit_code"] = code
     rows = []
@@ -314,8 +329,9 @@ def write_index(
                 "agreement": {r: f"{100 * c['agreement']:.3f} %" for r, c in s["classification"].items()},
                 "ssim": _per_renderer(s, "ssim"),
                 "flip": _per_renderer(s, "flip"),
-                "explained": sum(1 for f in flags if f["explained"]),
-                "unexplained": sum(1 for f in flags if not f["explained"]),
+                "explained": sum(1 for f in flags if _verdict(f) == "explained"),
+                "unexplained": sum(1 for f in flags if _verdict(f) == "unexplained"),
+                "undecided": sum(1 for f in flags if _verdict(f) == "undecided"),
                 "metamorphic": "—" if meta is None else ("all agree" if all(m["ok"] for m in meta) else "differs"),
                 "metamorphic_class": "" if meta is None else ("agree" if all(m["ok"] for m in meta) else "unexplained"),
                 "seconds": f"{s['timings'].get('total', 0):.1f}",
@@ -367,3 +383,8 @@ def _per_renderer(summary: dict, key: str) -> str:
         return f"{next(iter(figures.values()))[key]:.4f}"
     labels = {r: v.get("label", r) for r, v in summary.get("renderers", {}).items()}
     return ", ".join(f"{labels.get(r, r)} {f[key]:.4f}" for r, f in figures.items()) or "—"
+
+
+def _verdict(flag: dict) -> str:
+    """A summary flag's verdict (a summary written before issue 22 has only ``explained``)."""
+    return flag.get("verdict") or ("explained" if flag["explained"] else "unexplained")

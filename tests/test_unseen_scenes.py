@@ -37,6 +37,9 @@ def test_unseen_scene_has_no_unexplained_flag(path: Path):
         undecided = [f for f in cmp.flags if f.diagnosis is Diagnosis.CANNOT_DECIDE]
         assert undecided and {f.renderer for f in undecided} == {"scad"}
         assert all("cannot decide which surface is in front" in f.detail for f in undecided)
+        # undecided is its own verdict, neither explained nor a failure (issue 22)
+        assert cmp.undecided == undecided and not any(f.explained for f in undecided)
+        assert cmp.status == "undecided"
     if path.stem == "g1_scaled_1e-5":
         # POV-Ray's absolute tolerances (1e-3 of a scene 6e-3 across) lose contact shadows:
         # predicted by the reference re-rendered with them, and explained only inside that
@@ -53,3 +56,25 @@ def test_thesis_scale_coincident_faces_are_still_resolved_by_the_nudge():
     cmp = compare(scenes.load("goruntu1"), RenderRequest(size=SIZE), ("ref", "scad"))
     flags = [f for f in cmp.flags if f.category == "classification"]
     assert flags and all(f.diagnosis == "coincident surfaces" for f in flags)
+
+
+def test_undecided_regions_are_shown_apart_and_exit_by_policy(capsys, tmp_path):
+    """At a 1e7 offset OpenSCAD's float32 geometry cannot decide which of the shared faces is
+    in front: `compare` shows those flags as UNDECIDED, apart from the explained ones, exits 0
+    by default and 1 with --fail-undecided; the page and summary carry the verdict."""
+    import json
+
+    from harness.cli import main
+
+    path = str(scenes.UNSEEN / "g1_shifted_1e7.rt")
+    args = ["compare", path, "--size", "320x200", "--renderers", "ref,scad"]
+    assert main([*args, "--out", str(tmp_path / "page")]) == 0
+    out = capsys.readouterr().out
+    assert ": undecided" in out.splitlines()[0]
+    undecided = [line for line in out.splitlines() if line.endswith("(UNDECIDED)")]
+    assert undecided and all("cannot decide here" in line for line in undecided)
+    assert "(UNEXPLAINED)" not in out
+    summary = json.loads((tmp_path / "page" / "summary.json").read_text())
+    assert {f["verdict"] for f in summary["flags"] if f["diagnosis_code"] == "CANNOT_DECIDE"} == {"undecided"}
+    assert 'class="undecided"' in (tmp_path / "page" / "index.html").read_text()
+    assert main([*args, "--fail-undecided"]) == 1

@@ -284,6 +284,16 @@ def add_precision(parser: argparse.ArgumentParser, help: str | None = None) -> N
     )
 
 
+def add_fail_undecided(parser: argparse.ArgumentParser) -> None:
+    """``--fail-undecided``: an undecided flag (``flags.Verdict``) fails the run (exit 1)."""
+    parser.add_argument(
+        "--fail-undecided",
+        action="store_true",
+        help="exit 1 on an undecided flag too (where the renderer's precision cannot decide; default: shown and "
+        "counted apart, exit 0)",
+    )
+
+
 def add_max_memory(parser: argparse.ArgumentParser) -> None:
     """The ``--max-memory SIZE`` option of the commands that run the reference renderer."""
     parser.add_argument(

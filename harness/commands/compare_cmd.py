@@ -12,6 +12,7 @@ from ..compare import compare
 from ..report import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
 from .common import (
     SSIM_MIN_SIDE,
+    add_fail_undecided,
     add_max_memory,
     add_precision,
     add_renderer_options,
@@ -53,11 +54,11 @@ def run(args: argparse.Namespace) -> int:
             print(
                 f"  flag {k}: {f.category.value} vs {cmp.label(f.renderer)}, {f.area} px at {f.box}: "
                 f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis_text}"
-                + ("" if f.explained else " (UNEXPLAINED)")
+                + {"explained": "", "undecided": " (UNDECIDED)", "unexplained": " (UNEXPLAINED)"}[f.verdict.value]
             )
         if args.out:
             print(f"  pictures and page: {Path(args.out) / 'index.html'}")
-    if cmp.unexplained:
+    if cmp.unexplained or (args.fail_undecided and cmp.undecided):
         return EXIT_FAIL
     return EXIT_RENDERER if cmp.failures else EXIT_OK
 
@@ -67,7 +68,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "compare",
         help="compare one scene across renderers",
         description="Render SCENE with each renderer at one size, compare (SSIM, FLIP, ID agreement), flag the "
-        "disagreements and diagnose them. Exit 0 agree/explained, 1 unexplained, 2 usage, 3 a renderer failed.",
+        "disagreements and diagnose them. Exit 0 agree/explained/undecided, 1 unexplained (or undecided with "
+        "--fail-undecided), 2 usage, 3 a renderer failed.",
         epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1; with a renderer of your own: "
         "csgcheck compare goruntu1 --renderers ref,pov,mine --renderer 'mine=my-renderer {scene} {width} {height} "
         "{out}' (README: Put your renderer under test)",
@@ -82,5 +84,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_precision(p, "of the reference renderer (default fp64)")
     p.add_argument("--out", metavar="DIR", help="write the pictures, maps and a page there")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    add_fail_undecided(p)
     add_max_memory(p)
     p.set_defaults(run=run)

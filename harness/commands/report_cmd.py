@@ -21,6 +21,7 @@ from ..report import now, unique_slugs, write_atomic, write_index
 from ..runs import init_worker, scene_job, scene_report, stop_worker
 from .common import (
     SSIM_MIN_SIDE,
+    add_fail_undecided,
     add_max_memory,
     add_precision,
     add_renderer_options,
@@ -75,13 +76,15 @@ def run(args: argparse.Namespace) -> int:
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
     folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
     summaries = _run_all(specs, folders, args, renderers)
-    result = write_index(out, summaries, info, baseline)
+    result = write_index(out, summaries, info, baseline, args.fail_undecided)
     if args.update_baseline and args.baseline:
         write_atomic(Path(args.baseline), json.dumps(result.summary, indent=2))
     for s in summaries:
-        n_un = sum(1 for f in s["flags"] if not f["explained"])
+        n_un = sum(1 for f in s["flags"] if f["verdict"] == "unexplained")
+        n_und = sum(1 for f in s["flags"] if f["verdict"] == "undecided")
         fails = f", {len(s['failures'])} renderer(s) failed" if s["failures"] else ""
-        print(f"{s['scene']:<12} {s['status']:<15} {len(s['flags'])} flag(s), {n_un} unexplained{fails}")
+        undecided = f", {n_und} undecided" if n_und else ""
+        print(f"{s['scene']:<12} {s['status']:<15} {len(s['flags'])} flag(s), {n_un} unexplained{undecided}{fails}")
         for r, why in s["failures"].items():  # each failure's first line and the tail of the tool's stderr
             first, *tail = why.splitlines()
             print(f"  {r} FAILED: {first}")
@@ -192,7 +195,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Render each scene (default: every bundled one and scenes/unseen/) with the reference renderer, "
         "POV-Ray, OpenSCAD and the mesh caster, compare, flag and diagnose, and write an HTML report with a JSON "
         "summary. "
-        "Exit 0 all agree or explained, 1 unexplained flag / metamorphic failure / regression, 2 usage or scene "
+        "Exit 0 all agree, explained or undecided, 1 unexplained flag (or undecided with --fail-undecided) / "
+        "metamorphic failure / regression, 2 usage or scene "
         "error, 3 a renderer failed, 130 / 143 interrupted / terminated.",
         epilog="example: csgcheck report -o reports --baseline reports/baseline.json --jobs 2",
     )
@@ -205,6 +209,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", default="reports", help="folder for the report (default: reports)")
     p.add_argument("--baseline", metavar="FILE", help="summary.json of an earlier run to compare with")
     p.add_argument("--update-baseline", action="store_true", help="write this run's summary to --baseline")
+    add_fail_undecided(p)
     p.add_argument(
         "--jobs",
         type=int_range(1, 256, "jobs"),
