@@ -6,7 +6,11 @@ set (``ru_maxrss``) beside the renderer's estimate and the limit in force. The c
 a 16384^2 render is 3 GiB; the PNG is quantised and compressed a band of rows at a time,
 so the peak stays close to it.
 
-Usage: ``.venv/bin/python benchmarks/memory.py [--size 16384x16384]``.
+With ``--compare``, instead: the peak that ``harness.compare.compare`` of thesis scene 1 with
+every renderer holds per pixel (``tracemalloc``), at 320x200 and 640x400, beside the
+``COMPARE_BYTES_PER_PIXEL`` the comparison refuses by.
+
+Usage: ``.venv/bin/python benchmarks/memory.py [--size 16384x16384 | --compare]``.
 """
 
 from __future__ import annotations
@@ -39,13 +43,37 @@ def run(args: list[str]) -> tuple[int, float, float, str]:
     return proc.returncode, wall, peak / 2**20, tail
 
 
+def compare_bytes_per_pixel(sizes=((320, 200), (640, 400))) -> int:
+    """Print compare's traced peak per pixel against ``COMPARE_BYTES_PER_PIXEL``."""
+    import tracemalloc
+
+    import scenes
+    from harness.compare import COMPARE_BYTES_PER_PIXEL, compare
+
+    s = scenes.load("goruntu1")
+    for w, h in sizes:
+        compare(s, RenderRequest(size=(w, h)))  # kernels built and tools warm: the peak is the comparison's
+        tracemalloc.start()
+        compare(s, RenderRequest(size=(w, h)))
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        print(
+            f"compare goruntu1 at {w}x{h}: {peak / (w * h):.0f} bytes a pixel "
+            f"(COMPARE_BYTES_PER_PIXEL {COMPARE_BYTES_PER_PIXEL})"
+        )
+    return 0
+
+
 def main(argv=None) -> int:
     import scenes
     from reference_renderer import program, raycast
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", default="16384x16384")
+    ap.add_argument("--compare", action="store_true", help="measure compare's bytes per pixel instead")
     opts = ap.parse_args(argv)
+    if opts.compare:
+        return compare_bytes_per_pixel()
     w, h = (int(x) for x in opts.size.split("x"))
     s = scenes.load("goruntu1")
     packed = program.pack(s, RenderRequest(size=(w, h)))
