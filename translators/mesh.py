@@ -281,14 +281,14 @@ def _rim_gap(p: Primitive, verts: np.ndarray, tris: np.ndarray) -> float:
     rel = verts - base
     z = rel @ w
     r = np.linalg.norm(rel - z[:, None] * w, axis=1)
+    every = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     worst = 0.0
     for height, radius in ((0.0, p.radius), (p.height, top)):
         if radius <= 0.0:
             continue
-        tol = 1e-9 * max(p.radius, p.height)
-        on = (np.abs(z - height) <= tol) & (np.abs(r - radius) <= 1e-6 * radius)
-        edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-        edges = edges[on[edges[:, 0]] & on[edges[:, 1]]]
+        # on the rim circle: the cap's plane (1e-9 of the primitive's size) and the radius (1e-6 of it)
+        on = (np.abs(z - height) <= 1e-9 * max(p.radius, p.height)) & (np.abs(r - radius) <= 1e-6 * radius)
+        edges = every[on[every[:, 0]] & on[every[:, 1]]]
         if len(edges):  # the rim's own edges, not a cap's diagonals: the shortest chords
             chord = np.linalg.norm(rel[edges[:, 0]] - rel[edges[:, 1]], axis=1)
             edges = edges[chord <= (1 + 1e-6) * chord.min()]
