@@ -106,8 +106,8 @@ TABLE: tuple[Threshold, ...] = (
         "NUDGE",
         1e-4,
         Basis.MEASURED,
-        "of the scene's size: resolves every coincidence of the thesis scenes and of goruntu1 moved by 1e7 "
-        "(tests/test_unseen_scenes.py), far below a pixel at their views",
+        "of the scene's size: resolves every coincidence of the thesis scenes (tests/test_harness.py) and, for "
+        "POV-Ray, of goruntu1 moved by 1e7 (tests/test_unseen_scenes.py), far below a pixel at their views",
         RATES,
     ),
     _T(
@@ -240,8 +240,8 @@ TABLE: tuple[Threshold, ...] = (
         "POV_SIZE_RANGE",
         (0.1, 1e3),
         Basis.FORMULA,
-        "SHADOW_TOLERANCE 1e-3 is 1 % of a scene 0.1 across; DEPTH_TOLERANCE 1e-6 is 1e-9 of one 1e3 across, "
-        "where doubles at its coordinates keep about 1e-13",
+        "100 SHADOW_TOLERANCE (1e-3): below, the tolerance is over 1 % of the scene; MAX_DISTANCE (1e7) / 1e4: "
+        "above, a view 1e4 scene sizes deep (a ground's horizon) reaches POV-Ray's cut-off",
     ),
     # --- OpenSCAD (renderers/openscad_limits.py)
     _T("harness.renderers.openscad_limits", "SCAD_NEAR", 0.1, Basis.TOOL, "OpenSCAD src/GLView.cc:93"),
