@@ -154,6 +154,14 @@ class Comparison:
         adapter's relative precision at the scene's coordinates, harness/limits.py)."""
         return limits.precision_units(relative_precision_of(self.renderers[name]), self.scene)
 
+    def predicted_for(self, name: str) -> np.ndarray:
+        """Every pixel under a prediction made for renderer ``name`` (:attr:`predictions`)."""
+        out = np.zeros(self.ref.ids.shape, bool)
+        for prediction in self.predictions:
+            if prediction.renderer == name:
+                out |= prediction.mask
+        return out
+
     def nudge_of(self, name: str) -> float:
         """The nudge that tells coincident surfaces apart for renderer ``name`` (at least
         ``diagnose.NUDGE``; diagnose.nudge_for)."""
@@ -370,10 +378,7 @@ def _required_pixels(cmp: Comparison, name: str, out: RenderOutput, window: tupl
     that OpenSCAD's inscribed polygons left empty)."""
     i0, i1, j0, j1 = window
     shown = cmp.ref if not out.deviation else cmp.reference(scene=transform.inscribed(cmp.scene, out.deviation, 1))
-    must = shown.ids >= 0
-    for prediction in cmp.predictions:
-        if prediction.renderer == name:
-            must &= ~prediction.mask
+    must = (shown.ids >= 0) & ~cmp.predicted_for(name)
     return int(must[j0:j1, i0:i1].sum())
 
 
@@ -388,9 +393,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         else np.zeros_like(band)
     )
     far = slab_band(scene, cmp.size, ref.ids, ref.depth, out.slabs) if out.slabs else np.zeros_like(band)
-    for prediction in cmp.predictions:
-        if prediction.renderer == name:
-            far = far | prediction.mask
+    far |= cmp.predicted_for(name)
     for predictor in predictors_of(cmp.renderers[name]):  # the adapter's explanations of IDs
         for explanation in predictor.explain_ids(cmp, name, mismatch & ~(tess | far)):
             _explained_flags(cmp, Category.CLASSIFICATION, name, explanation, explanation.mask & ~band, out.ids)
@@ -624,10 +627,7 @@ def _plausibility(cmp: Comparison) -> None:
     for name, ids in pictures.items():
         foreground = (ids != -1) & (ids != UNDECIDED)
         # a renderer's documented limits (POV-Ray's maximum distance) excuse what it must miss
-        excused = np.zeros_like(must)
-        for prediction in cmp.predictions:
-            if prediction.renderer == name:
-                excused |= prediction.mask
+        excused = cmp.predicted_for(name)
         # another renderer must show what the reference shows of the primitives no CSG removes,
         # but for what its documented limits excuse (POV-Ray's dropped polygons)
         mine = expect if name == "ref" else expect & (cmp.ref.ids >= 0)

@@ -179,7 +179,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
         out, label = cmp.outputs[name], cmp.label(name)
         if not out.ok:
             continue
-        stem = name if name in BUILTIN else f"renderer-{name}"  # a user's name cannot take a page file's
+        stem = _stem(name)
         caption = getattr(cmp.renderers[name], "colour_caption", None)
         if caption is not None and out.colour is not None:
             save(stem, out.colour, caption)
@@ -201,7 +201,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
                 f"ID disagreement with {label}: blue predicted, red flagged, amber explained",
             )
     for name, shading in cmp.shading.items():
-        label, stem = cmp.label(name), name if name in BUILTIN else f"renderer-{name}"
+        label, stem = cmp.label(name), _stem(name)
         model = model_of(cmp.renderers[name])
         if model == FULL:  # a declared model has its |Δ| against the reference of that model above
             save(
@@ -238,6 +238,12 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
     write_atomic(folder / "index.html", page)
     write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
     return summary
+
+
+def _stem(name: str) -> str:
+    """The file stem of renderer ``name``'s pictures on its scene's page (a user's name
+    cannot take a page file's: ``ref``, ``pov``...)."""
+    return name if name in BUILTIN else f"renderer-{name}"
 
 
 def _status_class(status: str) -> str:

@@ -128,10 +128,7 @@ def unwitnessed(clean_cmp: Comparison) -> dict[str, np.ndarray]:
     every = np.ones(shape, bool) if clean_cmp.outputs else np.zeros(shape, bool)
     shaded = np.ones(shape, bool) if clean_cmp.shading else np.zeros(shape, bool)
     for name in clean_cmp.outputs:
-        mine = np.zeros(shape, bool)
-        for p in clean_cmp.predictions:
-            if p.renderer == name:
-                mine |= p.mask
+        mine = clean_cmp.predicted_for(name)
         every &= mine
         if name in clean_cmp.shading:
             shaded &= mine

@@ -96,9 +96,15 @@ class ScadTranslation:
     tessellation: list[Tessellation | None] = field(default_factory=list)
     #: per half-space primitive, the finite slab standing in for it (``mesh.half_space_slab``)
     slabs: dict[int, meshes.Slab] = field(default_factory=dict)
-    #: per tessellated primitive, the largest distance of its vertices' mesh from its true
-    #: surface, measured (``mesh.measured_deviation``: OpenSCAD draws the same vertices)
-    deviation: dict[int, float] = field(default_factory=dict)
+    #: the scene as translated (nudged) and its meshes, for :meth:`measured_deviation`
+    scene: Scene | None = field(default=None, repr=False)
+    mesh: meshes.MeshScene | None = field(default=None, repr=False)
+
+    def measured_deviation(self) -> dict[int, float]:
+        """Per tessellated primitive, the largest distance of its vertices' mesh from its true
+        surface, measured (``mesh.measured_deviation``: OpenSCAD draws the same vertices).
+        Measured when asked, not for every program written."""
+        return meshes.measured_deviation(self.scene, self.mesh) if self.mesh is not None else {}
 
 
 def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
@@ -209,7 +215,8 @@ def translate(
         notes,
         ms.tessellation,
         ms.slabs,
-        meshes.measured_deviation(scene, ms),
+        scene,
+        ms,
     )
 
 

@@ -151,6 +151,18 @@ def _quadric_interval(a, b, c):
     return np.minimum(r1, r2), np.maximum(r1, r2), disc
 
 
+def _narrow(t_in, t_out, n_in, n_out, lo, hi, side_normal):
+    """The slab interval (``t_in``, ``t_out`` and their normals) cut by a side surface's
+    interval ``lo``..``hi``, whose normals ``side_normal(t)`` gives."""
+    upd = lo > t_in
+    n_in = np.where(upd[:, None], side_normal(lo), n_in)
+    t_in = np.where(upd, lo, t_in)
+    upd = hi < t_out
+    n_out = np.where(upd[:, None], side_normal(hi), n_out)
+    t_out = np.where(upd, hi, t_out)
+    return t_in, t_out, n_in, n_out
+
+
 def cylinder(o, d, base, direct, radius, height):
     u = _axis(direct)
     base = np.asarray(base, float)
@@ -172,13 +184,7 @@ def cylinder(o, d, base, direct, radius, height):
         r = p - np.outer(p @ u, u)
         return r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-300)
 
-    upd = side_in > t_in
-    n_in = np.where(upd[:, None], side_normal(side_in), n_in)
-    t_in = np.where(upd, side_in, t_in)
-    upd = side_out < t_out
-    n_out = np.where(upd[:, None], side_normal(side_out), n_out)
-    t_out = np.where(upd, side_out, t_out)
-    return t_in, t_out, n_in, n_out
+    return _narrow(t_in, t_out, n_in, n_out, side_in, side_out, side_normal)
 
 
 def cone(o, d, apex, direct, radius, height):
@@ -213,13 +219,7 @@ def cone(o, d, apex, direct, radius, height):
         g = p - np.outer(s * (1 + k2), w)
         return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
 
-    upd = lo > t_in
-    n_in = np.where(upd[:, None], side_normal(lo), n_in)
-    t_in = np.where(upd, lo, t_in)
-    upd = hi < t_out
-    n_out = np.where(upd[:, None], side_normal(hi), n_out)
-    t_out = np.where(upd, hi, t_out)
-    return t_in, t_out, n_in, n_out
+    return _narrow(t_in, t_out, n_in, n_out, lo, hi, side_normal)
 
 
 def intervals(p, o, d, bug: str | None):

@@ -192,7 +192,7 @@ class OpenScad:
             }
             tr = shots[-1][2]
             # the allowance is the deviation of the vertices OpenSCAD was given, measured
-            out.deviation = tr.deviation
-            out.deviation_px = {i: tr.tessellation[i].pixels(d) for i, d in tr.deviation.items()}
+            out.deviation = tr.measured_deviation()  # the passes share one geometry: measured once
+            out.deviation_px = {i: tr.tessellation[i].pixels(d) for i, d in out.deviation.items()}
             out.slabs = dict(tr.slabs)
         return out

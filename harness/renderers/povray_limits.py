@@ -107,8 +107,8 @@ SOURCES = {
 }
 
 
-def _prediction(limit: PovLimit, mask: np.ndarray, evidence: str) -> Prediction:
-    return Prediction(limit, NAME, mask, evidence, SOURCES[limit])
+def _prediction(limit: PovLimit, mask: np.ndarray, evidence: str, renderer: str = NAME) -> Prediction:
+    return Prediction(limit, renderer, mask, evidence, SOURCES[limit])
 
 
 def _pov_reach(p, d: np.ndarray) -> np.ndarray:
@@ -301,14 +301,12 @@ class InsideSolid(Predictor):
         if not (case.rest & region).any():
             return []
         cmp.predictions.append(
-            dataclasses.replace(
-                _prediction(
-                    PovLimit.POV_INSIDE_SOLID,
-                    region,
-                    f"the eye lies inside the solid of {', '.join(names)}: the {int(region.sum())} pixels showing a "
-                    "surface are reached by rays inside it",
-                ),
-                renderer=name,
+            _prediction(
+                PovLimit.POV_INSIDE_SOLID,
+                region,
+                f"the eye lies inside the solid of {', '.join(names)}: the {int(region.sum())} pixels showing a "
+                "surface are reached by rays inside it",
+                name,
             )
         )
         emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
@@ -364,15 +362,13 @@ class Tolerances(Predictor):
             return []
         size = scene_extent(scene)[0]
         cmp.predictions.append(
-            dataclasses.replace(
-                _prediction(
-                    PovLimit.POV_TOLERANCES,
-                    region,
-                    f"the reference with POV-Ray's tolerances ({POV_SHADOW_TOLERANCE:g} for shadow feelers, "
-                    f"{POV_MIN_HIT:g} for any hit, {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size; "
-                    f"{POV_MAX_DISTANCE:g} for reflected rays) changes {int(region.sum())} pixels",
-                ),
-                renderer=name,
+            _prediction(
+                PovLimit.POV_TOLERANCES,
+                region,
+                f"the reference with POV-Ray's tolerances ({POV_SHADOW_TOLERANCE:g} for shadow feelers, "
+                f"{POV_MIN_HIT:g} for any hit, {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size; "
+                f"{POV_MAX_DISTANCE:g} for reflected rays) changes {int(region.sum())} pixels",
+                name,
             )
         )
         detail = (
