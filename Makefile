@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 DEBIAN_PACKAGES := povray povray-includes openscad xvfb xauth pocl-opencl-icd ocl-icd-libopencl1 clinfo chromium
 JOBS ?= 2
 
-.PHONY: setup system venv test lint format report bench clean
+.PHONY: setup system venv test lint format report bench validate clean
 
 setup: system venv
 
@@ -46,3 +46,10 @@ bench: setup
 
 report: setup
 	$(PY) -m harness report -o reports --jobs $(JOBS)
+
+# The validation set (issue 22): scenes from the generator with a seed no test uses (tests and
+# checks were developed on the bundled scenes and scenes/own/); exit 1 on any finding.
+VALIDATION_SEED ?= 90210
+VALIDATION_COUNT ?= 100
+validate: setup
+	$(PY) -m harness fuzz --seed $(VALIDATION_SEED) --count $(VALIDATION_COUNT) --workers $(JOBS) -o reports/validation

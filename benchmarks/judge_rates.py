@@ -1,7 +1,8 @@
 """Detection and false-alarm rates of the judge's main thresholds (issue 22).
 
 Over random scenes (``harness.generate``, a seed no test uses) each planted fault of the
-self-test and the blind-spot faults is compared, and so is the clean scene, with each main
+self-test, the blind-spot faults and the edge-moving faults (a shadow's or a reflection's
+edge moved 1 or 2 px) is compared, and so is the clean scene, with each main
 threshold of the judge at half, at and at twice its value (the others as they are):
 
 - **false alarms**: the share of clean scenes with an unexplained flag;
@@ -35,6 +36,7 @@ THRESHOLDS = {
     "SCATTER_RATE": "harness.flags",
     "EDGE_BAND_RATE": "harness.flags",
     "LIGHT_PATH_MIN_REGION": "harness.flags",
+    "LIGHT_PATH_SHIFT_PX": "harness.compare",
     "MAX_SHIFT_PX": "harness.silhouette",
     "NUDGE": "harness.diagnose",
     "COINCIDENT_SHARE": "harness.diagnose",
@@ -76,7 +78,7 @@ def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: l
     from harness import generate, selftest
     from harness.compare import compare
     from harness.renderers import RenderCache
-    from reference_renderer.faults import BLIND_SPOT_FAULTS, SELF_TEST_FAULTS
+    from reference_renderer.faults import BLIND_SPOT_FAULTS, EDGE_FAULTS, SELF_TEST_FAULTS
     from scenes.request import RenderRequest
 
     scene = generate.generate(seed, index)
@@ -85,21 +87,23 @@ def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: l
     clean = compare(scene, request, renderers, cache=cache)
     blind = selftest.unwitnessed(clean)
     relevant = []
-    for fault in (*SELF_TEST_FAULTS, *BLIND_SPOT_FAULTS):
+    for fault in (*SELF_TEST_FAULTS, *BLIND_SPOT_FAULTS, *EDGE_FAULTS):
         faulty = clean.reference(faults={fault})
         expected = selftest.expected_category(fault)
         if selftest.changed_pixels(clean.ref, faulty, blind[expected]) >= 3:
             relevant.append((fault, expected))
-    out = {"scene": index, "relevant": len(relevant), "counts": {}}
+    out = {"scene": index, "relevant": len(relevant), "edges": sum(f in EDGE_FAULTS for f, _ in relevant), "counts": {}}
     for name in thresholds:
         for factor in FACTORS:
             with patched(name, scaled(name, factor)):
                 alarm = bool(compare(scene, request, renderers, cache=cache).unexplained)
-                caught = 0
+                caught = edges = 0
                 for fault, expected in relevant:
                     cmp = compare(scene, request.replace(faults={fault}), renderers, cache=cache)
-                    caught += any(f.category.value == expected for f in cmp.unexplained)
-            out["counts"][f"{name}@{factor:g}"] = {"alarm": alarm, "caught": caught}
+                    hit = any(f.category.value == expected for f in cmp.unexplained)
+                    caught += hit
+                    edges += hit and fault in EDGE_FAULTS
+            out["counts"][f"{name}@{factor:g}"] = {"alarm": alarm, "caught": caught, "edges": edges}
     return out
 
 
@@ -135,18 +139,23 @@ def main(argv=None) -> int:
         if cluster is not None:
             cluster.close()
     relevant = sum(r["relevant"] for r in results)
+    edges = sum(r["edges"] for r in results)
     print(
         f"judge rates: {args.scenes} scenes of seed {args.seed} at {args.size}, renderers {args.renderers}, "
-        f"{relevant} (scene, fault) pairs where the fault shows"
+        f"{relevant} (scene, fault) pairs where the fault shows, {edges} of them edge-moving faults"
     )
-    print(f"{'threshold':<24}{'factor':>7}{'value':>12}{'false alarms':>15}{'detected':>12}")
+    print(f"{'threshold':<24}{'factor':>7}{'value':>12}{'false alarms':>15}{'detected':>12}{'edge faults':>13}")
     for name in names:
         for factor in FACTORS:
             key = f"{name}@{factor:g}"
             alarms = sum(r["counts"][key]["alarm"] for r in results)
             caught = sum(r["counts"][key]["caught"] for r in results)
+            caught_edges = sum(r["counts"][key]["edges"] for r in results)
             value = scaled(name, factor)
-            print(f"{name:<24}{factor:>7g}{value:>12.4g}{f'{alarms}/{len(results)}':>15}{f'{caught}/{relevant}':>12}")
+            print(
+                f"{name:<24}{factor:>7g}{value:>12.4g}{f'{alarms}/{len(results)}':>15}{f'{caught}/{relevant}':>12}"
+                f"{f'{caught_edges}/{edges}':>13}"
+            )
     return 0
 
 

@@ -154,11 +154,13 @@ class Comparison:
         adapter's relative precision at the scene's coordinates, harness/limits.py)."""
         return limits.precision_units(relative_precision_of(self.renderers[name]), self.scene)
 
-    def predicted_for(self, name: str) -> np.ndarray:
-        """Every pixel under a prediction made for renderer ``name`` (:attr:`predictions`)."""
+    def predicted_for(self, name: str, emulated: bool = True) -> np.ndarray:
+        """Every pixel under a prediction made for renderer ``name`` (:attr:`predictions`);
+        ``emulated`` False: only where it cannot show the exact picture at all (not where
+        the reference under its rule stands in, ``Prediction.emulated``)."""
         out = np.zeros(self.ref.ids.shape, bool)
         for prediction in self.predictions:
-            if prediction.renderer == name:
+            if prediction.renderer == name and (emulated or not prediction.emulated):
                 out |= prediction.mask
         return out
 
@@ -596,7 +598,7 @@ def _specular_cut_check(cmp: Comparison) -> None:
     RDEPTH 1, so the light they differ by is the visible hit's alone and must equal the
     prediction both ways: with reflection a cut at a higher threshold removes more light
     than predicted, which reflected highlights would otherwise hide (found by the
-    self-test: ``specular-cut-high`` on ``scenes/unseen/mirror_corridor.rt``)."""
+    self-test: ``specular-cut-high`` on ``scenes/own/mirror_corridor.rt``)."""
     scene = cmp.scene
     if not scene.lamps or not any(max(m.spcrfl) > 0 for m in scene.materials):
         return
@@ -724,12 +726,12 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
         for explanation in predictor.explain_colour(cmp, name, case):
             _explained_flags(cmp, Category.SHADING, name, explanation, explanation.mask & case.rest, ids)
             case.rest &= ~explanation.mask
-    path_edge = _on_light_path_edges(cmp, case.rest)
+    path_edge, moved = _light_path_edges(cmp, case)
     _explained_flags(
         cmp,
         Category.SHADING,
         name,
-        Explanation(path_edge, Diagnosis.LIGHT_PATH_EDGE, LIGHT_PATH_DETAIL),
+        Explanation(path_edge, Diagnosis.LIGHT_PATH_EDGE, _light_path_detail(moved)),
         path_edge,
         ids,
     )
@@ -756,27 +758,58 @@ def _explained_flags(
         cmp.flags.append(flag)
 
 
-#: The evidence of a light-path-edge diagnosis.
-LIGHT_PATH_DETAIL = (
-    "the reference's light path changes between each of these pixels and a neighbour (what a "
-    "reflected ray meets, which lamps' feelers are blocked, which checker tile shows): a reflection's, "
-    "shadow's or tile's edge crosses the pixel, and which side its centre's secondary ray takes "
-    "depends on rounding the renderers do not share, as a silhouette's does (harness/flags.py)"
-)
+#: How far (pixels) the reference's samples are moved to show where an edge of its light path
+#: may fall for another renderer: an eighth of a pixel. Two renderers that trace the same
+#: secondary rays disagree on a pixel's side of a shadow's or reflection's edge only where
+#: the edge passes within their rounding of the pixel centre, far inside an eighth; a moved
+#: edge (a renderer's fault, a shadow bias of its own) lies further. Measured in
+#: benchmarks/light_path_shift.py (how far each disagreeing pixel's edge lies, clean scenes
+#: against POV-Ray and the planted 1-2 px edge faults) and benchmarks/judge_rates.py.
+LIGHT_PATH_SHIFT_PX = 0.125
+#: Directions the samples are moved in (eight: along each axis and diagonal).
+LIGHT_PATH_DIRECTIONS = 8
 
 
-def _on_light_path_edges(cmp: Comparison, mask: np.ndarray) -> np.ndarray:
-    """The regions of ``mask`` (as flags group them) that lie wholly on the reference's
-    light-path band (flags.light_path_band): a disagreement that reaches off the band is not
-    an edge's, and none of it is explained (a fault changing a whole surface stays whole)."""
-    out = np.zeros_like(mask)
-    if cmp.ref.path is None or not mask.any():
-        return out
-    band = light_path_band(cmp.ref.path, cmp.ref.ids)
-    for region in regions(mask):
-        if not (region & ~band).any():
-            out |= region
-    return out
+def _light_path_offsets(radius: float) -> list[tuple[float, float]]:
+    """The sample offsets (pixels) of the light-path evidence: ``radius`` in each of
+    :data:`LIGHT_PATH_DIRECTIONS` directions."""
+    angles = 2 * np.pi * np.arange(LIGHT_PATH_DIRECTIONS) / LIGHT_PATH_DIRECTIONS
+    return [(round(float(radius * np.cos(a)), 12), round(float(radius * np.sin(a)), 12)) for a in angles]
+
+
+def _light_path_edges(cmp: Comparison, case: ColourCase) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """The pixels of ``case.rest`` on the reference's light-path band (flags.light_path_band)
+    whose colour and ID the reference itself shows with its samples moved by
+    :data:`LIGHT_PATH_SHIFT_PX` (re-rendered, of the base ``case`` is compared with): an edge
+    of a reflection, shadow or tile crosses the pixel and the other renderer's centre took
+    its other side. A pixel no moved render reproduces stays open (an edge moved further, a
+    wrong colour on the band). Also returns the offsets that reproduced a pixel."""
+    out = np.zeros_like(case.rest)
+    used: list[tuple[float, float]] = []
+    if cmp.ref.path is None or not case.rest.any():
+        return out, used
+    open_ = case.rest & light_path_band(cmp.ref.path, cmp.ref.ids)
+    for offset in _light_path_offsets(LIGHT_PATH_SHIFT_PX):
+        if not open_.any():
+            break
+        moved = cmp.reference(pixel_offset=offset, **case.changes)
+        shown = open_ & (moved.ids == case.ids) & ~differ(moved.colour, case.colour)
+        if shown.any():
+            out |= shown
+            open_ &= ~shown
+            used.append(offset)
+    return out, used
+
+
+def _light_path_detail(offsets: list[tuple[float, float]]) -> str:
+    """The evidence of a light-path-edge diagnosis."""
+    moves = ", ".join(f"({dx:+.2f}, {dy:+.2f})" for dx, dy in offsets)
+    return (
+        "the reference's light path changes between each of these pixels and a neighbour (what a reflected "
+        "ray meets, which lamps' feelers are blocked, which checker tile shows), and the reference re-rendered "
+        f"with its samples moved by {LIGHT_PATH_SHIFT_PX:g} px ({moves}) shows this renderer's colour there: the "
+        "edge crosses the pixel and the two centres took its two sides (harness/compare.py)"
+    )
 
 
 def _term_variants(cmp: Comparison, **changes) -> dict[str, np.ndarray]:

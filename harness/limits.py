@@ -43,6 +43,12 @@ class Prediction:
         The numbers of this scene that put these pixels under it.
     source : str
         Where the limit is documented (the tool's source file and line, or its manual).
+    emulated : bool
+        Whether the renderer is still compared here, with the reference under the tool's
+        rule standing in for the exact picture (POV-Ray's tolerances, its shading inside a
+        solid): a fault of the reference still shows, so the self-test counts these pixels
+        witnessed. Otherwise the renderer cannot show the exact picture here at all (beyond
+        its maximum distance, outside its clipping planes).
     """
 
     limit: Enum
@@ -50,6 +56,7 @@ class Prediction:
     mask: np.ndarray = field(repr=False)
     evidence: str
     source: str = ""
+    emulated: bool = False
 
     @property
     def share(self) -> float:
@@ -63,6 +70,7 @@ class Prediction:
             "share": self.share,
             "evidence": self.evidence,
             "source": self.source,
+            "emulated": self.emulated,
         }
 
 

@@ -94,6 +94,25 @@ TABLE: tuple[Threshold, ...] = (
         RATES,
     ),
     _T(
+        "harness.compare",
+        "LIGHT_PATH_SHIFT_PX",
+        0.125,
+        Basis.MEASURED,
+        "an eighth of a pixel: two renderers tracing the same secondary rays disagree on a side of a shadow's "
+        "or reflection's edge only within their rounding of the pixel centre; over 30 random scenes (seed "
+        "4242, 160x100) no clean pixel against POV-Ray needed more, while 71 % of the pixels the planted "
+        "1 px shadow-edge fault changes and 41 % of the 1 px reflection-edge fault's need more",
+        "benchmarks/light_path_shift.py",
+    ),
+    _T(
+        "harness.compare",
+        "LIGHT_PATH_DIRECTIONS",
+        8,
+        Basis.FORMULA,
+        "the axes and diagonals: an edge at any angle is moved at least cos(22.5 deg) = 0.92 of the shift "
+        "along its normal by one of them",
+    ),
+    _T(
         "harness.flags",
         "FLOAT32_EPS",
         2.0**-23,
@@ -107,7 +126,7 @@ TABLE: tuple[Threshold, ...] = (
         1e-4,
         Basis.MEASURED,
         "of the scene's size: resolves every coincidence of the thesis scenes (tests/test_harness.py) and, for "
-        "POV-Ray, of goruntu1 moved by 1e7 (tests/test_unseen_scenes.py), far below a pixel at their views",
+        "POV-Ray, of goruntu1 moved by 1e7 (tests/test_own_scenes.py), far below a pixel at their views",
         RATES,
     ),
     _T(

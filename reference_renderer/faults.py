@@ -42,6 +42,12 @@ KERNEL_FAULTS = {
     "shadow-past-lamp": "FAULT_SHADOW_PAST_LAMP",
     "checker-size": "FAULT_CHECKER_SIZE",
     "cone-exit-surface": "FAULT_CONE_EXIT",
+    # the edge-moving faults (issue 22): a shadow's or a reflection's edge moved on screen by
+    # one or two pixels, nothing else changed (shade.cl, reflect.cl)
+    "shadow-edge-1px": "FAULT_SHADOW_SHIFT=1.0",
+    "shadow-edge-2px": "FAULT_SHADOW_SHIFT=2.0",
+    "reflection-edge-1px": "FAULT_REFLECT_SHIFT=1.0",
+    "reflection-edge-2px": "FAULT_REFLECT_SHIFT=2.0",
 }
 
 #: How much larger the ``sphere-larger`` fault draws every sphere (issue 10: a sphere 1 %
@@ -113,9 +119,12 @@ BLIND_SPOT_FAULTS = (
     "checker-size",
     "cone-exit-surface",
 )
+#: Faults that move a shadow's or a reflection's edge by one or two pixels and change
+#: nothing else (issue 22): what an explanation resting on the light-path band alone hid.
+EDGE_FAULTS = ("shadow-edge-1px", "shadow-edge-2px", "reflection-edge-1px", "reflection-edge-2px")
 #: The twelve faults of the harness's self-test (naive-sphere belongs to the stability study).
 SELF_TEST_FAULTS = (
-    *(f for f in KERNEL_FAULTS if f != "naive-sphere" and f not in BLIND_SPOT_FAULTS),
+    *(f for f in KERNEL_FAULTS if f != "naive-sphere" and f not in BLIND_SPOT_FAULTS and f not in EDGE_FAULTS),
     "cone-apex-base-swap",
     "box-v2-v3-swap",
     "csg-tolerance-zero",
@@ -147,4 +156,9 @@ def apply(scene: Scene, request: RenderRequest) -> tuple[Scene, RenderRequest]:
 
 def kernel_defines(faults: Iterable[str]) -> dict[str, str]:
     """The kernel defines of the kernel faults among ``faults``."""
-    return {KERNEL_FAULTS[f]: "1" for f in faults if f in KERNEL_FAULTS}
+    out = {}
+    for fault in faults:
+        if fault in KERNEL_FAULTS:
+            name, _, value = KERNEL_FAULTS[fault].partition("=")
+            out[name] = value or "1"
+    return out

@@ -45,6 +45,8 @@ PARAM_LAYOUT = (
     ("MIN_HIT", 1),
     ("MAX_DIST", 1),
     ("POV_INSIDE", 1),
+    ("PIXEL_DX", 1),
+    ("PIXEL_DY", 1),
 )
 #: Per-primitive material record (shade.cl, M_* and MAT_STRIDE): the reflectances, the
 #: exponent, whether it is a checker, the two tiles' colours and the cube frequency TILE.

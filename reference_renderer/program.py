@@ -551,6 +551,9 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         # POV-Ray's shading from inside a solid (normals towards the ray, feelers blocked
         # only by surfaces crossed), emulated on request; else the thesis's reading
         "POV_INSIDE": 1.0 if request.pov_inside else 0.0,
+        # every sample moved by this many pixels (the harness's light-path evidence)
+        "PIXEL_DX": request.pixel_offset[0],
+        "PIXEL_DY": request.pixel_offset[1],
     }
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]

@@ -17,11 +17,13 @@ from .rt_reader import read, read_text
 from .rt_writer import write, write_text
 
 LIBRARY = Path(__file__).resolve().parent
-#: Scenes made for the harness's truth on scenes no unit test was written for (issue 10:
-#: scales and offsets at the tools' limits, hundreds of primitives, faces on checker
-#: boundaries, tangent solids, a mirror corridor, every kind under every operator), by
-#: ``tools/make_unseen_scenes.py``; ``make report`` renders them beside the bundled ones.
-UNSEEN = LIBRARY / "unseen"
+#: The project's own scenes beyond the thesis's (issue 10: scales and offsets at the tools'
+#: limits, hundreds of primitives, faces on checker boundaries, tangent solids, a mirror
+#: corridor, every kind under every operator), by ``tools/make_own_scenes.py``; ``make
+#: report`` renders them beside the bundled ones. Tests and checks were developed on them,
+#: so they are not a validation set: that is ``make validate`` (generated scenes of a seed no
+#: test uses, issue 22).
+OWN = LIBRARY / "own"
 
 __all__ = [
     "Camera",
@@ -46,8 +48,8 @@ def bundled() -> list[str]:
 
 def report_scenes() -> list[str]:
     """What ``csgcheck report`` renders by default: the bundled scenes by name, then the
-    files of :data:`UNSEEN`."""
-    return [*bundled(), *(str(p) for p in sorted(UNSEEN.glob("*.rt")))]
+    files of :data:`OWN`."""
+    return [*bundled(), *(str(p) for p in sorted(OWN.glob("*.rt")))]
 
 
 def load(name: str) -> Scene:

@@ -100,6 +100,10 @@ class RenderRequest:
         (OpenSCAD and the mesh caster).
     antialias : float, optional
         POV-Ray's adaptive anti-aliasing threshold (``+A``), None for none.
+    pixel_offset : (dx, dy)
+        The reference's samples moved by this many pixels, right and down: every edge of its
+        picture, a shadow's and a reflection's among them, moves the other way (the
+        light-path band's evidence, ``harness.compare``; never for its own picture).
     """
 
     size: tuple[int, int] | None = None
@@ -117,6 +121,7 @@ class RenderRequest:
     shaded: bool = True
     tessellation_px: float = 0.25
     antialias: float | None = None
+    pixel_offset: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -139,6 +144,9 @@ class RenderRequest:
                 raise ValueError(f"render request: {name} {value}, expected a finite number >= 0")
         if not (math.isfinite(self.nudge) and self.nudge >= 0):
             raise ValueError(f"render request: nudge {self.nudge}, expected a finite number >= 0")
+        set_(self, "pixel_offset", (float(self.pixel_offset[0]), float(self.pixel_offset[1])))
+        if not all(math.isfinite(v) and abs(v) <= 1 for v in self.pixel_offset):
+            raise ValueError(f"render request: pixel_offset {self.pixel_offset}, expected two numbers in [-1, 1]")
         if not (math.isfinite(self.tessellation_px) and self.tessellation_px > 0):
             raise ValueError(f"render request: tessellation_px {self.tessellation_px}, expected > 0")
 

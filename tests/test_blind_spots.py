@@ -35,7 +35,7 @@ FEATURE_SCENES = {
 
 
 def _scene(name: str) -> scenes.Scene:
-    return scenes.load(name) if name in scenes.bundled() else scenes.read(scenes.UNSEEN / f"{name}.rt")
+    return scenes.load(name) if name in scenes.bundled() else scenes.read(scenes.OWN / f"{name}.rt")
 
 
 @pytest.fixture(scope="module")

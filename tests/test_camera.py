@@ -84,3 +84,22 @@ def test_pixel_window():
     res = Resolution(320, 200, xrange=(0.25, 0.5), yrange=(0.0, 1.0))
     assert pixel_window(res) == (80, 160, 0, 200)
     assert pixel_window(Resolution(10, 10, xrange=(0.31, 0.33))) == (3, 4, 0, 10)
+
+
+def test_pixel_offset_moves_every_sample_and_is_bounded():
+    """``pixel_offset`` (the light-path evidence's moved renders) moves each sample by that
+    many pixels: a whole pixel right is the picture one column over, exactly; beyond a pixel
+    it is refused."""
+    import numpy as np
+
+    from reference_renderer import render
+    from scenes.request import RenderRequest
+
+    s = scenes.load("goruntu2")
+    plain = render(s, RenderRequest(size=(64, 40)))
+    moved = render(s, RenderRequest(size=(64, 40), pixel_offset=(1.0, 0.0)))
+    assert (plain.ids[:, 1:] != plain.ids[:, :-1]).any()
+    assert np.array_equal(moved.ids[:, :-1], plain.ids[:, 1:])
+    assert np.allclose(moved.colour[:, :-1], plain.colour[:, 1:], atol=1e-9)
+    with pytest.raises(ValueError, match="pixel_offset"):
+        RenderRequest(pixel_offset=(1.5, 0.0))

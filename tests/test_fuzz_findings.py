@@ -11,7 +11,7 @@ import pytest
 import scenes
 from harness import limits, selftest
 from harness.compare import compare
-from harness.flags import Diagnosis, Kind, light_path_band
+from harness.flags import Diagnosis, Kind, edge_band, light_path_band
 from harness.renderers import openscad_limits, povray_limits
 from scenes import Camera, csg
 from scenes.inside import inside_tree
@@ -89,23 +89,34 @@ def test_light_path_pixels_that_the_cut_explains_are_the_cut(name):
     assert compare(s, RenderRequest(specular=Specular.BLINN), ["ref", "pov"]).status == "agree"
 
 
-def test_only_regions_wholly_on_the_light_path_band_are_its_edges():
-    """A disagreement on the band is explained as a light-path edge; one reaching off it is
-    not, in any part (a fault changing a whole surface stays whole)."""
-    from types import SimpleNamespace
+def test_light_path_edges_rest_on_a_moved_render_not_on_position():
+    """A pixel on the light-path band is explained only where the reference re-rendered with
+    its samples moved by at most LIGHT_PATH_SHIFT_PX shows the other colour (issue 22): a
+    renderer whose pixel centres sit 0.1 px to the side is explained there, a shadow edge
+    moved by 2 px (the planted fault) is not, though every pixel it changes is on the band."""
+    from harness.compare import LIGHT_PATH_SHIFT_PX, _light_path_edges
+    from harness.renderers.predictor import ColourCase, differ
 
-    from harness.compare import _on_light_path_edges
+    s = scenes.load("goruntu1")
+    cmp = compare(s, RenderRequest(size=(160, 100)), ["ref"])
+    band = light_path_band(cmp.ref.path, cmp.ref.ids)
+    assert band.sum() > 100  # the scene has shadow edges
+    edges = band & ~edge_band(cmp.ref.ids)
 
-    ids = np.zeros((40, 40), np.int32)
-    path = np.zeros((40, 40), np.uint32)
-    path[:, 20:] = 7
-    cmp = SimpleNamespace(ref=SimpleNamespace(path=path, ids=ids))
-    on = np.zeros((40, 40), bool)
-    on[5:9, 19:21] = True
-    assert (_on_light_path_edges(cmp, on) == on).all()
-    across = on.copy()
-    across[5:9, 19:26] = True
-    assert not _on_light_path_edges(cmp, across).any()
+    def explained(other):
+        rest = differ(cmp.ref.colour, other.colour) & edges & (other.ids == cmp.ref.ids)
+        case = ColourCase(other.colour, other.ids, rest, cmp.ref.colour)
+        found, moved = _light_path_edges(cmp, case)
+        assert not (found & ~rest).any()
+        return rest, found, moved
+
+    rest, found, moved = explained(cmp.reference(pixel_offset=(0.1, 0.0)))
+    assert rest.sum() > 5 and (found == rest).all() and moved
+    assert all(np.hypot(dx, dy) <= LIGHT_PATH_SHIFT_PX + 1e-9 for dx, dy in moved)
+    faulty = cmp.reference(faults={"shadow-edge-2px"})
+    assert selftest.changed_pixels(cmp.ref, faulty) >= 3
+    rest, found, _ = explained(faulty)
+    assert rest.sum() > 20 and (rest & ~found).sum() >= rest.sum() // 3
 
 
 def test_light_path_band_is_an_edge_not_noise():
@@ -239,7 +250,10 @@ def test_a_subtrahend_flush_with_its_minuend_is_a_tie_broken_differently():
     longer count as moved edges; at 480x300 the regions are diagnosed as the tie."""
     s = case("flush_subtrahend_tie")
     small = compare(s, RenderRequest(), ["ref", "mesh", "pov"])
-    assert small.unexplained == [] and max(c.edge_band_rate for c in small.classification.values()) <= 0.08
+    assert small.unexplained == []
+    for name in ("mesh", "pov"):  # what the others name otherwise lies in the edge band
+        other = small.render(name).ids
+        assert (other != small.ref.ids).any() and not ((other != small.ref.ids) & ~edge_band(small.ref.ids)).any()
     big = compare(s, RenderRequest(size=(480, 300)), ["ref", "mesh", "pov"])
     assert big.unexplained == []
     ties = {f.renderer for f in big.flags if f.diagnosis is Diagnosis.COINCIDENT_TIE}
@@ -398,7 +412,11 @@ def test_embree_s_ill_conditioned_triangles_are_intersected_in_float64():
     a, b, c = (rel[tm.triangles[:, k]] for k in range(3))
     d = cam.ray_directions()[51, 34][None]
     t, k = exact_hits(a, b, c, d)
-    assert abs(t[0] - 422.139) < 1e-2 and tm.primitive[k[0]] == 2  # P4, the plane
+    # P4, the plane, where the ray meets it: normal . (eye + t d) + offset = 0, solved exactly
+    plane = s.primitives[2]
+    n = np.array(plane.normal)
+    exact = -(n @ np.array(cam.eye) + plane.offset) / (n @ d[0])
+    assert abs(t[0] - exact) < 1e-6 * exact and tm.primitive[k[0]] == 2 and plane.kind == "PLANE"
     sliver = k[0]
     assert t_error_bound(a, b, c)[sliver] > 100 * ILL_CONDITIONED
     es = rtcs.EmbreeScene()
@@ -517,3 +535,63 @@ def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
     window = (0, cmp.size[0], 0, cmp.size[1])
     assert _required_pixels(cmp, "scad", cmp.render("scad"), window) == 0
     assert _required_pixels(cmp, "exact", RenderOutput("exact"), window) == int((cmp.ref.ids >= 0).sum())
+
+
+#: Faults planted where a case's clean comparison uses no explanation: one per part of the
+#: picture a finding is about (which surface shows, the CSG, a shadow, a primitive's size, the
+#: ambient light every lit surface shows).
+NEARBY_FAULTS = (
+    "swap-union-intersection",
+    "no-shadows",
+    "sphere-larger",
+    "box-v2-v3-swap",
+    "camera-shift",
+    "no-ambient",
+)
+
+
+#: Cases whose feature no planted fault changes where a renderer can see it, and why (the
+#: test checks that none does).
+NOTHING_SHOWS = {
+    "edge_on_polygon": "the polygon covers no pixel centre, so no fault of it shows; the rest is sky",
+    "scad_tiny_polygon": "one polygon 1e-4 across, a few pixels: no fault changes a region of 3 pixels",
+}
+#: Blind spots these tests found (issue 22), open: the fault shows and is not caught, and the
+#: test checks that it still is not, so that a fix is noticed.
+KNOWN_MISSES = {
+    # POV-Ray, the only renderer compared in colour, loses the same shadows to its absolute
+    # tolerances at this scale: the faulty reference agrees with it; its render of the
+    # rescaled scene, which has them, is used to explain, not yet to witness
+    ("pov_huge_scene_rescaled", "no-shadows"),
+    # the sphere's edge runs where the mesh and OpenSCAD name a union's shared faces either
+    # way, which the edge-shift check leaves out (diagnose.united_pixels)
+    ("union_swap_renames_shared_faces", "sphere-larger"),
+}
+
+
+@pytest.mark.parametrize("path", sorted(CASES.glob("*.rt")), ids=lambda p: p.stem)
+def test_every_finding_keeps_a_fault_near_its_feature_caught(path):
+    """Each reduced fuzz case has a test that it compares with nothing unexplained; here, in
+    the same scene, the planted faults that the explanations its clean comparison uses could
+    hide (harness.selftest.GUARDS), and a few classic ones, are flagged wherever they change
+    the picture, and at least one of them does (issue 22: a clean result earns nothing by
+    explaining everything)."""
+    from harness.flags import Verdict
+    from harness.renderers import BUILTIN, Reference, RenderCache
+    from reference_renderer.raycast import Program
+
+    scene = scenes.read(path)
+    cache = RenderCache()
+    # four times the case's own size: a reduced case is a few dozen pixels across; the
+    # reference's generic program, as fuzzing runs it (one build per fault for every case)
+    size = (4 * scene.resolution.xres, 4 * scene.resolution.yres)
+    renderers = [Reference(program=Program.AUTO), *(r for r in BUILTIN if r != "ref")]
+    clean = compare(scene, RenderRequest(size=size), renderers, cache=cache)
+    kinds = {f.diagnosis for f in clean.flags if f.verdict is Verdict.EXPLAINED}
+    faults = dict.fromkeys(f for kind in kinds for f in selftest.GUARDS[kind])
+    faults.update(dict.fromkeys(NEARBY_FAULTS))
+    rows = selftest.run(scene, list(faults), size, cache=cache, renderers=renderers)
+    known = {f for c, f in KNOWN_MISSES if c == path.stem}
+    assert [selftest.describe(r) for r in rows if not r.ok and r.fault not in known] == []
+    assert {r.fault for r in rows if not r.ok} == known
+    assert any(r.relevant for r in rows) != (path.stem in NOTHING_SHOWS)

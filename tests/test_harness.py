@@ -268,3 +268,43 @@ def test_a_flags_baseline_key_is_its_diagnosis_code_not_its_wording():
     coincident = Flag("classification", "scad", "region", 5, (0, 0, 2, 2), side, Diagnosis.COINCIDENT_SURFACES)
     assert coincident.key() == "scad/classification/COINCIDENT_SURFACES/P1 (sphere)|P1 (sphere)"
     assert coincident.category is Category.CLASSIFICATION and coincident.kind is Kind.REGION
+
+
+def test_every_kind_of_explanation_names_the_faults_it_could_hide():
+    """The self-test's table (issue 22): every diagnosis that explains a flag, and no other,
+    has planted faults of the kind it could hide, each a fault the self-test plants."""
+    deciding = set(Diagnosis) - {
+        Diagnosis.UNEXPLAINED,
+        Diagnosis.CANNOT_DECIDE,
+        Diagnosis.TERM,
+        Diagnosis.TERM_REGION,
+        Diagnosis.TERM_SCALE,
+    }
+    assert set(selftest.GUARDS) == deciding
+    for faults in selftest.GUARDS.values():
+        assert faults and set(faults) <= set(selftest.ALL_FAULTS)
+
+
+def test_a_guard_is_missed_where_its_fault_shows_and_passes():
+    """guards() reads the rows: a fault that shows on a scene and is not caught there is a
+    miss of the kind that could hide it, whether or not the kind is in use there."""
+    row = selftest.Row("s", "no-offset", 40, 0.0, (), 0.0, ("coincident surfaces in shadow rays",))
+    (guard,) = [g for g in selftest.guards([row]) if g.fault == "no-offset"]
+    assert guard.in_use == ("s",) and guard.shown == ("s",) and not guard.ok
+    assert "MISSED in s" in selftest.describe_guard(guard)
+    caught = selftest.Row("s", "no-offset", 40, 0.0, ("shading",), 0.0)
+    (guard,) = [g for g in selftest.guards([caught]) if g.fault == "no-offset"]
+    assert guard.ok and guard.in_use == () and "caught in 1 of 1" in selftest.describe_guard(guard)
+
+
+def test_shadow_and_reflection_edges_moved_a_pixel_or_two_are_caught():
+    """The edge-moving faults (issue 22) in the mirror corridor, whose shadows and
+    reflections lie on the light-path band: each changes the picture only along those edges,
+    which an explanation by position alone hid; each must be flagged unexplained."""
+    from reference_renderer.faults import EDGE_FAULTS
+
+    scene = scenes.read(scenes.OWN / "mirror_corridor.rt")
+    rows = selftest.run(scene, EDGE_FAULTS, SIZE, renderers=["ref", "pov"])
+    assert [selftest.describe(r) for r in rows if not (r.relevant and r.caught)] == []
+    table = selftest.guards(rows)
+    assert {g.kind for g in table} == {Diagnosis.LIGHT_PATH_EDGE} and all(g.ok for g in table)

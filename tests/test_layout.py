@@ -27,7 +27,8 @@ def test_records_have_the_strides_the_kernels_are_told():
     assert packed.defines["MAT_STRIDE"] == str(layout.MAT_STRIDE) == "18"
     assert packed.defines["LAMP_STRIDE"] == str(layout.LAMP_STRIDE) == "7"
     assert packed.defines["M_TILE"] == str(layout.MAT_STRIDE - 1)
-    assert packed.defines["P_POV_INSIDE"] == str(layout.PARAM_COUNT - 1)
+    assert packed.defines["P_PIXEL_DY"] == str(layout.PARAM_COUNT - 1)
+    assert packed.defines["P_POV_INSIDE"] == str(layout.PARAM_COUNT - 3)
 
 
 def test_every_kind_and_opcode_is_a_define():

@@ -4,7 +4,7 @@ The scene's generated packet code (``trace_packet``, LANES rays a work item) aga
 interpreter (``trace_scene``, one ray a work item, GENERIC_TRACE), which is the tracer
 every scene used before packets and still traces large trees: on every bundled scene the
 ID maps are identical outside the one-pixel edge band, where a grazing ray may round to
-either side, and the fp64 colour agrees to 1e-4 there.
+either side, and the colour agrees to 1e-4 there in fp64 and 5e-4 in fp32.
 """
 
 from __future__ import annotations
@@ -43,7 +43,9 @@ def _agree(packet, one_ray, colour_tol: float | None) -> None:
 def test_packet_tracer_draws_the_bundled_scenes_as_the_one_ray_tracer(monkeypatch, name, precision):
     scene = scenes.load(name)
     packet, one_ray = _pair(monkeypatch, scene, RenderRequest(size=(160, 100), precision=precision))
-    _agree(packet, one_ray, 1e-4 if precision == "fp64" else None)
+    # fp32: its 2^-24 rounding, amplified by the gloss exponent in the specular power
+    # (measured at most 5.8e-5 on these scenes at 160x100)
+    _agree(packet, one_ray, 1e-4 if precision == "fp64" else 5e-4)
     assert len(np.unique(packet.ids)) >= 4
 
 

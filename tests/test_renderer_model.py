@@ -143,7 +143,7 @@ def test_each_key_becomes_the_scene_and_request_the_reference_renders():
 
 
 def test_lamps_not_drawn_show_what_lies_behind_them_and_still_light():
-    scene = scenes.resolve(str(ROOT / "scenes" / "unseen" / "mirror_corridor.rt"))
+    scene = scenes.resolve(str(ROOT / "scenes" / "own" / "mirror_corridor.rt"))
     drawn = raycast.render(scene, RenderRequest(size=SIZE))
     hidden = raycast.render(scene, RenderRequest(size=SIZE, terms_off={Term.LAMPS}))
     lamp = drawn.ids == -2
@@ -160,7 +160,7 @@ def test_lamps_not_drawn_show_what_lies_behind_them_and_still_light():
 # -- a renderer written outside the harness, compared like for like --------------------------
 
 
-@pytest.mark.parametrize("name", ["goruntu1", "features", str(ROOT / "scenes" / "unseen" / "operators.rt")])
+@pytest.mark.parametrize("name", ["goruntu1", "features", str(ROOT / "scenes" / "own" / "operators.rt")])
 def test_an_honest_declaration_of_a_correct_renderer_agrees(name):
     cmp = compare(scenes.resolve(name), RenderRequest(size=SIZE), ["ref", caster()])
     assert cmp.outputs["numpy"].ok, cmp.outputs["numpy"].failure

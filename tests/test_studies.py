@@ -12,6 +12,7 @@ from harness import stress, tradeoff
 from harness.cli import main
 from reference_renderer import render
 from scenes import transform
+from scenes.geometry import scene_extent
 from scenes.request import RenderRequest
 
 
@@ -24,7 +25,12 @@ def test_fp64_is_unchanged_across_the_whole_sweep():
     assert all(p.outside_band == 0 and p.agreement > 0.999 for p in fp64)
     assert sum(p.nonfinite for p in points) == 0
     # fp32 gives out somewhere in the translation sweep: the study measures something
-    assert stress.breakdown(points, "translation", "fp32") is not None
+    # where a float32 ulp of the coordinates (2^-24 of the shift) reaches a pixel's footprint
+    # at the scene (the scene's extent over the picture's width) it must have broken down
+    size, _ = scene_extent(s)
+    predicted = size / 160 / 2.0**-24
+    broke = stress.breakdown(points, "translation", "fp32")
+    assert broke is not None and broke <= 10 * predicted, (broke, predicted)
     assert stress.breakdown(points, "translation", "fp64") is None
 
 
@@ -73,7 +79,9 @@ def test_tradeoff_sweep_and_budget(tmp_path, capsys):
     labels = {s["label"]: s for s in data["settings"]}
     # more samples, less error against the 16x16 truth
     assert labels["fp64 8x8"]["flip"] < labels["fp64 2x2"]["flip"] < labels["fp64 1x1"]["flip"]
-    assert data["budget"]["cheapest"] is not None
+    # the cheapest setting is the fastest of those within the budget, read back from the data
+    within = [x for x in data["settings"] if x.get("flip") is not None and x["flip"] <= 0.05]
+    assert within and data["budget"]["cheapest"] == min(within, key=lambda x: x["seconds"])["label"]
     out = capsys.readouterr().out
     assert "cheapest within flip 0.05" in out
 

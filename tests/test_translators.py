@@ -23,7 +23,7 @@ from scenes.geometry import primitive_bounds
 from scenes.inside import inside_tree
 from scenes.model import Cone, Cylinder, Material, Sphere
 from scenes.request import RenderRequest
-from translators import mesh, pov, scad
+from translators import mesh, palette, pov, scad
 
 from .strategies import simple_scene
 
@@ -32,8 +32,24 @@ NO_COINCIDENT_FACES = ("goruntu2", "features")
 SIZE = (640, 400)
 
 
+#: Share of pixels a converted scene's picture must show as the reference does (measured on
+#: the bundled scenes at 160x100: POV-Ray's colour 0.96-1.00 within 8/255, where the specular
+#: cut and coincident faces differ; OpenSCAD's and the mesh's IDs 0.95-1.00, where coincident
+#: faces and the tessellation differ).
+AGREEMENT = 0.9
+
+
 @pytest.mark.parametrize("name", scenes.bundled())
 def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys):
+    """Every format is written; each rendered one shows the scene as the reference does:
+    POV-Ray's colours, OpenSCAD's and the mesh's primitives (their pictures are ID colours)."""
+    s = scenes.load(name)
+    ref = render(s, RenderRequest(size=(160, 100)))
+    expected = {
+        "pov": images.quantize(ref.colour).astype(int),
+        "scad": palette.id_colours(ref.ids, len(s.primitives)).astype(int),
+    }
+    expected["glb"] = expected["scad"]
     for fmt in FORMATS:
         out = tmp_path / f"{name}.{fmt}"
         args = ["convert", name, "--to", fmt, "-o", str(out), "--size", "160x100", "--json"]
@@ -43,9 +59,11 @@ def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys
         report = json.loads(capsys.readouterr().out)
         assert out.stat().st_size > 0 and report["format"] == fmt
         if "rendered" in report:
-            img = np.asarray(Image.open(report["rendered"]).convert("RGB"))
+            img = np.asarray(Image.open(report["rendered"]).convert("RGB")).astype(int)
             assert img.shape == (100, 160, 3)
-            assert len(np.unique(img.reshape(-1, 3), axis=0)) > 3, f"{fmt} picture is blank"
+            tolerance = 8 if fmt == "pov" else 0
+            same = (np.abs(img - expected[fmt]).max(axis=2) <= tolerance).mean()
+            assert same >= AGREEMENT, (fmt, same)
 
 
 @pytest.mark.parametrize("name", scenes.bundled())
@@ -57,6 +75,8 @@ def test_povray_renders_both_modes(name):
         assert run.trace_seconds is not None and run.wall_seconds > 0
     ids = pov.decode_ids((run.image >> 8).astype(np.uint8))
     assert set(np.unique(ids)) <= {-2, -1, *range(len(s.primitives))}
+    # the ID pass shows the reference's primitives (coincident faces aside)
+    assert (ids == render(s, RenderRequest(size=(160, 100))).ids).mean() >= AGREEMENT
 
 
 @pytest.mark.parametrize("name", scenes.bundled())

@@ -192,7 +192,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report",
         help="compare scenes every way and write the HTML report",
-        description="Render each scene (default: every bundled one and scenes/unseen/) with the reference renderer, "
+        description="Render each scene (default: every bundled one and scenes/own/) with the reference renderer, "
         "POV-Ray, OpenSCAD and the mesh caster, compare, flag and diagnose, and write an HTML report with a JSON "
         "summary. "
         "Exit 0 all agree, explained or undecided, 1 unexplained flag (or undecided with --fail-undecided) / "
@@ -204,7 +204,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "scenes",
         nargs="*",
         metavar="SCENE",
-        help=".rt files or bundled names (default: all bundled, then scenes/unseen/)",
+        help=".rt files or bundled names (default: all bundled, then scenes/own/)",
     )
     p.add_argument("-o", "--output", default="reports", help="folder for the report (default: reports)")
     p.add_argument("--baseline", metavar="FILE", help="summary.json of an earlier run to compare with")

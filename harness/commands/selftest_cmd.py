@@ -39,6 +39,11 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([r.to_json() for r in rows], indent=1))
     else:
+        table = selftest.guards(rows)
+        if table:
+            print("\neach kind of explanation and the planted faults it could hide:")
+            for guard in table:
+                print(selftest.describe_guard(guard))
         seen = [r for r in rows if r.relevant]
         print(f"{len(seen) - len(missed)} of {len(seen)} planted faults caught where they change the picture")
     return 1 if missed else 0

@@ -107,8 +107,10 @@ SOURCES = {
 }
 
 
-def _prediction(limit: PovLimit, mask: np.ndarray, evidence: str, renderer: str = NAME) -> Prediction:
-    return Prediction(limit, renderer, mask, evidence, SOURCES[limit])
+def _prediction(
+    limit: PovLimit, mask: np.ndarray, evidence: str, renderer: str = NAME, emulated: bool = False
+) -> Prediction:
+    return Prediction(limit, renderer, mask, evidence, SOURCES[limit], emulated)
 
 
 def _pov_reach(p, d: np.ndarray) -> np.ndarray:
@@ -307,6 +309,7 @@ class InsideSolid(Predictor):
                 f"the eye lies inside the solid of {', '.join(names)}: the {int(region.sum())} pixels showing a "
                 "surface are reached by rays inside it",
                 name,
+                emulated=True,
             )
         )
         emulated = cmp.reference(specular=Specular.BLINN, aovs=False, pov_inside=True).colour
@@ -369,6 +372,7 @@ class Tolerances(Predictor):
                 f"{POV_MIN_HIT:g} for any hit, {POV_SHADOW_TOLERANCE / size:.2g} of this scene's size; "
                 f"{POV_MAX_DISTANCE:g} for reflected rays) changes {int(region.sum())} pixels",
                 name,
+                emulated=True,
             )
         )
         detail = (

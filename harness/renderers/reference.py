@@ -25,6 +25,7 @@ HONOURS = frozenset(
         "pov_tolerances",
         "pov_inside",
         "aovs",
+        "pixel_offset",
     }
 )
 

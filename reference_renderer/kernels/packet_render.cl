@@ -23,8 +23,8 @@
 #endif
 
 PACKET_INLINE V3 camera_ray_v(__constant real *P, realV px, realV py) {
-    realV x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
-    realV y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
+    realV x = ((px + P[P_PIXEL_DX]) / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
+    realV y = (R(0.5) - (py + P[P_PIXEL_DY]) / P[P_IMG_H]) * P[P_PLANE_H];
     real flength = P[P_FLENGTH];
 #ifdef FAULT_FLENGTH_DEFAULT
     flength = R(3.5);
@@ -228,6 +228,16 @@ PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, 
 #endif
 #ifdef HAS_LAMPS
     V3 origin = offset_origin_v(s->p, s->n, ray_o, t, dir, P[P_OFFSET_ABS]);
+#ifdef FAULT_SHADOW_SHIFT /* shade.cl's planted fault */
+    {
+        V3 right = v3b(cload3(P + P_RIGHT));
+        V3 along = v3sub(right, v3scale(v3dot(right, s->n), s->n));
+        realV len = v3len(along);
+        realV foot = v3len(v3sub(origin, v3b(cload3(P + P_EYE)))) * (P[P_PLANE_W] / (P[P_IMG_W] * P[P_FLENGTH]));
+        realV k = select((realV)(R(0.0)), (real)(FAULT_SHADOW_SHIFT) * foot / len, len > R(1e-3));
+        origin = v3add(origin, v3scale(k, along));
+    }
+#endif
     for (int k = 0; k < li->n_lamps; ++k) {
         __global const real *lamp = li->lamps + LAMP_STRIDE * k;
         real3 at = load3(lamp + L_LOC);
@@ -289,6 +299,9 @@ PACKET_INLINE maskV reflect_v(__constant real *P, int depth, V3 p, V3 n, realV t
     if (depth == RDEPTH) return (maskV)(0);
     live &= ~((weight->x < minw.x) & (weight->y < minw.y) & (weight->z < minw.z));
     V3 r = v3sub(*d, v3scale(R(2.0) * v3dot(*d, n), n));
+#ifdef FAULT_REFLECT_SHIFT /* reflect.cl's planted fault */
+    r = v3add(r, v3b(((real)(FAULT_REFLECT_SHIFT) * P[P_PLANE_W] / (P[P_IMG_W] * P[P_FLENGTH])) * cload3(P + P_RIGHT)));
+#endif
     V3 side = v3sel(v3neg(n), n, v3dot(r, n) >= R(0.0));
     *o = v3sel(*o, offset_origin_v(p, side, *o, t, *d, P[P_OFFSET_ABS]), live);
     *d = v3sel(*d, v3norm(r), live);

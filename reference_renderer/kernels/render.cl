@@ -117,8 +117,8 @@ inline void write_aovs(int k, int code, real t, real3 n, uint path, __global int
 
 #ifndef PACKET
 inline real3 camera_ray(__constant real *P, real px, real py) {
-    real x = (px / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
-    real y = (R(0.5) - py / P[P_IMG_H]) * P[P_PLANE_H];
+    real x = ((px + P[P_PIXEL_DX]) / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
+    real y = (R(0.5) - (py + P[P_PIXEL_DY]) / P[P_IMG_H]) * P[P_PLANE_H];
     real flength = P[P_FLENGTH];
 #ifdef FAULT_FLENGTH_DEFAULT
     flength = R(3.5);

@@ -101,6 +101,19 @@ inline real specular_cut(void) {
     return cut;
 }
 
+#ifdef FAULT_SHADOW_SHIFT
+/* Planted fault (reference_renderer/faults.py): p moved FAULT_SHADOW_SHIFT pixels' footprint
+ * at its distance from the eye along the surface towards the camera's right, so that the
+ * shadow feelers' edges move that far on screen and nothing else does. */
+inline real3 fault_screen_shift(__constant real *P, real3 p, real3 n) {
+    real3 right = cload3(P + P_RIGHT);
+    real3 along = right - dot(right, n) * n;
+    real len = length(along);
+    real foot = length(p - cload3(P + P_EYE)) * P[P_PLANE_W] / (P[P_IMG_W] * P[P_FLENGTH]);
+    return len > R(1e-3) ? p + ((real)(FAULT_SHADOW_SHIFT) * foot / len) * along : p;
+}
+#endif
+
 #ifndef PACKET /* the packet tracer's is packet_render.cl's local_colour_v */
 inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, int prim, real3 p,
                           real3 n, real3 dir, real3 ray_o, real t, uint *events) {
@@ -112,6 +125,9 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
 #endif
 #ifdef HAS_LAMPS
     real3 origin = offset_origin(p, n, ray_o, t, dir, li->params[P_OFFSET_ABS]);
+#ifdef FAULT_SHADOW_SHIFT
+    origin = fault_screen_shift(li->params, origin, n);
+#endif
     for (int k = 0; k < li->n_lamps; ++k) {
         __global const real *lamp = li->lamps + LAMP_STRIDE * k;
         real3 to_lamp = load3(lamp + L_LOC) - p;

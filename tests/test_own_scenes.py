@@ -1,4 +1,5 @@
-"""The scenes of scenes/unseen/ (issue 10), which no unit test was tuned on: every one
+"""The project's own scenes of scenes/own/ (issue 10; tests and checks were developed on
+them, issue 22, so they are examples, not a validation set, which is ``make validate``): every one
 compares without an unexplained flag, each limit of the other tools showing as what it is
 (a predicted region, or "cannot decide here"), never as a false alarm."""
 
@@ -15,18 +16,18 @@ from harness.renderers import povray_limits
 from scenes.request import RenderRequest
 
 SIZE = (320, 200)
-UNSEEN = sorted(scenes.UNSEEN.glob("*.rt"))
+OWN = sorted(scenes.OWN.glob("*.rt"))
 
 
 def test_there_are_the_scenes_of_the_issue():
-    names = {p.stem for p in UNSEEN}
+    names = {p.stem for p in OWN}
     assert {"g1_scaled_1e4", "g1_scaled_1e-4", "g1_shifted_1e7", "holes_box", "flake_flat", "flake_chain"} <= names
     assert len(names) >= 8
-    assert [str(p) for p in UNSEEN] == scenes.report_scenes()[len(scenes.bundled()) :]
+    assert [str(p) for p in OWN] == scenes.report_scenes()[len(scenes.bundled()) :]
 
 
-@pytest.mark.parametrize("path", UNSEEN, ids=[p.stem for p in UNSEEN])
-def test_unseen_scene_has_no_unexplained_flag(path: Path):
+@pytest.mark.parametrize("path", OWN, ids=[p.stem for p in OWN])
+def test_own_scene_has_no_unexplained_flag(path: Path):
     cmp = compare(scenes.read(path), RenderRequest(size=SIZE))
     assert not cmp.failures, cmp.failures
     assert [f.to_json() for f in cmp.unexplained] == []
@@ -66,7 +67,7 @@ def test_undecided_regions_are_shown_apart_and_exit_by_policy(capsys, tmp_path):
 
     from harness.cli import main
 
-    path = str(scenes.UNSEEN / "g1_shifted_1e7.rt")
+    path = str(scenes.OWN / "g1_shifted_1e7.rt")
     args = ["compare", path, "--size", "320x200", "--renderers", "ref,scad"]
     assert main([*args, "--out", str(tmp_path / "page")]) == 0
     out = capsys.readouterr().out

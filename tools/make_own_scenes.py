@@ -3,7 +3,7 @@ offsets at the tools' numeric limits, many primitives, faces on checker boundari
 tangent solids, a mirror corridor, coloured lamps, several focal lengths and every
 primitive kind as each operand of each operator.
 
-Run: ``.venv/bin/python tools/make_unseen_scenes.py [OUTDIR]`` (default ``scenes/unseen/``; the
+Run: ``.venv/bin/python tools/make_own_scenes.py [OUTDIR]`` (default ``scenes/own/``; the
 files are committed, and this says how they were made).
 """
 
@@ -235,7 +235,7 @@ def operators() -> scenes.Scene:
 
 def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "scenes" / "unseen"
+    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "scenes" / "own"
     out.mkdir(parents=True, exist_ok=True)
     made = {
         "g1_scaled_1e4": (transform.similarity(G1, 1e4), "thesis scene 1 scaled by 1e4 about the origin"),
@@ -255,7 +255,7 @@ def main(argv=None) -> int:
     }
     for name, (s, why) in made.items():
         text = " ".join(why.split())
-        scenes.write(s, out / f"{name}.rt", header=f"{name}.rt: {text}\nmade by tools/make_unseen_scenes.py")
+        scenes.write(s, out / f"{name}.rt", header=f"{name}.rt: {text}\nmade by tools/make_own_scenes.py")
         print(f"{out / name}.rt: {len(s.primitives)} primitives")
     return 0
 
