@@ -10,7 +10,7 @@ Predicted, per pixel, for a classification (ID map) comparison:
 - the slab band: rays through a part of a half-space that the finite slab standing in
   for it leaves out (:func:`slab_band`; OpenSCAD's far clipping plane cuts its slabs).
 
-Predicted for a shading (colour) comparison, beyond the silhouette band:
+Looked at in a shading (colour) comparison, beyond the silhouette band:
 
 - the light-path band: pixels whose light path (the reference's ``path`` AOV: what each
   level of the pixel centre's ray tree meets, which lamps' feelers are blocked, which
@@ -20,7 +20,10 @@ Predicted for a shading (colour) comparison, beyond the silhouette band:
   its feelers' start points), as a primary edge does for the silhouette band. An edge
   parts regions: only the border between two regions of a few pixels each counts. Where
   the light path breaks into specks there is no edge but noise (shadow acne: the planted
-  no-offset fault), and nothing there is explained.
+  no-offset fault), and nothing there is explained. The band says only where to look: a
+  pixel on it is explained where the reference re-rendered with its samples moved by an
+  eighth of a pixel shows the other renderer's colour (``harness.compare``, issue 22), so
+  an edge moved by a pixel or two (the planted edge faults) stays unexplained.
 
 What is left is grouped into regions (8-connected after closing gaps of two pixels, so
 speckles on a shared face make one region); each becomes a :class:`Flag`. A band may

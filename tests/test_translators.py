@@ -32,10 +32,9 @@ NO_COINCIDENT_FACES = ("goruntu2", "features")
 SIZE = (640, 400)
 
 
-#: Share of pixels a converted scene's picture must show as the reference does (measured on
-#: the bundled scenes at 160x100: POV-Ray's colour 0.96-1.00 within 8/255, where the specular
-#: cut and coincident faces differ; OpenSCAD's and the mesh's IDs 0.95-1.00, where coincident
-#: faces and the tessellation differ).
+#: Share of pixels a converted scene's picture must show as the reference does: POV-Ray's
+#: colour within 8/255 (the specular cut and coincident faces differ), the mesh's ID colours,
+#: OpenSCAD's foreground (the tessellation differs at the edges).
 AGREEMENT = 0.9
 
 
@@ -45,11 +44,12 @@ def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys
     POV-Ray's colours, OpenSCAD's and the mesh's primitives (their pictures are ID colours)."""
     s = scenes.load(name)
     ref = render(s, RenderRequest(size=(160, 100)))
+    # POV-Ray's picture is shaded, the mesh's is ID colours, OpenSCAD's preview is lit by
+    # OpenSCAD: its foreground is compared (translators.scad.BACKGROUND elsewhere)
     expected = {
         "pov": images.quantize(ref.colour).astype(int),
-        "scad": palette.id_colours(ref.ids, len(s.primitives)).astype(int),
+        "glb": images.quantize(palette.id_colours(ref.ids, len(s.primitives))).astype(int),
     }
-    expected["glb"] = expected["scad"]
     for fmt in FORMATS:
         out = tmp_path / f"{name}.{fmt}"
         args = ["convert", name, "--to", fmt, "-o", str(out), "--size", "160x100", "--json"]
@@ -61,8 +61,10 @@ def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys
         if "rendered" in report:
             img = np.asarray(Image.open(report["rendered"]).convert("RGB")).astype(int)
             assert img.shape == (100, 160, 3)
-            tolerance = 8 if fmt == "pov" else 0
-            same = (np.abs(img - expected[fmt]).max(axis=2) <= tolerance).mean()
+            if fmt == "scad":
+                same = ((img != scad.BACKGROUND).any(axis=2) == (ref.ids != -1)).mean()
+            else:
+                same = (np.abs(img - expected[fmt]).max(axis=2) <= (8 if fmt == "pov" else 0)).mean()
             assert same >= AGREEMENT, (fmt, same)
 
 
