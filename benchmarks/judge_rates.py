@@ -75,8 +75,11 @@ def scaled(name: str, factor: float):
 def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: list[str]) -> dict:
     """One scene's counts: per (threshold, factor), clean scenes with an unexplained flag, and
     faults caught among the relevant ones."""
-    from harness import generate, selftest
+    import numpy as np
+
+    from harness import generate, selftest, silhouette
     from harness.compare import compare
+    from harness.flags import Category
     from harness.renderers import RenderCache
     from reference_renderer.faults import BLIND_SPOT_FAULTS, EDGE_FAULTS, SELF_TEST_FAULTS
     from scenes.request import RenderRequest
@@ -88,10 +91,20 @@ def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: l
     blind = selftest.unwitnessed(clean)
     relevant = []
     for fault in (*SELF_TEST_FAULTS, *BLIND_SPOT_FAULTS, *EDGE_FAULTS):
+        # relevant and expected as the self-test judges them (harness.selftest.Row)
         faulty = clean.reference(faults={fault})
-        expected = selftest.expected_category(fault)
-        if selftest.changed_pixels(clean.ref, faulty, blind[expected]) >= 3:
-            relevant.append((fault, expected))
+        shifts = silhouette.shifts(faulty.ids, clean.ref.ids, np.zeros(faulty.ids.shape, bool))
+        row = selftest.Row(
+            scene.name,
+            fault,
+            selftest.changed_pixels(clean.ref, faulty, blind[selftest.expected_category(fault)]),
+            max((s.pixels for s in shifts), key=abs, default=0.0),
+            (),
+            0.0,
+            ids_changed=selftest.changed_pixels(clean.ref, faulty, blind[Category.CLASSIFICATION], colour=False),
+        )
+        if row.relevant:
+            relevant.append((fault, str(row.expected)))
     out = {"scene": index, "relevant": len(relevant), "edges": sum(f in EDGE_FAULTS for f, _ in relevant), "counts": {}}
     for name in thresholds:
         for factor in FACTORS:
