@@ -75,11 +75,8 @@ def scaled(name: str, factor: float):
 def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: list[str]) -> dict:
     """One scene's counts: per (threshold, factor), clean scenes with an unexplained flag, and
     faults caught among the relevant ones."""
-    import numpy as np
-
-    from harness import generate, selftest, silhouette
+    from harness import generate, selftest
     from harness.compare import compare
-    from harness.flags import Category
     from harness.renderers import RenderCache
     from reference_renderer.faults import BLIND_SPOT_FAULTS, EDGE_FAULTS, SELF_TEST_FAULTS
     from scenes.request import RenderRequest
@@ -91,18 +88,8 @@ def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: l
     blind = selftest.unwitnessed(clean)
     relevant = []
     for fault in (*SELF_TEST_FAULTS, *BLIND_SPOT_FAULTS, *EDGE_FAULTS):
-        # relevant and expected as the self-test judges them (harness.selftest.Row)
-        faulty = clean.reference(faults={fault})
-        shifts = silhouette.shifts(faulty.ids, clean.ref.ids, np.zeros(faulty.ids.shape, bool))
-        row = selftest.Row(
-            scene.name,
-            fault,
-            selftest.changed_pixels(clean.ref, faulty, blind[selftest.expected_category(fault)]),
-            max((s.pixels for s in shifts), key=abs, default=0.0),
-            (),
-            0.0,
-            ids_changed=selftest.changed_pixels(clean.ref, faulty, blind[Category.CLASSIFICATION], colour=False),
-        )
+        # relevant and expected as the self-test judges them
+        row = selftest.planted(scene.name, fault, clean.ref, clean.reference(faults={fault}), blind)
         if row.relevant:
             relevant.append((fault, str(row.expected)))
     out = {"scene": index, "relevant": len(relevant), "edges": sum(f in EDGE_FAULTS for f, _ in relevant), "counts": {}}

@@ -191,6 +191,23 @@ def unwitnessed(clean_cmp: Comparison) -> dict[str, np.ndarray]:
     return {Category.SHADING: bands | shaded, Category.CLASSIFICATION: bands | every}
 
 
+def planted(scene: str, fault: str, clean, faulty, blind: dict[str, np.ndarray], explains: tuple[str, ...] = ()) -> Row:
+    """The row of ``fault`` before it is judged: how far its render ``faulty`` changes the
+    clean one where a renderer can witness it (``blind``: :func:`unwitnessed`), which says
+    whether it is relevant and in which category it must be caught."""
+    shifts = silhouette.shifts(faulty.ids, clean.ids, np.zeros(clean.ids.shape, bool))
+    return Row(
+        scene,
+        fault,
+        changed_pixels(clean, faulty, blind[expected_category(fault)]),
+        max((s.pixels for s in shifts), key=abs, default=0.0),
+        (),
+        0.0,
+        explains,
+        changed_pixels(clean, faulty, blind[Category.CLASSIFICATION], colour=False),
+    )
+
+
 def run(
     scene: Scene,
     faults: Iterable[str] = ALL_FAULTS,
@@ -212,18 +229,7 @@ def run(
     for fault in faults:
         t0 = time.perf_counter()
         faulty_request = request.replace(faults={fault})
-        faulty = clean_cmp.reference(faults={fault})
-        shifts = silhouette.shifts(faulty.ids, clean.ids, np.zeros(clean.ids.shape, bool))
-        row = Row(
-            scene.name,
-            fault,
-            changed_pixels(clean, faulty, blind[expected_category(fault)]),
-            max((s.pixels for s in shifts), key=abs, default=0.0),
-            (),
-            0.0,
-            explains,
-            changed_pixels(clean, faulty, blind[Category.CLASSIFICATION], colour=False),
-        )
+        row = planted(scene.name, fault, clean, clean_cmp.reference(faults={fault}), blind, explains)
         if row.relevant:  # otherwise the fault is not seen in this scene: nothing to catch
             cmp = compare(scene, faulty_request, renderers, cache=cache)
             row = dataclasses.replace(row, categories=tuple(sorted({f.category.value for f in cmp.unexplained})))
