@@ -15,7 +15,7 @@ import sys
 import threading
 from collections.abc import Iterator, Sequence
 
-from scenes import SceneError
+from scenes import SceneError, SettingError
 
 from .commands import COMMANDS
 from .errors import Terminated, UsageError, reset_stop, stop_handler
@@ -78,6 +78,17 @@ def _reference_errors() -> tuple[type[Exception], ...]:
     return ProgramError, OpenCLUnavailableError, BuildError
 
 
+def check_settings() -> None:
+    """Read every environment setting once before a command starts (SettingError for one it
+    cannot use), so that a wrong value is one line, not a failure in the middle of a run."""
+    from reference_renderer.raycast import default_max_memory
+
+    from .renderers.process import default_timeout
+
+    default_timeout()
+    default_max_memory()
+
+
 def _fail(message: str) -> int:
     print(f"csgcheck: error: {message}", file=sys.stderr)
     return 2
@@ -92,8 +103,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     reference_errors = _reference_errors()
     try:
+        check_settings()
         with stop_signals_unwind():
             return int(args.run(args) or 0)
+    except SettingError as exc:
+        return _fail(str(exc))
     except SceneError as exc:
         print(f"{exc.path}:{exc.line}:{exc.column}: error: {exc.message}", file=sys.stderr)
         return 2

@@ -25,7 +25,7 @@ import numpy as np
 
 from scenes import Camera, Scene
 from scenes.geometry import scene_extent
-from scenes.inside import inside_primitive, surface_distance
+from scenes.inside import bounds_at, inside_primitive, surface_distance
 from scenes.model import Material
 from scenes.request import Term
 
@@ -249,7 +249,13 @@ def united_pixels(
         if a == b or (union and not united(scene, a, b)):
             continue
         sel = (mine == a) & (theirs == b)
-        ok[sel] = surface_distance(scene.primitives[b], q[sel]) < tol
+        on = surface_distance(scene.primitives[b], q[sel]) < tol
+        # and both surfaces can bound the solid there: a renderer that names a face the CSG
+        # removes at that point is wrong, whoever's face it shares (found by pairing faults:
+        # a sphere drawn larger showed a box face outside it that a united box shares)
+        for k in (a, b):
+            on[on] &= bounds_at(scene, k, q[sel][on], tol)
+        ok[sel] = on
     out[at] = ok
     return out
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import math
 import os
 import time
@@ -267,15 +268,38 @@ class _Writer:
         self.log.close()
 
 
+def connect(address: str):
+    """A Dask client of the scheduler at ``address`` (OSError when it does not answer within
+    :data:`CONNECT_SECONDS`). A scheduler with no worker yet is said so on stderr, once: the
+    run waits for one, and would otherwise wait without a word."""
+    import sys
+
+    from dask.distributed import Client
+
+    client = Client(address, timeout=CONNECT_SECONDS)
+    if not client.scheduler_info().get("workers"):
+        print(
+            f"csgcheck: the scheduler at {address} has no worker yet; waiting for one (start one with "
+            f"`dask worker {address}`)",
+            file=sys.stderr,
+            flush=True,
+        )
+    return client
+
+
 def _client(scheduler: str | None, workers: int | None):
     """A Dask client: of the cluster at ``scheduler``, or of an embedded LocalCluster of
     ``workers`` processes (default one per core), one thread each (PoCL uses the cores)."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout=CONNECT_SECONDS), None
+        return connect(scheduler), None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    # silence_logs: Dask's warnings of tasks cancelled and workers killed when a run is
+    # stopped are not the user's business (a stop is one line, issue 23); errors still show
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
+    )
     return Client(cluster), cluster
 
 

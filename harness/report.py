@@ -251,6 +251,44 @@ def _status_class(status: str) -> str:
 
 
 # ------------------------------------------------------------------ baseline
+def _shape_error(where: str, value: object, expected: str) -> str:
+    return f"{where} is {type(value).__name__}, expected {expected}"
+
+
+def baseline_error(baseline: object) -> str | None:
+    """What is wrong with the shape of a baseline (an earlier run's ``summary.json``), or None:
+    checked before a run, so that a baseline of the wrong shape is one line (exit 2), not a
+    failure once every scene has been rendered. Checks what :func:`regressions` reads."""
+    if not isinstance(baseline, dict):
+        return _shape_error("the file", baseline, "an object with a 'scenes' list (a summary.json)")
+    scenes_ = baseline.get("scenes")
+    if not isinstance(scenes_, list):
+        return _shape_error("'scenes'", scenes_, "a list of scene summaries")
+    for i, s in enumerate(scenes_):
+        at = f"scenes[{i}]"
+        if not isinstance(s, dict):
+            return _shape_error(at, s, "an object")
+        if not isinstance(s.get("scene"), str):
+            return _shape_error(f"{at}.scene", s.get("scene"), "the scene's name")
+        for key, kind in (("classification", dict), ("shading", dict), ("flags", list), ("failures", dict)):
+            if key in s and not isinstance(s[key], kind):
+                return _shape_error(f"{at}.{key}", s[key], "an object" if kind is dict else "a list")
+        for r, c in s.get("classification", {}).items():
+            if not (isinstance(c, dict) and _number(c.get("agreement"))):
+                return f"{at}.classification.{r} has no numeric 'agreement'"
+        for r, f in shadings(s).items():
+            if not (isinstance(f, dict) and _number(f.get("ssim")) and _number(f.get("flip"))):
+                return f"{at}.shading.{r} has no numeric 'ssim' and 'flip'"
+        for j, f in enumerate(s.get("flags", [])):
+            if not (isinstance(f, dict) and isinstance(f.get("key"), str)):
+                return f"{at}.flags[{j}] has no 'key'"
+    return None
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def regressions(current: dict[str, object], baseline: dict[str, object]) -> list[str]:
     """What got worse since the baseline: metrics beyond their margins, new flags, new failures."""
     out = []

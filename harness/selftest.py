@@ -216,13 +216,17 @@ def run(
     cache: RenderCache | None = None,
     progress: Callable[[Row], None] | None = None,
     renderers: Sequence[str] = BUILTIN,
+    enough: int | None = None,
+    clean: Comparison | None = None,
 ) -> list[Row]:
     """Plant each fault in ``scene`` and compare (the other renderers run once: their
     renders stay in ``cache``, each fault's reference renders are forgotten once judged);
-    ``renderers``: the comparison's (default every built-in one); ``size`` None: the scene's."""
+    ``renderers``: the comparison's (default every built-in one); ``size`` None: the scene's;
+    ``enough``: stop once that many faults that change the picture have been judged;
+    ``clean``: the scene's clean comparison of that request when the caller has it already."""
     cache = cache if cache is not None else RenderCache()
     request = RenderRequest(size=size, precision=precision)
-    clean_cmp = compare(scene, request, renderers, cache=cache)
+    clean_cmp = clean if clean is not None else compare(scene, request, renderers, cache=cache)
     clean, blind = clean_cmp.ref, unwitnessed(clean_cmp)
     explains = tuple(sorted({f.diagnosis.value for f in clean_cmp.flags if f.verdict is Verdict.EXPLAINED}))
     rows = []
@@ -238,6 +242,8 @@ def run(
         rows.append(row)
         if progress:
             progress(row)
+        if enough is not None and sum(r.relevant for r in rows) >= enough:
+            break
     return rows
 
 

@@ -15,12 +15,16 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import tempfile
 import threading
+import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+
+from . import pocl_cache
 
 KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
 INSTALL_HINT = (
@@ -93,6 +97,7 @@ def get_device(spec: str | None = None) -> Device:
             import pyopencl as cl
         except ImportError as exc:  # pragma: no cover - the venv always has it
             raise OpenCLUnavailableError(f"pyopencl is not installed ({exc}); run `make setup`") from None
+        pocl_cache.own(cache_dir())  # before PoCL reads $POCL_CACHE_DIR, at the platform's first query
         try:
             platforms = cl.get_platforms()
         except cl.Error:
@@ -243,14 +248,40 @@ def _build_or_load(cl, device: Device, src: str, digest: str, options: list[str]
 
 def _build_recorded(cl, device: Device, src: str, digest: str, options: list[str], warm_up, path: Path):
     """Build from source where the platform keeps its builds (it serves a program it has
-    built from its own cache), then record the build: ``cached`` says the record was there."""
-    cached = path.is_file()
+    built from its own cache), then record the build: ``cached`` says the record was there.
+
+    The record lists the files of the PoCL entries the build used (:mod:`.pocl_cache`); an
+    entry whose recorded file has changed since is removed before the build, so that PoCL
+    builds it again instead of aborting the process on it."""
+    recorded = _recorded_files(path)
+    if recorded:
+        broken = pocl_cache.damaged(recorded)
+        if broken:
+            pocl_cache.remove(broken)
+            recorded = None
+    cached = recorded is not None
+    t0 = time.time()
     program = _compile(cl, device, src, digest, options)
     if warm_up is not None:
         warm_up(cl, device, program)
-    if not cached:
-        _store(path, digest.encode())
+    if not recorded:
+        files = pocl_cache.manifest(pocl_cache.touched_since(t0))
+        _store(path, json.dumps({"digest": digest, "pocl": files}, sort_keys=True).encode())
     return program, cached
+
+
+def _recorded_files(path: Path) -> dict[str, list] | None:
+    """The PoCL files a build record lists ({} for a record of before issue 23, which lists
+    none), or None where there is no whole record."""
+    data = _load(path)
+    if data is None:
+        return None
+    try:
+        record = json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return {}
+    files = record.get("pocl") if isinstance(record, dict) else None
+    return files if isinstance(files, dict) else {}
 
 
 def _compile(cl, device: Device, src: str, digest: str, options: list[str]):

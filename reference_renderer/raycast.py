@@ -60,13 +60,26 @@ SCRATCH_BUDGET = 256 << 20
 FIXED_BYTES = 320 << 20
 
 
+#: Largest ``$CSGCHECK_MAX_MEMORY`` accepted (bytes): a pebibyte.
+MAX_MEMORY_SETTING = 1 << 50
+
+
 def default_max_memory() -> int:
-    """Half the machine's physical memory (``$CSGCHECK_MAX_MEMORY`` in bytes overrides)."""
+    """Half the machine's physical memory (``$CSGCHECK_MAX_MEMORY``, a whole number of bytes
+    from 1 to :data:`MAX_MEMORY_SETTING`, overrides; any other value raises SettingError)."""
     import os
 
+    from scenes.errors import SettingError, shown_setting
+
     env = os.environ.get("CSGCHECK_MAX_MEMORY")
-    if env and env.isdigit():
-        return int(env)
+    if env is not None and env.strip():
+        text = env.strip()
+        if not (text.isascii() and text.isdigit() and len(text) <= 16 and 1 <= int(text) <= MAX_MEMORY_SETTING):
+            raise SettingError(
+                f"{shown_setting('CSGCHECK_MAX_MEMORY', env)}: expected a whole number of bytes from 1 to "
+                f"{MAX_MEMORY_SETTING} (2**50)"
+            )
+        return int(text)
     try:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
     except (ValueError, OSError):  # pragma: no cover - every Linux has both

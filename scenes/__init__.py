@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .camera import Camera, pixel_window
-from .errors import SceneError
+from .errors import SceneError, SettingError
 from .model import Scene
 from .rt_reader import read, read_text
 from .rt_writer import write, write_text
@@ -29,6 +29,7 @@ __all__ = [
     "Camera",
     "Scene",
     "SceneError",
+    "SettingError",
     "bundled",
     "report_scenes",
     "load",

@@ -26,3 +26,15 @@ class SceneError(ValueError):
         self.line = line
         self.column = column
         super().__init__(f"{path}:{line}:{column}: {message}")
+
+
+class SettingError(ValueError):
+    """An environment variable csgcheck reads (``$CSGCHECK_TOOL_TIMEOUT``,
+    ``$CSGCHECK_MAX_MEMORY``) holds a value it cannot use: a user's mistake, one line, exit 2.
+    The message names the variable, the value (cut short) and what was expected."""
+
+
+def shown_setting(name: str, text: str) -> str:
+    """``NAME='value'`` for an error line, a long value cut to its start and its length."""
+    value = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
+    return f"{name}={value!r}"

@@ -1,31 +1,46 @@
-"""Minimal image codecs: PNG (8- and 16-bit, ISO/IEC 15948) and binary PPM.
+"""Pictures in and out: PNG (8- and 16-bit, ISO/IEC 15948).
 
 It lives in the base package because every layer reads or writes pictures: the
 reference renderer writes linear 8/16-bit PNGs, POV-Ray's 16-bit output is read
-back exactly (Pillow reduces 16-bit RGB to 8 bits), OpenSCAD's previews are
-decoded for classification.
+back exactly, OpenSCAD's previews and a user's renderer's pictures are decoded.
+
+Reading is libraries' work: Pillow reads the header (its decompression-bomb check), libpng
+through imagecodecs the pixels (16-bit RGB exactly, which Pillow reduces to 8 bits). Writing
+is done here because :func:`write_colour` streams a picture band by band (one band of
+memory for a 16384 x 16384 render), which neither library offers; the encoder writes only
+unfiltered 8/16-bit RGB or grey, which libpng reads back in the tests.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import io
 import os
 import secrets
+import stat
 import struct
+import warnings
 import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
 
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
-_CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
 
 
-class PngError(ValueError):
-    """A file that is not a PNG this codec reads."""
+class ImageError(ValueError):
+    """A picture that cannot be read: not a whole PNG, or larger than it may be."""
+
+
+class SizeMismatchError(ImageError):
+    """A picture of another size than the one asked for (found from its header)."""
+
+    def __init__(self, width: int, height: int, size: tuple[int, int]):
+        super().__init__(f"the picture is {width}x{height}, expected {size[0]}x{size[1]}")
+        self.width, self.height = width, height
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
@@ -62,6 +77,19 @@ def _create_unique(path: Path) -> tuple[int, Path]:
             continue
 
 
+def require_replaceable(path: Path) -> None:
+    """Raise OSError (EEXIST) unless ``path`` is absent or a regular file: the rename that
+    ends :func:`atomic_output` would replace a symlink, a device or a FIFO itself (``-o
+    /dev/stdout`` as root), which no output of csgcheck may do."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(mode):
+        kind = "a symbolic link" if stat.S_ISLNK(mode) else "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+        raise FileExistsError(errno.EEXIST, f"{kind}; csgcheck replaces only regular files", str(path))
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
     """A binary file to write ``path``'s new content into, renamed onto ``path`` at the end.
@@ -82,6 +110,7 @@ def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
         The open temporary file.
     """
     p = Path(path)
+    require_replaceable(p)
     fd, tmp = _create_unique(p)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -129,118 +158,88 @@ def write_colour(path: str | Path, colour: np.ndarray, bits: int = 8) -> None:
         f.write(_chunk(b"IDAT", packer.flush()) + _chunk(b"IEND", b""))
 
 
-def _unfilter(data: bytes, h: int, stride: int, bpp: int) -> np.ndarray:
-    out = np.zeros((h, stride), np.uint8)
-    prev = np.zeros(stride, np.int32)
-    pos = 0
-    for y in range(h):
-        ftype = data[pos]
-        line = np.frombuffer(data, np.uint8, stride, pos + 1).astype(np.int32)
-        pos += stride + 1
-        if ftype == 0:
-            cur = line
-        elif ftype == 2:
-            cur = (line + prev) & 0xFF
-        elif ftype in (1, 3, 4):
-            cur = np.zeros(stride, np.int32)
-            for x in range(stride):
-                a = cur[x - bpp] if x >= bpp else 0
-                b = prev[x]
-                c = prev[x - bpp] if x >= bpp else 0
-                if ftype == 1:
-                    pred = a
-                elif ftype == 3:
-                    pred = (a + b) >> 1
-                else:
-                    p = a + b - c
-                    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                    pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                cur[x] = (line[x] + pred) & 0xFF
-        else:
-            raise PngError(f"unknown PNG filter type {ftype} on row {y}")
-        out[y] = cur
-        prev = cur
-    return out
+#: Bytes a PNG may hold beyond its pixels' raw size (chunks, text, deflate's framing):
+#: a file larger than that for the size it declares is refused unread.
+PNG_SLACK = 1 << 20
 
 
-@dataclass(frozen=True)
-class PngHeader:
-    """A PNG's IHDR: size, bits per sample, colour type (0 grey, 2 RGB, 3 palette, 4 grey +
-    alpha, 6 RGBA) and interlace method."""
-
-    width: int
-    height: int
-    depth: int
-    colour: int
-    interlace: int
+def _raw_bytes(width: int, height: int) -> int:
+    """The largest a PNG of that size can be uncompressed: four 16-bit samples a pixel
+    and a filter byte a row (deflate's stored blocks add 5 bytes in 65535)."""
+    raw = height * (width * 8 + 1)
+    return raw + raw // 13000 + 64
 
 
-def _chunks(data: bytes) -> Iterator[tuple[bytes, bytes]]:
-    """(kind, body) of each chunk of PNG bytes, CRCs checked, up to IEND."""
-    if not data.startswith(_SIGNATURE):
-        raise PngError("not a PNG file (bad signature)")
-    pos = len(_SIGNATURE)
-    while True:
-        if pos + 12 > len(data):
-            raise PngError("truncated PNG (no IEND chunk)")
-        (length,) = struct.unpack(">I", data[pos : pos + 4])
-        kind = data[pos + 4 : pos + 8]
-        body = data[pos + 8 : pos + 8 + length]
-        if len(body) != length or pos + 12 + length > len(data):
-            raise PngError(f"truncated PNG (chunk {kind!r} cut short)")
-        (crc,) = struct.unpack(">I", data[pos + 8 + length : pos + 12 + length])
-        if crc != zlib.crc32(kind + body) & 0xFFFFFFFF:
-            raise PngError(f"corrupt PNG (bad CRC in chunk {kind!r})")
-        pos += 12 + length
-        if kind == b"IEND":
-            return
-        yield kind, body
+def png_size(data: bytes) -> tuple[int, int]:
+    """The (width, height) a PNG declares, read by Pillow without decoding the pixels.
 
-
-def header(data: bytes) -> PngHeader:
-    """The IHDR of PNG bytes (the first chunk), without decoding the pixels."""
-    if not data.startswith(_SIGNATURE):
-        raise PngError("not a PNG file (bad signature)")
-    if len(data) < 33 or data[12:16] != b"IHDR":
-        raise PngError("PNG without IHDR")
-    w, h, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", data[16:29])
-    return PngHeader(w, h, depth, colour, interlace)
-
-
-def decode(data: bytes) -> np.ndarray:
-    """An ``(H, W, C)`` uint8 or uint16 array from non-interlaced PNG bytes (C = 1..4).
-
-    Raises PngError for anything else: a bad signature, a truncated or corrupt file, an
-    unsupported format.
+    Raises ImageError for bytes that are not a PNG, or that declare more pixels than
+    Pillow's decompression-bomb limit (twice ``PIL.Image.MAX_IMAGE_PIXELS``, about 13378
+    squared: a few kilobytes may declare a picture of gigabytes); below it Pillow only
+    warns, and the warning is not shown.
     """
-    idat, head = [], None
-    for kind, body in _chunks(data):
-        if kind == b"IHDR":
-            head = header(data)
-        elif kind == b"IDAT":
-            idat.append(body)
-    if head is None:
-        raise PngError("PNG without IHDR")
-    w, h, depth, colour, interlace = head.width, head.height, head.depth, head.colour, head.interlace
-    if colour not in _CHANNELS or depth not in (8, 16) or interlace or not (w and h):
-        raise PngError(f"unsupported PNG ({w}x{h}, colour type {colour}, depth {depth}, interlace {interlace})")
-    channels = _CHANNELS[colour]
-    bpp = channels * depth // 8
+    from PIL import Image
+
     try:
-        pixels = zlib.decompress(b"".join(idat))
-    except zlib.error as exc:
-        raise PngError(f"corrupt PNG image data ({exc})") from None
-    if len(pixels) != h * (w * bpp + 1):
-        raise PngError(f"PNG image data has {len(pixels)} bytes, expected {h * (w * bpp + 1)} for {w}x{h}")
-    raw = _unfilter(pixels, h, w * bpp, bpp)
-    if depth == 16:
-        return raw.view(">u2").astype(np.uint16).reshape(h, w, channels)
-    return raw.reshape(h, w, channels)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data), formats=["PNG"]) as im:
+                return im.size
+    except Image.DecompressionBombError as exc:
+        raise ImageError(f"refused by the decompression-bomb check of Pillow: {_short(exc)}") from None
+    except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken header
+        raise ImageError(f"not a readable PNG ({_short(exc)})") from None
 
 
-def read(path: str | Path) -> np.ndarray:
-    """Read a PNG file (see :func:`decode`)."""
-    return decode(Path(path).read_bytes())
+def decode(data: bytes, size: tuple[int, int] | None = None) -> np.ndarray:
+    """An ``(H, W, C)`` uint8 or uint16 array (C = 1..4) from PNG bytes, of any colour type,
+    bit depth or interlace, decoded by libpng (imagecodecs): 16-bit samples exactly, which
+    Pillow cannot (it reduces 16-bit RGB to 8 bits).
+
+    The header is checked first (:func:`png_size`): a picture of other than ``size``
+    (width, height; None: any) or too large is refused before it is decoded. Raises
+    ImageError for anything not a whole PNG (SizeMismatchError for one of another size).
+    """
+    import imagecodecs
+
+    width, height = png_size(data)
+    if size is not None and (width, height) != tuple(size):
+        raise SizeMismatchError(width, height, size)
+    try:
+        img = imagecodecs.png_decode(data)
+    except Exception as exc:  # imagecodecs.PngError and whatever libpng reports for a broken file
+        raise ImageError(f"corrupt PNG ({_short(exc)})") from None
+    img = img[..., None] if img.ndim == 2 else img
+    if img.shape[:2] != (height, width) or img.dtype not in (np.uint8, np.uint16):
+        raise ImageError(f"the PNG decodes to {img.shape} {img.dtype}, not its declared {width}x{height}")
+    return img
+
+
+def read(path: str | Path, size: tuple[int, int] | None = None) -> np.ndarray:
+    """Read a PNG file (see :func:`decode`) that must be a regular file no larger than a PNG
+    of ``size`` (or of the largest picture the CLI renders, 16384 x 16384) can be: a device,
+    a FIFO or a sparse file of gigabytes is refused without reading it."""
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise ImageError(f"cannot read it ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ImageError("not a regular file")
+    w, h = size if size is not None else (16384, 16384)
+    if st.st_size > _raw_bytes(w, h) + PNG_SLACK:
+        raise ImageError(f"{st.st_size} bytes, more than any PNG of {w}x{h} pixels holds")
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise ImageError(f"cannot read it ({exc.strerror})") from None
+    return decode(data, size)
+
+
+def _short(exc: BaseException, limit: int = 120) -> str:
+    """An exception's message cut to ``limit`` characters (a library may quote its input)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 1] + "\u2026"
 
 
 def quantize(colour: np.ndarray, bits: int = 8) -> np.ndarray:
@@ -248,48 +247,3 @@ def quantize(colour: np.ndarray, bits: int = 8) -> np.ndarray:
     top = (1 << bits) - 1
     q = np.rint(np.clip(colour, 0.0, 1.0) * top)
     return q.astype(np.uint8 if bits == 8 else np.uint16)
-
-
-def read_ppm(path: str | Path) -> np.ndarray:
-    """An ``(H, W, 3)`` uint8 or uint16 array from a binary PPM (``P6``; maxval 255 or 65535).
-
-    POV-Ray writes its exact 16-bit linear output this way (``+FP16``).
-    """
-    return decode_ppm(Path(path).read_bytes(), str(path))[0]
-
-
-def decode_ppm(data: bytes, name: str = "PPM") -> tuple[np.ndarray, int]:
-    """The pixels and the maxval of binary PPM bytes (``P6``, maxval 1..65535).
-
-    Samples are returned as stored: uint8 for maxval up to 255, uint16 above. Raises
-    PngError for a file that is not such a PPM or is truncated; ``name`` prefixes the message.
-    """
-    tokens: list[bytes] = []
-    i = 0
-    while len(tokens) < 4:
-        while i < len(data) and data[i : i + 1].isspace():
-            i += 1
-        if data[i : i + 1] == b"#":
-            while i < len(data) and data[i : i + 1] != b"\n":
-                i += 1
-            continue
-        j = i
-        while j < len(data) and not data[j : j + 1].isspace():
-            j += 1
-        if j == i:
-            raise PngError(f"{name}: truncated PPM header")
-        tokens.append(data[i:j])
-        i = j
-    if tokens[0] != b"P6":
-        raise PngError(f"{name}: not a binary PPM (magic {tokens[0]!r})")
-    if not all(t.isdigit() for t in tokens[1:]):
-        raise PngError(f"{name}: PPM header {b' '.join(tokens[1:])!r} is not width, height and maxval")
-    w, h, maxval = (int(t) for t in tokens[1:])
-    if not (w and h and 1 <= maxval <= 65535):
-        raise PngError(f"{name}: PPM of {w}x{h} with maxval {maxval}, expected a non-empty image, maxval 1..65535")
-    dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
-    body = data[i + 1 : i + 1 + w * h * 3 * dtype.itemsize]
-    if len(body) != w * h * 3 * dtype.itemsize:
-        raise PngError(f"{name}: PPM body has {len(body)} bytes, expected {w * h * 3 * dtype.itemsize}")
-    out = np.frombuffer(body, dtype).reshape(h, w, 3)
-    return (out.astype(np.uint16) if maxval > 255 else out.copy()), maxval

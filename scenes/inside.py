@@ -100,3 +100,55 @@ def surface_distance(p: Primitive, pts: np.ndarray) -> np.ndarray:
         n /= np.linalg.norm(n)
         return np.abs((pts - v[0]) @ n)
     raise TypeError(f"unknown primitive {p!r}")
+
+
+#: Most primitives whose surfaces may pass through one point for :func:`bounds_at` to try
+#: every way of counting them in or out (2**n forest evaluations); beyond it, a point counts
+#: as bounded.
+MAX_AMBIGUOUS = 8
+
+
+def _forest_member(scene: Scene, trees: tuple[csg.Tree, ...], member: np.ndarray) -> np.ndarray:
+    """The scene's membership from per-primitive membership ``member`` ``(N, P)``."""
+    ops = {"+": np.logical_or, "*": np.logical_and, "-": lambda a, b: a & ~b}
+    out = np.zeros(len(member), bool)
+    for tree in trees:
+        out |= csg.fold(tree, lambda leaf: member[:, leaf.index], lambda node, a, b: ops[node.op](a, b))
+    return out
+
+
+def bounds_at(scene: Scene, k: int, pts: np.ndarray, tol: float) -> np.ndarray:
+    """Whether the surface of primitive ``k``, which passes through each of the ``(N, 3)``
+    points, can bound the scene's solid there (Table 5.1 pointwise): whether counting ``k``
+    in or out changes the scene's membership, for some way of counting in or out the other
+    primitives whose surfaces also pass within ``tol`` of the point (ambiguous there; the
+    rest are taken as :func:`inside_primitive` says). A face of a box that is inside a
+    sphere bounds ``box * sphere``; outside it, it does not, whatever renderer names it.
+    Polygons always bound (they are surfaces outside any CSG)."""
+    pts = np.asarray(pts, float)
+    out = np.ones(len(pts), bool)
+    if isinstance(scene.primitives[k], Polygon) or not len(pts):
+        return out
+    trees = csg.forest(scene)
+    member = np.stack([inside_primitive(p, pts) for p in scene.primitives], axis=1)
+    near = np.stack([surface_distance(p, pts) < tol for p in scene.primitives], axis=1)
+    near[:, k] = False
+    patterns, group = np.unique(near, axis=0, return_inverse=True)
+    for g, pattern in enumerate(patterns):
+        ambiguous = np.flatnonzero(pattern)
+        if len(ambiguous) > MAX_AMBIGUOUS:
+            continue
+        sel = np.flatnonzero(group.ravel() == g)
+        base = member[sel]
+        found = np.zeros(len(sel), bool)
+        for bits in range(1 << len(ambiguous)):
+            trial = base.copy()
+            trial[:, ambiguous] = [(bits >> i) & 1 == 1 for i in range(len(ambiguous))]
+            trial[:, k] = True
+            with_k = _forest_member(scene, trees, trial)
+            trial[:, k] = False
+            found |= with_k != _forest_member(scene, trees, trial)
+            if found.all():
+                break
+        out[sel] = found
+    return out

@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+import stat
 import unicodedata
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
@@ -50,6 +51,9 @@ from .model import (
 
 #: Largest pixel count along either axis.
 MAX_RESOLUTION = 16384
+#: Largest .RT file read (bytes): about 200 times the largest scene written here (a
+#: 4096-primitive flat union is 0.3 MiB); a larger one is refused unread.
+MAX_FILE_BYTES = 64 << 20
 #: Largest RDEPTH (primary ray plus RDEPTH - 1 bounces).
 MAX_RDEPTH = 16
 #: Largest magnitude of any number in a scene; keeps every product finite.
@@ -120,9 +124,14 @@ def quote(text: str, marks: str = "'") -> str:
     >>> quote("9" * 50)
     "'9999999999999999999999999999999999999999...' (50 characters)"
     """
-    if len(text) <= QUOTE_LENGTH:
+    count = len(text)
+    if count > QUOTE_LENGTH:
+        text = text[:QUOTE_LENGTH]
+    # a line break or control character inside would break the one-line message: escaped
+    text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+    if count <= QUOTE_LENGTH:
         return f"{marks}{text}{marks}"
-    return f"{marks}{text[:QUOTE_LENGTH]}...{marks} ({len(text)} characters)"
+    return f"{marks}{text}...{marks} ({count} characters)"
 
 
 def listing(names: list[str]) -> str:
@@ -708,6 +717,19 @@ def read_text(data: bytes | str, path: str = "<string>") -> Scene:
     )
 
 
+def _read_bounded(f, limit: int) -> bytes:
+    """At most ``limit`` bytes of ``f``, read a mebibyte at a time (``f.read(limit)`` would
+    set aside ``limit`` bytes at once, and a file's stated size may be 0 or wrong)."""
+    parts, total = [], 0
+    while total < limit:
+        part = f.read(min(1 << 20, limit - total))
+        if not part:
+            break
+        parts.append(part)
+        total += len(part)
+    return b"".join(parts)
+
+
 def read(path: str | Path) -> Scene:
     """Read a ``.RT`` file.
 
@@ -717,10 +739,16 @@ def read(path: str | Path) -> Scene:
         For an unreadable file or anything that is not a valid scene.
     """
     p = Path(path)
-    if p.is_dir():
-        raise SceneError("is a directory, expected a .rt file", str(p))
     try:
-        data = p.read_bytes()
+        mode = p.stat().st_mode
+        if stat.S_ISDIR(mode):
+            raise SceneError("is a directory, expected a .rt file", str(p))
+        if not stat.S_ISREG(mode):
+            raise SceneError("is not a regular file (a device, FIFO or socket), expected a .rt file", str(p))
+        with p.open("rb") as f:
+            data = _read_bounded(f, MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise SceneError(f"cannot read the file ({exc.strerror}), expected a readable .RT file", str(p)) from None
+    if len(data) > MAX_FILE_BYTES:
+        raise SceneError(f"is larger than {MAX_FILE_BYTES >> 20} MiB, expected a .RT scene", str(p))
     return read_text(data, str(p))

@@ -270,3 +270,32 @@ def test_packet_and_interpreted_tracers_give_the_same_spans(monkeypatch):
         assert sum(1 for s in packet if s) >= 500  # the first 500 rays meet the solid
         assert sum(1 for s in packet if not s) >= 50  # and some miss it
         assert sum(1 for s in packet if len(s) >= 2) >= 20  # some cross it more than once
+
+
+def test_a_shared_face_bounds_the_solid_only_where_the_csg_keeps_it():
+    """``(S * small) + big`` with the small box inside the big one, sharing its top face: on
+    that face inside the sphere both boxes' faces bound the solid (either name is right);
+    outside the sphere the small box's face is cut away, and only the big box's bounds it
+    (scenes.inside.bounds_at; the judge's tie of coincident names rests on it)."""
+    from scenes.inside import bounds_at
+
+    big = Box((0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 10.0), "M", "BIG")
+    small = Box((0.0, 0.0, 5.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 5.0), "M", "SMALL")
+    ball = Sphere((2.0, 2.0, 10.0), 3.0, "M", "S")
+    scene = simple_scene(
+        [ball, small, big],
+        csg=[CsgLine("S", "P", "SMALL", "P", "*", "C1"), CsgLine("C1", "C", "BIG", "P", "+", "C2")],
+    )
+    top = np.array([[2.0, 2.0, 10.0], [1.0, 3.0, 10.0], [8.0, 8.0, 10.0], [6.0, 2.0, 10.0]])
+    assert bounds_at(scene, 1, top, 1e-6).tolist() == [True, True, False, False]
+    assert bounds_at(scene, 2, top, 1e-6).tolist() == [True] * 4
+    # the sphere's own surface above the top face is outside the small box: it bounds nothing
+    assert bounds_at(scene, 0, np.array([[2.0, 2.0, 13.0]]), 1e-6).tolist() == [False]
+    # subtracted, the small box's bottom face inside the big one bounds the hole; its top
+    # face, shared with the big box, is ambiguous there and bounds it too (either way round)
+    cut = simple_scene([big, small], csg=[CsgLine("BIG", "P", "SMALL", "P", "-", "C")])
+    assert bounds_at(cut, 1, np.array([[5.0, 5.0, 5.0], [5.0, 5.0, 10.0]]), 1e-6).tolist() == [True, True]
+    # and a face of it outside the big box bounds nothing
+    wide = Box((0.0, 0.0, 5.0), (20.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 5.0), "M", "WIDE")
+    cut = simple_scene([big, wide], csg=[CsgLine("BIG", "P", "WIDE", "P", "-", "C")])
+    assert bounds_at(cut, 1, np.array([[15.0, 5.0, 5.0]]), 1e-6).tolist() == [False]

@@ -77,6 +77,36 @@ def test_a_renderer_without_ids_gets_shading_flags_only(tmp_path):
     assert flags and {f.category for f in flags} == {"shading"} and not any(f.explained for f in flags)
 
 
+_GOOD_COLOUR = "images.write(out / 'colour.png', np.arange(30 * 48 * 3, dtype=np.uint8).reshape(30, 48, 3))\n"
+
+
+def _lying_npy(shape: tuple[int, int]) -> str:
+    """Script lines writing an ``ids.npy`` whose header claims ``shape`` (int64) over 16 bytes."""
+    return (
+        "from numpy.lib import format as fmt\n"
+        "with open(out / 'ids.npy', 'wb') as f:\n"
+        f"    fmt.write_array_header_1_0(f, {{'descr': '<i8', 'fortran_order': False, 'shape': {shape!r}}})\n"
+        "    f.write(bytes(16))\n"
+    )
+
+
+def _declares(width: int, height: int) -> bytes:
+    """A small PNG whose header declares ``width`` x ``height`` (its data is one row)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    head = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", head)
+        + chunk(b"IDAT", zlib.compress(bytes(3 * width + 1)))
+        + chunk(b"IEND", b"")
+    )
+
+
 def _script(tmp_path, name: str, body: str) -> str:
     path = tmp_path / f"{name}.py"
     path.write_text(
@@ -95,6 +125,12 @@ def _script(tmp_path, name: str, body: str) -> str:
         ("blank", "colour.png is blank"),
         ("no-picture", "wrote no colour.png"),
         ("bad-ids", "the ID map names primitive 99"),
+        # issue 23: each was read whole (a 74.5 GiB allocation for the header), or read at all
+        ("ids-header-lies", "output is 100000x100000, expected 48x30"),
+        ("ids-of-another-size", "output is 10x10, expected 48x30"),
+        ("sparse-colour", "more than any PNG of 48x30 pixels holds"),
+        ("colour-symlink", "colour.png is a symbolic link"),
+        ("colour-bomb", "decompression-bomb check of Pillow"),
     ],
 )
 def test_a_failing_renderer_gives_exit_3_with_the_failure_on_the_page(tmp_path, monkeypatch, capsys, case, expected):
@@ -106,6 +142,13 @@ def test_a_failing_renderer_gives_exit_3_with_the_failure_on_the_page(tmp_path, 
         "no-picture": "pass\n",
         "bad-ids": "images.write(out / 'colour.png', np.arange(30 * 48 * 3, dtype=np.uint8).reshape(30, 48, 3))\n"
         "np.save(out / 'ids.npy', np.full((30, 48), 99))\n",
+        "ids-header-lies": _GOOD_COLOUR + _lying_npy((100000, 100000)),
+        "ids-of-another-size": _GOOD_COLOUR + "np.save(out / 'ids.npy', np.zeros((10, 10), np.int32))\n",
+        "sparse-colour": "f = open(out / 'colour.png', 'wb'); f.truncate(5 << 30); f.close()\n",
+        "colour-symlink": "import os\nimages.write(out.parent / 'elsewhere.png', "
+        "np.arange(30 * 48 * 3, dtype=np.uint8).reshape(30, 48, 3))\nos.symlink(out.parent / 'elsewhere.png', "
+        "out / 'colour.png')\n",
+        "colour-bomb": f"(out / 'colour.png').write_bytes({_declares(30000, 30000)!r})\n",
     }
     command = "/no/such/renderer {out}" if case == "missing" else _script(tmp_path, case, bodies[case])
     argv = ", ".join(json.dumps(a) for a in command.split())

@@ -221,3 +221,26 @@ def test_fuzz_finding_a_half_space_slab_is_predicted_where_it_leaves_the_half_sp
     assert cmp.failures == {}
     assert [f.to_json() for f in cmp.unexplained if f.renderer in ("mesh", "scad")] == []
     assert any(c.predicted_share > 0 for c in cmp.classification.values())  # the band is used
+
+
+def test_a_scheduler_without_workers_is_said_so_not_waited_on_in_silence(tmp_path):
+    """Issue 23: ``fuzz --scheduler`` of a scheduler with no worker waited without a word."""
+    import subprocess
+    import sys
+    import time
+
+    from dask.distributed import LocalCluster
+
+    from .conftest import ROOT
+
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as c:
+        cmd = [sys.executable, "-m", "harness", "fuzz", "--count", "1", "--scheduler", c.scheduler_address]
+        proc = subprocess.Popen([*cmd, "-o", str(tmp_path / "f")], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+        try:
+            line = proc.stderr.readline()  # the run waits for a worker after saying so
+            assert "has no worker yet; waiting for one" in line and c.scheduler_address in line
+            time.sleep(1)
+            assert proc.poll() is None
+        finally:
+            proc.kill()
+            proc.wait()

@@ -236,10 +236,19 @@ def test_swapping_a_union_s_operands_may_rename_shared_faces_only():
     from harness.renderers import Reference
 
     out = Reference().render(s, RenderRequest().resolved(s))
-    big = out.ids == s.primitive_index("P3")
-    renamed = np.where(big, s.primitive_index("P5"), out.ids)  # P5 shares only some of P3's faces
-    shared = united_pixels(s, big, out, renamed)
-    assert big.sum() > 100 and 0 < shared.sum() < big.sum()
+    p3, p5 = s.primitive_index("P3"), s.primitive_index("P5")
+    # P5 lies in P3 and shows only on faces it shares with it: named P3 there, each is right
+    small = out.ids == p5
+    assert small.sum() > 20 and united_pixels(s, small, out, np.where(small, p3, out.ids)).sum() == small.sum()
+    # where P3 shows, P5's face (shared or not) is cut away by the sphere P5 is intersected
+    # with: naming it P5 is wrong, though P5's surface passes through some of those points
+    big = out.ids == p3
+    assert big.sum() > 100 and united_pixels(s, big, out, np.where(big, p5, out.ids)).sum() == 0
+    from harness.flags import hit_points
+    from scenes.inside import surface_distance
+
+    q = hit_points(s, out.ids, out.depth)[0][big]
+    assert (surface_distance(s.primitives[p5], q) < 1e-6 * 36000).sum() > 20
 
 
 def test_a_subtrahend_flush_with_its_minuend_is_a_tie_broken_differently():
@@ -564,9 +573,6 @@ KNOWN_MISSES = {
     # rescaled scene, which has them, is used to explain, not yet to witness
     ("pov_huge_scene_rescaled", "no-shadows"),
     ("pov_tiny_inside_plane", "no-shadows"),
-    # the sphere's edge runs where the mesh and OpenSCAD name a union's shared faces either
-    # way, which the edge-shift check leaves out (diagnose.united_pixels)
-    ("union_swap_renames_shared_faces", "sphere-larger"),
 }
 
 

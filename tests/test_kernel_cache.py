@@ -64,3 +64,33 @@ def test_on_pocl_the_cache_records_builds_and_pocl_keeps_them(tmp_path):
     second = _render(cache, tmp_path / "b.png", POCL_CACHE_DIR=str(pocl))
     assert second.returncode == 0 and "build cached" in second.stdout
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty"])
+def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, damage):
+    """Issue 23: a ``program.bc`` cut short in PoCL's cache made every later render abort
+    (pocl_llvm_build.cc:638, exit 134) until deleted by hand. csgcheck owns that cache (in
+    its own folder: $POCL_CACHE_DIR unset) and checks a recorded entry before PoCL reads it."""
+    cache = tmp_path / "cache"
+    env = {k: v for k, v in os.environ.items() if k != "POCL_CACHE_DIR"}
+    run = lambda out: subprocess.run(  # noqa: E731
+        [sys.executable, "-m", "harness", "render", "goruntu2", "--size", "40x25", "-o", str(out)],
+        env={**env, "CSGCHECK_CACHE": str(cache)},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    first = run(tmp_path / "a.png")
+    assert first.returncode == 0, first.stderr
+    (bitcode,) = (cache / "pocl").rglob("program.bc")
+    whole = bitcode.read_bytes()
+    bitcode.write_bytes(whole[: len(whole) // 3] if damage == "truncated" else b"")
+    second = run(tmp_path / "b.png")
+    assert second.returncode == 0, second.stderr
+    assert "build cached" not in second.stdout  # rebuilt, not served from the damaged entry
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    (again,) = (cache / "pocl").rglob("program.bc")  # built again (LLVM's bitcode is not byte-stable)
+    assert again.read_bytes()[:4] == whole[:4] == b"BC\xc0\xde" and abs(again.stat().st_size - len(whole)) < 1024
+    third = run(tmp_path / "c.png")
+    assert third.returncode == 0 and "build cached" in third.stdout

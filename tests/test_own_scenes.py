@@ -26,11 +26,39 @@ def test_there_are_the_scenes_of_the_issue():
     assert [str(p) for p in OWN] == scenes.report_scenes()[len(scenes.bundled()) :]
 
 
+#: Faults planted near every scene's features after those the explanations its clean
+#: comparison uses could hide (harness.selftest.GUARDS): a primitive's size, shadows, a box's
+#: faces, the CSG, the camera.
+NEARBY_FAULTS = ("sphere-larger", "no-shadows", "box-v2-v3-swap", "swap-union-intersection", "camera-shift")
+#: In a scene of more primitives than :data:`LARGE`, the faults near its features that change
+#: its colour only: one that moves hundreds of silhouettes (every sphere drawn larger in a
+#: 602-primitive chain) costs over ten minutes of diagnosis (issue 25: the judge's cost per
+#: region), where these take under a minute.
+LARGE, LARGE_SCENE_FAULTS = 100, ("no-shadows", "no-ambient")
+#: Faults judged per scene: the first of those lists that change its picture.
+FAULTS_PER_SCENE = 2
+
+
 @pytest.mark.parametrize("path", OWN, ids=[p.stem for p in OWN])
 def test_own_scene_has_no_unexplained_flag(path: Path):
-    cmp = compare(scenes.read(path), RenderRequest(size=SIZE))
+    """Clean, and not by explaining everything (issue 22): in the same comparison, the
+    faults that the explanations it uses could hide (harness.selftest.GUARDS), then faults
+    near its features, are caught where they change the picture; the first
+    :data:`FAULTS_PER_SCENE` that do are judged."""
+    from harness import selftest
+    from harness.flags import Verdict
+    from harness.renderers import RenderCache
+
+    scene, cache = scenes.read(path), RenderCache()
+    cmp = compare(scene, RenderRequest(size=SIZE), cache=cache)
     assert not cmp.failures, cmp.failures
     assert [f.to_json() for f in cmp.unexplained] == []
+    kinds = sorted({f.diagnosis for f in cmp.flags if f.verdict is Verdict.EXPLAINED}, key=lambda d: d.name)
+    faults = dict.fromkeys(f for kind in kinds for f in selftest.GUARDS[kind])
+    faults.update(dict.fromkeys(LARGE_SCENE_FAULTS if len(scene.primitives) > LARGE else NEARBY_FAULTS))
+    rows = selftest.run(scene, list(faults), SIZE, cache=cache, enough=FAULTS_PER_SCENE, clean=cmp)
+    assert sum(r.relevant for r in rows) == FAULTS_PER_SCENE
+    assert [selftest.describe(r) for r in rows if not r.ok] == []
     if path.stem == "g1_scaled_1e4":
         (far,) = [p for p in cmp.predictions if p.limit is povray_limits.PovLimit.POV_MAX_DISTANCE]
         assert far.share > 0.2

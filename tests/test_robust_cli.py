@@ -84,6 +84,41 @@ def _cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "tradeoff -o under a file": (["tradeoff", "goruntu2", "-o", str(a_file / "t")], "is not a folder"),
         "stress -o under a file": (["stress", "goruntu2", "-o", str(a_file / "s")], "is not a folder"),
         "a folder as SCENE": (["compare", str(tmp_path)], "directory"),
+        # issue 23: what a traceback or a clobbered node answered on e86e542
+        "render -o a symbolic link": (["render", "goruntu2", "-o", str(tmp_path / "a-link")], "a symbolic link"),
+        "render -o a character device": (["render", "goruntu2", "-o", "/dev/full"], "not a regular file"),
+        "report -o under /proc": (["report", "goruntu2", "-o", "/proc/csgcheck-report"], "cannot write into /proc"),
+        "validate /dev/zero": (["validate", "/dev/zero"], "not a regular file"),
+        "render --max-memory of 400 digits": (["render", "goruntu2", "--max-memory", "9" * 400], "(400 characters)"),
+        "render --size of 5000 digits": (["render", "goruntu2", "--size", "9" * 5000 + "x2"], "(5002 characters)"),
+        "render --size in Arabic-Indic digits": (["render", "goruntu2", "--size=\u0663\u0663x\u0663\u0663"], "not WxH"),
+        "render --samples in Arabic-Indic digits": (["render", "goruntu2", "--samples", "\u0663"], "not an integer"),
+        "fuzz --scheduler notanaddress": (["fuzz", "--scheduler", "notanaddress"], "not a scheduler address"),
+        "fuzz --scheduler tcp://[::1": (["fuzz", "--scheduler", "tcp://[::1"], "not a scheduler address"),
+        "fuzz --scheduler inproc://x": (["fuzz", "--scheduler", "inproc://x"], "not a scheduler address"),
+        "report --scheduler tls://x": (["report", "goruntu2", "--scheduler", "tls://x"], "not a scheduler address"),
+        # goruntu2 at 160x160 gave 516 px of unexplained OpenSCAD flags (its square pixels)
+        "compare --size of another aspect": (["compare", "goruntu2", "--size", "160x160"], "draws square pixels only"),
+        "report --size of another aspect": (
+            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--size", "100x100"],
+            "e.g. 100x62",
+        ),
+        "convert --to scad --size of another aspect": (
+            ["convert", "goruntu2", "--to", "scad", "--size", "64x64", "-o", str(tmp_path / "g.scad")],
+            "leave scad out",
+        ),
+        "report --baseline a list": (
+            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--baseline", str(tmp_path / "list.json")],
+            "the file is list",
+        ),
+        "report --baseline of scenes 5": (
+            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--baseline", str(tmp_path / "five.json")],
+            "'scenes' is int",
+        ),
+        "report --baseline with a flag without key": (
+            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--baseline", str(tmp_path / "flagless.json")],
+            "scenes[0].flags[0] has no 'key'",
+        ),
     }
 
 
@@ -93,12 +128,17 @@ CASE_NAMES = list(_cases(Path("/nonexistent")))
 @pytest.mark.parametrize("case", CASE_NAMES)
 def test_usage_error_is_one_line_with_exit_2(tmp_path, capsys, case):
     (tmp_path / "a-file").write_text("x")
+    (tmp_path / "a-link").symlink_to(tmp_path / "a-file")
+    (tmp_path / "list.json").write_text("[1, 2]")
+    (tmp_path / "five.json").write_text('{"scenes": 5}')
+    (tmp_path / "flagless.json").write_text('{"scenes": [{"scene": "goruntu2", "flags": [{"area": 3}]}]}')
     argv, fragment = _cases(tmp_path)[case]
     before = sorted(p.name for p in tmp_path.iterdir())
     err = _one_line_error(capsys, argv)
     assert fragment in err
     assert len(err) < 1000  # a long argument is shown by its start and length
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+    assert (tmp_path / "a-link").is_symlink() and Path("/dev/full").is_char_device()  # nothing replaced
 
 
 def test_usage_error_in_a_subprocess_is_one_line(tmp_path):
@@ -252,3 +292,38 @@ def test_slugs_are_safe_and_unique():
         "index.html-2",
         "scene-tradeoff-x",
     ]
+
+
+SETTINGS = {
+    "CSGCHECK_TOOL_TIMEOUT=abc": ("CSGCHECK_TOOL_TIMEOUT", "abc", "expected seconds"),
+    "CSGCHECK_TOOL_TIMEOUT=nan": ("CSGCHECK_TOOL_TIMEOUT", "nan", "expected seconds"),
+    "CSGCHECK_TOOL_TIMEOUT=-5": ("CSGCHECK_TOOL_TIMEOUT", "-5", "expected seconds"),
+    "CSGCHECK_MAX_MEMORY=abc": ("CSGCHECK_MAX_MEMORY", "abc", "expected a whole number of bytes"),
+    "CSGCHECK_MAX_MEMORY=-5": ("CSGCHECK_MAX_MEMORY", "-5", "expected a whole number of bytes"),
+    "CSGCHECK_MAX_MEMORY=1e400": ("CSGCHECK_MAX_MEMORY", "1e400", "expected a whole number of bytes"),
+    "CSGCHECK_MAX_MEMORY of 5000 digits": ("CSGCHECK_MAX_MEMORY", "9" * 5000, "(5000 characters)"),
+}
+
+
+@pytest.mark.parametrize("case", SETTINGS)
+def test_a_wrong_environment_setting_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, case):
+    """Issue 23: ``$CSGCHECK_TOOL_TIMEOUT=abc`` was a traceback at import, ``nan`` and ``-5``
+    were taken, and a wrong ``$CSGCHECK_MAX_MEMORY`` was silently ignored."""
+    name, value, fragment = SETTINGS[case]
+    monkeypatch.setenv(name, value)
+    err = _one_line_error(capsys, ["render", "goruntu2", "--size", "32x20", "-o", str(tmp_path / "x.png")])
+    assert name in err and fragment in err and len(err) < 300
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fuzzed_options_settings_configs_and_baselines_give_only_one_line_errors():
+    """2000 inputs of ``tools/fuzz_inputs.py`` (seed 23; ``--count 100000`` is the long run):
+    mutated command lines, environment settings, renderer configurations and declarations,
+    and baselines give a result or the one-line error of their kind, nothing else; and some of
+    each kind are refused (the mutations reach the checks)."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    import fuzz_inputs
+
+    escapes, refused = fuzz_inputs.run(2000, seed=23, quiet=True)
+    assert escapes == 0
+    assert all(n > 50 for n in refused.values()), refused

@@ -39,15 +39,22 @@ def _colourful(width: int, height: int, dtype=np.uint8) -> np.ndarray:
     return np.random.default_rng(1).integers(0, top, (height, width, 3), endpoint=True).astype(dtype)
 
 
-def _ppm(img: np.ndarray) -> bytes:
-    maxval = 65535 if img.dtype == np.uint16 else 255
-    body = img.astype(">u2").tobytes() if img.dtype == np.uint16 else img.tobytes()
-    return f"P6\n{img.shape[1]} {img.shape[0]}\n{maxval}\n".encode() + body
+def _declares(width: int, height: int) -> bytes:
+    """A small PNG whose header declares ``width`` x ``height`` (its data is one row)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    head = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    idat = zlib.compress(bytes(3 * width + 1))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
 
 
 def _fake_tool(folder: Path, name: str, payload: bytes, target: str) -> Path:
     """A tool that copies ``payload`` to its output and exits 0: ``target`` is how the
-    script names the output (``"$2"`` for OpenSCAD's ``-o FILE``, ``out.ppm`` for POV-Ray)."""
+    script names the output (``"$2"`` for OpenSCAD's ``-o FILE``, ``out.png`` for POV-Ray)."""
     data = folder / f"{name}.payload"
     data.write_bytes(payload)
     script = folder / f"{name}.sh"
@@ -104,16 +111,22 @@ def _csgcheck(args: list[str], env: dict[str, str], **kw) -> subprocess.Popen:
 
 # ------------------------------------------------------------------ (3) outputs checked
 POV_OUTPUTS = {
-    "8-bit PPM": (_ppm(_colourful(*SIZE)), "maxval 255 (bit depth 8), expected 16-bit"),
-    "wrong size": (_ppm(_colourful(20, 20, np.uint16)), f"output is 20x20, expected {SIZE_ARG}"),
-    "truncated": (_ppm(_colourful(*SIZE, np.uint16))[:500], "unreadable output"),
+    "8-bit PNG": (images.encode(_colourful(*SIZE)), "3 channel(s) of 8 bits, expected 16-bit RGB"),
+    "wrong size": (images.encode(_colourful(20, 20, np.uint16)), f"output is 20x20, expected {SIZE_ARG}"),
+    "truncated": (images.encode(_colourful(*SIZE, np.uint16))[:500], "unreadable output"),
     "garbage": (b"Segmentation fault (core dumped)\n" * 8, "unreadable output"),
+    # a picture declaring 30000 x 30000 in a few kilobytes: refused from its header, undecoded
+    "bomb": (_declares(30000, 30000), "unreadable output (refused by the decompression-bomb check of Pillow"),
+    "large": (_declares(12000, 12000), "output is 12000x12000, expected"),
 }
 SCAD_OUTPUTS = {
     "garbage": (b"this is not a PNG file\n" * 8, "unreadable output"),
     "truncated": (images.encode(_colourful(*SIZE))[:900], "unreadable output"),
     "wrong size": (images.encode(_colourful(20, 20)), f"output is 20x20, expected {SIZE_ARG}"),
-    "16-bit": (images.encode(_colourful(*SIZE, np.uint16)), "bit depth 16"),
+    "16-bit": (images.encode(_colourful(*SIZE, np.uint16)), "3 channel(s) of 16 bits; expected 8-bit RGB"),
+    "bomb": (_declares(30000, 30000), "unreadable output (refused by the decompression-bomb check of Pillow"),
+    # within Pillow's limit, the size is checked before the pixels are decoded
+    "large": (_declares(12000, 12000), "output is 12000x12000, expected"),
 }
 
 
@@ -131,7 +144,7 @@ def _compare_with_fake(tmp_path, monkeypatch, capsys, tool: str, payload: bytes,
 @pytest.mark.parametrize("case", POV_OUTPUTS)
 def test_wrong_povray_output_is_a_renderer_failure(tmp_path, monkeypatch, capsys, case):
     payload, message = POV_OUTPUTS[case]
-    code, data, out = _compare_with_fake(tmp_path, monkeypatch, capsys, "povray", payload, "out.ppm")
+    code, data, out = _compare_with_fake(tmp_path, monkeypatch, capsys, "povray", payload, "out.png")
     assert code == 3
     assert message in data["failures"]["pov"]
     assert "pov" not in data["classification"] and data["shading"] == {}  # nothing compared with it
@@ -193,6 +206,65 @@ def test_timed_out_tool_leaves_no_process_and_no_file(tmp_path, tool):
     assert _wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
     assert list(tmpdir.iterdir()) == []
     assert _stale_x_locks(since) == []  # Xvfb ended on SIGTERM, cleaning up after itself
+
+
+def _script(folder: Path, name: str, body: str) -> str:
+    script = folder / f"{name}.sh"
+    script.write_text("#!/bin/sh\n" + body)
+    script.chmod(0o755)
+    return str(script)
+
+
+def test_a_child_that_leaves_the_group_is_ended_and_cannot_hold_the_run(tmp_path, monkeypatch):
+    """A tool whose child calls ``setsid`` (out of reach of the process group) and keeps the
+    tool's stdout and stderr open: the finished run returns at once, not at its timeout, and
+    the child is ended by the run's mark, reaped as an orphan of csgcheck's (the subreaper)."""
+    mark = uuid.uuid4().hex
+    monkeypatch.setenv("CSGCHECK_TEST_MARK", mark)
+    before = set(_zombie_children())  # other tests' orphans may have been reaped by nobody
+    tool = _script(tmp_path, "daemonising", "setsid sleep 300 &\necho done\nexit 0\n")
+    t0 = time.monotonic()
+    proc, _ = process.run([tool], "tool", "scene", 60.0, str(tmp_path))
+    assert time.monotonic() - t0 < 10 and proc.returncode == 0 and proc.stdout == "done\n"
+    assert _wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
+    # the orphan was this process's child once its parent had gone, and it has been reaped
+    assert process.become_subreaper()
+    assert set(_zombie_children()) <= before
+
+
+def _zombie_children() -> list[str]:
+    """This process's children that have ended and not been reaped (``pid (name)``)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        state, ppid = text[text.rindex(")") + 2 :].split()[:2]
+        if state == "Z" and int(ppid) == os.getpid():
+            found.append(text[: text.rindex(")") + 1])
+    return found
+
+
+def test_an_orphan_that_ends_during_the_run_is_reaped(tmp_path):
+    """A tool's grandchild orphaned (its parent ended) becomes csgcheck's child through the
+    subreaper; when it ends before the tool, it is reaped with the run, not left a zombie
+    (a fuzz run of thousands of scenes would pile them up)."""
+    process.become_subreaper()
+    before = set(_zombie_children())
+    tool = _script(tmp_path, "orphaning", "( sleep 0.3 & )\nsleep 1\nexit 0\n")
+    proc, _ = process.run([tool], "tool", "scene", 60.0, str(tmp_path))
+    assert proc.returncode == 0
+    assert set(_zombie_children()) <= before
+
+
+def test_a_flood_of_output_is_read_back_by_its_ends_only(tmp_path):
+    """A tool that prints 50 MB: only the first and last OUTPUT_KEEP bytes come back."""
+    tool = _script(tmp_path, "chatty", "echo first; head -c 50000000 /dev/zero | tr '\\0' x; echo; echo last >&1\n")
+    proc, _ = process.run([tool], "tool", "scene", 60.0, str(tmp_path))
+    assert proc.returncode == 0
+    assert proc.stdout.startswith("first\n") and proc.stdout.endswith("last\n")
+    assert len(proc.stdout) < 2 * process.OUTPUT_KEEP + 100 and "bytes left out" in proc.stdout
 
 
 def _stale_x_locks(since: float) -> list[str]:
@@ -257,7 +329,9 @@ def _hanging_povray(tmp_path: Path) -> tuple[str, Path, Path, dict[str, str]]:
 def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
     mark, fake, tmpdir, env = _hanging_povray(tmp_path)
     out = tmp_path / "rep"
-    args = ["report", "goruntu1", "goruntu2", "-o", str(out), "--jobs", "2", "--size", SIZE_ARG]
+    # three scenes on two workers: one waits in the pool when the stop comes (on e86e542 the
+    # pool's manager thread then printed an InvalidStateError traceback)
+    args = ["report", "goruntu1", "goruntu2", "goruntu3", "-o", str(out), "--jobs", "2", "--size", SIZE_ARG]
     proc = _csgcheck([*args, "--renderers", "ref,pov"], env)
     try:
         # both workers are inside POV-Ray (each tool: the script and its two sleeps)
@@ -353,3 +427,67 @@ def test_atomic_write_keeps_the_usual_permissions_and_cleans_up(tmp_path):
         raise ValueError("interrupted")
     assert images.read(atomic).shape == (3, 4, 3)  # the old file is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["atomic.png", "plain.png"]
+
+
+def test_an_empty_csg_result_is_a_picture_of_nothing_for_every_renderer():
+    """Issue 23: a valid scene whose CSG is empty (here a sphere minus a larger one around
+    it, with no lamp: nothing at all to mesh) crashed the mesh renderer ("index -1 is out of
+    bounds for axis 0 with size 0", exit 3); it is a picture of nothing, as for the others."""
+    from harness.compare import compare
+    from scenes.model import CsgLine, Sphere
+    from scenes.request import RenderRequest
+    from tests.strategies import simple_scene
+
+    inner = Sphere((0.0, 0.0, 0.0), 50.0, "M", "A")
+    outer = Sphere((0.0, 0.0, 0.0), 80.0, "M", "B")
+    scene = simple_scene([inner, outer], csg=[CsgLine("A", "P", "B", "P", "-", "C")], size=(48, 30))
+    cmp = compare(scene, RenderRequest(), ["ref", "mesh", "pov", "scad"])
+    assert cmp.failures == {}
+    assert (cmp.ref.ids == -1).all()
+    for name in ("mesh", "pov", "scad"):
+        assert (cmp.render(name).ids == -1).all(), name
+    assert cmp.unexplained == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_a_stopped_fuzz_run_is_one_line_and_leaves_no_worker(tmp_path, sig):
+    """Issue 23: a fuzz run stopped while its Dask workers render printed Dask's warnings of
+    cancelled tasks and killed workers (and, before, CommClosedError tracebacks)."""
+    mark = uuid.uuid4().hex
+    proc = _csgcheck(
+        ["fuzz", "--count", "200", "--seed", "5", "--workers", "2", "-o", str(tmp_path / "f")],
+        {"CSGCHECK_TEST_MARK": mark},
+    )
+    try:
+        workers = lambda: [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]  # noqa: E731
+        assert _wait_until(lambda: len(workers()) >= 2, 90.0), _marked(mark)
+        log = tmp_path / "f" / "scenes.jsonl"
+        assert _wait_until(lambda: log.is_file() and log.stat().st_size > 0, 120.0)  # scenes under way
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    code, word = STOPS[sig]
+    assert proc.returncode == code and err.strip().splitlines() == [err.strip()] and word in err, err
+    assert _wait_until(lambda: not _marked(mark), 15.0), _marked(mark)
+
+
+def test_pictures_are_read_by_libraries_exactly_whatever_their_filters_and_depth(tmp_path):
+    """Issue 23: the project's own PNG decoder took 52.5 s for a Paeth-filtered 640x400 PNG.
+    Reading is now Pillow's header and libpng's pixels: a PNG Pillow writes with every filter
+    (Paeth among them) and interlaced, and the 16-bit RGB csgcheck writes, read back exactly."""
+    from PIL import Image
+
+    rng = np.random.default_rng(3)
+    smooth = np.cumsum(rng.integers(0, 3, (400, 640, 3)), axis=1).astype(np.uint8)  # Paeth-friendly
+    for options in ({"optimize": True}, {"interlace": 1}):
+        path = tmp_path / f"pillow-{len(options)}-{next(iter(options))}.png"
+        Image.fromarray(smooth).save(path, **options)
+        assert np.array_equal(images.read(path), smooth)
+    deep = rng.integers(0, 65536, (40, 64, 3)).astype(np.uint16)
+    images.write(tmp_path / "deep.png", deep)
+    back = images.read(tmp_path / "deep.png", (64, 40))
+    assert back.dtype == np.uint16 and np.array_equal(back, deep)
+    with pytest.raises(images.SizeMismatchError, match="the picture is 64x40, expected 32x20"):
+        images.read(tmp_path / "deep.png", (32, 20))

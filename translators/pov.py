@@ -246,7 +246,7 @@ def translate(
     lines = [
         f"// csgcheck: {comment_text(scene.name)} as POV-Ray 3.7 SDL, mode {mode}"
         + (f", nudge {number(nudge)}" if nudge else ""),
-        f"// render: povray -D +W{xres} +H{yres} -A +FP16 File_Gamma=1.0 +Oout.ppm this.pov",
+        f"// render: povray -D +W{xres} +H{yres} -A +FN16 File_Gamma=1.0 +Oout.png this.pov",
     ]
     lines += [f"// deviation: {comment_text_line(d)}" for d in deviations]
     lines += [f"// note: {comment_text_line(n)}" for n in notes]

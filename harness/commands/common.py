@@ -5,14 +5,16 @@ output paths made before any work is done."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import scenes
-from scenes import Scene
+from scenes import Scene, images
 
 from ..errors import UsageError
 
@@ -23,6 +25,8 @@ MAX_SIDE = 16384
 SSIM_MIN_SIDE = 11
 #: Multipliers of the --max-memory suffixes (binary: 1K = 1024 bytes).
 MEMORY_UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+#: Largest --max-memory (bytes): a pebibyte, as ``$CSGCHECK_MAX_MEMORY``.
+MAX_MEMORY = 1 << 50
 
 
 #: Longest argument echoed whole in an error line; a longer one is shown by its start and length.
@@ -36,10 +40,11 @@ def shown(text: str) -> str:
 
 
 def _size(text: str, low: int, why: str = "") -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)[xX](\d+)", text.strip())
+    m = re.fullmatch(r"([0-9]+)[xX]([0-9]+)", text.strip())
     if not m:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' is not WxH (e.g. 640x400)")
-    w, h = int(m.group(1)), int(m.group(2))
+    # a side of more digits than MAX_SIDE has is out of range (and int() refuses 4300 digits)
+    w, h = (int(g) if len(g) <= len(str(MAX_SIDE)) else MAX_SIDE + 1 for g in m.groups())
     if not (low <= w <= MAX_SIDE and low <= h <= MAX_SIDE):
         raise argparse.ArgumentTypeError(f"'{shown(text)}': expected {low} <= W, H <= {MAX_SIDE}{why}")
     return w, h
@@ -62,6 +67,14 @@ def require_ssim_size(size: tuple[int, int], what: str) -> None:
             f"{what}: {size[0]}x{size[1]} is smaller than SSIM's {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} window; "
             f"give --size WxH with W, H >= {SSIM_MIN_SIDE}"
         )
+
+
+def _ascii(text: str, kind: Callable[[str], float]) -> float:
+    """``kind(text)`` for ASCII text only (ValueError otherwise): Python's ``int`` and
+    ``float`` also take other scripts' digits (``int("٣٣")`` is 33)."""
+    if not text.isascii():
+        raise ValueError(text)
+    return kind(text)
 
 
 def _bound(low: float | None, high: float | None, low_inclusive: bool, high_inclusive: bool) -> str:
@@ -100,7 +113,7 @@ def finite_float(
 
     def parse(text: str) -> float:
         try:
-            value = float(text)
+            value = _ascii(text, float)
         except ValueError:
             raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number (expected {wanted})") from None
         if not math.isfinite(value):
@@ -123,7 +136,7 @@ def int_range(low: int, high: int | None = None, what: str = "") -> Callable[[st
 
     def parse(text: str) -> int:
         try:
-            value = int(text)
+            value = _ascii(text, int)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{label}'{shown(text)}' is not an integer (expected {wanted})") from None
         if value < low or (high is not None and value > high):
@@ -140,10 +153,13 @@ def memory_size(text: str) -> int:
     Suffixes K, M, G, T are powers of 1024, optionally followed by ``B`` or ``iB``
     (``512MiB``); the result is a positive whole number of bytes.
     """
-    m = re.fullmatch(r"(\d+(?:\.\d*)?|\.\d+)\s*(?:([KMGT])(?:i?B)?|B)?", text.strip(), re.IGNORECASE)
+    m = re.fullmatch(r"([0-9]+(?:\.[0-9]*)?|\.[0-9]+)\s*(?:([KMGT])(?:i?B)?|B)?", text.strip(), re.IGNORECASE)
     if not m:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a size (e.g. 2G, 512M, 1.5G or a number of bytes)")
-    value = int(float(m.group(1)) * MEMORY_UNITS[(m.group(2) or "").upper()])
+    number = float(m.group(1))
+    if not number * MEMORY_UNITS[(m.group(2) or "").upper()] <= MAX_MEMORY:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is more than {MAX_MEMORY >> 50} PiB")
+    value = int(number * MEMORY_UNITS[(m.group(2) or "").upper()])
     if value < 1:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' is less than one byte")
     return value
@@ -157,6 +173,33 @@ def budget_arg(text: str) -> tuple[str, float]:
     if not (math.isfinite(value) and 0 <= value <= 1):
         raise argparse.ArgumentTypeError(f"'{shown(text)}': the value must be a number from 0 to 1")
     return metric, value
+
+
+#: The Dask address schemes a scheduler can be reached by from another process
+#: (``inproc://`` lives inside one process; distributed/comm/registry.py).
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def scheduler_arg(text: str) -> str:
+    """``--scheduler ADDRESS`` (argparse type): ``[SCHEME://]HOST:PORT`` as Dask parses it
+    (``distributed.comm.addressing.parse_address`` and ``parse_host_port``), with a port
+    from 1 to 65535 and a scheme another process can reach."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    wanted = "expected [tcp://]HOST:PORT, e.g. tcp://10.0.0.5:8786"
+    try:
+        scheme, location = parse_address(text.strip())
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError):
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a scheduler address ({wanted})") from None
+    if scheme not in SCHEDULER_SCHEMES:
+        raise argparse.ArgumentTypeError(
+            f"'{shown(text)}': a {scheme}:// scheduler cannot be reached from here ({wanted}; or "
+            f"{', '.join(s + '://' for s in SCHEDULER_SCHEMES[1:])})"
+        )
+    if not host or not 1 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}': no host, or port out of 1..65535 ({wanted})")
+    return text.strip()
 
 
 def load_scene(spec: str) -> Scene:
@@ -179,18 +222,30 @@ def _existing_ancestor(path: Path) -> Path:
 
 
 def _require_writable_folder(folder: Path, option: str, shown: str) -> None:
+    """A UsageError unless a file can be made in ``folder``: tried, with a file that is removed
+    at once (``os.access`` says yes to root for /proc and to a read-only mount)."""
     require(folder.is_dir(), f"{option} {shown}: {folder} is not a folder")
-    require(os.access(folder, os.W_OK | os.X_OK), f"{option} {shown}: cannot write into {folder}")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".csgcheck-probe-", dir=folder)
+    except OSError as exc:
+        raise UsageError(f"{option} {shown}: cannot write into {folder} ({exc.strerror})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
 
 
 def check_output_file(path: str | Path, option: str) -> Path:
     """``path`` as a file a command may write: not a folder, in a folder that exists and is
     writable. A UsageError (one line, exit 2) otherwise; nothing is created."""
     p = Path(path)
-    require(not p.is_dir(), f"{option} {path}: is a folder, expected a file name")
+    require(not p.is_dir(), f"{option} {shown(str(path))}: is a folder, expected a file name")
+    try:
+        images.require_replaceable(p)
+    except FileExistsError as exc:
+        raise UsageError(f"{option} {shown(str(path))}: is {exc.strerror}") from None
     parent = p.absolute().parent
-    require(parent.exists(), f"{option} {path}: the folder {parent} does not exist")
-    _require_writable_folder(parent, option, str(path))
+    require(parent.exists(), f"{option} {shown(str(path))}: the folder {parent} does not exist")
+    _require_writable_folder(parent, option, shown(str(path)))
     return p
 
 
@@ -202,6 +257,32 @@ def check_output_folder(path: str | Path, option: str) -> Path:
     require(not (p.exists() and not p.is_dir()), f"{option} {path}: is a file, expected a folder")
     _require_writable_folder(_existing_ancestor(p), option, str(path))
     return p
+
+
+def framing_aspect(scene: Scene) -> float:
+    """The width of the scene's picture over its height (XRES x XPITCH : YRES x YPITCH)."""
+    res = scene.resolution
+    return (res.xres * res.xpitch) / (res.yres * res.ypitch)
+
+
+def check_aspect(scene: Scene, size: tuple[int, int] | None, renderers, option: str = "--size") -> None:
+    """A UsageError where ``size`` (None: the scene's own) stretches the scene's pixels (its
+    height more than half a pixel from the width over :func:`framing_aspect`) and one of
+    ``renderers`` draws square pixels only (``square_pixels``, declared by its adapter):
+    it would frame another picture, whose every difference would be a false alarm."""
+    if size is None:
+        return
+    square = [r for r in renderers if getattr(r, "square_pixels", False)]
+    aspect = framing_aspect(scene)
+    w, h = size
+    if not square or abs(h - w / aspect) <= 0.5 or abs(w - h * aspect) <= 0.5:
+        return
+    res, names = scene.resolution, ", ".join(r.label for r in square)
+    raise UsageError(
+        f"{option} {w}x{h}: scene {scene.name} is framed {res.xres}x{res.yres} (aspect {aspect:.4g}), and {names} "
+        f"draws square pixels only; give a size of that aspect (e.g. {w}x{max(1, round(w / aspect))}) or leave "
+        f"{', '.join(r.name for r in square)} out of --renderers"
+    )
 
 
 def renderers_arg(text: str) -> list[str]:

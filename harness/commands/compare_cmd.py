@@ -16,6 +16,7 @@ from .common import (
     add_max_memory,
     add_precision,
     add_renderer_options,
+    check_aspect,
     check_output_folder,
     chosen_renderers,
     load_scene,
@@ -31,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         check_output_folder(args.out, "--out")
     renderers = chosen_renderers(args)
+    check_aspect(scene, args.size, renderers)
     cmp = compare(scene, RenderRequest(size=args.size, precision=args.precision), renderers)
     if args.out:
         write_scene(cmp, Path(args.out))

@@ -14,7 +14,7 @@ from translators import mesh, palette, pov, scad
 
 from ..errors import UsageError
 from ..renderers import MeshCaster, OpenScad, PovRay, RenderOutput
-from .common import check_output_file, finite_float, load_scene, size_arg
+from .common import check_aspect, check_output_file, finite_float, load_scene, size_arg
 
 FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
 #: Largest --nudge: operands grown by a tenth of the scene's size.
@@ -40,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
         rendered = _render(PovRay(), scene, request.replace(aovs=ids_only, shaded=not ids_only), args.render)
         _write_text(out, tr.text)
     elif fmt == "scad":
+        check_aspect(scene, args.size, [OpenScad()])
         tr = scad.translate(scene, args.tolerance_px, size, args.nudge)
         report.update(deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation))
         _refuse_if_strict(args, tr.deviations)

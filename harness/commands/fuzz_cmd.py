@@ -19,6 +19,7 @@ from .common import (
     chosen_renderers,
     finite_float,
     int_range,
+    scheduler_arg,
     ssim_size_arg,
 )
 
@@ -109,7 +110,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="most primitives a scene is drawn with (default 8; special configurations add up to 2)",
     )
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (tcp://HOST:8786)")
+    p.add_argument(
+        "--scheduler", type=scheduler_arg, metavar="ADDRESS", help="a running Dask scheduler (tcp://HOST:8786)"
+    )
     p.add_argument(
         "--workers", type=int_range(1, 256, "workers"), metavar="N", help="embedded cluster's workers (default: cores)"
     )

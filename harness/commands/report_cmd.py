@@ -17,7 +17,7 @@ import scenes
 from scenes.request import RenderRequest
 
 from ..errors import UsageError
-from ..report import now, unique_slugs, write_atomic, write_index
+from ..report import baseline_error, now, unique_slugs, write_atomic, write_index
 from ..runs import init_worker, scene_job, scene_report, stop_worker
 from .common import (
     SSIM_MIN_SIDE,
@@ -25,17 +25,18 @@ from .common import (
     add_max_memory,
     add_precision,
     add_renderer_options,
+    check_aspect,
     check_output_file,
     check_output_folder,
     chosen_renderers,
     int_range,
     load_scene,
     require_ssim_size,
+    scheduler_arg,
+    shown,
     ssim_size_arg,
 )
 
-#: Seconds to wait for a --scheduler to answer.
-CONNECT_SECONDS = 10
 #: Seconds a stopped worker gets to end its scene's tools before it is killed.
 WORKER_GRACE = 5.0
 
@@ -61,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
             require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     out = check_output_folder(args.output, "-o")
     renderers = chosen_renderers(args)
+    for scene in loaded:
+        check_aspect(scene, args.size, renderers)
     baseline = None
     if args.update_baseline and not args.baseline:
         raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
@@ -69,8 +72,13 @@ def run(args: argparse.Namespace) -> int:
     if args.baseline and Path(args.baseline).is_file() and not args.update_baseline:
         try:
             baseline = json.loads(Path(args.baseline).read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise UsageError(f"baseline {args.baseline}: cannot read it ({exc})") from None
+        except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON, not UTF-8, 5000 digits
+            raise UsageError(
+                f"baseline {args.baseline}: cannot read it ({shown(str(exc) or 'nested too deeply')})"
+            ) from None
+        wrong = baseline_error(baseline)
+        if wrong:
+            raise UsageError(f"baseline {args.baseline}: {wrong}")
     elif args.baseline and not args.update_baseline:
         raise UsageError(f"baseline {args.baseline} does not exist (make one with --update-baseline)")
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
@@ -147,10 +155,10 @@ def _run_parallel(specs, folders: list[Path], args, renderers, done) -> list[dic
 def _run_on_dask(specs, folders: list[Path], args, renderers, done) -> list[dict[str, object]]:
     """The scenes as tasks of the Dask cluster at ``args.scheduler`` (the report folder must be
     on a file system its workers see); a task whose worker dies is run again elsewhere."""
-    from dask.distributed import Client
+    from ..fuzz import connect
 
     try:
-        client = Client(args.scheduler, timeout=CONNECT_SECONDS)
+        client = connect(args.scheduler)
     except OSError as exc:
         raise UsageError(f"--scheduler {args.scheduler}: cannot reach it ({exc})") from None
     try:
@@ -168,11 +176,13 @@ def _run_on_dask(specs, folders: list[Path], args, renderers, done) -> list[dict
 
 
 def _stop_pool(pool: ProcessPoolExecutor, futures: list[Future]) -> None:
-    """Cancel what has not started, ask every worker to stop (:func:`runs.stop_worker`: each
-    ends its tools), kill those still there after :data:`WORKER_GRACE` seconds, and shut the
+    """Ask every worker to stop (:func:`runs.stop_worker`: each ends its tools), kill those
+    still there after :data:`WORKER_GRACE` seconds, and shut the
     pool down."""
-    for fut in futures:
-        fut.cancel()
+    # no future is cancelled here: the pool's manager thread sets BrokenProcessPool on every
+    # pending future when a worker ends, and on Python 3.11 that raises InvalidStateError (a
+    # thread traceback on stderr) for one already cancelled (CPython 3.11.7
+    # Lib/concurrent/futures/process.py:499, ``terminate_broken``)
     # ProcessPoolExecutor has no public way to end running workers (before Python 3.14)
     workers = list((getattr(pool, "_processes", None) or {}).values())
     for w in workers:
@@ -226,6 +236,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_precision(p, "of the reference renderer (default fp64)")
     p.add_argument(
         "--scheduler",
+        type=scheduler_arg,
         metavar="ADDRESS",
         help="render the scenes on a running Dask cluster (tcp://HOST:8786) instead of --jobs processes",
     )

@@ -8,7 +8,8 @@ import json
 import scenes
 
 from .. import selftest
-from .common import load_scene, require, size_arg
+from ..renderers import BUILTIN, builtin
+from .common import check_aspect, load_scene, require, size_arg
 
 
 def faults_arg(text: str) -> list[str]:
@@ -26,6 +27,8 @@ def run(args: argparse.Namespace) -> int:
     specs = args.scenes or scenes.report_scenes()
     loaded = [load_scene(s) for s in specs]
     require(bool(loaded), "no scene to test")
+    for scene in loaded:
+        check_aspect(scene, args.size, [builtin(name) for name in BUILTIN])
     rows = []
     for scene in loaded:
         rows += selftest.run(

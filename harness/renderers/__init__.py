@@ -25,6 +25,8 @@ import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
+from scenes.rt_reader import quote
+
 from .cache import RenderCache
 from .external import ColourEncoding, ContractError, ExternalRenderer
 from .interface import UNDECIDED, Renderer, RenderOutput
@@ -81,12 +83,12 @@ def parse_declaration(text: str) -> ExternalRenderer:
     (``shlex``; nothing is run through a shell), ENCODING ``srgb`` (default) or ``linear``."""
     m = re.fullmatch(r"\s*([^=:\s]+)(?::(\w+))?\s*=(.*)", text, re.S)
     if not m:
-        raise ContractError(f"'{text}' is not NAME=COMMAND (e.g. mine='my-renderer {{scene}} {{out}}')")
+        raise ContractError(f"{quote(text)} is not NAME=COMMAND (e.g. mine='my-renderer {{scene}} {{out}}')")
     name, encoding, template = m.groups()
     try:
         argv = tuple(shlex.split(template))
     except ValueError as exc:
-        raise ContractError(f"renderer {name}: cannot split the command ({exc})") from None
+        raise ContractError(f"renderer {quote(name, '')}: cannot split the command ({exc})") from None
     return ExternalRenderer(name, argv, encoding or ColourEncoding.SRGB, folder=str(Path.cwd()))
 
 
@@ -152,36 +154,38 @@ def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
         raise ContractError(f"{path}:{where}: {str(exc).split(' (at ')[0]}") from None
     except RecursionError:
         raise ContractError(f"{path}:1:1: nested too deeply to read (arrays or tables inside each other)") from None
+    except ValueError as exc:  # an integer of over 4300 digits (Python's int conversion limit)
+        raise ContractError(f"{path}:1:1: {quote(str(exc))}: expected numbers of at most 4300 digits") from None
     unknown = sorted(set(data) - {"renderers"})
     if unknown:
-        raise ContractError(f"{path}:1:1: unknown table [{unknown[0]}], expected [renderers.NAME]")
+        raise ContractError(f"{path}:1:1: unknown table [{quote(unknown[0], '')}], expected [renderers.NAME]")
     tables = data.get("renderers", {})
     if not isinstance(tables, dict):
         line = next((k for k, t in enumerate(text.splitlines()) if re.match(r"\s*renderers\s*=", t)), 0)
         raise ContractError(f"{path}:{line + 1}:1: renderers = {tables!r:.40}: expected [renderers.NAME] tables")
     out = {}
     for name, table in tables.items():
-        where = _where(path, text, name)
+        where, label = _where(path, text, name), quote(name, "")
         if not isinstance(table, dict):
-            raise ContractError(f"{where}: renderers.{name} is not a table")
+            raise ContractError(f"{where}: renderers.{label} is not a table")
         for key, value in table.items():
             at = _where(path, text, name, key)
             if key not in CONFIG_KEYS:
                 raise ContractError(
-                    f"{at}: unknown key {key!r} in [renderers.{name}], expected {', '.join(CONFIG_KEYS)}"
+                    f"{at}: unknown key {quote(key)} in [renderers.{label}], expected {', '.join(CONFIG_KEYS)}"
                 )
             if not isinstance(value, CONFIG_KEYS[key]) or isinstance(value, bool):
-                raise ContractError(f"{at}: {key} = {value!r:.40} has the wrong type in [renderers.{name}]")
+                raise ContractError(f"{at}: {key} = {value!r:.40} has the wrong type in [renderers.{label}]")
         command = table.get("command")
         if not command or not all(isinstance(a, str) for a in command):
             at = _where(path, text, name, "command")
-            raise ContractError(f'{at}: [renderers.{name}] needs command = ["program", "{{scene}}", ...]')
+            raise ContractError(f'{at}: [renderers.{label}] needs command = ["program", "{{scene}}", ...]')
         try:
             declared_model = RendererModel.from_mapping(
                 table.get("model", {}), lambda key, n=name: f"{_where(path, text, n, key, 'model')}: "
             )
         except ModelError as exc:
-            raise ContractError(f"{exc} (in [renderers.{name}.model])") from None
+            raise ContractError(f"{exc} (in [renderers.{label}.model])") from None
         try:
             out[name] = ExternalRenderer(
                 name,
@@ -201,7 +205,7 @@ def parse_model(text: str) -> tuple[str, RendererModel]:
     """``--model NAME:KEY=VALUE[,KEY=VALUE...]``: renderer NAME's model (:class:`RendererModel`)."""
     name, sep, pairs = text.partition(":")
     if not sep or not name.strip():
-        raise ContractError(f"'{text[:40]}' is not NAME:KEY=VALUE,... (e.g. mine:shadows=false,specular=none)")
+        raise ContractError(f"{quote(text)} is not NAME:KEY=VALUE,... (e.g. mine:shadows=false,specular=none)")
     try:
         return name.strip(), RendererModel.parse(pairs)
     except ModelError as exc:
@@ -221,12 +225,14 @@ def declared(
         out[r.name] = r
     for name in out:
         if name in BUILTIN:
-            raise ContractError(f"renderer name '{name}' is a built-in renderer's; choose another")
+            raise ContractError(f"renderer name {quote(name)} is a built-in renderer's; choose another")
     for text in models:
         name, m = parse_model(text)
         if name not in out:
             known = ", ".join(out) or "none"
-            raise ContractError(f"--model {name}: no renderer of your own is called {name!r} (declared: {known})")
+            raise ContractError(
+                f"--model {quote(name, '')}: no renderer of your own is called {quote(name)} (declared: {known})"
+            )
         out[name] = dataclasses.replace(out[name], model=m)
     return out
 

@@ -60,6 +60,7 @@ import scenes
 from scenes import Scene, images, transform
 from scenes.geometry import scene_extent
 from scenes.request import RenderRequest
+from scenes.rt_reader import quote
 
 from . import process
 from .interface import RenderOutput, attempt
@@ -160,7 +161,7 @@ class ExternalRenderer:
     def __post_init__(self):
         if not NAME.fullmatch(self.name):
             raise ContractError(
-                f"renderer name {self.name!r}: expected a lower-case letter, then letters, digits, '-' or '_'"
+                f"renderer name {quote(self.name)}: expected a lower-case letter, then letters, digits, '-' or '_'"
             )
         object.__setattr__(self, "argv", tuple(str(a) for a in self.argv))
         check_template(self.argv)
@@ -168,13 +169,13 @@ class ExternalRenderer:
             object.__setattr__(self, "colour", ColourEncoding(self.colour))
         except ValueError:
             raise ContractError(
-                f"renderer {self.name}: colour {self.colour!r}, expected one of "
+                f"renderer {self.name}: colour {quote(str(self.colour))}, expected one of "
                 + ", ".join(e.value for e in ColourEncoding)
             ) from None
         if not self.label:
             object.__setattr__(self, "label", self.name)
         if self.timeout is not None and not (self.timeout > 0 and self.timeout < float("inf")):
-            raise ContractError(f"renderer {self.name}: timeout {self.timeout}, expected seconds > 0")
+            raise ContractError(f"renderer {self.name}: timeout {quote(str(self.timeout), '')}, expected seconds > 0")
         if not isinstance(self.model, RendererModel):
             raise ContractError(f"renderer {self.name}: model {self.model!r} is not a RendererModel")
         if self.folder is not None:
@@ -196,7 +197,7 @@ class ExternalRenderer:
         return out
 
     def _run(self, scene: Scene, request: RenderRequest) -> tuple[np.ndarray, np.ndarray | None]:
-        timeout = self.timeout or request.timeout or process.DEFAULT_TIMEOUT
+        timeout = self.timeout or request.timeout or process.default_timeout()
         with tempfile.TemporaryDirectory(prefix=f"csgcheck-{self.name}-") as tmp:
             scene_file, folder = Path(tmp, "scene.rt"), Path(tmp, "out")
             folder.mkdir()
@@ -222,8 +223,11 @@ def read_colour(folder: Path, size, renderer: ExternalRenderer, scene: str, stde
     if not path.is_file():
         raise process.ToolError(renderer.name, scene, "wrote no colour.png into the output folder", stderr)
     try:
-        img = images.read(path)
-    except images.PngError as exc:
+        img = images.read(_inside(folder, path, renderer.name, scene, stderr), size)
+    except images.SizeMismatchError as exc:
+        process.check_size(renderer.name, scene, exc.width, exc.height, size, stderr)
+        raise  # pragma: no cover - check_size raised
+    except images.ImageError as exc:
         raise process.ToolError(renderer.name, scene, f"colour.png is unreadable ({exc})", stderr) from None
     process.check_size(renderer.name, scene, img.shape[1], img.shape[0], size, stderr)
     top = 65535.0 if img.dtype == np.uint16 else 255.0
@@ -236,14 +240,60 @@ def read_colour(folder: Path, size, renderer: ExternalRenderer, scene: str, stde
     return value.astype(np.float32)
 
 
+def _inside(folder: Path, path: Path, name: str, scene: str, stderr: str) -> Path:
+    """``path``, which must be a regular file in ``folder`` itself, not a symbolic link: a
+    renderer's output folder holds its pictures, not a link to a file elsewhere (one
+    symlinked to ``/etc/shadow`` would be read and quoted)."""
+    if path.is_symlink() or path.resolve().parent != folder.resolve():
+        raise process.ToolError(name, scene, f"{path.name} is a symbolic link; expected a file it wrote", stderr)
+    return path
+
+
+def _load_ids_npy(path: Path, size, name: str, scene: str, stderr: str) -> np.ndarray:
+    """``ids.npy`` loaded once its header (numpy.lib.format) says it is a 2-d array of the
+    picture's size and its file holds that many values: a header that claims 100000 x 100000
+    must not make csgcheck allocate 75 GiB."""
+    from numpy.lib import format as npy_format
+
+    try:
+        with path.open("rb") as f:
+            major, _ = npy_format.read_magic(f)
+            header = npy_format.read_array_header_1_0 if major == 1 else npy_format.read_array_header_2_0
+            shape, _, dtype = header(f)
+            offset = f.tell()
+        body = path.stat().st_size - offset
+    except (OSError, ValueError) as exc:
+        raise process.ToolError(name, scene, f"ids.npy is unreadable ({_short(exc)})", stderr) from None
+    if len(shape) != 2 or dtype.kind not in "iu" or dtype.hasobject:
+        raise process.ToolError(
+            name, scene, f"ids.npy is a {len(shape)}-d {dtype} array; expected a 2-d integer one", stderr
+        )
+    process.check_size(name, scene, shape[1], shape[0], size, stderr)
+    if body != shape[0] * shape[1] * dtype.itemsize:
+        raise process.ToolError(name, scene, f"ids.npy holds {body} bytes of data, not its {shape} {dtype}", stderr)
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise process.ToolError(name, scene, f"ids.npy is unreadable ({_short(exc)})", stderr) from None
+
+
+def _short(exc: BaseException, limit: int = 120) -> str:
+    """An exception's message on one line, cut to ``limit`` characters."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 1] + "\u2026"
+
+
 def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr: str) -> np.ndarray | None:
     """``ids.png`` or ``ids.npy`` as an int32 ID map (-1 background, -2 a lamp), checked; None
     when the program wrote neither."""
     png, npy = folder / "ids.png", folder / "ids.npy"
     if png.is_file():
         try:
-            img = images.read(png)
-        except images.PngError as exc:
+            img = images.read(_inside(folder, png, name, scene, stderr), size)
+        except images.SizeMismatchError as exc:
+            process.check_size(name, scene, exc.width, exc.height, size, stderr)
+            raise  # pragma: no cover - check_size raised
+        except images.ImageError as exc:
             raise process.ToolError(name, scene, f"ids.png is unreadable ({exc})", stderr) from None
         if img.dtype != np.uint16 or img.shape[2] != 1:
             raise process.ToolError(
@@ -256,10 +306,7 @@ def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr:
         raw = img[..., 0].astype(np.int64)
         ids = np.where(raw == LAMP_ID, -2, raw - 1)
     elif npy.is_file():
-        try:
-            ids = np.load(npy, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise process.ToolError(name, scene, f"ids.npy is unreadable ({exc})", stderr) from None
+        ids = _load_ids_npy(_inside(folder, npy, name, scene, stderr), size, name, scene, stderr)
         if ids.ndim != 2 or not np.issubdtype(ids.dtype, np.integer):
             raise process.ToolError(
                 name, scene, f"ids.npy is a {ids.ndim}-d {ids.dtype} array; expected a 2-d integer one", stderr

@@ -114,6 +114,10 @@ def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, 
     bad = t_error_bound(a, b, c) > ILL_CONDITIONED
     good_idx, bad_idx = np.nonzero(~bad)[0], np.nonzero(bad)[0]
     d = cam.ray_directions().reshape(-1, 3)
+    h, w = cam.yres, cam.xres
+    if not len(tris):  # an empty CSG result and no lamp: a picture of nothing, not a failure
+        empty = np.full((h, w), -1, np.int32), np.zeros((h, w), np.float32), np.zeros((h, w, 3), np.float32)
+        return MeshCast(*empty, 0.0, 0.0, 0)
     t0 = time.perf_counter()
     tri = np.full(len(d), -1, np.int64)
     if len(good_idx):
@@ -133,7 +137,6 @@ def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, 
         tri = np.where(nearer, bad_idx[np.maximum(k, 0)], tri)
         t = np.where(nearer, t_bad, t)
     t2 = time.perf_counter()
-    h, w = cam.yres, cam.xres
     prim = np.where(tri >= 0, labels[np.maximum(tri, 0)], -1).astype(np.int32)
     depth = np.where(tri >= 0, t, 0.0).astype(np.float32)
     n = ng[np.maximum(tri, 0)]

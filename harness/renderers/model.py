@@ -27,6 +27,7 @@ from enum import StrEnum
 from scenes import Scene
 from scenes.model import Material
 from scenes.request import MAX_SAMPLES, RenderRequest, Specular, Term
+from scenes.rt_reader import quote
 
 
 class SpecularModel(StrEnum):
@@ -106,7 +107,7 @@ class RendererModel:
         try:
             object.__setattr__(self, "specular", SpecularModel(self.specular))
         except ValueError:
-            raise ModelError(f"specular {self.specular!r}, expected one of {KEYS['specular'].kind}") from None
+            raise ModelError(f"specular {quote(str(self.specular))}, expected one of {KEYS['specular'].kind}") from None
         if self.reflection is not None and not (isinstance(self.reflection, int) and self.reflection >= 0):
             raise ModelError(f"reflection {self.reflection!r}, expected {KEYS['reflection'].kind}")
         if not (isinstance(self.samples, int) and 1 <= self.samples <= MAX_SAMPLES):
@@ -191,7 +192,7 @@ class RendererModel:
         values: dict[str, object] = {}
         for key, value in table.items():
             if key not in KEYS:
-                raise ModelError(f"{where(key)}unknown model key {key!r}, expected one of {', '.join(KEYS)}")
+                raise ModelError(f"{where(key)}unknown model key {quote(key)}, expected one of {', '.join(KEYS)}")
             values[key] = _checked(key, value, where(key))
         return cls(**values)
 
@@ -202,7 +203,7 @@ class RendererModel:
         for item in filter(None, (t.strip() for t in text.split(","))):
             key, sep, value = item.partition("=")
             if not sep:
-                raise ModelError(f"{item!r} is not KEY=VALUE (e.g. shadows=false,specular=none)")
+                raise ModelError(f"{quote(item)} is not KEY=VALUE (e.g. shadows=false,specular=none)")
             pairs[key.strip()] = _cli_value(value.strip())
         return cls.from_mapping(pairs)
 
@@ -228,7 +229,7 @@ def _cli_value(text: str) -> object:
 def _checked(key: str, value: object, where: str) -> object:
     """``value`` of ``key`` if its type fits, else a :class:`ModelError`."""
     kind = KEYS[key].kind
-    shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+    shown = quote(value) if isinstance(value, str) else quote(str(value), "")
     if kind == "bool":
         if not isinstance(value, bool):
             raise ModelError(f"{where}{key} = {shown}: expected true or false")

@@ -9,7 +9,6 @@ from __future__ import annotations
 import functools
 import re
 import tempfile
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
@@ -33,26 +32,23 @@ def openscad_image(
     ``size`` (width, height; None: any) with more than one colour (OpenSCAD writes a blank
     picture with exit code 0 when it has nothing to show).
     """
-    from PIL import Image
-
     try:
-        head = images.header(data)
-    except images.PngError as exc:
+        width, height = images.png_size(data)
+    except images.ImageError as exc:
         raise process.ToolError("openscad", scene, f"unreadable output ({exc})", stderr) from None
-    if head.depth != 8 or head.colour not in (2, 6):
+    process.check_size("openscad", scene, width, height, size, stderr)
+    try:
+        img = images.decode(data)
+    except images.ImageError as exc:
+        raise process.ToolError("openscad", scene, f"unreadable output PNG ({exc})", stderr) from None
+    if img.dtype != np.uint8 or img.shape[2] not in (3, 4):
         raise process.ToolError(
             "openscad",
             scene,
-            f"output PNG has bit depth {head.depth}, colour type {head.colour}; expected 8-bit RGB or RGBA",
+            f"output PNG has {img.shape[2]} channel(s) of {img.dtype.itemsize * 8} bits; expected 8-bit RGB or RGBA",
             stderr,
         )
-    process.check_size("openscad", scene, head.width, head.height, size, stderr)
-    try:
-        with Image.open(BytesIO(data), formats=["PNG"]) as im:
-            im.load()
-            img = np.asarray(im.convert("RGB"))
-    except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken file
-        raise process.ToolError("openscad", scene, f"unreadable output PNG ({exc})", stderr) from None
+    img = np.ascontiguousarray(img[..., :3])
     if not allow_blank and is_blank(img):
         raise process.ToolError("openscad", scene, BLANK, stderr)
     return img
@@ -103,7 +99,7 @@ def run_openscad(
     the reference: a scene whose CSG result is empty shows nothing).
     """
     exe = process.find("openscad")
-    timeout = timeout or process.DEFAULT_TIMEOUT
+    timeout = timeout or process.default_timeout()
     suffix = Path(output).suffix.lower()
     with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
         Path(tmp, "scene.scad").write_text(source)
@@ -167,6 +163,11 @@ class OpenScad:
     honours = frozenset({"size", "nudge", "timeout", "tessellation_px"})
     #: its preview's colours name primitives: they are no shading to compare
     model = RendererModel(shaded=False)
+    #: its preview's pixels are square: its perspective is ``gluPerspective(fov, W/H, ...)``
+    #: with ``fov`` the vertical angle (shared/docs/openscad-manifold.md, "Matching a pinhole
+    #: camera"), so the width follows ``--imgsize`` and a size of another aspect than the
+    #: scene's frames another picture (harness.commands.common.check_aspect refuses one)
+    square_pixels = True
     #: its documented behaviour (``openscad_limits.py``) and its precision, for the judge
     predictors = openscad_limits.PREDICTORS
     relative_precision = openscad_limits.FLOAT32_ERROR

@@ -1,6 +1,6 @@
 """POV-Ray as a renderer: the scene translated to SDL (``translators.pov``), rendered twice by
 the real ``povray`` (an ID pass, each primitive a flat colour, and the shaded picture), as a
-linear 16-bit image (``+FP16 File_Gamma=1.0``). This is the one module that starts POV-Ray.
+linear 16-bit PNG (``+FN16 File_Gamma=1.0``). This is the one module that starts POV-Ray.
 """
 
 from __future__ import annotations
@@ -37,12 +37,12 @@ def run_povray(
     threads: int = 2,
     timeout: float | None = None,
 ) -> process.ToolRun:
-    """Render SDL ``source`` at ``size`` to a linear 16-bit image (``+FP16``, no gamma).
+    """Render SDL ``source`` at ``size`` to a linear 16-bit PNG (``+FN16``, no gamma).
 
     ``antialias`` is POV's ``+A`` threshold (e.g. 0.3, with ``+AM2 +R3 -J``) or None.
     """
     exe = process.find("povray")
-    timeout = timeout or process.DEFAULT_TIMEOUT
+    timeout = timeout or process.default_timeout()
     with tempfile.TemporaryDirectory(prefix="csgcheck-pov-") as tmp:
         Path(tmp, "scene.pov").write_text(source)
         aa = ["-A"] if antialias is None else [f"+A{antialias:g}", "+AM2", "+R3", "-J"]
@@ -52,36 +52,41 @@ def run_povray(
             f"+W{size[0]}",
             f"+H{size[1]}",
             *aa,
-            "+FP16",
+            "+FN16",
             "File_Gamma=1.0",
             f"+WT{threads}",
-            "+Oout.ppm",
+            "+Oout.png",
             "+Iscene.pov",
         ]
         proc, wall = process.run(cmd, "povray", scene, timeout, tmp)
-        out = Path(tmp, "out.ppm")
+        out = Path(tmp, "out.png")
         if proc.returncode != 0 or not out.is_file():
             raise process.ToolError("povray", scene, f"exit code {proc.returncode}", proc.stderr)
-        img = povray_image(out.read_bytes(), size, scene, proc.stderr)
+        img = povray_image(out, size, scene, proc.stderr)
     return process.ToolRun(img, wall, trace_seconds(proc.stderr), proc.stderr, cmd)
 
 
-def povray_image(data: bytes, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
-    """POV-Ray's ``+FP16`` output checked and decoded: an ``(H, W, 3)`` uint16 array.
+def povray_image(path: Path, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
+    """POV-Ray's ``+FN16`` output checked and decoded: an ``(H, W, 3)`` uint16 array.
 
-    Raises ToolError unless ``data`` is a whole binary PPM with 16 bits per sample
-    (maxval 65535: what ``+FP16`` asks for) of ``size`` (width, height; None: any).
-    A blank picture is not refused: a scene may show nothing.
+    Raises ToolError unless ``path`` is a whole 16-bit RGB PNG of ``size`` (width, height;
+    None: any), checked before it is read whole (:func:`scenes.images.read`). A blank picture
+    is not refused: a scene may show nothing.
     """
     try:
-        img, maxval = images.decode_ppm(data, "output")
-    except images.PngError as exc:
+        img = images.read(path, size)
+    except images.SizeMismatchError as exc:
+        process.check_size("povray", scene, exc.width, exc.height, size, stderr)
+        raise  # pragma: no cover - check_size raised
+    except images.ImageError as exc:
         raise process.ToolError("povray", scene, f"unreadable output ({exc})", stderr) from None
-    if maxval != 65535:
+    if img.dtype != np.uint16 or img.shape[2] != 3:
         raise process.ToolError(
-            "povray", scene, f"output has maxval {maxval} (bit depth {maxval.bit_length()}), expected 16-bit", stderr
+            "povray",
+            scene,
+            f"output has {img.shape[2]} channel(s) of {img.dtype.itemsize * 8} bits, expected 16-bit RGB",
+            stderr,
         )
-    process.check_size("povray", scene, img.shape[1], img.shape[0], size, stderr)
     return img
 
 

@@ -5,14 +5,25 @@ module of the project starts a process.
 
 Each tool runs in a process group of its own (a new session), and the whole group is
 ended when the run times out or is interrupted (KeyboardInterrupt, or the CLI's SIGTERM
-handler), so that neither the tool nor anything it started (``xvfb-run``'s Xvfb, a child a
-tool forked) outlives the run. Every output is checked (format, bit depth, size, and for
-OpenSCAD's preview that it is not blank) before anyone reads its pixels.
+handler). A process that leaves the group (``setsid``, as a daemon does) is found by the
+mark every tool run puts in its environment (:data:`RUN_MARK`, inherited by everything it
+starts) and ended too, and csgcheck is a child subreaper (``PR_SET_CHILD_SUBREAPER``,
+prctl(2)), so that such orphans become its children and are reaped rather than left to an
+init that may never reap them. So neither the tool nor anything it started (``xvfb-run``'s
+Xvfb, a child a tool forked) outlives the run.
+
+A tool's stdout and stderr go to files in its temporary folder, not to pipes: a child that
+keeps them open cannot hold a finished run, and only their first and last kilobytes are read
+back (:data:`OUTPUT_KEEP`), however much a tool writes. Every output is checked (format, bit
+depth, size, and for OpenSCAD's preview that it is not blank) before anyone reads its pixels.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import functools
+import math
 import os
 import re
 import shutil
@@ -21,15 +32,27 @@ import subprocess
 import tempfile
 import threading
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from scenes.errors import SettingError, shown_setting
+
 #: Debian packages that provide each tool.
 PACKAGES = {"povray": "povray", "openscad": "openscad", "xvfb-run": "xvfb (and xauth)"}
-#: Seconds before a tool run is abandoned (``$CSGCHECK_TOOL_TIMEOUT`` overrides).
-DEFAULT_TIMEOUT = float(os.environ.get("CSGCHECK_TOOL_TIMEOUT", "300"))
+#: Seconds before a tool run is abandoned (``$CSGCHECK_TOOL_TIMEOUT`` overrides it:
+#: :func:`default_timeout`).
+DEFAULT_TIMEOUT = 300.0
+#: Longest ``$CSGCHECK_TOOL_TIMEOUT`` accepted (a day).
+MAX_TIMEOUT = 86400.0
+#: The environment variable every tool run carries, with a value of its own: what a tool
+#: starts inherits it, so its strays are found even outside its process group.
+RUN_MARK = "CSGCHECK_TOOL_RUN"
+#: Bytes of a tool's stdout and of its stderr read back: this many from its start and as many
+#: from its end (the statistics and errors a tool prints come last).
+OUTPUT_KEEP = 64 << 10
 #: Seconds a tool's process group gets between SIGTERM and SIGKILL.
 KILL_GRACE = 1.0
 #: Longest wait for a tool without going back to Python: a signal that reached another
@@ -48,6 +71,26 @@ class ToolError(RuntimeError):
 
 class ToolMissingError(ToolError):
     """The tool is not installed: the message names the Debian package."""
+
+
+def default_timeout() -> float:
+    """The tools' timeout in seconds: ``$CSGCHECK_TOOL_TIMEOUT`` if set (a finite number of
+    seconds above 0, at most :data:`MAX_TIMEOUT`), else :data:`DEFAULT_TIMEOUT`.
+
+    Raises SettingError for any other value (``abc``, ``nan``, ``-5``)."""
+    text = os.environ.get("CSGCHECK_TOOL_TIMEOUT")
+    if text is None or not text.strip():
+        return DEFAULT_TIMEOUT
+    try:
+        value = float(text) if text.strip().isascii() else math.nan
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= MAX_TIMEOUT):
+        raise SettingError(
+            f"{shown_setting('CSGCHECK_TOOL_TIMEOUT', text)}: expected seconds, a number above 0 and at most "
+            f"{MAX_TIMEOUT:g}"
+        )
+    return value
 
 
 @dataclass
@@ -121,10 +164,67 @@ def end_group(proc: subprocess.Popen, grace: float = KILL_GRACE) -> None:
             proc.wait()
 
 
-def _tool_env(tmp: str) -> dict[str, str]:
+def _tool_env(tmp: str, mark: str) -> dict[str, str]:
     """The tool's environment: temporary files (``xvfb-run``'s auth folder among them) go into
-    the run's own temporary folder, which is removed even when the tool is killed."""
-    return {**os.environ, "TMPDIR": tmp}
+    the run's own temporary folder, which is removed even when the tool is killed; the run's
+    :data:`RUN_MARK`."""
+    return {**os.environ, "TMPDIR": tmp, RUN_MARK: mark}
+
+
+#: PR_SET_CHILD_SUBREAPER of <linux/prctl.h>.
+_PR_SET_CHILD_SUBREAPER = 36
+
+
+@functools.cache
+def become_subreaper() -> bool:
+    """Make this process a child subreaper (prctl(2) ``PR_SET_CHILD_SUBREAPER``): an orphan
+    among its descendants becomes its child, not init's, and is reaped by :func:`end_strays`.
+    Once per process (the setting is not inherited across fork); False where it is not
+    available (not Linux)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        return False
+
+
+def marked(mark: str) -> list[int]:
+    """The live processes (not zombies) whose environment holds ``RUN_MARK=mark``."""
+    needle = f"{RUN_MARK}={mark}".encode()
+    found = []
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            if needle in (d / "environ").read_bytes().split(b"\0"):
+                found.append(int(d.name))
+        except (OSError, ValueError):  # gone, a zombie, or not readable
+            continue
+    return found
+
+
+def end_strays(mark: str, grace: float = KILL_GRACE) -> None:
+    """End every process still carrying the run's mark (SIGTERM, then SIGKILL after ``grace``
+    seconds) and reap those that became this process's children."""
+    strays = found = marked(mark)
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in strays:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, sig)
+        deadline = time.monotonic() + (grace if sig == signal.SIGTERM else 5.0)
+        while strays and time.monotonic() < deadline:
+            _reap(strays)
+            strays = [pid for pid in strays if pid in set(marked(mark))]
+            if strays:
+                time.sleep(0.02)
+        if not strays:
+            break
+    _reap(found)  # the dead are zombies, no longer marked: reaped by the pids found first
+
+
+def _reap(pids: list[int]) -> None:
+    """Reap those of ``pids`` that are this process's children and have ended."""
+    for pid in pids:
+        with contextlib.suppress(ChildProcessError, OSError):
+            os.waitpid(pid, os.WNOHANG)
 
 
 class _StartGuard:
@@ -159,22 +259,23 @@ def hold_back(exc: BaseException) -> bool:
     return False
 
 
-def _start(cmd: list[str], tool: str, scene: str, cwd: str, workdir: str | None = None) -> subprocess.Popen:
+def _start(
+    cmd: list[str], tool: str, scene: str, cwd: str, workdir: str | None, mark: str, outputs
+) -> subprocess.Popen:
     """``cmd`` started in a session of its own, stop signals held back (see :func:`hold_back`);
     the caller must call ``_START.leave()`` inside the block that ends the process group.
     ``cwd`` is the run's temporary folder (``$TMPDIR``); ``workdir`` the folder it runs in, when
-    not that one (a user's renderer runs in its configuration's folder)."""
+    not that one (a user's renderer runs in its configuration's folder); ``outputs`` the open
+    files its stdout and stderr go to."""
     _START.enter()
     try:
         return subprocess.Popen(
             cmd,
             stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            errors="replace",
+            stdout=outputs[0],
+            stderr=outputs[1],
             cwd=workdir or cwd,
-            env=_tool_env(cwd),
+            env=_tool_env(cwd, mark),
             start_new_session=True,
         )
     except OSError as exc:
@@ -192,48 +293,81 @@ def run(
     """Run ``cmd`` in ``cwd`` (its temporary folder, also ``$TMPDIR``; ``workdir`` the folder it
     runs in when another) in its own session; a ToolError when it cannot start or times out.
 
-    Whatever way the run ends (finished, timed out, interrupted), no process of its group
-    is left behind.
+    Whatever way the run ends (finished, timed out, interrupted), no process it started is
+    left behind, in its group or out of it (:func:`end_strays`). Its stdout and stderr come
+    back as text, at most :data:`OUTPUT_KEEP` bytes from each end.
     """
+    become_subreaper()
+    mark = uuid.uuid4().hex
     t0 = time.perf_counter()
-    proc = _start(cmd, tool, scene, cwd, workdir)
-    try:
-        _START.leave()
-        stdout, stderr = _communicate(proc, timeout)
-    except subprocess.TimeoutExpired:
-        end_group(proc)
-        stdout, stderr = _leftover_output(proc)
-        raise ToolError(tool, scene, f"timed out after {timeout:g} s", stderr) from None
-    except BaseException:  # KeyboardInterrupt, the CLI's Terminated: end the tool, then go on
-        end_group(proc)
-        raise
-    if _group_alive(proc.pid):  # the tool has finished; what it started may still be ending
-        end_group(proc)  # (xvfb-run does not wait for its Xvfb, which removes its lock file)
+    with tempfile.TemporaryFile(dir=cwd) as out, tempfile.TemporaryFile(dir=cwd) as err:
+        proc = _start(cmd, tool, scene, cwd, workdir, mark, (out, err))
+        try:
+            _START.leave()
+            _wait(proc, timeout)
+        except subprocess.TimeoutExpired:
+            _end(proc, mark)
+            raise ToolError(tool, scene, f"timed out after {timeout:g} s", _text(err)) from None
+        except BaseException:  # KeyboardInterrupt, the CLI's Terminated: end the tool, then go on
+            _end(proc, mark)
+            raise
+        # the tool has finished; what it started may still be ending (xvfb-run does not wait
+        # for its Xvfb, which removes its lock file), or may have left its group
+        _end(proc, mark)
+        stdout, stderr = _text(out), _text(err)
     return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr), time.perf_counter() - t0
 
 
-def _communicate(proc: subprocess.Popen, timeout: float) -> tuple[str, str]:
-    """``proc.communicate(timeout=timeout)`` in slices of :data:`POLL_SECONDS` (no output is
-    lost between them), so that Python handles pending signals while it waits."""
+def _end(proc: subprocess.Popen, mark: str) -> None:
+    """End the run's process group, then whatever else carries its mark; reap the members
+    of the group that became this process's children (orphans, through the subreaper),
+    zombies among them: nobody else waits for them."""
+    members = _group_members(proc.pid)
+    if proc.poll() is None or _group_alive(proc.pid):
+        end_group(proc)
+    end_strays(mark)
+    _reap([pid for pid in members + _group_members(proc.pid) if pid != proc.pid])
+
+
+def _group_members(pgid: int) -> list[int]:
+    """Every process of group ``pgid``, zombies too (from ``/proc``)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        if int(text[text.rindex(")") + 2 :].split()[2]) == pgid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _wait(proc: subprocess.Popen, timeout: float) -> None:
+    """``proc.wait(timeout)`` in slices of :data:`POLL_SECONDS`, so that Python handles
+    pending signals while it waits."""
     deadline = time.monotonic() + timeout
     while True:
         left = deadline - time.monotonic()
         try:
-            return proc.communicate(timeout=max(0.0, min(POLL_SECONDS, left)))
+            proc.wait(timeout=max(0.0, min(POLL_SECONDS, left)))
+            return
         except subprocess.TimeoutExpired:
             if left <= POLL_SECONDS:
                 raise
 
 
-def _leftover_output(proc: subprocess.Popen) -> tuple[str, str]:
-    """What a killed tool wrote before it was killed (empty if a pipe stays open)."""
-    try:
-        return proc.communicate(timeout=KILL_GRACE)
-    except subprocess.TimeoutExpired:  # a process outside the group holds the pipe
-        for pipe in (proc.stdout, proc.stderr):
-            if pipe is not None:
-                pipe.close()
-        return "", ""
+def _text(f) -> str:
+    """What a tool wrote to the file ``f``: all of it up to twice :data:`OUTPUT_KEEP` bytes,
+    else its first and last :data:`OUTPUT_KEEP` bytes with a line saying how much was left out."""
+    size = os.fstat(f.fileno()).st_size
+    f.seek(0)
+    if size <= 2 * OUTPUT_KEEP:
+        data = f.read()
+    else:
+        head = f.read(OUTPUT_KEEP)
+        f.seek(size - OUTPUT_KEEP)
+        data = head + f"\n[... {size - 2 * OUTPUT_KEEP} bytes left out ...]\n".encode() + f.read()
+    return data.decode(errors="replace")
 
 
 def check_size(tool: str, scene: str, width: int, height: int, size: tuple[int, int] | None, stderr: str) -> None:
@@ -250,7 +384,7 @@ def version(tool: str, label: str, pattern: str) -> str:
         return f"{label} missing"
     with tempfile.TemporaryDirectory(prefix="csgcheck-version-") as tmp:
         try:
-            proc, _ = run([exe, "--version"], tool, "--version", min(10.0, DEFAULT_TIMEOUT), tmp)
+            proc, _ = run([exe, "--version"], tool, "--version", min(10.0, default_timeout()), tmp)
         except ToolError:
             return f"{label} (did not answer --version)"
     m = re.search(pattern, proc.stdout + proc.stderr)
