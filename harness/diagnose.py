@@ -253,8 +253,7 @@ def united_pixels(
         # and both surfaces can bound the solid there: a renderer that names a face the CSG
         # removes at that point is wrong, whoever's face it shares (found by pairing faults:
         # a sphere drawn larger showed a box face outside it that a united box shares)
-        for k in (a, b):
-            on[on] &= bounds_at(scene, k, q[sel][on], tol)
+        on[on] &= bounds_at(scene, (a, b), q[sel][on], tol)
         ok[sel] = on
     out[at] = ok
     return out

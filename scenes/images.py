@@ -186,9 +186,9 @@ def png_size(data: bytes) -> tuple[int, int]:
             with Image.open(io.BytesIO(data), formats=["PNG"]) as im:
                 return im.size
     except Image.DecompressionBombError as exc:
-        raise ImageError(f"refused by the decompression-bomb check of Pillow: {_short(exc)}") from None
+        raise ImageError(f"refused by the decompression-bomb check of Pillow: {exception_text(exc)}") from None
     except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken header
-        raise ImageError(f"not a readable PNG ({_short(exc)})") from None
+        raise ImageError(f"not a readable PNG ({exception_text(exc)})") from None
 
 
 def decode(data: bytes, size: tuple[int, int] | None = None) -> np.ndarray:
@@ -208,7 +208,7 @@ def decode(data: bytes, size: tuple[int, int] | None = None) -> np.ndarray:
     try:
         img = imagecodecs.png_decode(data)
     except Exception as exc:  # imagecodecs.PngError and whatever libpng reports for a broken file
-        raise ImageError(f"corrupt PNG ({_short(exc)})") from None
+        raise ImageError(f"corrupt PNG ({exception_text(exc)})") from None
     img = img[..., None] if img.ndim == 2 else img
     if img.shape[:2] != (height, width) or img.dtype not in (np.uint8, np.uint16):
         raise ImageError(f"the PNG decodes to {img.shape} {img.dtype}, not its declared {width}x{height}")
@@ -236,8 +236,9 @@ def read(path: str | Path, size: tuple[int, int] | None = None) -> np.ndarray:
     return decode(data, size)
 
 
-def _short(exc: BaseException, limit: int = 120) -> str:
-    """An exception's message cut to ``limit`` characters (a library may quote its input)."""
+def exception_text(exc: BaseException, limit: int = 120) -> str:
+    """An exception's message on one line, cut to ``limit`` characters (a library may quote
+    its input): for the errors that report a picture or a tool's output unreadable."""
     text = " ".join(str(exc).split()) or type(exc).__name__
     return text if len(text) <= limit else text[: limit - 1] + "\u2026"
 

@@ -7,6 +7,8 @@ Boundaries count as inside (closed solids).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from . import csg
@@ -117,21 +119,33 @@ def _forest_member(scene: Scene, trees: tuple[csg.Tree, ...], member: np.ndarray
     return out
 
 
-def bounds_at(scene: Scene, k: int, pts: np.ndarray, tol: float) -> np.ndarray:
-    """Whether the surface of primitive ``k``, which passes through each of the ``(N, 3)``
-    points, can bound the scene's solid there (Table 5.1 pointwise): whether counting ``k``
-    in or out changes the scene's membership, for some way of counting in or out the other
-    primitives whose surfaces also pass within ``tol`` of the point (ambiguous there; the
-    rest are taken as :func:`inside_primitive` says). A face of a box that is inside a
-    sphere bounds ``box * sphere``; outside it, it does not, whatever renderer names it.
-    Polygons always bound (they are surfaces outside any CSG)."""
+def bounds_at(scene: Scene, ks: Sequence[int], pts: np.ndarray, tol: float) -> np.ndarray:
+    """Whether the surface of each primitive of ``ks``, all of which pass through each of the
+    ``(N, 3)`` points, can bound the scene's solid there (Table 5.1 pointwise): whether
+    counting it in or out changes the scene's membership, for some way of counting in or out
+    the other primitives whose surfaces also pass within ``tol`` of the point (ambiguous
+    there; the rest are taken as :func:`inside_primitive` says). A face of a box that is
+    inside a sphere bounds ``box * sphere``; outside it, it does not, whatever renderer names
+    it. Polygons always bound (they are surfaces outside any CSG). The memberships of every
+    primitive at the points are computed once for all of ``ks``."""
     pts = np.asarray(pts, float)
     out = np.ones(len(pts), bool)
-    if isinstance(scene.primitives[k], Polygon) or not len(pts):
+    ks = [k for k in ks if not isinstance(scene.primitives[k], Polygon)]
+    if not ks or not len(pts):
         return out
     trees = csg.forest(scene)
     member = np.stack([inside_primitive(p, pts) for p in scene.primitives], axis=1)
-    near = np.stack([surface_distance(p, pts) < tol for p in scene.primitives], axis=1)
+    close = np.stack([surface_distance(p, pts) < tol for p in scene.primitives], axis=1)
+    for k in ks:
+        out &= _bounds(scene, trees, k, member, close)
+    return out
+
+
+def _bounds(scene: Scene, trees, k: int, member: np.ndarray, close: np.ndarray) -> np.ndarray:
+    """:func:`bounds_at` of one primitive ``k``, from the points' memberships and which
+    surfaces pass close to them."""
+    out = np.ones(len(member), bool)
+    near = close.copy()
     near[:, k] = False
     patterns, group = np.unique(near, axis=0, return_inverse=True)
     for g, pattern in enumerate(patterns):

@@ -287,15 +287,16 @@ def test_a_shared_face_bounds_the_solid_only_where_the_csg_keeps_it():
         csg=[CsgLine("S", "P", "SMALL", "P", "*", "C1"), CsgLine("C1", "C", "BIG", "P", "+", "C2")],
     )
     top = np.array([[2.0, 2.0, 10.0], [1.0, 3.0, 10.0], [8.0, 8.0, 10.0], [6.0, 2.0, 10.0]])
-    assert bounds_at(scene, 1, top, 1e-6).tolist() == [True, True, False, False]
-    assert bounds_at(scene, 2, top, 1e-6).tolist() == [True] * 4
+    assert bounds_at(scene, (1,), top, 1e-6).tolist() == [True, True, False, False]
+    assert bounds_at(scene, (2,), top, 1e-6).tolist() == [True] * 4
+    assert bounds_at(scene, (1, 2), top, 1e-6).tolist() == [True, True, False, False]  # both must bound
     # the sphere's own surface above the top face is outside the small box: it bounds nothing
-    assert bounds_at(scene, 0, np.array([[2.0, 2.0, 13.0]]), 1e-6).tolist() == [False]
+    assert bounds_at(scene, (0,), np.array([[2.0, 2.0, 13.0]]), 1e-6).tolist() == [False]
     # subtracted, the small box's bottom face inside the big one bounds the hole; its top
     # face, shared with the big box, is ambiguous there and bounds it too (either way round)
     cut = simple_scene([big, small], csg=[CsgLine("BIG", "P", "SMALL", "P", "-", "C")])
-    assert bounds_at(cut, 1, np.array([[5.0, 5.0, 5.0], [5.0, 5.0, 10.0]]), 1e-6).tolist() == [True, True]
+    assert bounds_at(cut, (1,), np.array([[5.0, 5.0, 5.0], [5.0, 5.0, 10.0]]), 1e-6).tolist() == [True, True]
     # and a face of it outside the big box bounds nothing
     wide = Box((0.0, 0.0, 5.0), (20.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 5.0), "M", "WIDE")
     cut = simple_scene([big, wide], csg=[CsgLine("BIG", "P", "WIDE", "P", "-", "C")])
-    assert bounds_at(cut, 1, np.array([[15.0, 5.0, 5.0]]), 1e-6).tolist() == [False]
+    assert bounds_at(cut, (1,), np.array([[15.0, 5.0, 5.0]]), 1e-6).tolist() == [False]

@@ -19,6 +19,8 @@ from harness.renderers import ContractError, ExternalRenderer, declared, externa
 from scenes import images
 from scenes.request import RenderRequest
 
+from .strategies import png_declaring
+
 SIZE = (160, 100)
 #: ``csgcheck render`` as the contract runs it (the README's walk-through, with this Python).
 SELF = (
@@ -90,23 +92,6 @@ def _lying_npy(shape: tuple[int, int]) -> str:
     )
 
 
-def _declares(width: int, height: int) -> bytes:
-    """A small PNG whose header declares ``width`` x ``height`` (its data is one row)."""
-    import struct
-    import zlib
-
-    def chunk(kind: bytes, body: bytes) -> bytes:
-        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
-
-    head = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", head)
-        + chunk(b"IDAT", zlib.compress(bytes(3 * width + 1)))
-        + chunk(b"IEND", b"")
-    )
-
-
 def _script(tmp_path, name: str, body: str) -> str:
     path = tmp_path / f"{name}.py"
     path.write_text(
@@ -148,7 +133,7 @@ def test_a_failing_renderer_gives_exit_3_with_the_failure_on_the_page(tmp_path, 
         "colour-symlink": "import os\nimages.write(out.parent / 'elsewhere.png', "
         "np.arange(30 * 48 * 3, dtype=np.uint8).reshape(30, 48, 3))\nos.symlink(out.parent / 'elsewhere.png', "
         "out / 'colour.png')\n",
-        "colour-bomb": f"(out / 'colour.png').write_bytes({_declares(30000, 30000)!r})\n",
+        "colour-bomb": f"(out / 'colour.png').write_bytes({png_declaring(30000, 30000)!r})\n",
     }
     command = "/no/such/renderer {out}" if case == "missing" else _script(tmp_path, case, bodies[case])
     argv = ", ".join(json.dumps(a) for a in command.split())

@@ -27,6 +27,8 @@ from harness.renderers import openscad, process
 from harness.report import write_atomic
 from scenes import images
 
+from .strategies import png_declaring
+
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = (32, 20)
 SIZE_ARG = f"{SIZE[0]}x{SIZE[1]}"
@@ -37,19 +39,6 @@ def _colourful(width: int, height: int, dtype=np.uint8) -> np.ndarray:
     """A picture with many colours (so never 'blank')."""
     top = np.iinfo(dtype).max
     return np.random.default_rng(1).integers(0, top, (height, width, 3), endpoint=True).astype(dtype)
-
-
-def _declares(width: int, height: int) -> bytes:
-    """A small PNG whose header declares ``width`` x ``height`` (its data is one row)."""
-    import struct
-    import zlib
-
-    def chunk(kind: bytes, body: bytes) -> bytes:
-        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
-
-    head = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    idat = zlib.compress(bytes(3 * width + 1))
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
 
 
 def _fake_tool(folder: Path, name: str, payload: bytes, target: str) -> Path:
@@ -116,17 +105,17 @@ POV_OUTPUTS = {
     "truncated": (images.encode(_colourful(*SIZE, np.uint16))[:500], "unreadable output"),
     "garbage": (b"Segmentation fault (core dumped)\n" * 8, "unreadable output"),
     # a picture declaring 30000 x 30000 in a few kilobytes: refused from its header, undecoded
-    "bomb": (_declares(30000, 30000), "unreadable output (refused by the decompression-bomb check of Pillow"),
-    "large": (_declares(12000, 12000), "output is 12000x12000, expected"),
+    "bomb": (png_declaring(30000, 30000), "unreadable output (refused by the decompression-bomb check of Pillow"),
+    "large": (png_declaring(12000, 12000), "output is 12000x12000, expected"),
 }
 SCAD_OUTPUTS = {
     "garbage": (b"this is not a PNG file\n" * 8, "unreadable output"),
     "truncated": (images.encode(_colourful(*SIZE))[:900], "unreadable output"),
     "wrong size": (images.encode(_colourful(20, 20)), f"output is 20x20, expected {SIZE_ARG}"),
     "16-bit": (images.encode(_colourful(*SIZE, np.uint16)), "3 channel(s) of 16 bits; expected 8-bit RGB"),
-    "bomb": (_declares(30000, 30000), "unreadable output (refused by the decompression-bomb check of Pillow"),
+    "bomb": (png_declaring(30000, 30000), "unreadable output (refused by the decompression-bomb check of Pillow"),
     # within Pillow's limit, the size is checked before the pixels are decoded
-    "large": (_declares(12000, 12000), "output is 12000x12000, expected"),
+    "large": (png_declaring(12000, 12000), "output is 12000x12000, expected"),
 }
 
 
@@ -325,6 +314,18 @@ def _hanging_povray(tmp_path: Path) -> tuple[str, Path, Path, dict[str, str]]:
     return mark, fake, tmpdir, env
 
 
+def _stop_when(proc: subprocess.Popen, under_way, sig: signal.Signals, timeout: float) -> str:
+    """Once ``under_way()`` has returned (it asserts the run has got where it should be),
+    send ``sig`` to the run and return its stderr; a run left over is killed."""
+    try:
+        under_way()
+        proc.send_signal(sig)
+        return proc.communicate(timeout=timeout)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 @pytest.mark.parametrize("sig", list(STOPS), ids=lambda s: s.name)
 def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
     mark, fake, tmpdir, env = _hanging_povray(tmp_path)
@@ -333,17 +334,15 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
     # pool's manager thread then printed an InvalidStateError traceback)
     args = ["report", "goruntu1", "goruntu2", "goruntu3", "-o", str(out), "--jobs", "2", "--size", SIZE_ARG]
     proc = _csgcheck([*args, "--renderers", "ref,pov"], env)
-    try:
+
+    def under_way() -> None:
         # both workers are inside POV-Ray (each tool: the script and its two sleeps)
         started = _wait_until(lambda: sum(str(fake) in cmd for _, cmd in _marked(mark)) >= 2, 90.0)
         assert started, _marked(mark)
         workers = [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]
         assert len(workers) >= 3  # two workers and the resource tracker
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+
+    err = _stop_when(proc, under_way, sig, 30)
     code, word = STOPS[sig]
     assert proc.returncode == code
     if word is not None:
@@ -458,16 +457,14 @@ def test_a_stopped_fuzz_run_is_one_line_and_leaves_no_worker(tmp_path, sig):
         ["fuzz", "--count", "200", "--seed", "5", "--workers", "2", "-o", str(tmp_path / "f")],
         {"CSGCHECK_TEST_MARK": mark},
     )
-    try:
+
+    def under_way() -> None:
         workers = lambda: [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]  # noqa: E731
         assert _wait_until(lambda: len(workers()) >= 2, 90.0), _marked(mark)
         log = tmp_path / "f" / "scenes.jsonl"
         assert _wait_until(lambda: log.is_file() and log.stat().st_size > 0, 120.0)  # scenes under way
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+
+    err = _stop_when(proc, under_way, sig, 60)
     code, word = STOPS[sig]
     assert proc.returncode == code and err.strip().splitlines() == [err.strip()] and word in err, err
     assert _wait_until(lambda: not _marked(mark), 15.0), _marked(mark)

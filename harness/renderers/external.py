@@ -222,14 +222,8 @@ def read_colour(folder: Path, size, renderer: ExternalRenderer, scene: str, stde
     path = folder / "colour.png"
     if not path.is_file():
         raise process.ToolError(renderer.name, scene, "wrote no colour.png into the output folder", stderr)
-    try:
-        img = images.read(_inside(folder, path, renderer.name, scene, stderr), size)
-    except images.SizeMismatchError as exc:
-        process.check_size(renderer.name, scene, exc.width, exc.height, size, stderr)
-        raise  # pragma: no cover - check_size raised
-    except images.ImageError as exc:
-        raise process.ToolError(renderer.name, scene, f"colour.png is unreadable ({exc})", stderr) from None
-    process.check_size(renderer.name, scene, img.shape[1], img.shape[0], size, stderr)
+    path = _inside(folder, path, renderer.name, scene, stderr)
+    img = process.read_picture(renderer.name, scene, path, size, stderr, "colour.png is unreadable")
     top = 65535.0 if img.dtype == np.uint16 else 255.0
     rgb = img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, axis=2)
     if np.all(rgb == rgb[0, 0]):
@@ -263,7 +257,7 @@ def _load_ids_npy(path: Path, size, name: str, scene: str, stderr: str) -> np.nd
             offset = f.tell()
         body = path.stat().st_size - offset
     except (OSError, ValueError) as exc:
-        raise process.ToolError(name, scene, f"ids.npy is unreadable ({_short(exc)})", stderr) from None
+        raise process.ToolError(name, scene, f"ids.npy is unreadable ({images.exception_text(exc)})", stderr) from None
     if len(shape) != 2 or dtype.kind not in "iu" or dtype.hasobject:
         raise process.ToolError(
             name, scene, f"ids.npy is a {len(shape)}-d {dtype} array; expected a 2-d integer one", stderr
@@ -274,13 +268,7 @@ def _load_ids_npy(path: Path, size, name: str, scene: str, stderr: str) -> np.nd
     try:
         return np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:
-        raise process.ToolError(name, scene, f"ids.npy is unreadable ({_short(exc)})", stderr) from None
-
-
-def _short(exc: BaseException, limit: int = 120) -> str:
-    """An exception's message on one line, cut to ``limit`` characters."""
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= limit else text[: limit - 1] + "\u2026"
+        raise process.ToolError(name, scene, f"ids.npy is unreadable ({images.exception_text(exc)})", stderr) from None
 
 
 def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr: str) -> np.ndarray | None:
@@ -288,13 +276,9 @@ def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr:
     when the program wrote neither."""
     png, npy = folder / "ids.png", folder / "ids.npy"
     if png.is_file():
-        try:
-            img = images.read(_inside(folder, png, name, scene, stderr), size)
-        except images.SizeMismatchError as exc:
-            process.check_size(name, scene, exc.width, exc.height, size, stderr)
-            raise  # pragma: no cover - check_size raised
-        except images.ImageError as exc:
-            raise process.ToolError(name, scene, f"ids.png is unreadable ({exc})", stderr) from None
+        img = process.read_picture(
+            name, scene, _inside(folder, png, name, scene, stderr), size, stderr, "ids.png is unreadable"
+        )
         if img.dtype != np.uint16 or img.shape[2] != 1:
             raise process.ToolError(
                 name,

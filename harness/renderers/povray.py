@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenes import Scene, images
+from scenes import Scene
 from scenes.request import RenderRequest
 from translators import pov
 
@@ -73,13 +73,7 @@ def povray_image(path: Path, size: tuple[int, int] | None, scene: str = "scene",
     None: any), checked before it is read whole (:func:`scenes.images.read`). A blank picture
     is not refused: a scene may show nothing.
     """
-    try:
-        img = images.read(path, size)
-    except images.SizeMismatchError as exc:
-        process.check_size("povray", scene, exc.width, exc.height, size, stderr)
-        raise  # pragma: no cover - check_size raised
-    except images.ImageError as exc:
-        raise process.ToolError("povray", scene, f"unreadable output ({exc})", stderr) from None
+    img = process.read_picture("povray", scene, path, size, stderr, "unreadable output")
     if img.dtype != np.uint16 or img.shape[2] != 3:
         raise process.ToolError(
             "povray",

@@ -127,15 +127,19 @@ def _group_alive(pgid: int) -> bool:
         return True
     if not Path("/proc/self/stat").is_file():  # pragma: no cover - not Linux
         return True
+    return any(state != "Z" and group == pgid for _, state, group in _processes())
+
+
+def _processes():
+    """``(pid, state, process group)`` of every process in ``/proc`` (proc(5), ``stat``),
+    zombies too; one that has just gone is left out."""
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
             text = stat.read_text()
-        except OSError:  # it has just gone
+        except OSError:
             continue
         state, _, group = text[text.rindex(")") + 2 :].split()[:3]
-        if state != "Z" and int(group) == pgid:
-            return True
-    return False
+        yield int(stat.parent.name), state, int(group)
 
 
 def _signal_group(pgid: int, sig: signal.Signals) -> None:
@@ -330,16 +334,8 @@ def _end(proc: subprocess.Popen, mark: str) -> None:
 
 
 def _group_members(pgid: int) -> list[int]:
-    """Every process of group ``pgid``, zombies too (from ``/proc``)."""
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            text = stat.read_text()
-        except OSError:
-            continue
-        if int(text[text.rindex(")") + 2 :].split()[2]) == pgid:
-            out.append(int(stat.parent.name))
-    return out
+    """Every process of group ``pgid``, zombies too."""
+    return [pid for pid, _, group in _processes() if group == pgid]
 
 
 def _wait(proc: subprocess.Popen, timeout: float) -> None:
@@ -368,6 +364,21 @@ def _text(f) -> str:
         f.seek(size - OUTPUT_KEEP)
         data = head + f"\n[... {size - 2 * OUTPUT_KEEP} bytes left out ...]\n".encode() + f.read()
     return data.decode(errors="replace")
+
+
+def read_picture(tool: str, scene: str, path: Path, size: tuple[int, int] | None, stderr: str, what: str):
+    """A tool's PNG ``path`` (:func:`scenes.images.read`: checked by its kind, file size and
+    header before it is decoded); a ToolError naming ``what`` when it cannot be read, or
+    :func:`check_size`'s when it is of another size than ``size``."""
+    from scenes import images
+
+    try:
+        return images.read(path, size)
+    except images.SizeMismatchError as exc:
+        check_size(tool, scene, exc.width, exc.height, size, stderr)
+        raise  # pragma: no cover - check_size raised
+    except images.ImageError as exc:
+        raise ToolError(tool, scene, f"{what} ({exc})", stderr) from None
 
 
 def check_size(tool: str, scene: str, width: int, height: int, size: tuple[int, int] | None, stderr: str) -> None:
