@@ -50,15 +50,14 @@ def stop_handler(signum: int, _frame) -> None:
     The first stop signal raises its exception, unless an outside tool is being started: then
     it comes as soon as the tool can be ended with it (:func:`harness.renderers.process.hold_back`).
     Later ones are ignored, so that they cannot break off the unwinding that ends the tools
-    and workers (``PR_SET_PDEATHSIG`` signals a worker once per thread of a dying parent; a
-    second Ctrl-C comes quickly).
+    and workers (a second Ctrl-C comes quickly).
     """
     if _STOP.raised:
         return
     _STOP.raised = True
     if signum == signal.SIGINT:
         exc: BaseException = KeyboardInterrupt()
-    else:  # SIGTERM, SIGHUP, or the real-time signal a ``--jobs`` worker is stopped with
+    else:  # SIGTERM, SIGHUP
         exc = Terminated(signum if signum in (signal.SIGTERM, signal.SIGHUP) else signal.SIGTERM)
     if not tools.hold_back(exc):
         raise exc

@@ -11,12 +11,11 @@ stream back as they finish, and a run that is stopped keeps every finding alread
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
-import logging
 import math
-import os
 import time
 import traceback
 from collections.abc import Callable, Iterator
@@ -29,15 +28,13 @@ import scenes
 from scenes import Scene
 from scenes.request import RenderRequest
 
-from . import generate, metamorphic, reduce
+from . import fuzz_page, generate, metamorphic, reduce
 from .compare import Comparison, compare
 from .renderers import RenderCache, Renderer
 from .report import slug, write_atomic, write_scene
 
 #: Times a task is tried again after its worker died or it raised (dask ``retries``).
 RETRIES = 2
-#: Seconds to wait for a ``--scheduler`` to answer.
-CONNECT_SECONDS = 10
 
 
 @dataclass(frozen=True)
@@ -64,6 +61,8 @@ class FuzzOptions:
         Most checks a reduction may make (0: no reduction).
     stop_after : int, optional
         Stop once this many distinct findings are written.
+    start : int
+        The first scene's index (``csgcheck fuzz --index I``: ``start`` I, ``count`` 1).
     """
 
     seed: int = 0
@@ -75,6 +74,7 @@ class FuzzOptions:
     metamorphic: bool = True
     reduce_budget: int = 40
     stop_after: int | None = None
+    start: int = 0
 
 
 @dataclass(frozen=True)
@@ -243,69 +243,59 @@ class FuzzResult:
 
 class _Writer:
     """Writes a run's files as results come in: ``scenes.jsonl`` (a line per scene),
-    ``findings.json`` (rewritten atomically after every change), and per distinct finding a
-    folder with ``original.rt``, ``reduced.rt`` and the reduced scene's page."""
+    ``findings.json`` (rewritten atomically after every change), per distinct finding a
+    folder with ``original.rt``, ``reduced.rt`` and the reduced scene's page, and the run's
+    ``index.html`` (:mod:`.fuzz_page`: rewritten with every finding, and every few seconds)."""
 
-    def __init__(self, out: Path):
-        self.out = out
+    #: Seconds between two rewrites of the index for scenes alone.
+    INDEX_SECONDS = 2.0
+
+    def __init__(self, out: Path, options: FuzzOptions, result: FuzzResult):
+        self.out, self.options, self.result = out, options, result
+        self.reducing_: dict[str, dict[str, object]] = {}
+        self.written = 0.0
         out.mkdir(parents=True, exist_ok=True)
         self.log = open(out / "scenes.jsonl", "w")  # noqa: SIM115 - kept open for the run
+        self.index()
 
     def scene(self, r: SceneResult) -> None:
         line = {"index": r.index, "digest": r.digest, "seconds": round(r.seconds, 3), "primitives": r.primitives}
         line["findings"] = [f.key for f in r.findings]
         self.log.write(json.dumps(line) + "\n")
         self.log.flush()
+        if time.monotonic() - self.written > self.INDEX_SECONDS:
+            self.index()
+
+    def reducing(self, entry: dict[str, object]) -> None:
+        """A new finding, being reduced: listed at once with the command that shows it again."""
+        folder = self.folder(str(entry["key"]))
+        entry["folder"] = folder.name
+        again = self.out.absolute() / "repro" / f"{entry['seed']}-{entry['index']}"
+        entry["reproduce"] = fuzz_page.fuzz_command(self.options, int(entry["seed"]), int(entry["index"]), again)
+        self.reducing_[str(entry["key"])] = entry
+        self.index()
 
     def finding(self, result: FuzzResult, entry: dict[str, object]) -> None:
         result.findings[str(entry["key"])] = entry
+        self.reducing_.pop(str(entry["key"]), None)
         write_atomic(self.out / "findings.json", json.dumps(result.to_json(), indent=2))
+        self.index()
+
+    def index(self, finished: bool = False) -> None:
+        fuzz_page.write_index(self.out, self.options, self.result, self.reducing_, finished)
+        self.written = time.monotonic()
 
     def folder(self, key: str) -> Path:
         return self.out / slug(key.replace("/", "-"))
 
     def close(self) -> None:
         self.log.close()
-
-
-def connect(address: str):
-    """A Dask client of the scheduler at ``address`` (OSError when it does not answer within
-    :data:`CONNECT_SECONDS`). A scheduler with no worker yet is said so on stderr, once: the
-    run waits for one, and would otherwise wait without a word."""
-    import sys
-
-    from dask.distributed import Client
-
-    client = Client(address, timeout=CONNECT_SECONDS)
-    if not client.scheduler_info().get("workers"):
-        print(
-            f"csgcheck: the scheduler at {address} has no worker yet; waiting for one (start one with "
-            f"`dask worker {address}`)",
-            file=sys.stderr,
-            flush=True,
-        )
-    return client
-
-
-def _client(scheduler: str | None, workers: int | None):
-    """A Dask client: of the cluster at ``scheduler``, or of an embedded LocalCluster of
-    ``workers`` processes (default one per core), one thread each (PoCL uses the cores)."""
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler:
-        return connect(scheduler), None
-    n = workers or os.cpu_count() or 1
-    # silence_logs: Dask's warnings of tasks cancelled and workers killed when a run is
-    # stopped are not the user's business (a stop is one line, issue 23); errors still show
-    cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
-    )
-    return Client(cluster), cluster
+        self.index(finished=True)
 
 
 def _indices(options: FuzzOptions) -> Iterator[int]:
-    i = 0
-    while options.count is None or i < options.count:
+    i = options.start
+    while options.count is None or i < options.start + options.count:
         yield i
         i += 1
 
@@ -320,14 +310,21 @@ def run(
 ) -> FuzzResult:
     """Run the fuzzer into ``out`` (see the module docstring); ``client`` an existing Dask
     client to use (else one is made from ``scheduler`` / ``workers`` and closed after)."""
+
+    from .engine import engine
+
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            client = stack.enter_context(engine(scheduler, workers)).client
+        return _run(options, out, client, progress)
+
+
+def _run(options: FuzzOptions, out: Path, client, progress) -> FuzzResult:
+    """:func:`run` on the Dask ``client``."""
     from dask.distributed import as_completed
 
-    own = client is None
-    cluster = None
-    if own:
-        client, cluster = _client(scheduler, workers)
-    writer = _Writer(out)
     result = FuzzResult(workers=len(client.scheduler_info().get("workers", {})))
+    writer = _Writer(out, options, result)
     t0 = time.perf_counter()
     deadline = t0 + 60 * options.minutes if options.minutes else math.inf
     indices = _indices(options)
@@ -374,6 +371,7 @@ def run(
                         folder = writer.folder(f.key)
                         folder.mkdir(parents=True, exist_ok=True)
                         (folder / "original.rt").write_text(value.text)
+                        writer.reducing(reductions[f.key])
                         name = f"fuzz-{options.seed}-{value.index}"
                         pending.add(
                             client.submit(
@@ -402,13 +400,9 @@ def run(
             if progress:
                 progress(result)
     finally:
-        writer.close()
         result.seconds = time.perf_counter() - t0
+        writer.close()
         write_atomic(out / "findings.json", json.dumps(result.to_json(), indent=2))
-        if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
     result.digests.sort()
     return result
 
@@ -443,7 +437,11 @@ def _write_reduced(writer: _Writer, key: str, value: Reduced, options: FuzzOptio
     try:
         scene = dataclasses.replace(scenes.read_text(value.text, f"{folder.name}/reduced.rt"), name=key)
         renderers = _renderers_for(value.signature, options.renderers)
+        entry["reproduce_reduced"] = fuzz_page.reduced_command(
+            options, value.signature, renderers, folder.absolute() / "reduced.rt", value.size_after
+        )
         cmp = compare(scene, RenderRequest(faults=options.faults), renderers, cache=RenderCache())
         write_scene(cmp, folder)
+        entry["previews"] = fuzz_page.write_previews(cmp, folder, value.signature)
     except Exception as exc:  # the page is a convenience; the reduced scene is the finding
         entry["page_error"] = f"{type(exc).__name__}: {exc}"

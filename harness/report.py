@@ -9,6 +9,7 @@ usage or scene error, 3 a renderer could not run (the report is still written).
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import io
 import json
@@ -23,8 +24,22 @@ import numpy as np
 from scenes import images
 from translators.palette import id_colours
 
+from . import pictures
+from .baseline import Change, Severity, changes, shadings
 from .compare import Comparison, model_of
-from .flags import Category, Verdict
+from .flags import Verdict
+from .pictures import (
+    VERDICT_COLOURS,
+    ColourBar,
+    colour_bar,
+    crop,
+    crop_of,
+    enlarge,
+    heat,
+    hotspot,
+    id_diff,
+    outline,
+)
 from .renderers import BUILTIN, FULL
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -77,11 +92,6 @@ def page_link(folder_name: str, file: str = "index.html") -> str:
     return f"./{quote(folder_name, safe='')}/{quote(file)}"
 
 
-def study_page(title: str, body_html: str) -> str:
-    """A study's page (tradeoff, stress): ``body_html`` is made by the project, not a user."""
-    return _env().get_template("study.html").render(title=title, body=body_html)
-
-
 def save_figure(fig, path: Path) -> None:
     """Save a matplotlib figure atomically and close it."""
     import matplotlib.pyplot as plt
@@ -102,115 +112,221 @@ def _env():
 
 
 # ------------------------------------------------------------------ pictures
-def _enlarge(img: np.ndarray, scale: int):
-    """A linear float picture as an 8-bit PIL image enlarged ``scale`` times (nearest)."""
-    from PIL import Image
-
-    return Image.fromarray(images.quantize(img)).resize((img.shape[1] * scale, img.shape[0] * scale), Image.NEAREST)
-
-
-#: How each verdict is drawn (8-bit RGB): amber explained, blue undecided, red unexplained.
-VERDICT_COLOURS = {
-    Verdict.EXPLAINED: (255, 176, 0),
-    Verdict.UNDECIDED: (110, 140, 255),
-    Verdict.UNEXPLAINED: (255, 40, 40),
-}
-
-
-def _outline(img: np.ndarray, flags, scale: int) -> np.ndarray:
-    """``img`` enlarged ``scale`` times with every flag's box drawn (red unexplained,
-    amber explained, blue undecided) and numbered."""
-    from PIL import ImageDraw
-
-    big = _enlarge(img, scale)
-    draw = ImageDraw.Draw(big)
-    for k, f in enumerate(flags, 1):
-        x0, y0, x1, y1 = f.box
-        colour = VERDICT_COLOURS[f.verdict]
-        draw.rectangle([x0 * scale - 1, y0 * scale - 1, (x1 + 1) * scale, (y1 + 1) * scale], outline=colour, width=2)
-        draw.text((x0 * scale + 2, y0 * scale + 1), str(k), fill=colour)
-    return np.asarray(big)
-
-
-def _heat(values: np.ndarray, top: float) -> np.ndarray:
-    """0 black to ``top`` white through red and yellow."""
-    v = np.clip(values / top, 0, 1)[..., None]
-    return np.concatenate([np.clip(3 * v, 0, 1), np.clip(3 * v - 1, 0, 1), np.clip(3 * v - 2, 0, 1)], axis=2)
-
-
-def _id_diff(cmp: Comparison, name: str) -> np.ndarray:
-    """Agreeing pixels dark grey, predicted mismatches blue, flagged mismatches red/amber."""
-    c = cmp.classification[name]
-    out = np.full(c.mismatch.shape + (3,), 0.12)
-    out[c.mismatch & c.predicted] = (0.3, 0.5, 1.0)
-    for f in cmp.flags:
-        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
-            out[f.mask] = np.array(VERDICT_COLOURS[f.verdict]) / 255
-    return out
-
-
 @dataclass
 class Picture:
+    """One picture on a scene's page, shown ``width`` CSS pixels wide."""
+
     file: str
     caption: str
     width: int
+    #: a heat map's scale (pictures.colour_bar)
+    bar: ColourBar | None = None
+    #: (CSS colour, what it means) for the colours drawn
+    legend: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass
+class Pair:
+    """The reference's picture and one renderer's of the same kind (``colour`` or ``IDs``),
+    side by side and in a wipe / flicker widget; ``key`` is the widget's HTML id."""
+
+    key: str
+    kind: str
+    ref: Picture
+    other: Picture
+
+
+@dataclass
+class RendererView:
+    """What the scene's page shows of one renderer: its pairs and its difference pictures."""
+
+    name: str
+    label: str
+    anchor: str
+    pairs: list[Pair] = field(default_factory=list)
+    differences: list[Picture] = field(default_factory=list)
+
+
+@dataclass
+class FlagView:
+    """One row of the flags table: the flag as in the summary, its number and its crops."""
+
+    number: int
+    flag: dict[str, object]
+    crops: list[Picture] = field(default_factory=list)
+
+
+def _css(rgb: tuple[float, float, float] | tuple[int, int, int]) -> str:
+    """An 8-bit or a float [0, 1] colour (drawn with no gamma) as CSS ``#rrggbb``."""
+    values = [round(255 * c) if isinstance(c, float) else c for c in rgb]
+    return "#" + "".join(f"{v:02x}" for v in values)
+
+
+#: What the ID-difference picture's colours mean.
+ID_DIFF_LEGEND = (
+    (_css((pictures.FAINT_GREY,) * 3), "agrees (the scene, faint)"),
+    (_css(pictures.PREDICTED_COLOUR), "predicted"),
+    (_css(VERDICT_COLOURS[Verdict.UNEXPLAINED]), "flagged, unexplained"),
+    (_css(VERDICT_COLOURS[Verdict.EXPLAINED]), "explained"),
+    (_css(VERDICT_COLOURS[Verdict.UNDECIDED]), "undecided"),
+)
+#: What the flag outlines' colours mean.
+OUTLINE_LEGEND = tuple((_css(VERDICT_COLOURS[v]), v.value) for v in Verdict)
+
+
+#: Widest a pair's pictures are shown (CSS pixels).
+PAIR_WIDTH = 420
+
+
+class _ScenePictures:
+    """Writes one scene's pictures into its folder and describes them for the page."""
+
+    def __init__(self, cmp: Comparison, folder: Path):
+        self.cmp, self.folder = cmp, folder
+        self.n = len(cmp.scene.primitives)
+        self.scale = 2 if cmp.size[0] <= 480 else 1
+        self.width = min(480, cmp.size[0] * self.scale)  # shown at up to 480 px wide: two or three a row
+        self.numbered = list(enumerate(cmp.flags, 1))
+        self._refs: dict[str, np.ndarray] = {}
+
+    def save(self, name: str, img: np.ndarray, caption: str, **extra) -> Picture:
+        """``img`` (linear float RGB) enlarged as ``NAME.png``."""
+        images.write(self.folder / f"{name}.png", np.asarray(enlarge(img, self.scale)).astype(np.uint8))
+        return Picture(f"{name}.png", caption, self.width, **extra)
+
+    def overview(self) -> list[Picture]:
+        """The reference with every flag outlined and numbered, and its IDs; and the index
+        page's thumbnail, the plain reference picture (``ref.png``, also the pairs' left side)."""
+        ref = self.cmp.ref
+        images.write(self.folder / "ref.png", images.quantize(ref.colour))
+        label_px = round(pictures.LABEL_PX * self.cmp.size[0] * self.scale / self.width)
+        drawn = [(k, f) for k, f in self.numbered if f.mask is not None]
+        images.write(self.folder / "ref_flags.png", outline(ref.colour, drawn, self.scale, label_px).astype(np.uint8))
+        caption = "Reference renderer (thesis specular), flagged regions outlined and numbered: click one for its row"
+        return [
+            Picture("ref_flags.png", caption, self.width, legend=OUTLINE_LEGEND),
+            self.save("ref_ids", id_colours(ref.ids, self.n), "Reference: visible primitive per pixel"),
+        ]
+
+    def hotspots(self) -> list[dict[str, object]]:
+        """A link over the outlined picture per outlined flag, to its row."""
+        return [
+            {"number": k, "title": f"flag {k}: {f.diagnosis_text}", **hotspot(f.box, self.cmp.size)}
+            for k, f in self.numbered
+            if f.mask is not None
+        ]
+
+    def pair(self, key: str, kind: str, ref: Picture, other: Picture) -> Pair:
+        """``ref`` and ``other`` as a pair, both shown :data:`PAIR_WIDTH` wide at most (the two
+        and the compare widget side by side on a page 1400 px wide)."""
+        width = min(self.width, PAIR_WIDTH)
+        return Pair(key, kind, dataclasses.replace(ref, width=width), dataclasses.replace(other, width=width))
+
+    def reference_of(self, name: str) -> np.ndarray:
+        """The reference's colour renderer ``name`` is compared with in colour: the reference
+        of the model it declares, unless its colour has a caption of its own (POV-Ray's,
+        OpenSCAD's preview)."""
+        if name not in self._refs:
+            model = model_of(self.cmp.renderers[name])
+            own = getattr(self.cmp.renderers[name], "colour_caption", None) is not None
+            self._refs[name] = self.cmp.ref.colour if own or model == FULL else self.cmp.under(model).ref.colour
+        return self._refs[name]
+
+    def renderer(self, name: str, plain_ref: Picture, ref_ids: Picture) -> RendererView | None:
+        """Renderer ``name``'s pairs and difference pictures (None: it did not render)."""
+        cmp = self.cmp
+        out, label, stem = cmp.outputs[name], cmp.label(name), _stem(name)
+        if not out.ok:
+            return None
+        view = RendererView(name, label, f"renderer-{slug(name)}")
+        if out.colour is not None:
+            view.pairs.append(self.pair(f"pair-{stem}-colour", "colour", *self._colour_pair(name, plain_ref)))
+        if out.ids is not None:
+            other = self.save(f"{stem}_ids", id_colours(out.ids, self.n), f"{label}: visible primitive per pixel")
+            view.pairs.append(self.pair(f"pair-{stem}-ids", "IDs", ref_ids, other))
+        if name in cmp.classification:
+            c = cmp.classification[name]
+            img = id_diff(c.mismatch, c.mismatch & c.predicted, cmp.ref.colour, cmp.flags, name)
+            caption = f"ID disagreement with {label}, over the reference faintly"
+            view.differences.append(self.save(f"{stem}_iddiff", img, caption, legend=ID_DIFF_LEGEND))
+        view.differences += self._shading(name)
+        return view
+
+    def _colour_pair(self, name: str, plain_ref: Picture) -> tuple[Picture, Picture]:
+        out, label, stem = self.cmp.outputs[name], self.cmp.label(name), _stem(name)
+        caption = getattr(self.cmp.renderers[name], "colour_caption", None)
+        model = model_of(self.cmp.renderers[name])
+        if caption is not None or model == FULL:
+            return plain_ref, self.save(stem, out.colour, caption or f"{label}, its colour.png (decoded to linear)")
+        ref = self.save(
+            f"{stem}_model_ref", self.reference_of(name), f"the reference as {label} models it ({model.describe()})"
+        )
+        return ref, self.save(stem, out.colour, f"{label}, its colour.png (decoded to linear)")
+
+    def _shading(self, name: str) -> list[Picture]:
+        """The heat maps of renderer ``name``'s colour against the reference's, each with its colour bar."""
+        cmp, label, stem = self.cmp, self.cmp.label(name), _stem(name)
+        out, shading = cmp.outputs[name], cmp.shading.get(name)
+        model = model_of(cmp.renderers[name])
+        if model == FULL:
+            diff = shading.diff_map if shading is not None else None
+        elif getattr(cmp.renderers[name], "colour_caption", None) is None and out.colour is not None:
+            diff = np.abs(np.clip(self.reference_of(name), 0, 1) - out.colour).max(axis=2)
+        else:
+            diff = None
+        what = "reference" if model == FULL else "reference of its model"
+        pics = []
+        if diff is not None:
+            caption = f"|{what} − {label}|, the largest channel"
+            pics.append(self.save(f"{stem}_absdiff", heat(diff, 0.1), caption, bar=colour_bar(0.1, "|Δ| (linear)")))
+        if shading is not None:
+            pics.append(
+                self.save(
+                    f"{stem}_ssim",
+                    heat(1 - shading.ssim_map, 0.5),
+                    f"1 − SSIM map against {label}",
+                    bar=colour_bar(0.5, "1 − SSIM"),
+                )
+            )
+            pics.append(
+                self.save(
+                    f"{stem}_flip",
+                    heat(shading.flip_map, 1.0),
+                    f"FLIP error map against {label}",
+                    bar=colour_bar(1.0, "FLIP"),
+                )
+            )
+        return pics
+
+    def flag(self, k: int, f) -> FlagView:
+        """Flag number ``k``: its crops (reference and other renderer, colour and IDs) as ``flag-K-*.png``."""
+        cmp, where = self.cmp, crop_of(f.box, self.cmp.size)
+        out = cmp.outputs.get(f.renderer)
+        out = out if out is not None and out.ok else None
+        label = cmp.label(f.renderer)
+        sources = [("ref", "reference", self.reference_of(f.renderer) if out is not None else cmp.ref.colour)]
+        if out is not None and out.colour is not None:
+            sources.append(("other", label, out.colour))
+        sources.append(("ref-ids", "reference IDs", id_colours(cmp.ref.ids, self.n)))
+        if out is not None and out.ids is not None:
+            sources.append(("ids", f"{label} IDs", id_colours(out.ids, self.n)))
+        crops = []
+        for suffix, caption, img in sources:
+            file = f"flag-{k}-{suffix}.png"
+            images.write(self.folder / file, crop(img, f, where).astype(np.uint8))
+            crops.append(Picture(file, caption, where.shown_width))
+        return FlagView(k, f.to_json(), crops)
 
 
 def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, object]:
     """The scene's pictures and page; returns the scene's JSON summary."""
     folder.mkdir(parents=True, exist_ok=True)
-    n = len(cmp.scene.primitives)
-    scale = 2 if cmp.size[0] <= 480 else 1
-    w = min(480, cmp.size[0] * scale)  # shown at up to 480 px wide: two or three a row
-    pics: list[Picture] = []
-
-    def save(name: str, img: np.ndarray, caption: str, outline: bool = False) -> None:
-        flags = [f for f in cmp.flags if f.mask is not None]
-        data = _outline(img, flags, scale) if outline else np.asarray(_enlarge(img, scale))
-        images.write(folder / f"{name}.png", data.astype(np.uint8))
-        pics.append(Picture(f"{name}.png", caption, w))
-
-    ref = cmp.ref
-    # the index page's thumbnail: the plain reference picture
-    images.write(folder / "ref.png", images.quantize(ref.colour))
-    save("ref_flags", ref.colour, "Reference renderer (thesis specular), flagged regions outlined and numbered", True)
-    save("ref_ids", id_colours(ref.ids, n), "Reference: visible primitive per pixel")
-    for name in sorted(cmp.outputs, key=lambda k: (k not in BUILTIN, k)):
-        out, label = cmp.outputs[name], cmp.label(name)
-        if not out.ok:
-            continue
-        stem = _stem(name)
-        caption = getattr(cmp.renderers[name], "colour_caption", None)
-        if caption is not None and out.colour is not None:
-            save(stem, out.colour, caption)
-        elif out.colour is not None:
-            model = model_of(cmp.renderers[name])
-            if model != FULL:  # what it is compared with: the reference of its declared model
-                view = cmp.under(model)
-                save(f"{stem}_model_ref", view.ref.colour, f"the reference as {label} models it ({model.describe()})")
-            save(stem, out.colour, f"{label}, its colour.png (decoded to linear)")
-            if model != FULL:
-                diff = np.abs(np.clip(view.ref.colour, 0, 1) - out.colour).max(axis=2)
-                save(f"{stem}_absdiff", _heat(diff, 0.1), f"|reference of its model − {label}| (white = 0.1 or more)")
-        if out.ids is not None:
-            save(f"{stem}_ids", id_colours(out.ids, n), f"{label}: visible primitive per pixel")
-        if name in cmp.classification:
-            save(
-                f"{stem}_iddiff",
-                _id_diff(cmp, name),
-                f"ID disagreement with {label}: blue predicted, red flagged, amber explained",
-            )
-    for name, shading in cmp.shading.items():
-        label, stem = cmp.label(name), _stem(name)
-        model = model_of(cmp.renderers[name])
-        if model == FULL:  # a declared model has its |Δ| against the reference of that model above
-            save(
-                f"{stem}_absdiff",
-                _heat(shading.diff_map, 0.1),
-                f"|reference − {label}| (largest channel; white = 0.1 or more)",
-            )
-        save(f"{stem}_ssim", _heat(1 - shading.ssim_map, 0.5), f"1 − SSIM map against {label} (white = 0.5 or more)")
-        save(f"{stem}_flip", _heat(shading.flip_map, 1.0), f"FLIP error map against {label}")
+    pics = _ScenePictures(cmp, folder)
+    overview = pics.overview()
+    plain_ref = Picture("ref.png", "Reference renderer (thesis specular)", pics.width)
+    order = [name for name in cmp.renderers if name in cmp.outputs]  # as the run names them: POV-Ray first
+    views = [pics.renderer(name, plain_ref, overview[1]) for name in order]
+    flags = [pics.flag(k, f) for k, f in pics.numbered]
     summary = cmp.to_json()
     summary["folder"] = folder.name
     summary["metamorphic"] = [m.to_json() for m in metamorphic] if metamorphic is not None else None
@@ -226,8 +342,10 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
             failures=cmp.failures,
             labels=cmp.labels,
             renderers=summary["renderers"],
-            pictures=pics,
-            flags=[f.to_json() for f in cmp.flags],
+            overview=overview,
+            hotspots=pics.hotspots(),
+            views=[v for v in views if v is not None],
+            flags=flags,
             classification=cmp.classification,
             shading=summary["shading"],
             timings=cmp.timings,
@@ -250,79 +368,6 @@ def _status_class(status: str) -> str:
     return {"agree": "agree", "explained": "explained", "undecided": "undecided"}.get(status, "unexplained")
 
 
-# ------------------------------------------------------------------ baseline
-def _shape_error(where: str, value: object, expected: str) -> str:
-    return f"{where} is {type(value).__name__}, expected {expected}"
-
-
-def baseline_error(baseline: object) -> str | None:
-    """What is wrong with the shape of a baseline (an earlier run's ``summary.json``), or None:
-    checked before a run, so that a baseline of the wrong shape is one line (exit 2), not a
-    failure once every scene has been rendered. Checks what :func:`regressions` reads."""
-    if not isinstance(baseline, dict):
-        return _shape_error("the file", baseline, "an object with a 'scenes' list (a summary.json)")
-    scenes_ = baseline.get("scenes")
-    if not isinstance(scenes_, list):
-        return _shape_error("'scenes'", scenes_, "a list of scene summaries")
-    for i, s in enumerate(scenes_):
-        at = f"scenes[{i}]"
-        if not isinstance(s, dict):
-            return _shape_error(at, s, "an object")
-        if not isinstance(s.get("scene"), str):
-            return _shape_error(f"{at}.scene", s.get("scene"), "the scene's name")
-        for key, kind in (("classification", dict), ("shading", dict), ("flags", list), ("failures", dict)):
-            if key in s and not isinstance(s[key], kind):
-                return _shape_error(f"{at}.{key}", s[key], "an object" if kind is dict else "a list")
-        for r, c in s.get("classification", {}).items():
-            if not (isinstance(c, dict) and _number(c.get("agreement"))):
-                return f"{at}.classification.{r} has no numeric 'agreement'"
-        for r, f in shadings(s).items():
-            if not (isinstance(f, dict) and _number(f.get("ssim")) and _number(f.get("flip"))):
-                return f"{at}.shading.{r} has no numeric 'ssim' and 'flip'"
-        for j, f in enumerate(s.get("flags", [])):
-            if not (isinstance(f, dict) and isinstance(f.get("key"), str)):
-                return f"{at}.flags[{j}] has no 'key'"
-    return None
-
-
-def _number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def regressions(current: dict[str, object], baseline: dict[str, object]) -> list[str]:
-    """What got worse since the baseline: metrics beyond their margins, new flags, new failures."""
-    out = []
-    base_scenes = {s["scene"]: s for s in baseline.get("scenes", [])}
-    for s in current["scenes"]:
-        b = base_scenes.get(s["scene"])
-        if b is None:
-            continue
-        name = s["scene"]
-        labels = {r: v.get("label", r) for r, v in s.get("renderers", {}).items()}
-        for r, c in s["classification"].items():
-            old = b.get("classification", {}).get(r)
-            if old and c["agreement"] < old["agreement"] - REGRESSION_MARGINS["agreement"]:
-                out.append(
-                    f"{name}: ID agreement with {labels.get(r, r)} fell from {old['agreement']:.4f} "
-                    f"to {c['agreement']:.4f}"
-                )
-        old_shading = shadings(b)
-        for r, now in shadings(s).items():
-            was, who = old_shading.get(r), labels.get(r, r)
-            if was and now["ssim"] < was["ssim"] - REGRESSION_MARGINS["ssim"]:
-                out.append(f"{name}: SSIM against {who} fell from {was['ssim']:.4f} to {now['ssim']:.4f}")
-            if was and now["flip"] > was["flip"] + REGRESSION_MARGINS["flip"]:
-                out.append(f"{name}: FLIP against {who} rose from {was['flip']:.4f} to {now['flip']:.4f}")
-        old_keys = {f["key"] for f in b.get("flags", [])}
-        for f in s["flags"]:
-            if f["key"] not in old_keys:
-                out.append(f"{name}: new flag {f['key']} ({f['area']} pixels, {f['diagnosis']})")
-        for r in s["failures"]:
-            if r not in b.get("failures", {}):
-                out.append(f"{name}: {labels.get(r, r)} failed ({s['failures'][r].splitlines()[0]})")
-    return out
-
-
 # ------------------------------------------------------------------ the whole report
 @dataclass
 class ReportResult:
@@ -330,6 +375,7 @@ class ReportResult:
     summary: dict[str, object]
     index: Path
     regressions: list[str] = field(default_factory=list)
+    changes: list[Change] = field(default_factory=list)
 
 
 def exit_code(scene_summaries: list[dict[str, object]], regress: list[str], fail_undecided: bool = False) -> int:
@@ -354,33 +400,13 @@ def write_index(
     """The index page and ``summary.json``, with the baseline comparison (``fail_undecided``:
     an undecided flag fails the run too)."""
     summary = {"generated": info["generated"], "tools": info["tools"], "scenes": scene_summaries}
-    regress = regressions(summary, baseline) if baseline else []
+    found = changes(summary, baseline) if baseline else []
+    regress = [c.message for c in found if c.severity is Severity.REGRESSION]
     code = exit_code(scene_summaries, regress, fail_undecided)
     summary["regressions"] = regress
+    summary["changes"] = [c.to_json() for c in found]
     summary["exit_code"] = code
-    rows = []
-    for s in scene_summaries:
-        flags = s["flags"]
-        meta = s.get("metamorphic")
-        folder_name = s.get("folder") or slug(s["scene"])
-        rows.append(
-            {
-                "name": s["scene"],
-                "href": page_link(folder_name),
-                "thumbnail": page_link(folder_name, "ref.png"),
-                "status": s["status"],
-                "status_class": _status_class(s["status"]),
-                "agreement": {r: f"{100 * c['agreement']:.3f} %" for r, c in s["classification"].items()},
-                "ssim": _per_renderer(s, "ssim"),
-                "flip": _per_renderer(s, "flip"),
-                "explained": sum(1 for f in flags if _verdict(f) == "explained"),
-                "unexplained": sum(1 for f in flags if _verdict(f) == "unexplained"),
-                "undecided": sum(1 for f in flags if _verdict(f) == "undecided"),
-                "metamorphic": "—" if meta is None else ("all agree" if all(m["ok"] for m in meta) else "differs"),
-                "metamorphic_class": "" if meta is None else ("agree" if all(m["ok"] for m in meta) else "unexplained"),
-                "seconds": f"{s['timings'].get('total', 0):.1f}",
-            }
-        )
+    rows = [_index_row(s) for s in scene_summaries]
     overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed"}[code]
     studies = [
         {"href": page_link(p.parent.name), "name": p.parent.name}
@@ -396,37 +422,114 @@ def write_index(
             device=info["device"],
             scenes=rows,
             regressions=regress,
+            drifts=[c.message for c in found if c.severity is Severity.WARNING],
             overall=overall,
-            overall_class="agree" if code == EXIT_OK else "unexplained",
+            overall_class={EXIT_OK: "agree", EXIT_RENDERER: "failed"}.get(code, "unexplained"),
             exit_code=code,
+            columns=_columns(scene_summaries),
+            tally=_tally(scene_summaries),
             studies=studies,
         )
     )
     folder.mkdir(parents=True, exist_ok=True)
     write_atomic(folder / "index.html", page)
     write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
-    return ReportResult(code, summary, folder / "index.html", regress)
+    return ReportResult(code, summary, folder / "index.html", regress, found)
+
+
+#: Longest a reason is shown on the index (the whole diagnosis is its tooltip).
+MAX_REASON = 48
+
+
+def _index_row(s: dict) -> dict[str, object]:
+    """One scene's row on the index: its status with the reasons, a cell per renderer."""
+    flags, meta = s["flags"], s.get("metamorphic")
+    folder_name = s.get("folder") or slug(s["scene"])
+    return {
+        "name": s["scene"],
+        "href": page_link(folder_name),
+        "thumbnail": page_link(folder_name, "ref.png"),
+        "status": s["status"],
+        "status_class": _status_class(s["status"]),
+        "reasons": _reasons(s),
+        "cells": {r: _cell(s, r) for r in _renderers_of(s)},
+        "explained": sum(1 for f in flags if _verdict(f) == "explained"),
+        "unexplained": sum(1 for f in flags if _verdict(f) == "unexplained"),
+        "undecided": sum(1 for f in flags if _verdict(f) == "undecided"),
+        "metamorphic": "—" if meta is None else ("all agree" if all(m["ok"] for m in meta) else "differs"),
+        "metamorphic_class": "" if meta is None else ("agree" if all(m["ok"] for m in meta) else "unexplained"),
+        "seconds": f"{s['timings'].get('total', 0):.1f}",
+    }
+
+
+def _labels(s: dict) -> dict[str, str]:
+    return {r: v.get("label", r) for r, v in s.get("renderers", {}).items()}
+
+
+def _renderers_of(s: dict) -> list[str]:
+    """The renderers a scene summary compared (not the reference), in its order: those it
+    names, and any with figures only (a summary written before the renderers were named)."""
+    named = [*s.get("renderers", {}), *s.get("classification", {}), *shadings(s), *s.get("failures", {})]
+    return [r for r in dict.fromkeys(named) if r != "ref"]
+
+
+def _columns(scene_summaries: list[dict]) -> list[dict[str, str]]:
+    """One index column per renderer in the run (a user's too), by its label, in the order met."""
+    columns: dict[str, str] = {}
+    for s in scene_summaries:
+        labels = _labels(s)
+        for r in _renderers_of(s):
+            columns.setdefault(r, labels.get(r, r))
+    return [{"name": r, "label": label} for r, label in columns.items()]
+
+
+def _cell(s: dict, r: str) -> dict[str, object]:
+    """Renderer ``r``'s figures for one scene: ID agreement, SSIM and FLIP where measured, or
+    that it failed."""
+    c, sh = s.get("classification", {}).get(r), shadings(s).get(r)
+    return {
+        "failed": r in s.get("failures", {}),
+        "agreement": None if c is None else f"{100 * c['agreement']:.3f} %",
+        "ssim": None if sh is None else f"{sh['ssim']:.4f}",
+        "flip": None if sh is None else f"{sh['flip']:.4f}",
+        "flags": sum(1 for f in s["flags"] if f.get("renderer") == r),
+    }
+
+
+def _reasons(s: dict) -> list[dict[str, str]]:
+    """Why a scene has the status it has, for its row: the distinct diagnoses of its
+    explained and undecided flags (shortened), and whose flags are unexplained and who failed."""
+    labels, out = _labels(s), []
+    for verdict in ("explained", "undecided"):
+        texts = dict.fromkeys(str(f["diagnosis"]) for f in s["flags"] if _verdict(f) == verdict)
+        out += [{"class": verdict, "text": _shorten(t), "title": t} for t in texts]
+    for verdict in ("unexplained",):
+        who = dict.fromkeys(labels.get(f["renderer"], f["renderer"]) for f in s["flags"] if _verdict(f) == verdict)
+        out += [{"class": verdict, "text": f"unexplained against {w}", "title": ""} for w in who]
+    out += [
+        {"class": "failed", "text": f"{labels.get(r, r)} failed", "title": e} for r, e in s.get("failures", {}).items()
+    ]
+    return out
+
+
+def _shorten(text: str) -> str:
+    """A diagnosis for the index: without its parenthesis, at most :data:`MAX_REASON` characters."""
+    short = re.sub(r"\s*\([^)]*\)", "", text).strip() or text
+    return short if len(short) <= MAX_REASON else short[: MAX_REASON - 1].rstrip() + "…"
+
+
+def _tally(scene_summaries: list[dict]) -> list[tuple[str, int, str]]:
+    """How many scenes have each status: (status, count, CSS class), the statuses present only."""
+    counts: dict[str, int] = {}
+    for s in scene_summaries:
+        counts[s["status"]] = counts.get(s["status"], 0) + 1
+    order = ("agree", "explained", "undecided", "unexplained", "renderer failed")
+    ranked = sorted(counts, key=lambda st: order.index(st) if st in order else len(order))
+    return [(st, counts[st], _status_class(st)) for st in ranked]
 
 
 def now() -> str:
     return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-
-
-def shadings(summary: dict) -> dict[str, dict]:
-    """A scene summary's shading figures by renderer (a summary written before issue 21 had
-    one, against POV-Ray, the only renderer then compared in colour)."""
-    shading = summary.get("shading") or {}
-    return {"pov": shading} if "ssim" in shading else shading
-
-
-def _per_renderer(summary: dict, key: str) -> str:
-    """One shading figure of a scene for the index: the value, after each renderer's label
-    when more than one renderer's colour was compared."""
-    figures = shadings(summary)
-    if len(figures) == 1:
-        return f"{next(iter(figures.values()))[key]:.4f}"
-    labels = {r: v.get("label", r) for r, v in summary.get("renderers", {}).items()}
-    return ", ".join(f"{labels.get(r, r)} {f[key]:.4f}" for r, f in figures.items()) or "—"
 
 
 def _verdict(flag: dict) -> str:

@@ -33,7 +33,7 @@ from scenes.request import RenderRequest
 
 from .flags import SHADING_THRESHOLD, edge_band
 from .renderers import PovRay, Reference
-from .report import save_figure, study_page, write_atomic
+from .report import _env, save_figure, write_atomic
 
 SCALES = (1e-6, 1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6)
 SHIFTS = (0.0, 1e3, 1e5, 1e6, 1e7, 1e8, 1e9)
@@ -154,7 +154,7 @@ def plot(points: list[Point], path: Path, title: str) -> None:
         ax.set_yscale("log")
         ax.axhline(1 - BREAKDOWN, color="k", lw=0.6, ls="--")
         ax.set_xlabel(xlabel + (" (0 plotted at 1)" if name == "translation" else ""))
-        ax.set_ylabel("ID disagreement with the base fp64 render")
+        ax.set_ylabel("ID disagreement with the base fp64 render\n(0 drawn at 1e-6)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
@@ -183,46 +183,19 @@ def write(
         "extremes": extremes or [],
     }
     write_atomic(folder / "stress.json", json.dumps(data, indent=2))
-    rows = "\n".join(
-        f"<tr><td>{p.sweep}</td><td class='num'>{p.magnitude:g}</td><td>{p.renderer}</td>"
-        f"<td class='num {'bad' if p.agreement < BREAKDOWN else ''}'>{100 * p.agreement:.3f} %</td>"
-        f"<td class='num {'bad' if p.colour_agreement is not None and p.colour_agreement < BREAKDOWN else ''}'>{_percent(p.colour_agreement)}</td>"
-        f"<td class='num'>{p.outside_band}</td><td class='num'>{p.nonfinite}</td></tr>"
-        for p in points
-    )
-
-    def fmt(m: float | None) -> str:
-        return "none" if m is None else f"{m:g}"
-
-    brows = "\n".join(
-        f"<tr><td>{r}</td><td>{fmt(b['scale'])}</td><td>{fmt(b['translation'])}</td>"
-        f"<td>{fmt(b['scale colour'])}</td><td>{fmt(b['translation colour'])}</td></tr>"
-        for r, b in breaks.items()
-    )
-    erows = "\n".join(
-        f"<tr><td>{e['case']}</td><td>{e['renderer']}</td><td class='num'>{100 * e['agreement']:.3f} %</td>"
-        f"<td class='num'>{_percent(e.get('colour_agreement'))}</td><td class='num'>{e['nonfinite']}</td></tr>"
-        for e in (extremes or [])
-    )
-    body = (
-        f"<p>ID agreement with the base-scale fp64 render ({size[0]}x{size[1]}), and for the reference's renders "
-        "colour agreement where the IDs agree (off the edge band, within 2/255); breakdown below "
-        f"{100 * BREAKDOWN:.0f} %.</p>"
-        "<img src='stress.png' width='1000' alt='agreement against magnitude'>"
-        "<h2>Breakdown magnitudes</h2><table><tr><th>renderer</th><th>scale</th><th>translation</th>"
-        "<th>scale (colour)</th><th>translation (colour)</th></tr>"
-        f"{brows}</table>"
-        + (
-            f"<h2>Built extreme cases</h2><table><tr><th>case</th><th>renderer</th><th>ID agreement with fp64</th>"
-            f"<th>colour agreement with fp64</th><th>NaN/Inf</th></tr>{erows}</table>"
-            if extremes
-            else ""
+    page = (
+        _env()
+        .get_template("stress.html")
+        .render(
+            title=f"Stability at the extremes: {scene.name}",
+            size=size,
+            breakdown=f"{100 * BREAKDOWN:.0f} %",
+            breaks=[{"renderer": r, **{k: _magnitude(m) for k, m in b.items()}} for r, b in breaks.items()],
+            extremes=[_extreme_row(e) for e in extremes or []],
+            points=[_point_row(p) for p in points],
         )
-        + "<h2>Every setting</h2><table><tr><th>sweep</th><th>magnitude</th><th>renderer</th><th>ID agreement</th>"
-        "<th>colour agreement</th>"
-        f"<th>differing pixels off the edge band</th><th>NaN/Inf</th></tr>{rows}</table>"
     )
-    write_atomic(folder / "index.html", study_page(f"Stability at the extremes: {scene.name}", body))
+    write_atomic(folder / "index.html", page)
     return data
 
 
@@ -272,6 +245,36 @@ def without_checker(scene: Scene) -> Scene:
     from .renderers.model import RendererModel
 
     return RendererModel(checker=False).apply(scene, RenderRequest())[0]
+
+
+def _magnitude(m: float | None) -> str:
+    return "none" if m is None else f"{m:g}"
+
+
+def _point_row(p: Point) -> dict[str, object]:
+    """A row of the page's table of every setting, formatted."""
+    return {
+        "sweep": p.sweep,
+        "magnitude": f"{p.magnitude:g}",
+        "renderer": p.renderer,
+        "agreement": f"{100 * p.agreement:.3f} %",
+        "agreement_bad": p.agreement < BREAKDOWN,
+        "colour": _percent(p.colour_agreement),
+        "colour_bad": p.colour_agreement is not None and p.colour_agreement < BREAKDOWN,
+        "outside_band": p.outside_band,
+        "nonfinite": p.nonfinite,
+    }
+
+
+def _extreme_row(e: dict[str, object]) -> dict[str, object]:
+    """A row of the page's table of built extreme cases, formatted."""
+    return {
+        "case": e["case"],
+        "renderer": e["renderer"],
+        "agreement": f"{100 * e['agreement']:.3f} %",
+        "colour": _percent(e.get("colour_agreement")),
+        "nonfinite": e["nonfinite"],
+    }
 
 
 def _percent(share: float | None) -> str:

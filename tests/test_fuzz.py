@@ -244,3 +244,41 @@ def test_a_scheduler_without_workers_is_said_so_not_waited_on_in_silence(tmp_pat
         finally:
             proc.kill()
             proc.wait()
+
+
+def test_the_fuzz_index_lists_a_finding_with_commands_that_reproduce_it(tmp_path, client):
+    """Issue 24: DIR/index.html lists every finding with its seed and scene index, legible
+    pictures, a link to its page and two commands (the scene again by ``fuzz --index``, the
+    reduced scene by ``compare``), and each command shows the finding again."""
+    import html
+    import re
+    import shlex
+
+    from PIL import Image
+
+    from harness.renderers import MeshCaster
+
+    options = _options(
+        renderers=(Reference(program=Program.AUTO), MeshCaster()),
+        faults=frozenset({"swap-union-intersection"}),
+        reduce_budget=5,
+        stop_after=1,
+    )
+    out = tmp_path / "f"
+    result = fuzz.run(options, out, client=client)
+    (entry,) = result.findings.values()
+    page = (out / "index.html").read_text()
+    assert html.escape(entry["key"]) in page and "finished" in page
+    assert f"seed 5, scene index {entry['index']}" in page
+    assert f'href="./{entry["folder"]}/index.html"' in page and (out / entry["folder"] / "index.html").is_file()
+    pictures = re.findall(r'<img src="\./[^/"]+/(preview-[^"]+\.png)"', page)
+    assert len(pictures) == 3  # the reference's colour, both ID maps (the mesh has no colour)
+    for name in pictures:
+        assert Image.open(out / entry["folder"] / name).width >= 320  # enlarged from 32 px wide
+    again, reduced = (html.unescape(c) for c in re.findall(r'<pre class="cmd">(.*?)</pre>', page, re.S))
+    assert again == entry["reproduce"] and f"--seed 5 --index {entry['index']}" in again
+    assert main([*shlex.split(again)[1:], "--scheduler", client.scheduler.address]) == 1
+    rerun = json.loads((out / "repro" / f"5-{entry['index']}" / "findings.json").read_text())
+    assert entry["key"] in {f["key"] for f in rerun["findings"]}
+    assert reduced == entry["reproduce_reduced"] and reduced.startswith("csgcheck compare ")
+    assert main(shlex.split(reduced)[1:]) == 1  # the reduced scene's unexplained flag

@@ -51,9 +51,10 @@ def _cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "compare --out under a file": (["compare", "goruntu2", "--out", str(a_file / "out")], "is not a folder"),
         "compare --out a file": (["compare", "goruntu2", "--out", str(a_file)], "is a file"),
         "report -o under a file": (["report", "goruntu2", "-o", str(a_file / "rep")], "is not a folder"),
-        "report --update-baseline in a missing folder": (
-            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--baseline", str(missing), "--update-baseline"],
-            "does not exist",
+        "report --update-baseline under a file": (  # a missing folder is made (tests/test_ci.py)
+            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--baseline", str(a_file / "b.json")]
+            + ["--update-baseline"],
+            "cannot make its folder",
         ),
         "convert -o a folder": (["convert", "goruntu2", "--to", "pov", "-o", str(tmp_path)], "is a folder"),
         "convert --tolerance-px 0": (["convert", "goruntu2", "--to", "stl", "--tolerance-px", "0"], "out of range"),
@@ -219,7 +220,8 @@ def test_report_jobs_worker_error_is_one_line_exit_2(tmp_path):
         timeout=300,
     )
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.count("\n") == 1 and "limit" in proc.stderr and "Traceback" not in proc.stderr
+    err = "".join(line for line in proc.stderr.splitlines(True) if not line.startswith("csgcheck: Dask dashboard: "))
+    assert err.count("\n") == 1 and "limit" in err and "Traceback" not in err
 
 
 def test_render_asks_for_aovs_only_with_aov(tmp_path, capsys):

@@ -316,11 +316,16 @@ def _hanging_povray(tmp_path: Path) -> tuple[str, Path, Path, dict[str, str]]:
 
 def _stop_when(proc: subprocess.Popen, under_way, sig: signal.Signals, timeout: float) -> str:
     """Once ``under_way()`` has returned (it asserts the run has got where it should be),
-    send ``sig`` to the run and return its stderr; a run left over is killed."""
+    send ``sig`` to the run and return its stderr, less the Dask engine's line that gives its
+    dashboard's address (asserted to be there and served); a run left over is killed."""
     try:
         under_way()
         proc.send_signal(sig)
-        return proc.communicate(timeout=timeout)[1]
+        err = proc.communicate(timeout=timeout)[1]
+        lines = err.splitlines(keepends=True)
+        dashboard = [line for line in lines if line.startswith("csgcheck: Dask dashboard: http://")]
+        assert len(dashboard) == 1, err
+        return "".join(line for line in lines if line not in dashboard)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -340,7 +345,7 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
         started = _wait_until(lambda: sum(str(fake) in cmd for _, cmd in _marked(mark)) >= 2, 90.0)
         assert started, _marked(mark)
         workers = [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]
-        assert len(workers) >= 3  # two workers and the resource tracker
+        assert len(workers) >= 2  # the two Dask workers (and the resource tracker)
 
     err = _stop_when(proc, under_way, sig, 30)
     code, word = STOPS[sig]

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -137,3 +139,76 @@ def test_stress_checks_every_precision_in_colour_as_well_as_ids(monkeypatch):
     assert shadowless.colour_agreement < stress.BREAKDOWN  # measured 0.965 on goruntu2 at 160x100
     assert stress.breakdown(points, "scale", "fp32 no shadows", colour=True) == 1.0
     assert stress.breakdown(points, "scale", "fp32 no shadows") is None
+
+
+def _settings() -> list[tradeoff.Setting]:
+    """Settings as a sweep gives them: two at the same place, errors of 0, timings with spread."""
+    setting = tradeoff.Setting
+    return [
+        setting("reference", "fp32 1x1", 0.005, 0.89, 0.054, 0.0, (0.004, 0.005, 0.007)),
+        setting("reference", "fp32 2x2", 0.006, 0.96, 0.028, 0.0, (0.005, 0.006, 0.008)),
+        setting("CSG tolerance", "fp32 tol 0", 0.005, 0.89, 0.054, 0.0, (0.004, 0.005, 0.006)),
+        setting("CSG tolerance", "fp32 tol 1e-06", 0.005, 0.89, 0.054, 0.0, (0.004, 0.005, 0.006)),
+        setting("POV-Ray", "POV +A0.3 <b>", 0.7, 0.959, 0.027, 0.0, (0.65, 0.7, 0.9)),
+        setting("mesh", "mesh 1 px", 0.07, None, None, 0.008, (0.06, 0.07, 0.09)),
+    ]
+
+
+def test_tradeoff_figure_marks_budget_choice_floor_and_spread_with_labels_apart():
+    """Issue 24: the chosen setting is a marker of its own in the legend, the budget a line,
+    the errors of 0 say where they are drawn, the times have bars, and no two point labels
+    overlap (even for settings at the same place)."""
+    from matplotlib.text import Text
+
+    settings, budget = _settings(), ("flip", 0.03)
+    best = tradeoff.cheapest(settings, budget)
+    fig = tradeoff.figure(settings, "t", budget, best)
+    try:
+        panels, key = fig.axes[:3], fig.axes[3]
+        legend = [t.get_text() for t in key.get_legend().get_texts()]
+        assert f"chosen: {best.label}" in legend and "budget: flip ≤ 0.03" in legend
+        assert "error 0, drawn at 1e-07" in legend
+        flip_panel = panels[1]
+        assert any(line.get_label() == "budget: flip ≤ 0.03" for line in flip_panel.get_lines())
+        assert any("0 drawn at 1e-07" in t.get_text() for t in panels[2].texts)  # the ID panel's zeros
+        fig.canvas.draw()  # places the annotations' texts
+        renderer = fig.canvas.get_renderer()
+        for ax in panels:
+            bars = [c for c in ax.collections if c.__class__.__name__ == "LineCollection"]
+            assert bars, "no time spread drawn"
+            labels = [t for t in ax.texts if t.get_text().isdigit()]
+            assert labels
+            boxes = [Text.get_window_extent(t, renderer) for t in labels]  # the text alone, no leader line
+            for i, a in enumerate(boxes):
+                for b in boxes[i + 1 :]:
+                    assert not a.overlaps(b), (ax.get_title(), a, b)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def test_study_pages_are_templates_that_escape(tmp_path):
+    """Issue 24: the stress and tradeoff pages come from Jinja2 templates (autoescaped): a
+    scene's name, a setting's label and a case's name with ``<`` are text, not markup; no
+    HTML is left in the studies' Python."""
+    named = dataclasses.replace(scenes.load("goruntu2"), name="a<b>&c")
+    best = tradeoff.write(named, (80, 50), _settings(), {}, tmp_path / "t", ("ssim", 0.95))
+    page = (tmp_path / "t" / "index.html").read_text()
+    assert "a&lt;b&gt;&amp;c" in page and "a<b>" not in page
+    assert "POV +A0.3 &lt;b&gt;" in page and f"★ {best.label}" in page and 'class="chosen"' in page
+    assert page.count("<tr") == 1 + len(_settings()) and "tradeoff.png" in page
+    points = [
+        stress.Point("scale", 1e-6, "fp32", 0.5, 10, 0, 0.98),
+        stress.Point("translation", 1e9, "<POV>", 1.0, 0, 0),
+    ]
+    extremes = [{"case": "<slab>", "renderer": "fp32", "agreement": 1.0, "colour_agreement": 0.9, "nonfinite": 0}]
+    stress.write(named, (80, 50), points, tmp_path / "s", extremes)
+    page = (tmp_path / "s" / "index.html").read_text()
+    assert "a&lt;b&gt;&amp;c" in page and "&lt;POV&gt;" in page and "&lt;slab&gt;" in page
+    assert "<POV>" not in page and "<slab>" not in page
+    assert '<td class="num bad">50.000 %</td>' in page  # under the breakdown, marked
+    root = Path(tradeoff.__file__).parent
+    for module in ("tradeoff.py", "stress.py"):
+        source = (root / module).read_text()
+        assert not any(tag in source for tag in ("<tr", "<td", "<p>", "<img", "<table")), module

@@ -19,8 +19,8 @@ Input ``I`` of seed ``S`` is made from ``random.Random(f"{S}:{I}")`` alone (``--
   or raise ``ContractError``; so must a ``--renderer`` or ``--model`` declaration.
 - **baselines**: a real ``summary.json`` (the report of goruntu2 at 32x20 by the reference,
   made once at start) with a value at a random path replaced by another JSON value, or its
-  text mutated. Read as ``report`` reads it, ``report.baseline_error`` must name what is
-  wrong, or else ``report.regressions`` against the true summary must run.
+  text mutated. Read as ``report`` reads it, ``baseline.baseline_error`` must name what is
+  wrong, or else ``baseline.regressions`` against the true summary must run.
 
 Prints progress, then ``N inputs, K refused (by kind), E escapes``; exits 1 after printing the seed,
 index and input of each escape. ``tests/test_robust_cli.py`` runs 2000 of them.
@@ -48,9 +48,9 @@ for path in (ROOT, ROOT / "tools"):
 
 import fuzz_reader  # noqa: E402
 
+from harness.baseline import baseline_error, regressions  # noqa: E402
 from harness.cli import build_parser, check_settings  # noqa: E402
 from harness.renderers import ContractError, declared, parse_declaration, parse_model  # noqa: E402
-from harness.report import baseline_error, regressions  # noqa: E402
 from scenes import SettingError  # noqa: E402
 
 #: Valid command lines, one or more per subcommand; values are replaced, options moved.

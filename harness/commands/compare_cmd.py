@@ -13,6 +13,7 @@ from ..report import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
 from .common import (
     SSIM_MIN_SIDE,
     add_fail_undecided,
+    add_fault_option,
     add_max_memory,
     add_precision,
     add_renderer_options,
@@ -33,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
         check_output_folder(args.out, "--out")
     renderers = chosen_renderers(args)
     check_aspect(scene, args.size, renderers)
-    cmp = compare(scene, RenderRequest(size=args.size, precision=args.precision), renderers)
+    request = RenderRequest(size=args.size, precision=args.precision, faults=frozenset(args.fault))
+    cmp = compare(scene, request, renderers)
     if args.out:
         write_scene(cmp, Path(args.out))
     if args.json:
@@ -88,4 +90,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     add_fail_undecided(p)
     add_max_memory(p)
+    add_fault_option(p, "to see a fuzz finding of a planted fault again")
     p.set_defaults(run=run)

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from reference_renderer.raycast import Program
 
 from .. import fuzz, generate
 from ..errors import UsageError
+from ..progress import Progress
 from ..renderers import Reference
 from .common import (
     SSIM_MIN_SIDE,
@@ -23,24 +23,30 @@ from .common import (
     ssim_size_arg,
 )
 
+#: Least seconds between two progress lines of a fuzz run in a log (not a terminal).
+LOG_EVERY = 10.0
+
 
 def _bar(total: int | None):
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc="fuzz", unit="scene", file=sys.stderr, disable=not sys.stderr.isatty())
-    done = [0]
+    """Progress as scenes finish (:class:`harness.progress.Progress`: a bar on a terminal, a
+    line every :data:`LOG_EVERY` seconds in a log) and the callback that advances it."""
+    progress = Progress(total, "fuzz", "scene", every=LOG_EVERY)
 
     def tick(result: fuzz.FuzzResult) -> None:
-        bar.update(result.scenes - done[0])
-        done[0] = result.scenes
         rate = result.scenes / result.seconds if result.seconds else 0.0
-        bar.set_postfix_str(f"{rate:.2f} scenes/s, {len(result.findings)} finding(s)")
+        note = f"{rate:.2f} scenes/s, {len(result.findings)} finding(s)"
+        if result.scenes > progress.done:
+            progress.advance(result.scenes - progress.done, note)
+        else:
+            progress.note(note)
 
-    return bar, tick
+    return progress, tick
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.count is None and args.minutes is None:
+    if args.index is not None:  # one scene, as a finding's command on the run's index page reruns it
+        args.count = 1
+    elif args.count is None and args.minutes is None:
         args.count = 200
     out = check_output_folder(args.output, "-o")
     renderers = chosen_renderers(args)
@@ -55,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
         metamorphic=not args.no_metamorphic,
         reduce_budget=args.reduce_budget,
         stop_after=args.stop_after,
+        start=args.index or 0,
     )
     bar, tick = _bar(args.count)
     try:
@@ -94,6 +101,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     how_many.add_argument("--count", type=int_range(1, 10**7, "count"), metavar="N", help="scenes (default 200)")
     how_many.add_argument(
         "--minutes", type=finite_float(0.0, low_inclusive=False), metavar="M", help="start scenes for M minutes"
+    )
+    how_many.add_argument(
+        "--index", type=int_range(0, None, "index"), metavar="I", help="check scene I of the seed alone (a finding's)"
     )
     p.add_argument("--seed", type=int_range(0, 2**63 - 1, "seed"), default=0, metavar="S", help="default 0")
     add_renderer_options(p)

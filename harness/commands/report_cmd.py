@@ -5,20 +5,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import os
 import sys
-import time
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import scenes
 from scenes.request import RenderRequest
 
+from ..baseline import baseline_error, updated
+from ..ci import CiOptions, emit
 from ..errors import UsageError
-from ..report import baseline_error, now, unique_slugs, write_atomic, write_index
-from ..runs import init_worker, scene_job, scene_report, stop_worker
+from ..progress import Progress
+from ..report import now, unique_slugs, write_atomic, write_index
+from ..runs import scene_report
 from .common import (
     SSIM_MIN_SIDE,
     add_fail_undecided,
@@ -36,9 +34,6 @@ from .common import (
     shown,
     ssim_size_arg,
 )
-
-#: Seconds a stopped worker gets to end its scene's tools before it is killed.
-WORKER_GRACE = 5.0
 
 
 def _tools(renderers) -> str:
@@ -64,29 +59,17 @@ def run(args: argparse.Namespace) -> int:
     renderers = chosen_renderers(args)
     for scene in loaded:
         check_aspect(scene, args.size, renderers)
-    baseline = None
-    if args.update_baseline and not args.baseline:
-        raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
-    if args.update_baseline:
-        check_output_file(args.baseline, "--baseline")
-    if args.baseline and Path(args.baseline).is_file() and not args.update_baseline:
-        try:
-            baseline = json.loads(Path(args.baseline).read_text())
-        except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON, not UTF-8, 5000 digits
-            raise UsageError(
-                f"baseline {args.baseline}: cannot read it ({shown(str(exc) or 'nested too deeply')})"
-            ) from None
-        wrong = baseline_error(baseline)
-        if wrong:
-            raise UsageError(f"baseline {args.baseline}: {wrong}")
-    elif args.baseline and not args.update_baseline:
-        raise UsageError(f"baseline {args.baseline} does not exist (make one with --update-baseline)")
+    baseline = _baseline(args)
+    if args.junit:
+        check_output_file(args.junit, "--junit")
+    ci = CiOptions.from_environment(Path(args.junit) if args.junit else None, args.fail_undecided)
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
     folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
     summaries = _run_all(specs, folders, args, renderers)
-    result = write_index(out, summaries, info, baseline, args.fail_undecided)
-    if args.update_baseline and args.baseline:
-        write_atomic(Path(args.baseline), json.dumps(result.summary, indent=2))
+    result = write_index(out, summaries, info, None if args.update_baseline else baseline, args.fail_undecided)
+    if args.update_baseline:
+        write_atomic(Path(args.baseline), json.dumps(updated(result.summary, baseline), indent=2))
+    emit(ci, result.summary, result.changes, str(result.index), sys.stdout, write_atomic)
     for s in summaries:
         n_un = sum(1 for f in s["flags"] if f["verdict"] == "unexplained")
         n_und = sum(1 for f in s["flags"] if f["verdict"] == "undecided")
@@ -98,10 +81,40 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {r} FAILED: {first}")
             for line in tail[-8:]:
                 print(f"    | {line[:200]}")
-    for r in result.regressions:
-        print(f"regression: {r}")
+    for c in result.changes:
+        print(f"{c.severity.value}: {c.message}")
     print(f"report: {result.index} (exit {result.exit_code})")
     return result.exit_code
+
+
+def _baseline(args) -> dict | None:
+    """The baseline ``--baseline`` names, its shape checked (None: none, or none yet with
+    ``--update-baseline``, which then creates it, and its folder)."""
+    if args.update_baseline and not args.baseline:
+        raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
+    path = Path(args.baseline) if args.baseline else None
+    if path is None:
+        return None
+    if args.update_baseline:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--baseline {args.baseline}: cannot make its folder ({exc.strerror})") from None
+        check_output_file(args.baseline, "--baseline")
+    if not path.is_file():
+        if args.update_baseline:
+            return None
+        raise UsageError(f"baseline {args.baseline} does not exist (make one with --update-baseline)")
+    try:
+        baseline = json.loads(path.read_text())
+    except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON, not UTF-8, 5000 digits
+        raise UsageError(
+            f"baseline {args.baseline}: cannot read it ({shown(str(exc) or 'nested too deeply')})"
+        ) from None
+    wrong = baseline_error(baseline)
+    if wrong:
+        raise UsageError(f"baseline {args.baseline}: {wrong}")
+    return baseline
 
 
 def _request(args) -> RenderRequest:
@@ -109,93 +122,58 @@ def _request(args) -> RenderRequest:
 
 
 def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, object]]:
-    from tqdm import tqdm
-
-    steps_per_scene = len(renderers) + 1
-    bar = tqdm(
-        total=len(specs) * steps_per_scene, desc="report", unit="step", file=sys.stderr, disable=not sys.stderr.isatty()
-    )
+    """Every scene's summary, in the order of ``specs``: in this process (``--jobs 1``), or as
+    tasks of the Dask engine (:mod:`harness.engine`) that ``fuzz`` runs on too: an embedded
+    cluster of ``--jobs`` workers, or the cluster at ``--scheduler``. Progress goes to stderr
+    as each scene finishes, whatever order they finish in."""
+    progress = Progress(len(specs), "report", "scene")
     try:
         if args.jobs <= 1 and not args.scheduler:
             summaries = []
             for spec, folder in zip(specs, folders, strict=True):
-                bar.set_postfix_str(str(spec))
-                summaries.append(scene_report(spec, folder, _request(args), renderers, progress=lambda _: bar.update()))
+                progress.note(str(spec))
+                summary = scene_report(spec, folder, _request(args), renderers, progress=progress.note)
+                summaries.append(summary)
+                progress.advance(note=_done_note(summary))
             return summaries
-        if args.scheduler:
-            return _run_on_dask(specs, folders, args, renderers, lambda: bar.update(steps_per_scene))
-        return _run_parallel(specs, folders, args, renderers, lambda: bar.update(steps_per_scene))
+        return _run_on_engine(specs, folders, args, renderers, progress)
     finally:
-        bar.close()
+        progress.close()
 
 
-def _run_parallel(specs, folders: list[Path], args, renderers, done) -> list[dict[str, object]]:
-    """The scenes in ``args.jobs`` worker processes. Whatever stops the report (SIGTERM,
-    Ctrl-C, a scene's error) stops the workers too, and their tools with them."""
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=args.jobs, mp_context=ctx, initializer=init_worker, initargs=(os.getpid(),))
-    futures: list[Future] = []
-    try:
-        for spec, folder in zip(specs, folders, strict=True):
-            futures.append(pool.submit(scene_job, spec, str(folder), _request(args), renderers))
-        summaries = []
-        for fut in futures:
-            summaries.append(fut.result())
-            done()
-    except BrokenProcessPool:
-        _stop_pool(pool, futures)
-        raise UsageError("a --jobs worker process ended unexpectedly (out of memory?); try fewer --jobs") from None
-    except BaseException:
-        _stop_pool(pool, futures)
-        raise
-    pool.shutdown()
-    return summaries
+def _done_note(summary: dict[str, object]) -> str:
+    seconds = summary.get("timings", {}).get("total", 0.0)
+    return f"{summary['scene']} {summary['status']} ({seconds:.1f} s)"
 
 
-def _run_on_dask(specs, folders: list[Path], args, renderers, done) -> list[dict[str, object]]:
-    """The scenes as tasks of the Dask cluster at ``args.scheduler`` (the report folder must be
-    on a file system its workers see); a task whose worker dies is run again elsewhere."""
-    from ..fuzz import connect
+def _run_on_engine(specs, folders: list[Path], args, renderers, progress: Progress) -> list[dict[str, object]]:
+    """The scenes as Dask tasks (the report folder must be on a file system the workers see).
+    A worker that dies has its task run again by the scheduler; one that dies every time is
+    one line. Stopping the run (Ctrl-C, SIGTERM) closes the cluster: each worker ends its tools
+    first (:class:`harness.engine.ToolsPlugin`)."""
+    from dask.distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    from ..engine import engine
 
     try:
-        client = connect(args.scheduler)
+        with engine(args.scheduler, args.jobs) as eng:
+            futures = {
+                eng.client.submit(scene_report, spec, str(folder.absolute()), _request(args), renderers, pure=False): i
+                for i, (spec, folder) in enumerate(zip(specs, folders, strict=True))
+            }
+            summaries: list[dict[str, object] | None] = [None] * len(specs)
+            try:
+                for fut in as_completed(futures):
+                    summaries[futures[fut]] = summary = fut.result()
+                    progress.advance(note=_done_note(summary))
+            except KilledWorker:
+                raise UsageError(
+                    "a --jobs worker process ended unexpectedly (out of memory?); try fewer --jobs"
+                ) from None
+            return [s for s in summaries if s is not None]
     except OSError as exc:
         raise UsageError(f"--scheduler {args.scheduler}: cannot reach it ({exc})") from None
-    try:
-        futures = [
-            client.submit(scene_report, spec, str(folder.absolute()), _request(args), renderers, pure=False, retries=2)
-            for spec, folder in zip(specs, folders, strict=True)
-        ]
-        summaries = []
-        for fut in futures:
-            summaries.append(fut.result())
-            done()
-        return summaries
-    finally:
-        client.close()
-
-
-def _stop_pool(pool: ProcessPoolExecutor, futures: list[Future]) -> None:
-    """Ask every worker to stop (:func:`runs.stop_worker`: each ends its tools), kill those
-    still there after :data:`WORKER_GRACE` seconds, and shut the
-    pool down."""
-    # no future is cancelled here: the pool's manager thread sets BrokenProcessPool on every
-    # pending future when a worker ends, and on Python 3.11 that raises InvalidStateError (a
-    # thread traceback on stderr) for one already cancelled (CPython 3.11.7
-    # Lib/concurrent/futures/process.py:499, ``terminate_broken``)
-    # ProcessPoolExecutor has no public way to end running workers (before Python 3.14)
-    workers = list((getattr(pool, "_processes", None) or {}).values())
-    for w in workers:
-        if w.is_alive():
-            stop_worker(w.pid)
-    deadline = time.monotonic() + WORKER_GRACE
-    for w in workers:
-        w.join(max(0.0, deadline - time.monotonic()))
-    for w in workers:
-        if w.is_alive():
-            w.kill()
-            w.join()
-    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -208,7 +186,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "Exit 0 all agree, explained or undecided, 1 unexplained flag (or undecided with --fail-undecided) / "
         "metamorphic failure / regression, 2 usage or scene "
         "error, 3 a renderer failed, 130 / 143 interrupted / terminated.",
-        epilog="example: csgcheck report -o reports --baseline reports/baseline.json --jobs 2",
+        epilog="example: csgcheck report -o reports --baseline ci/baseline.json --junit reports/junit.xml --jobs 2",
     )
     p.add_argument(
         "scenes",
@@ -217,15 +195,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help=".rt files or bundled names (default: all bundled, then scenes/own/)",
     )
     p.add_argument("-o", "--output", default="reports", help="folder for the report (default: reports)")
-    p.add_argument("--baseline", metavar="FILE", help="summary.json of an earlier run to compare with")
-    p.add_argument("--update-baseline", action="store_true", help="write this run's summary to --baseline")
+    p.add_argument(
+        "--baseline",
+        metavar="FILE",
+        help="the accepted run to compare with (a summary.json, kept in the repository, e.g. ci/baseline.json): "
+        "a lost scene, renderer or metric, a new flag or a metric worse than its tolerance fails the run",
+    )
+    p.add_argument(
+        "--update-baseline",
+        action="store_true",
+        help="accept this run: write its summary to --baseline (keeping the baseline's tolerances)",
+    )
+    p.add_argument(
+        "--junit",
+        metavar="FILE",
+        help="write JUnit XML: a test case per scene and renderer (under GITHUB_ACTIONS=true, annotations and a "
+        "job summary are written too)",
+    )
     add_fail_undecided(p)
     p.add_argument(
         "--jobs",
         type=int_range(1, 256, "jobs"),
         default=1,
         metavar="N",
-        help="scenes rendered in parallel processes (1..256)",
+        help="scenes rendered in parallel: the workers of an embedded Dask cluster (1..256; 1: in this process)",
     )
     p.add_argument(
         "--size",

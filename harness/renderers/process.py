@@ -29,6 +29,7 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -192,9 +193,9 @@ def become_subreaper() -> bool:
         return False
 
 
-def marked(mark: str) -> list[int]:
-    """The live processes (not zombies) whose environment holds ``RUN_MARK=mark``."""
-    needle = f"{RUN_MARK}={mark}".encode()
+def marked(mark: str, var: str = RUN_MARK) -> list[int]:
+    """The live processes (not zombies) whose environment holds ``var=mark``."""
+    needle = f"{var}={mark}".encode()
     found = []
     for d in Path("/proc").glob("[0-9]*"):
         try:
@@ -205,10 +206,11 @@ def marked(mark: str) -> list[int]:
     return found
 
 
-def end_strays(mark: str, grace: float = KILL_GRACE) -> None:
-    """End every process still carrying the run's mark (SIGTERM, then SIGKILL after ``grace``
-    seconds) and reap those that became this process's children."""
-    strays = found = marked(mark)
+def end_strays(mark: str, grace: float = KILL_GRACE, var: str = RUN_MARK, spare: int | None = None) -> None:
+    """End every process still carrying the run's mark ``var=mark`` (SIGTERM, then SIGKILL
+    after ``grace`` seconds), but this one and ``spare``, and reap those that became this
+    process's children."""
+    strays = found = [pid for pid in marked(mark, var) if pid not in (os.getpid(), spare)]
     for sig in (signal.SIGTERM, signal.SIGKILL):
         for pid in strays:
             with contextlib.suppress(ProcessLookupError, PermissionError):
@@ -216,7 +218,7 @@ def end_strays(mark: str, grace: float = KILL_GRACE) -> None:
         deadline = time.monotonic() + (grace if sig == signal.SIGTERM else 5.0)
         while strays and time.monotonic() < deadline:
             _reap(strays)
-            strays = [pid for pid in strays if pid in set(marked(mark))]
+            strays = [pid for pid in strays if pid in set(marked(mark, var))]
             if strays:
                 time.sleep(0.02)
         if not strays:
@@ -251,6 +253,48 @@ class _StartGuard:
 
 
 _START = _StartGuard()
+
+
+class _ToolRuns:
+    """The tool runs under way in this process, and a stop asked of all of them from another
+    thread (:func:`stop_all`: a Dask worker being closed, whose tasks run in threads that no
+    signal reaches)."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.active = 0
+        self.stop: BaseException | None = None
+
+    def enter(self) -> None:
+        with self.cond:
+            if self.stop is not None:
+                raise self.stop
+            self.active += 1
+
+    def leave(self) -> None:
+        with self.cond:
+            self.active -= 1
+            self.cond.notify_all()
+
+    def check(self) -> None:
+        """Raise the stop asked for, if any (in the thread that waits for a tool)."""
+        if self.stop is not None:
+            raise self.stop
+
+
+_RUNS = _ToolRuns()
+
+
+def stop_all(exc: BaseException, grace: float) -> bool:
+    """Stop every tool run of this process: each raises ``exc`` in its own thread within
+    :data:`POLL_SECONDS` (ending its tool and removing its temporary folder on the way out),
+    and no tool starts after. Waits at most ``grace`` seconds for them; True when none is left."""
+    deadline = time.monotonic() + grace
+    with _RUNS.cond:
+        _RUNS.stop = exc
+        while _RUNS.active and time.monotonic() < deadline:
+            _RUNS.cond.wait(max(0.0, deadline - time.monotonic()))
+        return _RUNS.active == 0
 
 
 def hold_back(exc: BaseException) -> bool:
@@ -304,22 +348,36 @@ def run(
     become_subreaper()
     mark = uuid.uuid4().hex
     t0 = time.perf_counter()
-    with tempfile.TemporaryFile(dir=cwd) as out, tempfile.TemporaryFile(dir=cwd) as err:
-        proc = _start(cmd, tool, scene, cwd, workdir, mark, (out, err))
-        try:
-            _START.leave()
-            _wait(proc, timeout)
-        except subprocess.TimeoutExpired:
+    _RUNS.enter()
+    try:
+        with tempfile.TemporaryFile(dir=cwd) as out, tempfile.TemporaryFile(dir=cwd) as err:
+            proc = _start(cmd, tool, scene, cwd, workdir, mark, (out, err))
+            try:
+                _START.leave()
+                _wait(proc, timeout)
+            except subprocess.TimeoutExpired:
+                _end(proc, mark)
+                raise ToolError(tool, scene, f"timed out after {timeout:g} s", _text(err)) from None
+            except BaseException:  # KeyboardInterrupt, the CLI's Terminated, stop_all: end the tool, go on
+                _end(proc, mark)
+                raise
+            # the tool has finished; what it started may still be ending (xvfb-run does not wait
+            # for its Xvfb, which removes its lock file), or may have left its group
             _end(proc, mark)
-            raise ToolError(tool, scene, f"timed out after {timeout:g} s", _text(err)) from None
-        except BaseException:  # KeyboardInterrupt, the CLI's Terminated: end the tool, then go on
-            _end(proc, mark)
-            raise
-        # the tool has finished; what it started may still be ending (xvfb-run does not wait
-        # for its Xvfb, which removes its lock file), or may have left its group
-        _end(proc, mark)
-        stdout, stderr = _text(out), _text(err)
+            stdout, stderr = _text(out), _text(err)
+    finally:
+        _RUNS.leave()
     return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr), time.perf_counter() - t0
+
+
+def start_own(module: str, args: list[str]) -> subprocess.Popen:
+    """Start one of csgcheck's own helper processes (``python -m MODULE ARGS...``: the engine's
+    watchdog) in a session of its own, out of reach of the terminal's Ctrl-C, its stdin a pipe
+    the caller holds."""
+    root = Path(__file__).resolve().parents[2]
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args], stdin=subprocess.PIPE, start_new_session=True, cwd=root
+    )
 
 
 def _end(proc: subprocess.Popen, mark: str) -> None:
@@ -340,9 +398,10 @@ def _group_members(pgid: int) -> list[int]:
 
 def _wait(proc: subprocess.Popen, timeout: float) -> None:
     """``proc.wait(timeout)`` in slices of :data:`POLL_SECONDS`, so that Python handles
-    pending signals while it waits."""
+    pending signals while it waits, and a :func:`stop_all` from another thread is seen."""
     deadline = time.monotonic() + timeout
     while True:
+        _RUNS.check()
         left = deadline - time.monotonic()
         try:
             proc.wait(timeout=max(0.0, min(POLL_SECONDS, left)))

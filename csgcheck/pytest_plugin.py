@@ -1,0 +1,63 @@
+"""csgcheck's pytest plugin: assert in your own test suite that a scene, rendered by your
+renderer, has no unexplained flag.
+
+Installed with csgcheck (the ``pytest11`` entry point ``csgcheck``), or named with
+``-p csgcheck.pytest_plugin``. It gives the fixture ``csgcheck``::
+
+    def test_my_renderer_on_the_thesis_scene(csgcheck):
+        csgcheck.assert_clean("goruntu2", ["mine"], size=(160, 100))
+
+``mine`` is a renderer declared in the ``csgcheck.toml`` of the folder pytest runs in (or
+of ``--csgcheck-config FILE``, or the ini option ``csgcheck_config``). A scene that fails
+raises an ``AssertionError`` listing each unexplained flag; its report page (pictures, flags
+outlined, metrics) is written under ``--csgcheck-pages DIR`` (default: the test's temporary
+folder) and named in the message.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("csgcheck", "csgcheck: CSG renderers checked against the thesis's reference")
+    group.addoption("--csgcheck-config", metavar="FILE", help="the csgcheck.toml that declares your renderers")
+    group.addoption("--csgcheck-pages", metavar="DIR", help="where the pages of failing scenes are written")
+    parser.addini("csgcheck_config", "the csgcheck.toml that declares your renderers (relative to the ini file)")
+
+
+class Checker:
+    """What the ``csgcheck`` fixture gives a test: :func:`csgcheck.check` with the session's
+    configuration, and an assertion."""
+
+    def __init__(self, config: str | None, pages: Path):
+        self.config = config
+        self.pages = pages
+
+    def check(self, scene, renderers=("pov",), **options):
+        """:func:`csgcheck.check` with the session's ``csgcheck.toml``."""
+        import csgcheck
+
+        return csgcheck.check(scene, renderers, config=options.pop("config", self.config), **options)
+
+    def assert_clean(self, scene, renderers=("pov",), allow_undecided: bool = True, **options):
+        """Check ``scene`` and fail the test on an unexplained flag or a failed renderer; the
+        scene's page is written when it fails. Returns the :class:`csgcheck.Check`."""
+        result = self.check(scene, renderers, **options)
+        name = Path(os.fspath(scene)).stem if not hasattr(scene, "name") else scene.name
+        result.assert_clean(allow_undecided, page=self.pages / name)
+        return result
+
+
+@pytest.fixture
+def csgcheck(request: pytest.FixtureRequest, tmp_path: Path) -> Checker:
+    """A :class:`Checker` (see the module docstring)."""
+    cfg = request.config
+    config = cfg.getoption("csgcheck_config") or None
+    if config is None and cfg.getini("csgcheck_config"):
+        config = str(Path(str(cfg.inipath)).parent / cfg.getini("csgcheck_config"))
+    pages = cfg.getoption("csgcheck_pages")
+    return Checker(config, Path(pages) / request.node.name if pages else tmp_path / "csgcheck")
