@@ -271,3 +271,17 @@ def test_progress_in_a_log_is_plain_lines_at_most_every_so_often():
     p = Progress(None, "report", "scene", stream=log)
     p.advance(2, "a")
     assert log.getvalue().startswith("report: 2 scenes, a [")
+
+
+def test_report_runs_on_a_running_dask_cluster(tmp_path, capsys):
+    """``report --scheduler``: the scenes as tasks of someone else's cluster, the same summary."""
+    from dask.distributed import LocalCluster
+
+    from harness.cli import main
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        args = ["report", "goruntu2", "goruntu3", "--renderers", "ref", *SIZE, "-o", str(tmp_path / "rep")]
+        assert main([*args, "--scheduler", cluster.scheduler_address]) == 0
+    summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert [s["scene"] for s in summary["scenes"]] == ["goruntu2", "goruntu3"]  # the order asked for
+    assert "report: 2/2 scenes" in capsys.readouterr().err

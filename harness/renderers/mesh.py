@@ -72,29 +72,81 @@ def t_error_bound(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(bound), bound, np.inf)
 
 
-def exact_hits(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, chunk: int = 1 << 20):
+def exact_hits(
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    d: np.ndarray,
+    chunk: int = 1 << 20,
+    rays: list[np.ndarray | None] | None = None,
+):
     """Nearest hit (distance, triangle index; inf and -1 for none) of rays from the origin
     along ``d`` ``(m, 3)`` with the triangles ``a, b, c`` in float64 (Moller-Trumbore), one
-    triangle at a time over all rays: for the few ill-conditioned triangles."""
+    triangle at a time: for the few ill-conditioned triangles. ``rays[k]``: the indices of
+    the rays triangle ``k`` can meet (:func:`candidate_rays`; None: every ray)."""
     best_t = np.full(len(d), np.inf)
     best = np.full(len(d), -1, np.int64)
     for k in range(len(a)):
+        idx = None if rays is None else rays[k]
+        if idx is not None and not len(idx):
+            continue
         e1, e2 = b[k] - a[k], c[k] - a[k]
-        for lo in range(0, len(d), chunk):
-            dd = d[lo : lo + chunk]
+        s = -a[k]
+        q = np.cross(s, e1)
+        n = len(d) if idx is None else len(idx)
+        for lo in range(0, n, chunk):
+            sel = slice(lo, lo + chunk) if idx is None else idx[lo : lo + chunk]
+            dd = d[sel]
             p = np.cross(dd, e2)
             det = p @ e1
             with np.errstate(divide="ignore", invalid="ignore"):
                 inv = 1.0 / det
-                s = -a[k]
                 u = (p @ s) * inv
-                q = np.cross(s, e1)
                 v = (dd @ q) * inv
                 t = (q @ e2) * inv
-            hit = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < best_t[lo : lo + chunk])
-            best_t[lo : lo + chunk] = np.where(hit, t, best_t[lo : lo + chunk])
-            best[lo : lo + chunk] = np.where(hit, k, best[lo : lo + chunk])
+            hit = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < best_t[sel])
+            best_t[sel] = np.where(hit, t, best_t[sel])
+            best[sel] = np.where(hit, k, best[sel])
     return best_t, best
+
+
+#: Pixels added around a triangle's projected bounding box (:func:`candidate_rays`): the
+#: projection is float64, the rays' own directions too; one pixel covers their rounding.
+BOX_MARGIN = 1
+
+
+def candidate_rays(cam: Camera, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> list[np.ndarray | None]:
+    """Per triangle (vertices relative to the eye), the indices (row-major, as
+    ``cam.ray_directions()``) of the pixel rays that can meet it: every ray goes forward
+    (``d . forward > 0``), so a triangle wholly in front of the eye is met only by rays whose
+    pixel centre lies in its projection, inside its projected bounding box (plus
+    :data:`BOX_MARGIN`); one wholly behind the eye's plane by none; one that crosses that plane
+    may be met anywhere (None: every ray)."""
+    f, r, u = (np.array(v) for v in (cam.forward, cam.right, cam.up))
+    verts = np.stack([a, b, c], axis=1)  # (n, 3 vertices, 3)
+    z = verts @ f
+    with np.errstate(divide="ignore", invalid="ignore"):
+        px = (cam.flength * (verts @ r) / z / cam.width + 0.5) * cam.xres
+        py = (0.5 - cam.flength * (verts @ u) / z / cam.height) * cam.yres
+    out: list[np.ndarray | None] = []
+    for k in range(len(a)):
+        if (z[k] <= 0).all():
+            out.append(np.empty(0, np.int64))
+            continue
+        if (z[k] <= 0).any() or not (np.isfinite(px[k]).all() and np.isfinite(py[k]).all()):
+            out.append(None)
+            continue
+        # pixel i's centre is i + 0.5: the columns whose centre can lie in [min, max]
+        i0 = max(int(np.floor(px[k].min() - 0.5)) - BOX_MARGIN, 0)
+        i1 = min(int(np.ceil(px[k].max() - 0.5)) + BOX_MARGIN, cam.xres - 1)
+        j0 = max(int(np.floor(py[k].min() - 0.5)) - BOX_MARGIN, 0)
+        j1 = min(int(np.ceil(py[k].max() - 0.5)) + BOX_MARGIN, cam.yres - 1)
+        if i0 > i1 or j0 > j1:
+            out.append(np.empty(0, np.int64))
+            continue
+        jj, ii = np.meshgrid(np.arange(j0, j1 + 1), np.arange(i0, i1 + 1), indexing="ij")
+        out.append((jj * cam.xres + ii).ravel())
+    return out
 
 
 def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, lamps=True) -> MeshCast:
@@ -132,7 +184,8 @@ def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, 
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(tri >= 0, np.einsum("ij,ij->i", ng[tri], a[tri]) / np.einsum("ij,ij->i", ng[tri], d), np.inf)
     if len(bad_idx):
-        t_bad, k = exact_hits(a[bad_idx], b[bad_idx], c[bad_idx], d)
+        ab, bb, cb = a[bad_idx], b[bad_idx], c[bad_idx]
+        t_bad, k = exact_hits(ab, bb, cb, d, rays=candidate_rays(cam, ab, bb, cb))
         nearer = (k >= 0) & (t_bad < t)
         tri = np.where(nearer, bad_idx[np.maximum(k, 0)], tri)
         t = np.where(nearer, t_bad, t)
