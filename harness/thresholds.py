@@ -302,6 +302,14 @@ TABLE: tuple[Threshold, ...] = (
         Basis.FORMULA,
         "a half-space's slab reaches 1000 scene sizes: its cut beyond is predicted (flags.slab_band)",
     ),
+    _T(
+        "harness.renderers.mesh",
+        "BOX_MARGIN",
+        1,
+        Basis.FORMULA,
+        "pixels around a triangle's projected box (candidate_rays): covers the float64 rounding of the "
+        "projection and of the rays; the casts are bit-identical to trying every ray (tests/test_mesh_cast.py)",
+    ),
 )
 
 
