@@ -125,8 +125,7 @@ def test_heat_maps_have_colour_bars_and_id_differences_show_the_scene(scene_page
 
 def test_scene_page_has_no_broken_images_in_chromium(scene_page, tmp_path):
     exe = shutil.which("chromium")
-    if exe is None:
-        pytest.skip("Debian package chromium is needed (make setup installs it)")
+    assert exe, "Debian package chromium is needed (make setup installs it)"
     folder, _, _ = scene_page
     args = [exe, "--headless=new", "--no-sandbox", "--disable-gpu", f"--user-data-dir={tmp_path / 'profile'}"]
     args += ["--virtual-time-budget=5000", "--dump-dom", (folder / "index.html").as_uri()]
