@@ -102,18 +102,16 @@ def connect(address: str):
     return client
 
 
-def _watchdog(scratch: str) -> Popen:
-    """Start :mod:`harness.watchdog` and put its mark in the environment every worker (and
-    every tool a worker runs) inherits from now on."""
+def _watchdog(scratch: str) -> tuple[Popen, str]:
+    """Start :mod:`harness.watchdog`; returns it and its mark, for the workers' environment
+    only (every tool a worker runs inherits it; this process's own helpers, its
+    multiprocessing resource tracker among them, must not)."""
     mark = uuid.uuid4().hex
-    dog = process.start_own("harness.watchdog", [mark, str(os.getpid()), scratch])
-    os.environ[ENGINE_MARK] = mark
-    return dog
+    return process.start_own("harness.watchdog", [mark, str(os.getpid()), scratch]), mark
 
 
 def _release(dog: Popen) -> None:
     """Close the watchdog's pipe (it ends whatever still carries the mark) and wait for it."""
-    os.environ.pop(ENGINE_MARK, None)
     with contextlib.suppress(OSError):
         dog.stdin.close()
     try:
@@ -144,7 +142,7 @@ def engine(scheduler: str | None = None, workers: int | None = None, announce: b
     else:
         scratch = tempfile.mkdtemp(prefix="csgcheck-dask-")
         n = workers or os.cpu_count() or 1
-        dog = _watchdog(scratch)
+        dog, mark = _watchdog(scratch)
         try:
             # silence_logs: Dask's warnings of tasks cancelled and workers killed when a run
             # is stopped, and its "Compute Failed" log of a task's error, are not the user's
@@ -158,7 +156,9 @@ def engine(scheduler: str | None = None, workers: int | None = None, announce: b
                     dashboard_address=":0" if _has_bokeh() else None,
                     silence_logs=logging.CRITICAL,
                     local_directory=scratch,
-                    env={"TMPDIR": scratch},  # the workers' temporary folders: removed whatever happens
+                    # the workers' temporary folders (removed whatever happens) and the mark by
+                    # which the watchdog finds what they started (Nanny sets both in the worker)
+                    env={"TMPDIR": scratch, ENGINE_MARK: mark},
                 )
         except BaseException:
             _release(dog)
