@@ -138,6 +138,8 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcom
                 tuple(notes),
             )
         )
+    if scene_wide and not out:  # the reference alone: the scene's own changes get a case of their own
+        out.append(Outcome(name, "baseline", "baseline", 0.0, source, tuple(scene_wide)))
     meta = s.get("metamorphic")
     if meta is not None:
         problems = tuple(

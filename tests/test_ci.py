@@ -285,3 +285,17 @@ def test_report_runs_on_a_running_dask_cluster(tmp_path, capsys):
     summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert [s["scene"] for s in summary["scenes"]] == ["goruntu2", "goruntu3"]  # the order asked for
     assert "report: 2/2 scenes" in capsys.readouterr().err
+
+
+def test_a_scene_change_of_a_reference_only_run_still_fails_a_case():
+    """A changed size with no renderer beside the reference: the change is a case of its own."""
+    base = _summary()
+    for r in ("pov", "mine"):
+        del base["scenes"][0]["renderers"][r]
+    base["scenes"][0]["classification"], base["scenes"][0]["shading"] = {}, {}
+    now = copy.deepcopy(base)
+    now["scenes"][0]["size"] = [80, 50]
+    found = bl.changes(now, base)
+    assert [c.kind for c in found] == [bl.ChangeKind.REQUEST]
+    cases = [o for o in ci.outcomes(now, found) if o.failed]
+    assert [(o.renderer, o.problems) for o in cases] == [("baseline", (found[0].message,))]
