@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import scenes
+from harness.ci import flag_line
 from harness.commands.common import check_aspect
 from harness.compare import Comparison, compare
 from harness.errors import UsageError
@@ -75,13 +76,7 @@ class Check:
         cmp = self.comparison
         out = [f"{cmp.label(r)} failed: {(why.splitlines() or [''])[0]}" for r, why in self.failures.items()]
         bad = self.unexplained + ([] if allow_undecided else self.undecided)
-        for f in bad:
-            x0, y0, x1, y1 = f.box
-            out.append(
-                f"{f.verdict.value} {f.category.value} flag against {cmp.label(f.renderer)}: {f.area} px at "
-                f"({x0},{y0})-({x1},{y1}): {f.diagnosis_text}"
-            )
-        return out
+        return out + [flag_line(f.to_json(), cmp.label(f.renderer)) for f in bad]
 
     def assert_clean(self, allow_undecided: bool = True, page: str | os.PathLike | None = None) -> None:
         """Raise :class:`CheckError` unless every flag is explained (or undecided, with

@@ -173,10 +173,17 @@ def tolerance(baseline: dict, scene: str, metric: str) -> float:
     return float(own.get(metric, tolerances.get(metric, DEFAULT_TOLERANCES[metric])))
 
 
-def _renderers(s: dict) -> set[str]:
-    """The renderers a scene summary ran (a summary before issue 21 lists them only through
-    its metrics)."""
-    return set(s.get("renderers", {})) | set(s.get("classification", {})) | set(shadings(s))
+def renderers_of(summary: dict, reference: bool = False) -> list[str]:
+    """The renderers a scene summary ran, in its order (the reference too with ``reference``):
+    those it names, and any with figures only (a summary written before the renderers were
+    named lists them only through its metrics and failures)."""
+    named = [*summary.get("renderers", {}), *summary.get("classification", {}), *shadings(summary)]
+    return [r for r in dict.fromkeys([*named, *summary.get("failures", {})]) if reference or r != "ref"]
+
+
+def labels(*summaries: dict) -> dict[str, str]:
+    """Each renderer's label (``POV-Ray``) by its name, from scene summaries (a later one wins)."""
+    return {r: v.get("label", r) for s in summaries for r, v in s.get("renderers", {}).items()}
 
 
 def changes(current: dict[str, object], baseline: dict[str, object]) -> list[Change]:
@@ -204,7 +211,7 @@ def changes(current: dict[str, object], baseline: dict[str, object]) -> list[Cha
 
 def _scene_changes(s: dict, b: dict, baseline: dict) -> list[Change]:
     name = s["scene"]
-    labels = {r: v.get("label", r) for r, v in {**b.get("renderers", {}), **s.get("renderers", {})}.items()}
+    names = labels(b, s)
     out: list[Change] = []
     for key in ("size", "precision"):
         if key in b and key in s and b[key] != s[key]:
@@ -217,14 +224,14 @@ def _scene_changes(s: dict, b: dict, baseline: dict) -> list[Change]:
                 )
             )
     failed = set(s.get("failures", {}))
-    for r in sorted(_renderers(b) - _renderers(s)):
+    for r in sorted(set(renderers_of(b, True)) - set(renderers_of(s, True))):
         out.append(
-            Change(name, r, ChangeKind.LOST_RENDERER, f"{name}: {labels.get(r, r)} is in the baseline, not run now")
+            Change(name, r, ChangeKind.LOST_RENDERER, f"{name}: {names.get(r, r)} is in the baseline, not run now")
         )
     for r in sorted(failed - set(b.get("failures", {}))):
         first = (s["failures"][r].splitlines() or [""])[0]
-        out.append(Change(name, r, ChangeKind.FAILED, f"{name}: {labels.get(r, r)} failed ({first})"))
-    present = _renderers(s) - failed
+        out.append(Change(name, r, ChangeKind.FAILED, f"{name}: {names.get(r, r)} failed ({first})"))
+    present = set(renderers_of(s, True)) - failed
     out += _metric_changes(
         name,
         "agreement",
@@ -232,12 +239,12 @@ def _scene_changes(s: dict, b: dict, baseline: dict) -> list[Change]:
         b.get("classification", {}),
         s.get("classification", {}),
         present,
-        labels,
+        names,
         baseline,
     )
     old_shading, new_shading = shadings(b), shadings(s)
     for metric, title in (("ssim", "SSIM"), ("flip", "FLIP")):
-        out += _metric_changes(name, metric, title, old_shading, new_shading, present, labels, baseline)
+        out += _metric_changes(name, metric, title, old_shading, new_shading, present, names, baseline)
     if b.get("metamorphic") and s.get("metamorphic") is None:
         out.append(
             Change(

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from .baseline import Change, ChangeKind, Severity
+from .baseline import Change, ChangeKind, Severity, labels, renderers_of, shadings
 from .flags import Verdict
 
 #: Most annotations of each kind GitHub shows for a step (10 errors and 10 warnings per step,
@@ -82,12 +82,15 @@ class Outcome:
         return bool(self.problems)
 
 
-def _flag_line(f: dict) -> str:
+def flag_line(f: dict, label: str) -> str:
+    """One flag (as ``Flag.to_json`` writes it) on one line, against the renderer ``label``:
+    its verdict and category, where, its key, the primitives on either side, the diagnosis.
+    The JUnit failures, the annotations and ``csgcheck.Check.assert_clean`` all say it so."""
     x0, y0, x1, y1 = f["box"]
     sides = "; ".join(f"{s['reference']} / {s['other']} ({s['pixels']} px)" for s in f.get("sides", []))
     return (
-        f"{f['verdict']} {f['category']} flag {f['key']}: {f['area']} px at ({x0},{y0})-({x1},{y1}), "
-        f"reference / other: {sides}; {f['diagnosis']}"
+        f"{f['verdict']} {f['category']} flag against {label}: {f['area']} px at ({x0},{y0})-({x1},{y1}), "
+        f"{f['key']}; reference / other: {sides}; {f['diagnosis']}"
     )
 
 
@@ -110,26 +113,29 @@ def outcomes(summary: dict, found: Sequence[Change], fail_undecided: bool = Fals
 
 def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcome]:
     name, source = s["scene"], s.get("source")
-    labels = {r: v.get("label", r) for r, v in s.get("renderers", {}).items()}
+    names = labels(s)
     scene_wide = [c.message for c in by_case.get((name, None), []) if c.severity is Severity.REGRESSION]
     timings = s.get("timings", {})
     out = []
-    for r in [r for r in s.get("renderers", {}) if r != "ref"]:
+    for r in renderers_of(s):
         mine = [f for f in s["flags"] if f.get("renderer") == r]
         bad = [f for f in mine if f["verdict"] == Verdict.UNEXPLAINED.value]
         if fail_undecided:
             bad += [f for f in mine if f["verdict"] == Verdict.UNDECIDED.value]
         changes = by_case.get((name, r), [])
-        problems = [_flag_line(f) for f in bad] + [c.message for c in changes if c.severity is Severity.REGRESSION]
-        warnings = [_flag_line(f) for f in mine if f not in bad and f["verdict"] == Verdict.UNDECIDED.value]
+        label = names.get(r, r)
+        problems = [flag_line(f, label) for f in bad] + [
+            c.message for c in changes if c.severity is Severity.REGRESSION
+        ]
+        warnings = [flag_line(f, label) for f in mine if f not in bad and f["verdict"] == Verdict.UNDECIDED.value]
         warnings += [c.message for c in changes if c.severity is Severity.WARNING]
-        notes = [_flag_line(f) for f in mine if f not in bad and f["verdict"] == Verdict.EXPLAINED.value]
+        notes = [flag_line(f, label) for f in mine if f not in bad and f["verdict"] == Verdict.EXPLAINED.value]
         failure = s.get("failures", {}).get(r)
         out.append(
             Outcome(
                 name,
                 r,
-                labels.get(r, r),
+                label,
                 float(timings.get(r, 0.0)),
                 source,
                 tuple(scene_wide + problems),
@@ -227,11 +233,9 @@ def step_summary(summary: dict, found: Sequence[Change], report_index: str) -> s
     lines = [f"## csgcheck report: {verdict} (exit {code})", ""]
     lines += ["| scene | status | flags (unexplained) | ID agreement | SSIM |", "|---|---|---|---|---|"]
     for s in summary["scenes"]:
-        labels = {r: v.get("label", r) for r, v in s.get("renderers", {}).items()}
-        agreement = ", ".join(
-            f"{labels.get(r, r)} {100 * c['agreement']:.2f} %" for r, c in s["classification"].items()
-        )
-        ssim = ", ".join(f"{labels.get(r, r)} {v['ssim']:.4f}" for r, v in s.get("shading", {}).items() if "ssim" in v)
+        names = labels(s)
+        agreement = ", ".join(f"{names.get(r, r)} {100 * c['agreement']:.2f} %" for r, c in s["classification"].items())
+        ssim = ", ".join(f"{names.get(r, r)} {v['ssim']:.4f}" for r, v in shadings(s).items())
         n_un = sum(1 for f in s["flags"] if f["verdict"] == Verdict.UNEXPLAINED.value)
         lines.append(
             f"| {_cell(s['scene'])} | {s['status']} | {len(s['flags'])} ({n_un}) | {_cell(agreement) or '—'} | "

@@ -25,7 +25,7 @@ from scenes import images
 from translators.palette import id_colours
 
 from . import pictures
-from .baseline import Change, Severity, changes, shadings
+from .baseline import Change, Severity, changes, labels, renderers_of, shadings
 from .compare import Comparison, model_of
 from .flags import Verdict
 from .pictures import (
@@ -43,8 +43,6 @@ from .pictures import (
 from .renderers import BUILTIN, FULL
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
-#: A metric counts as worse than the baseline beyond these margins.
-REGRESSION_MARGINS = {"agreement": 1e-3, "ssim": 5e-3, "flip": 5e-3}
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_RENDERER = 0, 1, 2, 3
 #: Names a scene's folder may not take in the report folder: the index's own files.
 RESERVED_NAMES = frozenset({"index.html", "summary.json"})
@@ -374,8 +372,12 @@ class ReportResult:
     exit_code: int
     summary: dict[str, object]
     index: Path
-    regressions: list[str] = field(default_factory=list)
     changes: list[Change] = field(default_factory=list)
+
+    @property
+    def regressions(self) -> list[str]:
+        """The messages of the changes that fail the run."""
+        return [c.message for c in self.changes if c.severity is Severity.REGRESSION]
 
 
 def exit_code(scene_summaries: list[dict[str, object]], regress: list[str], fail_undecided: bool = False) -> int:
@@ -434,7 +436,7 @@ def write_index(
     folder.mkdir(parents=True, exist_ok=True)
     write_atomic(folder / "index.html", page)
     write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
-    return ReportResult(code, summary, folder / "index.html", regress, found)
+    return ReportResult(code, summary, folder / "index.html", found)
 
 
 #: Longest a reason is shown on the index (the whole diagnosis is its tooltip).
@@ -452,7 +454,7 @@ def _index_row(s: dict) -> dict[str, object]:
         "status": s["status"],
         "status_class": _status_class(s["status"]),
         "reasons": _reasons(s),
-        "cells": {r: _cell(s, r) for r in _renderers_of(s)},
+        "cells": {r: _cell(s, r) for r in renderers_of(s)},
         "explained": sum(1 for f in flags if _verdict(f) == "explained"),
         "unexplained": sum(1 for f in flags if _verdict(f) == "unexplained"),
         "undecided": sum(1 for f in flags if _verdict(f) == "undecided"),
@@ -462,24 +464,13 @@ def _index_row(s: dict) -> dict[str, object]:
     }
 
 
-def _labels(s: dict) -> dict[str, str]:
-    return {r: v.get("label", r) for r, v in s.get("renderers", {}).items()}
-
-
-def _renderers_of(s: dict) -> list[str]:
-    """The renderers a scene summary compared (not the reference), in its order: those it
-    names, and any with figures only (a summary written before the renderers were named)."""
-    named = [*s.get("renderers", {}), *s.get("classification", {}), *shadings(s), *s.get("failures", {})]
-    return [r for r in dict.fromkeys(named) if r != "ref"]
-
-
 def _columns(scene_summaries: list[dict]) -> list[dict[str, str]]:
     """One index column per renderer in the run (a user's too), by its label, in the order met."""
     columns: dict[str, str] = {}
     for s in scene_summaries:
-        labels = _labels(s)
-        for r in _renderers_of(s):
-            columns.setdefault(r, labels.get(r, r))
+        names = labels(s)
+        for r in renderers_of(s):
+            columns.setdefault(r, names.get(r, r))
     return [{"name": r, "label": label} for r, label in columns.items()]
 
 
@@ -499,15 +490,15 @@ def _cell(s: dict, r: str) -> dict[str, object]:
 def _reasons(s: dict) -> list[dict[str, str]]:
     """Why a scene has the status it has, for its row: the distinct diagnoses of its
     explained and undecided flags (shortened), and whose flags are unexplained and who failed."""
-    labels, out = _labels(s), []
+    names, out = labels(s), []
     for verdict in ("explained", "undecided"):
         texts = dict.fromkeys(str(f["diagnosis"]) for f in s["flags"] if _verdict(f) == verdict)
         out += [{"class": verdict, "text": _shorten(t), "title": t} for t in texts]
     for verdict in ("unexplained",):
-        who = dict.fromkeys(labels.get(f["renderer"], f["renderer"]) for f in s["flags"] if _verdict(f) == verdict)
+        who = dict.fromkeys(names.get(f["renderer"], f["renderer"]) for f in s["flags"] if _verdict(f) == verdict)
         out += [{"class": verdict, "text": f"unexplained against {w}", "title": ""} for w in who]
     out += [
-        {"class": "failed", "text": f"{labels.get(r, r)} failed", "title": e} for r, e in s.get("failures", {}).items()
+        {"class": "failed", "text": f"{names.get(r, r)} failed", "title": e} for r, e in s.get("failures", {}).items()
     ]
     return out
 

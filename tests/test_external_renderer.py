@@ -19,24 +19,11 @@ from harness.renderers import ContractError, ExternalRenderer, declared, externa
 from scenes import images
 from scenes.request import RenderRequest
 
+from .contract import SELF_RENDER
 from .strategies import png_declaring
 
 SIZE = (160, 100)
-#: ``csgcheck render`` as the contract runs it (the README's walk-through, with this Python).
-SELF = (
-    sys.executable,
-    "-m",
-    "harness",
-    "render",
-    "{scene}",
-    "--size",
-    "{width}x{height}",
-    "-o",
-    "{out}/colour.png",
-    "--16bit",
-    "--ids",
-    "{out}/ids.png",
-)
+SELF = SELF_RENDER
 
 
 def _self(*extra: str, name: str = "self") -> ExternalRenderer:

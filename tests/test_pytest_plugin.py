@@ -15,9 +15,10 @@ from junitparser import Failure, JUnitXml
 
 import csgcheck
 
+from .contract import SELF_RENDER
+
 #: ``csgcheck render`` through the renderer contract: a renderer that is the reference.
-RENDER = [sys.executable, "-m", "harness", "render", "{scene}", "--size", "{width}x{height}", "-o", "{out}/colour.png"]
-RENDER += ["--16bit", "--ids", "{out}/ids.png"]
+RENDER = list(SELF_RENDER)
 
 CONFIG = f"""
 [renderers.mine]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -24,24 +23,11 @@ from harness.renderers import ExternalRenderer
 from harness.report import write_index, write_scene
 from scenes.request import RenderRequest
 
+from .contract import SELF_RENDER
+
 #: ``csgcheck render`` through the external-renderer contract, a sphere planted larger: a
 #: user's renderer ``myrender`` with colour, IDs and flags of its own.
-MYRENDER = (
-    sys.executable,
-    "-m",
-    "harness",
-    "render",
-    "{scene}",
-    "--size",
-    "{width}x{height}",
-    "-o",
-    "{out}/colour.png",
-    "--16bit",
-    "--ids",
-    "{out}/ids.png",
-    "--fault",
-    "sphere-larger",
-)
+MYRENDER = (*SELF_RENDER, "--fault", "sphere-larger")
 
 
 class _Tags(HTMLParser):

@@ -23,6 +23,8 @@ from harness.commands.common import SSIM_MIN_SIDE, finite_float, memory_size
 from harness.report import slug, unique_slugs
 from scenes import images
 
+from .contract import apart_from_dashboard
+
 ROOT = Path(__file__).resolve().parent.parent
 G2 = scenes.LIBRARY / "goruntu2.rt"
 
@@ -220,7 +222,7 @@ def test_report_jobs_worker_error_is_one_line_exit_2(tmp_path):
         timeout=300,
     )
     assert proc.returncode == 2, proc.stderr
-    err = "".join(line for line in proc.stderr.splitlines(True) if not line.startswith("csgcheck: Dask dashboard: "))
+    err = apart_from_dashboard(proc.stderr)[1]
     assert err.count("\n") == 1 and "limit" in err and "Traceback" not in err
 
 

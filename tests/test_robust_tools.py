@@ -27,6 +27,7 @@ from harness.renderers import openscad, process
 from harness.report import write_atomic
 from scenes import images
 
+from .contract import DASHBOARD, apart_from_dashboard
 from .strategies import png_declaring
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -322,10 +323,9 @@ def _stop_when(proc: subprocess.Popen, under_way, sig: signal.Signals, timeout: 
         under_way()
         proc.send_signal(sig)
         err = proc.communicate(timeout=timeout)[1]
-        lines = err.splitlines(keepends=True)
-        dashboard = [line for line in lines if line.startswith("csgcheck: Dask dashboard: http://")]
-        assert len(dashboard) == 1, err
-        return "".join(line for line in lines if line not in dashboard)
+        dashboard, rest = apart_from_dashboard(err)
+        assert len(dashboard) == 1 and dashboard[0].startswith(f"{DASHBOARD}http://"), err
+        return rest
     finally:
         if proc.poll() is None:
             proc.kill()
