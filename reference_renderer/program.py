@@ -464,7 +464,9 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     if generic:
         prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
     interpreted = (
-        generic or len(prog.instructions) > GENERATED_MAX_INSTRUCTIONS or prog.max_leaves > packet.PACKET_MAX_SPANS
+        generic
+        or generated_length(prog.instructions, root_boxes) > GENERATED_MAX_INSTRUCTIONS
+        or prog.max_leaves > packet.PACKET_MAX_SPANS
     )
     if interpreted:  # the interpreter traces long unions and difference chains through a BVH
         prog = compile_program(roots, leaf_bounds, pad=pad, sets=True)
@@ -474,8 +476,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         code = ""
         top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds), prog.sets)
     else:
-        code, bvh_boxes = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
-        top = np.zeros(TOP_HEADER, np.int32)
+        code, bvh_boxes, top = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
     all_bounds = np.concatenate([np.array(prog.bounds).reshape(-1, 6), bvh_boxes.reshape(-1, 6)])
 
     used = {p.kind for p in scene.primitives}
@@ -635,9 +636,7 @@ def top_table(
     and a BVH over the bounded ones as :func:`scene_code` generates; then the operand
     sets' records, each with a BVH of one member per leaf, whose node boxes follow."""
     ranges = _root_ranges(instructions)
-    bounded = [k for k in range(len(ranges)) if k < len(root_boxes) and np.all(np.isfinite(root_boxes[k]))]
-    if len(bounded) < BVH_MIN_SOLIDS:
-        bounded = []
+    bounded = bvh_solids(len(ranges), root_boxes)
     inline = [k for k in range(len(ranges)) if k not in set(bounded)]
     nodes: list[tuple[int, int]] = []
     node_boxes = np.zeros((0, 6))
@@ -747,23 +746,41 @@ def build_bvh(boxes: np.ndarray, leaf_size: int = BVH_LEAF_SIZE) -> tuple[list[t
     return nodes, np.array(node_boxes), order
 
 
+def bvh_solids(n_roots: int, root_boxes: np.ndarray) -> list[int]:
+    """The top-level solids that go into the BVH: the bounded ones, when there are at
+    least :data:`BVH_MIN_SOLIDS` (else none)."""
+    bounded = [k for k in range(n_roots) if k < len(root_boxes) and np.all(np.isfinite(root_boxes[k]))]
+    return bounded if len(bounded) >= BVH_MIN_SOLIDS else []
+
+
+def generated_length(instructions: list[tuple[int, int, int, int]], root_boxes: np.ndarray) -> int:
+    """Instructions the packet tracer writes out as code: every top-level solid's but
+    those of the one-leaf solids in the BVH, which it reads from tables
+    (packet.data_driven); what PoCL's compile time grows with."""
+    roots = _split_roots(instructions)
+    in_bvh = set(bvh_solids(len(roots), root_boxes))
+    return sum(len(r) for k, r in enumerate(roots) if not (k in in_bvh and packet.data_driven(r)))
+
+
 def scene_code(
     instructions: list[tuple[int, int, int, int]],
     kinds: np.ndarray,
     offsets: np.ndarray,
     root_boxes: np.ndarray,
     bounds_base: int,
-) -> tuple[str, np.ndarray]:
+) -> tuple[str, np.ndarray, np.ndarray]:
     """OpenCL C for the scene's ``trace_packet`` (:mod:`.packet`): its CSG program over
     packets of rays, with the primitive kinds and data offsets as constants. With many
     bounded top-level solids (a flat union of many primitives), those go into a BVH
-    traversed per packet. Same semantics as the interpreter of csg.cl (GENERIC_TRACE).
+    traversed per packet, its nodes in a table. Same semantics as the interpreter of
+    csg.cl (GENERIC_TRACE).
 
-    Returns the source and the boxes to append to the bounds (at ``bounds_base``)."""
+    Returns the source, the boxes to append to the bounds (at ``bounds_base``) and the
+    table (``Packed.top``)."""
     roots = _split_roots(instructions)
-    bounded = [k for k in range(len(roots)) if k < len(root_boxes) and np.all(np.isfinite(root_boxes[k]))]
+    bounded = bvh_solids(len(roots), root_boxes)
     bvh = None
-    if len(bounded) >= BVH_MIN_SOLIDS:
+    if bounded:
         nodes, node_boxes, order = build_bvh(root_boxes[bounded])
         bvh = (bounded, nodes, node_boxes, order)
     return packet.packet_code(roots, kinds, offsets, root_boxes, bounds_base, bvh)

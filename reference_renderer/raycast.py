@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -312,6 +313,24 @@ def _warm_up(cl, device: build.Device, prog) -> None:
     device.queue.finish()
 
 
+#: This thread's ``render`` kernel of each program: creating one costs about 0.3 ms
+#: (measured, PoCL 5 on this machine), a fifth of a small render's fixed cost; a kernel's
+#: arguments are its own state and clSetKernelArg is the one call that is not thread-safe
+#: (OpenCL 1.2 specification, appendix A.2), so threads do not share one.
+_thread_kernels = threading.local()
+
+
+def _render_kernel(cl, prog):
+    """The ``render`` kernel of ``prog`` for this thread, made once."""
+    cache = getattr(_thread_kernels, "by_program", None)
+    if cache is None:
+        cache = _thread_kernels.by_program = {}
+    held = cache.get(id(prog))
+    if held is None or held[0] is not prog:
+        held = cache[id(prog)] = (prog, cl.Kernel(prog, "render"))
+    return held[1]
+
+
 def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bool = True) -> tuple:
     """Launch the kernel over the window in runs of pixels; it writes straight into the
     full-image host arrays (USE_HOST_PTR: no copies on a CPU device). A run is a band of
@@ -342,7 +361,7 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
         full = (colour,)
         dummy = cl.Buffer(ctx, mf.WRITE_ONLY, 64)
         outs = [cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=colour), *([dummy] * 5)]
-    kernel = cl.Kernel(prog, "render")
+    kernel = _render_kernel(cl, prog)
     for first in range(0, pixels, max(run, 1)):
         count = min(run, pixels - first)
         kernel.set_args(

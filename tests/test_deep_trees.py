@@ -1,9 +1,10 @@
 """Trees and forests far larger than the bundled scenes (issue 9): a 1024-leaf difference
 chain and a union of 5000 spheres render without a crash, at sizes whose work groups
 PoCL splits differently (160 and 161 wide), in fp32 and fp64, and agree with POV-Ray
-outside the one-pixel edge band. Both need more span storage, or more code, than the
-bundled scenes: the chain's span stack moves to global scratch and both run the
-interpreted tracer."""
+outside the one-pixel edge band. The chain needs more span storage and more code than the
+bundled scenes: its span stack moves to global scratch and it runs the interpreted tracer;
+the union's one-leaf solids are tables of the packet tracer (issue 25), its code no longer
+than a scene of ten."""
 
 from __future__ import annotations
 
@@ -56,15 +57,15 @@ def union_scene(count: int) -> scenes.Scene:
 def big(request):
     scene = chain_scene(1024) if request.param == "chain1024" else union_scene(5000)
     povs = {size: PovRay().render(scene, RenderRequest(size=size, shaded=False)) for size in SIZES}
-    return scene, povs
+    return scene, povs, "GENERIC_TRACE" if request.param == "chain1024" else "PACKET"
 
 
 @pytest.mark.parametrize("precision", ["fp32", "fp64"])
 @pytest.mark.parametrize("size", SIZES)
 def test_large_tree_renders_and_agrees_with_povray(big, size, precision):
-    scene, povs = big
+    scene, povs, tracer = big
     r = render(scene, RenderRequest(size=size, precision=precision))
-    assert "GENERIC_TRACE" in r.defines
+    assert tracer in r.defines
     assert np.isfinite(r.colour).all()
     pov = povs[size]
     assert pov.ok, pov.failure

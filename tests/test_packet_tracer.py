@@ -58,3 +58,70 @@ def test_packet_tracer_with_samples_a_ragged_window_and_pov_ray_emulation(monkey
     packet, one_ray = _pair(monkeypatch, scene, request)
     _agree(packet, one_ray, 1e-4)
     assert np.count_nonzero(packet.colour.sum(axis=2)) > 0.5 * 157 * 97
+
+
+def _crowd(n: int, seed: int) -> scenes.Scene:
+    """A flat union of ``n`` primitives of every kind at random places, sizes and
+    orientations, three small CSG solids among them and a ground (no scene here was
+    written for it)."""
+    import dataclasses
+
+    from scenes.model import Box, Cone, CsgLine, Cylinder, Sphere
+
+    rng = np.random.default_rng(seed)
+    base = scenes.load("goruntu2")
+    mat = base.materials[0].type
+    prims, lines = [base.primitives[0]], []
+
+    def place() -> tuple[float, float, float]:
+        x, y = rng.uniform(-260, 260), rng.uniform(-180, 260)
+        return (float(x), float(y), float(rng.uniform(5, 60)))
+
+    def axis() -> tuple[float, float, float]:
+        v = rng.normal(size=3)
+        return tuple(float(c) for c in v / np.linalg.norm(v))
+
+    for k in range(3):  # a box minus a sphere at its corner, three times (first: their code's constants)
+        c = (-150.0 + 150 * k, 300.0, 20.0)
+        prims.append(Box(c, (30.0, 0.0, 0.0), (0.0, 30.0, 0.0), (0.0, 0.0, 30.0), mat, f"HB{k}"))
+        prims.append(Sphere(c, 18.0, mat, f"HS{k}"))
+        lines.append(CsgLine(f"HB{k}", "P", f"HS{k}", "P", "-", f"H{k}"))
+    for i in range(n):
+        r = float(rng.uniform(3, 14))
+        kind = i % 4
+        if kind == 0:
+            prims.append(Sphere(place(), r, mat, f"S{i}"))
+        elif kind == 1:
+            frame = np.linalg.qr(rng.normal(size=(3, 3)))[0] * rng.uniform(4, 20, size=3)
+            prims.append(Box(place(), *(tuple(float(c) for c in v) for v in frame), mat, f"B{i}"))
+        elif kind == 2:
+            prims.append(Cylinder(place(), axis(), r, float(rng.uniform(5, 30)), mat, f"Y{i}"))
+        else:
+            prims.append(Cone(place(), axis(), r, float(rng.uniform(5, 30)), mat, f"K{i}"))
+    return dataclasses.replace(base, primitives=tuple(prims), csg=tuple(lines))
+
+
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
+def test_a_flat_union_of_hundreds_takes_the_packet_tracer_and_draws_what_the_interpreter_does(monkeypatch, precision):
+    """A flat union of 300 primitives of every kind (and three CSG solids) is traced by
+    packets through the BVH, its one-leaf solids read from the tables (issue 25: such
+    scenes ran the one-ray interpreter at 2-3x POV-Ray's speed), and draws the
+    interpreter's picture."""
+    scene = _crowd(300, seed=25)
+    request = RenderRequest(size=(160, 100), precision=precision)
+    packet, one_ray = _pair(monkeypatch, scene, request)
+    _agree(packet, one_ray, 1e-4 if precision == "fp64" else 5e-4)
+    assert len(np.unique(packet.ids)) > 100
+
+
+def test_the_packet_code_does_not_grow_with_one_leaf_solids():
+    """The generated code of a flat union is the same for 200 and 2000 primitives: the
+    one-leaf solids' kinds, data and BVH are tables (only the CSG solids are code), so
+    PoCL builds one program for both."""
+    from reference_renderer import raycast
+
+    request = RenderRequest(size=(64, 40))
+    small, large = (program.pack(_crowd(n, seed=3), request) for n in (200, 2000))
+    assert "PACKET" in small.defines and "PACKET" in large.defines
+    assert raycast.kernel_source(small) == raycast.kernel_source(large)
+    assert len(large.top) > len(small.top) > 200
