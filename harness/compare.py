@@ -36,6 +36,7 @@ from .flags import (
     bounding_box,
     cutting_deviation,
     edge_band,
+    hit_points,
     light_path_band,
     regions,
     sides,
@@ -538,13 +539,14 @@ def _edge_shifts(
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
     ignore |= _moved_by_nudge(out, nudged)
     ignore |= diagnose.united_pixels(cmp.scene, ref.ids != out.ids, ref, out.ids, precision, union=False)
-    flags, envelope = [], None
+    flags, envelope, hits = [], None, None
     for shift in silhouette.shifts(ref.ids, out.ids, ignore):
         k = shift.prim
         m = ((ref.ids == k) != (out.ids == k)) & ~ignore
         deviation = silhouette.neighbour_deviation(ref.ids, out.ids, k, out.deviation_px)
         if out.deviation_px:
-            deviation = max(deviation, cutting_deviation(cmp.scene, m, ref.ids, ref.depth, out.deviation_px))
+            hits = hits or hit_points(cmp.scene, ref.ids, ref.depth)
+            deviation = max(deviation, cutting_deviation(cmp.scene, m, ref.ids, ref.depth, out.deviation_px, hits))
         limit = silhouette.allowed(deviation)
         if abs(shift.pixels) > limit and out.deviation:  # judged again without what tessellation explains
             if envelope is None:

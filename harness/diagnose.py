@@ -68,7 +68,7 @@ def boundary_crossings(
     ray, k = np.nonzero(inside[:, 1:] != inside[:, :-1])
     lo, hi = ts[ray, k], ts[ray, k + 1]
     start = inside[ray, k]
-    for _ in range(48):
+    for _ in range(48 if len(ray) else 0):
         mid = 0.5 * (lo + hi)
         same = inside_primitive(p, origins[ray] + mid[:, None] * dirs[ray]) == start
         lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
@@ -78,6 +78,17 @@ def boundary_crossings(
     return [np.array(v) for v in out]
 
 
+def _points_in_boxes(q: np.ndarray, boxes: np.ndarray, block: int = 1 << 22) -> np.ndarray:
+    """``(Q, B)``: whether each point lies in each closed box ``(min xyz, max xyz)``,
+    in blocks of points to bound the memory to ``block`` comparisons."""
+    out = np.empty((len(q), len(boxes)), bool)
+    step = max(1, block // max(1, len(boxes)))
+    for s in range(0, len(q), step):
+        p = q[s : s + step, None, :]
+        out[s : s + step] = np.all((p >= boxes[None, :, :3]) & (p <= boxes[None, :, 3:]), axis=2)
+    return out
+
+
 def coincident_pixels(
     scene: Scene, size, region: np.ndarray, ref_depth: np.ndarray, precision: float = 0.0
 ) -> tuple[np.ndarray, str]:
@@ -85,7 +96,7 @@ def coincident_pixels(
     visible hit, and the most common pair (``"P6 and P9"``). Surfaces coincide within
     :data:`COINCIDENCE` of the scene's size, or within ``precision`` (what the other
     renderer may misplace a surface by here) where that is larger."""
-    from scenes.geometry import primitive_bounds
+    from scenes.geometry import near_surface_bounds, primitive_bounds, segments_meet_box
 
     cam = Camera.from_scene(scene, size)
     d = cam.ray_directions()[region]
@@ -97,26 +108,38 @@ def coincident_pixels(
     hit = np.zeros(len(d), bool)
     counts: dict[tuple[int, int], int] = {}
     solids = [i for i, p in enumerate(scene.primitives) if p.kind != "POLYGON"]
+    near = np.array([near_surface_bounds(scene.primitives[j], tol) for j in solids])
     for i in solids:
         p = scene.primitives[i]
         b = primitive_bounds(p)
         t_max = visible
+        rays = np.arange(len(d))
         if np.all(np.isfinite(b)):  # sample only up to the far side of the primitive's box
             t_max = np.minimum(
                 visible, np.linalg.norm(np.array(cam.eye) - (b[:3] + b[3:]) / 2) + np.linalg.norm(b[3:] - b[:3])
             )
-        crossings = boundary_crossings(p, eye, d, t_max)
-        ray = np.repeat(np.arange(len(d)), [len(c) for c in crossings])
+            # a segment that misses the box (padded for rounding) samples no point inside
+            pad = 1e-9 * float(np.abs(b).max())
+            rays = np.flatnonzero(segments_meet_box(eye, d, t_max, b + np.array([-pad] * 3 + [pad] * 3)))
+            t_max = t_max[rays]
+            if not len(rays):
+                continue
+        crossings = boundary_crossings(p, eye[rays], d[rays], t_max)
+        ray = rays[np.repeat(np.arange(len(rays)), [len(c) for c in crossings])]
         if not len(ray):
             continue
         t = np.concatenate(crossings)
         q = eye[ray] + t[:, None] * d[ray]
-        for j in solids:
+        # only the primitives whose near-surface box holds one of the points can be "on" there
+        inside = _points_in_boxes(q, near)
+        for k in np.flatnonzero(inside.any(axis=0)):
+            j = solids[k]
             if j == i:
                 continue
-            on = surface_distance(scene.primitives[j], q) < tol
+            at = np.flatnonzero(inside[:, k])
+            on = surface_distance(scene.primitives[j], q[at]) < tol
             if on.any():
-                hit[ray[on]] = True
+                hit[ray[at[on]]] = True
                 key = (min(i, j), max(i, j))
                 counts[key] = counts.get(key, 0) + int(on.sum())
     if not counts:

@@ -121,6 +121,17 @@ def _release(dog: Popen) -> None:
         dog.wait()
 
 
+def _thread_shares(workers: int) -> dict[str, str]:
+    """Each worker's share of the cores for the threads its libraries start, unless the
+    user has set them: PoCL's CPU device starts a thread per core in every process
+    (``POCL_MAX_PTHREAD_COUNT``, read by PoCL 3.1's pthread device and, by its old name,
+    by later versions' ``lib/CL/devices/cpu_common.c``), and OpenBLAS likewise, so
+    ``workers`` processes would run ``workers`` times as many threads as there are cores."""
+    share = str(max(1, (os.cpu_count() or 1) // workers))
+    names = ("POCL_MAX_PTHREAD_COUNT", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+    return {name: share for name in names if name not in os.environ}
+
+
 def _has_bokeh() -> bool:
     try:
         import bokeh  # noqa: F401
@@ -158,7 +169,7 @@ def engine(scheduler: str | None = None, workers: int | None = None, announce: b
                     local_directory=scratch,
                     # the workers' temporary folders (removed whatever happens) and the mark by
                     # which the watchdog finds what they started (Nanny sets both in the worker)
-                    env={"TMPDIR": scratch, ENGINE_MARK: mark},
+                    env={"TMPDIR": scratch, ENGINE_MARK: mark, **_thread_shares(n)},
                 )
         except BaseException:
             _release(dog)

@@ -241,47 +241,131 @@ def tessellation_band(
     it shows, or (given the reference's depth) an edge whose visible hit lies within
     ``d + 1.5`` pixel footprints of its surface, where it cuts another primitive without
     showing itself (found by fuzzing: a box intersected with a sphere lost the rim of its
-    face that the sphere's inscribed tessellation cuts away)."""
+    face that the sphere's inscribed tessellation cuts away). Each primitive's work is done
+    in the window of the pixels it can reach (:func:`_near_box_points`, :func:`_dilate_into`),
+    with the same result as over the whole picture."""
     from scenes.inside import surface_distance
 
     out = np.zeros(ref_ids.shape, bool)
     edges = edge_band(ref_ids)
-    hits = hit_points(scene, ref_ids, ref_depth) if ref_depth is not None else None
+    shown = _pixels_by_id(ref_ids, other_ids)
+    if ref_depth is not None:
+        points, footprint = hit_points(scene, ref_ids, ref_depth)
+        at = edges & (ref_ids >= 0)
+        at_rows, at_cols = np.nonzero(at)
+        at_points, at_footprint = points[at], footprint[at]
     for i, dev in deviation_px.items():
-        if scene.primitives[i].kind not in CURVED:
+        p = scene.primitives[i]
+        if p.kind not in CURVED:
             continue
-        near = edges & ((ref_ids == i) | (other_ids == i) | ndimage.binary_dilation(ref_ids == i))
-        if hits is not None:
-            points, footprint = hits
-            at = edges & (ref_ids >= 0)
-            gap = np.full(ref_ids.shape, np.inf)
-            gap[at] = surface_distance(scene.primitives[i], points[at])
-            near |= at & (gap <= (dev + 1.5) * footprint)
-        if near.any():
-            out |= ndimage.binary_dilation(near, iterations=math.ceil(dev) + 1)
+        near = np.zeros(ref_ids.shape, bool)
+        reach = []  # the bounds (row0, col0, row1, col1) of what near may hold
+        if i in shown:  # its own or the other's pixels, and one pixel round the reference's
+            r0, c0, r1, c1 = _grow(shown[i], 1, ref_ids.shape)
+            own = ref_ids[r0:r1, c0:c1] == i
+            near[r0:r1, c0:c1] = edges[r0:r1, c0:c1] & (
+                own | (other_ids[r0:r1, c0:c1] == i) | ndimage.binary_dilation(own)
+            )
+            reach.append((r0, c0, r1, c1))
+        if ref_depth is not None and len(at_points):
+            limit = (dev + 1.5) * at_footprint
+            k = _near_box_points(p, at_points, float(limit.max()))
+            k = k[surface_distance(p, at_points[k]) <= limit[k]]
+            if len(k):
+                near[at_rows[k], at_cols[k]] = True
+                reach.append((at_rows[k].min(), at_cols[k].min(), at_rows[k].max() + 1, at_cols[k].max() + 1))
+        if reach:
+            _dilate_into(out, near, reach, math.ceil(dev) + 1)
     return out
 
 
+def _pixels_by_id(*id_images: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
+    """Per primitive index, the bounds ``(row0, col0, row1, col1)`` of the pixels any of
+    the ID images names it at (one sort of each image's named pixels)."""
+    out: dict[int, tuple[int, int, int, int]] = {}
+    for ids in id_images:
+        rows, cols = np.nonzero(ids >= 0)
+        if not len(rows):
+            continue
+        names = ids[rows, cols]
+        order = np.argsort(names, kind="stable")
+        names, rows, cols = names[order], rows[order], cols[order]
+        starts = np.flatnonzero(np.r_[True, names[1:] != names[:-1]])
+        bounds = zip(
+            names[starts].tolist(),
+            np.minimum.reduceat(rows, starts).tolist(),
+            np.minimum.reduceat(cols, starts).tolist(),
+            (np.maximum.reduceat(rows, starts) + 1).tolist(),
+            (np.maximum.reduceat(cols, starts) + 1).tolist(),
+            strict=True,
+        )
+        for i, r0, c0, r1, c1 in bounds:
+            if i in out:
+                a = out[i]
+                r0, c0, r1, c1 = min(a[0], r0), min(a[1], c0), max(a[2], r1), max(a[3], c1)
+            out[i] = (r0, c0, r1, c1)
+    return out
+
+
+def _grow(bounds: tuple[int, int, int, int], margin: int, shape) -> tuple[int, int, int, int]:
+    """Pixel bounds grown by ``margin``, clipped to the picture."""
+    r0, c0, r1, c1 = bounds
+    return max(r0 - margin, 0), max(c0 - margin, 0), min(r1 + margin, shape[0]), min(c1 + margin, shape[1])
+
+
+def _dilate_into(out: np.ndarray, near: np.ndarray, reach: list, iterations: int) -> None:
+    """``out |= binary_dilation(near, iterations)`` where ``near`` is False outside the
+    union of the bounds ``reach``: done in those bounds grown by the dilation's reach (a
+    window clipped at the picture's edge clips as the whole picture does)."""
+    r0, c0 = min(b[0] for b in reach), min(b[1] for b in reach)
+    r1, c1 = max(b[2] for b in reach), max(b[3] for b in reach)
+    r0, c0, r1, c1 = _grow((r0, c0, r1, c1), iterations + 1, out.shape)
+    window = near[r0:r1, c0:c1]
+    if window.any():
+        out[r0:r1, c0:c1] |= ndimage.binary_dilation(window, iterations=iterations)
+
+
+def _near_box_points(p, points: np.ndarray, tol: float) -> np.ndarray:
+    """Indices of the ``(N, 3)`` points inside the box that holds every point within ``tol``
+    of the surface of ``p`` (scenes.geometry.near_surface_bounds): the only ones whose
+    surface distance can be below ``tol``."""
+    from scenes.geometry import near_surface_bounds
+
+    b = near_surface_bounds(p, tol)
+    return np.flatnonzero(np.all((points >= b[:3]) & (points <= b[3:]), axis=1))
+
+
 def cutting_deviation(
-    scene: Scene, mask: np.ndarray, ref_ids: np.ndarray, ref_depth: np.ndarray, deviation_px: dict[int, float]
+    scene: Scene,
+    mask: np.ndarray,
+    ref_ids: np.ndarray,
+    ref_depth: np.ndarray,
+    deviation_px: dict[int, float],
+    hits: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> float:
     """The largest tessellation deviation (pixels) of a curved primitive that cuts the
     surfaces shown at ``mask`` without showing itself there: the reference's hit points of
     most of those pixels lie within ``d + 1.5`` footprints of its surface, as for
     :func:`tessellation_band`. An edge it makes moves with its polygons (found by fuzzing:
     the rim of a ground face cut by a sphere lay 0.1 px inside the mesh's, a disk
-    inscribed in the circle, with neither edge's own primitive curved)."""
+    inscribed in the circle, with neither edge's own primitive curved). ``hits``: the
+    reference's :func:`hit_points`, where the caller has them."""
     from scenes.inside import surface_distance
 
     at = mask & (ref_ids >= 0)
     if not at.any():
         return 0.0
-    points, footprint = hit_points(scene, ref_ids, ref_depth)
+    points, footprint = hits if hits is not None else hit_points(scene, ref_ids, ref_depth)
+    points, footprint = points[at], footprint[at]
     out = 0.0
     for i, dev in deviation_px.items():
-        if scene.primitives[i].kind in CURVED and dev > out:
-            gap = surface_distance(scene.primitives[i], points[at])
-            if np.mean(gap <= (dev + 1.5) * footprint[at]) >= 0.5:
+        p = scene.primitives[i]
+        if p.kind in CURVED and dev > out:
+            limit = (dev + 1.5) * footprint
+            k = _near_box_points(p, points, float(limit.max()))
+            if 2 * len(k) < len(points):  # most of the points cannot be within the limit
+                continue
+            if 2 * np.sum(surface_distance(p, points[k]) <= limit[k]) >= len(points):
                 out = dev
     return out
 

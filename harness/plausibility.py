@@ -30,24 +30,30 @@ MIN_SHOWN = 0.5
 MAX_STRAY = 0.01
 
 
-def _rays(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Eye, unit forward/right/up and the per-pixel ray directions ``(h, w, 3)``."""
-    obs, res = scene.observer, scene.resolution
+def _frame(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eye and unit forward/right/up of the observer."""
+    obs = scene.observer
     r, t = math.radians(obs.rotate), math.radians(obs.tilt)
     forward = np.array([math.sin(r) * math.cos(t), math.cos(r) * math.cos(t), -math.sin(t)])
     right = np.array([math.cos(r), -math.sin(r), 0.0])
-    up = np.cross(right, forward)
+    return np.array(obs.obspos), forward, right, np.cross(right, forward)
+
+
+def _rays(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eye, unit forward/right/up and the per-pixel ray directions ``(h, w, 3)``."""
+    obs, res = scene.observer, scene.resolution
+    eye, forward, right, up = _frame(scene)
     width = 2.0 * res.xres * res.xpitch / (res.yres * res.ypitch)
     w, h = size
     x = ((np.arange(w) + 0.5) / w - 0.5) * width
     y = (0.5 - (np.arange(h) + 0.5) / h) * 2.0
     d = obs.flength * forward + x[None, :, None] * right + y[:, None, None] * up
-    return np.array(obs.obspos), forward, right, up, d / np.linalg.norm(d, axis=2, keepdims=True)
+    return eye, forward, right, up, d / np.linalg.norm(d, axis=2, keepdims=True)
 
 
 def _project(scene: Scene, size, points: np.ndarray) -> np.ndarray | None:
     """Pixel coordinates (x, y) of world points, or None if any lies behind the eye."""
-    eye, forward, right, up, _ = _rays(scene, size)
+    eye, forward, right, up = _frame(scene)
     res = scene.resolution
     width = 2.0 * res.xres * res.xpitch / (res.yres * res.ypitch)
     rel = points - eye
@@ -99,7 +105,7 @@ def coverage(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     expect = np.zeros((h, w), bool)
     sure = union_reachable(scene)
     eye, *_, d = _rays(scene, size)
-    centres = np.stack(np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5), axis=2).reshape(-1, 2)
+    centres = np.stack(np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5), axis=2)
     boxes = [primitive_bounds(p) for p in scene.primitives]
     boxes += [np.array([*(np.array(lp.loc) - lp.radius), *(np.array(lp.loc) + lp.radius)]) for lp in scene.lamps]
     n = len(scene.primitives)
@@ -121,13 +127,35 @@ def coverage(scene: Scene, size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if px is None:
             may[:] = True
             continue
-        hull = _hull(px)
-        inside = PolygonPath(hull).contains_points(centres, radius=1e-9).reshape(h, w)
-        region = ndimage.binary_dilation(inside, iterations=2) | _touched(px, size)
-        may |= region
+        window = _pixel_window(px, size, margin=3)  # the dilation's 2 pixels, and one more
+        if window is None:
+            continue
+        ys, xs = window
+        cells = centres[ys, xs]
+        inside = PolygonPath(_hull(px)).contains_points(cells.reshape(-1, 2), radius=1e-9).reshape(cells.shape[:2])
+        may[ys, xs] |= ndimage.binary_dilation(inside, iterations=2)
+        may[_touched(px, size)] = True
         if required and k < n:
-            expect |= inside
+            expect[ys, xs] |= inside
     return may, must, expect
+
+
+def _pixel_window(px: np.ndarray, size, margin: int) -> tuple[slice, slice] | None:
+    """The rows and columns of the pixels within ``margin`` of the projected points' bounds
+    (every pixel centre the hull can hold, and the dilation's reach), or None where that is
+    off the picture. Work done in the window equals work done on the whole picture: a
+    centre outside it is outside the hull, and the dilation of what lies inside reaches no
+    further than the margin (a window clipped at the picture's edge clips as the whole
+    picture does)."""
+    w, h = size
+    lo = np.clip(np.floor(px.min(axis=0)), -1, max(w, h) + 1).astype(int)  # clipped before the cast:
+    hi = np.clip(np.ceil(px.max(axis=0)), -1, max(w, h) + 1).astype(int)  # a point near the eye's plane is far off
+    x0, y0 = lo - margin
+    x1, y1 = hi + margin + 1
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    if x0 >= x1 or y0 >= y1:
+        return None
+    return slice(y0, y1), slice(x0, x1)
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
@@ -151,14 +179,13 @@ def _hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def _touched(px: np.ndarray, size) -> np.ndarray:
-    """The pixels of the projected points themselves (a hull thinner than a pixel)."""
+def _touched(px: np.ndarray, size) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels (rows, columns) of the projected points themselves (a hull thinner than a
+    pixel)."""
     w, h = size
-    out = np.zeros((h, w), bool)
     xs, ys = np.floor(px[:, 0]).astype(int), np.floor(px[:, 1]).astype(int)
     ok = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
-    out[ys[ok], xs[ok]] = True
-    return out
+    return ys[ok], xs[ok]
 
 
 def check(

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import io
 import json
 import re
@@ -102,7 +103,11 @@ def save_figure(fig, path: Path) -> None:
     images.write_bytes_atomic(path, buf.getvalue())
 
 
+@functools.cache
 def _env():
+    """The templates' environment, one per process: it keeps each template compiled (Jinja's
+    cache lives in its Environment, ``jinja2.Environment(cache_size=400)``), so the scenes
+    of a run do not compile the page again each."""
     import jinja2
 
     # every template is HTML: escape every value (scene names come from file names)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from scenes import Camera, Scene, csg, images
-from scenes.geometry import axial_frame, frame, scene_extent
+from scenes.geometry import axial_frame, cross, frame, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Primitive, Sphere
 
 from .palette import palette
@@ -84,7 +84,7 @@ def polygon_frame(p: Polygon) -> tuple[np.ndarray, list[tuple[float, float]]]:
     verts = np.array(p.vertices, float)
     n = np.zeros(3)
     for a, b in zip(verts, np.roll(verts, -1, axis=0), strict=True):
-        n += np.cross(a, b)
+        n += cross(a, b)
     n /= np.linalg.norm(n)
     u, v = frame(n)
     pts = [(float((q - verts[0]) @ u), float((q - verts[0]) @ v)) for q in verts]
@@ -302,15 +302,14 @@ def _rim_gap(p: Primitive, verts: np.ndarray, tris: np.ndarray) -> float:
 def _circumcentres(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each triangle's circumcentre (``t``: (N, 3, 3)) and whether it lies inside it."""
     a, b = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    n = np.cross(a, b)
+    n = cross(a, b)
     nn = np.einsum("ij,ij->i", n, n)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = (
-            np.cross(n, a) * np.einsum("ij,ij->i", b, b)[:, None]
-            + np.cross(b, n) * np.einsum("ij,ij->i", a, a)[:, None]
+            cross(n, a) * np.einsum("ij,ij->i", b, b)[:, None] + cross(b, n) * np.einsum("ij,ij->i", a, a)[:, None]
         ) / (2 * nn[:, None])
         # barycentric coordinates of the circumcentre: inside when all are >= 0
-        u = np.einsum("ij,ij->i", np.cross(rel, b), n) / nn
-        v = np.einsum("ij,ij->i", np.cross(a, rel), n) / nn
+        u = np.einsum("ij,ij->i", cross(rel, b), n) / nn
+        v = np.einsum("ij,ij->i", cross(a, rel), n) / nn
     inside = (nn > 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
     return t[:, 0] + np.nan_to_num(rel), inside

@@ -168,6 +168,18 @@ def translate(
 ) -> ScadTranslation:
     """The OpenSCAD program for ``scene`` (tessellated for ``size``, default XRES x YRES),
     coloured for preview pass ``id_pass`` of ``passes(len(scene.primitives))``."""
+    return translate_passes(scene, tol_px, size, nudge, (id_pass,))[0]
+
+
+def translate_passes(
+    scene: Scene,
+    tol_px: float = DEFAULT_TOLERANCE_PX,
+    size: tuple[int, int] | None = None,
+    nudge: float = 0.0,
+    id_passes: tuple[int, ...] | None = None,
+) -> list[ScadTranslation]:
+    """:func:`translate` for each preview pass of ``id_passes`` (default: every one), the
+    scene tessellated and its geometry written once: the passes differ in colour only."""
     from scenes import transform
     from scenes.geometry import scene_extent
 
@@ -176,48 +188,52 @@ def translate(
     vp = view(scene, size)
     ms = meshes.build(scene, tol_px, size, max_slab_radius=0.9 * float(vp["far"]))
     n_passes = passes(len(scene.primitives))
-    if not 0 <= id_pass < n_passes:
-        raise ValueError(f"id_pass {id_pass}, expected 0 to {n_passes - 1} for {len(scene.primitives)} primitives")
-    colours = pass_colours(len(scene.primitives), id_pass)
+    id_passes = tuple(range(n_passes)) if id_passes is None else id_passes
+    for id_pass in id_passes:
+        if not 0 <= id_pass < n_passes:
+            raise ValueError(f"id_pass {id_pass}, expected 0 to {n_passes - 1} for {len(scene.primitives)} primitives")
     deviations = []
     res = scene.resolution
     if res.xpitch != res.ypitch:
         deviations.append("pitch: OpenSCAD's preview has square pixels; XPITCH != YPITCH distorts it")
-    notes: list[str] = []
-    if n_passes > 1:
-        notes.append(
-            f"colour pass {id_pass + 1} of {n_passes}: each primitive is coloured by digit {id_pass} of its index "
-            f"in base {DIGITS}"
-        )
-    notes += [
+    slab_notes = [
         f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side {np.linalg.norm(slab.v1) / 2:.4g}"
         for i, slab in ms.slabs.items()
     ]
-    lines = [
-        f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
-        + (f", nudge {number(nudge)}" if nudge else ""),
-        "// preview: openscad -o out.png --imgsize=W,H " + " ".join(_camera_args(vp)) + " this.scad",
-    ]
-    lines += [f"// deviation: {comment_text_line(d)}" for d in deviations]
-    lines += [f"// note: {comment_text_line(n)}" for n in notes]
-    for i, t in enumerate(ms.tessellation):
-        if t is not None:
-            name = comment_text(scene.primitives[i].name)
-            lines.append(f"// {name}: {t.segments} segments, deviation {t.deviation_px:.3g} px")
-    for tree in csg.forest(scene):
-        lines.append(_object(scene, tree, ms, colours))
-    for k, lp in enumerate(scene.lamps):
-        lines.append(f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}")
-    return ScadTranslation(
-        "\n".join(lines) + "\n",
-        _camera_args(vp),
-        deviations,
-        notes,
-        ms.tessellation,
-        ms.slabs,
-        scene,
-        ms,
-    )
+    trees = csg.forest(scene)
+    used = {n.index for tree in trees for n in csg.postorder(tree) if isinstance(n, csg.Leaf)}
+    leaves = {i: _leaf(scene, i, ms) for i in sorted(used)}
+    out = []
+    for id_pass in id_passes:
+        notes: list[str] = []
+        if n_passes > 1:
+            notes.append(
+                f"colour pass {id_pass + 1} of {n_passes}: each primitive is coloured by digit {id_pass} of its "
+                f"index in base {DIGITS}"
+            )
+        notes += slab_notes
+        lines = [
+            f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
+            + (f", nudge {number(nudge)}" if nudge else ""),
+            "// preview: openscad -o out.png --imgsize=W,H " + " ".join(_camera_args(vp)) + " this.scad",
+        ]
+        lines += [f"// deviation: {comment_text_line(d)}" for d in deviations]
+        lines += [f"// note: {comment_text_line(n)}" for n in notes]
+        for i, t in enumerate(ms.tessellation):
+            if t is not None:
+                name = comment_text(scene.primitives[i].name)
+                lines.append(f"// {name}: {t.segments} segments, deviation {t.deviation_px:.3g} px")
+        colours = pass_colours(len(scene.primitives), id_pass)
+        for tree in trees:
+            lines.append(_object(scene, tree, leaves, colours))
+        for k, lp in enumerate(scene.lamps):
+            lines.append(f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}")
+        out.append(
+            ScadTranslation(
+                "\n".join(lines) + "\n", _camera_args(vp), list(deviations), notes, ms.tessellation, ms.slabs, scene, ms
+            )
+        )
+    return out
 
 
 def _camera_args(vp: dict[str, object]) -> list[str]:
@@ -267,22 +283,22 @@ def polygon_unit(pts: list[tuple[float, float]]) -> float:
     return 2.0 ** math.floor(math.log2(extent / POLYGON_SPAN))
 
 
-def _leaf(scene: Scene, i: int, ms: meshes.MeshScene, colours) -> str:
+def _leaf(scene: Scene, i: int, ms: meshes.MeshScene) -> str:
+    """The geometry of primitive ``i`` (its colour is the pass's: :func:`_object`)."""
     p = scene.primitives[i]
-    head = f"color({array(colours[i])}) // {comment_text(p.name)}\n"
     t = ms.tessellation[i]
     if isinstance(p, Sphere):
-        return head + _sphere_polyhedron(p.loc, p.radius, t.segments)
+        return _sphere_polyhedron(p.loc, p.radius, t.segments)
     if isinstance(p, Box):
-        return head + f"multmatrix({_matrix(meshes.primitive_matrix(p))}) cube(1);"
+        return f"multmatrix({_matrix(meshes.primitive_matrix(p))}) cube(1);"
     if isinstance(p, (Cone, Cylinder)):
         top = p.radius if isinstance(p, Cylinder) else 0.0
-        return head + (
+        return (
             f"multmatrix({_matrix(meshes.primitive_matrix(p))}) "
             f"cylinder(h={number(p.height)}, r1={number(p.radius)}, r2={number(top)}, $fn={t.segments});"
         )
     if isinstance(p, (Ground, Plane)):
-        return head + f"multmatrix({_matrix(meshes.primitive_matrix(p, ms.slabs[i]))}) cube(1);"
+        return f"multmatrix({_matrix(meshes.primitive_matrix(p, ms.slabs[i]))}) cube(1);"
     assert isinstance(p, Polygon)
     mat, pts = meshes.polygon_frame(p)
     thick = meshes.polygon_thickness(scene)
@@ -290,19 +306,29 @@ def _leaf(scene: Scene, i: int, ms: meshes.MeshScene, colours) -> str:
     mat = mat.copy()
     mat[:, :2] *= unit
     pts2 = ", ".join(f"[{number(a / unit)}, {number(b / unit)}]" for a, b in pts)
-    return head + (
+    return (
         f"multmatrix({_matrix(mat)}) translate([0, 0, {number(-thick / 2)}]) "
         f"linear_extrude(height={number(thick)}) polygon([{pts2}]);"
     )
 
 
-def _object(scene: Scene, tree: csg.Tree, ms: meshes.MeshScene, colours) -> str:
+def _object(scene: Scene, tree: csg.Tree, leaves: dict[int, str], colours) -> str:
+    """The tree's program: each leaf's geometry (``leaves``, by primitive index) in its
+    pass colour, each operator ``op() { // name`` over its operands' lines. Written as a
+    list of pieces joined once (a chain of a thousand operators, concatenated level by
+    level, would copy its text a thousand times), walked with a stack of its own (no
+    recursion limit)."""
     words = {"+": "union()", "*": "intersection()", "-": "difference()"}
-    text: dict[int, str] = {}
-    for node in csg.postorder(tree):
-        if isinstance(node, csg.Leaf):
-            text[id(node)] = _leaf(scene, node.index, ms, colours)
+    pieces: list[str] = []
+    todo: list[csg.Tree | str] = [tree]
+    while todo:
+        item = todo.pop()
+        if isinstance(item, str):
+            pieces.append(item)
+        elif isinstance(item, csg.Leaf):
+            i = item.index
+            pieces.append(f"color({array(colours[i])}) // {comment_text(scene.primitives[i].name)}\n{leaves[i]}")
         else:
-            body = text.pop(id(node.left)) + "\n" + text.pop(id(node.right))
-            text[id(node)] = f"{words[node.op]} {{ // {comment_text(node.name)}\n{body}\n}}"
-    return text[id(tree)]
+            pieces.append(f"{words[item.op]} {{ // {comment_text(item.name)}\n")
+            todo += ["\n}", item.right, "\n", item.left]
+    return "".join(pieces)

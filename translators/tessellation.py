@@ -14,12 +14,14 @@ mesh itself and ``n`` doubled until it meets the tolerance.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from scenes import Camera, Scene
+from scenes.geometry import cross
 from scenes.model import Box, Cone, Cylinder, Primitive, Sphere
 
 MIN_SEGMENTS = 8
@@ -61,15 +63,18 @@ def circle_segments(radius_px: float, tol_px: float) -> int:
     return int(min(max(n, MIN_SEGMENTS), MAX_SEGMENTS))
 
 
+@functools.lru_cache(maxsize=4096)
 def sphere_deviation(radius: float, segments: int) -> float:
     """Largest distance between manifold3d's sphere mesh and the true sphere: ``r`` minus
-    the smallest distance from the centre to a face plane (a convex inscribed mesh)."""
+    the smallest distance from the centre to a face plane (a convex inscribed mesh).
+    Remembered: a pure function of its arguments, asked again for each mesh built of a
+    scene (the comparison's, the nudged scene's, the translation's)."""
     import manifold3d as m3
 
     mesh = m3.Manifold.sphere(radius, segments).to_mesh64()
     v = np.asarray(mesh.vert_properties)[:, :3]
     tri = v[np.asarray(mesh.tri_verts)]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n = cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     n /= np.linalg.norm(n, axis=1)[:, None]
     dist = np.abs(np.sum(n * tri[:, 0], axis=1))
     return float(radius - dist.min())

@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     ci = CiOptions.from_environment(Path(args.junit) if args.junit else None, args.fail_undecided)
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
     folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
-    summaries = _run_all(specs, folders, args, renderers)
+    summaries = _run_all(specs, folders, args, renderers, [_cost(scene, args.size) for scene in loaded])
     result = write_index(out, summaries, info, None if args.update_baseline else baseline, args.fail_undecided)
     if args.update_baseline:
         write_atomic(Path(args.baseline), json.dumps(updated(result.summary, baseline), indent=2))
@@ -121,11 +121,20 @@ def _request(args) -> RenderRequest:
     return RenderRequest(size=args.size, precision=args.precision)
 
 
-def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, object]]:
+def _cost(scene: scenes.Scene, size: tuple[int, int] | None) -> int:
+    """A scene's expected work, to start the biggest first: its primitives times its pixels
+    (the judge's searches go primitive by primitive over the picture)."""
+    w, h = size or (scene.resolution.xres, scene.resolution.yres)
+    return (len(scene.primitives) + 1) * w * h
+
+
+def _run_all(specs, folders: list[Path], args, renderers, costs: list[int]) -> list[dict[str, object]]:
     """Every scene's summary, in the order of ``specs``: in this process (``--jobs 1``), or as
     tasks of the Dask engine (:mod:`harness.engine`) that ``fuzz`` runs on too: an embedded
-    cluster of ``--jobs`` workers, or the cluster at ``--scheduler``. Progress goes to stderr
-    as each scene finishes, whatever order they finish in."""
+    cluster of ``--jobs`` workers, or the cluster at ``--scheduler``, the costliest scenes
+    first (``costs``: longest processing time first, so that no big scene starts last and
+    runs alone). Progress goes to stderr as each scene finishes, whatever order they finish
+    in."""
     progress = Progress(len(specs), "report", "scene")
     try:
         if args.jobs <= 1 and not args.scheduler:
@@ -136,7 +145,7 @@ def _run_all(specs, folders: list[Path], args, renderers) -> list[dict[str, obje
                 summaries.append(summary)
                 progress.advance(note=_done_note(summary))
             return summaries
-        return _run_on_engine(specs, folders, args, renderers, progress)
+        return _run_on_engine(specs, folders, args, renderers, progress, costs)
     finally:
         progress.close()
 
@@ -146,7 +155,9 @@ def _done_note(summary: dict[str, object]) -> str:
     return f"{summary['scene']} {summary['status']} ({seconds:.1f} s)"
 
 
-def _run_on_engine(specs, folders: list[Path], args, renderers, progress: Progress) -> list[dict[str, object]]:
+def _run_on_engine(
+    specs, folders: list[Path], args, renderers, progress: Progress, costs: list[int]
+) -> list[dict[str, object]]:
     """The scenes as Dask tasks (the report folder must be on a file system the workers see).
     A worker that dies has its task run again by the scheduler; one that dies every time is
     one line. Stopping the run (Ctrl-C, SIGTERM) closes the cluster: each worker ends its tools
@@ -158,9 +169,20 @@ def _run_on_engine(specs, folders: list[Path], args, renderers, progress: Progre
 
     try:
         with engine(args.scheduler, args.jobs) as eng:
+            # submitted costliest first: a worker starts on what it is given first, before the
+            # scheduler has seen the rest and their priorities
+            order = sorted(range(len(specs)), key=lambda i: -costs[i])
             futures = {
-                eng.client.submit(scene_report, spec, str(folder.absolute()), _request(args), renderers, pure=False): i
-                for i, (spec, folder) in enumerate(zip(specs, folders, strict=True))
+                eng.client.submit(
+                    scene_report,
+                    specs[i],
+                    str(folders[i].absolute()),
+                    _request(args),
+                    renderers,
+                    pure=False,
+                    priority=costs[i],
+                ): i
+                for i in order
             }
             summaries: list[dict[str, object] | None] = [None] * len(specs)
             try:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes import Camera, Scene, transform
-from scenes.geometry import scene_extent
+from scenes.geometry import cross, scene_extent
 from scenes.request import RenderRequest
 from translators import mesh as meshes
 from translators.mesh import TriangleMesh
@@ -63,7 +63,7 @@ def t_error_bound(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     then ``eps |v0| |e1| |e2| / (|Ng| h)`` relative to itself, ``h`` the origin's distance
     from the triangle's plane (large for slivers, far vertices and planes seen edge-on)."""
     e1, e2 = b - a, c - a
-    ng = np.cross(e1, e2)
+    ng = cross(e1, e2)
     area2 = np.linalg.norm(ng, axis=1)
     reach = np.max([np.linalg.norm(v, axis=1) for v in (a, b, c)], axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -92,12 +92,12 @@ def exact_hits(
             continue
         e1, e2 = b[k] - a[k], c[k] - a[k]
         s = -a[k]
-        q = np.cross(s, e1)
+        q = cross(s, e1)
         n = len(d) if idx is None else len(idx)
         for lo in range(0, n, chunk):
             sel = slice(lo, lo + chunk) if idx is None else idx[lo : lo + chunk]
             dd = d[sel]
-            p = np.cross(dd, e2)
+            p = cross(dd, e2)
             det = p @ e1
             with np.errstate(divide="ignore", invalid="ignore"):
                 inv = 1.0 / det
@@ -180,7 +180,7 @@ def cast(scene: Scene, mesh: TriangleMesh, size: tuple[int, int] | None = None, 
         tri = np.where(found >= 0, good_idx[np.maximum(found, 0)], -1)
     else:
         t1 = time.perf_counter()
-    ng = np.cross(b - a, c - a)
+    ng = cross(b - a, c - a)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(tri >= 0, np.einsum("ij,ij->i", ng[tri], a[tri]) / np.einsum("ij,ij->i", ng[tri], d), np.inf)
     if len(bad_idx):

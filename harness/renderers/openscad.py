@@ -16,7 +16,6 @@ import numpy as np
 from scenes import Scene, images
 from scenes.request import RenderRequest
 from translators import scad
-from translators.palette import passes
 
 from . import openscad_limits, process
 from .interface import RenderOutput, attempt
@@ -140,11 +139,15 @@ def version() -> str:
     return process.version("openscad", "OpenSCAD", r"version\s+(\S+)")
 
 
-def preview(scene: Scene, request: RenderRequest, id_pass: int = 0) -> tuple[np.ndarray, float, scad.ScadTranslation]:
-    """One preview of ``scene`` (colour pass ``id_pass`` of the palette) as an (H, W, 3)
-    uint8 array, its wall seconds and the translation; raises ``process.ToolError``."""
+def preview(
+    scene: Scene, request: RenderRequest, id_pass: int = 0, tr: scad.ScadTranslation | None = None
+) -> tuple[np.ndarray, float, scad.ScadTranslation]:
+    """One preview of ``scene`` (colour pass ``id_pass`` of the palette, or the translation
+    ``tr`` of it where the caller has made it) as an (H, W, 3) uint8 array, its wall seconds
+    and the translation; raises ``process.ToolError``."""
     size = request.resolved(scene).size
-    tr = scad.translate(scene, request.tessellation_px, size, request.nudge, id_pass=id_pass)
+    if tr is None:
+        tr = scad.translate(scene, request.tessellation_px, size, request.nudge, id_pass=id_pass)
     args = [f"--imgsize={size[0]},{size[1]}", *tr.camera_args]
     png, seconds, _ = run_openscad(tr.text, "out.png", scene.name, args, timeout=request.timeout, allow_empty=True)
     return openscad_image(png, size, scene.name, allow_blank=True), seconds, tr
@@ -180,7 +183,8 @@ class OpenScad:
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         request = request.resolved(scene)
         with attempt(self) as out:
-            shots = [preview(scene, request, k) for k in range(passes(len(scene.primitives)))]
+            programs = scad.translate_passes(scene, request.tessellation_px, request.size, request.nudge)
+            shots = [preview(scene, request, k, tr) for k, tr in enumerate(programs)]
             previews = [img for img, _, _ in shots]
             out.ids = scad.decode_passes(previews, len(scene.primitives))
             out.colour = previews[0].astype(np.float32) / 255.0
