@@ -188,10 +188,38 @@ def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
     with _lock:
         if mem_key in _programs:
             return _programs[mem_key], True
-    program, cached = _on_big_stack(lambda: _build_or_load(cl, device, src, digest, options, warm_up))
+    with _one_build_at_a_time(digest):
+        with _lock:  # another thread of this process may have built it while this one waited
+            if mem_key in _programs:
+                return _programs[mem_key], True
+        program, cached = _on_big_stack(lambda: _build_or_load(cl, device, src, digest, options, warm_up))
     with _lock:
         _programs[mem_key] = program
     return program, cached
+
+
+@contextlib.contextmanager
+def _one_build_at_a_time(digest: str):
+    """Hold the cache's lock of one program across processes (``flock`` on
+    ``<digest>.lock``) while it is built or loaded: the engine's workers start on scenes of
+    the same program together, and two PoCL builds of one source into the same kernel cache
+    race (found by fuzzing on 2 workers with a fresh ``$POCL_CACHE_DIR``: "Final linking of
+    kernel render failed", then a rebuild); each also costs a core. The second to come
+    waits, then finds the build done. Where no lock file can be made (a read-only cache),
+    builds go unlocked, as before."""
+    import fcntl
+
+    try:
+        cache_dir().mkdir(parents=True, exist_ok=True)
+        fd = os.open(cache_dir() / f"{digest}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # and with it the lock
 
 
 #: Stack of the thread a kernel is built on. PoCL's LLVM recurses deeply on a large kernel,

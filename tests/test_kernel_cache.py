@@ -94,3 +94,36 @@ def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, da
     assert again.read_bytes()[:4] == whole[:4] == b"BC\xc0\xde" and abs(again.stat().st_size - len(whole)) < 1024
     third = run(tmp_path / "c.png")
     assert third.returncode == 0 and "build cached" in third.stdout
+
+
+_BUILD_TWICE = """
+import json, sys, time
+from pathlib import Path
+from reference_renderer import build
+start = float(sys.argv[1])
+device = build.get_device()  # the platform's start is not part of the race
+while time.time() < start:
+    time.sleep(0.001)
+_, cached = build.build(device, "__kernel void k(__global int *a) { a[get_global_id(0)] = 3; }")
+print(json.dumps(cached))
+"""
+
+
+def test_two_processes_build_one_program_once(tmp_path):
+    """Two processes asking for one program at the same moment (the engine's workers at
+    their first scene): one builds it, the other waits on the program's lock and finds it
+    built. Unlocked, both built it into one PoCL cache (which raced)."""
+    import json
+    import time
+
+    env = dict(os.environ, CSGCHECK_CACHE=str(tmp_path / "cache"), POCL_CACHE_DIR=str(tmp_path / "pocl"))
+    start = time.time() + 8.0  # both processes past their imports by then, on a busy machine too
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _BUILD_TWICE, str(start)], env=env, cwd=ROOT, stdout=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert sorted(json.loads(o) for o in outs) == [False, True], outs

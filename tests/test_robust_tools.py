@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -471,7 +472,9 @@ def test_a_stopped_fuzz_run_is_one_line_and_leaves_no_worker(tmp_path, sig):
 
     err = _stop_when(proc, under_way, sig, 60)
     code, word = STOPS[sig]
-    assert proc.returncode == code and err.strip().splitlines() == [err.strip()] and word in err, err
+    # the run's progress lines are its log (a scene that finished before the stop), not the stop's
+    stop = [line for line in err.strip().splitlines() if not re.match(r"fuzz: \d+/200 scenes, ", line)]
+    assert proc.returncode == code and len(stop) == 1 and word in stop[0], err
     assert _wait_until(lambda: not _marked(mark), 15.0), _marked(mark)
 
 
