@@ -5,10 +5,11 @@
    from the render call with the program built and cached, transfers included (colour
    only, as POV-Ray, and with the AOVs).
 2. manifold3d + Embree against OpenSCAD's CGAL render at the same tessellation.
-3. Cost against primitive count (10, 100, 1000 in a deep CSG tree and in a flat union) and
-   against resolution, POV-Ray beside it.
-4. The kernel's arithmetic rate (a static count of floating-point operations per ray
-   over the generated tracer) against this machine's peak.
+3. Cost against primitive count (10, 100, 1000 in a deep CSG tree and in a flat union, at
+   640x400 and 1920x1200) and against resolution, POV-Ray beside it.
+4. The kernel's arithmetic rate (a static count of floating-point operations per pixel)
+   against this machine's peak as measured by an FMA kernel on the same OpenCL device
+   (``benchmarks/peak.py``).
 
 Every figure is a median of repeated runs; the machine is shared and noisy.
 Usage: ``.venv/bin/python benchmarks/bench.py [--quick]``.
@@ -28,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import scenes  # noqa: E402
 from benchmarks.machine import describe  # noqa: E402
+from benchmarks.peak import measured_peak_gflops  # noqa: E402
 from harness.renderers import mesh as meshcast  # noqa: E402
 from harness.renderers import openscad  # noqa: E402
 from harness.renderers import povray as povray_tool  # noqa: E402
@@ -67,14 +69,14 @@ def section_povray(repeats: int, size=(1920, 1200)) -> None:
         f32, f64 = ours(s, size, "fp32", repeats), ours(s, size, "fp64", repeats)
         f32a = ours(s, size, "fp32", repeats, aovs=True)
         rate = lambda t: px / t / 1e6  # noqa: E731
-        share = flops_per_pixel(s) * px / f32 / 1e9 / peak_gflops()
+        share = flops_per_pixel(s) * px / f32 / 1e9 / peak_gflops("fp32")
         print(
             f"{name:<10} {rate(trace):10.2f} {rate(wall):9.2f} {rate(f32):8.2f} {rate(f64):8.2f} {rate(f32a):9.2f} "
             f"{trace / f32:10.1f}x {trace / f64:10.1f}x {wall / f32:9.1f}x {f64 / f32:9.2f}x {100 * share:9.2f}%"
         )
     print(
         "(fp32/fp64: the fp32 rate over the fp64 rate; fp32 peak: the static flop count of section 4 at the "
-        "fp32 rate, as a share of the machine's fp32 peak)"
+        "fp32 rate, as a share of the fp32 peak measured on this device by benchmarks/peak.py)"
     )
 
 
@@ -126,15 +128,20 @@ def _many(n: int, deep: bool) -> scenes.Scene:
 
 
 def section_scaling(repeats: int) -> None:
-    size = (640, 400)
-    print(f"\n3a. cost against primitive count at {size[0]}x{size[1]} (seconds; ratio = POV trace / ours fp32)")
-    print(f"{'primitives':>10} {'tree':<6} {'fp32':>8} {'fp64':>8} {'POV trace':>10} {'ratio':>7}")
-    for n in (10, 100, 1000):
-        for deep in (False, True):
-            s = _many(n, deep)
-            f32, f64 = ours(s, size, "fp32", repeats), ours(s, size, "fp64", repeats)
-            trace, _ = povray(s, size, 1)
-            print(f"{n:>10} {'deep' if deep else 'flat':<6} {f32:8.3f} {f64:8.3f} {trace:10.3f} {trace / f32:6.1f}x")
+    print("\n3a. cost against primitive count (seconds; ratio = POV trace / ours fp32, and / ours fp64)")
+    print(
+        f"{'size':>10} {'primitives':>10} {'tree':<6} {'fp32':>8} {'fp64':>8} {'POV trace':>10} {'fp32':>7} {'fp64':>7}"
+    )
+    for w, h in ((640, 400), (1920, 1200)):
+        for n in (10, 100, 1000):
+            for deep in (False, True):
+                s = _many(n, deep)
+                f32, f64 = ours(s, (w, h), "fp32", repeats), ours(s, (w, h), "fp64", repeats)
+                trace, _ = povray(s, (w, h), repeats)
+                print(
+                    f"{w}x{h:<5} {n:>10} {'deep' if deep else 'flat':<6} {f32:8.4f} {f64:8.4f} {trace:10.3f} "
+                    f"{trace / f32:6.1f}x {trace / f64:6.1f}x"
+                )
     s = scenes.load("goruntu1")
     print("\n3b. cost against resolution, thesis scene 1 (Mpixel/s)")
     print(f"{'size':>10} {'fp32':>8} {'fp64':>8} {'POV trace':>10}")
@@ -166,24 +173,32 @@ def flops_per_pixel(s: scenes.Scene) -> int:
     return FLOPS["ray"] + 2 * per_trace + FLOPS["shade"] * len(s.lamps)
 
 
-def peak_gflops() -> float:
-    """The machine's fp32 peak: 2 AVX-512 FMA units x 16 lanes x 2 flops at ~3 GHz a core."""
-    import os
+_PEAK: dict[str, float] = {}
 
-    return (os.cpu_count() or 1) * 3.0e9 * 2 * 16 * 2 / 1e9
+
+def peak_gflops(precision: str = "fp32") -> float:
+    """This machine's peak through the renderer's OpenCL device, measured once a run
+    (benchmarks/peak.py: FMA chains on one vector register's width)."""
+    if precision not in _PEAK:
+        _PEAK[precision] = measured_peak_gflops(precision)
+    return _PEAK[precision]
 
 
 def section_flops(repeats: int, size=(1920, 1200)) -> None:
-    s = scenes.load("goruntu1")
-    per_pixel = flops_per_pixel(s)
-    t = ours(s, size, "fp32", repeats)
-    achieved = per_pixel * size[0] * size[1] / t / 1e9
-    peak = peak_gflops()
     print(
-        f"\n4. arithmetic rate, thesis scene 1 fp32 at {size[0]}x{size[1]}: at most {per_pixel} flop per pixel "
-        f"(static count), {achieved:.2f} GFLOP/s achieved against a peak of ~{peak:.0f} GFLOP/s "
-        f"({100 * achieved / peak:.2f} %): the span-list code runs scalar, one work item at a time"
+        f"\n4. arithmetic rate at {size[0]}x{size[1]}: the static count of a pixel's work (every primitive tested "
+        "by the camera ray and one feeler, no bounding culls, so an upper bound on the flops done) at the measured "
+        "pixel rate, against the peak measured by benchmarks/peak.py on the same device"
     )
+    print(f"{'scene':<10} {'precision':<9} {'flop/px':>8} {'GFLOP/s':>8} {'peak':>8} {'share':>7}")
+    for name in ("goruntu1", "goruntu2", "goruntu3"):
+        s = scenes.load(name)
+        per_pixel = flops_per_pixel(s)
+        for precision in ("fp32", "fp64"):
+            t = ours(s, size, precision, repeats)
+            achieved = per_pixel * size[0] * size[1] / t / 1e9
+            peak = peak_gflops(precision)
+            print(f"{name:<10} {precision:<9} {per_pixel:8d} {achieved:8.2f} {peak:8.1f} {100 * achieved / peak:6.2f}%")
 
 
 def main(argv=None) -> int:
