@@ -1,8 +1,10 @@
 """This machine's measured arithmetic peak through the renderer's own OpenCL device.
 
-A kernel of nothing but fused multiply-adds on the widest vectors (``float16`` /
-``double8``: one AVX-512 register), with :data:`CHAINS` independent chains per work item so
-that the FMA units' latency is hidden, launched over many work groups on PoCL's CPU device,
+A kernel of nothing but fused multiply-adds on vectors of the device's native width (one
+register: ``float16`` / ``double8`` on AVX-512, ``float8`` / ``double4`` on AVX2; a wider
+vector spills, 12 chains of ``float16`` measured 27.6 GFLOP/s on an AVX2 EPYC, as many as
+of ``double8``), with :data:`CHAINS` independent chains per work item so that the FMA
+units' latency is hidden, launched over many work groups on PoCL's CPU device,
 as the renderer is. Its rate is the most this compiler and device deliver; the renderer's
 share of it (``bench.py`` section 4) is then measured against what it could reach, not
 against a clock and unit count read off a data sheet.
@@ -31,13 +33,13 @@ ITERATIONS = 4096
 WORK_ITEMS = 4096
 
 _SOURCE = """
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
 #ifdef REAL_DOUBLE
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
-typedef double8 V; typedef double S;
-#define WIDTH 8
+typedef CAT(double, WIDTH) V; typedef double S;
 #else
-typedef float16 V; typedef float S;
-#define WIDTH 16
+typedef CAT(float, WIDTH) V; typedef float S;
 #endif
 __kernel void fma_peak(__global S *out, int iterations) {
     S seed = (S)get_global_id(0) * (S)1e-9;
@@ -62,13 +64,14 @@ def measured_peak_gflops(precision: str = "fp32", repeats: int = 5) -> float:
     import pyopencl as cl
 
     device = build.get_device()
-    options = ["-DREAL_DOUBLE"] if precision == "fp64" else []
+    d = device.device
+    width = d.native_vector_width_double if precision == "fp64" else d.native_vector_width_float
+    options = [f"-DWIDTH={width}", *(["-DREAL_DOUBLE"] if precision == "fp64" else [])]
     program = cl.Program(device.context, _SOURCE).build(options=options)
     kernel = cl.Kernel(program, "fma_peak")
     dtype = np.float64 if precision == "fp64" else np.float32
     out = cl.Buffer(device.context, cl.mem_flags.WRITE_ONLY, WORK_ITEMS * np.dtype(dtype).itemsize)
     kernel.set_args(out, np.int32(ITERATIONS))
-    width = 8 if precision == "fp64" else 16
     flops = 2.0 * width * CHAINS * ITERATIONS * WORK_ITEMS
 
     def launch() -> float:

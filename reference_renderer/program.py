@@ -9,6 +9,7 @@ Thesis ch. 5 (CSG by span lists, bottom-up COMBINE), its conclusion (bounding vo
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -498,6 +499,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         defines["PACKET"] = "1"
         defines["PACKET_SPANS"] = str(max(1, prog.max_leaves))
         defines["PACKET_TILE_W"] = str(packet_tile(precision)[0])
+        defines["PACKET_LANES"] = str(packet_lanes(precision))
     for kind, flag in (
         ("SPHERE", "HAS_SPHERE"),
         ("BOX", "HAS_BOX"),
@@ -589,10 +591,30 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     )
 
 
+#: The packet's lanes where the device cannot be asked (no OpenCL here) or names a width
+#: the kernels do not take: one AVX-512 register of reals.
+DEFAULT_LANES = {"fp32": 16, "fp64": 8}
+
+
+@functools.cache
 def packet_lanes(precision: str) -> int:
-    """Rays per work item of the packet tracer: one AVX-512 register of reals
-    (packet.h: LANES)."""
-    return 8 if precision == "fp64" else 16
+    """Rays per work item of the packet tracer (packet.h: LANES): as many as one vector
+    register of the default device holds 32-bit values (its native float width,
+    ``CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT``, OpenCL 1.2 section 4.2, table 4.3: 16 on
+    AVX-512, 8 on AVX2, as PoCL reports them), at most :data:`DEFAULT_LANES`: the packet's
+    codes, counts and int masks (intV) are 32-bit whatever the real type. Measured A/B
+    in one process at 1920x1200 on an AVX2 EPYC (2026-12-22, bit-identical pictures):
+    fp32 8 lanes against 16 ran thesis scenes 1 and 3 1.26x and 1.31x as fast; fp64 4
+    lanes (one register of doubles) against 8 ran scenes 1-3 at 0.81x, 0.81x and 0.98x,
+    so fp64 keeps 8. Another device named at render time gets the default device's
+    packets: right, if not the fastest."""
+    from .build import OpenCLUnavailableError, get_device
+
+    try:
+        width = get_device().device.native_vector_width_float
+    except OpenCLUnavailableError:
+        return DEFAULT_LANES[precision]
+    return min(width, DEFAULT_LANES[precision]) if width in (4, 8, 16) else DEFAULT_LANES[precision]
 
 
 #: Pixels across a packet's tile (its rows: LANES / PACKET_TILE_W). Measured A/B in one
@@ -604,8 +626,9 @@ PACKET_TILE_W = {"fp32": 4, "fp64": 8}
 
 def packet_tile(precision: str) -> tuple[int, int]:
     """The packet tracer's tile of pixels per work item, (across, down)."""
-    across = PACKET_TILE_W[precision]
-    return across, packet_lanes(precision) // across
+    lanes = packet_lanes(precision)
+    across = min(PACKET_TILE_W[precision], lanes)
+    return across, lanes // across
 
 
 def span_stack_bytes(span_cap: int, max_stack: int, precision: str) -> int:

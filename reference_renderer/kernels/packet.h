@@ -1,6 +1,6 @@
 /* packet.h: the packet tracer's types (issue 13). One work item traces a packet of
- * LANES rays, one per SIMD lane: 16 fp32 rays (float16) or 8 fp64 rays (double8), one
- * AVX-512 register each. Every value of a ray is a vector of its packet's values;
+ * LANES rays, one per SIMD lane: one vector register of reals each (16 fp32 rays,
+ * float16, or 8 fp64 rays, double8, on AVX-512; 8 and 4 on AVX2). Every value of a ray is a vector of its packet's values;
  * control flow that differs between rays becomes a lane mask and select(), and the
  * packet skips work only when no lane needs it (any()).
  *
@@ -31,36 +31,54 @@
  * for 3-4 % of its render time (A/B in one process). */
 #define PACKET_CALL __attribute__((noinline))
 
+/* LANES: PACKET_LANES, set by the host to the device's native vector width for the real
+ * type (program.packet_lanes: 16 fp32 / 8 fp64 on AVX-512, 8 / 4 on AVX2), else one
+ * AVX-512 register. A packet wider than the registers is split by the compiler into
+ * several, and with twice the live values spills: on an AVX2 EPYC, 16-wide fp32 packets
+ * ran thesis scene 1 at 7.8x POV-Ray's trace rate (benchmarks/bench.py, 2026-12-22). */
+#ifndef PACKET_LANES
 #ifdef REAL_DOUBLE
-#define LANES 8
-typedef double8 realV;
-typedef long8 maskV;
-typedef int8 intV;
-typedef uint8 uintV;
-#define vloadR vload8
-#define vstoreR vstore8
-#define vloadI vload8
-#define vstoreI vstore8
-#define IM(m) convert_int8(m)
-#define RM(m) convert_long8(m)
-#define convert_realV convert_double8
-#define convert_floatV convert_float8
-#define convert_intV convert_int8
+#define PACKET_LANES 8
 #else
-#define LANES 16
-typedef float16 realV;
-typedef int16 maskV;
-typedef int16 intV;
-typedef uint16 uintV;
-#define vloadR vload16
-#define vstoreR vstore16
-#define vloadI vload16
-#define vstoreI vstore16
+#define PACKET_LANES 16
+#endif
+#endif
+#define LANES PACKET_LANES
+#define PACKET_CAT_(a, b) a##b
+#define PACKET_CAT(a, b) PACKET_CAT_(a, b)
+#define VEC(name) PACKET_CAT(name, PACKET_LANES) /* VEC(float): float16 for 16 lanes */
+
+#ifdef REAL_DOUBLE
+typedef VEC(double) realV;
+typedef VEC(long) maskV;
+#define IM(m) VEC(convert_int)(m)
+#define RM(m) VEC(convert_long)(m)
+#define convert_realV VEC(convert_double)
+#else
+typedef VEC(float) realV;
+typedef VEC(int) maskV;
 #define IM(m) (m)
 #define RM(m) (m)
-#define convert_realV convert_float16
-#define convert_floatV convert_float16
-#define convert_intV convert_int16
+#define convert_realV VEC(convert_float)
+#endif
+typedef VEC(int) intV;
+typedef VEC(uint) uintV;
+#define vloadR VEC(vload)
+#define vstoreR VEC(vstore)
+#define vloadI VEC(vload)
+#define vstoreI VEC(vstore)
+#define convert_floatV VEC(convert_float)
+#define convert_intV VEC(convert_int)
+#define as_uintV VEC(as_uint)
+/* 0, 1, ..., LANES - 1 */
+#if PACKET_LANES == 4
+#define LANE_IDS ((intV)(0, 1, 2, 3))
+#elif PACKET_LANES == 8
+#define LANE_IDS ((intV)(0, 1, 2, 3, 4, 5, 6, 7))
+#elif PACKET_LANES == 16
+#define LANE_IDS ((intV)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#else
+#error "PACKET_LANES must be 4, 8 or 16"
 #endif
 
 /* A 3-vector of packets (structure of arrays: x, y, z each one register). */

@@ -12,15 +12,7 @@
  * lamp (packet.py).
  */
 
-#define LANE_IDS_8 0, 1, 2, 3, 4, 5, 6, 7
 #define TILE_H (LANES / PACKET_TILE_W)
-#ifdef REAL_DOUBLE
-#define LANE_IDS ((intV)(LANE_IDS_8))
-#define as_uintV as_uint8
-#else
-#define LANE_IDS ((intV)(LANE_IDS_8, 8, 9, 10, 11, 12, 13, 14, 15))
-#define as_uintV as_uint16
-#endif
 
 PACKET_INLINE V3 camera_ray_v(__constant real *P, realV px, realV py) {
     realV x = ((px + P[P_PIXEL_DX]) / P[P_IMG_W] - R(0.5)) * P[P_PLANE_W];
