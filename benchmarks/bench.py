@@ -83,28 +83,35 @@ def section_povray(repeats: int, size=(1920, 1200)) -> None:
 _CGAL_TIME = re.compile(r"Total rendering time:\s*(\d+):(\d+):([0-9.]+)")
 
 
-def section_mesh(tol_px: float, size=(320, 200)) -> None:
+def _mesh_once(s: scenes.Scene, tol_px: float, size) -> tuple[float, float, int]:
+    """Seconds of manifold3d's mesh, of the mesh and Embree's cast, and the triangles."""
+    t0 = time.perf_counter()
+    ms = mesh.build(s, tol_px, size)
+    tm = mesh.triangles(ms)
+    t1 = time.perf_counter()
+    cast = meshcast.cast(s, tm, size)
+    return t1 - t0, t1 - t0 + cast.build_seconds + cast.trace_seconds, tm.count
+
+
+def section_mesh(tol_px: float, size=(320, 200), repeats: int = 3) -> None:
     print(
         f"\n2. manifold3d + Embree vs {openscad.version()} CGAL render, same tessellation ({tol_px} px at "
-        f"{size[0]}x{size[1]}); CGAL time as OpenSCAD reports it"
+        f"{size[0]}x{size[1]}); CGAL time as OpenSCAD reports it, once; ours the median of {repeats}"
     )
     print(
         f"{'scene':<10} {'triangles':>9} {'manifold':>9} {'+Embree':>8} {'CGAL':>8} {'CGAL/manifold':>14} {'CGAL/(m+E)':>11}"
     )
     for name in ("goruntu1", "goruntu2", "goruntu3", "features"):
         s = scenes.load(name)
-        t0 = time.perf_counter()
-        ms = mesh.build(s, tol_px, size)
-        tm = mesh.triangles(ms)
-        t1 = time.perf_counter()
-        cast = meshcast.cast(s, tm, size)
-        t2 = t1 - t0 + cast.build_seconds + cast.trace_seconds
+        runs = [_mesh_once(s, tol_px, size) for _ in range(repeats)]
+        manifold, t2 = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+        count = runs[0][2]
         tr = scad.translate(s, tol_px, size)
         _, wall, err = openscad.run_openscad(tr.text, "out.stl", name, ["--export-format", "binstl"], timeout=900)
         m = _CGAL_TIME.search(err)
         cgal = int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3)) if m else wall
         print(
-            f"{name:<10} {tm.count:9d} {t1 - t0:8.3f}s {t2:7.3f}s {cgal:7.2f}s {cgal / (t1 - t0):13.0f}x {cgal / t2:10.0f}x"
+            f"{name:<10} {count:9d} {manifold:8.3f}s {t2:7.3f}s {cgal:7.2f}s {cgal / manifold:13.0f}x {cgal / t2:10.0f}x"
         )
 
 
@@ -212,7 +219,7 @@ def main(argv=None) -> int:
 
     print(f"OpenCL device: {build.get_device().description}")
     section_povray(repeats)
-    section_mesh(args.tolerance_px)
+    section_mesh(args.tolerance_px, repeats=repeats)
     section_scaling(repeats)
     section_flops(repeats)
     return 0
