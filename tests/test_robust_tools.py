@@ -348,7 +348,8 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
         workers = [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]
         assert len(workers) >= 2  # the two Dask workers (and the resource tracker)
 
-    err = _stop_when(proc, under_way, sig, 30)
+    # a stop takes seconds; on a machine busy with other work, closing the cluster took over 30
+    err = _stop_when(proc, under_way, sig, 90)
     code, word = STOPS[sig]
     assert proc.returncode == code
     if word is not None:
