@@ -1,6 +1,6 @@
 /* packet.h: the packet tracer's types (issue 13). One work item traces a packet of
- * LANES rays, one per SIMD lane: one vector register of reals each (16 fp32 rays,
- * float16, or 8 fp64 rays, double8, on AVX-512; 8 and 4 on AVX2). Every value of a ray is a vector of its packet's values;
+ * LANES rays, one per SIMD lane (16 fp32 rays, float16, or 8 fp64 rays, double8, on
+ * AVX-512; 8 and 8 on AVX2). Every value of a ray is a vector of its packet's values;
  * control flow that differs between rays becomes a lane mask and select(), and the
  * packet skips work only when no lane needs it (any()).
  *
@@ -31,11 +31,11 @@
  * for 3-4 % of its render time (A/B in one process). */
 #define PACKET_CALL __attribute__((noinline))
 
-/* LANES: PACKET_LANES, set by the host to the device's native vector width for the real
- * type (program.packet_lanes: 16 fp32 / 8 fp64 on AVX-512, 8 / 4 on AVX2), else one
- * AVX-512 register. A packet wider than the registers is split by the compiler into
- * several, and with twice the live values spills: on an AVX2 EPYC, 16-wide fp32 packets
- * ran thesis scene 1 at 7.8x POV-Ray's trace rate (benchmarks/bench.py, 2026-12-22). */
+/* LANES: PACKET_LANES, set by the host to as many as one of the device's registers holds
+ * 32-bit values, at most 16 fp32 / 8 fp64 (program.packet_lanes: 16 / 8 on AVX-512, 8 / 8
+ * on AVX2), else one AVX-512 register. A packet wider than the registers is split by the
+ * compiler into several, and with twice the live values spills: on an AVX2 EPYC 8 fp32
+ * lanes ran thesis scenes 1 and 3 1.26x and 1.31x as fast as 16 (2026-12-22). */
 #ifndef PACKET_LANES
 #ifdef REAL_DOUBLE
 #define PACKET_LANES 8
