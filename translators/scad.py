@@ -203,6 +203,22 @@ def translate_passes(
     trees = csg.forest(scene)
     used = {n.index for tree in trees for n in csg.postorder(tree) if isinstance(n, csg.Leaf)}
     leaves = {i: _leaf(scene, i, ms) for i in sorted(used)}
+    # what every pass shares: the header, the tessellation's comments, the lamps
+    head = [
+        f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
+        + (f", nudge {number(nudge)}" if nudge else ""),
+        "// preview: openscad -o out.png --imgsize=W,H " + " ".join(_camera_args(vp)) + " this.scad",
+    ]
+    head += [f"// deviation: {comment_text_line(d)}" for d in deviations]
+    segments = [
+        f"// {comment_text(scene.primitives[i].name)}: {t.segments} segments, deviation {t.deviation_px:.3g} px"
+        for i, t in enumerate(ms.tessellation)
+        if t is not None
+    ]
+    lamps = [
+        f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}"
+        for k, lp in enumerate(scene.lamps)
+    ]
     out = []
     for id_pass in id_passes:
         notes: list[str] = []
@@ -212,22 +228,10 @@ def translate_passes(
                 f"index in base {DIGITS}"
             )
         notes += slab_notes
-        lines = [
-            f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
-            + (f", nudge {number(nudge)}" if nudge else ""),
-            "// preview: openscad -o out.png --imgsize=W,H " + " ".join(_camera_args(vp)) + " this.scad",
-        ]
-        lines += [f"// deviation: {comment_text_line(d)}" for d in deviations]
-        lines += [f"// note: {comment_text_line(n)}" for n in notes]
-        for i, t in enumerate(ms.tessellation):
-            if t is not None:
-                name = comment_text(scene.primitives[i].name)
-                lines.append(f"// {name}: {t.segments} segments, deviation {t.deviation_px:.3g} px")
         colours = pass_colours(len(scene.primitives), id_pass)
-        for tree in trees:
-            lines.append(_object(scene, tree, leaves, colours))
-        for k, lp in enumerate(scene.lamps):
-            lines.append(f"color({array(LAMP_COLOUR)}) // lamp {k}\n{_sphere_polyhedron(lp.loc, lp.radius, 64)}")
+        lines = [*head, *(f"// note: {comment_text_line(n)}" for n in notes), *segments]
+        lines += [_object(scene, tree, leaves, colours) for tree in trees]
+        lines += lamps
         out.append(
             ScadTranslation(
                 "\n".join(lines) + "\n", _camera_args(vp), list(deviations), notes, ms.tessellation, ms.slabs, scene, ms
