@@ -1,7 +1,5 @@
 """``python -m harness`` is ``csgcheck``."""
 
-import sys
+from .cli import console
 
-from .cli import main
-
-sys.exit(main())
+console()

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 import threading
 from collections.abc import Iterator, Sequence
+from typing import NoReturn
 
 from scenes import SceneError, SettingError
 
@@ -44,6 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
 #: Signals that stop a run (unless the caller ignores them, as ``nohup`` does): SIGTERM and
 #: SIGHUP as :class:`Terminated`, SIGINT as KeyboardInterrupt.
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+#: The exit codes of a run so stopped (128 + the signal's number, as a shell reports it).
+STOPPED = frozenset(128 + int(s) for s in STOP_SIGNALS)
 
 
 @contextlib.contextmanager
@@ -129,5 +133,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code)
 
 
+def console() -> NoReturn:
+    """``csgcheck`` as a command: :func:`main` on ``sys.argv``, then the process ends with its
+    exit code. A run stopped by a signal ends without the interpreter's finalization: every
+    tool was ended and every temporary folder removed as the run unwound, but PoCL may still
+    be compiling, on a thread of its own, a kernel launched before the stop; the C++ static
+    destructors run under it made the runtime abort the process ("terminate called without
+    an active exception", exit code 134: a SIGTERM 1.4 s into ``csgcheck compare goruntu2``,
+    2 of 5 tries; with ``os._exit``, 143, 6 of 6)."""
+    code = main()
+    if code in STOPPED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

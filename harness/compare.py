@@ -11,6 +11,7 @@ relative precision. What is left is flagged and diagnosed (``diagnose.py``)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -43,7 +44,7 @@ from .flags import (
     slab_band,
     tessellation_band,
 )
-from .renderers import BUILTIN, FULL, UNDECIDED, RenderCache, Renderer, RendererModel, RenderOutput, builtin
+from .renderers import BUILTIN, FULL, UNDECIDED, RenderCache, Renderer, RendererModel, RenderOutput, builtin, process
 from .renderers.openscad import BLANK
 from .renderers.predictor import ColourCase, Explanation, differ, direct, predictors_of, relative_precision_of
 
@@ -325,8 +326,12 @@ def compare(
     cmp.ref = cmp.reference()
     cmp.timings["ref"] = time.perf_counter() - t0
     tick("ref")
-    for name in list(named)[1:]:
-        out = cmp.render(name)
+    # the other renderers at once (they mostly wait: on their own polling, on a display); after
+    # the reference, whose kernel build a stop would break off (LLVM's own signal handlers
+    # remove clang's files, which says "1 error generated."): a tool's run ends cleanly
+    others = list(named)[1:]
+    outputs = process.concurrently([functools.partial(cmp.render, name) for name in others])
+    for name, out in zip(others, outputs, strict=True):
         cmp.outputs[name] = out
         cmp.timings[name] = out.seconds
         tick(name)

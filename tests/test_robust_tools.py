@@ -15,6 +15,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import uuid
@@ -373,6 +374,69 @@ def test_terminated_compare_ends_its_tool(tmp_path):
     assert proc.returncode == 143 and err == "csgcheck: terminated (SIGTERM)\n"
     assert _wait_until(lambda: not _marked(mark), 5.0), _marked(mark)
     assert list(tmpdir.iterdir()) == []
+
+
+def test_a_compare_stopped_at_any_moment_never_crashes(tmp_path):
+    """SIGTERM at moments spread over a compare's start (imports, the OpenCL platform, the
+    kernel's build and first launch): exit code 143, or 0 (done first), or killed by the
+    signal (still importing, before its handler), never the C++ runtime's abort (134), which
+    2 of 5 such stops gave before the CLI ended with os._exit."""
+    codes = []
+    for delay in (0.9, 1.1, 1.3, 1.5, 1.7, 1.9):
+        proc = _csgcheck(["compare", "goruntu2", "--size", SIZE_ARG, "--renderers", "ref"], {"TMPDIR": str(tmp_path)})
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=60)
+        codes.append(proc.returncode)
+    assert set(codes) <= {0, 143, -signal.SIGTERM}, codes
+
+
+def _hang_in(folder: Path, fake: Path):
+    """A call that runs the hanging tool ``fake`` in a folder of its own under ``folder``."""
+
+    def call() -> None:
+        run_dir = Path(tempfile.mkdtemp(dir=folder))
+        process.run([str(fake)], "povray", "scene", 120.0, str(run_dir))
+
+    return call
+
+
+def test_concurrent_calls_give_results_in_order_and_the_first_error_after_all_end():
+    ended = []
+
+    def slow(value: int, seconds: float):
+        def call():
+            time.sleep(seconds)
+            ended.append(value)
+            if value == 2:
+                raise ValueError("two")
+            return value
+
+        return call
+
+    assert process.concurrently([slow(1, 0.2), slow(3, 0.0), slow(4, 0.1)]) == [1, 3, 4]
+    ended.clear()
+    with pytest.raises(ValueError, match="two"):
+        process.concurrently([slow(1, 0.0), slow(2, 0.0), slow(5, 0.3)])
+    assert sorted(ended) == [1, 2, 5]  # the slow third had ended before the error came
+
+
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, ValueError], ids=["Ctrl-C", "an error"])
+def test_a_stop_of_the_caller_ends_the_tools_of_its_concurrent_calls(tmp_path, monkeypatch, stop):
+    """Ctrl-C in the calling thread, or an exception of its own call, ends the tools the other
+    threads run (each within process.POLL_SECONDS) before it is raised."""
+    mark, fake, _, _ = _hanging_povray(tmp_path)
+    monkeypatch.setenv("CSGCHECK_TEST_MARK", mark)
+
+    def stop_once_both_run() -> None:
+        assert _wait_until(lambda: sum(str(fake) in cmd for _, cmd in _marked(mark)) >= 2, 60.0), _marked(mark)
+        raise stop()
+
+    t0 = time.monotonic()
+    with pytest.raises(stop):
+        process.concurrently([stop_once_both_run, _hang_in(tmp_path, fake), _hang_in(tmp_path, fake)])
+    assert not _marked(mark)  # both tools and their children were ended before it was raised
+    assert time.monotonic() - t0 < 60.0  # not at their timeout (120 s)
 
 
 # ------------------------------------------------------------------ (9) unique temporary names

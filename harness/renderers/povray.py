@@ -119,14 +119,26 @@ class PovRay:
         return version()
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
-        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``."""
+        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``: two
+        runs of POV-Ray at once (each spends most of its time waiting, :func:`process.concurrently`)."""
         request = request.resolved(scene)
+        passes = []
+        if request.aovs:
+            passes.append(functools.partial(id_pass, scene, request))
+        if request.shaded:
+            passes.append(functools.partial(_shaded, scene, request))
         with attempt(self) as out:
+            done = process.concurrently(passes)
             if request.aovs:
-                out.ids = id_pass(scene, request)
+                out.ids = done.pop(0)
             if request.shaded:
-                source = pov.translate(scene, "shaded", request.size, request.nudge).text
-                run = run_povray(source, request.size, scene.name, request.antialias, timeout=request.timeout)
+                run = done.pop(0)
                 out.colour = run.image.astype(np.float32) / 65535.0
                 out.timings = {"trace_seconds": run.trace_seconds, "wall_seconds": run.wall_seconds}
         return out
+
+
+def _shaded(scene: Scene, request: RenderRequest) -> process.ToolRun:
+    """POV-Ray's shaded render of ``scene`` for the resolved ``request``."""
+    source = pov.translate(scene, "shaded", request.size, request.nudge).text
+    return run_povray(source, request.size, scene.name, request.antialias, timeout=request.timeout)

@@ -34,12 +34,17 @@ import tempfile
 import threading
 import time
 import uuid
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
 from scenes.errors import SettingError, shown_setting
+
+T = TypeVar("T")
 
 #: Debian packages that provide each tool.
 PACKAGES = {"povray": "povray", "openscad": "openscad", "xvfb-run": "xvfb (and xauth)"}
@@ -233,21 +238,22 @@ def _reap(pids: list[int]) -> None:
             os.waitpid(pid, os.WNOHANG)
 
 
-class _StartGuard:
+class _StartGuard(threading.local):
     """While a thread starts a tool, a stop signal's exception is held back until the tool's
     process group is known and can be ended: raised inside ``Popen()`` it would leave the
-    tool running with nobody to end it."""
+    tool running with nobody to end it. Its state is the thread's own (signal handlers run
+    in the main thread, and hold back only what would interrupt the main thread's start)."""
 
     def __init__(self):
-        self.thread: int | None = None
+        self.starting = False
         self.pending: BaseException | None = None
 
     def enter(self) -> None:
-        self.thread, self.pending = threading.get_ident(), None
+        self.starting, self.pending = True, None
 
     def leave(self) -> None:
         """Stop holding back; raise what was held back, if anything."""
-        pending, self.thread, self.pending = self.pending, None, None
+        pending, self.starting, self.pending = self.pending, False, None
         if pending is not None:
             raise pending
 
@@ -255,20 +261,27 @@ class _StartGuard:
 _START = _StartGuard()
 
 
+class _Stop:
+    """A stop asked of the tool runs of the threads :func:`concurrently` started."""
+
+    def __init__(self) -> None:
+        self.exc: BaseException | None = None
+
+
 class _ToolRuns:
     """The tool runs under way in this process, and a stop asked of all of them from another
     thread (:func:`stop_all`: a Dask worker being closed, whose tasks run in threads that no
-    signal reaches)."""
+    signal reaches), or of those of one :func:`concurrently` call (its thread's ``token``)."""
 
     def __init__(self) -> None:
         self.cond = threading.Condition()
         self.active = 0
         self.stop: BaseException | None = None
+        self.local = threading.local()
 
     def enter(self) -> None:
         with self.cond:
-            if self.stop is not None:
-                raise self.stop
+            self.check()
             self.active += 1
 
     def leave(self) -> None:
@@ -280,6 +293,9 @@ class _ToolRuns:
         """Raise the stop asked for, if any (in the thread that waits for a tool)."""
         if self.stop is not None:
             raise self.stop
+        token = getattr(self.local, "token", None)
+        if token is not None and token.exc is not None:
+            raise token.exc
 
 
 _RUNS = _ToolRuns()
@@ -297,11 +313,45 @@ def stop_all(exc: BaseException, grace: float) -> bool:
         return _RUNS.active == 0
 
 
+def concurrently(calls: Sequence[Callable[[], T]]) -> list[T]:
+    """The results of ``calls``, made at once: the first in this thread, each other in a
+    thread of its own (``concurrent.futures``), for work that mostly waits on a tool (a
+    POV-Ray run sleeps in its own polling most of its wall time: 0.7 s for an empty scene,
+    0.07 s of it CPU, measured). The first exception of a call, in their order, is raised
+    once all have ended.
+
+    A stop (Ctrl-C, the CLI's SIGTERM handler, :func:`stop_all`) that reaches this thread
+    while the others run, or an exception of the first call, is asked of their tool runs
+    too: each ends its tool and raises within :data:`POLL_SECONDS`, and it is raised here
+    once they have."""
+    if len(calls) <= 1:
+        return [call() for call in calls]
+    token = _Stop()
+
+    def in_thread(call: Callable[[], T]) -> T:
+        _RUNS.local.token = token
+        try:
+            return call()
+        finally:
+            _RUNS.local.token = None
+
+    with ThreadPoolExecutor(len(calls) - 1, thread_name_prefix="csgcheck-tools") as pool:
+        futures = [pool.submit(in_thread, call) for call in calls[1:]]
+        try:
+            first = calls[0]()
+            wait(futures)
+        except BaseException as exc:
+            token.exc = exc
+            wait(futures)
+            raise
+    return [first, *(f.result() for f in futures)]
+
+
 def hold_back(exc: BaseException) -> bool:
     """For signal handlers: True when ``exc`` (KeyboardInterrupt, a termination) should not be
     raised now because this thread is starting a tool; it is raised as soon as the tool can be
     ended. False: raise it now."""
-    if _START.thread == threading.get_ident():
+    if _START.starting:
         _START.pending = _START.pending or exc
         return True
     return False
@@ -331,7 +381,7 @@ def _start(
         hint = f"; install the Debian package {PACKAGES[tool]}" if tool in PACKAGES else ""
         raise ToolMissingError(tool, scene, f"cannot run {cmd[0]} ({exc.strerror}){hint}") from None
     except BaseException:
-        _START.thread = None
+        _START.starting = False
         raise
 
 
