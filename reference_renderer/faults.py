@@ -21,8 +21,8 @@ from scenes import Scene
 from scenes.model import Box, Cone, Sphere
 from scenes.request import RenderRequest
 
-#: Faults set as kernel defines. The shadow and ambient switches double as the harness's
-#: term switches (:data:`reference_renderer.program.TERMS`).
+#: Faults set as kernel defines. The shadow and ambient faults leave out, at build time, what
+#: the harness's term switches leave out at run time (:data:`reference_renderer.program.TERMS`).
 KERNEL_FAULTS = {
     "swap-union-intersection": "FAULT_SWAP_UNION_INTER",
     "no-difference-flip": "FAULT_NO_DIFF_FLIP",

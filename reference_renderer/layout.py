@@ -47,6 +47,14 @@ PARAM_LAYOUT = (
     ("POV_INSIDE", 1),
     ("PIXEL_DX", 1),
     ("PIXEL_DY", 1),
+    # run-time switches of one built program (1: on), so that the judge's variants of a
+    # render share its build: the specular cut (the thesis's 0.6, or 0: plain Blinn), the
+    # shading terms left out (program.TERMS) and whether the AOVs are written
+    ("SPECULAR_CUT", 1),
+    ("SHADOWS_OFF", 1),
+    ("AMBIENT_OFF", 1),
+    ("LAMP_SPHERES_OFF", 1),
+    ("AOVS", 1),
 )
 #: Per-primitive material record (shade.cl, M_* and MAT_STRIDE): the reflectances, the
 #: exponent, whether it is a checker, the two tiles' colours and the cube frequency TILE.

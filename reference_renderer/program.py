@@ -59,8 +59,9 @@ PRIVATE_SPAN_BYTES = 4096
 #: function per program, and the private memory of a group stays bounded).
 LOCAL_SIZE = 16
 
-#: Shading terms the harness can switch off to attribute a disagreement (kernel defines).
-TERMS = {Term.SHADOWS: "NO_SHADOWS", Term.AMBIENT: "NO_AMBIENT", Term.LAMPS: "NO_LAMP_SPHERES"}
+#: Shading terms the harness can switch off to attribute a disagreement: switches of the
+#: params (layout.PARAM_LAYOUT), not defines, so a variant reuses the scene's built program.
+TERMS = {Term.SHADOWS: "SHADOWS_OFF", Term.AMBIENT: "AMBIENT_OFF", Term.LAMPS: "LAMP_SPHERES_OFF"}
 
 #: POV-Ray 3.7's absolute tolerances, which the reference emulates with
 #: ``pov_tolerances`` (to predict where POV-Ray must differ; never for its own picture):
@@ -484,7 +485,6 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     defines = {
         "SAMPLES": str(request.samples),
         "RDEPTH": str(scene.environment.rdepth),
-        "SPECULAR_CUT": "0.6" if specular == "thesis" else "0.0",
         "MAX_STACK": str(prog.max_stack),
         "SPAN_CAP": str(prog.span_cap),
     }
@@ -517,15 +517,11 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         defines["HAS_SHADOWS"] = "1"
     if scene.environment.rdepth > 1:
         defines["HAS_REFLECTION"] = "1"
-    if not request.aovs:
-        defines["NO_AOV"] = "1"
     if any(m.texture == "CHECKER" for m in scene.materials):
         defines["HAS_CHECKER"] = "1"
     if generic:
         defines.update(dict.fromkeys(GENERIC_FEATURES, "1"))
     defines.update(planted.kernel_defines(request.faults))
-    for term in request.terms_off:
-        defines[TERMS[term]] = "1"
     defines.update(layout.defines())
 
     env = scene.environment
@@ -557,6 +553,10 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         # every sample moved by this many pixels (the harness's light-path evidence)
         "PIXEL_DX": request.pixel_offset[0],
         "PIXEL_DY": request.pixel_offset[1],
+        # switches at run time, not build time: one program serves the judge's variants
+        "SPECULAR_CUT": 0.6 if specular == "thesis" else 0.0,
+        **{param: float(term in request.terms_off) for term, param in TERMS.items()},
+        "AOVS": float(request.aovs),
     }
     for name, n in PARAM_LAYOUT:
         params[PARAM_OFFSETS[name] : PARAM_OFFSETS[name] + n] = values[name]

@@ -35,7 +35,7 @@ class Specular(StrEnum):
 
 
 class Term(StrEnum):
-    """Shading terms the reference can leave out (kernel defines): to attribute a
+    """Shading terms the reference can leave out (run-time switches of its program): to attribute a
     disagreement to one of them, and to render a renderer's declared model
     (``harness.renderers.model``). ``LAMPS``: the lamps' spheres are not drawn (they still
     light the scene)."""

@@ -52,8 +52,9 @@ PACKET_INLINE realV nearest_hit_v(const Geometry *g, const Lighting *li, V3 o, V
             }
         t = vloadR(0, ts); c = vloadI(0, cs);
     }
-#if defined(HAS_LAMPS) && !defined(NO_LAMP_SPHERES) /* render.cl's nearest_hit */
-    for (int k = 0; k < li->n_lamps; ++k) {
+#ifdef HAS_LAMPS /* render.cl's nearest_hit */
+    int lamp_spheres = li->params[P_LAMP_SPHERES_OFF] == R(0.0) ? li->n_lamps : 0;
+    for (int k = 0; k < lamp_spheres; ++k) {
         realV t0, t1;
         maskV h = live & sphere_span_v(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1);
         realV tl = select(t1, t0, t0 > R(0.0));
@@ -216,7 +217,7 @@ PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, 
     __constant real *P = li->params;
     V3 colour = v3b((real3)(R(0.0)));
 #ifndef NO_AMBIENT
-    colour = v3mul(v3mul(v3b(cload3(P + P_AMBIENT)), s->amb), s->tile);
+    if (P[P_AMBIENT_OFF] == R(0.0)) colour = v3mul(v3mul(v3b(cload3(P + P_AMBIENT)), s->amb), s->tile);
 #endif
 #ifdef HAS_LAMPS
     V3 origin = offset_origin_v(s->p, s->n, ray_o, t, dir, P[P_OFFSET_ABS]);
@@ -239,37 +240,39 @@ PACKET_CALL V3 local_colour_v(const Geometry *g, const Lighting *li, intV prim, 
         maskV lit = live & (cosang > R(0.0));
         if (!any(lit)) continue;
 #if defined(HAS_SHADOWS) && !defined(NO_SHADOWS)
-        V3 from = v3sub(v3b(at), origin);
-        V3 towards = v3norm(from);
-        realV reach = v3len(from) - lamp[L_RADIUS];
+        if (P[P_SHADOWS_OFF] == R(0.0)) { /* shade.cl's feelers */
+            V3 from = v3sub(v3b(at), origin);
+            V3 towards = v3norm(from);
+            realV reach = v3len(from) - lamp[L_RADIUS];
 #ifdef FAULT_SHADOW_PAST_LAMP
-        reach = BIG;
+            reach = BIG;
 #endif
-        real near = fmax(P[P_SHADOW_TOL], P[P_MIN_HIT]);
-        reach -= P[P_SHADOW_TOL];
-        maskV blocked = 0;
-        if (near > R(0.0)) { /* POV-Ray's tolerances emulated: the point's own primitive near it blocks */
-            realV t_self = fmin((realV)(near), R(4.0) * v3len(hit_error_v(s->p, ray_o, t, dir, P[P_OFFSET_ABS], OFFSET_ULPS)));
-            intV self = NO_SURFACE;
-            trace_packet(g, origin, towards, (realV)(R(0.0)), &t_self, &self, MODE_NEAREST, lit, 0);
-            blocked = lit & RM(self != NO_SURFACE) & RM(CODE_PRIM(self) == prim);
+            real near = fmax(P[P_SHADOW_TOL], P[P_MIN_HIT]);
+            reach -= P[P_SHADOW_TOL];
+            maskV blocked = 0;
+            if (near > R(0.0)) { /* POV-Ray's tolerances emulated: the point's own primitive near it blocks */
+                realV t_self = fmin((realV)(near), R(4.0) * v3len(hit_error_v(s->p, ray_o, t, dir, P[P_OFFSET_ABS], OFFSET_ULPS)));
+                intV self = NO_SURFACE;
+                trace_packet(g, origin, towards, (realV)(R(0.0)), &t_self, &self, MODE_NEAREST, lit, 0);
+                blocked = lit & RM(self != NO_SURFACE) & RM(CODE_PRIM(self) == prim);
+            }
+            int mode = P[P_POV_INSIDE] != R(0.0) ? MODE_CROSSING : MODE_ANY;
+            maskV ask = lit & ~blocked & (reach > near);
+            if (any(ask)) {
+                intV unused = NO_SURFACE;
+                blocked |= trace_packet(g, origin, towards, (realV)(near), &reach, &unused, mode, ask, 0);
+            }
+            s->events |= select((uintV)(0u), (uintV)(1u << (k % 31)), IM(blocked));
+            lit &= ~blocked;
+            if (!any(lit)) continue;
         }
-        int mode = P[P_POV_INSIDE] != R(0.0) ? MODE_CROSSING : MODE_ANY;
-        maskV ask = lit & ~blocked & (reach > near);
-        if (any(ask)) {
-            intV unused = NO_SURFACE;
-            blocked |= trace_packet(g, origin, towards, (realV)(near), &reach, &unused, mode, ask, 0);
-        }
-        s->events |= select((uintV)(0u), (uintV)(1u << (k % 31)), IM(blocked));
-        lit &= ~blocked;
-        if (!any(lit)) continue;
 #endif
         real3 intens = lamp_intensity(lamp);
         V3 diffuse = v3mul(v3mul(v3scale(cosang, s->dif), s->tile), v3b(intens));
         colour = v3sel(colour, v3add(colour, diffuse), lit);
         V3 h = v3norm(v3sub(l, dir));
         realV index = v3dot(s->n, h);
-        real cut = specular_cut();
+        real cut = specular_cut(P);
         maskV shiny = lit & (index > cut);
         if (any(shiny)) {
             realV gloss = s->gloss;
@@ -387,11 +390,10 @@ __kernel void render(RENDER_ARGS) {
             sum = v3add(sum, traceray_v(&g, &li, eye, camera_ray_v(params, px, py), valid, &code, &t, &n, &path));
         }
     sum = v3scale((realV)(R(1.0) / (real)(SAMPLES * SAMPLES)), sum);
-#ifndef NO_AOV
-    /* the AOVs come from the ray through the pixel centre */
-    traceray_v(&g, &li, eye, camera_ray_v(params, convert_realV(pi) + R(0.5), convert_realV(j) + R(0.5)), valid,
-               &code, &t, &n, &path);
-#endif
+    /* the AOVs, when asked for (P_AOVS), come from the ray through the pixel centre */
+    if (params[P_AOVS] != R(0.0))
+        traceray_v(&g, &li, eye, camera_ray_v(params, convert_realV(pi) + R(0.5), convert_realV(j) + R(0.5)), valid,
+                   &code, &t, &n, &path);
 #endif
     /* the colour row by row of the tile, interleaved RGB; the AOVs lane by lane */
     float rgb[3 * LANES];
@@ -407,16 +409,16 @@ __kernel void render(RENDER_ARGS) {
         __global float *c = colour_out + 3 * row;
         for (int q = 0; q < 3 * width; ++q) c[q] = rgb[3 * r * PACKET_TILE_W + q];
     }
-#ifndef NO_AOV
-    real out[4][LANES];
-    int is[LANES], js[LANES], cs[LANES];
-    uint ps[LANES];
-    vstoreR(t, 0, out[0]); vstoreR(n.x, 0, out[1]); vstoreR(n.y, 0, out[2]); vstoreR(n.z, 0, out[3]);
-    vstoreI(i, 0, is); vstoreI(j, 0, js); vstoreI(code, 0, cs); vstoreI(path, 0, ps);
-    for (int l = 0; l < LANES; ++l) {
-        if (!ons[l]) continue;
-        write_aovs(js[l] * stride + is[l], cs[l], out[0][l], (real3)(out[1][l], out[2][l], out[3][l]), ps[l], prim_out,
-                   surf_out, depth_out, normal_out, path_out);
+    if (params[P_AOVS] != R(0.0)) {
+        real out[4][LANES];
+        int is[LANES], js[LANES], cs[LANES];
+        uint ps[LANES];
+        vstoreR(t, 0, out[0]); vstoreR(n.x, 0, out[1]); vstoreR(n.y, 0, out[2]); vstoreR(n.z, 0, out[3]);
+        vstoreI(i, 0, is); vstoreI(j, 0, js); vstoreI(code, 0, cs); vstoreI(path, 0, ps);
+        for (int l = 0; l < LANES; ++l) {
+            if (!ons[l]) continue;
+            write_aovs(js[l] * stride + is[l], cs[l], out[0][l], (real3)(out[1][l], out[2][l], out[3][l]), ps[l], prim_out,
+                       surf_out, depth_out, normal_out, path_out);
+        }
     }
-#endif
 }

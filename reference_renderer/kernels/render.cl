@@ -50,10 +50,11 @@ inline Hit nearest_hit(const Geometry *g, SpanStack *st, const Lighting *li, rea
     trace_scene(g, st, o, d, tmin, &h.t, &h.code, MODE_NEAREST);
     real far = li->params[P_MAX_DIST];
     if (far > R(0.0) && h.code >= 0 && beyond_far(g, far, h.code, h.t, d)) { h.t = BIG; h.code = NO_SURFACE; }
-#if defined(HAS_LAMPS) && !defined(NO_LAMP_SPHERES)
-    /* lamps are spheres in the scene, visible to every traced ray (thesis 3); NO_LAMP_SPHERES:
+#ifdef HAS_LAMPS
+    /* lamps are spheres in the scene, visible to every traced ray (thesis 3); P_LAMP_SPHERES_OFF:
      * a renderer's model that draws no lamps (harness/renderers/model.py) */
-    for (int k = 0; k < li->n_lamps; ++k) {
+    int lamp_spheres = li->params[P_LAMP_SPHERES_OFF] == R(0.0) ? li->n_lamps : 0;
+    for (int k = 0; k < lamp_spheres; ++k) {
         real t0, t1;
         if (sphere_span(li->lamps + LAMP_STRIDE * k, o, d, &t0, &t1)) {
             real t = t0 > R(0.0) ? t0 : t1;
@@ -216,17 +217,15 @@ __kernel void render(RENDER_ARGS) {
             sum += traceray(&g, &st, &li, eye, camera_ray(params, px, py), &hs, &ns, &ps);
         }
     sum /= (real)(SAMPLES * SAMPLES);
-#ifndef NO_AOV
-    /* the AOVs come from the ray through the pixel centre */
-    traceray(&g, &st, &li, eye, camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5)), &first, &first_n, &path);
-#endif
+    /* the AOVs, when asked for (P_AOVS), come from the ray through the pixel centre */
+    if (params[P_AOVS] != R(0.0))
+        traceray(&g, &st, &li, eye, camera_ray(params, (real)pi + R(0.5), (real)j + R(0.5)), &first, &first_n, &path);
 #endif
     int k = j * stride + i;
     colour_out[3 * k + 0] = (float)sum.x;
     colour_out[3 * k + 1] = (float)sum.y;
     colour_out[3 * k + 2] = (float)sum.z;
-#ifndef NO_AOV
-    write_aovs(k, first.code, first.t, first_n, path, prim_out, surf_out, depth_out, normal_out, path_out);
-#endif
+    if (params[P_AOVS] != R(0.0))
+        write_aovs(k, first.code, first.t, first_n, path, prim_out, surf_out, depth_out, normal_out, path_out);
 }
 #endif

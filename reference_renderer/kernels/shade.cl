@@ -90,8 +90,8 @@ inline real3 lamp_intensity(__global const real *lamp) {
     return intens;
 }
 
-inline real specular_cut(void) {
-    real cut = (real)SPECULAR_CUT;
+inline real specular_cut(__constant real *P) {
+    real cut = P[P_SPECULAR_CUT]; /* the thesis's 0.6, or 0 for plain Blinn (a run-time choice) */
 #ifdef FAULT_CUT_LOW
     if (cut > R(0.0)) cut = R(0.45);
 #endif
@@ -121,7 +121,7 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
     real3 tile = tile_colour(m, p, hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], CHECKER_ULPS), events);
     real3 colour = (real3)(R(0.0), R(0.0), R(0.0));
 #ifndef NO_AMBIENT
-    colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;
+    if (li->params[P_AMBIENT_OFF] == R(0.0)) colour = cload3(li->params + P_AMBIENT) * load3(m + M_AMB) * tile;
 #endif
 #ifdef HAS_LAMPS
     real3 origin = offset_origin(p, n, ray_o, t, dir, li->params[P_OFFSET_ABS]);
@@ -136,39 +136,41 @@ inline real3 local_colour(const Geometry *g, SpanStack *st, const Lighting *li, 
         real cosang = dot(n, l);
         if (!(cosang > R(0.0))) continue;
 #if defined(HAS_SHADOWS) && !defined(NO_SHADOWS)
-        /* shadow feeler: lit if it reaches the lamp's sphere unobstructed */
-        real3 towards = normalize(load3(lamp + L_LOC) - origin);
-        real reach = length(load3(lamp + L_LOC) - origin) - lamp[L_RADIUS];
+        if (li->params[P_SHADOWS_OFF] == R(0.0)) { /* the feelers, unless left out at run time */
+            /* shadow feeler: lit if it reaches the lamp's sphere unobstructed */
+            real3 towards = normalize(load3(lamp + L_LOC) - origin);
+            real reach = length(load3(lamp + L_LOC) - origin) - lamp[L_RADIUS];
 #ifdef FAULT_SHADOW_PAST_LAMP
-        reach = BIG;
+            reach = BIG;
 #endif
-        /* POV-Ray's tolerances when emulated (P_SHADOW_TOL > 0, harness only): blockers
-         * nearer than them to the point or the lamp are ignored, except the point's own
-         * primitive within a few times the hit point's rounding error (a
-         * self-intersection is the reference's own error, which the emulation must not
-         * hide) */
-        real near = fmax(li->params[P_SHADOW_TOL], li->params[P_MIN_HIT]);
-        reach -= li->params[P_SHADOW_TOL];
-        int code, blocked = 0;
-        if (near > R(0.0)) {
-            real t_self = fmin(near, R(4.0) * length(hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], OFFSET_ULPS)));
-            int self = NO_SURFACE;
-            trace_scene(g, st, origin, towards, R(0.0), &t_self, &self, MODE_NEAREST);
-            blocked = self != NO_SURFACE && CODE_PRIM(self) == prim;
-        }
-        /* POV-Ray's rule when emulated: only surfaces crossed block (csg.cl, MODE_CROSSING) */
-        int mode = li->params[P_POV_INSIDE] != R(0.0) ? MODE_CROSSING : MODE_ANY;
-        if (!blocked && reach > near) blocked = trace_scene(g, st, origin, towards, near, &reach, &code, mode);
-        if (blocked) {
-            *events |= 1u << (k % 31); /* lamp k faced but shadowed (bit 31: the checker's tile) */
-            continue;
+            /* POV-Ray's tolerances when emulated (P_SHADOW_TOL > 0, harness only): blockers
+             * nearer than them to the point or the lamp are ignored, except the point's own
+             * primitive within a few times the hit point's rounding error (a
+             * self-intersection is the reference's own error, which the emulation must not
+             * hide) */
+            real near = fmax(li->params[P_SHADOW_TOL], li->params[P_MIN_HIT]);
+            reach -= li->params[P_SHADOW_TOL];
+            int code, blocked = 0;
+            if (near > R(0.0)) {
+                real t_self = fmin(near, R(4.0) * length(hit_error(p, ray_o, t, dir, li->params[P_OFFSET_ABS], OFFSET_ULPS)));
+                int self = NO_SURFACE;
+                trace_scene(g, st, origin, towards, R(0.0), &t_self, &self, MODE_NEAREST);
+                blocked = self != NO_SURFACE && CODE_PRIM(self) == prim;
+            }
+            /* POV-Ray's rule when emulated: only surfaces crossed block (csg.cl, MODE_CROSSING) */
+            int mode = li->params[P_POV_INSIDE] != R(0.0) ? MODE_CROSSING : MODE_ANY;
+            if (!blocked && reach > near) blocked = trace_scene(g, st, origin, towards, near, &reach, &code, mode);
+            if (blocked) {
+                *events |= 1u << (k % 31); /* lamp k faced but shadowed (bit 31: the checker's tile) */
+                continue;
+            }
         }
 #endif
         real3 intens = lamp_intensity(lamp);
         colour += cosang * load3(m + M_DIF) * tile * intens;
         real3 h = normalize(l - dir);
         real index = dot(n, h);
-        real cut = specular_cut();
+        real cut = specular_cut(li->params);
         if (index > cut) {
             real gloss = m[M_GLOSS];
 #ifdef FAULT_GLOSS_PLUS_ONE
