@@ -124,6 +124,26 @@ def run_openscad(
     return data, wall, proc.stderr
 
 
+def export_csg(model: Path, timeout: float | None = None) -> str:
+    """OpenSCAD's CSG export of the user's ``model`` (a ``.scad`` file): its own evaluator
+    runs the program in the model's folder (so its ``include``/``use`` of relative files
+    resolve) and writes the flattened tree (docs/openscad-csg-export.md). Raises
+    process.ToolError on a failed run; an ``ERROR:`` line of OpenSCAD's (a mistake in the
+    model) is the error's message."""
+    exe = process.find("openscad")
+    timeout = timeout or process.default_timeout()
+    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
+        out = Path(tmp, "out.csg")
+        cmd = [exe, "-o", str(out), str(model.absolute())]
+        proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))
+        first_error = re.search(r"^ERROR: (.*)$", proc.stderr, re.M)
+        if first_error:
+            raise process.ToolError("openscad", model.name, first_error.group(1), proc.stderr)
+        if proc.returncode != 0 or not out.is_file():
+            raise process.ToolError("openscad", model.name, f"exit code {proc.returncode}", proc.stderr)
+        return out.read_text(encoding="utf-8", errors="replace")
+
+
 def _imgsize(args: list[str]) -> tuple[int, int] | None:
     """The (width, height) of an ``--imgsize=W,H`` argument, if any."""
     for a in args:
