@@ -80,6 +80,15 @@ def _marked(mark: str) -> list[tuple[int, str]]:
     return found
 
 
+def _parent(pid: int) -> int | None:
+    """The parent of process ``pid`` (proc(5), ``stat`` field 4), None once it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat.rsplit(")", 1)[1].split()[1])
+
+
 def _wait_until(predicate, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -343,8 +352,13 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
     proc = _csgcheck([*args, "--renderers", "ref,pov"], env)
 
     def under_way() -> None:
-        # both workers are inside POV-Ray (each tool: the script and its two sleeps)
-        started = _wait_until(lambda: sum(str(fake) in cmd for _, cmd in _marked(mark)) >= 2, 90.0)
+        # both workers are inside POV-Ray (each tool: the script and its two sleeps; a worker
+        # runs POV-Ray's two passes at once, so the tools' parents are counted, not the tools):
+        # past their kernel builds, which a stop cannot break off
+        def workers_in_povray() -> int:
+            return len({_parent(pid) for pid, cmd in _marked(mark) if str(fake) in cmd})
+
+        started = _wait_until(lambda: workers_in_povray() >= 2, 90.0)
         assert started, _marked(mark)
         workers = [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]
         assert len(workers) >= 2  # the two Dask workers (and the resource tracker)
