@@ -209,3 +209,25 @@ def test_the_camera_frames_the_model_wherever_and_however_big_it_is():
             x = cam.flength * (d @ np.array(cam.right)) / depth
             y = cam.flength * (d @ np.array(cam.up)) / depth
             assert depth > 0 and abs(x) < cam.width / 2 and abs(y) < cam.height / 2
+
+
+def test_a_mirrored_model_renders_as_its_unmirrored_equal(tmp_path):
+    """``mirror()`` makes a left-handed frame: the BOX's edges and the frustum's cut must
+    still bound the same solids, with outward normals (the same picture to the last bit)."""
+    import dataclasses
+
+    from reference_renderer import raycast
+    from scenes.request import RenderRequest
+
+    mirrored = "mirror([1,0,0]) cube([3,2,1]);\nmirror([0,0,1]) translate([0,0,2]) cylinder(h=1, r1=1, r2=0.5);\n"
+    plain = "translate([-3,0,0]) cube([3,2,1]);\ntranslate([0,0,-3]) cylinder(h=1, r1=0.5, r2=1);\n"
+    scenes_ = []
+    for k, text in enumerate((mirrored, plain)):
+        code, out = _import(tmp_path, text, f"m{k}.scad")
+        assert code == 0
+        scenes_.append(read(out))
+    a, b = scenes_
+    b = dataclasses.replace(b, observer=a.observer, lamps=a.lamps)
+    ra, rb = (raycast.render(s, RenderRequest(size=(160, 120))) for s in (a, b))
+    assert (ra.ids >= 0).sum() > 1000
+    assert np.array_equal(ra.ids, rb.ids) and np.array_equal(ra.colour, rb.colour)
