@@ -10,7 +10,7 @@ from pathlib import Path
 from scenes import openscad_csg, rt_writer
 
 from ..errors import UsageError
-from ..renderers import openscad, process
+from ..renderers import openscad
 from .common import check_output_file, shown
 
 #: What ``import`` reads: an OpenSCAD program (run through OpenSCAD's own evaluator) or the
@@ -28,16 +28,14 @@ def run(args: argparse.Namespace) -> int:
     if model.suffix.lower() == ".scad":
         try:
             text = openscad.export_csg(model)
-        except process.ToolMissingError:
-            raise
-        except process.ToolError as exc:  # the model's own mistake, as OpenSCAD words it
-            raise UsageError(f"{model}: {str(exc).splitlines()[0]}") from None
-        where = f"{model} (OpenSCAD's CSG export)"
+        except openscad.ModelError as exc:  # the model's own mistake, as OpenSCAD words it
+            raise UsageError(f"{model}: OpenSCAD: {str(exc).splitlines()[0].split(': ', 1)[-1]}") from None
+        where, by = f"{model} (OpenSCAD's CSG export)", f" through {openscad.version()}"
     else:
         text = model.read_text(encoding="utf-8", errors="replace")
-        where = str(model)
+        where, by = str(model), ""
     scene = openscad_csg.read_text(text, where, name=model.stem)
-    header = f"imported by csgcheck from {model.name} ({openscad.version()}), its primitives as meant"
+    header = f"imported by csgcheck from {model.name}{by}, its primitives as meant"
     rt_writer.write(scene, out, header=header)
     print(
         f"{out}: {len(scene.primitives)} primitive(s), {len(scene.csg)} CSG line(s), {len(scene.materials)} material(s)"

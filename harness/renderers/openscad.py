@@ -124,12 +124,16 @@ def run_openscad(
     return data, wall, proc.stderr
 
 
+class ModelError(process.ToolError):
+    """OpenSCAD refused the user's model: its first ``ERROR:`` line is the message."""
+
+
 def export_csg(model: Path, timeout: float | None = None) -> str:
     """OpenSCAD's CSG export of the user's ``model`` (a ``.scad`` file): its own evaluator
     runs the program in the model's folder (so its ``include``/``use`` of relative files
     resolve) and writes the flattened tree (docs/openscad-csg-export.md). Raises
-    process.ToolError on a failed run; an ``ERROR:`` line of OpenSCAD's (a mistake in the
-    model) is the error's message."""
+    :class:`ModelError` for a mistake in the model (OpenSCAD's first ``ERROR:`` line is its
+    message), process.ToolError for a failed run (a crash, a timeout)."""
     exe = process.find("openscad")
     timeout = timeout or process.default_timeout()
     with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
@@ -138,7 +142,7 @@ def export_csg(model: Path, timeout: float | None = None) -> str:
         proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))
         first_error = re.search(r"^ERROR: (.*)$", proc.stderr, re.M)
         if first_error:
-            raise process.ToolError("openscad", model.name, first_error.group(1), proc.stderr)
+            raise ModelError("openscad", model.name, first_error.group(1), proc.stderr)
         if proc.returncode != 0 or not out.is_file():
             raise process.ToolError("openscad", model.name, f"exit code {proc.returncode}", proc.stderr)
         return out.read_text(encoding="utf-8", errors="replace")
