@@ -17,17 +17,13 @@ holds open; PID itself is never ended; FOLDER the engine's scratch folder).
 
 from __future__ import annotations
 
-import os
 import shutil
 import sys
 
-from .renderers.process import end_strays, marked
+from .renderers.process import end_strays
 
 #: The environment variable of an engine's mark.
 ENGINE_MARK = "CSGCHECK_ENGINE"
-#: Most sweeps of the marked processes: each lists them once, and a process forked after the
-#: listing (by a worker that was still starting a tool) is found by the next.
-SWEEPS = 5
 
 
 def main(argv: list[str]) -> int:
@@ -37,10 +33,7 @@ def main(argv: list[str]) -> int:
             pass
     except KeyboardInterrupt:  # pragma: no cover - in a session of its own, not reached by Ctrl-C
         pass
-    for _ in range(SWEEPS):  # a worker may fork a tool while it is being ended: sweep again
-        end_strays(mark, var=ENGINE_MARK, spare=run_pid)
-        if not [pid for pid in marked(mark, ENGINE_MARK) if pid not in (os.getpid(), run_pid)]:
-            break
+    end_strays(mark, var=ENGINE_MARK, spare=run_pid)
     shutil.rmtree(scratch, ignore_errors=True)
     return 0
 

@@ -119,20 +119,15 @@ class PovRay:
         return version()
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
-        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``: two
-        runs of POV-Ray at once (each spends most of its time waiting, :func:`process.concurrently`)."""
+        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``, one
+        run after the other (run at once, a report stopped by SIGHUP hung past 90 s in 2 of 2
+        fresh-clone CI runs: not understood yet, so not done)."""
         request = request.resolved(scene)
-        passes = []
-        if request.aovs:
-            passes.append(functools.partial(id_pass, scene, request))
-        if request.shaded:
-            passes.append(functools.partial(_shaded, scene, request))
         with attempt(self) as out:
-            done = process.concurrently(passes)
             if request.aovs:
-                out.ids = done.pop(0)
+                out.ids = id_pass(scene, request)
             if request.shaded:
-                run = done.pop(0)
+                run = _shaded(scene, request)
                 out.colour = run.image.astype(np.float32) / 65535.0
                 out.timings = {"trace_seconds": run.trace_seconds, "wall_seconds": run.wall_seconds}
         return out
