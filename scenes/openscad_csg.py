@@ -457,18 +457,7 @@ def framed(primitives, csg, materials, name: str) -> Scene:
     """A scene of ``primitives`` whose camera looks at their bounding sphere from OpenSCAD's
     default direction, close enough that the sphere fills the picture's height (as
     ``--viewall --autocenter`` does), with one lamp over the camera's shoulder."""
-    probe = Scene(
-        Resolution(*VIEW_SIZE),
-        Environment((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (0.03, 0.03, 0.03), (1.0, 1.0, 1.0), 1),
-        Observer(VIEW_FLENGTH, (0.0, 0.0, 0.0), VIEW_ROTATE, VIEW_TILT),
-        AmbientLight((0.5, 0.5, 0.5)),
-        materials,
-        (),
-        primitives,
-        csg,
-        name=name,
-    )
-    lo, hi = _bounds(probe)
+    lo, hi = _bounds(primitives)
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
     rot, tilt = math.radians(VIEW_ROTATE), math.radians(VIEW_TILT)
@@ -479,10 +468,10 @@ def framed(primitives, csg, materials, name: str) -> Scene:
     up = np.array([0.0, 0.0, 1.0])
     lamp = eye + dist * 0.5 * up - dist * 0.2 * forward
     return Scene(
-        probe.resolution,
-        probe.environment,
+        Resolution(*VIEW_SIZE),
+        Environment((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (0.03, 0.03, 0.03), (1.0, 1.0, 1.0), 1),
         Observer(VIEW_FLENGTH, _rounded(eye), VIEW_ROTATE, VIEW_TILT),
-        probe.ambient,
+        AmbientLight((0.5, 0.5, 0.5)),
         materials,
         (Lamp(_rounded(lamp), radius * 0.01, (0.9, 0.9, 0.9)),),
         primitives,
@@ -495,10 +484,10 @@ def _rounded(v) -> tuple[float, float, float]:
     return tuple(float(f"{x:.6g}") for x in v)  # type: ignore[return-value]
 
 
-def _bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+def _bounds(primitives) -> tuple[np.ndarray, np.ndarray]:
     """The box around every bounded primitive (a frustum's cutting PLANE is unbounded and
     lies within its cone's box)."""
     from .geometry import primitive_bounds
 
-    boxes = np.array([primitive_bounds(p) for p in scene.primitives if p.kind != "PLANE"])
+    boxes = np.array([primitive_bounds(p) for p in primitives if p.kind != "PLANE"])
     return boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)
