@@ -7,6 +7,7 @@ Boundaries count as inside (closed solids).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,13 +26,14 @@ def inside_primitive(p: Primitive, pts: np.ndarray) -> np.ndarray:
     """Boolean mask of the ``(N, 3)`` points inside primitive ``p`` (polygons: none)."""
     pts = np.asarray(pts, float)
     if isinstance(p, Sphere):
-        return np.sum((pts - np.array(p.loc)) ** 2, axis=1) <= p.radius**2
+        loc, r2 = _constants(p)
+        return np.sum((pts - loc) ** 2, axis=1) <= r2
     if isinstance(p, Box):
-        box_from_world = np.linalg.inv(np.array([p.v1, p.v2, p.v3], float).T)
-        abc = (pts - np.array(p.loc)) @ box_from_world.T
+        loc, box_from_world_t = _constants(p)
+        abc = (pts - loc) @ box_from_world_t
         return np.all((abc >= 0) & (abc <= 1), axis=1)
     if isinstance(p, (Cone, Cylinder)):
-        base, axis = _axial(p)
+        base, axis = _constants(p)
         rel = pts - base
         z = rel @ axis
         r2 = np.sum(rel * rel, axis=1) - z * z
@@ -42,10 +44,27 @@ def inside_primitive(p: Primitive, pts: np.ndarray) -> np.ndarray:
     if isinstance(p, Ground):
         return pts[:, 2] <= 0
     if isinstance(p, Plane):
-        return pts @ np.array(p.normal) + p.offset <= 0
+        normal, offset = _constants(p)
+        return pts @ normal + offset <= 0
     if isinstance(p, Polygon):
         return np.zeros(len(pts), bool)
     raise TypeError(f"unknown primitive {p!r}")
+
+
+@functools.lru_cache(maxsize=65536)
+def _constants(p: Primitive) -> tuple:
+    """What :func:`inside_primitive` computes of ``p`` before its points, made once per
+    primitive (the judge's bisections ask the same primitive dozens of times over a few
+    points: a box's inverse frame was most of each call's cost)."""
+    if isinstance(p, Sphere):
+        return np.array(p.loc), p.radius**2
+    if isinstance(p, Box):
+        return np.array(p.loc), np.linalg.inv(np.array([p.v1, p.v2, p.v3], float).T).T
+    if isinstance(p, (Cone, Cylinder)):
+        return _axial(p)
+    if isinstance(p, Plane):
+        return np.array(p.normal), p.offset
+    raise TypeError(f"no constants for {p!r}")
 
 
 def inside_tree(scene: Scene, tree: csg.Tree, pts: np.ndarray) -> np.ndarray:

@@ -281,3 +281,26 @@ def test_png_codec_round_trip(tmp_path):
         img = rng.integers(0, np.iinfo(dtype).max, (7, 9, 3), dtype=dtype)
         images.write(tmp_path / "x.png", img)
         assert np.array_equal(images.read(tmp_path / "x.png")[..., :3], img)
+
+
+@pytest.mark.parametrize("name", ["goruntu1", "features"])
+def test_povray_frames_of_one_run_are_the_pictures_of_separate_runs(name):
+    s = scenes.load(name)
+    sources = [pov.translate(s, "id", SIZE, 1e-3).text, pov.translate(s, "shaded", SIZE, 1e-3).text]
+    frames = povray.run_povray_frames(sources, SIZE, name)
+    alone = [povray.run_povray(text, SIZE, name) for text in sources]
+    assert len(frames) == 2
+    for framed, run in zip(frames, alone, strict=True):
+        assert np.array_equal(framed.image, run.image)
+        assert framed.trace_seconds is not None
+    assert not np.array_equal(frames[0].image, frames[1].image)  # each frame its own source
+    # the adapter's one run gives the same ID map and picture
+    out = povray.PovRay().render(s, RenderRequest(size=SIZE, nudge=1e-3))
+    assert np.array_equal(out.ids, pov.decode_ids((alone[0].image >> 8).astype(np.uint8)))
+    assert np.array_equal(out.colour, alone[1].image.astype(np.float32) / 65535.0)
+
+
+def test_a_broken_frame_fails_the_run():
+    good = "#version 3.7;\ncamera { location <0,0,-5> look_at 0 }\nsphere { 0, 1 pigment { rgb 1 } }\n"
+    with pytest.raises(process.ToolError, match="povray failed on broken"):
+        povray.run_povray_frames([good, good + "this is not sdl\n"], (8, 8), "broken")

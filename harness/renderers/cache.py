@@ -6,6 +6,7 @@ clean comparison, serves every planted fault of the reference."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 from scenes import Scene
@@ -39,9 +40,24 @@ class RenderCache:
         """The render of ``scene`` by ``renderer`` for ``request``, made now if not cached."""
         found = self.peek(renderer, scene, request)
         if found is None:
-            found = renderer.render(scene, request)
+            found = self._completed(renderer, scene, request) or renderer.render(scene, request)
             self._outputs[key(renderer, scene, request)] = found
         return found
+
+    def _completed(self, renderer: Renderer, scene: Scene, request: RenderRequest) -> RenderOutput | None:
+        """The render for ``request`` (ID map and shaded picture) made of the ID-only render
+        of the same request, made already, and the shaded picture alone (POV-Ray's shaded
+        pass, without its ID pass again: a nudged ID map the classification asked for, whose
+        shaded picture the shading check then needs); None where there is no such render."""
+        if not (request.shaded and request.aovs and {"shaded", "aovs"} <= renderer.honours):
+            return None
+        ids_only = self._outputs.get(key(renderer, scene, request.replace(shaded=False)))
+        if ids_only is None or not ids_only.ok or ids_only.ids is None:
+            return None
+        colour = renderer.render(scene, request.replace(aovs=False))
+        if not colour.ok:
+            return colour
+        return dataclasses.replace(colour, ids=ids_only.ids, seconds=ids_only.seconds + colour.seconds)
 
     def forget(self, drop: Callable[[str, RenderRequest], bool]) -> None:
         """Remove the renders for which ``drop(renderer name, request)`` is true (a self-test

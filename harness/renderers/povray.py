@@ -41,10 +41,37 @@ def run_povray(
 
     ``antialias`` is POV's ``+A`` threshold (e.g. 0.3, with ``+AM2 +R3 -J``) or None.
     """
+    return run_povray_frames([source], size, scene, antialias, threads, timeout)[0]
+
+
+def run_povray_frames(
+    sources: list[str],
+    size: tuple[int, int],
+    scene: str = "scene",
+    antialias: float | None = None,
+    threads: int = 2,
+    timeout: float | None = None,
+) -> list[process.ToolRun]:
+    """:func:`run_povray` of each of ``sources``, all in one run of POV-Ray: frame k of an
+    animation (``+KFI1 +KFFn``) includes source k (``frame_number``, POV-Ray 3.7 reference
+    3.2.1.3.5), and writes ``out<k>.png`` (animation output names, 3.2.1.3.1). A run of
+    POV-Ray spends most of its wall time waiting in its own polling (an empty scene: 0.65 s,
+    0.04 s of CPU), a frame after the first 0.25 s: the ID pass and the shaded picture as two
+    frames of one run take 0.95 s against 1.3 s as two runs. Each result's wall time is the
+    run's share (the run's over the frames); its trace time is its frame's own."""
     exe = process.find("povray")
     timeout = timeout or process.default_timeout()
+    n = len(sources)
     with tempfile.TemporaryDirectory(prefix="csgcheck-pov-") as tmp:
-        Path(tmp, "scene.pov").write_text(source)
+        if n == 1:
+            Path(tmp, "scene.pov").write_text(sources[0])
+            frames, outputs = [], [Path(tmp, "out.png")]
+        else:
+            for k, source in enumerate(sources, 1):
+                Path(tmp, f"frame{k}.inc").write_text(source)
+            Path(tmp, "scene.pov").write_text('#include concat("frame", str(frame_number, 0, 0), ".inc")\n')
+            frames = ["+KFI1", f"+KFF{n}"]
+            outputs = [Path(tmp, f"out{k:0{len(str(n))}d}.png") for k in range(1, n + 1)]
         aa = ["-A"] if antialias is None else [f"+A{antialias:g}", "+AM2", "+R3", "-J"]
         cmd = [
             exe,
@@ -52,6 +79,7 @@ def run_povray(
             f"+W{size[0]}",
             f"+H{size[1]}",
             *aa,
+            *frames,
             "+FN16",
             "File_Gamma=1.0",
             f"+WT{threads}",
@@ -59,11 +87,12 @@ def run_povray(
             "+Iscene.pov",
         ]
         proc, wall = process.run(cmd, "povray", scene, timeout, tmp)
-        out = Path(tmp, "out.png")
-        if proc.returncode != 0 or not out.is_file():
+        if proc.returncode != 0 or not all(out.is_file() for out in outputs):
             raise process.ToolError("povray", scene, f"exit code {proc.returncode}", proc.stderr)
-        img = povray_image(out, size, scene, proc.stderr)
-    return process.ToolRun(img, wall, trace_seconds(proc.stderr), proc.stderr, cmd)
+        images = [povray_image(out, size, scene, proc.stderr) for out in outputs]
+    traces = [float(t) for t in _TRACE.findall(proc.stderr)]
+    traces = traces if len(traces) == n else [None] * n
+    return [process.ToolRun(img, wall / n, t, proc.stderr, cmd) for img, t in zip(images, traces, strict=True)]
 
 
 def povray_image(path: Path, size: tuple[int, int] | None, scene: str = "scene", stderr: str = "") -> np.ndarray:
@@ -94,8 +123,8 @@ def version() -> str:
 def id_pass(scene: Scene, request: RenderRequest) -> np.ndarray:
     """POV-Ray's ID map of ``scene`` (raises ``process.ToolError``): the translation's ID
     pass, whose 8-bit colour code is the high byte of each 16-bit sample."""
-    size = request.resolved(scene).size
-    run = run_povray(pov.translate(scene, "id", size, request.nudge).text, size, scene.name, timeout=request.timeout)
+    request = request.resolved(scene)
+    run = run_povray(_source(scene, request, "id"), request.size, scene.name, timeout=request.timeout)
     return pov.decode_ids((run.image >> 8).astype(np.uint8))
 
 
@@ -119,21 +148,37 @@ class PovRay:
         return version()
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
-        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``, one
-        run after the other (run at once, a report stopped by SIGHUP hung past 90 s in 2 of 2
-        fresh-clone CI runs: not understood yet, so not done)."""
+        """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``: both
+        as two frames of one run of POV-Ray where they share its options (no antialiasing),
+        else one run after the other (run at once, a report stopped by SIGHUP hung past 90 s
+        in 2 of 2 fresh-clone CI runs: not understood yet, so not done)."""
         request = request.resolved(scene)
         with attempt(self) as out:
-            if request.aovs:
-                out.ids = id_pass(scene, request)
-            if request.shaded:
-                run = _shaded(scene, request)
+            if request.aovs and request.shaded and request.antialias is None:
+                id_run, run = run_povray_frames(
+                    [_source(scene, request, "id"), _source(scene, request, "shaded")],
+                    request.size,
+                    scene.name,
+                    timeout=request.timeout,
+                )
+                out.ids = pov.decode_ids((id_run.image >> 8).astype(np.uint8))
+            else:
+                if request.aovs:
+                    out.ids = id_pass(scene, request)
+                run = _shaded(scene, request) if request.shaded else None
+            if run is not None:
                 out.colour = run.image.astype(np.float32) / 65535.0
                 out.timings = {"trace_seconds": run.trace_seconds, "wall_seconds": run.wall_seconds}
         return out
 
 
+def _source(scene: Scene, request: RenderRequest, mode: str) -> str:
+    """The SDL of ``scene``'s ``mode`` pass (``id`` or ``shaded``) for the resolved ``request``."""
+    return pov.translate(scene, mode, request.size, request.nudge).text
+
+
 def _shaded(scene: Scene, request: RenderRequest) -> process.ToolRun:
     """POV-Ray's shaded render of ``scene`` for the resolved ``request``."""
-    source = pov.translate(scene, "shaded", request.size, request.nudge).text
-    return run_povray(source, request.size, scene.name, request.antialias, timeout=request.timeout)
+    return run_povray(
+        _source(scene, request, "shaded"), request.size, scene.name, request.antialias, timeout=request.timeout
+    )
