@@ -20,7 +20,13 @@ inline int cone_span(__global const real *s, real3 o, real3 d, real *t0, real *t
         else if (b > R(0.0)) hi0 = -c / (R(2.0) * b);
         else lo0 = -c / (R(2.0) * b);
     } else {
-        real disc = b * b - a * c;
+        /* b^2 - a c without its cancellation: with P = (x, y, k w) and D = (dx, dy, -k dz)
+         * under the metric diag(1, 1, -1), (P.D)^2 - (P.P)(D.D) = L_xw^2 + L_yw^2 - L_xy^2
+         * for the bivector L = P ^ D (Lagrange's identity, signed). Its terms are of the size
+         * of |o| |d|, not |o|^2 |d|^2: the naive form lost ~1e-11 of a hit 600 units away
+         * and a cone's lit side shadowed itself (OpenSCAD's example019, docs/corpus.md). */
+        real lx = lo.x * ld.z + w0 * ld.x, ly = lo.y * ld.z + w0 * ld.y, lxy = lo.x * ld.y - lo.y * ld.x;
+        real disc = k2 * (lx * lx + ly * ly) - lxy * lxy;
         if (a > R(0.0)) {
             if (!(disc > R(0.0))) return 0;
             stable_roots(a, b, c, disc, &lo0, &hi0);

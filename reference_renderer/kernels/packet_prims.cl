@@ -121,7 +121,9 @@ PACKET_INLINE maskV cone_span_v(__global const real *s, V3 o, V3 d, realV *t0, r
     hi0 = select(hi0, root, linear & ~flat & (b > R(0.0)));
     lo0 = select(lo0, root, linear & ~flat & (b < R(0.0)));
     /* a != 0: a > 0 one piece between the roots, a < 0 two pieces outside them */
-    realV disc = b * b - a * c;
+    /* b^2 - a c without its cancellation (cone.cl) */
+    realV lx = lo.x * ld.z + w0 * ld.x, ly = lo.y * ld.z + w0 * ld.y, lxy = lo.x * ld.y - lo.y * ld.x;
+    realV disc = k2 * (lx * lx + ly * ly) - lxy * lxy;
     realV r0, r1;
     stable_roots_v(a, b, c, disc, &r0, &r1);
     maskV open = ~linear & (a > R(0.0));
