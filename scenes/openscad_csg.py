@@ -20,22 +20,28 @@ docs/openscad-csg-export.md. The mapping:
   ``#`` is kept (it only highlights).
 
 Anything else (``polyhedron``, ``linear_extrude``, ``rotate_extrude``, ``hull``,
-``minkowski``, ``import``, ``text``, ``surface``, ``projection``, 2D nodes, ``resize``, a
-sphere or cylinder under a frame that deforms it) is a :class:`SceneError` naming the node
-and its line and column in the ``.csg``.
+``minkowski``, ``import``, ``text``, ``surface``, ``projection``, 2D nodes, ``resize``, as
+meant a sphere or cylinder under a frame that deforms it) is a :class:`SceneError` naming the
+node and its line and column in the ``.csg``.
 
-The *as OpenSCAD meshes it* reading (each primitive as the convex polyhedron OpenSCAD makes
-of it, an intersection of PLANEs) is not implemented yet.
+That is the reading *as meant* (:attr:`Reading.MEANT`). The reading *as OpenSCAD meshes it*
+(:attr:`Reading.MESHED`, ``csgcheck import --reading meshed``) differs only in spheres and
+cylinders: each is the convex polyhedron OpenSCAD makes of it (its ``$fn``/``$fa``/``$fs``
+fragment count, its vertices; :mod:`scenes.openscad_polyhedra`), written as the PLANEs of its
+faces joined by ``*``, under any affine frame (an unevenly scaled sphere is still a convex
+polyhedron), so the reference renders the very solid OpenSCAD renders. Cubes are BOXes in both.
 """
 
 from __future__ import annotations
 
+import enum
 import math
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import openscad_polyhedra as polyhedra
 from .errors import SceneError
 from .model import (
     AmbientLight,
@@ -211,14 +217,37 @@ def parse(text: str, path: str = "<string>") -> list[Node]:
 
 
 # ------------------------------------------------------------------ the mapping
+class Reading(enum.Enum):
+    """How spheres and cylinders are read: as meant (true quadrics) or as OpenSCAD meshes them
+    (the convex polyhedra of its fragments, as PLANEs; see the module docstring)."""
+
+    MEANT = "meant"
+    MESHED = "meshed"
+
+    @property
+    def described(self) -> str:
+        """What the reading makes of the primitives, for the ``.rt`` file's header."""
+        if self is Reading.MEANT:
+            return "its primitives as meant"
+        return "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs)"
+
+
+#: The most faces the meshed reading writes for one sphere or cylinder (a PLANE each): a sphere
+#: of 200 fragments has 200 * 99 + 2 = 19 802.
+MAX_FACES = 20000
+
+
 @dataclass
 class _Build:
-    """What the walk collects: primitives, CSG lines, materials by colour."""
+    """What the walk collects: primitives, CSG lines, materials by colour; in the meshed
+    reading, the polyhedra's vertices too (their PLANEs have no bounds to frame)."""
 
     path: str
     primitives: list = field(default_factory=list)
     csg: list[CsgLine] = field(default_factory=list)
     colours: dict[tuple[float, float, float], str] = field(default_factory=dict)
+    reading: Reading = Reading.MEANT
+    points: list[np.ndarray] = field(default_factory=list)
 
     def material(self, colour: tuple[float, float, float]) -> str:
         if colour not in self.colours:
@@ -304,11 +333,16 @@ def _cube(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]
 
 
 def _sphere(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
+    if build.reading is Reading.MESHED:
+        return _meshed(node, build, mat, colour)
     r = _number(node, build, "r", 1.0)
     scale = _similarity(mat[:3, :3])
     if scale is None:
         raise _unsupported(
-            node, build, "under a scale that is not the same along every axis (an ellipsoid: .RT's SPHERE is round)"
+            node,
+            build,
+            "under a scale that is not the same along every axis (an ellipsoid: .RT's SPHERE is round; "
+            "the meshed reading takes it)",
         )
     if r <= 0:
         raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
@@ -322,6 +356,8 @@ def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, 
     r1, r2 = _number(node, build, "r1", 1.0), _number(node, build, "r2", 1.0)
     if h <= 0 or r1 < 0 or r2 < 0 or (r1 == 0 and r2 == 0):
         return None  # OpenSCAD makes no geometry of it (primitives.cc: h <= 0 or both radii 0)
+    if build.reading is Reading.MESHED:
+        return _meshed(node, build, mat, colour)
     lin, t = mat[:3, :3], mat[:3, 3]
     ex, ey, ez = lin[:, 0], lin[:, 1], lin[:, 2]
     s = float(np.linalg.norm(ex))
@@ -339,7 +375,7 @@ def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, 
             node,
             build,
             "under a frame that makes its circles ellipses or slants its axis "
-            "(.RT's CYLINDER and CONE are right circular)",
+            "(.RT's CYLINDER and CONE are right circular; the meshed reading takes it)",
         )
     z0 = -h / 2 if node.args.get("center") is True else 0.0
     direct = ez / axis_len
@@ -361,6 +397,50 @@ def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, 
     d = -float(up @ narrow)
     cut = build.add(lambda name: Plane((*_v(up), d), matl, name), "H")
     return build.combine("*", [cone, cut])
+
+
+def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
+    """A sphere or cylinder as OpenSCAD meshes it (:mod:`scenes.openscad_polyhedra`): the
+    PLANEs of its convex polyhedron's faces under the frame ``mat``, joined by ``*``."""
+    fn = node.args.get("$fn", 0.0)  # inf or nan is 3 fragments (calc.cc:43): no _number
+    if isinstance(fn, bool) or not isinstance(fn, float):
+        raise _unsupported(node, build, f"$fn = {fn!r}, expected a number")
+    fa, fs = _number(node, build, "$fa", 12.0), _number(node, build, "$fs", 2.0)
+    if node.name == "sphere":
+        r = _number(node, build, "r", 1.0)
+        if r <= 0:
+            raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
+    else:
+        h, r1, r2 = (_number(node, build, k, 1.0) for k in ("h", "r1", "r2"))
+        r = max(r1, r2)
+    if np.linalg.det(mat[:3, :3]) == 0.0:
+        raise _unsupported(node, build, "its frame flattens it (a singular matrix)")
+    try:
+        n = polyhedra.fragments(r, fn, fs, fa)
+        faces = polyhedra.face_count(node.name, n)
+        if faces > MAX_FACES:
+            raise ValueError(f"{n} fragments make {faces} faces, more than the {MAX_FACES} PLANEs allowed")
+        if node.name == "sphere":
+            local = polyhedra.sphere(r, n)
+        else:
+            local = polyhedra.cylinder(h, r1, r2, node.args.get("center") is True, n)
+        poly = polyhedra.transformed(local, mat)
+        planes = polyhedra.face_planes(poly)
+    except ValueError as exc:
+        raise _unsupported(node, build, str(exc)) from None
+    build.points.append(poly.vertices)
+    matl = build.material(colour)
+    cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in planes]
+    return _balanced(build, "*", cuts)
+
+
+def _balanced(build: _Build, op: str, operands: list[tuple[str, str]]) -> tuple[str, str]:
+    """``operands`` joined by ``op`` pairwise, level by level: a tree of depth log2 of their
+    number, not a chain as long as they are (thousands of PLANEs for one sphere)."""
+    while len(operands) > 1:
+        pairs = [build.combine(op, operands[k : k + 2]) for k in range(0, len(operands) - 1, 2)]
+        operands = pairs + operands[len(pairs) * 2 :]  # type: ignore[operator]
+    return operands[0]
 
 
 def _v(a) -> tuple[float, float, float]:
@@ -420,20 +500,20 @@ def _operator(node: Node, operands: list, build: _Build) -> tuple[str, str] | No
     return build.combine("+", [o for o in operands if o is not None])  # group, union, render, multmatrix, color
 
 
-def read_text(text: str, path: str = "<string>", name: str | None = None) -> Scene:
-    """The scene of OpenSCAD CSG ``text`` as meant (see the module docstring), with a camera,
-    a lamp and materials that frame it (:func:`framed`). Raises SceneError (path:line:column)
-    for text that is no ``.csg`` and for a node ``.RT`` cannot hold."""
+def read_text(text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT) -> Scene:
+    """The scene of OpenSCAD CSG ``text`` in ``reading`` (see the module docstring), with a
+    camera, a lamp and materials that frame it (:func:`framed`). Raises SceneError
+    (path:line:column) for text that is no ``.csg`` and for a node ``.RT`` cannot hold."""
     nodes = parse(text, path)
     if any("!" in n.modifiers for n in nodes):
         nodes = [n for n in nodes if "!" in n.modifiers]
-    build = _Build(path)
+    build = _Build(path, reading=reading)
     top = [op for n in nodes if (op := _solid(n, build)) is not None]
     build.combine("+", top)
     if not build.primitives:
         raise SceneError("the model has no solid (an empty OpenSCAD CSG tree)", path, 1, 1)
     materials = tuple(_material(name_, colour) for colour, name_ in build.colours.items())
-    return framed(tuple(build.primitives), tuple(build.csg), materials, name or "model")
+    return framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points)
 
 
 def _material(name: str, colour) -> Material:
@@ -453,11 +533,12 @@ VIEW_FLENGTH = 1.0 / math.tan(math.radians(22.5) / 2)
 VIEW_SIZE = (400, 300)
 
 
-def framed(primitives, csg, materials, name: str) -> Scene:
+def framed(primitives, csg, materials, name: str, points=()) -> Scene:
     """A scene of ``primitives`` whose camera looks at their bounding sphere from OpenSCAD's
     default direction, close enough that the sphere fills the picture's height (as
-    ``--viewall --autocenter`` does), with one lamp over the camera's shoulder."""
-    lo, hi = _bounds(primitives)
+    ``--viewall --autocenter`` does), with one lamp over the camera's shoulder. ``points``:
+    ``(k, 3)`` arrays of vertices the bounds must hold too (the meshed reading's polyhedra)."""
+    lo, hi = _bounds(primitives, points)
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
     rot, tilt = math.radians(VIEW_ROTATE), math.radians(VIEW_TILT)
@@ -484,10 +565,12 @@ def _rounded(v) -> tuple[float, float, float]:
     return tuple(float(f"{x:.6g}") for x in v)  # type: ignore[return-value]
 
 
-def _bounds(primitives) -> tuple[np.ndarray, np.ndarray]:
+def _bounds(primitives, points=()) -> tuple[np.ndarray, np.ndarray]:
     """The box around every bounded primitive (a frustum's cutting PLANE is unbounded and
-    lies within its cone's box)."""
+    lies within its cone's box) and every one of ``points`` (a polyhedron's PLANEs lie
+    within its vertices' box)."""
     from .geometry import primitive_bounds
 
-    boxes = np.array([primitive_bounds(p) for p in primitives if p.kind != "PLANE"])
+    boxes = [primitive_bounds(p) for p in primitives if p.kind != "PLANE"]
+    boxes = np.array(boxes + [np.concatenate([v.min(axis=0), v.max(axis=0)]) for v in points])
     return boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)
