@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 DEBIAN_PACKAGES := povray povray-includes openscad xvfb xauth pocl-opencl-icd ocl-icd-libopencl1 clinfo chromium
 JOBS ?= 2
 
-.PHONY: setup system venv test lint format report bench validate clean
+.PHONY: setup system venv test lint format report bench validate corpus clean
 
 setup: system venv
 
@@ -53,3 +53,18 @@ VALIDATION_SEED ?= 90210
 VALIDATION_COUNT ?= 100
 validate: setup
 	$(PY) -m harness fuzz --seed $(VALIDATION_SEED) --count $(VALIDATION_COUNT) --workers $(JOBS) -o reports/validation
+
+# The corpus (issue 26): every example OpenSCAD ships imported as meant (csgcheck import),
+# then one report of all that import. Each one the importer refuses is one line of
+# $(CORPUS)/unsupported.txt, its reason in the importer's words. Table: docs/corpus.md.
+OPENSCAD_EXAMPLES ?= /usr/share/openscad/examples
+CORPUS ?= reports/corpus
+corpus: setup
+	@rm -rf $(CORPUS)/scenes && mkdir -p $(CORPUS)/scenes && : > $(CORPUS)/unsupported.txt
+	@for f in $$(cd $(OPENSCAD_EXAMPLES) && find . -name '*.scad' | sort); do \
+	  f=$${f#./}; name=$$(echo "$${f%.scad}" | tr / _); \
+	  $(PY) -m harness import "$(OPENSCAD_EXAMPLES)/$$f" -o "$(CORPUS)/scenes/$$name.rt" \
+	    2>>$(CORPUS)/unsupported.txt || true; \
+	done
+	@echo "$$(ls $(CORPUS)/scenes | wc -l) imported, $$(wc -l < $(CORPUS)/unsupported.txt) not: $(CORPUS)/unsupported.txt"
+	$(PY) -m harness report $(CORPUS)/scenes/*.rt -o $(CORPUS) --jobs $(JOBS)
