@@ -5,6 +5,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 DEBIAN_PACKAGES := povray povray-includes openscad xvfb xauth pocl-opencl-icd ocl-icd-libopencl1 clinfo chromium
 JOBS ?= 2
+# The report's workers: one more than JOBS. A scene's run waits on its tools much of the time
+# (a POV-Ray run: 0.65 s of wall time for 0.04 s of CPU, its own polling; OpenSCAD's display),
+# so a worker more than the cores keeps them busy: make report 70.7 -> 51.5 s (2 cores).
+REPORT_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 
 .PHONY: setup system venv test lint format report bench validate corpus clean
 
@@ -45,7 +49,7 @@ bench: setup
 	$(PY) benchmarks/simd_candidates.py
 
 report: setup
-	$(PY) -m harness report -o reports --jobs $(JOBS)
+	$(PY) -m harness report -o reports --jobs $(REPORT_JOBS)
 
 # The validation set (issue 22): scenes from the generator with a seed no test uses (tests and
 # checks were developed on the bundled scenes and scenes/own/); exit 1 on any finding.
