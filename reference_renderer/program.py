@@ -445,82 +445,9 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     size, precision, specular = request.size, request.precision.value, request.specular
     cam = Camera.from_scene(scene, size)
     dtype = np.float64 if precision == "fp64" else np.float32
-    tol = csg_tolerance(scene, precision, request.csg_tolerance)
-    scene_size, _ = scene_extent(scene)
-
-    records = [primitive_record(p) for p in scene.primitives]
-    offsets = np.cumsum([0] + [len(r) for r in records[:-1]]).astype(np.int32)
-    data = np.concatenate(records) if records else np.zeros(1)
-    kinds = np.array([KINDS[p.kind] for p in scene.primitives] or [0], np.int32)
-    trees = csg.forest(scene)
-    solids = tuple(t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"))
-    polys = [t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"]
-    leaf_bounds = [primitive_bounds(p) for p in scene.primitives]
-    roots = solids if inside_scene(scene, np.array([cam.eye]))[0] else split_top_unions(solids)
-    pad = max(tol, 1e-12 * scene_size)
-    prog = compile_program(roots, leaf_bounds, pad=pad)
-    root_boxes = np.array([csg.fold(t, lambda leaf: leaf_bounds[leaf.index], _node_bounds_of) for t in roots]).reshape(
-        -1, 6
-    )
-    root_boxes = root_boxes + np.array([-pad] * 3 + [pad] * 3)
-    if generic:
-        prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
-    interpreted = (
-        generic
-        or generated_length(prog.instructions, root_boxes) > GENERATED_MAX_INSTRUCTIONS
-        or prog.max_leaves > packet.PACKET_MAX_SPANS
-    )
-    if interpreted:  # the interpreter traces long unions and difference chains through a BVH
-        prog = compile_program(roots, leaf_bounds, pad=pad, sets=True)
-        if generic:
-            prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
-    if interpreted:
-        code = ""
-        top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds), prog.sets)
-    else:
-        code, bvh_boxes, top = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
-    all_bounds = np.concatenate([np.array(prog.bounds).reshape(-1, 6), bvh_boxes.reshape(-1, 6)])
-
-    used = {p.kind for p in scene.primitives}
-    defines = {
-        "SAMPLES": str(request.samples),
-        "RDEPTH": str(scene.environment.rdepth),
-        "MAX_STACK": str(prog.max_stack),
-        "SPAN_CAP": str(prog.span_cap),
-    }
-    if precision == "fp64":
-        defines["REAL_DOUBLE"] = "1"
-    ray_bytes = span_stack_bytes(prog.span_cap, prog.max_stack, precision)
-    if interpreted and ray_bytes > PRIVATE_SPAN_BYTES:
-        defines["SPANS_GLOBAL"] = "1"
-    if interpreted:
-        defines["GENERIC_TRACE"] = "1"
-    else:
-        defines["PACKET"] = "1"
-        defines["PACKET_SPANS"] = str(max(1, prog.max_leaves))
-        defines["PACKET_TILE_W"] = str(packet_tile(precision)[0])
-        defines["PACKET_LANES"] = str(packet_lanes(precision))
-    for kind, flag in (
-        ("SPHERE", "HAS_SPHERE"),
-        ("BOX", "HAS_BOX"),
-        ("CYLINDER", "HAS_CYLINDER"),
-        ("CONE", "HAS_CONE"),
-    ):
-        if kind in used:
-            defines[flag] = "1"
-    if used & {"GROUND", "PLANE"}:
-        defines["HAS_HALFSPACE"] = "1"
-    if polys:
-        defines["HAS_POLYGON"] = "1"
-    if scene.lamps:
-        defines["HAS_LAMPS"] = "1"
-        defines["HAS_SHADOWS"] = "1"
-    if scene.environment.rdepth > 1:
-        defines["HAS_REFLECTION"] = "1"
-    if any(m.texture == "CHECKER" for m in scene.materials):
-        defines["HAS_CHECKER"] = "1"
-    if generic:
-        defines.update(dict.fromkeys(GENERIC_FEATURES, "1"))
+    geo = _geometry(scene, precision, request.csg_tolerance, generic, _limits())
+    tol, scene_size, prog, interpreted = geo.tolerance, geo.scene_size, geo.program, geo.interpreted
+    defines = {"SAMPLES": str(request.samples), **geo.defines}
     defines.update(planted.kernel_defines(request.faults))
     defines.update(layout.defines())
 
@@ -568,26 +495,155 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         defines=defines,
         params=params.astype(dtype),
         program=program,
-        kinds=kinds,
-        offsets=offsets,
-        data=data.astype(dtype),
-        bounds=all_bounds.astype(dtype),
-        polys=np.array(polys or [0], np.int32),
+        kinds=geo.kinds,
+        offsets=geo.offsets,
+        data=geo.data.astype(dtype),
+        bounds=geo.bounds.astype(dtype),
+        polys=np.array(geo.polys or [0], np.int32),
         mats=mats.astype(dtype),
         lamps=lamps.astype(dtype),
         n_lamps=len(scene.lamps),
-        n_polys=len(polys),
+        n_polys=len(geo.polys),
         program_length=len(prog.instructions),
-        scene_code=code,
+        scene_code=geo.code,
         tolerance=tol,
         window=pixel_window(scene.resolution, (cam.xres, cam.yres)),
         size=(cam.xres, cam.yres),
-        top=top,
-        scratch_bytes=ray_bytes if "SPANS_GLOBAL" in defines else 0,
+        top=geo.top,
+        scratch_bytes=geo.ray_bytes if "SPANS_GLOBAL" in defines else 0,
         span_cap=prog.span_cap,
         max_stack=prog.max_stack,
         generic=generic,
         tile=(1, 1) if interpreted else packet_tile(precision),
+    )
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """What :func:`pack` makes of a scene whatever else the request asks (its size, terms,
+    specular, sample offsets, AOVs, faults' defines): the compiled tree, the tables and
+    records, the scene's own code and the defines that follow from them."""
+
+    tolerance: float
+    scene_size: float
+    kinds: np.ndarray
+    offsets: np.ndarray
+    data: np.ndarray
+    polys: tuple[int, ...]
+    program: CsgProgram
+    interpreted: bool
+    code: str
+    top: np.ndarray
+    bounds: np.ndarray
+    defines: dict[str, str]
+    ray_bytes: int
+
+
+def _limits() -> tuple[int, ...]:
+    """The limits that choose a scene's program (:data:`GENERATED_MAX_INSTRUCTIONS`,
+    :data:`BVH_MIN_SOLIDS`, :data:`BVH_LEAF_SIZE`, :data:`SET_MIN`, the packet's spans), read when a scene is
+    packed: part of :func:`_geometry`'s key, so that a changed limit is a new program."""
+    return GENERATED_MAX_INSTRUCTIONS, BVH_MIN_SOLIDS, BVH_LEAF_SIZE, SET_MIN, packet.PACKET_MAX_SPANS
+
+
+@functools.lru_cache(maxsize=32)
+def _geometry(scene: Scene, precision: str, csg_tol: float | None, generic: bool, limits: tuple) -> _Geometry:
+    """The request-independent part of :func:`pack` for ``scene`` (faults applied), made once
+    per scene, precision, tolerance and :func:`_limits`: the judge renders a scene a dozen
+    ways (terms left out, the specular cut, moved samples), which differ only in the params
+    block (goruntu1: 86 ms the first pack, 0.1 ms each after it)."""
+    cam = Camera.from_scene(scene, (scene.resolution.xres, scene.resolution.yres))
+    tol = csg_tolerance(scene, precision, csg_tol)
+    scene_size, _ = scene_extent(scene)
+
+    records = [primitive_record(p) for p in scene.primitives]
+    offsets = np.cumsum([0] + [len(r) for r in records[:-1]]).astype(np.int32)
+    data = np.concatenate(records) if records else np.zeros(1)
+    kinds = np.array([KINDS[p.kind] for p in scene.primitives] or [0], np.int32)
+    trees = csg.forest(scene)
+    solids = tuple(t for t in trees if not (isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"))
+    polys = [t.index for t in trees if isinstance(t, csg.Leaf) and scene.primitives[t.index].kind == "POLYGON"]
+    leaf_bounds = [primitive_bounds(p) for p in scene.primitives]
+    roots = solids if inside_scene(scene, np.array([cam.eye]))[0] else split_top_unions(solids)
+    pad = max(tol, 1e-12 * scene_size)
+    prog = compile_program(roots, leaf_bounds, pad=pad)
+    root_boxes = np.array([csg.fold(t, lambda leaf: leaf_bounds[leaf.index], _node_bounds_of) for t in roots]).reshape(
+        -1, 6
+    )
+    root_boxes = root_boxes + np.array([-pad] * 3 + [pad] * 3)
+    if generic:
+        prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
+    interpreted = (
+        generic
+        or generated_length(prog.instructions, root_boxes) > GENERATED_MAX_INSTRUCTIONS
+        or prog.max_leaves > packet.PACKET_MAX_SPANS
+    )
+    if interpreted:  # the interpreter traces long unions and difference chains through a BVH
+        prog = compile_program(roots, leaf_bounds, pad=pad, sets=True)
+        if generic:
+            prog.max_stack, prog.span_cap = _bucket(prog.max_stack, 4), _bucket(prog.span_cap, 16)
+    if interpreted:
+        code = ""
+        top, bvh_boxes = top_table(prog.instructions, root_boxes, len(prog.bounds), prog.sets)
+    else:
+        code, bvh_boxes, top = scene_code(prog.instructions, kinds, offsets, root_boxes, len(prog.bounds))
+    all_bounds = np.concatenate([np.array(prog.bounds).reshape(-1, 6), bvh_boxes.reshape(-1, 6)])
+
+    used = {p.kind for p in scene.primitives}
+    defines = {
+        "RDEPTH": str(scene.environment.rdepth),
+        "MAX_STACK": str(prog.max_stack),
+        "SPAN_CAP": str(prog.span_cap),
+    }
+    if precision == "fp64":
+        defines["REAL_DOUBLE"] = "1"
+    ray_bytes = span_stack_bytes(prog.span_cap, prog.max_stack, precision)
+    if interpreted and ray_bytes > PRIVATE_SPAN_BYTES:
+        defines["SPANS_GLOBAL"] = "1"
+    if interpreted:
+        defines["GENERIC_TRACE"] = "1"
+    else:
+        defines["PACKET"] = "1"
+        defines["PACKET_SPANS"] = str(max(1, prog.max_leaves))
+        defines["PACKET_TILE_W"] = str(packet_tile(precision)[0])
+        defines["PACKET_LANES"] = str(packet_lanes(precision))
+    for kind, flag in (
+        ("SPHERE", "HAS_SPHERE"),
+        ("BOX", "HAS_BOX"),
+        ("CYLINDER", "HAS_CYLINDER"),
+        ("CONE", "HAS_CONE"),
+    ):
+        if kind in used:
+            defines[flag] = "1"
+    if used & {"GROUND", "PLANE"}:
+        defines["HAS_HALFSPACE"] = "1"
+    if polys:
+        defines["HAS_POLYGON"] = "1"
+    if scene.lamps:
+        defines["HAS_LAMPS"] = "1"
+        defines["HAS_SHADOWS"] = "1"
+    if scene.environment.rdepth > 1:
+        defines["HAS_REFLECTION"] = "1"
+    if any(m.texture == "CHECKER" for m in scene.materials):
+        defines["HAS_CHECKER"] = "1"
+    if generic:
+        defines.update(dict.fromkeys(GENERIC_FEATURES, "1"))
+    for a in (kinds, offsets, data, top, all_bounds):
+        a.flags.writeable = False  # shared by every pack of the scene
+    return _Geometry(
+        tol,
+        scene_size,
+        kinds,
+        offsets,
+        data,
+        tuple(polys),
+        prog,
+        interpreted,
+        code,
+        top,
+        all_bounds,
+        defines,
+        ray_bytes,
     )
 
 
