@@ -458,6 +458,8 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
             diagnose.diagnose_classification(
                 scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision, nudged_reference
             )
+            if flag.diagnosis is Diagnosis.UNEXPLAINED and out.deviation:  # a tessellated renderer's boundary moved
+                diagnose.diagnose_within_deviations(scene, flag, ref, out.ids, out.deviation, precision)
         cmp.flags.append(flag)
         if flag.diagnosis is Diagnosis.COINCIDENT_SURFACES:
             cmp.nudged_regions[name] = cmp.nudged_regions.get(name, np.zeros_like(band)) | flag.mask
@@ -535,7 +537,15 @@ def _edge_shifts(
     passing through the reference's visible point within ``precision`` (the renderer's,
     harness/limits.py), as in the edge band's rate (found by
     fuzzing: the inner one of two boxes sharing three faces seemed to move by 0.07 px
-    where the renderers name the shared faces either way along its edge)."""
+    where the renderers name the shared faces either way along its edge).
+
+    A tessellated renderer's shift beyond the allowance is judged again without the pixels
+    its tessellation explains: those its envelope shows (:func:`_tessellation_envelope`),
+    then those where the primitive it shows passes within the two primitives' deviations of
+    the reference's visible point (``diagnose.within_deviations``: surfaces that touch,
+    tangent, whose boundary a depth deviation delta moves by up to sqrt(2 r delta), found
+    by importing OpenSCAD's example022). A shift the second leaves within the allowance is
+    an explained flag over those pixels, with their distances as its evidence."""
     ref = cmp.ref
     flagged = np.zeros_like(predicted)
     for f in cmp.flags:
@@ -544,7 +554,7 @@ def _edge_shifts(
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
     ignore |= _moved_by_nudge(out, nudged)
     ignore |= diagnose.united_pixels(cmp.scene, ref.ids != out.ids, ref, out.ids, precision, union=False)
-    flags, envelope, hits = [], None, None
+    flags, envelope, hits, contact = [], None, None, None
     for shift in silhouette.shifts(ref.ids, out.ids, ignore):
         k = shift.prim
         m = ((ref.ids == k) != (out.ids == k)) & ~ignore
@@ -558,6 +568,17 @@ def _edge_shifts(
                 envelope = _tessellation_envelope(cmp, out)
             again = [s for s in silhouette.shifts(ref.ids, out.ids, ignore | envelope) if s.prim == k]
             shift = again[0] if again else dataclasses.replace(shift, pixels=0.0)
+            if abs(shift.pixels) > limit:  # and without the surfaces closer than their deviations
+                if contact is None:
+                    region = (ref.ids != out.ids) & ~ignore & ~envelope
+                    contact = diagnose.within_deviations(cmp.scene, region, ref, out.ids, out.deviation, precision)
+                again = [s for s in silhouette.shifts(ref.ids, out.ids, ignore | envelope | contact[0]) if s.prim == k]
+                rest = again[0] if again else None  # None: what is left is too short to judge
+                if (rest is None or abs(rest.pixels) <= limit) and (m & contact[0]).any():
+                    flags.append(
+                        _within_deviations_flag(cmp, name, out, m & contact[0], contact[1], shift, rest, limit)
+                    )
+                    continue
         if abs(shift.pixels) <= limit:
             continue
         prim = cmp.scene.primitives[k]
@@ -577,6 +598,46 @@ def _edge_shifts(
             )
         )
     return flags
+
+
+def _within_deviations_flag(
+    cmp: Comparison,
+    name: str,
+    out: RenderOutput,
+    mask: np.ndarray,
+    distance: np.ndarray,
+    shift: silhouette.Shift,
+    rest: silhouette.Shift | None,
+    limit: float,
+) -> Flag:
+    """The explained edge-shift flag of a silhouette that moves beyond the allowance only at
+    pixels where the surfaces shown lie within their tessellations' deviations
+    (``diagnose.within_deviations``); its evidence per pair of primitives, the most common
+    first: the pixels, how far the other renderer's primitive's true surface lies from the
+    reference's visible point at most, and the sum of the two deviations it is within."""
+    scene, ref = cmp.scene, cmp.ref
+    prim = scene.primitives[shift.prim]
+    evidence = diagnose.deviation_evidence(scene, mask, ref.ids, out.ids, distance, out.deviation)
+    way = "outside" if shift.pixels > 0 else "inside"
+    if rest is None:
+        left = f"without these pixels what is left of its edge is under {silhouette.MIN_LENGTH} px, too short to judge"
+    else:
+        left = f"{rest.pixels:+.3f} px along the {rest.length} px of edge left without these pixels"
+    return Flag(
+        Category.CLASSIFICATION,
+        name,
+        Kind.EDGE_SHIFT,
+        int(mask.sum()),
+        bounding_box(mask),
+        sides(scene, mask, ref.ids, ref.surface, out.ids, cmp.label(name)),
+        diagnosis=Diagnosis.WITHIN_DEVIATIONS,
+        explained=True,
+        mask=mask,
+        detail=f"{prim.name}'s silhouette lies on average {abs(shift.pixels):.3f} px {way} {cmp.label(name)}'s "
+        f"(at most {limit:.3f} px expected), {left}; at these the primitive "
+        f"{cmp.label(name)} shows passes closer to the reference's visible point than the two tessellations' "
+        f"deviations ({evidence}): its inscribed mesh may lie in front there. {diagnose.TOUCHING}",
+    )
 
 
 def _tessellation_envelope(cmp: Comparison, out: RenderOutput) -> np.ndarray:

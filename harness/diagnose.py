@@ -260,26 +260,134 @@ def united_pixels(
 ) -> np.ndarray:
     """The pixels of ``region`` that :func:`united_names` counts (``union`` False: any two
     primitives whose surfaces both pass through the reference's visible point)."""
+    return _through_other_surface(scene, region, ref, other_ids, precision, union)[0]
+
+
+def within_deviations(
+    scene: Scene, region: np.ndarray, ref, other_ids: np.ndarray, deviation: dict[int, float], precision: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of ``region`` where a tessellated renderer shows primitive B and the
+    reference A, and B's true surface passes within ``deviation[A] + deviation[B]`` (scene
+    units: each tessellation's measured deviation, ``RenderOutput.deviation``; plus the
+    rounding :func:`united_pixels` allows) of the reference's visible point on A, and can
+    bound the solid there (``scenes.inside.bounds_at`` within that distance): each mesh lies
+    inside its surface by up to its deviation, so there B's inscribed mesh may lie in front
+    of A's. Also returns, per pixel, the distance of B's surface from that point (NaN
+    elsewhere), the evidence.
+
+    Notes
+    -----
+    Where two surfaces cross at an angle, the deviations move their boundary by about as
+    much, which the tessellation band covers. Where they touch tangentially (a sphere and
+    a cylinder of one radius along a circle, a sphere on a face, a sphere in a bore of its
+    radius) they part only by ``s^2 / 2r`` at a distance ``s`` from the contact (``r`` the
+    radius of curvature by which they part), so a depth deviation ``delta`` moves the
+    boundary between them by up to ``sqrt(2 r delta)`` along the surface, not ``delta``:
+    with r = 5 and delta = 0.05 (OpenSCAD's example022), 0.71 units, 3.3 px there, which no
+    allowance of the deviation in pixels covers (found by importing OpenSCAD's examples).
+    The test is on the distance itself, so it holds at any radius, scale and offset, and a
+    surface farther than the deviations (a primitive drawn at another size) stays.
+
+    References
+    ----------
+    The sagitta of a chord of half-length ``s`` in a circle of radius ``r``:
+    ``r - sqrt(r^2 - s^2) = s^2 / 2r + O(s^4)``.
+    """
+    return _through_other_surface(scene, region, ref, other_ids, precision, False, deviation)
+
+
+def diagnose_within_deviations(
+    scene: Scene, flag: Flag, ref, other_ids: np.ndarray, deviation: dict[int, float], precision: float = 0.0
+) -> None:
+    """Explain an unexplained ID region of a tessellated renderer (in place) where at every
+    one of its pixels the primitive it shows passes within the two primitives' deviations
+    of the reference's visible point (:func:`within_deviations`): a boundary between two
+    surfaces that touch, moved by the meshes farther than the tessellation band reaches
+    (``sqrt(2 r delta)``). A region with any pixel beyond stays unexplained, the count said."""
+    within, distance = within_deviations(scene, flag.mask, ref, other_ids, deviation, precision)
+    n, total = int(within.sum()), int(flag.mask.sum())
+    if n == total and n:
+        flag.diagnosis, flag.explained = Diagnosis.WITHIN_DEVIATIONS, True
+        evidence = deviation_evidence(scene, flag.mask, ref.ids, other_ids, distance, deviation)
+        flag.detail = (
+            "at every pixel the primitive the other renderer shows passes closer to the reference's visible point "
+            f"than the two tessellations' deviations ({evidence}): "
+            f"its inscribed mesh may lie in front there. {TOUCHING}"
+        )
+    elif n:
+        flag.detail += f"; {n} of its {total} px lie within the two tessellations' deviations, the rest beyond"
+
+
+#: How a tessellation moves the boundary of two surfaces that touch (the evidence's last words).
+TOUCHING = (
+    "Surfaces that touch part by s^2/2r at s from the contact, so a deviation delta moves their boundary by up to "
+    "sqrt(2 r delta) along them (harness/diagnose.py within_deviations)"
+)
+
+
+def deviation_evidence(
+    scene: Scene,
+    mask: np.ndarray,
+    ref_ids: np.ndarray,
+    other_ids: np.ndarray,
+    distance: np.ndarray,
+    deviation: dict[int, float],
+    top: int = 3,
+) -> str:
+    """The evidence of :func:`within_deviations` over ``mask``, per pair of primitives, the
+    most common first: how far the other renderer's primitive's true surface lies from the
+    reference's visible point at most, at how many pixels, and the two deviations
+    (``S23 0.0137 from Y15's point at 29 px, within 0.0466 + 0.0508``, scene units)."""
+    pairs: dict[tuple[int, int], list[float]] = {}
+    for a, b, d in zip(ref_ids[mask].tolist(), other_ids[mask].tolist(), distance[mask].tolist(), strict=True):
+        pairs.setdefault((a, b), []).append(d)
+    names = scene.primitives
+    return "scene units; " + "; ".join(
+        f"{names[b].name} {max(ds):.3g} from {names[a].name}'s point at {len(ds)} px, within "
+        f"{deviation.get(a, 0.0):.3g} + {deviation.get(b, 0.0):.3g}"
+        for (a, b), ds in sorted(pairs.items(), key=lambda kv: -len(kv[1]))[:top]
+    )
+
+
+def _through_other_surface(
+    scene: Scene,
+    region: np.ndarray,
+    ref,
+    other_ids: np.ndarray,
+    precision: float,
+    union: bool,
+    deviation: dict[int, float] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`united_pixels` and :func:`within_deviations`: the pixels of ``region`` where the
+    other renderer's primitive's surface passes within the tolerance (and, per pair, the two
+    deviations) of the reference's visible point and can bound the solid there, and the
+    distance of that surface per pixel (NaN where not measured)."""
     out = np.zeros(region.shape, bool)
+    distance = np.full(region.shape, np.nan)
     at = region & (ref.ids >= 0) & (other_ids >= 0)
     if not at.any():
-        return out
+        return out, distance
     q = hit_points(scene, ref.ids, ref.depth)[0][at]
     tol = max(COINCIDENCE * scene_extent(scene)[0], precision, 4 * FLOAT32_EPS * float(ref.depth[at].max()))
     mine, theirs = ref.ids[at], other_ids[at]
     ok = np.zeros(len(q), bool)
+    gap = np.full(len(q), np.nan)
     for a, b in set(zip(mine.tolist(), theirs.tolist(), strict=True)):
         if a == b or (union and not united(scene, a, b)):
             continue
+        near = tol if deviation is None else tol + deviation.get(a, 0.0) + deviation.get(b, 0.0)
+        if near == tol and deviation is not None:
+            continue  # neither is tessellated: what united_pixels finds, not a deviation
         sel = (mine == a) & (theirs == b)
-        on = surface_distance(scene.primitives[b], q[sel]) < tol
+        d = surface_distance(scene.primitives[b], q[sel])
+        on = d < near
         # and both surfaces can bound the solid there: a renderer that names a face the CSG
         # removes at that point is wrong, whoever's face it shares (found by pairing faults:
         # a sphere drawn larger showed a box face outside it that a united box shares)
-        on[on] &= bounds_at(scene, (a, b), q[sel][on], tol)
-        ok[sel] = on
-    out[at] = ok
-    return out
+        on[on] &= bounds_at(scene, (a, b), q[sel][on], near)
+        ok[sel], gap[sel] = on, d
+    out[at], distance[at] = ok, gap
+    return out, distance
 
 
 #: The thesis's cut of the specular term (thesis §3: index > 0.6).

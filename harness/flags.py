@@ -89,6 +89,9 @@ class Diagnosis(StrEnum):
     POV_INSIDE_SOLID = "POV-Ray's shading inside a solid"
     POV_ABSOLUTE_SIZE = "POV-Ray's absolute lengths (the scene rescaled agrees)"
     LIGHT_PATH_EDGE = "on an edge of a reflection, shadow or tile"
+    #: a tessellated renderer moves the boundary of two surfaces that pass closer to each
+    #: other than their meshes' deviations (surfaces that touch, tangent: diagnose.within_deviations)
+    WITHIN_DEVIATIONS = "surfaces within their tessellations' deviations"
     #: attributed, not explained: one shading term (``Flag.term``) accounts for it
     TERM = "term"
     #: attributed, not explained: it lies where one term (``Flag.term``) matters

@@ -85,6 +85,8 @@ GUARDS: dict[Diagnosis, tuple[str, ...]] = {
     Diagnosis.POV_ABSOLUTE_SIZE: ("sphere-larger",),
     # a shadow's or a reflection's edge moved by a pixel or two
     Diagnosis.LIGHT_PATH_EDGE: EDGE_FAULTS,
+    # a primitive of the wrong size where it touches another (a tessellated renderer's allowance)
+    Diagnosis.WITHIN_DEVIATIONS: ("sphere-larger",),
 }
 
 
