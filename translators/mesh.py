@@ -2,7 +2,9 @@
 counts as the OpenSCAD translator, each primitive ``as_original()`` so that every output
 triangle names its primitive (openscad-manifold.md).
 
-Half-spaces (the ground, PLANEs) become finite slabs sized to what the camera sees:
+An intersection of PLANEs (and the ground) that is bounded is that convex polyhedron, its
+exact vertices and faces (:mod:`translators.polyhedra`), each face naming its PLANE. Other
+half-spaces (the ground, PLANEs) become finite slabs sized to what the camera sees:
 a square of half-side ``R`` about the eye's foot, where ``R`` puts everything beyond it
 within 0.02 pixel of the horizon, and twice as thick as the scene is large. OpenSCAD's
 far clipping plane may cut its slab shorter (``max_slab_radius``). Polygons become
@@ -22,6 +24,7 @@ from scenes import Camera, Scene, csg, images
 from scenes.geometry import axial_frame, cross, frame, scene_extent
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Primitive, Sphere
 
+from . import polyhedra
 from .palette import palette
 from .tessellation import DEFAULT_TOLERANCE_PX, Tessellation, tessellate
 
@@ -111,9 +114,12 @@ class MeshScene:
     solids: list = field(default_factory=list)
     original_ids: dict[int, int] = field(default_factory=dict)  # manifold original id -> primitive
     tessellation: list[Tessellation | None] = field(default_factory=list)
+    #: per half-space primitive left a half-space, its finite slab (none for a polyhedron's PLANEs)
     slabs: dict[int, Slab] = field(default_factory=dict)
     #: every primitive's own manifold as built (before the CSG), by primitive index
     leaves: dict[int, object] = field(default_factory=dict)
+    #: the PLANE-only intersections written as their exact polyhedra (``polyhedra.find``)
+    polyhedra: list[polyhedra.PlanePolyhedron] = field(default_factory=list)
 
     def union(self):
         """All top-level solids as one manifold."""
@@ -128,14 +134,20 @@ def build(
     size: tuple[int, int] | None = None,
     max_slab_radius: float | None = None,
     trees: tuple[csg.Tree, ...] | None = None,
+    polys: dict[csg.Node, polyhedra.PlanePolyhedron] | None = None,
 ) -> MeshScene:
     """manifold3d CSG of the scene (or of ``trees``, default its top-level solids) with
-    every primitive tagged by ``as_original()``."""
+    every primitive tagged by ``as_original()``, and each bounded PLANE-only intersection
+    one polyhedron whose faces are tagged by their PLANEs (:func:`polyhedron_manifold`;
+    ``polys``: those of ``polyhedra.find(scene, trees)``, found when not given)."""
     import manifold3d as m3
 
     cam = Camera.from_scene(scene, size)
     out = MeshScene(tessellation=tessellate(scene, tol_px, size))
     leaf_cache = out.leaves
+    forest = csg.forest(scene) if trees is None else trees
+    polys = polyhedra.find(scene, forest) if polys is None else polys
+    out.polyhedra = list(polys.values())
 
     def leaf(i: int):
         p = scene.primitives[i]
@@ -157,16 +169,45 @@ def build(
         out.original_ids[m.original_id()] = i
         return m
 
+    def make_leaf(node: csg.Leaf):
+        if node.index not in leaf_cache:
+            leaf_cache[node.index] = leaf(node.index)
+        return leaf_cache[node.index]
+
+    def make_polyhedron(poly: polyhedra.PlanePolyhedron):
+        return polyhedron_manifold(poly, out.original_ids)
+
     ops = {"+": lambda a, b: a + b, "*": lambda a, b: a ^ b, "-": lambda a, b: a - b}
-    for tree in csg.forest(scene) if trees is None else trees:
-
-        def make_leaf(node: csg.Leaf):
-            if node.index not in leaf_cache:
-                leaf_cache[node.index] = leaf(node.index)
-            return leaf_cache[node.index]
-
-        out.solids.append(csg.fold(tree, make_leaf, lambda node, a, b: ops[node.op](a, b)))
+    for tree in forest:
+        out.solids.append(polyhedra.fold(tree, polys, make_leaf, make_polyhedron, lambda n, a, b: ops[n.op](a, b)))
     return out
+
+
+def polyhedron_manifold(poly: polyhedra.PlanePolyhedron, original_ids: dict[int, int]):
+    """The polyhedron as a manifold from its exact float64 vertices (empty for an empty
+    intersection), one triangle run per face with an original id of its own (``reserve_ids``:
+    manifold3d keeps a run's id through the booleans, as ``as_original`` does a primitive's),
+    each id entered in ``original_ids`` as its face's PLANE."""
+    import manifold3d as m3
+
+    if poly.empty:
+        return m3.Manifold()
+    tris, owner = poly.triangles()
+    starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+    first = m3.Manifold.reserve_ids(len(starts))
+    ids = np.arange(first, first + len(starts), dtype=np.uint32)
+    for oid, i in zip(ids.tolist(), owner[starts].tolist(), strict=True):
+        original_ids[oid] = i
+    mesh = m3.Mesh64(
+        np.ascontiguousarray(poly.vertices, float),
+        np.ascontiguousarray(tris, np.uint64),
+        run_index=np.r_[starts, len(tris)].astype(np.uint64) * 3,
+        run_original_id=ids,
+    )
+    m = m3.Manifold(mesh)
+    if m.status() != m3.Error.NoError:
+        raise ValueError(f"the polyhedron of {poly.name} ({len(poly.faces)} faces) is no manifold: {m.status()}")
+    return m
 
 
 @dataclass

@@ -7,8 +7,14 @@ clips, so a pixel's chromaticity names its primitive), and the camera passed as
 
 Spheres are written as the very polyhedron manifold3d makes (OpenSCAD's own spheres
 have flat caps), cylinders and cones as ``cylinder()`` under the same matrix and
-``$fn`` as the manifold translator, half-spaces as the same finite slabs. Lamps are
-spheres of a reserved grey.
+``$fn`` as the manifold translator, a bounded intersection of PLANEs as its exact
+``polyhedron()`` (:mod:`translators.polyhedra`; the eye inside a slab blanks OpenCSG's
+preview), other half-spaces as the same finite slabs. Lamps are spheres of a reserved grey.
+
+A colour names a written solid, a *slot*: a primitive, or a whole polyhedron of PLANEs
+(OpenSCAD gives a ``polyhedron()`` one colour). Which PLANE of it a pixel shows is the face
+its ray enters, or leaves where the polyhedron is subtracted (:func:`decode_ids`,
+``polyhedra.seen_faces``): a convex polyhedron is entered and left once.
 """
 
 from __future__ import annotations
@@ -18,10 +24,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenes import Scene, csg
+from scenes import Camera, Scene, csg
 from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 
 from . import mesh as meshes
+from . import polyhedra
 from .escape import array, comment_text, number
 from .palette import DIGITS, LAMP_COLOUR, palette, pass_colours, passes
 from .pov import comment_text_line
@@ -99,6 +106,16 @@ class ScadTranslation:
     #: the scene as translated (nudged) and its meshes, for :meth:`measured_deviation`
     scene: Scene | None = field(default=None, repr=False)
     mesh: meshes.MeshScene | None = field(default=None, repr=False)
+    #: the primitive each colour slot names (a polyhedron's: the PLANE of its first face)
+    slot_primitive: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    #: the PLANE-only intersections written as one ``polyhedron()`` each, and their slots
+    polyhedra: list[polyhedra.PlanePolyhedron] = field(default_factory=list)
+    polyhedron_slots: list[int] = field(default_factory=list)
+
+    @property
+    def slots(self) -> int:
+        """How many solids a colour names (the passes are ``passes(slots)``)."""
+        return len(self.slot_primitive)
 
     def measured_deviation(self) -> dict[int, float]:
         """Per tessellated primitive, the largest distance of its vertices' mesh from its true
@@ -107,7 +124,7 @@ class ScadTranslation:
         return meshes.measured_deviation(self.scene, self.mesh) if self.mesh is not None else {}
 
 
-def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]:
+def view(scene: Scene, size: tuple[int, int] | None = None, polys=None) -> dict[str, object]:
     """OpenSCAD's camera for the scene camera, derived here from the ``.RT`` values by its
     own route (not ``scenes.Camera``, so that a fault there cannot hide in both pictures):
     ``$vpr = [90 - TILT, 0, -ROTATE]`` turns OpenSCAD's view (looking along +y at rx = 90,
@@ -115,11 +132,14 @@ def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]
     of view of an image plane 2 high at FLENGTH (thesis.md §5), and ``$vpt`` a point ``dist``
     ahead on the view axis. OpenSCAD clips at near = 0.1 dist and far = 100 dist: dist = 9 x
     (a lower bound on the nearest thing in view) puts the near plane just short of it and
-    the far plane as far out as it goes. ``size`` does not change the framing."""
+    the far plane as far out as it goes. ``size`` does not change the framing. ``polys``:
+    the scene's polyhedra of PLANEs (``polyhedra.find``, found when not given), framed by
+    their vertices, not by their planes."""
     obs = scene.observer
     rot, tilt = math.radians(obs.rotate), math.radians(obs.tilt)
     ahead = (math.sin(rot) * math.cos(tilt), math.cos(rot) * math.cos(tilt), -math.sin(tilt))
-    dist = 9.0 * _nearest_visible(scene, obs.obspos, ahead, obs.flength)
+    polys = polyhedra.find(scene).values() if polys is None else polys
+    dist = 9.0 * _nearest_visible(scene, obs.obspos, ahead, obs.flength, polys)
     return {
         "vpt": tuple(obs.obspos[k] + dist * ahead[k] for k in range(3)),
         "vpr": (90.0 - obs.tilt, 0.0, -obs.rotate),
@@ -129,18 +149,26 @@ def view(scene: Scene, size: tuple[int, int] | None = None) -> dict[str, object]
     }
 
 
-def _nearest_visible(scene: Scene, eye, ahead, flength: float) -> float:
+def _nearest_visible(scene: Scene, eye, ahead, flength: float, polys=()) -> float:
     """A lower bound on the distance of the nearest thing in view (bounding spheres of the
-    finite primitives; the ground below the frustum's bottom edge; a plane's distance; the
-    lamps' spheres, which the program draws too: found by fuzzing, a lamp nearer than a
-    tenth of the view distance was clipped away)."""
+    finite primitives and of the polyhedra of PLANEs; the ground below the frustum's bottom
+    edge; a plane's distance; the lamps' spheres, which the program draws too: found by
+    fuzzing, a lamp nearer than a tenth of the view distance was clipped away)."""
     from scenes.geometry import primitive_bounds
 
     best = math.inf
     for lamp in scene.lamps:
         r = lamp.radius
         best = min(best, max(float(np.linalg.norm(np.array(eye) - np.array(lamp.loc))) - r, 1e-3 * r))
-    for p in scene.primitives:
+    for poly in polys:
+        if not poly.empty:
+            lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
+            c, r = (lo + hi) / 2, float(np.linalg.norm(hi - lo)) / 2
+            best = min(best, max(float(np.linalg.norm(np.array(eye) - c)) - r, 1e-3 * r))
+    written = polyhedra.polyhedron_planes(polys)
+    for i, p in enumerate(scene.primitives):
+        if i in written:
+            continue
         b = primitive_bounds(p)
         if np.all(np.isfinite(b)):
             c, r = (b[:3] + b[3:]) / 2, np.linalg.norm(b[3:] - b[:3]) / 2
@@ -185,13 +213,19 @@ def translate_passes(
 
     if nudge:
         scene = transform.nudge(scene, nudge, scene_extent(scene)[0])
-    vp = view(scene, size)
-    ms = meshes.build(scene, tol_px, size, max_slab_radius=0.9 * float(vp["far"]))
-    n_passes = passes(len(scene.primitives))
+    trees = csg.forest(scene)
+    polys = polyhedra.find(scene, trees)
+    vp = view(scene, size, polys.values())
+    ms = meshes.build(scene, tol_px, size, max_slab_radius=0.9 * float(vp["far"]), trees=trees, polys=polys)
+    slot_primitive, slot_of, poly_slots = _slots(scene, polys)
+    n_passes = passes(len(slot_primitive))
     id_passes = tuple(range(n_passes)) if id_passes is None else id_passes
     for id_pass in id_passes:
         if not 0 <= id_pass < n_passes:
-            raise ValueError(f"id_pass {id_pass}, expected 0 to {n_passes - 1} for {len(scene.primitives)} primitives")
+            raise ValueError(
+                f"id_pass {id_pass}, expected 0 to {n_passes - 1} for {len(slot_primitive)} solids "
+                f"({len(scene.primitives)} primitives)"
+            )
     deviations = []
     res = scene.resolution
     if res.xpitch != res.ypitch:
@@ -200,9 +234,16 @@ def translate_passes(
         f"half-space {comment_text(scene.primitives[i].name)} is a slab of half-side {np.linalg.norm(slab.v1) / 2:.4g}"
         for i, slab in ms.slabs.items()
     ]
-    trees = csg.forest(scene)
-    used = {n.index for tree in trees for n in csg.postorder(tree) if isinstance(n, csg.Leaf)}
+    poly_notes = [
+        f"the {len(poly.planes)} half-spaces of {comment_text(poly.name)} are one polyhedron of "
+        f"{len(poly.vertices)} vertices and {len(poly.faces)} faces"
+        + (" (empty, OpenSCAD's empty polyhedron)" if poly.empty else "")
+        for poly in polys.values()
+    ]
+    written = polyhedra.polyhedron_planes(polys.values())
+    used = {n.index for tree in trees for n in csg.postorder(tree) if isinstance(n, csg.Leaf)} - written
     leaves = {i: _leaf(scene, i, ms) for i in sorted(used)}
+    shapes = {root: _polyhedron(poly) for root, poly in polys.items()}
     # what every pass shares: the header, the tessellation's comments, the lamps
     head = [
         f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
@@ -224,20 +265,70 @@ def translate_passes(
         notes: list[str] = []
         if n_passes > 1:
             notes.append(
-                f"colour pass {id_pass + 1} of {n_passes}: each primitive is coloured by digit {id_pass} of its "
-                f"index in base {DIGITS}"
+                f"colour pass {id_pass + 1} of {n_passes}: each "
+                + ("solid (a primitive or a polyhedron of PLANEs)" if polys else "primitive")
+                + f" is coloured by digit {id_pass} of its index in base {DIGITS}"
             )
-        notes += slab_notes
-        colours = pass_colours(len(scene.primitives), id_pass)
+        notes += slab_notes + poly_notes
+        colours = pass_colours(len(slot_primitive), id_pass)
         lines = [*head, *(f"// note: {comment_text_line(n)}" for n in notes), *segments]
-        lines += [_object(scene, tree, leaves, colours) for tree in trees]
+        lines += [_object(scene, tree, leaves, shapes, colours, slot_of) for tree in trees]
         lines += lamps
         out.append(
             ScadTranslation(
-                "\n".join(lines) + "\n", _camera_args(vp), list(deviations), notes, ms.tessellation, ms.slabs, scene, ms
+                "\n".join(lines) + "\n",
+                _camera_args(vp),
+                list(deviations),
+                notes,
+                ms.tessellation,
+                ms.slabs,
+                scene,
+                ms,
+                slot_primitive,
+                list(polys.values()),
+                poly_slots,
             )
         )
     return out
+
+
+def _slots(scene: Scene, polys: dict) -> tuple[np.ndarray, dict[object, int], list[int]]:
+    """The colour slots: every primitive that is not part of a polyhedron, and each
+    polyhedron at its first PLANE's place, in primitive order. Returns the primitive each
+    slot names, the slot of each primitive index and polyhedron root, and each polyhedron's
+    slot (in ``polys``' order)."""
+    first = {min(poly.planes): root for root, poly in polys.items()}
+    written = polyhedra.polyhedron_planes(polys.values())
+    slot_of: dict[object, int] = {}
+    primitive: list[int] = []
+    for i in range(len(scene.primitives)):
+        if i in first:
+            poly = polys[first[i]]
+            slot_of[first[i]] = len(primitive)
+            primitive.append(int(poly.face_plane[0]) if len(poly.face_plane) else i)
+        elif i not in written:
+            slot_of[i] = len(primitive)
+            primitive.append(i)
+    return np.array(primitive, np.int64), slot_of, [slot_of[root] for root in polys]
+
+
+def decode_ids(tr: ScadTranslation, previews: list[np.ndarray], size: tuple[int, int]) -> np.ndarray:
+    """Primitive indices from the preview passes of the translation ``tr`` (of ``size``):
+    each pixel's slot (:func:`decode_passes`), the primitive it names, and for a polyhedron
+    of PLANEs the PLANE of the face the pixel's ray sees of it (``polyhedra.seen_faces``)."""
+    slots = decode_passes(previews, tr.slots)
+    out = slots.copy()
+    shown = slots >= 0
+    out[shown] = tr.slot_primitive[slots[shown]]
+    if tr.polyhedra:
+        cam = Camera.from_scene(tr.scene, size)
+        rays = cam.ray_directions().reshape(-1, 3)
+        flat = out.reshape(-1)
+        for poly, slot in zip(tr.polyhedra, tr.polyhedron_slots, strict=True):
+            mask = slots.reshape(-1) == slot
+            if mask.any() and len(poly.faces):
+                flat[mask] = polyhedra.seen_faces(poly, tr.scene, cam.eye, rays[mask])
+    return out.astype(np.int32)
 
 
 def _camera_args(vp: dict[str, object]) -> list[str]:
@@ -316,12 +407,29 @@ def _leaf(scene: Scene, i: int, ms: meshes.MeshScene) -> str:
     )
 
 
-def _object(scene: Scene, tree: csg.Tree, leaves: dict[int, str], colours) -> str:
-    """The tree's program: each leaf's geometry (``leaves``, by primitive index) in its
-    pass colour, each operator ``op() { // name`` over its operands' lines. Written as a
-    list of pieces joined once (a chain of a thousand operators, concatenated level by
-    level, would copy its text a thousand times), walked with a stack of its own (no
-    recursion limit)."""
+def _polyhedron(poly: polyhedra.PlanePolyhedron) -> str:
+    """``polyhedron()`` of a polyhedron of PLANEs, its faces clockwise seen from outside
+    (OpenSCAD's order: the reverse of :attr:`polyhedra.PlanePolyhedron.faces`); an empty
+    one is ``polyhedron(points=[], faces=[])``, OpenSCAD's empty solid (an intersection
+    with it is empty, a difference keeps its minuend)."""
+    pts = ", ".join(array(p) for p in poly.vertices)
+    faces = ", ".join("[" + ", ".join(str(v) for v in reversed(f)) + "]" for f in poly.faces)
+    return f"polyhedron(points=[{pts}], faces=[{faces}]);"
+
+
+def _object(
+    scene: Scene,
+    tree: csg.Tree,
+    leaves: dict[int, str],
+    shapes: dict[csg.Node, str],
+    colours,
+    slot_of: dict[object, int],
+) -> str:
+    """The tree's program: each leaf's geometry (``leaves``, by primitive index) and each
+    polyhedron of PLANEs (``shapes``, by its subtree's root) in its slot's pass colour,
+    each operator ``op() { // name`` over its operands' lines. Written as a list of pieces
+    joined once (a chain of a thousand operators, concatenated level by level, would copy
+    its text a thousand times), walked with a stack of its own (no recursion limit)."""
     words = {"+": "union()", "*": "intersection()", "-": "difference()"}
     pieces: list[str] = []
     todo: list[csg.Tree | str] = [tree]
@@ -329,9 +437,13 @@ def _object(scene: Scene, tree: csg.Tree, leaves: dict[int, str], colours) -> st
         item = todo.pop()
         if isinstance(item, str):
             pieces.append(item)
+        elif isinstance(item, csg.Node) and item in shapes:
+            colour = colours[slot_of[item]]
+            pieces.append(f"color({array(colour)}) // {comment_text(item.name)}: a polyhedron\n{shapes[item]}")
         elif isinstance(item, csg.Leaf):
             i = item.index
-            pieces.append(f"color({array(colours[i])}) // {comment_text(scene.primitives[i].name)}\n{leaves[i]}")
+            colour = colours[slot_of[i]]
+            pieces.append(f"color({array(colour)}) // {comment_text(scene.primitives[i].name)}\n{leaves[i]}")
         else:
             pieces.append(f"{words[item.op]} {{ // {comment_text(item.name)}\n")
             todo += ["\n}", item.right, "\n", item.left]

@@ -180,9 +180,11 @@ def preview(
 class OpenScad:
     """OpenSCAD 2021's preview through the program translation (:mod:`translators.scad`).
 
-    A scene of more primitives than the palette tells apart is previewed once per base-16
+    A scene of more solids than the palette tells apart is previewed once per base-16
     digit of the index (``translators.palette.passes``); pixels that no colour names for
-    sure are ``UNDECIDED``, left out of the comparison."""
+    sure are ``UNDECIDED``, left out of the comparison. A bounded intersection of PLANEs is
+    one ``polyhedron()`` of one colour, and its pixels are given the PLANE whose face their
+    ray sees (``translators.scad.decode_ids``); those PLANEs have no slab."""
 
     name = "scad"
     label = "OpenSCAD"
@@ -210,11 +212,13 @@ class OpenScad:
             programs = scad.translate_passes(scene, request.tessellation_px, request.size, request.nudge)
             shots = [preview(scene, request, k, tr) for k, tr in enumerate(programs)]
             previews = [img for img, _, _ in shots]
-            out.ids = scad.decode_passes(previews, len(scene.primitives))
+            # a slot per written solid; a polyhedron of PLANEs names the face its ray sees
+            out.ids = scad.decode_ids(programs[0], previews, request.size)
             out.colour = previews[0].astype(np.float32) / 255.0
             out.timings = {
                 "wall_seconds": sum(s for _, s, _ in shots),
                 "passes": len(previews),
+                "polyhedra": len(programs[0].polyhedra),
                 "undecided": int((out.ids == scad.UNDECIDED).sum()),
                 # drew nothing: right for a scene that shows nothing (compare decides)
                 "blank": all(is_blank(img) for img in previews),

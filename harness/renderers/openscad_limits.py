@@ -9,7 +9,9 @@ Sources (OpenSCAD tag openscad-2021.01):
   geometry" (OpenCSG doc/news.html, 18-Jan-2025, the 1.7.0 release that improved it;
   doc/index.html, "My camera is inside of the CSG model", and inside of subtracted
   primitives). OpenCSG draws the normalised tree's primitives one by one, so with the eye
-  inside any primitive the whole preview is predicted (a blank one included).
+  inside any primitive the whole preview is predicted (a blank one included). A bounded
+  intersection of PLANEs is one ``polyhedron()`` of the program (``translators.polyhedra``):
+  the eye is inside it only when it is inside every one of its planes.
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
   view axis is clipped. Where a surface crosses the far plane, the clipped edge is
@@ -107,11 +109,29 @@ def near_far_edge(scene: Scene, size, ref, far: float) -> np.ndarray:
     return out
 
 
-def regions(scene: Scene, size, ref, view_distance: float) -> list[Prediction]:
-    """OpenSCAD's predicted regions for the ID comparison: hits clipped by the near or far
-    plane, and edges within the float32 error of the geometry at the scene's coordinates."""
+def solids_around_eye(scene: Scene, polys=()) -> list[str]:
+    """The names of the solids OpenSCAD is given that contain the eye: the primitives
+    (``limits.primitives_around_eye``) but for the PLANEs written as polyhedra (``polys``,
+    ``translators.polyhedra.find``), and each of those polyhedra that contains it, by its
+    CSG name."""
+    from translators.polyhedra import half_spaces, polyhedron_planes
+
+    written = {scene.primitives[i].name for i in polyhedron_planes(polys)}
+    out = [name for name in primitives_around_eye(scene) if name not in written]
+    eye = np.array(scene.observer.obspos, float)
+    for poly in polys:
+        rows = half_spaces(scene, poly.planes)
+        if not poly.empty and np.all(rows[:, :3] @ eye + rows[:, 3] <= 0.0):
+            out.append(f"{poly.name} (a polyhedron of {len(poly.faces)} PLANEs)")
+    return out
+
+
+def regions(scene: Scene, size, ref, view_distance: float, polys=()) -> list[Prediction]:
+    """OpenSCAD's predicted regions for the ID comparison: the whole picture with the eye
+    inside a solid of the program (:func:`solids_around_eye`), hits clipped by the near or
+    far plane, and edges within the float32 error of the geometry at the scene's coordinates."""
     out: list[Prediction] = []
-    around = primitives_around_eye(scene)
+    around = solids_around_eye(scene, polys)
     if around:
         out.append(
             _prediction(
@@ -175,10 +195,12 @@ class DocumentedRegions(Predictor):
     view distance the translation sets (:func:`regions`)."""
 
     def regions(self, cmp: Judged, name: str) -> list[Prediction]:
+        from translators.polyhedra import find
         from translators.scad import view
 
-        distance = float(view(cmp.scene, cmp.size)["vpd"])
-        return [dataclasses.replace(p, renderer=name) for p in regions(cmp.scene, cmp.size, cmp.ref, distance)]
+        polys = list(find(cmp.scene).values())
+        distance = float(view(cmp.scene, cmp.size, polys)["vpd"])
+        return [dataclasses.replace(p, renderer=name) for p in regions(cmp.scene, cmp.size, cmp.ref, distance, polys)]
 
 
 #: What OpenSCAD's adapter carries.
