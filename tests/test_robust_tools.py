@@ -45,12 +45,12 @@ def _colourful(width: int, height: int, dtype=np.uint8) -> np.ndarray:
 
 
 def _fake_tool(folder: Path, name: str, payload: bytes, target: str) -> Path:
-    """A tool that copies ``payload`` to its output and exits 0: ``target`` is how the
-    script names the output (``"$2"`` for OpenSCAD's ``-o FILE``, ``out.png`` for POV-Ray)."""
+    """A tool that copies ``payload`` to its outputs and exits 0: ``target`` is how the
+    script names them (``"$2"`` for OpenSCAD's ``-o FILE``; for POV-Ray :data:`POV_NAMES`)."""
     data = folder / f"{name}.payload"
     data.write_bytes(payload)
     script = folder / f"{name}.sh"
-    script.write_text(f'#!/bin/sh\ncp "{data}" {target}\nexit 0\n')
+    script.write_text(f'#!/bin/sh\nfor f in {target}; do cp "{data}" "$f"; done\nexit 0\n')
     script.chmod(0o755)
     return script
 
@@ -99,18 +99,29 @@ def _wait_until(predicate, timeout: float) -> bool:
 
 
 def _csgcheck(args: list[str], env: dict[str, str], **kw) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "harness", *args],
-        cwd=ROOT,
-        env={**os.environ, **env},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        **kw,
-    )
+    """``csgcheck ARGS`` started with SIGHUP at its default disposition, whatever this test
+    run's is: a run that inherits SIGHUP ignored (the suite under ``nohup``, as this project's
+    own fresh-clone CI runs were started) rightly keeps ignoring it
+    (``cli.stop_signals_unwind``), and the SIGHUP stop test then waited 90 s for nothing."""
+    previous = signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-m", "harness", *args],
+            cwd=ROOT,
+            env={**os.environ, **env},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            **kw,
+        )
+    finally:
+        signal.signal(signal.SIGHUP, previous)
 
 
 # ------------------------------------------------------------------ (3) outputs checked
+#: What POV-Ray writes for ``+Oout.png``: ``out.png``, or one file a frame (``out1.png``,
+#: ``out2.png``: the adapter renders the ID pass and the shaded picture as two frames).
+POV_NAMES = "out.png out1.png out2.png"
 POV_OUTPUTS = {
     "8-bit PNG": (images.encode(_colourful(*SIZE)), "3 channel(s) of 8 bits, expected 16-bit RGB"),
     "wrong size": (images.encode(_colourful(20, 20, np.uint16)), f"output is 20x20, expected {SIZE_ARG}"),
@@ -145,13 +156,19 @@ def _compare_with_fake(tmp_path, monkeypatch, capsys, tool: str, payload: bytes,
 @pytest.mark.parametrize("case", POV_OUTPUTS)
 def test_wrong_povray_output_is_a_renderer_failure(tmp_path, monkeypatch, capsys, case):
     payload, message = POV_OUTPUTS[case]
-    code, data, out = _compare_with_fake(tmp_path, monkeypatch, capsys, "povray", payload, "out.png")
+    code, data, out = _compare_with_fake(tmp_path, monkeypatch, capsys, "povray", payload, POV_NAMES)
     assert code == 3
     assert message in data["failures"]["pov"]
     assert "pov" not in data["classification"] and data["shading"] == {}  # nothing compared with it
     assert "mesh" in data["classification"]  # the others still ran
     page = (out / "index.html").read_text()
     assert "Renderers that failed" in page and message in page
+
+
+def test_povray_writing_no_picture_is_a_renderer_failure_naming_it(tmp_path, monkeypatch, capsys):
+    code, data, _ = _compare_with_fake(tmp_path, monkeypatch, capsys, "povray", b"", "/dev/null")
+    assert code == 3
+    assert "exit code 0, no out1.png or out2.png written" in data["failures"]["pov"]
 
 
 @pytest.mark.parametrize("case", SCAD_OUTPUTS)
@@ -373,6 +390,32 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
     assert list(tmpdir.iterdir()) == []  # each worker removed its tools' temporary folders
     if out.exists():
         assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_a_run_started_with_sighup_ignored_keeps_ignoring_it(tmp_path):
+    """Under ``nohup`` a hang-up is not a stop (``cli.stop_signals_unwind`` keeps an ignored
+    signal ignored): the compare finishes as if nothing had come."""
+    previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "harness", "compare", "goruntu2", "--size", SIZE_ARG, "--renderers", "ref"],
+            cwd=ROOT,
+            env={**os.environ, "TMPDIR": str(tmp_path)},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+    finally:
+        signal.signal(signal.SIGHUP, previous)
+    try:
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGHUP)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "hung up" not in err and "terminated" not in err and "goruntu2" in out
 
 
 def test_terminated_compare_ends_its_tool(tmp_path):

@@ -87,8 +87,10 @@ def run_povray_frames(
             "+Iscene.pov",
         ]
         proc, wall = process.run(cmd, "povray", scene, timeout, tmp)
-        if proc.returncode != 0 or not all(out.is_file() for out in outputs):
-            raise process.ToolError("povray", scene, f"exit code {proc.returncode}", proc.stderr)
+        missing = [out.name for out in outputs if not out.is_file()]
+        if proc.returncode != 0 or missing:
+            unwritten = f", no {' or '.join(missing)} written" if proc.returncode == 0 else ""
+            raise process.ToolError("povray", scene, f"exit code {proc.returncode}{unwritten}", proc.stderr)
         images = [povray_image(out, size, scene, proc.stderr) for out in outputs]
     traces = [float(t) for t in _TRACE.findall(proc.stderr)]
     traces = traces if len(traces) == n else [None] * n
@@ -150,8 +152,9 @@ class PovRay:
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         """The ID pass when ``request.aovs``, the shaded picture when ``request.shaded``: both
         as two frames of one run of POV-Ray where they share its options (no antialiasing),
-        else one run after the other (run at once, a report stopped by SIGHUP hung past 90 s
-        in 2 of 2 fresh-clone CI runs: not understood yet, so not done)."""
+        else one run after the other. (The SIGHUP stop test that failed when the two ran at
+        once, in fresh-clone CI runs, failed because those runs were started under nohup:
+        the CLI rightly kept ignoring the SIGHUP it inherited ignored; tests/test_robust_tools.py.)"""
         request = request.resolved(scene)
         with attempt(self) as out:
             if request.aovs and request.shaded and request.antialias is None:
