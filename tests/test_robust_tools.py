@@ -246,8 +246,10 @@ def test_a_child_that_leaves_the_group_is_ended_and_cannot_hold_the_run(tmp_path
     assert time.monotonic() - t0 < 10 and proc.returncode == 0 and proc.stdout == "done\n"
     assert _wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
     # the orphan was this process's child once its parent had gone, and it has been reaped
+    # (only sleeps are counted: a helper process of an earlier test, a Dask watchdog, may end
+    # and wait for its reaping meanwhile: seen once in a run of this file with -n 2)
     assert process.become_subreaper()
-    assert set(_zombie_children()) <= before
+    assert {z for z in _zombie_children() if z.endswith("(sleep)")} <= before
 
 
 def _zombie_children() -> list[str]:
