@@ -99,11 +99,12 @@ def _wait_until(predicate, timeout: float) -> bool:
 
 
 def _csgcheck(args: list[str], env: dict[str, str], **kw) -> subprocess.Popen:
-    """``csgcheck ARGS`` started with SIGHUP at its default disposition, whatever this test
-    run's is: a run that inherits SIGHUP ignored (the suite under ``nohup``, as this project's
-    own fresh-clone CI runs were started) rightly keeps ignoring it
-    (``cli.stop_signals_unwind``), and the SIGHUP stop test then waited 90 s for nothing."""
-    previous = signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    """``csgcheck ARGS`` started with SIGHUP and SIGINT at their default dispositions, whatever
+    this test run's are: a run that inherits one ignored (the suite under ``nohup``, as this
+    project's own fresh-clone CI runs were started, or as a shell's background job, which
+    ignores SIGINT) rightly keeps ignoring it (``cli.stop_signals_unwind``), and the SIGHUP
+    stop test then waited 90 s for nothing."""
+    previous = {sig: signal.signal(sig, signal.SIG_DFL) for sig in (signal.SIGHUP, signal.SIGINT)}
     try:
         return subprocess.Popen(
             [sys.executable, "-m", "harness", *args],
@@ -115,7 +116,8 @@ def _csgcheck(args: list[str], env: dict[str, str], **kw) -> subprocess.Popen:
             **kw,
         )
     finally:
-        signal.signal(signal.SIGHUP, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 # ------------------------------------------------------------------ (3) outputs checked
