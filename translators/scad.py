@@ -20,6 +20,7 @@ its ray enters, or leaves where the polyhedron is subtracted (:func:`decode_ids`
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -427,24 +428,42 @@ def _object(
 ) -> str:
     """The tree's program: each leaf's geometry (``leaves``, by primitive index) and each
     polyhedron of PLANEs (``shapes``, by its subtree's root) in its slot's pass colour,
-    each operator ``op() { // name`` over its operands' lines. Written as a list of pieces
-    joined once (a chain of a thousand operators, concatenated level by level, would copy
-    its text a thousand times), walked with a stack of its own (no recursion limit)."""
-    words = {"+": "union()", "*": "intersection()", "-": "difference()"}
-    pieces: list[str] = []
+    each operator ``op() { // name`` over its operands' lines (:func:`operator_lines`)."""
+
+    def solid(item: csg.Tree) -> str | None:
+        if isinstance(item, csg.Node) and item in shapes:
+            colour = colours[slot_of[item]]
+            return f"color({array(colour)}) // {comment_text(item.name)}: a polyhedron\n{shapes[item]}"
+        if isinstance(item, csg.Leaf):
+            i = item.index
+            colour = colours[slot_of[i]]
+            return f"color({array(colour)}) // {comment_text(scene.primitives[i].name)}\n{leaves[i]}"
+        return None
+
+    return "\n".join(operator_lines(tree, solid))
+
+
+#: OpenSCAD's node for each ``.RT`` operator.
+OPERATORS = {"+": "union()", "*": "intersection()", "-": "difference()"}
+
+
+def operator_lines(tree: csg.Tree, solid: Callable[[csg.Tree], str | None]) -> list[str]:
+    """``tree`` as OpenSCAD's lines: ``solid(subtree)`` where it gives the text of a subtree
+    (a leaf always), else ``op() { // name``, its operands' lines, ``}``. Walked with a stack
+    of its own (no recursion limit: a chain of 600 differences is 600 levels) and collected
+    in one list (a chain of a thousand operators, concatenated level by level, would copy
+    its text a thousand times)."""
+    out: list[str] = []
     todo: list[csg.Tree | str] = [tree]
     while todo:
         item = todo.pop()
         if isinstance(item, str):
-            pieces.append(item)
-        elif isinstance(item, csg.Node) and item in shapes:
-            colour = colours[slot_of[item]]
-            pieces.append(f"color({array(colour)}) // {comment_text(item.name)}: a polyhedron\n{shapes[item]}")
-        elif isinstance(item, csg.Leaf):
-            i = item.index
-            colour = colours[slot_of[i]]
-            pieces.append(f"color({array(colour)}) // {comment_text(scene.primitives[i].name)}\n{leaves[i]}")
+            out.append(item)
+            continue
+        text = solid(item)
+        if text is not None:
+            out.append(text)
         else:
-            pieces.append(f"{words[item.op]} {{ // {comment_text(item.name)}\n")
-            todo += ["\n}", item.right, "\n", item.left]
-    return "".join(pieces)
+            out.append(f"{OPERATORS[item.op]} {{ // {comment_text(item.name)}")
+            todo += ["}", item.right, item.left]
+    return out

@@ -47,6 +47,7 @@ from scenes.geometry import axial_frame, frame, primitive_bounds
 from scenes.model import Box, Cone, Cylinder, Ground, Material, Plane, Polygon, Sphere
 
 from .escape import array, comment_text, number
+from .scad import operator_lines
 
 #: How the import reads a colour c: DIFRFL = 0.7 c (``scenes.openscad_csg._material``); the
 #: colour written is DIFRFL over it.
@@ -173,22 +174,16 @@ def _extent(s: Slab) -> float:
 
 
 def _tree(scene: Scene, tree: csg.Tree, origin: np.ndarray, slabs: dict[int, Slab], order: list[int]) -> list[str]:
-    """The tree's lines, one node a line, walked with a stack of its own (no recursion
-    limit: a chain of 600 differences is 600 levels); leaves appended to ``order``."""
-    words = {"+": "union()", "*": "intersection()", "-": "difference()"}
-    out: list[str] = []
-    todo: list[csg.Tree | str] = [tree]
-    while todo:
-        item = todo.pop()
-        if isinstance(item, str):
-            out.append(item)
-        elif isinstance(item, csg.Leaf):
-            order.append(item.index)
-            out.append(_leaf(scene, item.index, origin, slabs.get(item.index)))
-        else:
-            out.append(f"{words[item.op]} {{ // {comment_text(item.name)}")
-            todo += ["}", item.right, item.left]
-    return out
+    """The tree's lines (``translators.scad.operator_lines``); leaves appended to ``order``
+    in the order written."""
+
+    def solid(item: csg.Tree) -> str | None:
+        if not isinstance(item, csg.Leaf):
+            return None
+        order.append(item.index)
+        return _leaf(scene, item.index, origin, slabs.get(item.index))
+
+    return operator_lines(tree, solid)
 
 
 def _leaf(scene: Scene, i: int, origin: np.ndarray, half: Slab | None) -> str:
