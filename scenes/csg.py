@@ -7,7 +7,7 @@ it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Container, Iterator, Mapping
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -36,23 +36,30 @@ Tree = Leaf | Node
 T = TypeVar("T")
 
 
-def postorder(tree: Tree) -> Iterator[Tree]:
+def postorder(tree: Tree, whole: Container[Tree] = ()) -> Iterator[Tree]:
     """Every node, children before parents, left before right (iterative: trees of
-    thousands of levels are fine)."""
+    thousands of levels are fine); a subtree in ``whole`` is yielded as one, its nodes
+    not visited."""
     stack: list[tuple[Tree, bool]] = [(tree, False)]
     while stack:
         node, expanded = stack.pop()
-        if isinstance(node, Leaf) or expanded:
+        if isinstance(node, Leaf) or expanded or node in whole:
             yield node
         else:
             stack += [(node, True), (node.right, False), (node.left, False)]
 
 
-def fold(tree: Tree, leaf: Callable[[Leaf], T], node: Callable[[Node, T, T], T]) -> T:
-    """Combine bottom-up: ``leaf(l)`` at leaves, ``node(n, left, right)`` at inner nodes."""
+def fold(
+    tree: Tree, leaf: Callable[[Leaf], T], node: Callable[[Node, T, T], T], whole: Mapping[Tree, T] | None = None
+) -> T:
+    """Combine bottom-up: ``leaf(l)`` at leaves, ``node(n, left, right)`` at inner nodes;
+    a subtree in ``whole`` is its value there, its nodes not visited (a polyhedron of
+    PLANEs made as one solid: ``translators.polyhedra``)."""
     values: list[T] = []
-    for n in postorder(tree):
-        if isinstance(n, Leaf):
+    for n in postorder(tree, whole or ()):
+        if whole and n in whole:
+            values.append(whole[n])
+        elif isinstance(n, Leaf):
             values.append(leaf(n))
         else:
             right = values.pop()

@@ -174,12 +174,10 @@ def build(
             leaf_cache[node.index] = leaf(node.index)
         return leaf_cache[node.index]
 
-    def make_polyhedron(poly: polyhedra.PlanePolyhedron):
-        return polyhedron_manifold(poly, out.original_ids)
-
+    shapes = {root: polyhedron_manifold(poly, out.original_ids) for root, poly in polys.items()}
     ops = {"+": lambda a, b: a + b, "*": lambda a, b: a ^ b, "-": lambda a, b: a - b}
     for tree in forest:
-        out.solids.append(polyhedra.fold(tree, polys, make_leaf, make_polyhedron, lambda n, a, b: ops[n.op](a, b)))
+        out.solids.append(csg.fold(tree, make_leaf, lambda n, a, b: ops[n.op](a, b), shapes))
     return out
 
 

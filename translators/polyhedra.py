@@ -33,16 +33,12 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
 
 import numpy as np
 
 from scenes import Scene, csg
 from scenes.model import Ground, Plane
-
-T = TypeVar("T")
 
 #: A set of unit normals leaves no direction open (the intersection is bounded) when the
 #: origin lies this far inside their convex hull: nearer, the polyhedron may reach out
@@ -333,31 +329,6 @@ def _outward(vertices: np.ndarray, faces: list[tuple[int, ...]]) -> list[tuple[i
     p = vertices[fan] - vertices.mean(axis=0)
     volume = float(np.einsum("ij,ij->", p[:, 0], np.cross(p[:, 1], p[:, 2])))
     return faces if volume > 0 else [tuple(reversed(f)) for f in faces]
-
-
-def fold(
-    tree: csg.Tree,
-    polys: dict[csg.Node, PlanePolyhedron],
-    leaf: Callable[[csg.Leaf], T],
-    poly: Callable[[PlanePolyhedron], T],
-    node: Callable[[csg.Node, T, T], T],
-) -> T:
-    """``csg.fold`` with every subtree of ``polys`` one value, ``poly(...)``, and its leaves
-    and operators never visited (iterative, as ``csg.fold``)."""
-    values: list[T] = []
-    stack: list[tuple[csg.Tree, bool]] = [(tree, False)]
-    while stack:
-        n, expanded = stack.pop()
-        if isinstance(n, csg.Node) and n in polys:
-            values.append(poly(polys[n]))
-        elif isinstance(n, csg.Leaf):
-            values.append(leaf(n))
-        elif expanded:
-            right = values.pop()
-            values.append(node(n, values.pop(), right))
-        else:
-            stack += [(n, True), (n.right, False), (n.left, False)]
-    return values[0]
 
 
 def seen_faces(poly: PlanePolyhedron, scene: Scene, eye, directions: np.ndarray, chunk: int = 1 << 22) -> np.ndarray:
