@@ -134,9 +134,10 @@ class _Writer:
             ka, kb = capacity(node.left), capacity(node.right)
             self.lines.append(f"  combine_v({node.op}, &{a}, {ka}, &{b}, {kb}, &{target}, g->tol); }}")
 
-    def solid(self, tree: Node, box: int | None, spans_exit: str, after: str) -> None:
+    def solid(self, tree: Node, box: int | None, spans_exit: str, after: str, ties: str = "(maskV)(0)") -> None:
         """Code for one top-level solid: its list, then csg.cl's root_done for the lanes
-        of ``live``; ``box``: a bound whose test lets the packet skip a one-leaf solid."""
+        of ``live``; ``box``: a bound whose test lets the packet skip a one-leaf solid;
+        ``ties``: the lanes where an end equal to the best so far is taken."""
         test = "any(live)"
         if box is not None:
             test = f"any(live & hits_bounds_v(g->bounds + {6 * box}, o, d, inv, tmin, *best))"
@@ -144,7 +145,7 @@ class _Writer:
         self.lines.append(f"if ({test}) {{ ListV R;")
         self.node(tree, "live", "R")
         self.lines.append(f"  if (mode == MODE_SPANS) {{ list_copy(spans, &R, {cap}, live); {spans_exit} }}")
-        self.lines.append(f"  maskV rh = root_list_v(&R, {cap}, tmin, best, best_code, mode, live); {after} }}")
+        self.lines.append(f"  maskV rh = root_list_v(&R, {cap}, tmin, best, best_code, mode, live, {ties}); {after} }}")
 
 
 _SIGNATURE = (
@@ -166,11 +167,11 @@ def _leaf_solid_code(kinds_used: list[int]) -> str:
         for kind in kinds_used
     )
     return (
-        f"PACKET_INLINE maskV trace_leaf_solid(int prim, V3 inv, {_SIGNATURE[1:]} {{\n"
+        f"PACKET_INLINE maskV trace_leaf_solid(int prim, V3 inv, maskV ties, {_SIGNATURE[1:]} {{\n"
         "    ListV R; R.n = 0;\n    realV t0, t1; intV f0 = 0, f1 = 0;\n"
         f"    switch (g->kinds[prim]) {{\n{cases}\n    default: break;\n    }}\n"
         "    if (mode == MODE_SPANS) { list_copy(spans, &R, 1, live); return live; }\n"
-        "    return root_list_v(&R, 1, tmin, best, best_code, mode, live);\n}"
+        "    return root_list_v(&R, 1, tmin, best, best_code, mode, live, ties);\n}"
     )
 
 
@@ -202,6 +203,15 @@ def packet_code(
     ``(first, count)``, then one item per solid in the BVH's order: a one-leaf solid's
     primitive, traced by ``trace_leaf_solid``, or ``-1 - case`` for a solid of generated
     code), so the code grows with the scene's distinct CSG, not with its primitives.
+
+    The packet visits a node's nearer child first (the one whose box centre lies behind
+    the other's along its first lane's direction), so that a near hit narrows ``best`` and
+    the far child's box test culls it: an ordered traversal (Wald, Slusallek, Benthin,
+    Wagner, "Interactive rendering with coherent ray tracing", Eurographics 2001).
+    The order differs from packet to packet, but the pictures do not depend on it: where
+    two solids' ends are equal, the one earlier in the BVH's order wins (``rank``: the
+    position of the solid that gave each lane its best), the first of them that the
+    fixed left-first order of csg.cl's interpreter meets.
 
     Returns the source, the boxes to append to the bounds at ``bounds_base`` (each
     one-leaf solid's box outside the BVH, then the BVH's nodes) and the table."""
@@ -237,12 +247,13 @@ def packet_code(
             items.append(-1 - n_cases)
             cases.lines.append(f"case {n_cases}: {{")
             n_cases += 1
-            cases.solid(trees[k], None, "return live;", "return rh;")
+            cases.solid(trees[k], None, "return live;", "return rh;", "ties")
             cases.lines.append("  return (maskV)(0); }")
         table = np.concatenate([table, np.array(nodes, np.int32).ravel(), np.array(items, np.int32)])
         out.append(_leaf_solid_code(sorted(leaf_kinds)))
         out.append(
-            f"PACKET_INLINE maskV trace_bvh_solid(int which, V3 inv, {_SIGNATURE[1:]} {{\n    switch (which) {{\n"
+            f"PACKET_INLINE maskV trace_bvh_solid(int which, V3 inv, maskV ties, {_SIGNATURE[1:]} {{\n"
+            "    switch (which) {\n"
             + "\n".join("    " + line for line in cases.lines)
             + "\n    default: break;\n    }\n    return (maskV)(0);\n}"
         )
@@ -251,17 +262,28 @@ def packet_code(
             "  int n_nodes = g->top[TOP_N_NODES], bvh_base = g->top[TOP_BVH_BASE];",
             "  __global const int *items = nodes + 2 * n_nodes;",
             f"  int todo[{BVH_STACK}]; int sp = 0; todo[sp++] = 0;",
+            "  real dx = d.x.s0, dy = d.y.s0, dz = d.z.s0;",
+            "  intV rank = -1;",
             "  while (sp > 0) {",
             "    int n = todo[--sp];",
             "    maskV m = live & hits_bounds_v(g->bounds + 6 * (bvh_base + n), o, d, inv, tmin, *best);",
             "    if (!any(m)) continue;",
             "    int first = nodes[2 * n], count = nodes[2 * n + 1];",
-            "    if (count == 0) { todo[sp++] = first + 1; todo[sp++] = first; continue; }",
+            "    if (count == 0) {",
+            "      __global const real *a = g->bounds + 6 * (bvh_base + first), *b = a + 6;",
+            "      real ahead = (b[0] + b[3] - a[0] - a[3]) * dx + (b[1] + b[4] - a[1] - a[4]) * dy",
+            "          + (b[2] + b[5] - a[2] - a[5]) * dz;",
+            "      int near = ahead < R(0.0) ? first + 1 : first;",
+            "      todo[sp++] = 2 * first + 1 - near; todo[sp++] = near; continue;",
+            "    }",
             "    for (int k = first; k < first + count; ++k) {",
             "      int item = items[k];",
+            "      maskV ties = RM(k < rank);",
+            "      realV was = *best; intV was_code = *best_code;",
             "      maskV rh = item >= 0",
-            "          ? trace_leaf_solid(item, inv, g, o, d, tmin, best, best_code, mode, m, spans)",
-            "          : trace_bvh_solid(-1 - item, inv, g, o, d, tmin, best, best_code, mode, m, spans);",
+            "          ? trace_leaf_solid(item, inv, ties, g, o, d, tmin, best, best_code, mode, m, spans)",
+            "          : trace_bvh_solid(-1 - item, inv, ties, g, o, d, tmin, best, best_code, mode, m, spans);",
+            "      rank = select(rank, (intV)(k), IM(*best != was) | (*best_code != was_code));",
             "      if (mode == MODE_SPANS) return rh;",
             "      hit |= rh; live &= ~rh; m &= ~rh;",
             "      if (!any(live)) return hit;",

@@ -346,7 +346,8 @@ def _run(cl, dev: build.Device, prog, packed: program.Packed, progress, aovs: bo
     if progress is not None:
         run = min(run, BAND_ROWS * win_w)
     inputs = _inputs(cl, ctx, packed, run)
-    colour = np.zeros((h, w, 3), np.float32)
+    # the kernel writes every pixel of the window: zeros only for pixels outside it
+    colour = (np.empty if (i1 - i0, j1 - j0) == (w, h) else np.zeros)((h, w, 3), np.float32)
     if aovs:
         full = (
             colour,

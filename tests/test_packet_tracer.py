@@ -125,3 +125,63 @@ def test_the_packet_code_does_not_grow_with_one_leaf_solids():
     assert "PACKET" in small.defines and "PACKET" in large.defines
     assert raycast.kernel_source(small) == raycast.kernel_source(large)
     assert len(large.top) > len(small.top) > 200
+
+
+def _twins(observer) -> scenes.Scene:
+    """A flat union of 48 pairs of coincident solids (identical spheres, boxes and
+    box-minus-sphere solids, so both the tables' one-leaf solids and the generated cases)
+    in a ring, seen by ``observer`` (no scene here was written for it)."""
+    import dataclasses
+
+    from scenes.model import Box, CsgLine, Sphere
+
+    base = scenes.load("goruntu2")
+    mat = base.materials[0].type
+    prims, lines = [base.primitives[0]], []
+    for i in range(48):
+        a = 2 * np.pi * i / 48
+        c = (float(220 * np.cos(a)), float(40 + 220 * np.sin(a)), 30.0)
+        for twin in "AB":
+            if i % 3 == 0:
+                prims.append(Sphere(c, 16.0, mat, f"S{i}{twin}"))
+            elif i % 3 == 1:
+                prims.append(Box(c, (24.0, 0.0, 0.0), (0.0, 24.0, 0.0), (0.0, 0.0, 24.0), mat, f"B{i}{twin}"))
+            else:
+                prims.append(Box(c, (24.0, 0.0, 0.0), (0.0, 24.0, 0.0), (0.0, 0.0, 24.0), mat, f"H{i}{twin}"))
+                prims.append(Sphere(c, 14.0, mat, f"HS{i}{twin}"))
+                lines.append(CsgLine(f"H{i}{twin}", "P", f"HS{i}{twin}", "P", "-", f"C{i}{twin}"))
+    return dataclasses.replace(base, observer=observer, primitives=tuple(prims), csg=tuple(lines))
+
+
+@pytest.mark.parametrize("rotate", [-25.0, 155.0, 65.0, -115.0])
+def test_which_of_two_coincident_solids_shows_does_not_depend_on_a_packets_bvh_order(monkeypatch, rotate):
+    """The packet tracer visits a BVH node's nearer child first, an order that differs
+    with the packet's direction; where two coincident solids tie, the one earlier in the
+    BVH's order must still win, as in the interpreter's fixed order. From four sides of a
+    ring of coincident pairs (each side reverses the order of some of the BVH's
+    subtrees) the two tracers' ID maps are identical wherever a pair ties."""
+    import dataclasses
+
+    base = scenes.load("goruntu2").observer
+    a = np.radians(rotate - base.rotate)
+    x, y, z = base.obspos
+    observer = dataclasses.replace(
+        base, obspos=(float(x * np.cos(a) - y * np.sin(a)), float(x * np.sin(a) + y * np.cos(a)), z), rotate=rotate
+    )
+    scene = _twins(observer)
+    request = RenderRequest(size=(160, 100), precision="fp32")
+    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 10**6)
+    from reference_renderer import raycast
+
+    assert "trace_bvh_solid" in raycast.kernel_source(program.pack(scene, request))
+    packet = render(scene, request)
+    monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 0)
+    one_ray = render(scene, request)
+    assert "GENERIC_TRACE" in one_ray.defines
+    names = [p.name for p in scene.primitives]
+    interior = ~(edge_band(one_ray.ids) | edge_band(packet.ids))
+    shown = interior & (packet.ids >= 0)
+    assert np.count_nonzero(shown) > 500
+    assert np.array_equal(packet.ids[interior], one_ray.ids[interior])
+    # a pair's twins have the same box, so the BVH keeps their scene order: the first shows
+    assert not any(names[i].endswith("B") for i in np.unique(packet.ids[shown]))

@@ -140,9 +140,12 @@ PACKET_INLINE void combine_v(int op, const ListV *a, int ka, const ListV *b, int
 
 /* csg.cl's root_span for the lanes of `valid`: MODE_ANY and MODE_CROSSING return the
  * lanes hit; MODE_NEAREST records the lanes' nearer ends and returns the lanes whose
- * search of this solid stops (an end beyond tmin). */
+ * search of this solid stops (an end beyond tmin). An end equal to the best so far is
+ * taken in the lanes of `ties` (csg.cl takes the first of equal ends in the order it
+ * visits the solids; the BVH's traversal, whose order differs from packet to packet, says
+ * in `ties` which solids come first in that order: packet_code). */
 PACKET_INLINE maskV root_span_v(realV t0, realV t1, intV c0, intV c1, realV tmin, realV *best, intV *best_code, int mode,
-                                maskV valid) {
+                                maskV valid, maskV ties) {
     if (mode == MODE_ANY) return valid & (t1 > tmin) & (t0 < *best);
     if (mode == MODE_CROSSING)
         return valid & ((RM(c0 != NO_SURFACE) & (t0 > tmin) & (t0 < *best)) |
@@ -150,18 +153,20 @@ PACKET_INLINE maskV root_span_v(realV t0, realV t1, intV c0, intV c1, realV tmin
     maskV inside = ~(t0 > tmin); /* the ray starts inside */
     realV t = select(t0, t1, inside);
     intV c = select(c0, c1, IM(inside));
-    maskV nearer = valid & (t > tmin) & (t < *best) & RM(c != NO_SURFACE);
+    maskV nearer = valid & (t > tmin) & ((t < *best) | (ties & (t == *best))) & RM(c != NO_SURFACE);
     *best = select(*best, t, nearer);
     *best_code = select(*best_code, c, IM(nearer));
     return valid & (t > tmin);
 }
 
-/* csg.cl's root_done: the spans of a top-level solid's list (capacity cap) in order. */
-PACKET_INLINE maskV root_list_v(const ListV *l, int cap, realV tmin, realV *best, intV *best_code, int mode, maskV live) {
+/* csg.cl's root_done: the spans of a top-level solid's list (capacity cap) in order
+ * (`ties`: root_span_v's). */
+PACKET_INLINE maskV root_list_v(const ListV *l, int cap, realV tmin, realV *best, intV *best_code, int mode, maskV live,
+                                maskV ties) {
     maskV hit = 0, stop = ~live;
     for (int k = 0; k < cap; ++k) {
         maskV valid = ~stop & RM(k < l->n);
-        maskV r = root_span_v(l->t0[k], l->t1[k], l->c0[k], l->c1[k], tmin, best, best_code, mode, valid);
+        maskV r = root_span_v(l->t0[k], l->t1[k], l->c0[k], l->c1[k], tmin, best, best_code, mode, valid, ties);
         if (mode == MODE_NEAREST) stop |= r;
         else hit |= r;
     }

@@ -27,8 +27,13 @@ PACKET_INLINE maskV sphere_span_v(__global const real *s, V3 o, V3 d, realV *t0,
     realV disc = r * r - v3dot(l, l);
     realV c = v3dot(f, f) - r * r;
 #endif
-    stable_roots_v((realV)(R(1.0)), b, c, disc, t0, t1);
-    return disc > R(0.0);
+    /* the roots' square root and division only where a lane meets the sphere: most of the
+     * spheres a packet tests in a BVH's leaf, and the lamps it tests, it misses */
+    maskV hit = disc > R(0.0);
+    *t0 = BIG;
+    *t1 = BIG;
+    if (any(hit)) stable_roots_v((realV)(R(1.0)), b, c, disc, t0, t1);
+    return hit;
 }
 
 /* One slab of the box: face ids 2i (a_i = 0) and 2i + 1 (a_i = 1). */
@@ -184,12 +189,17 @@ PACKET_INLINE maskV polygon_hit_v(__global const real *s, V3 o, V3 d, realV tmin
 
 /* One axis of the slab test: narrows [lo, hi] to the slab mn <= o + t d <= mx (inv = 1 / d:
  * a packet's guards share its three divisions, which in fp64 cost more than the rest of
- * a box test; the window moves by an ulp, far inside the boxes' padding). */
+ * a box test; the window moves by an ulp, far inside the boxes' padding). Minimum and
+ * maximum by comparison, not fmin/fmax, whose NaN rule costs a compare and a blend each:
+ * a NaN (0 * inf) arises only in a lane parallel to the slab, whose window is kept as it
+ * was (the BVH's traversal of a flat union of 1000 spheres at 640x400: 6 % faster). */
 PACKET_INLINE maskV slab_v(real mn, real mx, realV o, realV d, realV inv, realV *lo, realV *hi) {
     maskV parallel = d == R(0.0);
     realV ta = (mn - o) * inv, tb = (mx - o) * inv;
-    *lo = select(fmax(*lo, fmin(ta, tb)), *lo, parallel);
-    *hi = select(fmin(*hi, fmax(ta, tb)), *hi, parallel);
+    maskV swap = tb < ta;
+    realV near = select(ta, tb, swap), far = select(tb, ta, swap);
+    *lo = select(select(*lo, near, near > *lo), *lo, parallel);
+    *hi = select(select(*hi, far, far < *hi), *hi, parallel);
     return ~(parallel & (o < mn | o > mx)) & ~(*lo > *hi);
 }
 
