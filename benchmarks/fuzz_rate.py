@@ -5,7 +5,8 @@
    on the generic program (built once for every scene with the same options); the choice
    ``raycast.Program.AUTO`` makes from these figures.
 2. Scenes per second of ``csgcheck fuzz`` (no reduction) on an embedded Dask LocalCluster of 1
-   and of 2 workers, the same seed, and their ratio, POV-Ray beside the reference.
+   and of 2 workers, the same seed, and their ratio, POV-Ray beside the reference (each worker
+   then runs ``fuzz.threads_per_worker`` scenes at once; the threads are printed).
 
 Medians over the scenes; the machine is shared and noisy.
 Usage: ``.venv/bin/python benchmarks/fuzz_rate.py [--scenes N]``.
@@ -93,7 +94,10 @@ def throughput(n: int, size: tuple[int, int]) -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 result = fuzz.run(options, Path(tmp), workers=workers)
             rates[workers] = result.scenes / result.seconds
-        print(f"   {label:<22} 1 worker {rates[1]:6.2f}, 2 workers {rates[2]:6.2f}, ratio {rates[2] / rates[1]:.2f}")
+        print(
+            f"   {label:<22} 1 worker {rates[1]:6.2f}, 2 workers {rates[2]:6.2f}, ratio {rates[2] / rates[1]:.2f} "
+            f"({fuzz.threads_per_worker(renderers)} thread(s) a worker)"
+        )
 
 
 def main(argv=None) -> int:

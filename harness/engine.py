@@ -141,10 +141,12 @@ def _has_bokeh() -> bool:
 
 
 @contextlib.contextmanager
-def engine(scheduler: str | None = None, workers: int | None = None, announce: bool = True) -> Iterator[Engine]:
+def engine(
+    scheduler: str | None = None, workers: int | None = None, announce: bool = True, threads: int = 1
+) -> Iterator[Engine]:
     """The engine of one run: a client of the cluster at ``scheduler``, or of an embedded
-    LocalCluster of ``workers`` processes (default one per core), closed after the block.
-    ``announce``: print the dashboard's address on stderr."""
+    LocalCluster of ``workers`` processes (default one per core) of ``threads`` threads each,
+    closed after the block. ``announce``: print the dashboard's address on stderr."""
     import dask
     from dask.distributed import Client, LocalCluster
 
@@ -162,7 +164,7 @@ def engine(scheduler: str | None = None, workers: int | None = None, announce: b
             with dask.config.set({"temporary-directory": scratch}):  # every scratch file in one folder
                 cluster = LocalCluster(
                     n_workers=n,
-                    threads_per_worker=1,
+                    threads_per_worker=threads,
                     processes=True,
                     dashboard_address=":0" if _has_bokeh() else None,
                     silence_logs=logging.CRITICAL,

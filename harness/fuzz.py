@@ -230,6 +230,8 @@ class FuzzResult:
     #: every scene's index and digest, in index order (the same seed gives the same list)
     digests: list[tuple[int, str]] = field(default_factory=list)
     workers: int = 0
+    #: the threads of all the workers: the scenes the run had under way at most
+    threads: int = 0
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -237,6 +239,7 @@ class FuzzResult:
             "seconds": self.seconds,
             "scenes_per_second": self.scenes / self.seconds if self.seconds else 0.0,
             "workers": self.workers,
+            "threads": self.threads,
             "findings": list(self.findings.values()),
         }
 
@@ -300,6 +303,17 @@ def _indices(options: FuzzOptions) -> Iterator[int]:
         i += 1
 
 
+def threads_per_worker(renderers: tuple[Renderer, ...]) -> int:
+    """Scenes an embedded engine's worker runs at once: one, and two more for each renderer
+    whose render mostly waits on an outside program (:attr:`Renderer.waits`), so that the
+    core does other scenes' work meanwhile. POV-Ray beside the reference, 40 scenes at
+    96x60 on 2 workers of this 2-core machine (``benchmarks/fuzz_rate.py``): 1.27 scenes/s
+    with one thread a worker, 2.63 with two, 3.85 with three, 4.68 with four; each scene
+    under way holds its pictures and its tools' processes, so no more than the wait asks
+    for. The reference alone gains nothing from a second thread (26.9 and 24.4 scenes/s)."""
+    return 1 + 2 * sum(1 for r in renderers if r.waits)
+
+
 def run(
     options: FuzzOptions,
     out: Path,
@@ -315,7 +329,8 @@ def run(
 
     with contextlib.ExitStack() as stack:
         if client is None:
-            client = stack.enter_context(engine(scheduler, workers)).client
+            threads = threads_per_worker(options.renderers)
+            client = stack.enter_context(engine(scheduler, workers, threads=threads)).client
         return _run(options, out, client, progress)
 
 
@@ -323,12 +338,13 @@ def _run(options: FuzzOptions, out: Path, client, progress) -> FuzzResult:
     """:func:`run` on the Dask ``client``."""
     from dask.distributed import as_completed
 
-    result = FuzzResult(workers=len(client.scheduler_info().get("workers", {})))
+    threads = sum(client.nthreads().values())
+    result = FuzzResult(workers=len(client.scheduler_info().get("workers", {})), threads=threads)
     writer = _Writer(out, options, result)
     t0 = time.perf_counter()
     deadline = t0 + 60 * options.minutes if options.minutes else math.inf
     indices = _indices(options)
-    window = 4 * max(result.workers, 1)  # tasks in flight: enough to keep every worker busy
+    window = 2 * max(threads, 2)  # tasks in flight: enough to keep every thread busy
     pending = as_completed()
     reductions: dict[str, dict[str, object]] = {}
     seen: dict[str, int] = {}

@@ -182,6 +182,12 @@ def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
     """
     import pyopencl as cl
 
+    # the compiler's remarks are not the user's business (PoCL on a CPU without AVX-512
+    # warns that the packet tracer's 8- and 16-wide vectors change the ABI); a failed build
+    # still names its saved source (_compile). For the whole process: the warnings module's
+    # catch_warnings "is not thread-safe" (Python's documentation of it), and a worker of
+    # the engine builds on several threads at once
+    warnings.filterwarnings("ignore", category=cl.CompilerWarning)
     options = _options()
     digest = _digest(device, src)
     mem_key = (str(id(device.context)), digest)
@@ -260,9 +266,7 @@ def _build_or_load(cl, device: Device, src: str, digest: str, options: list[str]
     binary = _load(path)
     if binary is not None:
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", cl.CompilerWarning)
-                program = cl.Program(device.context, [device.device], [binary]).build()
+            program = cl.Program(device.context, [device.device], [binary]).build()
             cached = True
         except cl.Error:
             program = None
@@ -316,12 +320,7 @@ def _compile(cl, device: Device, src: str, digest: str, options: list[str]):
     """``src`` built from source; a failure raises :class:`BuildError` naming the options
     and the saved source."""
     try:
-        # the compiler's remarks are not the user's business (PoCL on a CPU without AVX-512
-        # warns that the packet tracer's 8- and 16-wide vectors change the ABI); a failure
-        # still names its saved source below
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", cl.CompilerWarning)
-            return cl.Program(device.context, src).build(options=options)
+        return cl.Program(device.context, src).build(options=options)
     except cl.Error as exc:
         saved = Path(tempfile.gettempdir()) / f"csgcheck-kernel-{digest[:12]}.cl"
         saved.write_text(src)

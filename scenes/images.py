@@ -180,11 +180,12 @@ def png_size(data: bytes) -> tuple[int, int]:
     """
     from PIL import Image
 
+    # for the whole process: warnings.catch_warnings "is not thread-safe" (Python's
+    # documentation of it), and a worker of the engine reads pictures on several threads
+    warnings.filterwarnings("ignore", category=Image.DecompressionBombWarning)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            with Image.open(io.BytesIO(data), formats=["PNG"]) as im:
-                return im.size
+        with Image.open(io.BytesIO(data), formats=["PNG"]) as im:
+            return im.size
     except Image.DecompressionBombError as exc:
         raise ImageError(f"refused by the decompression-bomb check of Pillow: {exception_text(exc)}") from None
     except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken header

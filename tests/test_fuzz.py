@@ -84,6 +84,27 @@ def test_the_same_seed_gives_the_same_scenes_on_one_and_two_workers(tmp_path, cl
     assert json.loads((tmp_path / "two" / "findings.json").read_text())["scenes"] == 8
 
 
+def test_with_pov_ray_a_worker_runs_three_scenes_at_once_and_finds_what_one_at_a_time_finds(tmp_path, client):
+    """POV-Ray's run is mostly its own waiting, so an embedded engine's worker runs three
+    scenes at once beside it (fuzz.threads_per_worker; 1.27 -> 3.85 scenes/s on 2
+    workers): the same scenes and the same findings as workers of one thread each, here
+    with the reference's shadows left out so that there is something to find."""
+    from harness.renderers import PovRay
+
+    options = _options(seed=4, count=6, renderers=(Reference(program=Program.AUTO), PovRay()))
+    options = dataclasses.replace(options, faults=frozenset({"no-shadows"}))
+    assert fuzz.threads_per_worker(options.renderers) == 3
+    assert fuzz.threads_per_worker(_options().renderers) == 1
+    at_once = fuzz.run(options, tmp_path / "at-once", workers=1)
+    in_turn = fuzz.run(options, tmp_path / "in-turn", client=client)
+    assert (at_once.workers, at_once.threads, in_turn.threads) == (1, 3, 2)
+    assert at_once.digests == in_turn.digests and at_once.scenes == 6
+    assert at_once.findings.keys() == in_turn.findings.keys()
+    assert any("/ref/pov/shading/" in f"/{key}/" for key in at_once.findings), at_once.findings.keys()
+    on_disk = json.loads((tmp_path / "at-once" / "findings.json").read_text())
+    assert (on_disk["workers"], on_disk["threads"]) == (1, 3)
+
+
 def test_a_fault_planted_in_the_reference_is_found_and_reduced(tmp_path, client):
     """The reference with its shadows left out against itself, clean, through the renderer
     contract: the first finding is the fault's, and it reduces to at most three primitives."""

@@ -35,6 +35,7 @@ class Renamed:
     inner: PovRay = dataclasses.field(default_factory=PovRay)
     label: str = "POV-Ray renamed"
     has_ids: bool = True
+    waits: bool = True
     model = FULL
 
     @property

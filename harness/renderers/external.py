@@ -151,6 +151,7 @@ class ExternalRenderer:
     folder: str | None = None
 
     has_ids = True  # may give an ID map: whether it did is read from each output
+    waits = True  # an outside program
     #: the nudge too: the harness writes the nudged scene it renders (see the module docstring)
     honours = frozenset({"size", "timeout", "nudge"})
     #: what the judge knows of a renderer of your own: which of coincident faces its shadow

@@ -90,12 +90,17 @@ class Renderer(Protocol):
         The :class:`RenderRequest` fields that can change this renderer's output.
     has_ids : bool
         Whether it gives an ID map (classification flags) besides colour (shading flags).
+    waits : bool
+        Whether its render is mostly waiting on an outside program (POV-Ray's run is 0.65 s
+        of wall time for 0.04 s of CPU on an empty scene): the engine then runs more than
+        one scene at a time in each worker (``harness.fuzz.threads_per_worker``).
     """
 
     name: str
     label: str
     honours: frozenset[str]
     has_ids: bool
+    waits: bool
 
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         """Render ``scene`` as ``request`` asks; a failure is returned, never raised."""

@@ -232,6 +232,7 @@ class MeshCaster:
     name = "mesh"
     label = "mesh (manifold3d + Embree)"
     has_ids = True
+    waits = False
     honours = frozenset({"size", "nudge", "tessellation_px"})
     #: IDs only: nothing of the shading is drawn
     model = RendererModel(shaded=False)

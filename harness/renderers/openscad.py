@@ -189,6 +189,7 @@ class OpenScad:
     name = "scad"
     label = "OpenSCAD"
     has_ids = True
+    waits = True
     honours = frozenset({"size", "nudge", "timeout", "tessellation_px"})
     #: its preview's colours name primitives: they are no shading to compare
     model = RendererModel(shaded=False)

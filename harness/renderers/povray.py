@@ -136,6 +136,7 @@ class PovRay:
     name = "pov"
     label = "POV-Ray"
     has_ids = True
+    waits = True
     honours = frozenset({"size", "nudge", "timeout", "aovs", "shaded", "antialias"})
     #: its colour is the thesis's shading (with Blinn's specular: the cut is
     #: :class:`~.povray_limits.SpecularCut`'s to explain), every term of it

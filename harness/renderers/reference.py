@@ -50,6 +50,7 @@ class Reference:
     name = "ref"
     label = "reference"
     has_ids = True
+    waits = False
     honours = HONOURS
 
     def __init__(
