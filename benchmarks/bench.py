@@ -43,14 +43,31 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(fn() for _ in range(repeats))
 
 
+#: Seconds of renders a figure of ours is the median of, at least: a render of a few
+#: milliseconds is timed over enough renders (at most :data:`MOST_RENDERS`) that the shared
+#: machine's hiccups stay out of the median (a 1000-sphere union at 640x400 rendered in
+#: 3.8 ms or, when one of the two cores was away, in 7.3 ms, its time on one thread).
+LEAST_SECONDS, MOST_RENDERS = 0.25, 25
+#: Renders after the build that are not timed: the first ones after a build run slower
+#: (8.4, 8.0, 5.9, then 3.1 ms for a 100-sphere union at 640x400).
+WARM_RENDERS = 3
+#: POV-Ray runs a figure is the median of, at least, where its trace takes under a tenth
+#: of a second (its trace time then has the same hiccups).
+LEAST_POVRAY_RUNS = 7
+
+
 def ours(scene, size, precision: str, repeats: int, aovs: bool = False) -> float:
-    render(scene, RenderRequest(size=size, precision=precision, aovs=aovs))  # build and cache, warm PoCL
-    return median_time(lambda: render(scene, RenderRequest(size=size, precision=precision, aovs=aovs)).seconds, repeats)
+    request = RenderRequest(size=size, precision=precision, aovs=aovs)
+    warm = [render(scene, request).seconds for _ in range(WARM_RENDERS)]  # built, cached, PoCL warm
+    n = max(repeats, min(MOST_RENDERS, int(LEAST_SECONDS / max(min(warm), 1e-4))))
+    return median_time(lambda: render(scene, request).seconds, n)
 
 
 def povray(scene, size, repeats: int) -> tuple[float, float]:
     src = pov.translate(scene, "shaded", size).text
     runs = [povray_tool.run_povray(src, size, scene.name) for _ in range(repeats)]
+    while len(runs) < LEAST_POVRAY_RUNS and statistics.median(r.trace_seconds for r in runs) < 0.1:
+        runs.append(povray_tool.run_povray(src, size, scene.name))
     return statistics.median(r.trace_seconds for r in runs), statistics.median(r.wall_seconds for r in runs)
 
 
