@@ -26,7 +26,7 @@ import numpy as np
 from scenes import Camera, Scene
 from scenes.geometry import scene_extent
 from scenes.inside import bounds_at, inside_primitive, surface_distance
-from scenes.model import Material
+from scenes.model import Material, Plane
 from scenes.request import Term
 
 from .flags import FLOAT32_EPS, SHADING_THRESHOLD, Diagnosis, Flag, hit_points
@@ -61,7 +61,11 @@ def boundary_crossings(
 ) -> list[np.ndarray]:
     """Per ray, the parameters in (0, t_max] where it crosses the surface of ``p`` (entries
     and exits), found by sampling the inside test and refining each sign change by
-    bisection (independent of every renderer's intersection code)."""
+    bisection (independent of every renderer's intersection code). A PLANE's inside test
+    is linear along the ray, so its one crossing is solved for: a meshed import has
+    thousands of PLANEs, and 400 samples of each took 20 s of a judgement of 1269."""
+    if isinstance(p, Plane):
+        return _plane_crossings(p, origins, dirs, t_max)
     ts = np.linspace(0.0, 1.0, samples)[None, :] * t_max[:, None]
     pts = origins[:, None, :] + ts[..., None] * dirs[:, None, :]
     inside = inside_primitive(p, pts.reshape(-1, 3)).reshape(ts.shape)
@@ -78,6 +82,18 @@ def boundary_crossings(
     return [np.array(v) for v in out]
 
 
+def _plane_crossings(p: Plane, origins: np.ndarray, dirs: np.ndarray, t_max: np.ndarray) -> list[np.ndarray]:
+    """:func:`boundary_crossings` of a PLANE: where ``normal . x + offset`` (its inside
+    test's, scenes/inside.py) is zero along each ray, where that is in (0, t_max]."""
+    n = np.array(p.normal, float)
+    along = dirs @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(origins @ n + p.offset) / along
+    crosses = (along != 0) & (t > 0) & (t <= t_max)
+    empty = np.zeros(0)
+    return [np.array([v]) if c else empty for v, c in zip(t.tolist(), crosses.tolist(), strict=True)]
+
+
 def _points_in_boxes(q: np.ndarray, boxes: np.ndarray, block: int = 1 << 22) -> np.ndarray:
     """``(Q, B)``: whether each point lies in each closed box ``(min xyz, max xyz)``,
     in blocks of points to bound the memory to ``block`` comparisons."""
@@ -87,6 +103,11 @@ def _points_in_boxes(q: np.ndarray, boxes: np.ndarray, block: int = 1 << 22) -> 
         p = q[s : s + step, None, :]
         out[s : s + step] = np.all((p >= boxes[None, :, :3]) & (p <= boxes[None, :, 3:]), axis=2)
     return out
+
+
+#: PLANEs, and distances in all, that :func:`coincident_pixels` computes in one matrix
+#: product of crossing points and PLANE normals (32 MB of distances at most).
+_PLANES_AT_ONCE, _DISTANCES_AT_ONCE = 512, 4_000_000
 
 
 def coincident_pixels(
@@ -108,7 +129,15 @@ def coincident_pixels(
     hit = np.zeros(len(d), bool)
     counts: dict[tuple[int, int], int] = {}
     solids = [i for i, p in enumerate(scene.primitives) if p.kind != "POLYGON"]
-    near = np.array([near_surface_bounds(scene.primitives[j], tol) for j in solids])
+    # PLANEs are tested all at once (a meshed import has thousands: one call per pair took
+    # 400 s of Basics/logo's judgement), the other solids one by one where their
+    # near-surface box holds a point
+    planes = [j for j in solids if isinstance(scene.primitives[j], Plane)]
+    others = [j for j in solids if not isinstance(scene.primitives[j], Plane)]
+    normals = np.array([scene.primitives[j].normal for j in planes], float).reshape(-1, 3)
+    offsets = np.array([scene.primitives[j].offset for j in planes], float)
+    near = np.array([near_surface_bounds(scene.primitives[j], tol) for j in others]).reshape(-1, 6)
+
     for i in solids:
         p = scene.primitives[i]
         b = primitive_bounds(p)
@@ -132,16 +161,25 @@ def coincident_pixels(
         q = eye[ray] + t[:, None] * d[ray]
         # only the primitives whose near-surface box holds one of the points can be "on" there
         inside = _points_in_boxes(q, near)
+        found: dict[int, np.ndarray] = {}  # j: the rays whose crossing of i lies on j's surface
         for k in np.flatnonzero(inside.any(axis=0)):
-            j = solids[k]
-            if j == i:
-                continue
             at = np.flatnonzero(inside[:, k])
-            on = surface_distance(scene.primitives[j], q[at]) < tol
+            on = surface_distance(scene.primitives[others[k]], q[at]) < tol
             if on.any():
-                hit[ray[at[on]]] = True
+                found[others[k]] = ray[at[on]]
+        rows = max(1, _DISTANCES_AT_ONCE // _PLANES_AT_ONCE)
+        for first in range(0, len(planes), _PLANES_AT_ONCE):  # surface_distance's for a PLANE
+            cols = slice(first, first + _PLANES_AT_ONCE)
+            on = np.concatenate(
+                [np.abs(q[r : r + rows] @ normals[cols].T + offsets[cols]) < tol for r in range(0, len(q), rows)]
+            )
+            for k in np.flatnonzero(on.any(axis=0)):
+                found[planes[first + k]] = ray[on[:, k]]
+        for j in sorted(found):  # in the primitives' order: the most common pair's ties
+            if j != i:
+                hit[found[j]] = True
                 key = (min(i, j), max(i, j))
-                counts[key] = counts.get(key, 0) + int(on.sum())
+                counts[key] = counts.get(key, 0) + len(found[j])
     if not counts:
         return hit, ""
     a, b = max(counts, key=counts.get)
