@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -94,6 +94,20 @@ def _plane_crossings(p: Plane, origins: np.ndarray, dirs: np.ndarray, t_max: np.
     return [np.array([v]) if c else empty for v, c in zip(t.tolist(), crosses.tolist(), strict=True)]
 
 
+def _plane_hits(
+    q: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tol: float, cols: int = 512, block: int = 1 << 22
+) -> Iterator[tuple[int, np.ndarray]]:
+    """Each PLANE ``k`` (unit ``normals``, ``offsets``) within ``tol`` of some of the points
+    ``q`` (:func:`scenes.inside.surface_distance`'s for a PLANE), with those points' mask:
+    ``cols`` PLANEs at a time, in matrix products of ``block`` distances (32 MB) at most."""
+    for first in range(0, len(normals), cols):
+        n, o = normals[first : first + cols], offsets[first : first + cols]
+        rows = max(1, block // len(n))
+        on = np.concatenate([np.abs(q[r : r + rows] @ n.T + o) < tol for r in range(0, len(q), rows)])
+        for k in np.flatnonzero(on.any(axis=0)):
+            yield first + int(k), on[:, k]
+
+
 def _points_in_boxes(q: np.ndarray, boxes: np.ndarray, block: int = 1 << 22) -> np.ndarray:
     """``(Q, B)``: whether each point lies in each closed box ``(min xyz, max xyz)``,
     in blocks of points to bound the memory to ``block`` comparisons."""
@@ -103,11 +117,6 @@ def _points_in_boxes(q: np.ndarray, boxes: np.ndarray, block: int = 1 << 22) -> 
         p = q[s : s + step, None, :]
         out[s : s + step] = np.all((p >= boxes[None, :, :3]) & (p <= boxes[None, :, 3:]), axis=2)
     return out
-
-
-#: PLANEs, and distances in all, that :func:`coincident_pixels` computes in one matrix
-#: product of crossing points and PLANE normals (32 MB of distances at most).
-_PLANES_AT_ONCE, _DISTANCES_AT_ONCE = 512, 4_000_000
 
 
 def coincident_pixels(
@@ -167,14 +176,8 @@ def coincident_pixels(
             on = surface_distance(scene.primitives[others[k]], q[at]) < tol
             if on.any():
                 found[others[k]] = ray[at[on]]
-        rows = max(1, _DISTANCES_AT_ONCE // _PLANES_AT_ONCE)
-        for first in range(0, len(planes), _PLANES_AT_ONCE):  # surface_distance's for a PLANE
-            cols = slice(first, first + _PLANES_AT_ONCE)
-            on = np.concatenate(
-                [np.abs(q[r : r + rows] @ normals[cols].T + offsets[cols]) < tol for r in range(0, len(q), rows)]
-            )
-            for k in np.flatnonzero(on.any(axis=0)):
-                found[planes[first + k]] = ray[on[:, k]]
+        for k, on in _plane_hits(q, normals, offsets, tol):
+            found[planes[k]] = ray[on]
         for j in sorted(found):  # in the primitives' order: the most common pair's ties
             if j != i:
                 hit[found[j]] = True
