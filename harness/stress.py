@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reference_renderer.raycast import Program
 from scenes import Scene, transform
 from scenes.request import RenderRequest
 
@@ -44,7 +45,9 @@ RENDERS = {
     "fp32": RenderRequest(precision="fp32"),
     "fp32 textbook sphere": RenderRequest(precision="fp32", faults={"naive-sphere"}),
 }
-REFERENCE, POVRAY = Reference(), PovRay()
+#: The shipped tracer's precision is what is measured, the textbook sphere's too: the
+#: scene's own program for every render (a faulty render otherwise takes the generic one).
+REFERENCE, POVRAY = Reference(program=Program.SPECIALISED), PovRay()
 #: POV-Ray's ID pass only.
 POV_IDS = RenderRequest(shaded=False)
 

@@ -16,7 +16,7 @@ import scenes
 from harness import diagnose, selftest, silhouette
 from harness.compare import compare
 from harness.flags import MIN_AREA, edge_band
-from harness.renderers import PovRay, RenderCache
+from harness.renderers import PovRay, Reference, RenderCache
 from reference_renderer import render
 from reference_renderer.faults import BLIND_SPOT_FAULTS
 from scenes.request import RenderRequest
@@ -96,7 +96,7 @@ def test_faults_inside_explained_regions_are_caught(others):
             explained |= f.mask
     clean = render(s, RenderRequest(size=SIZE, precision="fp64"))
     for fault, category in (("no-difference-flip", "shading"), ("csg-tolerance-zero", "classification")):
-        faulty = render(s, RenderRequest(size=SIZE, precision="fp64", faults=[fault]))
+        faulty = Reference().render(s, RenderRequest(size=SIZE, precision="fp64", faults=[fault]))
         changed = (faulty.ids != clean.ids) | (np.abs(faulty.colour - clean.colour).max(axis=2) > 2 / 255)
         elsewhere = changed & ~explained & ~edge_band(clean.ids) & ~_nudge_zone(others)
         assert changed.any() and elsewhere.sum() < MIN_AREA  # too little to flag outside them

@@ -21,7 +21,7 @@ from harness import metamorphic, selftest
 from harness.cli import main
 from harness.compare import compare
 from harness.flags import Category, Diagnosis, Flag, Kind
-from harness.renderers import RenderCache
+from harness.renderers import Reference, RenderCache
 from reference_renderer import render
 from reference_renderer.faults import SELF_TEST_FAULTS
 from scenes.request import RenderRequest
@@ -92,7 +92,7 @@ def test_every_planted_fault_changes_some_bundled_scene():
     for fault in SELF_TEST_FAULTS:
         changed = [
             selftest.changed_pixels(
-                clean[n], render(scenes.load(n), RenderRequest(size=SIZE, precision="fp64", faults=[fault]))
+                clean[n], Reference().render(scenes.load(n), RenderRequest(size=SIZE, precision="fp64", faults=[fault]))
             )
             for n in scenes.bundled()
         ]

@@ -203,3 +203,25 @@ def test_the_generic_program_renders_what_the_specialised_one_does():
             assert np.array_equal(g.colour, special.colour), s.name
     auto = render(cases[-1], RenderRequest(size=(48, 30)), kind=raycast.Program.AUTO)
     assert auto.program is raycast.Program.SPECIALISED  # built just above: no reason to interpret it
+
+
+def test_a_render_with_planted_faults_takes_the_generic_program(monkeypatch, tmp_path):
+    """A self-test renders each scene once per fault: the reference's default renders a
+    faulty request with AUTO (one generic build per fault, not one per scene and fault),
+    with the picture the scene's own program makes under that fault; the clean request, or
+    a program asked for by name, keeps its program."""
+    from harness.renderers import Reference
+
+    monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))  # AUTO takes a program built already
+    s = scenes.load("goruntu2")
+    faulty = RenderRequest(size=(48, 30), faults={"no-shadows"})
+    out = Reference().render(s, faulty)
+    assert out.timings["program"] == "generic"
+    assert Reference().render(s, RenderRequest(size=(48, 30))).timings["program"] == "specialised"
+    own = Reference(program=raycast.Program.SPECIALISED).render(s, faulty)
+    assert own.timings["program"] == "specialised"
+    assert np.array_equal(out.ids, own.ids) and np.allclose(out.colour, own.colour, atol=1e-5)
+    assert (
+        Reference().render(s, RenderRequest(size=(48, 30), faults={"sphere-larger"})).timings["program"]
+        == "specialised"
+    )

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 from reference_renderer import raycast
+from reference_renderer.faults import kernel_defines
 from scenes import Scene
 from scenes.request import RenderRequest
 
@@ -41,10 +42,13 @@ class Reference:
         Bytes one render may hold (None: ``raycast.default_max_memory``); a render over it
         raises ``reference_renderer.program.ResourceError`` (a user's limit, not a failure
         of the renderer).
-    program : raycast.Program
-        The scene's own kernel program (default: the report's figures), the generic one, or
-        the cheaper of the two for the render at hand (AUTO: what fuzzing uses, where every
-        scene is new and the build would dominate).
+    program : raycast.Program, optional
+        The kernel program: the scene's own (SPECIALISED: the report's figures), the generic
+        one, or the cheaper of the two for the render at hand (AUTO: what fuzzing uses, where
+        every scene is new and the build would dominate). None (the default): the scene's
+        own, except for a render with planted kernel faults, which is a one-off (a
+        self-test's, once per scene and fault) and takes AUTO: one generic build of a fault
+        serves every scene of the same options, where each scene's own would be a build.
     """
 
     name = "ref"
@@ -57,9 +61,10 @@ class Reference:
         self,
         device: str | None = None,
         max_memory: int | None = None,
-        program: raycast.Program = raycast.Program.SPECIALISED,
+        program: raycast.Program | None = None,
     ):
-        self.device, self.max_memory, self.program = device, max_memory, raycast.Program(program)
+        self.device, self.max_memory = device, max_memory
+        self.program = None if program is None else raycast.Program(program)
 
     def version(self) -> str:
         from reference_renderer import build
@@ -69,9 +74,16 @@ class Reference:
         except build.OpenCLUnavailableError as exc:
             return f"reference unavailable ({str(exc).splitlines()[0]})"
 
+    def _kind(self, request: RenderRequest) -> raycast.Program:
+        """The program for ``request``: :attr:`program`, or by default AUTO where ``request``
+        plants a kernel fault and SPECIALISED otherwise."""
+        if self.program is not None:
+            return self.program
+        return raycast.Program.AUTO if kernel_defines(request.faults) else raycast.Program.SPECIALISED
+
     def render(self, scene: Scene, request: RenderRequest) -> RenderOutput:
         t0 = time.perf_counter()
-        r = raycast.render(scene, request, device=self.device, max_memory=self.max_memory, kind=self.program)
+        r = raycast.render(scene, request, device=self.device, max_memory=self.max_memory, kind=self._kind(request))
         return RenderOutput(
             self.name,
             colour=r.colour,
