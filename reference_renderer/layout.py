@@ -39,6 +39,9 @@ PARAM_LAYOUT = (
     ("REFLWGT", 3),
     ("MINWGT", 3),
     ("MAXWGT", 3),
+    # the reflection depth RDEPTH, read by the generic program (a scene's own has it as a
+    # define): one generic build serves scenes of every depth
+    ("RDEPTH", 1),
     ("CSG_TOL", 1),
     ("OFFSET_ABS", 1),
     ("SHADOW_TOL", 1),

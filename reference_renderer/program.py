@@ -468,6 +468,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         "REFLWGT": env.reflwgt,
         "MINWGT": env.minwgt,
         "MAXWGT": env.maxwgt,
+        "RDEPTH": float(env.rdepth),
         "CSG_TOL": tol,
         "OFFSET_ABS": 4.0 * EPSILON[precision] * scene_size,
         # POV-Ray's absolute tolerances, emulated on request (harness/limits.py); else none
@@ -590,11 +591,9 @@ def _geometry(scene: Scene, precision: str, csg_tol: float | None, generic: bool
     all_bounds = np.concatenate([np.array(prog.bounds).reshape(-1, 6), bvh_boxes.reshape(-1, 6)])
 
     used = {p.kind for p in scene.primitives}
-    defines = {
-        "RDEPTH": str(scene.environment.rdepth),
-        "MAX_STACK": str(prog.max_stack),
-        "SPAN_CAP": str(prog.span_cap),
-    }
+    defines = {"MAX_STACK": str(prog.max_stack), "SPAN_CAP": str(prog.span_cap)}
+    if not generic:  # the generic program reads it from the params block (P_RDEPTH)
+        defines["RDEPTH"] = str(scene.environment.rdepth)
     if precision == "fp64":
         defines["REAL_DOUBLE"] = "1"
     ray_bytes = span_stack_bytes(prog.span_cap, prog.max_stack, precision)

@@ -221,6 +221,10 @@ def test_a_render_with_planted_faults_takes_the_generic_program(monkeypatch, tmp
     own = Reference(program=raycast.Program.SPECIALISED).render(s, faulty)
     assert own.timings["program"] == "specialised"
     assert np.array_equal(out.ids, own.ids) and np.allclose(out.colour, own.colour, atol=1e-5)
+    # the fault's one build serves a scene of another reflection depth (RDEPTH 2 against 1)
+    deeper = scenes.load("features")
+    assert deeper.environment.rdepth != s.environment.rdepth
+    assert Reference().render(deeper, faulty).timings["cached"]
     assert (
         Reference().render(s, RenderRequest(size=(48, 30), faults={"sphere-larger"})).timings["program"]
         == "specialised"

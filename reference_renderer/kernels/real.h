@@ -28,6 +28,14 @@ typedef int int_real;
 
 #define BIG ((real)INFINITY)
 
+/* The reflection depth (thesis 4.5's RDEPTH) for params block P: the scene's own program
+ * has it as a define, the generic one reads it at run time, serving scenes of every depth. */
+#ifdef RDEPTH
+#define RDEPTH_OF(P) RDEPTH
+#else
+#define RDEPTH_OF(P) ((int)(P)[P_RDEPTH])
+#endif
+
 /* A surface code names where a span ends: (primitive << 4) | (surface << 1) | flip.
  * flip is set for surfaces taken from the right operand of a difference
  * (thesis 5: their normals face the other way). NO_SURFACE marks an end at infinity. */

@@ -7,7 +7,7 @@
 inline int reflect_step(__constant real *P, int depth, real3 p, real3 n, real t, real3 *o, real3 *d,
                         real3 *through, real3 *weight) {
     real3 minw = cload3(P + P_MINWGT);
-    if (depth == RDEPTH || ((*weight).x < minw.x && (*weight).y < minw.y && (*weight).z < minw.z)) return 0;
+    if (depth == RDEPTH_OF(P) || ((*weight).x < minw.x && (*weight).y < minw.y && (*weight).z < minw.z)) return 0;
     real3 r = *d - R(2.0) * dot(*d, n) * n;
 #ifdef FAULT_REFLECT_SHIFT /* planted fault: turned FAULT_REFLECT_SHIFT pixels' angle to the right */
     r += ((real)(FAULT_REFLECT_SHIFT) * P[P_PLANE_W] / (P[P_IMG_W] * P[P_FLENGTH])) * cload3(P + P_RIGHT);

@@ -144,9 +144,9 @@ inline real3 traceray(const Geometry *g, SpanStack *st, const Lighting *li, real
     real3 weight = cload3(P + P_MAXWGT);
     uint hash = 0x811c9dc5u, tiles = 0u;
 #ifdef FAULT_RDEPTH_THREE
-    for (int depth = 1; depth <= min(RDEPTH, 3); ++depth) {
+    for (int depth = 1; depth <= min(RDEPTH_OF(P), 3); ++depth) {
 #else
-    for (int depth = 1; depth <= RDEPTH; ++depth) {
+    for (int depth = 1; depth <= RDEPTH_OF(P); ++depth) {
 #endif
         Hit h = nearest_hit(g, st, li, o, d);
         if (depth == 1) { *first = h; *first_normal = (real3)(R(0.0), R(0.0), R(0.0)); }
