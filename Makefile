@@ -9,6 +9,9 @@ JOBS ?= 2
 # (a POV-Ray run: 0.65 s of wall time for 0.04 s of CPU, its own polling; OpenSCAD's display),
 # so a worker more than the cores keeps them busy: make report 70.7 -> 51.5 s (2 cores).
 REPORT_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
+# The test suite's workers, one more than JOBS for the same reason: the suite from empty
+# kernel caches on 2 cores, 666 s on 2 workers (1066 CPU-s), 564 s on 3 (2026-12-23).
+TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 
 .PHONY: setup system venv test lint format report bench validate corpus clean
 
@@ -27,7 +30,7 @@ $(VENV)/.installed: requirements.txt pyproject.toml
 
 test: setup
 	$(PY) -m ruff check .
-	$(PY) -m pytest -n $(JOBS) -q
+	$(PY) -m pytest -n $(TEST_JOBS) -q
 
 lint: venv
 	$(PY) -m ruff check .
