@@ -257,6 +257,7 @@ def tessellation_band(
         at = edges & (ref_ids >= 0)
         at_rows, at_cols = np.nonzero(at)
         at_points, at_footprint = points[at], footprint[at]
+        sorted_points = _SortedPoints(at_points)
     for i, dev in deviation_px.items():
         p = scene.primitives[i]
         if p.kind not in CURVED:
@@ -272,7 +273,7 @@ def tessellation_band(
             reach.append((r0, c0, r1, c1))
         if ref_depth is not None and len(at_points):
             limit = (dev + 1.5) * at_footprint
-            k = _near_box_points(p, at_points, float(limit.max()))
+            k = _near_box_points(p, sorted_points, float(limit.max()))
             k = k[surface_distance(p, at_points[k]) <= limit[k]]
             if len(k):
                 near[at_rows[k], at_cols[k]] = True
@@ -328,14 +329,32 @@ def _dilate_into(out: np.ndarray, near: np.ndarray, reach: list, iterations: int
         out[r0:r1, c0:c1] |= ndimage.binary_dilation(window, iterations=iterations)
 
 
-def _near_box_points(p, points: np.ndarray, tol: float) -> np.ndarray:
-    """Indices of the ``(N, 3)`` points inside the box that holds every point within ``tol``
-    of the surface of ``p`` (scenes.geometry.near_surface_bounds): the only ones whose
-    surface distance can be below ``tol``."""
+class _SortedPoints:
+    """``(N, 3)`` points sorted along x once, so that those in a box are found by two
+    binary searches and a test of the slab between them: a picture's edge points against
+    each of hundreds of primitives' boxes (a scan of them all per primitive took 3.6 s of a
+    600-sphere scene's comparison)."""
+
+    def __init__(self, points: np.ndarray):
+        self.order = np.argsort(points[:, 0], kind="stable")
+        self.points = points[self.order]
+
+    def in_box(self, b: np.ndarray) -> np.ndarray:
+        """Indices, ascending, of the points inside the box ``b`` (min xyz, max xyz)."""
+        xs = self.points[:, 0]
+        lo, hi = np.searchsorted(xs, b[0], "left"), np.searchsorted(xs, b[3], "right")
+        slab = self.points[lo:hi]
+        inside = np.all((slab >= b[:3]) & (slab <= b[3:]), axis=1)
+        return np.sort(self.order[lo:hi][inside])
+
+
+def _near_box_points(p, points: _SortedPoints, tol: float) -> np.ndarray:
+    """Indices of the points inside the box that holds every point within ``tol`` of the
+    surface of ``p`` (scenes.geometry.near_surface_bounds): the only ones whose surface
+    distance can be below ``tol``."""
     from scenes.geometry import near_surface_bounds
 
-    b = near_surface_bounds(p, tol)
-    return np.flatnonzero(np.all((points >= b[:3]) & (points <= b[3:]), axis=1))
+    return points.in_box(near_surface_bounds(p, tol))
 
 
 def cutting_deviation(
@@ -360,12 +379,13 @@ def cutting_deviation(
         return 0.0
     points, footprint = hits if hits is not None else hit_points(scene, ref_ids, ref_depth)
     points, footprint = points[at], footprint[at]
+    sorted_points = _SortedPoints(points)
     out = 0.0
     for i, dev in deviation_px.items():
         p = scene.primitives[i]
         if p.kind in CURVED and dev > out:
             limit = (dev + 1.5) * footprint
-            k = _near_box_points(p, points, float(limit.max()))
+            k = _near_box_points(p, sorted_points, float(limit.max()))
             if 2 * len(k) < len(points):  # most of the points cannot be within the limit
                 continue
             if 2 * np.sum(surface_distance(p, points[k]) <= limit[k]) >= len(points):

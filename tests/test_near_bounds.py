@@ -74,3 +74,24 @@ def test_cross_is_numpys_bit_for_bit() -> None:
         assert np.array_equal(cross(a, b), np.cross(a, b))
     a = rng.normal(size=(50, 3))
     assert np.array_equal(cross(a, a[0]), np.cross(a, a[0]))
+
+
+def test_points_in_a_box_by_sorted_search_are_those_a_scan_finds():
+    """The judge finds a picture's edge points in each primitive's near-surface box by two
+    binary searches along x (harness.flags._SortedPoints): the same indices as testing every
+    point, with ties on the box's faces, NaN coordinates and unbounded boxes."""
+    from harness.flags import _SortedPoints
+
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        n = int(rng.integers(0, 60))
+        points = rng.normal(size=(n, 3)).round(1)  # rounded: points on the box's faces
+        if n and rng.random() < 0.3:
+            points[rng.integers(0, n), rng.integers(0, 3)] = np.nan
+        box = np.sort(rng.normal(size=(2, 3)).round(1), axis=0).reshape(-1)
+        if rng.random() < 0.2:
+            box[:3] = -np.inf
+        if rng.random() < 0.2:
+            box[3:] = np.inf
+        scan = np.flatnonzero(np.all((points >= box[:3]) & (points <= box[3:]), axis=1))
+        assert np.array_equal(_SortedPoints(points).in_box(box), scan)

@@ -225,6 +225,7 @@ def test_a_render_with_planted_faults_takes_the_generic_program(monkeypatch, tmp
     deeper = scenes.load("features")
     assert deeper.environment.rdepth != s.environment.rdepth
     assert Reference().render(deeper, faulty).timings["cached"]
+    # a scene fault changes the scene, not the kernel: the scene's own program
     assert (
         Reference().render(s, RenderRequest(size=(48, 30), faults={"sphere-larger"})).timings["program"]
         == "specialised"
