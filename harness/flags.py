@@ -374,16 +374,17 @@ def cutting_deviation(
     reference's :func:`hit_points`, where the caller has them."""
     from scenes.inside import surface_distance
 
+    curved = {i: dev for i, dev in deviation_px.items() if scene.primitives[i].kind in CURVED}
     at = mask & (ref_ids >= 0)
-    if not at.any():
+    if not curved or not at.any():
         return 0.0
     points, footprint = hits if hits is not None else hit_points(scene, ref_ids, ref_depth)
     points, footprint = points[at], footprint[at]
     sorted_points = _SortedPoints(points)
     out = 0.0
-    for i, dev in deviation_px.items():
+    for i, dev in curved.items():
         p = scene.primitives[i]
-        if p.kind in CURVED and dev > out:
+        if dev > out:
             limit = (dev + 1.5) * footprint
             k = _near_box_points(p, sorted_points, float(limit.max()))
             if 2 * len(k) < len(points):  # most of the points cannot be within the limit
