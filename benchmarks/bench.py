@@ -47,7 +47,7 @@ def median_time(fn, repeats: int) -> float:
 #: milliseconds is timed over enough renders (at most :data:`MOST_RENDERS`) that the shared
 #: machine's hiccups stay out of the median (a 1000-sphere union at 640x400 rendered in
 #: 3.8 ms or, when one of the two cores was away, in 7.3 ms, its time on one thread).
-LEAST_SECONDS, MOST_RENDERS = 0.25, 25
+LEAST_SECONDS, MOST_RENDERS = 0.25, 100
 #: Renders after the build that are not timed: the first ones after a build run slower
 #: (8.4, 8.0, 5.9, then 3.1 ms for a 100-sphere union at 640x400).
 WARM_RENDERS = 3
@@ -56,10 +56,24 @@ WARM_RENDERS = 3
 LEAST_POVRAY_RUNS = 7
 
 
+def _request(size, precision: str, aovs: bool = False) -> RenderRequest:
+    return RenderRequest(size=size, precision=precision, aovs=aovs)
+
+
+def _renders_for(seconds: float, least: int) -> int:
+    """Renders of ``seconds`` each that make :data:`LEAST_SECONDS` (at least ``least``, at
+    most :data:`MOST_RENDERS`)."""
+    return max(least, min(MOST_RENDERS, int(LEAST_SECONDS / max(seconds, 1e-4))))
+
+
+def _warm(scene, request: RenderRequest) -> float:
+    """Build, cache and warm PoCL: the fastest of :data:`WARM_RENDERS` untimed renders."""
+    return min(render(scene, request).seconds for _ in range(WARM_RENDERS))
+
+
 def ours(scene, size, precision: str, repeats: int, aovs: bool = False) -> float:
-    request = RenderRequest(size=size, precision=precision, aovs=aovs)
-    warm = [render(scene, request).seconds for _ in range(WARM_RENDERS)]  # built, cached, PoCL warm
-    n = max(repeats, min(MOST_RENDERS, int(LEAST_SECONDS / max(min(warm), 1e-4))))
+    request = _request(size, precision, aovs)
+    n = _renders_for(_warm(scene, request), repeats)
     return median_time(lambda: render(scene, request).seconds, n)
 
 
@@ -71,10 +85,54 @@ def povray(scene, size, repeats: int) -> tuple[float, float]:
     return statistics.median(r.trace_seconds for r in runs), statistics.median(r.wall_seconds for r in runs)
 
 
+@dataclasses.dataclass(frozen=True)
+class SideBySide:
+    """POV-Ray and ours timed in turns (:func:`side_by_side`); seconds are medians.
+
+    ``ratio`` is the median over the rounds of POV-Ray's trace over our render in that
+    round: a phase of the shared machine that slows both (a core taken by another tenant:
+    the 1000-sphere union at 640x400 renders in 3.8 ms, or 7.3 ms on one thread) falls on
+    both sides of a round, not on one whole side of the table.
+    """
+
+    trace: float
+    wall: float
+    ours: dict[str, float]
+    ratio: dict[str, float]
+
+
+def side_by_side(scene, size, precisions: tuple[str, ...], repeats: int, aovs: bool = False) -> SideBySide:
+    """Rounds of one POV-Ray run then, per precision, a batch of our renders (together as
+    many as make :data:`LEAST_SECONDS`): ``repeats`` rounds, or :data:`LEAST_POVRAY_RUNS`
+    where POV-Ray's first trace takes under a tenth of a second."""
+    src = pov.translate(scene, "shaded", size).text
+    requests = {p: _request(size, p, aovs) for p in precisions}
+    warm = {p: _warm(scene, r) for p, r in requests.items()}
+    runs = [povray_tool.run_povray(src, size, scene.name)]
+    rounds = repeats if runs[0].trace_seconds >= 0.1 else max(repeats, LEAST_POVRAY_RUNS)
+    batches: dict[str, list[list[float]]] = {p: [] for p in precisions}
+    for k in range(rounds):
+        if k:
+            runs.append(povray_tool.run_povray(src, size, scene.name))
+        for p, r in requests.items():
+            n = -(-_renders_for(warm[p], rounds) // rounds)
+            batches[p].append([render(scene, r).seconds for _ in range(n)])
+    return SideBySide(
+        trace=statistics.median(r.trace_seconds for r in runs),
+        wall=statistics.median(r.wall_seconds for r in runs),
+        ours={p: statistics.median(t for b in bs for t in b) for p, bs in batches.items()},
+        ratio={
+            p: statistics.median(r.trace_seconds / statistics.median(b) for r, b in zip(runs, bs))
+            for p, bs in batches.items()
+        },
+    )
+
+
 def section_povray(repeats: int, size=(1920, 1200)) -> None:
     px = size[0] * size[1]
     print(
-        f"\n1. reference renderer vs {povray_tool.version()} at {size[0]}x{size[1]} (Mpixel/s; ratio = ours / POV-Ray)"
+        f"\n1. reference renderer vs {povray_tool.version()} at {size[0]}x{size[1]} (Mpixel/s; ratio = ours / POV-Ray; "
+        "/trace: the median over rounds timed in turns)"
     )
     print(
         f"{'scene':<10} {'POV trace':>10} {'POV wall':>9} {'fp32':>8} {'fp64':>8} {'fp32+AOV':>9} "
@@ -82,14 +140,15 @@ def section_povray(repeats: int, size=(1920, 1200)) -> None:
     )
     for name in ("goruntu1", "goruntu2", "goruntu3"):
         s = scenes.load(name)
-        trace, wall = povray(s, size, repeats)
-        f32, f64 = ours(s, size, "fp32", repeats), ours(s, size, "fp64", repeats)
+        both = side_by_side(s, size, ("fp32", "fp64"), repeats)
+        trace, wall, (f32, f64) = both.trace, both.wall, (both.ours["fp32"], both.ours["fp64"])
         f32a = ours(s, size, "fp32", repeats, aovs=True)
         rate = lambda t: px / t / 1e6  # noqa: E731
         share = flops_per_pixel(s) * px / f32 / 1e9 / peak_gflops("fp32")
         print(
             f"{name:<10} {rate(trace):10.2f} {rate(wall):9.2f} {rate(f32):8.2f} {rate(f64):8.2f} {rate(f32a):9.2f} "
-            f"{trace / f32:10.1f}x {trace / f64:10.1f}x {wall / f32:9.1f}x {f64 / f32:9.2f}x {100 * share:9.2f}%"
+            f"{both.ratio['fp32']:10.1f}x {both.ratio['fp64']:10.1f}x {wall / f32:9.1f}x {f64 / f32:9.2f}x "
+            f"{100 * share:9.2f}%"
         )
     print(
         "(fp32/fp64: the fp32 rate over the fp64 rate; fp32 peak: the static flop count of section 4 at the "
@@ -152,7 +211,10 @@ def _many(n: int, deep: bool) -> scenes.Scene:
 
 
 def section_scaling(repeats: int) -> None:
-    print("\n3a. cost against primitive count (seconds; ratio = POV trace / ours fp32, and / ours fp64)")
+    print(
+        "\n3a. cost against primitive count (seconds; ratio = POV trace / ours fp32, and / ours fp64, "
+        "the median over rounds timed in turns)"
+    )
     print(
         f"{'size':>10} {'primitives':>10} {'tree':<6} {'fp32':>8} {'fp64':>8} {'POV trace':>10} {'fp32':>7} {'fp64':>7}"
     )
@@ -160,11 +222,10 @@ def section_scaling(repeats: int) -> None:
         for n in (10, 100, 1000):
             for deep in (False, True):
                 s = _many(n, deep)
-                f32, f64 = ours(s, (w, h), "fp32", repeats), ours(s, (w, h), "fp64", repeats)
-                trace, _ = povray(s, (w, h), repeats)
+                both = side_by_side(s, (w, h), ("fp32", "fp64"), repeats)
                 print(
-                    f"{w}x{h:<5} {n:>10} {'deep' if deep else 'flat':<6} {f32:8.4f} {f64:8.4f} {trace:10.3f} "
-                    f"{trace / f32:6.1f}x {trace / f64:6.1f}x"
+                    f"{w}x{h:<5} {n:>10} {'deep' if deep else 'flat':<6} {both.ours['fp32']:8.4f} "
+                    f"{both.ours['fp64']:8.4f} {both.trace:10.3f} {both.ratio['fp32']:6.1f}x {both.ratio['fp64']:6.1f}x"
                 )
     s = scenes.load("goruntu1")
     print("\n3b. cost against resolution, thesis scene 1 (Mpixel/s)")

@@ -186,6 +186,24 @@ def data_driven(root: list[tuple[int, int, int, int]]) -> bool:
 BVH_STACK = 64
 
 
+def ordered_nodes(nodes: list[tuple[int, int]], node_boxes: np.ndarray) -> np.ndarray:
+    """The BVH's nodes as the packet tracer reads them, ``(n, 2)`` int32: a leaf's
+    ``(first, count)`` as built; an inner node's ``(first, -1 - order)`` with order ``2 *
+    axis + flip``: ``axis`` the one along which its children's box centres lie furthest
+    apart (0 where they coincide), ``flip`` 1 where child ``first + 1`` comes before child
+    ``first`` along it. The packet visits child ``first + (back[axis] ^ flip)`` first,
+    ``back`` the sign bits of its first lane's direction."""
+    out = np.array(nodes, np.int64).reshape(-1, 2)
+    for k, (first, count) in enumerate(nodes):
+        if count == 0:
+            a, b = node_boxes[first], node_boxes[first + 1]
+            with np.errstate(invalid="ignore"):  # an unbounded box has no centre: no order
+                apart = np.nan_to_num((b[:3] + b[3:]) - (a[:3] + a[3:]), nan=0.0, posinf=0.0, neginf=0.0)
+            axis = int(np.argmax(np.abs(apart)))
+            out[k, 1] = -1 - (2 * axis + int(apart[axis] < 0))
+    return out.astype(np.int32)
+
+
 def packet_code(
     roots: list[list[tuple[int, int, int, int]]],
     kinds: np.ndarray,
@@ -204,10 +222,13 @@ def packet_code(
     primitive, traced by ``trace_leaf_solid``, or ``-1 - case`` for a solid of generated
     code), so the code grows with the scene's distinct CSG, not with its primitives.
 
-    The packet visits a node's nearer child first (the one whose box centre lies behind
-    the other's along its first lane's direction), so that a near hit narrows ``best`` and
+    The packet visits a node's nearer child first, so that a near hit narrows ``best`` and
     the far child's box test culls it: an ordered traversal (Wald, Slusallek, Benthin,
-    Wagner, "Interactive rendering with coherent ray tracing", Eurographics 2001).
+    Wagner, "Interactive rendering with coherent ray tracing", Eurographics 2001). Which
+    child is nearer is read from the node's entry, written here (:func:`ordered_nodes`):
+    the axis along which the children's box centres lie furthest apart and which of them
+    comes first along it, against the sign of the packet's first lane's direction on that
+    axis, as in Wald et al.'s kd-tree, without loading either child's box.
     The order differs from packet to packet, but the pictures do not depend on it: where
     two solids' ends are equal, the one earlier in the BVH's order wins (``rank``: the
     position of the solid that gave each lane its best), the first of them that the
@@ -249,7 +270,7 @@ def packet_code(
             n_cases += 1
             cases.solid(trees[k], None, "return live;", "return rh;", "ties")
             cases.lines.append("  return (maskV)(0); }")
-        table = np.concatenate([table, np.array(nodes, np.int32).ravel(), np.array(items, np.int32)])
+        table = np.concatenate([table, ordered_nodes(nodes, node_boxes).ravel(), np.array(items, np.int32)])
         out.append(_leaf_solid_code(sorted(leaf_kinds)))
         out.append(
             f"PACKET_INLINE maskV trace_bvh_solid(int which, V3 inv, maskV ties, {_SIGNATURE[1:]} {{\n"
@@ -262,18 +283,15 @@ def packet_code(
             "  int n_nodes = g->top[TOP_N_NODES], bvh_base = g->top[TOP_BVH_BASE];",
             "  __global const int *items = nodes + 2 * n_nodes;",
             f"  int todo[{BVH_STACK}]; int sp = 0; todo[sp++] = 0;",
-            "  real dx = d.x.s0, dy = d.y.s0, dz = d.z.s0;",
+            "  int back = (d.x.s0 < R(0.0)) | (d.y.s0 < R(0.0)) << 1 | (d.z.s0 < R(0.0)) << 2;",
             "  intV rank = -1;",
             "  while (sp > 0) {",
             "    int n = todo[--sp];",
             "    maskV m = live & hits_bounds_v(g->bounds + 6 * (bvh_base + n), o, d, inv, tmin, *best);",
             "    if (!any(m)) continue;",
             "    int first = nodes[2 * n], count = nodes[2 * n + 1];",
-            "    if (count == 0) {",
-            "      __global const real *a = g->bounds + 6 * (bvh_base + first), *b = a + 6;",
-            "      real ahead = (b[0] + b[3] - a[0] - a[3]) * dx + (b[1] + b[4] - a[1] - a[4]) * dy",
-            "          + (b[2] + b[5] - a[2] - a[5]) * dz;",
-            "      int near = ahead < R(0.0) ? first + 1 : first;",
+            "    if (count < 0) { /* children first, first + 1: the order code -1 - count (ordered_nodes) */",
+            "      int order = -1 - count, near = first + (((back >> (order >> 1)) ^ order) & 1);",
             "      todo[sp++] = 2 * first + 1 - near; todo[sp++] = near; continue;",
             "    }",
             "    for (int k = first; k < first + count; ++k) {",

@@ -127,6 +127,42 @@ def test_the_packet_code_does_not_grow_with_one_leaf_solids():
     assert len(large.top) > len(small.top) > 200
 
 
+def test_a_bvh_node_names_its_nearer_child_for_every_sign_of_the_direction():
+    """ordered_nodes writes each inner node's order code (split axis, which child comes
+    first along it) so that the packet reads its nearer child from the node, not from the
+    children's boxes: for every octant of directions the child it names first has the
+    smaller box centre along the axis the children are furthest apart on, times the
+    direction's sign; leaves are as built; an unbounded child box still gives a code."""
+    from reference_renderer import packet
+
+    rng = np.random.default_rng(7)
+    lo = rng.uniform(-100, 100, (60, 3))
+    boxes = np.hstack([lo, lo + rng.uniform(1, 30, (60, 3))])
+    boxes[5] = [-np.inf, -np.inf, -np.inf, np.inf, np.inf, 0.0]  # a half-space's box
+    nodes, node_boxes, _ = program.build_bvh(boxes)
+    table = packet.ordered_nodes(nodes, node_boxes)
+    assert table.dtype == np.int32 and table.shape == (len(nodes), 2)
+    inner = 0
+    for (first, count), (tfirst, tcount) in zip(nodes, table):
+        assert tfirst == first
+        if count > 0:
+            assert tcount == count
+            continue
+        inner += 1
+        order = -1 - int(tcount)
+        assert 0 <= order < 6
+        axis = order >> 1
+        with np.errstate(invalid="ignore"):
+            sums = node_boxes[[first, first + 1]][:, :3] + node_boxes[[first, first + 1]][:, 3:]
+            apart = np.nan_to_num(sums[1] - sums[0], nan=0.0, posinf=0.0, neginf=0.0)  # no centre: no order
+        assert abs(apart[axis]) == np.abs(apart).max()
+        for back in range(8):
+            near = first + (((back >> axis) ^ order) & 1)
+            sign = -1.0 if (back >> axis) & 1 else 1.0
+            assert sign * apart[axis] * (1 if near == first else -1) >= 0  # the near child's centre first
+    assert inner >= 10
+
+
 def _twins(observer) -> scenes.Scene:
     """A flat union of 48 pairs of coincident solids (identical spheres, boxes and
     box-minus-sphere solids, so both the tables' one-leaf solids and the generated cases)
