@@ -76,9 +76,16 @@ class Device:
 
     @property
     def description(self) -> str:
+        """The platform, its own version and the OpenCL version it implements, and the
+        device: the platform version string is ``OpenCL<space><major.minor><space><platform-
+        specific information>`` (OpenCL 1.2 specification, table 4.1, CL_PLATFORM_VERSION),
+        e.g. "Portable Computing Language PoCL 3.1+debian (OpenCL 3.0): pthread-haswell-AMD
+        EPYC"."""
         d = self.device
         version = d.platform.version.split()
-        return f"{d.platform.name} {version[1] if len(version) > 1 else ''}: {d.name}"
+        opencl = version[1] if len(version) > 1 else "?"
+        own = " ".join(version[2:4]) if len(version) > 2 else ""
+        return f"{d.platform.name} {own} (OpenCL {opencl}): {d.name}".replace("  ", " ")
 
 
 _lock = threading.Lock()
