@@ -12,12 +12,19 @@ import scenes
 from harness import limits, selftest
 from harness.compare import compare
 from harness.flags import Diagnosis, Kind, edge_band, light_path_band
-from harness.renderers import openscad_limits, povray_limits
+from harness.renderers import Reference, openscad_limits, povray_limits
+from reference_renderer.raycast import Program
 from scenes import Camera, csg
 from scenes.inside import inside_tree
 from scenes.request import RenderRequest
 
 CASES = Path(__file__).resolve().parent / "fuzz_cases"
+#: The reference as a fuzz run renders a scene it has not seen (``csgcheck fuzz`` takes
+#: Program.AUTO, which for a new scene is the generic program: no build per scene), so that
+#: each finding is judged on the pictures it was found with, and one build serves every case
+#: (a scene's own program is a build of 1-3 s each; the specialised tracer is held to the
+#: generic one by tests/test_packet_tracer.py and test_render_scenes.py).
+REF = Reference(program=Program.GENERIC)
 
 
 def case(name: str):
@@ -50,7 +57,7 @@ def test_eye_inside_a_union_sees_where_the_ray_leaves_it():
     after = inside_tree(s, root, np.array(cam.eye) + (t + eps) * d)
     assert at.sum() > 1000 and before.all() and not after.any()
     assert "merge {" in pov.translate(s).text and "union {" not in pov.translate(s).text
-    cmp = compare(s, RenderRequest(size=size), ["ref", "mesh"])
+    cmp = compare(s, RenderRequest(size=size), [REF, "mesh"])
     assert cmp.classification["mesh"].agreement > 0.999 and unexplained(cmp, ["mesh"]) == []
 
 
@@ -65,7 +72,7 @@ def test_pov_shading_seen_from_inside_a_solid_is_predicted_and_emulated():
     plain = raycast.render(s, RenderRequest()).colour
     emulated = raycast.render(s, RenderRequest(pov_inside=True)).colour
     assert np.abs(plain - emulated).max() > 0.3  # the rules change the picture
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == []
     assert any(f.diagnosis is Diagnosis.POV_INSIDE_SOLID for f in cmp.flags)
     assert povray_limits.PovLimit.POV_INSIDE_SOLID in {p.limit for p in cmp.predictions}
@@ -81,12 +88,12 @@ def test_light_path_pixels_that_the_cut_explains_are_the_cut(name):
     from scenes.request import Specular
 
     s = case(name)
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == [] and cmp.flags
     assert all(f.diagnosis is Diagnosis.SPECULAR_CUT for f in cmp.flags)
     reflected = [f for f in cmp.flags if f.detail == REFLECTED_CUT_DETAIL]
     assert reflected and any((light_path_band(cmp.ref.path, cmp.ref.ids) & f.mask).any() for f in reflected)
-    assert compare(s, RenderRequest(specular=Specular.BLINN), ["ref", "pov"]).status == "agree"
+    assert compare(s, RenderRequest(specular=Specular.BLINN), [REF, "pov"]).status == "agree"
 
 
 def test_light_path_edges_rest_on_a_moved_render_not_on_position():
@@ -98,7 +105,7 @@ def test_light_path_edges_rest_on_a_moved_render_not_on_position():
     from harness.renderers.predictor import ColourCase, differ
 
     s = scenes.load("goruntu1")
-    cmp = compare(s, RenderRequest(size=(160, 100)), ["ref"])
+    cmp = compare(s, RenderRequest(size=(160, 100)), [REF])
     band = light_path_band(cmp.ref.path, cmp.ref.ids)
     assert band.sum() > 100  # the scene has shadow edges
     edges = band & ~edge_band(cmp.ref.ids)
@@ -148,7 +155,7 @@ def test_openscad_tiny_polygon_keeps_its_shape():
     unit = scad.polygon_unit(pts)
     span = max(max(abs(a), abs(b)) for a, b in pts) / unit
     assert np.log2(unit) == int(np.log2(unit)) and scad.POLYGON_SPAN <= span < 2 * scad.POLYGON_SPAN
-    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert cmp.classification["scad"].agreement > 0.995 and unexplained(cmp, ["scad"]) == []
 
 
@@ -161,7 +168,7 @@ def test_mesh_and_openscad_findings_agree_or_are_predicted(name):
     has its tessellation band; nothing is required of a solid around the eye; OpenCSG 1.5.0
     with the eye inside a primitive is predicted over the whole preview."""
     s = case(name)
-    cmp = compare(s, RenderRequest(), ["ref", "mesh", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "mesh", "scad"])
     assert cmp.failures == {}
     assert unexplained(cmp, ["mesh", "scad", "ref"]) == []
     assert not any(f.kind is Kind.PLAUSIBILITY for f in cmp.flags)
@@ -180,7 +187,7 @@ def test_a_union_s_shared_face_may_bear_either_name():
 
     s = case("union_shared_faces")
     assert united(s, 0, 1)
-    cmp = compare(s, RenderRequest(), ["ref", "pov", "mesh"])
+    cmp = compare(s, RenderRequest(), [REF, "pov", "mesh"])
     assert unexplained(cmp, ["pov", "mesh"]) == []
     assert {f.renderer for f in cmp.flags if f.diagnosis is Diagnosis.UNITED_SURFACES} == {"pov", "mesh"}
 
@@ -191,7 +198,7 @@ def test_a_box_inside_a_box_sharing_faces_is_one_surface_at_isolated_pixels_and_
     faces after either box: they are judged as the regions are (one surface of a union, two
     names), not as a moved silhouette; the same scene with a box drawn wrong still fails."""
     s = case(name)
-    cmp = compare(s, RenderRequest(), ["ref", other])
+    cmp = compare(s, RenderRequest(), [REF, other])
     assert unexplained(cmp, [other]) == []
     kinds = {f.kind for f in cmp.flags if f.diagnosis is Diagnosis.UNITED_SURFACES}
     assert Kind.SCATTERED in kinds and not any(f.kind is Kind.EDGE_SHIFT for f in cmp.flags)
@@ -216,7 +223,7 @@ def test_pov_shading_of_documented_limits_beyond_their_own_pixels(name):
     the reference without it agrees. A scene 1e-4 across seen from inside a PLANE needs
     POV-Ray's tolerances and its rules inside a solid together."""
     s = case(name)
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == []
     wanted = Diagnosis.POV_DROPPED_POLYGON if name == "pov_dropped_polygon_shadow" else Diagnosis.POV_TOLERANCES
     assert any(f.diagnosis is wanted for f in cmp.flags)
@@ -258,12 +265,12 @@ def test_a_subtrahend_flush_with_its_minuend_is_a_tie_broken_differently():
     grown), all agree. At the scene's 96x60 the box is all edge band, where such ties no
     longer count as moved edges; at 480x300 the regions are diagnosed as the tie."""
     s = case("flush_subtrahend_tie")
-    small = compare(s, RenderRequest(), ["ref", "mesh", "pov"])
+    small = compare(s, RenderRequest(), [REF, "mesh", "pov"])
     assert small.unexplained == []
     for name in ("mesh", "pov"):  # what the others name otherwise lies in the edge band
         other = small.render(name).ids
         assert (other != small.ref.ids).any() and not ((other != small.ref.ids) & ~edge_band(small.ref.ids)).any()
-    big = compare(s, RenderRequest(size=(480, 300)), ["ref", "mesh", "pov"])
+    big = compare(s, RenderRequest(size=(480, 300)), [REF, "mesh", "pov"])
     assert big.unexplained == []
     ties = {f.renderer for f in big.flags if f.diagnosis is Diagnosis.COINCIDENT_TIE}
     assert ties == {"mesh", "pov"}
@@ -278,7 +285,7 @@ def test_an_edge_on_polygon_may_cover_no_pixel():
     s = case("edge_on_polygon")
     _, _, expect = plausibility.coverage(s, (96, 60))
     assert expect.sum() < 0.01 * expect.size
-    cmp = compare(s, RenderRequest(), ["ref", "pov", "mesh"])
+    cmp = compare(s, RenderRequest(), [REF, "pov", "mesh"])
     assert cmp.status == "agree"
 
 
@@ -293,7 +300,7 @@ def test_openscad_sees_a_lone_plane_that_fills_the_view():
     s = case("scad_lone_plane")
     assert scad.view(s, (24, 15))["vpd"] > 1e6
     assert is_blank(np.full((4, 4, 3), scad.BACKGROUND, np.uint8)) and not is_blank(np.full((4, 4, 3), 65, np.uint8))
-    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert cmp.failures == {} and cmp.classification["scad"].agreement == 1.0
 
 
@@ -309,14 +316,14 @@ def test_pov_ray_s_absolute_lengths_are_shown_by_the_rescaled_scene():
     s = case("pov_tiny_scene_rescaled")
     assert scene_extent(s)[0] < POV_SIZE_RANGE[0]
     assert all(r.ok for r in metamorphic.check(s) if r.name == "scale scene and eye")
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == []
     assert any(f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in cmp.flags)
     from scenes import transform
 
     unit = transform.similarity(s, 1.0 / scene_extent(s)[0])
     assert not any(
-        f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in compare(unit, RenderRequest(), ["ref", "pov"]).flags
+        f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in compare(unit, RenderRequest(), [REF, "pov"]).flags
     )
 
 
@@ -325,7 +332,7 @@ def test_pov_ray_s_absolute_lengths_move_edges_of_a_huge_scene():
     pixel (its edge-shift and edge-band checks flagged them); its render of the scene scaled
     to unit size names every pixel as the reference does, so the IDs are explained too."""
     s = case("pov_huge_scene_rescaled")
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert cmp.classification["pov"].agreement < 1.0
     assert unexplained(cmp, ["pov"]) == []
 
@@ -341,7 +348,7 @@ def test_the_thesis_cut_at_a_reflected_hit_is_the_specular_cut():
     from scenes.request import Specular
 
     s = case("reflected_specular_cut")
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == []
     (flag,) = [f for f in cmp.flags if f.detail == REFLECTED_CUT_DETAIL]
     assert flag.diagnosis is Diagnosis.SPECULAR_CUT and flag.area > 20
@@ -359,7 +366,7 @@ def test_a_tiny_scene_seen_from_inside_is_rescaled_under_pov_ray_s_inside_rules(
     solid (which no scale changes), and explains what the tolerances did not."""
     s = case("tiny_scene_eye_inside_plane")
     assert limits.solids_around_eye(s)
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == []
     assert any(f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE and f.category.value == "shading" for f in cmp.flags)
 
@@ -372,7 +379,7 @@ def test_a_tie_of_coincident_faces_in_the_edge_band_is_decided_by_the_nudge():
     from harness import diagnose
 
     s = case("intersection_of_flush_boxes")
-    cmp = compare(s, RenderRequest(), ["ref", "pov"])
+    cmp = compare(s, RenderRequest(), [REF, "pov"])
     pov, ref = cmp.render("pov"), cmp.ref
     hole = (pov.ids == 3) & (ref.ids >= 0) & (ref.ids != 3)  # the ground, P7, through the boxes
     assert hole.sum() >= 5
@@ -391,7 +398,7 @@ def test_an_edge_a_tessellated_sphere_cuts_moves_with_its_polygons():
 
     s = case("ground_face_cut_by_sphere")
     for size in ((96, 60), (384, 240)):
-        cmp = compare(s, RenderRequest(size=size), ["ref", "mesh"])
+        cmp = compare(s, RenderRequest(size=size), [REF, "mesh"])
         assert unexplained(cmp, ["mesh"]) == [], size
     mesh = cmp.render("mesh")
     rim = (cmp.ref.ids == 3) & (mesh.ids == 1)  # the ground's face shown as the polygon below
@@ -433,7 +440,7 @@ def test_embree_s_ill_conditioned_triangles_are_intersected_in_float64():
     embree_t = es.run(np.zeros((1, 3), np.float32), d.astype(np.float32), output=1)["tfar"][0]
     assert abs(embree_t - t[0]) > 100  # float32 alone is far off
     assert np.median(t_error_bound(a, b, c)) < ILL_CONDITIONED  # most triangles stay with Embree
-    cmp = compare(s, RenderRequest(size=size), ["ref", "mesh"])
+    cmp = compare(s, RenderRequest(size=size), [REF, "mesh"])
     assert cmp.status == "agree" and cmp.classification["mesh"].agreement > 0.99
 
 
@@ -447,7 +454,7 @@ def test_a_straight_edge_on_the_pixel_grid_stays_within_the_tessellation_envelop
     from scenes import transform
 
     s = case("cylinder_edge_on_pixel_grid")
-    cmp = compare(s, RenderRequest(), ["ref", "mesh"])
+    cmp = compare(s, RenderRequest(), [REF, "mesh"])
     assert cmp.status == "agree"
     mesh = cmp.render("mesh")
     column = (cmp.ref.ids == 0) & (mesh.ids != 0)
@@ -492,7 +499,7 @@ def test_openscad_s_near_plane_keeps_a_lamp_near_the_eye():
     (lamp,) = s.lamps
     gap = float(np.linalg.norm(np.array(s.observer.obspos) - np.array(lamp.loc))) - lamp.radius
     assert openscad_limits.SCAD_NEAR * scad.view(s)["vpd"] < gap
-    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert cmp.status == "agree"
     assert (cmp.render("scad").ids == -2).sum() > 30  # the lamp's pixels
 
@@ -505,7 +512,7 @@ def test_openscad_s_far_plane_edge_is_predicted_within_the_rasteriser_s_precisio
     from translators import scad
 
     s = case("scad_far_plane_horizon")
-    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert unexplained(cmp, ["scad"]) == []
     size = (s.resolution.xres, s.resolution.yres)
     far = openscad_limits.SCAD_FAR * scad.view(s)["vpd"]
@@ -524,7 +531,7 @@ def test_openscad_s_coincident_face_over_a_notch_is_decided_by_the_nudge():
     cross coincident surfaces there and OpenSCAD nudged shows the notch, so those pixels
     are a coincidence's, not edges that moved."""
     s = case("notch_flush_with_box")
-    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert cmp.classification["scad"].agreement < 1.0
     assert unexplained(cmp, ["scad"]) == []
 
@@ -538,7 +545,7 @@ def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
     from harness.renderers.interface import RenderOutput
 
     s = case("scad_blank_one_pixel_lens")
-    cmp = compare(s, RenderRequest(), ["ref", "scad"])
+    cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert int((cmp.ref.ids >= 0).sum()) >= 1 and cmp.render("scad").timings.get("blank")
     assert cmp.failures == {} and cmp.status == "agree"
     window = (0, cmp.size[0], 0, cmp.size[1])
@@ -584,17 +591,16 @@ def test_every_finding_keeps_a_fault_near_its_feature_caught(path):
     the picture, and at least one of them does (issue 22: a clean result earns nothing by
     explaining everything)."""
     from harness.flags import Verdict
-    from harness.renderers import BUILTIN, Reference, RenderCache
-    from reference_renderer.raycast import Program
+    from harness.renderers import BUILTIN, RenderCache
 
     scene = scenes.read(path)
     cache = RenderCache()
     # up to four times the case's own size, 192 pixels wide at most: a reduced case is a few
     # dozen pixels across; the reference's generic program, as fuzzing runs it (one build
-    # per fault for every case)
+    # per fault for every case: REF)
     scale = max(1, min(4, 192 // scene.resolution.xres))
     size = (scale * scene.resolution.xres, scale * scene.resolution.yres)
-    renderers = [Reference(program=Program.AUTO), *(r for r in BUILTIN if r != "ref")]
+    renderers = [REF, *(r for r in BUILTIN if r != "ref")]
     clean = compare(scene, RenderRequest(size=size), renderers, cache=cache)
     kinds = {f.diagnosis for f in clean.flags if f.verdict is Verdict.EXPLAINED}
     faults = dict.fromkeys(f for kind in kinds for f in selftest.GUARDS[kind])
