@@ -50,6 +50,10 @@ PARAM_LAYOUT = (
     ("POV_INSIDE", 1),
     ("PIXEL_DX", 1),
     ("PIXEL_DY", 1),
+    # the pixels whose camera ray may meet something, (x0, y0, x1, y1) in the pixel
+    # positions camera_ray_v takes (program.sky_rect): the packet tracer writes a packet of
+    # pixels outside it as its miss without tracing it; -inf, -inf, inf, inf where unknown
+    ("SKY_RECT", 4),
     # run-time switches of one built program (1: on), so that the judge's variants of a
     # render share its build: the specular cut (the thesis's 0.6, or 0: plain Blinn), the
     # shading terms left out (program.TERMS) and whether the AOVs are written

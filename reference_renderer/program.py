@@ -481,6 +481,12 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         # every sample moved by this many pixels (the harness's light-path evidence)
         "PIXEL_DX": request.pixel_offset[0],
         "PIXEL_DY": request.pixel_offset[1],
+        # a kernel fault may move the camera's rays (FAULT_FLENGTH_DEFAULT): no sky then
+        "SKY_RECT": (
+            NO_SKY
+            if planted.kernel_defines(request.faults)
+            else sky_rect(cam, geo.extent, scene.lamps, request.pixel_offset, EPSILON[precision])
+        ),
         # switches at run time, not build time: one program serves the judge's variants
         "SPECULAR_CUT": 0.6 if specular == "thesis" else 0.0,
         **{param: float(term in request.terms_off) for term, param in TERMS.items()},
@@ -538,6 +544,9 @@ class _Geometry:
     bounds: np.ndarray
     defines: dict[str, str]
     ray_bytes: int
+    #: the box ``(6,)`` around the solids, or None where one is unbounded (the ground, a
+    #: half-space) or the scene has polygons (:func:`sky_rect`)
+    extent: np.ndarray | None
 
 
 def _limits() -> tuple[int, ...]:
@@ -643,7 +652,117 @@ def _geometry(scene: Scene, precision: str, csg_tol: float | None, generic: bool
         all_bounds,
         defines,
         ray_bytes,
+        _extent(root_boxes, polys),
     )
+
+
+def _extent(root_boxes: np.ndarray, polys: list[int]) -> np.ndarray | None:
+    """The box ``(6,)`` around the top-level solids' boxes (padded as the guards are), or
+    None where a solid is unbounded or the scene has polygons."""
+    solids = root_boxes.reshape(-1, 6)
+    if polys or not len(solids) or not np.all(np.isfinite(solids)):
+        return None
+    return np.concatenate([solids[:, :3].min(0), solids[:, 3:].max(0)])
+
+
+#: SKY_RECT where no pixel may be skipped.
+NO_SKY = (-np.inf, -np.inf, np.inf, np.inf)
+#: Pixels the sky rectangle keeps around the projection of the scene's box, beside what
+#: the precision's rounding of positions may add (:func:`sky_rect`): a ray meets a solid
+#: only inside its guard box (compile_program), and one within a pixel or two of the box's
+#: outline may round either way.
+SKY_MARGIN_PX = 2.0
+#: Rounding errors of a position, in units of the precision's epsilon times the largest
+#: coordinate of the eye and the scene's box, that the margin covers besides: a hit's
+#: position is a few operations on coordinates that large (shade.cl: OFFSET_ULPS is 8).
+SKY_POSITION_ULPS = 64.0
+
+
+def _corners(lo, hi, axes) -> list[tuple[float, float, float]]:
+    """The eight corners of the box ``lo <= (p - o) . axis <= hi`` along orthonormal
+    ``axes`` (three unit vectors) about the origin, as points."""
+    return [
+        tuple(sum((lo[i] if (k >> i) & 1 == 0 else hi[i]) * axes[i][c] for i in range(3)) for c in range(3))
+        for k in range(8)
+    ]
+
+
+def _sphere_rect(cam: Camera, centre, radius: float) -> tuple[float, float, float, float] | None:
+    """The bounding rectangle, in continuous pixel positions, of the picture of a sphere
+    wholly in front of the eye's plane; None where it reaches that plane. The picture's
+    extreme x lies on a plane through the eye along the camera's up axis that touches the
+    sphere, ``X = k Z`` in the camera's frame: distance ``|Cx - k Cz| / sqrt(1 + k^2) = r``,
+    a quadratic in k (and so for y along the right axis)."""
+    d = [centre[k] - cam.eye[k] for k in range(3)]
+    cx, cy, cz = (sum(d[k] * a[k] for k in range(3)) for a in (cam.right, cam.up, cam.forward))
+    if not cz > radius * (1.0 + 1e-9):
+        return None
+    a = cz * cz - radius * radius
+
+    def span(c: float) -> tuple[float, float]:
+        root = radius * math.sqrt(c * c + a)
+        return ((c * cz - root) / a * cam.flength, (c * cz + root) / a * cam.flength)
+
+    (xl, xh), (yl, yh) = span(cx), span(cy)
+    return (
+        (xl / cam.width + 0.5) * cam.xres,
+        (0.5 - yh / cam.height) * cam.yres,
+        (xh / cam.width + 0.5) * cam.xres,
+        (0.5 - yl / cam.height) * cam.yres,
+    )
+
+
+def sky_rect(
+    cam: Camera, extent: np.ndarray | None, lamps, pixel_offset: tuple[float, float], eps: float
+) -> tuple[float, ...]:
+    """The pixel rectangle outside which a camera ray meets no solid and no lamp sphere.
+
+    The bounding rectangle of the projections of the corners of the solids' box
+    ``extent`` and of a box around each lamp's sphere (along the camera's axes, so that
+    it is in front of the eye wherever the sphere is); a box is convex, so its projection
+    lies in its corners' hull. A box wholly behind the eye's plane is seen by no camera
+    ray (each goes forward the focal length for its step across). The rectangle is
+    widened by :data:`SKY_MARGIN_PX` and by :data:`SKY_POSITION_ULPS` rounding errors of
+    ``eps`` seen at a box's nearest depth, and moved back by the samples'
+    ``pixel_offset`` (camera_ray_v adds it). Empty where every box is behind the eye;
+    :data:`NO_SKY` where there is no extent or a box reaches the eye's plane (the eye
+    inside it, or the box beside it)."""
+    if extent is None:
+        return NO_SKY
+    corners = _corners(extent[:3], extent[3:], ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+    scale = max(1.0, *(abs(v) for v in cam.eye), *(abs(float(v)) for v in extent))
+    parts = []  # (rectangle, nearest depth) of each thing a ray may meet, in front of the eye
+    depths = [sum((q[k] - cam.eye[k]) * cam.forward[k] for k in range(3)) for q in corners]
+    if max(depths) >= -1e-9 * scale:
+        if not min(depths) > 1e-9 * scale:
+            return NO_SKY
+        projected = [cam.project(q) for q in corners]
+        xs, ys = [p[0] for p in projected], [p[1] for p in projected]
+        parts.append(((min(xs), min(ys), max(xs), max(ys)), min(depths)))
+    for lp in lamps:
+        depth = sum((lp.loc[k] - cam.eye[k]) * cam.forward[k] for k in range(3))
+        if depth < -lp.radius:
+            continue  # wholly behind the eye's plane
+        rect = _sphere_rect(cam, lp.loc, lp.radius)
+        if rect is None:
+            return NO_SKY
+        scale = max(scale, *(abs(v) for v in lp.loc))
+        parts.append((rect, depth - lp.radius))
+    x0 = y0 = math.inf
+    x1 = y1 = -math.inf
+    for (bx0, by0, bx1, by1), near in parts:
+        pixel = near * cam.height / (cam.yres * cam.flength)  # a pixel's width at depth `near`
+        m = SKY_MARGIN_PX + SKY_POSITION_ULPS * eps * scale / pixel
+        bx0, by0, bx1, by1 = bx0 - m, by0 - m, bx1 + m, by1 + m
+        if bx1 < 0 or by1 < 0 or bx0 > cam.xres or by0 > cam.yres:
+            continue  # wholly beside the picture (a lamp out of view): no pixel sees it
+        x0, y0, x1, y1 = min(x0, bx0), min(y0, by0), max(x1, bx1), max(y1, by1)
+    if x0 == math.inf:
+        return (math.inf, math.inf, -math.inf, -math.inf)
+    if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+        return NO_SKY
+    dx, dy = pixel_offset
+    return (x0 - dx, y0 - dy, x1 - dx, y1 - dy)
 
 
 #: The packet's lanes where the device cannot be asked (no OpenCL here) or names a width

@@ -28,8 +28,9 @@ def test_records_have_the_strides_the_kernels_are_told():
     assert packed.defines["LAMP_STRIDE"] == str(layout.LAMP_STRIDE) == "7"
     assert packed.defines["M_TILE"] == str(layout.MAT_STRIDE - 1)
     assert packed.defines["P_AOVS"] == str(layout.PARAM_COUNT - 1)
-    assert packed.defines["P_PIXEL_DY"] == str(layout.PARAM_COUNT - 6)
-    assert packed.defines["P_POV_INSIDE"] == str(layout.PARAM_COUNT - 8)
+    assert packed.defines["P_SKY_RECT"] == str(layout.PARAM_COUNT - 9)
+    assert packed.defines["P_PIXEL_DY"] == str(layout.PARAM_COUNT - 10)
+    assert packed.defines["P_POV_INSIDE"] == str(layout.PARAM_COUNT - 12)
     # the run-time switches: in the params block, not among the defines
     assert (
         packed.params[layout.PARAM_OFFSETS["SPECULAR_CUT"]] == 0.6

@@ -353,6 +353,25 @@ PACKET_CALL V3 traceray_v(const Geometry *g, const Lighting *li, V3 o, V3 d, mas
     return colour;
 }
 
+/* What traceray_v gives the lanes of `live` where nearest_hit_v meets nothing: no colour,
+ * no surface at the ray parameter BIG, no normal, and the path of a miss. */
+PACKET_INLINE V3 miss_v(maskV live, intV *first_code, realV *first_t, V3 *first_n, uintV *path) {
+    uintV hash = 0x811c9dc5u;
+    hash = select(hash, path_mix_v(hash, as_uintV((intV)(NO_SURFACE + 3))), IM(live));
+    *first_code = NO_SURFACE;
+    *first_t = BIG;
+    *first_n = v3b((real3)(R(0.0)));
+    *path = hash & 0xffffffu;
+    return v3b((real3)(R(0.0)));
+}
+
+/* Whether a lane of `live` looks into the sky rectangle (P_SKY_RECT, program.sky_rect),
+ * outside which its camera ray meets nothing. */
+PACKET_INLINE int sees_scene(__constant real *P, realV px, realV py, maskV live) {
+    return any(live & (px >= P[P_SKY_RECT]) & (py >= P[P_SKY_RECT + 1]) & (px <= P[P_SKY_RECT + 2]) &
+               (py <= P[P_SKY_RECT + 3]));
+}
+
 /* One work item per tile of LANES pixels of a run of `count` pixels of the window, whole
  * rows (render.cl's kernel, whose arguments, RENDER_ARGS, it shares; the host launches a
  * work item per tile, raycast._work_items). */
@@ -377,8 +396,10 @@ __kernel void render(RENDER_ARGS) {
     V3 n;
     uintV path;
 #if SAMPLES == 1
-    V3 sum = traceray_v(&g, &li, eye, camera_ray_v(params, convert_realV(pi) + R(0.5), convert_realV(j) + R(0.5)),
-                        valid, &code, &t, &n, &path);
+    realV px = convert_realV(pi) + R(0.5), py = convert_realV(j) + R(0.5);
+    V3 sum = sees_scene(params, px, py, valid)
+                 ? traceray_v(&g, &li, eye, camera_ray_v(params, px, py), valid, &code, &t, &n, &path)
+                 : miss_v(valid, &code, &t, &n, &path); /* every ray of the packet looks past the scene */
 #else
     V3 sum = v3b((real3)(R(0.0)));
     for (int sy = 0; sy < SAMPLES; ++sy)
