@@ -136,7 +136,13 @@ _CHECKSUM_BYTES = 32
 
 
 def _options() -> list[str]:
-    return ["-cl-std=CL1.2", *EXTRA_OPTIONS]
+    """The build options: OpenCL C 1.2, and no warnings (``-w``, OpenCL 1.2 section
+    5.6.4.4): on a CPU without AVX-512, PoCL 3.1's clang warns of each 512-bit vector
+    argument that it "changes the ABI" (hundreds in an fp64 build, whose packets are
+    double8) and prints "N warnings generated." to the process's standard error, outside
+    the build log; caller and callee are compiled together, so the ABI is the same on
+    both sides. Errors still fail the build with their log (:class:`BuildError`)."""
+    return ["-cl-std=CL1.2", "-w", *EXTRA_OPTIONS]
 
 
 def _digest(device: Device, src: str) -> str:
