@@ -678,13 +678,9 @@ SKY_MARGIN_PX = 2.0
 SKY_POSITION_ULPS = 64.0
 
 
-def _corners(lo, hi, axes) -> list[tuple[float, float, float]]:
-    """The eight corners of the box ``lo <= (p - o) . axis <= hi`` along orthonormal
-    ``axes`` (three unit vectors) about the origin, as points."""
-    return [
-        tuple(sum((lo[i] if (k >> i) & 1 == 0 else hi[i]) * axes[i][c] for i in range(3)) for c in range(3))
-        for k in range(8)
-    ]
+def _corners(box: np.ndarray) -> list[tuple[float, float, float]]:
+    """The eight corners of the axis-aligned ``box`` ``(x0, y0, z0, x1, y1, z1)``."""
+    return [tuple(float(box[c + 3 * ((k >> c) & 1)]) for c in range(3)) for k in range(8)]
 
 
 def _sphere_rect(cam: Camera, centre, radius: float) -> tuple[float, float, float, float] | None:
@@ -718,18 +714,18 @@ def sky_rect(
     """The pixel rectangle outside which a camera ray meets no solid and no lamp sphere.
 
     The bounding rectangle of the projections of the corners of the solids' box
-    ``extent`` and of a box around each lamp's sphere (along the camera's axes, so that
-    it is in front of the eye wherever the sphere is); a box is convex, so its projection
-    lies in its corners' hull. A box wholly behind the eye's plane is seen by no camera
-    ray (each goes forward the focal length for its step across). The rectangle is
+    ``extent`` (a box is convex, so its picture lies in its corners' hull) and of each
+    lamp sphere's picture (:func:`_sphere_rect`). A box or sphere wholly behind the eye's
+    plane is seen by no camera ray (each goes forward the focal length for its step
+    across), and one whose picture lies wholly beside the picture by no pixel. Each is
     widened by :data:`SKY_MARGIN_PX` and by :data:`SKY_POSITION_ULPS` rounding errors of
-    ``eps`` seen at a box's nearest depth, and moved back by the samples'
-    ``pixel_offset`` (camera_ray_v adds it). Empty where every box is behind the eye;
-    :data:`NO_SKY` where there is no extent or a box reaches the eye's plane (the eye
-    inside it, or the box beside it)."""
+    ``eps`` seen at its nearest depth; the rectangle is moved back by the samples'
+    ``pixel_offset`` (camera_ray_v adds it). Empty where nothing is seen; :data:`NO_SKY`
+    where there is no extent or a box or sphere reaches the eye's plane (the eye inside
+    it, or it beside the eye)."""
     if extent is None:
         return NO_SKY
-    corners = _corners(extent[:3], extent[3:], ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+    corners = _corners(extent)
     scale = max(1.0, *(abs(v) for v in cam.eye), *(abs(float(v)) for v in extent))
     parts = []  # (rectangle, nearest depth) of each thing a ray may meet, in front of the eye
     depths = [sum((q[k] - cam.eye[k]) * cam.forward[k] for k in range(3)) for q in corners]
@@ -748,20 +744,23 @@ def sky_rect(
             return NO_SKY
         scale = max(scale, *(abs(v) for v in lp.loc))
         parts.append((rect, depth - lp.radius))
+    dx, dy = pixel_offset
+    # a pixel's side at unit depth (the smaller of the two where the pitches differ), and
+    # the positions the camera's rays go through: pixel centres moved by the offset
+    side = min(cam.width / cam.xres, cam.height / cam.yres) / cam.flength
+    first, last = (0.5 + dx, 0.5 + dy), (cam.xres - 0.5 + dx, cam.yres - 0.5 + dy)
     x0 = y0 = math.inf
     x1 = y1 = -math.inf
     for (bx0, by0, bx1, by1), near in parts:
-        pixel = near * cam.height / (cam.yres * cam.flength)  # a pixel's width at depth `near`
-        m = SKY_MARGIN_PX + SKY_POSITION_ULPS * eps * scale / pixel
+        m = SKY_MARGIN_PX + SKY_POSITION_ULPS * eps * scale / (near * side)
         bx0, by0, bx1, by1 = bx0 - m, by0 - m, bx1 + m, by1 + m
-        if bx1 < 0 or by1 < 0 or bx0 > cam.xres or by0 > cam.yres:
+        if bx1 < first[0] or by1 < first[1] or bx0 > last[0] or by0 > last[1]:
             continue  # wholly beside the picture (a lamp out of view): no pixel sees it
         x0, y0, x1, y1 = min(x0, bx0), min(y0, by0), max(x1, bx1), max(y1, by1)
     if x0 == math.inf:
         return (math.inf, math.inf, -math.inf, -math.inf)
     if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
         return NO_SKY
-    dx, dy = pixel_offset
     return (x0 - dx, y0 - dy, x1 - dx, y1 - dy)
 
 
