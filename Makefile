@@ -10,7 +10,7 @@ JOBS ?= 2
 # so a worker more than the cores keeps them busy: make report 70.7 -> 51.5 s (2 cores).
 REPORT_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 # The test suite's workers, one more than JOBS for the same reason: the suite from empty
-# kernel caches on 2 cores, 666 s on 2 workers (1066 CPU-s), 564-657 s on 3, 682 s on 4 (2026-12-23).
+# kernel caches on 2 cores, 666 s on 2 workers (1066 CPU-s), 564-664 s on 3, 682 s on 4 (2026-12-23).
 TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 
 .PHONY: setup system venv test lint format report bench validate corpus clean
