@@ -84,8 +84,8 @@ class Device:
         d = self.device
         version = d.platform.version.split()
         opencl = version[1] if len(version) > 1 else "?"
-        own = " ".join(version[2:4]) if len(version) > 2 else ""
-        return f"{d.platform.name} {own} (OpenCL {opencl}): {d.name}".replace("  ", " ")
+        platform = " ".join([d.platform.name, *version[2:4]])
+        return f"{platform} (OpenCL {opencl}): {d.name}"
 
 
 _lock = threading.Lock()

@@ -448,7 +448,8 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
     geo = _geometry(scene, precision, request.csg_tolerance, generic, _limits())
     tol, scene_size, prog, interpreted = geo.tolerance, geo.scene_size, geo.program, geo.interpreted
     defines = {"SAMPLES": str(request.samples), **geo.defines}
-    defines.update(planted.kernel_defines(request.faults))
+    fault_defines = planted.kernel_defines(request.faults)
+    defines.update(fault_defines)
     defines.update(layout.defines())
 
     env = scene.environment
@@ -484,7 +485,7 @@ def pack(scene: Scene, request: RenderRequest | None = None, generic: bool = Fal
         # a kernel fault may move the camera's rays (FAULT_FLENGTH_DEFAULT): no sky then
         "SKY_RECT": (
             NO_SKY
-            if planted.kernel_defines(request.faults)
+            if fault_defines
             else sky_rect(cam, geo.extent, scene.lamps, request.pixel_offset, EPSILON[precision])
         ),
         # switches at run time, not build time: one program serves the judge's variants
@@ -700,12 +701,7 @@ def _sphere_rect(cam: Camera, centre, radius: float) -> tuple[float, float, floa
         return ((c * cz - root) / a * cam.flength, (c * cz + root) / a * cam.flength)
 
     (xl, xh), (yl, yh) = span(cx), span(cy)
-    return (
-        (xl / cam.width + 0.5) * cam.xres,
-        (0.5 - yh / cam.height) * cam.yres,
-        (xh / cam.width + 0.5) * cam.xres,
-        (0.5 - yl / cam.height) * cam.yres,
-    )
+    return (*cam.pixel_position(xl, yh), *cam.pixel_position(xh, yl))
 
 
 def sky_rect(

@@ -76,6 +76,11 @@ class Camera:
         """
         return ((px / self.xres - 0.5) * self.width, (0.5 - py / self.yres) * self.height)
 
+    def pixel_position(self, x: float, y: float) -> tuple[float, float]:
+        """Continuous pixel position of image-plane point ``(x, y)``: the inverse of
+        :meth:`plane_point`."""
+        return ((x / self.width + 0.5) * self.xres, (0.5 - y / self.height) * self.yres)
+
     def ray_direction(self, px: float, py: float) -> Vec3:
         """Unit direction of the ray through continuous pixel position ``(px, py)``."""
         x, y = self.plane_point(px, py)
@@ -104,7 +109,7 @@ class Camera:
         z = _dot(d, self.forward)
         x = self.flength * _dot(d, self.right) / z
         y = self.flength * _dot(d, self.up) / z
-        return ((x / self.width + 0.5) * self.xres, (0.5 - y / self.height) * self.yres, z)
+        return (*self.pixel_position(x, y), z)
 
     @property
     def vertical_fov_degrees(self) -> float:
