@@ -52,14 +52,14 @@ bench: setup
 	$(PY) benchmarks/simd_candidates.py
 
 report: setup
-	$(PY) -m harness report -o reports --jobs $(REPORT_JOBS)
+	$(PY) -m csgcheck report -o reports --jobs $(REPORT_JOBS)
 
 # The validation set (issue 22): scenes from the generator with a seed no test uses (tests and
-# checks were developed on the bundled scenes and scenes/own/); exit 1 on any finding.
+# checks were developed on the bundled scenes and csgcheck/scenes/own/); exit 1 on any finding.
 VALIDATION_SEED ?= 90210
 VALIDATION_COUNT ?= 100
 validate: setup
-	$(PY) -m harness fuzz --seed $(VALIDATION_SEED) --count $(VALIDATION_COUNT) --workers $(JOBS) -o reports/validation
+	$(PY) -m csgcheck fuzz --seed $(VALIDATION_SEED) --count $(VALIDATION_COUNT) --workers $(JOBS) -o reports/validation
 
 # The corpus (issue 26): every example OpenSCAD ships imported as meant (csgcheck import),
 # then one report of all that import. Each one the importer refuses is one line of
@@ -70,8 +70,8 @@ corpus: setup
 	@rm -rf $(CORPUS)/scenes && mkdir -p $(CORPUS)/scenes && : > $(CORPUS)/unsupported.txt
 	@for f in $$(cd $(OPENSCAD_EXAMPLES) && find . -name '*.scad' | sort); do \
 	  f=$${f#./}; name=$$(echo "$${f%.scad}" | tr / _); \
-	  $(PY) -m harness import "$(OPENSCAD_EXAMPLES)/$$f" -o "$(CORPUS)/scenes/$$name.rt" \
+	  $(PY) -m csgcheck import "$(OPENSCAD_EXAMPLES)/$$f" -o "$(CORPUS)/scenes/$$name.rt" \
 	    2>>$(CORPUS)/unsupported.txt || true; \
 	done
 	@echo "$$(ls $(CORPUS)/scenes | wc -l) imported, $$(wc -l < $(CORPUS)/unsupported.txt) not: $(CORPUS)/unsupported.txt"
-	$(PY) -m harness report $(CORPUS)/scenes/*.rt -o $(CORPUS) --jobs $(JOBS)
+	$(PY) -m csgcheck report $(CORPUS)/scenes/*.rt -o $(CORPUS) --jobs $(JOBS)

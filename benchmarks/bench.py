@@ -27,16 +27,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import scenes  # noqa: E402
 from benchmarks.machine import describe  # noqa: E402
 from benchmarks.peak import measured_peak_gflops  # noqa: E402
-from harness.renderers import mesh as meshcast  # noqa: E402
-from harness.renderers import openscad  # noqa: E402
-from harness.renderers import povray as povray_tool  # noqa: E402
-from reference_renderer import render  # noqa: E402
-from scenes.model import Box, CsgLine, Material, Sphere  # noqa: E402
-from scenes.request import RenderRequest
-from translators import mesh, pov, scad  # noqa: E402
+from csgcheck import scenes
+from csgcheck.harness.renderers import mesh as meshcast
+from csgcheck.harness.renderers import openscad
+from csgcheck.harness.renderers import povray as povray_tool
+from csgcheck.reference_renderer import render
+from csgcheck.scenes.model import Box, CsgLine, Material, Sphere
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import mesh, pov, scad
 
 
 def median_time(fn, repeats: int) -> float:
@@ -293,7 +293,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     repeats = 3 if args.quick else 5
     print(f"machine: {describe()}")
-    from reference_renderer import build
+    from csgcheck.reference_renderer import build
 
     print(f"OpenCL device: {build.get_device().description}")
     section_povray(repeats)

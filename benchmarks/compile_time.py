@@ -5,7 +5,7 @@ For 10 ... 5000 spheres, as a flat union (standalone primitives, traced through 
 as a deep tree (a slab minus a chain of spheres), each build starts from empty caches
 (ours and PoCL's, in temporary folders): ``build`` is the OpenCL build plus the first
 launch (PoCL compiles the work-group function then), ``render`` the render that follows
-at 160x100. ``generated`` is the scene's packet tracer (reference_renderer/packet.py),
+at 160x100. ``generated`` is the scene's packet tracer (csgcheck/reference_renderer/packet.py),
 which the renderer uses up to ``program.GENERATED_MAX_INSTRUCTIONS`` instructions (and
 ``packet.PACKET_MAX_SPANS`` leaves a top-level solid); ``interpreted`` the GENERIC_TRACE
 program used beyond ("interp." marks a generated column that the packet limit sent to the
@@ -31,8 +31,8 @@ _CHILD = """
 import json, sys
 sys.path.insert(0, {root!r})
 from benchmarks.bench import _many
-from reference_renderer import program, render
-from scenes.request import RenderRequest
+from csgcheck.reference_renderer import program, render
+from csgcheck.scenes.request import RenderRequest
 program.GENERATED_MAX_INSTRUCTIONS = {threshold}
 s = _many({n}, {deep})
 r = render(s, RenderRequest(size=(160, 100), precision={precision!r}, aovs=False))

@@ -31,10 +31,11 @@ if "POCL_CACHE_DIR" not in os.environ:
     atexit.register(shutil.rmtree, os.environ["POCL_CACHE_DIR"], True)
 
 from benchmarks.machine import describe  # noqa: E402
-from harness import fuzz, generate  # noqa: E402
-from harness.renderers import PovRay, Reference  # noqa: E402
-from reference_renderer import build, program, raycast  # noqa: E402
-from scenes.request import RenderRequest  # noqa: E402
+from csgcheck.harness.fuzz import campaign as fuzz
+from csgcheck.harness.fuzz import generate
+from csgcheck.harness.renderers import PovRay, Reference
+from csgcheck.reference_renderer import build, program, raycast
+from csgcheck.scenes.request import RenderRequest
 
 
 def _build_and_render(packed, dev):

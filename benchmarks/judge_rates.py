@@ -1,6 +1,6 @@
 """Detection and false-alarm rates of the judge's main thresholds (issue 22).
 
-Over random scenes (``harness.generate``, a seed no test uses) each planted fault of the
+Over random scenes (``csgcheck.harness.fuzz.generate``, a seed no test uses) each planted fault of the
 self-test, the blind-spot faults and the edge-moving faults (a shadow's or a reflection's
 edge moved 1 or 2 px) is compared, and so is the clean scene, with each main
 threshold of the judge at half, at and at twice its value (the others as they are):
@@ -8,7 +8,7 @@ threshold of the judge at half, at and at twice its value (the others as they ar
 - **false alarms**: the share of clean scenes with an unexplained flag;
 - **detection**: the share of (scene, fault) pairs the fault's category is flagged
   unexplained in, among those where the fault changes the picture where some renderer can
-  witness it (``harness.selftest``, judged at the shipped thresholds).
+  witness it (``csgcheck.harness.studies.selftest``, judged at the shipped thresholds).
 
 A threshold is where it is when halving it raises the false alarms and doubling it loses
 detections; the table shows which way each one moves. Renders do not depend on the
@@ -31,20 +31,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 #: The thresholds swept, with the module that defines each (patched wherever it is bound).
 THRESHOLDS = {
-    "SHADING_THRESHOLD": "harness.flags",
-    "MIN_AREA": "harness.flags",
-    "SCATTER_RATE": "harness.flags",
-    "EDGE_BAND_RATE": "harness.flags",
-    "LIGHT_PATH_MIN_REGION": "harness.flags",
-    "LIGHT_PATH_SHIFT_PX": "harness.compare",
-    "MAX_SHIFT_PX": "harness.silhouette",
-    "NUDGE": "harness.diagnose",
-    "COINCIDENT_SHARE": "harness.diagnose",
-    "RESOLVED_SHARE": "harness.diagnose",
-    "TERM_SHARE": "harness.diagnose",
-    "SELECTIVE_SHARE": "harness.diagnose",
-    "MIN_SHOWN": "harness.plausibility",
-    "MAX_STRAY": "harness.plausibility",
+    "SHADING_THRESHOLD": "csgcheck.harness.judge.flags",
+    "MIN_AREA": "csgcheck.harness.judge.flags",
+    "SCATTER_RATE": "csgcheck.harness.judge.flags",
+    "EDGE_BAND_RATE": "csgcheck.harness.judge.flags",
+    "LIGHT_PATH_MIN_REGION": "csgcheck.harness.judge.flags",
+    "LIGHT_PATH_SHIFT_PX": "csgcheck.harness.judge.compare",
+    "MAX_SHIFT_PX": "csgcheck.harness.judge.silhouette",
+    "NUDGE": "csgcheck.harness.judge.diagnose",
+    "COINCIDENT_SHARE": "csgcheck.harness.judge.diagnose",
+    "RESOLVED_SHARE": "csgcheck.harness.judge.diagnose",
+    "TERM_SHARE": "csgcheck.harness.judge.diagnose",
+    "SELECTIVE_SHARE": "csgcheck.harness.judge.diagnose",
+    "MIN_SHOWN": "csgcheck.harness.judge.plausibility",
+    "MAX_STRAY": "csgcheck.harness.judge.plausibility",
 }
 FACTORS = (0.5, 1.0, 2.0)
 #: The validation seed: no test generates from it.
@@ -54,7 +54,7 @@ SEED = 90210
 @contextmanager
 def patched(name: str, value):
     """Every loaded harness module's binding of ``name`` set to ``value`` for the block."""
-    mods = [m for k, m in list(sys.modules.items()) if k.startswith("harness") and hasattr(m, name)]
+    mods = [m for k, m in list(sys.modules.items()) if k.startswith("csgcheck.harness") and hasattr(m, name)]
     old = [getattr(m, name) for m in mods]
     for m in mods:
         setattr(m, name, value)
@@ -75,11 +75,12 @@ def scaled(name: str, factor: float):
 def judge_scene(seed: int, index: int, size, thresholds: list[str], renderers: list[str]) -> dict:
     """One scene's counts: per (threshold, factor), clean scenes with an unexplained flag, and
     faults caught among the relevant ones."""
-    from harness import generate, selftest
-    from harness.compare import compare
-    from harness.renderers import RenderCache
-    from reference_renderer.faults import BLIND_SPOT_FAULTS, EDGE_FAULTS, SELF_TEST_FAULTS
-    from scenes.request import RenderRequest
+    from csgcheck.harness.fuzz import generate
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.harness.renderers import RenderCache
+    from csgcheck.harness.studies import selftest
+    from csgcheck.reference_renderer.faults import BLIND_SPOT_FAULTS, EDGE_FAULTS, SELF_TEST_FAULTS
+    from csgcheck.scenes.request import RenderRequest
 
     scene = generate.generate(seed, index)
     cache = RenderCache()
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
             f"judge_rates: unknown threshold {unknown[0]!r}, expected some of {','.join(THRESHOLDS)}", file=sys.stderr
         )
         return 2
-    from harness.fuzz import _client
+    from csgcheck.harness.fuzz.campaign import _client
 
     client, cluster = _client(args.scheduler, args.workers)
     try:

@@ -1,11 +1,11 @@
 """How far a light-path edge lies between two renderers (issue 22): the sample shift the
 light-path evidence needs, measured.
 
-Over random scenes (``harness.generate``, seed 4242 by default, which no test uses) each
+Over random scenes (``csgcheck.harness.fuzz.generate``, seed 4242 by default, which no test uses) each
 scene is compared with POV-Ray as the harness does; wherever the judge reaches the
 light-path band, each disagreeing pixel on it is re-rendered with the reference's samples
 moved by 1/16, 1/8, 1/4, 1/2 and 1 px (eight directions each,
-``harness.compare._light_path_edges``) and counted at the smallest shift that shows
+``csgcheck.harness.judge.compare._light_path_edges``) and counted at the smallest shift that shows
 POV-Ray's colour there ("none" where none does). The same is done for the planted edge
 faults (a shadow's or a reflection's edge moved 1 or 2 px) against the clean reference:
 the shift the evidence may use is one that covers the clean scenes' pixels and leaves
@@ -32,7 +32,7 @@ def smallest_shifts(cmp, case, edges=None) -> Counter:
     """Per disagreeing pixel of ``case`` on the light-path band, the smallest radius of
     :data:`RADII` whose moved renders show its colour (``edges``: the judge's
     ``_light_path_edges``, the original where it is being recorded)."""
-    import harness.compare as judge
+    from csgcheck.harness.judge import compare as judge
 
     edges = edges or judge._light_path_edges
 
@@ -59,12 +59,12 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     size = tuple(int(v) for v in args.size.split("x"))
 
-    import harness.compare as judge
-    from harness import generate
-    from harness.renderers import RenderCache
-    from harness.renderers.predictor import ColourCase, differ
-    from reference_renderer.faults import EDGE_FAULTS
-    from scenes.request import RenderRequest
+    from csgcheck.harness.fuzz import generate
+    from csgcheck.harness.judge import compare as judge
+    from csgcheck.harness.renderers import RenderCache
+    from csgcheck.harness.renderers.predictor import ColourCase, differ
+    from csgcheck.reference_renderer.faults import EDGE_FAULTS
+    from csgcheck.scenes.request import RenderRequest
 
     clean: Counter = Counter()
     faults: dict[str, Counter] = {f: Counter() for f in EDGE_FAULTS}

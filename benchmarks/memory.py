@@ -6,7 +6,7 @@ set (``ru_maxrss``) beside the renderer's estimate and the limit in force. The c
 a 16384^2 render is 3 GiB; the PNG is quantised and compressed a band of rows at a time,
 so the peak stays close to it.
 
-With ``--compare``, instead: the peak that ``harness.compare.compare`` of thesis scene 1 with
+With ``--compare``, instead: the peak that ``csgcheck.harness.judge.compare.compare`` of thesis scene 1 with
 every renderer holds per pixel (``tracemalloc``), at 320x200 and 640x400, beside the
 ``COMPARE_BYTES_PER_PIXEL`` the comparison refuses by.
 
@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from scenes.request import RenderRequest
+from csgcheck.scenes.request import RenderRequest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -34,7 +34,7 @@ def run(args: list[str]) -> tuple[int, float, float, str]:
     """Exit code, wall seconds, peak RSS (GiB) of the child, and its last stderr line."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "harness", *args], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run([sys.executable, "-m", "csgcheck", *args], capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     if peak <= before:  # ru_maxrss of children is the largest so far: run this first
@@ -47,8 +47,8 @@ def compare_bytes_per_pixel(sizes=((320, 200), (640, 400))) -> int:
     """Print compare's traced peak per pixel against ``COMPARE_BYTES_PER_PIXEL``."""
     import tracemalloc
 
-    import scenes
-    from harness.compare import COMPARE_BYTES_PER_PIXEL, compare
+    from csgcheck import scenes
+    from csgcheck.harness.judge.compare import COMPARE_BYTES_PER_PIXEL, compare
 
     s = scenes.load("goruntu1")
     for w, h in sizes:
@@ -65,8 +65,8 @@ def compare_bytes_per_pixel(sizes=((320, 200), (640, 400))) -> int:
 
 
 def main(argv=None) -> int:
-    import scenes
-    from reference_renderer import program, raycast
+    from csgcheck import scenes
+    from csgcheck.reference_renderer import program, raycast
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", default="16384x16384")

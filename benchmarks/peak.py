@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from reference_renderer import build  # noqa: E402
+from csgcheck.reference_renderer import build
 
 #: Independent FMA chains per work item: an FMA's latency (4 cycles on AVX-512 cores)
 #: times the FMA units (2) is 8 in flight; more leaves no unit idle.

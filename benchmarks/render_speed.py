@@ -14,10 +14,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import scenes  # noqa: E402
 from benchmarks.machine import describe  # noqa: E402
-from reference_renderer import render  # noqa: E402
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.reference_renderer import render
+from csgcheck.scenes.request import RenderRequest
 
 
 def measure(scene, size, precision: str, repeats: int) -> tuple[float, object]:

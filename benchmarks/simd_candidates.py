@@ -129,7 +129,7 @@ def measure(precision: str, n: int, repeats: int) -> dict[str, tuple[float, floa
     """Per candidate: median seconds and the rays disagreeing with ``scalar``."""
     import pyopencl as cl
 
-    from reference_renderer import build
+    from csgcheck.reference_renderer import build
 
     device = build.get_device()
     ctx, queue = device.context, device.queue

@@ -9,7 +9,7 @@ tests (``pytest``: the ``csgcheck`` fixture of :mod:`csgcheck.pytest_plugin`).
 
 A renderer is a built-in one's name (``pov``, ``scad``, ``mesh``), the name of one declared in
 a ``csgcheck.toml`` (``config=``), a declaration string as ``--renderer`` takes it, or a
-renderer object (:class:`harness.renderers.Renderer`). The judge is the one ``csgcheck
+renderer object (:class:`csgcheck.harness.renderers.Renderer`). The judge is the one ``csgcheck
 compare`` and ``csgcheck report`` run: the same flags, verdicts and diagnoses.
 """
 

@@ -7,15 +7,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import scenes
-from harness.ci import flag_line
-from harness.commands.common import check_aspect
-from harness.compare import Comparison, compare
-from harness.errors import UsageError
-from harness.flags import Flag, Verdict
-from harness.renderers import BUILTIN, ContractError, Renderer, declared, parse_declaration, resolve
-from scenes import Scene
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.commands.common import check_aspect
+from csgcheck.harness.errors import UsageError
+from csgcheck.harness.judge.compare import Comparison, compare
+from csgcheck.harness.judge.flags import Flag, Verdict
+from csgcheck.harness.renderers import BUILTIN, ContractError, Renderer, declared, parse_declaration, resolve
+from csgcheck.harness.report.ci import flag_line
+from csgcheck.scenes import Scene
+from csgcheck.scenes.request import RenderRequest
 
 #: A renderer as :func:`check` takes it: a name, a declaration (``NAME=COMMAND...``) or an object.
 RendererSpec = str | Renderer
@@ -32,7 +32,7 @@ class Check:
 
     Attributes
     ----------
-    comparison : harness.compare.Comparison
+    comparison : csgcheck.harness.judge.compare.Comparison
         Everything the judge found (pictures, flags, metrics).
     """
 
@@ -66,7 +66,7 @@ class Check:
 
     def write(self, folder: str | os.PathLike) -> Path:
         """The scene's report page (pictures, flags, metrics) in ``folder``; returns its path."""
-        from harness.report import write_scene
+        from csgcheck.harness.report.pages import write_scene
 
         write_scene(self.comparison, Path(folder))
         return Path(folder) / "index.html"

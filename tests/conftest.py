@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-import scenes
+from csgcheck import scenes
 
 ROOT = Path(__file__).resolve().parent.parent
 BUNDLED = scenes.bundled()

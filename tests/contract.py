@@ -10,7 +10,7 @@ import sys
 SELF_RENDER = (
     sys.executable,
     "-m",
-    "harness",
+    "csgcheck",
     "render",
     "{scene}",
     "--size",
@@ -21,7 +21,7 @@ SELF_RENDER = (
     "--ids",
     "{out}/ids.png",
 )
-#: How the engine's line giving its dashboard's address starts (``harness.engine.engine``).
+#: How the engine's line giving its dashboard's address starts (``csgcheck.harness.engine.cluster.engine``).
 DASHBOARD = "csgcheck: Dask dashboard: "
 
 

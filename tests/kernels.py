@@ -1,13 +1,13 @@
-"""Host side of the test-only kernels in reference_renderer/kernels/debug.cl and debug_spans.cl."""
+"""Host side of the test-only kernels in csgcheck/reference_renderer/kernels/debug.cl and debug_spans.cl."""
 
 from __future__ import annotations
 
 import numpy as np
 import pyopencl as cl
 
-from reference_renderer import build, layout, program, raycast
-from scenes import Scene
-from scenes.request import RenderRequest
+from csgcheck.reference_renderer import build, layout, program, raycast
+from csgcheck.scenes import Scene
+from csgcheck.scenes.request import RenderRequest
 
 PAIR_SPANS = 8
 OP_CODES = {"+": program.OP_UNION, "*": program.OP_INTER, "-": program.OP_DIFF}

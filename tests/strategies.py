@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hypothesis import strategies as st
 
-from scenes.model import (
+from csgcheck.scenes.model import (
     AmbientLight,
     Box,
     Checker,

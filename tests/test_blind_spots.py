@@ -12,14 +12,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness import diagnose, selftest, silhouette
-from harness.compare import compare
-from harness.flags import MIN_AREA, edge_band
-from harness.renderers import PovRay, Reference, RenderCache
-from reference_renderer import render
-from reference_renderer.faults import BLIND_SPOT_FAULTS
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge import diagnose, silhouette
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.regions import MIN_AREA, edge_band
+from csgcheck.harness.renderers import PovRay, Reference, RenderCache
+from csgcheck.harness.studies import selftest
+from csgcheck.reference_renderer import render
+from csgcheck.reference_renderer.faults import BLIND_SPOT_FAULTS
+from csgcheck.scenes.request import RenderRequest
 
 SIZE = (320, 200)
 #: Where each feature fault must show: the scenes that have the feature.

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import scenes
-from scenes import Camera, pixel_window
-from scenes.model import Resolution
+from csgcheck import scenes
+from csgcheck.scenes import Camera, pixel_window
+from csgcheck.scenes.model import Resolution
 
 
 def _cam(rotate=-25.0, tilt=8.0, size=None):
@@ -92,8 +92,8 @@ def test_pixel_offset_moves_every_sample_and_is_bounded():
     it is refused."""
     import numpy as np
 
-    from reference_renderer import render
-    from scenes.request import RenderRequest
+    from csgcheck.reference_renderer import render
+    from csgcheck.scenes.request import RenderRequest
 
     s = scenes.load("goruntu2")
     plain = render(s, RenderRequest(size=(64, 40)))

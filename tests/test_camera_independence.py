@@ -9,12 +9,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness import plausibility
-from harness.compare import compare
-from scenes import camera as camera_module
-from scenes.request import RenderRequest
-from translators import pov, scad
+from csgcheck import scenes
+from csgcheck.harness.judge import plausibility
+from csgcheck.harness.judge.compare import compare
+from csgcheck.scenes import camera as camera_module
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import pov, scad
 
 
 def test_translators_do_not_use_the_shared_camera(monkeypatch):
@@ -52,7 +52,7 @@ def test_camera_fault_in_shared_code_is_caught(tilt_sign_fault, name):
 
 
 def test_clean_pictures_are_plausible(bundled_scene):
-    from reference_renderer import render
+    from csgcheck.reference_renderer import render
 
     size = (160, 100)
     ref = render(bundled_scene, RenderRequest(size=size, precision="fp32"))

@@ -8,12 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness.flags import edge_band
-from harness.renderers import PovRay
-from reference_renderer import render
-from scenes.model import Box, Checker, Lamp, Material, Observer, Sphere
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.harness.renderers import PovRay
+from csgcheck.reference_renderer import render
+from csgcheck.scenes.model import Box, Checker, Lamp, Material, Observer, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 RED, BLUE = (1.0, 0.15, 0.15), (0.15, 0.15, 1.0)
 

@@ -15,12 +15,12 @@ from pathlib import Path
 import pytest
 from junitparser import Error, Failure, JUnitXml
 
-from harness import baseline as bl
-from harness import ci
-from harness.renderers import PovRay, Reference
-from harness.report import write_index
-from harness.runs import scene_report
-from scenes.request import RenderRequest
+from csgcheck.harness.engine.runs import scene_report
+from csgcheck.harness.renderers import PovRay, Reference
+from csgcheck.harness.report import baseline as bl
+from csgcheck.harness.report import ci
+from csgcheck.harness.report.pages import write_index
+from csgcheck.scenes.request import RenderRequest
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = ["--size", "64x40"]
@@ -29,7 +29,7 @@ INFO = {"generated": "now", "tools": "test", "precision": "fp64", "device": "PoC
 
 def _csgcheck(args: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "harness", *args],
+        [sys.executable, "-m", "csgcheck", *args],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -117,7 +117,7 @@ def test_a_planted_fault_is_a_failed_case_carrying_its_flags(tmp_path):
     flags = [f for f in summary["flags"] if f["verdict"] == "unexplained"]
     assert flags and all(f["key"] in failure.text and f["diagnosis"] in failure.text for f in flags)
     lines = ci.annotations(result.summary, result.changes)
-    assert lines and all(line.startswith("::error file=scenes/goruntu2.rt,title=") for line in lines)
+    assert lines and all(line.startswith("::error file=csgcheck/scenes/goruntu2.rt,title=") for line in lines)
 
 
 def test_a_failed_renderer_is_an_error_case(tmp_path):
@@ -221,7 +221,7 @@ def test_update_keeps_the_tolerances_and_bad_tolerances_are_refused():
 
 # ------------------------------------------------------------------ the engine
 def test_the_engine_serves_its_dashboard_and_cleans_up(capsys):
-    from harness.engine import engine
+    from csgcheck.harness.engine.cluster import engine
 
     with engine(None, 1) as eng:
         assert eng.workers == 1
@@ -241,7 +241,7 @@ def test_the_ci_example_runs_commands_csgcheck_takes():
 
     import yaml
 
-    from harness.cli import build_parser
+    from csgcheck.harness.cli import build_parser
 
     text = (ROOT / "examples" / "ci" / "github-actions.yml").read_text()
     steps = yaml.safe_load(text)["jobs"]["csgcheck"]["steps"]
@@ -258,7 +258,7 @@ def test_the_ci_example_runs_commands_csgcheck_takes():
 def test_progress_in_a_log_is_plain_lines_at_most_every_so_often():
     import io
 
-    from harness.progress import Progress
+    from csgcheck.harness.report.progress import Progress
 
     log = io.StringIO()
     p = Progress(5, "fuzz", "scene", every=3600, stream=log)
@@ -277,7 +277,7 @@ def test_report_runs_on_a_running_dask_cluster(tmp_path, capsys):
     """``report --scheduler``: the scenes as tasks of someone else's cluster, the same summary."""
     from dask.distributed import LocalCluster
 
-    from harness.cli import main
+    from csgcheck.harness.cli import main
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         args = ["report", "goruntu2", "goruntu3", "--renderers", "ref", *SIZE, "-o", str(tmp_path / "rep")]

@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from reference_renderer import render
-from scenes.model import Cone, Material
-from scenes.openscad_csg import framed
-from scenes.request import RenderRequest, Term
+from csgcheck.reference_renderer import render
+from csgcheck.scenes.model import Cone, Material
+from csgcheck.scenes.openscad_csg import framed
+from csgcheck.scenes.request import RenderRequest, Term
 
 #: How far the eye is, in the cone's sizes (example019: about 10), and the lens that makes
 #: the cone fill the picture again from there.

@@ -10,9 +10,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from reference_renderer import program
-from scenes.model import Box, Cone, CsgLine, Cylinder, Plane, Sphere
-from scenes.request import RenderRequest
+from csgcheck.reference_renderer import program
+from csgcheck.scenes.model import Box, Cone, CsgLine, Cylinder, Plane, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 from . import kernels, table51
 from .strategies import simple_scene
@@ -276,8 +276,8 @@ def test_a_shared_face_bounds_the_solid_only_where_the_csg_keeps_it():
     """``(S * small) + big`` with the small box inside the big one, sharing its top face: on
     that face inside the sphere both boxes' faces bound the solid (either name is right);
     outside the sphere the small box's face is cut away, and only the big box's bounds it
-    (scenes.inside.bounds_at; the judge's tie of coincident names rests on it)."""
-    from scenes.inside import bounds_at
+    (csgcheck.scenes.inside.bounds_at; the judge's tie of coincident names rests on it)."""
+    from csgcheck.scenes.inside import bounds_at
 
     big = Box((0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 10.0), "M", "BIG")
     small = Box((0.0, 0.0, 5.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 5.0), "M", "SMALL")

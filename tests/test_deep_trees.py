@@ -13,12 +13,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness.flags import edge_band
-from harness.renderers import PovRay
-from reference_renderer import program, render
-from scenes.model import Box, CsgLine, Material, Observer, Sphere
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.harness.renderers import PovRay
+from csgcheck.reference_renderer import program, render
+from csgcheck.scenes.model import Box, CsgLine, Material, Observer, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 SIZES = ((160, 100), (161, 100))
 
@@ -95,7 +95,7 @@ def test_cli_renders_and_compares_a_deep_chain(tmp_path, size):
         ["render", str(path), "--size", size, "-o", str(tmp_path / "c.png")],
         ["compare", str(path), "--size", size, "--renderers", "ref,pov"],
     ):
-        proc = subprocess.run([sys.executable, "-m", "harness", *args], capture_output=True, text=True, timeout=600)
+        proc = subprocess.run([sys.executable, "-m", "csgcheck", *args], capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, (args[0], proc.returncode, proc.stderr[-2000:])
         assert "Traceback" not in proc.stderr
     assert (tmp_path / "c.png").stat().st_size > 0
@@ -117,7 +117,7 @@ def subtracted_union_scene(leaves: int) -> scenes.Scene:
 def intersected_union_scene(leaves: int) -> scenes.Scene:
     """The slab intersected with one union of spheres and a tilted PLANE (an unbounded
     member of the set, whose box has no centre)."""
-    from scenes.model import Plane
+    from csgcheck.scenes.model import Plane
 
     chain = chain_scene(leaves - 1)
     prims = [*chain.primitives, Plane((0.3, 0.2, 1.0, -40.0), "M", "PL")]

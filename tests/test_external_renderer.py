@@ -1,4 +1,4 @@
-"""A user's renderer under test through the documented contract (harness/renderers/external.py):
+"""A user's renderer under test through the documented contract (csgcheck/harness/renderers/external.py):
 ``csgcheck render`` itself, declared as the renderer ``self``, agrees with the built-in
 reference to the pixel; a fault planted in it is flagged in its category; a missing, crashing,
 hanging, wrong-size or blank renderer is a failed render (exit 3, the failure on the page)."""
@@ -12,12 +12,19 @@ import sys
 import numpy as np
 import pytest
 
-import scenes
-from harness.cli import main
-from harness.compare import compare
-from harness.renderers import ContractError, ExternalRenderer, declared, external, load_config, parse_declaration
-from scenes import images
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.renderers import (
+    ContractError,
+    ExternalRenderer,
+    declared,
+    external,
+    load_config,
+    parse_declaration,
+)
+from csgcheck.scenes import images
+from csgcheck.scenes.request import RenderRequest
 
 from .contract import SELF_RENDER
 from .strategies import png_declaring
@@ -55,7 +62,7 @@ def test_a_renderer_without_ids_gets_shading_flags_only(tmp_path):
     script = tmp_path / "colour_only.py"
     script.write_text(
         "import subprocess, sys, pathlib\n"
-        f"subprocess.run([{sys.executable!r}, '-m', 'harness', 'render', sys.argv[1], '--size', sys.argv[2], "
+        f"subprocess.run([{sys.executable!r}, '-m', 'csgcheck', 'render', sys.argv[1], '--size', sys.argv[2], "
         "'-o', sys.argv[3] + '/colour.png', '--16bit', '--fault', 'no-ambient'], check=True)\n"
     )
     r = ExternalRenderer("plain", (sys.executable, str(script), "{scene}", "{width}x{height}", "{out}"), "linear")
@@ -82,7 +89,8 @@ def _lying_npy(shape: tuple[int, int]) -> str:
 def _script(tmp_path, name: str, body: str) -> str:
     path = tmp_path / f"{name}.py"
     path.write_text(
-        "import sys, pathlib\nimport numpy as np\nfrom scenes import images\nout = pathlib.Path(sys.argv[1])\n" + body
+        "import sys, pathlib\nimport numpy as np\nfrom csgcheck.scenes import images\n"
+        "out = pathlib.Path(sys.argv[1])\n" + body
     )
     return f"{sys.executable} {path} {{out}}"
 

@@ -1,4 +1,4 @@
-"""Differential fuzzing on a real Dask LocalCluster (harness/fuzz.py): the same seed gives the
+"""Differential fuzzing on a real Dask LocalCluster (csgcheck/harness/fuzz/campaign.py): the same seed gives the
 same scenes whatever the workers; a fault planted in the reference is found and reduced to a
 scene of at most three primitives; fuzz and report run on a two-worker cluster; a worker
 killed mid-run loses no scene. The generator's scenes are valid and varied."""
@@ -14,12 +14,13 @@ from pathlib import Path
 
 import pytest
 
-import scenes
-from harness import fuzz, generate, reduce
-from harness.cli import main
-from harness.renderers import ExternalRenderer, Reference
-from reference_renderer.raycast import Program
-from scenes.model import CsgLine
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.fuzz import campaign as fuzz
+from csgcheck.harness.fuzz import generate, reduce
+from csgcheck.harness.renderers import ExternalRenderer, Reference
+from csgcheck.reference_renderer.raycast import Program
+from csgcheck.scenes.model import CsgLine
 
 from .test_external_renderer import SELF
 
@@ -89,7 +90,7 @@ def test_with_pov_ray_a_worker_runs_three_scenes_at_once_and_finds_what_one_at_a
     scenes at once beside it (fuzz.threads_per_worker; 1.27 -> 3.85 scenes/s on 2
     workers): the same scenes and the same findings as workers of one thread each, here
     with the reference's shadows left out so that there is something to find."""
-    from harness.renderers import PovRay
+    from csgcheck.harness.renderers import PovRay
 
     options = _options(seed=4, count=6, renderers=(Reference(program=Program.AUTO), PovRay()))
     options = dataclasses.replace(options, faults=frozenset({"no-shadows"}))
@@ -176,9 +177,9 @@ def test_fuzz_finding_a_csg_result_that_is_empty_shows_nothing_everywhere():
     the reference shows nothing, OpenSCAD writes a blank preview with exit code 0, and neither
     is wrong. The harness had called the blank preview a failed render and the reference's
     empty picture implausible (it required the ground's side of the horizon)."""
-    from harness import plausibility
-    from harness.compare import compare
-    from scenes.request import RenderRequest
+    from csgcheck.harness.judge import plausibility
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.scenes.request import RenderRequest
 
     s = generate.generate(1, 6)
     assert [line.op for line in s.csg] == ["*", "*"] and plausibility.union_reachable(s) == set()
@@ -195,8 +196,8 @@ def test_fuzz_finding_a_window_is_compared_inside_it():
     """Found by fuzzing (seed 1, scene 3, XRANGE 0.45 0.86, YRANGE 0.37 0.64): the reference
     traces only the window, POV-Ray, OpenSCAD and the mesh draw the whole frame, and the whole
     frame outside the window was flagged. Every picture is now seen through the window."""
-    from harness.compare import compare
-    from scenes.request import RenderRequest
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.scenes.request import RenderRequest
 
     s = generate.generate(1, 3)
     assert s.resolution.xrange != (0.0, 1.0)
@@ -210,9 +211,9 @@ def test_fuzz_finding_a_polygon_povray_drops_is_predicted_not_implausible():
     visible primitive): POV-Ray calls the polygon non-coplanar and draws nothing. The region
     is predicted (tests/test_limits.py reproduces the limit with POV-Ray alone), and an empty
     POV-Ray picture is not implausible where all the reference shows is that polygon."""
-    from harness.compare import compare
-    from harness.renderers import povray_limits
-    from scenes.request import RenderRequest
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.harness.renderers import povray_limits
+    from csgcheck.scenes.request import RenderRequest
 
     s = generate.generate(1, 26)
     (polygon,) = [p for p in s.primitives if p.kind == "POLYGON"]
@@ -233,9 +234,9 @@ def test_fuzz_finding_a_half_space_slab_is_predicted_where_it_leaves_the_half_sp
     covered only where the visible half-space itself lay beyond the slab's reach. A ray that
     passes through a part of any half-space its slab leaves out (a subtrahend's slab ending
     first, an eye deep inside the half-space) may show anything: those pixels are predicted
-    from the slabs' own geometry (flags.slab_band), and the reduced scenes agree."""
-    from harness.compare import compare
-    from scenes.request import RenderRequest
+    from the slabs' own geometry (regions.slab_band), and the reduced scenes agree."""
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.scenes.request import RenderRequest
 
     s = scenes.read(path)
     cmp = compare(s, RenderRequest(), ["ref", "mesh", "scad"])
@@ -255,7 +256,7 @@ def test_a_scheduler_without_workers_is_said_so_not_waited_on_in_silence(tmp_pat
     from .conftest import ROOT
 
     with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as c:
-        cmd = [sys.executable, "-m", "harness", "fuzz", "--count", "1", "--scheduler", c.scheduler_address]
+        cmd = [sys.executable, "-m", "csgcheck", "fuzz", "--count", "1", "--scheduler", c.scheduler_address]
         proc = subprocess.Popen([*cmd, "-o", str(tmp_path / "f")], cwd=ROOT, stderr=subprocess.PIPE, text=True)
         try:
             line = proc.stderr.readline()  # the run waits for a worker after saying so
@@ -277,7 +278,7 @@ def test_the_fuzz_index_lists_a_finding_with_commands_that_reproduce_it(tmp_path
 
     from PIL import Image
 
-    from harness.renderers import MeshCaster
+    from csgcheck.harness.renderers import MeshCaster
 
     options = _options(
         renderers=(Reference(program=Program.AUTO), MeshCaster()),

@@ -8,15 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from harness import limits, selftest
-from harness.compare import compare
-from harness.flags import Diagnosis, Kind, edge_band, light_path_band
-from harness.renderers import Reference, openscad_limits, povray_limits
-from reference_renderer.raycast import Program
-from scenes import Camera, csg
-from scenes.inside import inside_tree
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge import limits
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Diagnosis, Kind
+from csgcheck.harness.judge.regions import edge_band, light_path_band
+from csgcheck.harness.renderers import Reference, openscad_limits, povray_limits
+from csgcheck.harness.studies import selftest
+from csgcheck.reference_renderer.raycast import Program
+from csgcheck.scenes import Camera, csg
+from csgcheck.scenes.inside import inside_tree
+from csgcheck.scenes.request import RenderRequest
 
 CASES = Path(__file__).resolve().parent / "fuzz_cases"
 #: The reference as a fuzz run renders a scene it has not seen (``csgcheck fuzz`` takes
@@ -41,8 +43,8 @@ def test_eye_inside_a_union_sees_where_the_ray_leaves_it():
     showed the box's face where the ray enters the box, inside the union. Every visible hit
     of a solid around the eye must be where the ray leaves it (inside just before, outside
     just after), and the mesh (manifold's union) and POV-Ray (written as merge) agree."""
-    from reference_renderer import raycast
-    from translators import pov
+    from csgcheck.reference_renderer import raycast
+    from csgcheck.translators import pov
 
     s = case("eye_in_union_with_plane")
     size = (96, 60)
@@ -66,7 +68,7 @@ def test_pov_shading_seen_from_inside_a_solid_is_predicted_and_emulated():
     (trace.cpp:464-467) and lets a feeler that runs inside the solid reach the lamp
     (trace.cpp:1969-1975); the thesis's reading does neither. The reference with both rules
     agrees with POV-Ray, so every flag is explained by that limit, not left unexplained."""
-    from reference_renderer import raycast
+    from csgcheck.reference_renderer import raycast
 
     s = case("pov_inside_solid")
     plain = raycast.render(s, RenderRequest()).colour
@@ -84,8 +86,8 @@ def test_light_path_pixels_that_the_cut_explains_are_the_cut(name):
     first explained as that edge: the reference at blinn agrees with POV-Ray there and,
     without reflection, the two specular models agree, so they are the thesis's cut at a
     reflected hit, the stronger evidence (a render that matches). At blinn nothing differs."""
-    from harness.renderers.povray_limits import REFLECTED_CUT_DETAIL
-    from scenes.request import Specular
+    from csgcheck.harness.renderers.povray_limits import REFLECTED_CUT_DETAIL
+    from csgcheck.scenes.request import Specular
 
     s = case(name)
     cmp = compare(s, RenderRequest(), [REF, "pov"])
@@ -101,8 +103,8 @@ def test_light_path_edges_rest_on_a_moved_render_not_on_position():
     its samples moved by at most LIGHT_PATH_SHIFT_PX shows the other colour (issue 22): a
     renderer whose pixel centres sit 0.1 px to the side is explained there, a shadow edge
     moved by 2 px (the planted fault) is not, though every pixel it changes is on the band."""
-    from harness.compare import LIGHT_PATH_SHIFT_PX, _light_path_edges
-    from harness.renderers.predictor import ColourCase, differ
+    from csgcheck.harness.judge.compare import LIGHT_PATH_SHIFT_PX, _light_path_edges
+    from csgcheck.harness.renderers.predictor import ColourCase, differ
 
     s = scenes.load("goruntu1")
     cmp = compare(s, RenderRequest(size=(160, 100)), [REF])
@@ -145,8 +147,8 @@ def test_openscad_tiny_polygon_keeps_its_shape():
     """OpenSCAD sanitizes every polygon() through Clipper in integers of 2^-16 units
     (GeometryEvaluator.cc:614-616, clipper-utils.h:8): a polygon 1e-4 across moved by
     pixels. Its points are now written in a power-of-two unit of their own."""
-    from translators import scad
-    from translators.mesh import polygon_frame
+    from csgcheck.translators import scad
+    from csgcheck.translators.mesh import polygon_frame
 
     s = case("scad_tiny_polygon")
     text = scad.translate(s).text
@@ -183,7 +185,7 @@ def test_a_union_s_shared_face_may_bear_either_name():
     after the other box. No nudge moves a union's operands, so the coincidence diagnosis
     could not test it; the other renderer's primitive is united with the reference's and its
     surface passes through the reference's visible point, which makes it one surface."""
-    from harness.diagnose import united
+    from csgcheck.harness.judge.diagnose import united
 
     s = case("union_shared_faces")
     assert united(s, 0, 1)
@@ -208,7 +210,7 @@ def test_a_box_inside_a_box_sharing_faces_is_one_surface_at_isolated_pixels_and_
 
 def test_united_is_false_under_a_difference_or_intersection():
     s = case("eye_in_union_looking_along")
-    from harness.diagnose import united
+    from csgcheck.harness.judge.diagnose import united
 
     assert united(s, 0, 1)  # P1 + P2
     t = scenes.read_text(
@@ -234,13 +236,13 @@ def test_swapping_a_union_s_operands_may_rename_shared_faces_only():
     name is right), which the metamorphic check failed; it now ignores exactly the pixels
     whose two names are united primitives through whose surfaces the visible point passes,
     and still fails where the picture's geometry changes."""
-    from harness import metamorphic
+    from csgcheck.harness.studies import metamorphic
 
     s = case("union_swap_renames_shared_faces")
     results = {r.name: r for r in metamorphic.check(s)}
     assert results["union operands swapped"].ok
-    from harness.diagnose import united_pixels
-    from harness.renderers import Reference
+    from csgcheck.harness.judge.diagnose import united_pixels
+    from csgcheck.harness.renderers import Reference
 
     out = Reference().render(s, RenderRequest().resolved(s))
     p3, p5 = s.primitive_index("P3"), s.primitive_index("P5")
@@ -251,8 +253,8 @@ def test_swapping_a_union_s_operands_may_rename_shared_faces_only():
     # with: naming it P5 is wrong, though P5's surface passes through some of those points
     big = out.ids == p3
     assert big.sum() > 100 and united_pixels(s, big, out, np.where(big, p5, out.ids)).sum() == 0
-    from harness.flags import hit_points
-    from scenes.inside import surface_distance
+    from csgcheck.harness.judge.regions import hit_points
+    from csgcheck.scenes.inside import surface_distance
 
     q = hit_points(s, out.ids, out.depth)[0][big]
     assert (surface_distance(s.primitives[p5], q) < 1e-6 * 36000).sum() > 20
@@ -280,7 +282,7 @@ def test_an_edge_on_polygon_may_cover_no_pixel():
     """A polygon seen almost edge-on (its normal 89.9 degrees from the eye) falls between the
     pixel centres of every renderer; plausibility required something of its bounding box's
     outline and flagged the reference. It now asks only what the polygon itself covers."""
-    from harness import plausibility
+    from csgcheck.harness.judge import plausibility
 
     s = case("edge_on_polygon")
     _, _, expect = plausibility.coverage(s, (96, 60))
@@ -294,8 +296,8 @@ def test_openscad_sees_a_lone_plane_that_fills_the_view():
     so the far plane at 900 cut everything), and its picture, the plane's colour everywhere,
     was taken for a blank preview. The plane's distance now bounds the view distance, and
     only the background colour everywhere is blank."""
-    from harness.renderers.openscad import is_blank
-    from translators import scad
+    from csgcheck.harness.renderers.openscad import is_blank
+    from csgcheck.translators import scad
 
     s = case("scad_lone_plane")
     assert scad.view(s, (24, 15))["vpd"] > 1e6
@@ -309,9 +311,9 @@ def test_pov_ray_s_absolute_lengths_are_shown_by_the_rescaled_scene():
     cover. The same scene scaled to unit size (eye and lamps with it) agrees with POV-Ray,
     and the reference itself does not depend on the scale, so the cause is POV-Ray's absolute
     lengths; a scene of unit size is not given that explanation."""
-    from harness import metamorphic
-    from harness.renderers.povray_limits import POV_SIZE_RANGE
-    from scenes.geometry import scene_extent
+    from csgcheck.harness.renderers.povray_limits import POV_SIZE_RANGE
+    from csgcheck.harness.studies import metamorphic
+    from csgcheck.scenes.geometry import scene_extent
 
     s = case("pov_tiny_scene_rescaled")
     assert scene_extent(s)[0] < POV_SIZE_RANGE[0]
@@ -319,7 +321,7 @@ def test_pov_ray_s_absolute_lengths_are_shown_by_the_rescaled_scene():
     cmp = compare(s, RenderRequest(), [REF, "pov"])
     assert unexplained(cmp, ["pov"]) == []
     assert any(f.diagnosis is Diagnosis.POV_ABSOLUTE_SIZE for f in cmp.flags)
-    from scenes import transform
+    from csgcheck.scenes import transform
 
     unit = transform.similarity(s, 1.0 / scene_extent(s)[0])
     assert not any(
@@ -344,8 +346,8 @@ def test_the_thesis_cut_at_a_reflected_hit_is_the_specular_cut():
     the shadows term a re-render at blinn happened to match."""
     import dataclasses
 
-    from harness.renderers.povray_limits import REFLECTED_CUT_DETAIL
-    from scenes.request import Specular
+    from csgcheck.harness.renderers.povray_limits import REFLECTED_CUT_DETAIL
+    from csgcheck.scenes.request import Specular
 
     s = case("reflected_specular_cut")
     cmp = compare(s, RenderRequest(), [REF, "pov"])
@@ -376,7 +378,7 @@ def test_a_tie_of_coincident_faces_in_the_edge_band_is_decided_by_the_nudge():
     ground through the shared face (its inside tests reject both), all in the edge band,
     which the edge-shift check read as the ground's silhouette moving. The rays cross two
     coincident surfaces there, and POV-Ray nudged shows a face: no edge moved."""
-    from harness import diagnose
+    from csgcheck.harness.judge import diagnose
 
     s = case("intersection_of_flush_boxes")
     cmp = compare(s, RenderRequest(), [REF, "pov"])
@@ -393,8 +395,8 @@ def test_an_edge_a_tessellated_sphere_cuts_moves_with_its_polygons():
     """A ground face cut by a sphere: the mesh's rim is the inscribed polygon's, 0.1 px
     inside at 384x240 though neither the ground nor the polygon beyond is curved. The
     allowance follows the sphere whose surface the edge's hits lie on
-    (flags.cutting_deviation); the edge is judged at two sizes."""
-    from harness.flags import cutting_deviation
+    (regions.cutting_deviation); the edge is judged at two sizes."""
+    from csgcheck.harness.judge.regions import cutting_deviation
 
     s = case("ground_face_cut_by_sphere")
     for size in ((96, 60), (384, 240)):
@@ -415,9 +417,9 @@ def test_embree_s_ill_conditioned_triangles_are_intersected_in_float64():
     from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh as EmbreeMesh
 
-    from harness.renderers.mesh import ILL_CONDITIONED, MAX_SLAB_RADIUS, exact_hits, t_error_bound
-    from scenes.geometry import scene_extent
-    from translators import mesh as meshes
+    from csgcheck.harness.renderers.mesh import ILL_CONDITIONED, MAX_SLAB_RADIUS, exact_hits, t_error_bound
+    from csgcheck.scenes.geometry import scene_extent
+    from csgcheck.translators import mesh as meshes
 
     s = case("slab_sliver_triangle")
     size = (96, 60)
@@ -451,7 +453,7 @@ def test_a_straight_edge_on_the_pixel_grid_stays_within_the_tessellation_envelop
     cylinder's radius less its deviation; a cylinder drawn 15 % wider (about two pixels) still shows."""
     import dataclasses
 
-    from scenes import transform
+    from csgcheck.scenes import transform
 
     s = case("cylinder_edge_on_pixel_grid")
     cmp = compare(s, RenderRequest(), [REF, "mesh"])
@@ -462,7 +464,7 @@ def test_a_straight_edge_on_the_pixel_grid_stays_within_the_tessellation_envelop
     inner = cmp.reference(scene=transform.inscribed(s, mesh.deviation, 1)).ids
     assert (inner[column] == mesh.ids[column]).all()
     # a reference drawing the cylinder 15 % wider: its extra pixels are mostly outside the envelope
-    from reference_renderer import raycast
+    from csgcheck.reference_renderer import raycast
 
     prims = tuple(dataclasses.replace(p, radius=1.15 * p.radius) if p.kind == "CYLINDER" else p for p in s.primitives)
     wider = dataclasses.replace(s, primitives=prims)
@@ -475,7 +477,7 @@ def test_a_straight_edge_on_the_pixel_grid_stays_within_the_tessellation_envelop
 def test_polarities_and_the_inscribed_scene():
     """A primitive subtracted an odd number of times has polarity -1; ``inscribed`` shrinks
     only the curved primitives of the polarity asked for."""
-    from scenes import transform
+    from csgcheck.scenes import transform
 
     s = case("notch_flush_with_box")  # (P5 - P6) + P3, with the cone P2 standalone
     names = [p.name for p in s.primitives]
@@ -493,7 +495,7 @@ def test_openscad_s_near_plane_keeps_a_lamp_near_the_eye():
     """A lamp 8000 from the eye, the primitives 34000: OpenSCAD's near plane (0.1 of the
     view distance, GLView.cc:93) was set from the primitives alone and clipped the lamp.
     The view distance now counts the lamps, and OpenSCAD shows it."""
-    from translators import scad
+    from csgcheck.translators import scad
 
     s = case("lamp_near_eye")
     (lamp,) = s.lamps
@@ -509,7 +511,7 @@ def test_openscad_s_far_plane_edge_is_predicted_within_the_rasteriser_s_precisio
     distances, GLView.cc:93) and OpenSCAD shows the background: the clipped edge is within
     1/16 px of the pixel centres, finer than the window positions OpenGL guarantees. The
     band is that row alone: the rows below, far from the edge, are still compared."""
-    from translators import scad
+    from csgcheck.translators import scad
 
     s = case("scad_far_plane_horizon")
     cmp = compare(s, RenderRequest(), [REF, "scad"])
@@ -541,8 +543,8 @@ def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
     cover none and its preview is blank. The smallest picture its tessellation may draw, the
     reference with the spheres shrunk by their deviation, shows nothing either, so the blank
     is no failure; an exact renderer's blank would still be one."""
-    from harness.compare import _required_pixels
-    from harness.renderers.interface import RenderOutput
+    from csgcheck.harness.judge.compare import _required_pixels
+    from csgcheck.harness.renderers.interface import RenderOutput
 
     s = case("scad_blank_one_pixel_lens")
     cmp = compare(s, RenderRequest(), [REF, "scad"])
@@ -587,11 +589,11 @@ KNOWN_MISSES = {
 def test_every_finding_keeps_a_fault_near_its_feature_caught(path):
     """Each reduced fuzz case has a test that it compares with nothing unexplained; here, in
     the same scene, the planted faults that the explanations its clean comparison uses could
-    hide (harness.selftest.GUARDS), and a few classic ones, are flagged wherever they change
+    hide (csgcheck.harness.studies.selftest.GUARDS), and a few classic ones, are flagged wherever they change
     the picture, and at least one of them does (issue 22: a clean result earns nothing by
     explaining everything)."""
-    from harness.flags import Verdict
-    from harness.renderers import BUILTIN, RenderCache
+    from csgcheck.harness.judge.flags import Verdict
+    from csgcheck.harness.renderers import BUILTIN, RenderCache
 
     scene = scenes.read(path)
     cache = RenderCache()

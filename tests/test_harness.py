@@ -16,15 +16,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import scenes
-from harness import metamorphic, selftest
-from harness.cli import main
-from harness.compare import compare
-from harness.flags import Category, Diagnosis, Flag, Kind
-from harness.renderers import Reference, RenderCache
-from reference_renderer import render
-from reference_renderer.faults import SELF_TEST_FAULTS
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Category, Diagnosis, Flag, Kind
+from csgcheck.harness.renderers import Reference, RenderCache
+from csgcheck.harness.studies import metamorphic, selftest
+from csgcheck.reference_renderer import render
+from csgcheck.reference_renderer.faults import SELF_TEST_FAULTS
+from csgcheck.scenes.request import RenderRequest
 
 SIZE = (320, 200)
 
@@ -79,7 +79,7 @@ def test_specular_cut_is_the_explained_shading_flag(clean):
 
 @pytest.mark.parametrize("name", scenes.bundled())
 def test_planted_faults_are_caught_wherever_they_change_the_picture(outside, name):
-    """Each of the twelve faults planted in each bundled scene (harness/selftest.py)."""
+    """Each of the twelve faults planted in each bundled scene (csgcheck/harness/studies/selftest.py)."""
     rows = selftest.run(scenes.load(name), SELF_TEST_FAULTS, SIZE, cache=outside[name])
     assert [r.fault for r in rows] == list(SELF_TEST_FAULTS)
     assert [selftest.describe(r) for r in rows if not r.ok] == []
@@ -148,7 +148,7 @@ def test_compare_command(tmp_path, capsys):
 
 def _report(args, env=None, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "harness", "report", *args],
+        [sys.executable, "-m", "csgcheck", "report", *args],
         capture_output=True,
         text=True,
         timeout=600,
@@ -301,7 +301,7 @@ def test_shadow_and_reflection_edges_moved_a_pixel_or_two_are_caught():
     """The edge-moving faults (issue 22) in the mirror corridor, whose shadows and
     reflections lie on the light-path band: each changes the picture only along those edges,
     which an explanation by position alone hid; each must be flagged unexplained."""
-    from reference_renderer.faults import EDGE_FAULTS
+    from csgcheck.reference_renderer.faults import EDGE_FAULTS
 
     scene = scenes.read(scenes.OWN / "mirror_corridor.rt")
     rows = selftest.run(scene, EDGE_FAULTS, SIZE, renderers=["ref", "pov"])

@@ -18,7 +18,7 @@ from tests.conftest import ROOT
 
 def _render(cache: Path, out: Path, **env_changes: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, CSGCHECK_CACHE=str(cache), **env_changes)
-    cmd = [sys.executable, "-m", "harness", "render", "goruntu2", "--size", "40x25", "-o", str(out)]
+    cmd = [sys.executable, "-m", "csgcheck", "render", "goruntu2", "--size", "40x25", "-o", str(out)]
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT)
 
 
@@ -74,7 +74,7 @@ def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, da
     cache = tmp_path / "cache"
     env = {k: v for k, v in os.environ.items() if k != "POCL_CACHE_DIR"}
     run = lambda out: subprocess.run(  # noqa: E731
-        [sys.executable, "-m", "harness", "render", "goruntu2", "--size", "40x25", "-o", str(out)],
+        [sys.executable, "-m", "csgcheck", "render", "goruntu2", "--size", "40x25", "-o", str(out)],
         env={**env, "CSGCHECK_CACHE": str(cache)},
         capture_output=True,
         text=True,
@@ -99,7 +99,7 @@ def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, da
 _BUILD_TWICE = """
 import json, sys, time
 from pathlib import Path
-from reference_renderer import build
+from csgcheck.reference_renderer import build
 start = float(sys.argv[1])
 device = build.get_device()  # the platform's start is not part of the race
 while time.time() < start:

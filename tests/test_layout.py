@@ -1,4 +1,4 @@
-"""The Python<->kernel data layout has one source (reference_renderer/layout.py): no
+"""The Python<->kernel data layout has one source (csgcheck/reference_renderer/layout.py): no
 kernel file defines a layout name itself, and the host's records have the strides the
 kernels are told."""
 
@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import re
 
-import scenes
-from reference_renderer import build, layout, program
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.reference_renderer import build, layout, program
+from csgcheck.scenes.request import RenderRequest
 
 
 def test_no_kernel_file_defines_a_layout_name():
@@ -49,8 +49,8 @@ def test_every_kind_and_opcode_is_a_define():
 def test_the_judges_variants_share_the_scenes_program():
     """Terms left out, the specular cut and the AOVs are switches of the params block: a
     variant's kernel source is the plain render's (one build), its params are not."""
-    from reference_renderer import raycast
-    from scenes.request import Specular, Term
+    from csgcheck.reference_renderer import raycast
+    from csgcheck.scenes.request import Specular, Term
 
     s = scenes.load("features")
     plain = program.pack(s, RenderRequest(size=(32, 20)))

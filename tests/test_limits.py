@@ -1,4 +1,4 @@
-"""The other renderers' numeric limits as predicted regions (harness/renderers/
+"""The other renderers' numeric limits as predicted regions (csgcheck/harness/renderers/
 povray_limits.py, openscad_limits.py): each
 prediction covers what its cause requires and no more, and the real tool differs from
 the reference exactly there."""
@@ -10,13 +10,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness import limits
-from harness.flags import edge_band
-from harness.renderers import PovRay, openscad_limits, povray_limits
-from reference_renderer import render
-from scenes import transform
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge import limits
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.harness.renderers import PovRay, openscad_limits, povray_limits
+from csgcheck.reference_renderer import render
+from csgcheck.scenes import transform
+from csgcheck.scenes.request import RenderRequest
 
 SIZE = (320, 200)
 
@@ -79,7 +79,7 @@ def test_povray_misses_the_rim_its_sphere_test_drops():
     """Thesis scene 1 at 1e-6: spheres a few 1e-5 across lose the rim where r^2 - b^2 <=
     1e-10 (spheres.cpp:221). POV-Ray shows another primitive at the predicted pixels, and
     the edge displacement it causes is not flagged."""
-    from harness.compare import compare
+    from csgcheck.harness.judge.compare import compare
 
     s = transform.similarity(scenes.load("goruntu1"), 1e-6)
     cmp = compare(s, RenderRequest(size=SIZE), ("ref", "pov"))
@@ -100,7 +100,7 @@ def test_povray_misses_the_rim_its_sphere_test_drops():
 
 
 def _directions(s):
-    from scenes import Camera
+    from csgcheck.scenes import Camera
 
     return Camera.from_scene(s, SIZE).ray_directions()
 
@@ -110,8 +110,8 @@ def test_povray_drops_polygons_its_absolute_epsilon_calls_degenerate():
     takes squared lengths under 1e-10 as zero, so a polygon a few thousandths across is never
     drawn. Reproduced with POV-Ray alone: the features scene's polygon, scaled by 1e-6, is
     missing from its ID pass, and predicted; at full size it is drawn, and not predicted."""
-    from harness.renderers import PovRay
-    from scenes import transform
+    from csgcheck.harness.renderers import PovRay
+    from csgcheck.scenes import transform
 
     base = scenes.load("features")
     k = next(i for i, p in enumerate(base.primitives) if p.kind == "POLYGON")

@@ -10,12 +10,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness import generate
-from harness.renderers import mesh
-from scenes.geometry import scene_extent
-from scenes.request import RenderRequest
-from translators import mesh as meshes
+from csgcheck import scenes
+from csgcheck.harness.fuzz import generate
+from csgcheck.harness.renderers import mesh
+from csgcheck.scenes.geometry import scene_extent
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import mesh as meshes
 
 REAL = mesh.candidate_rays
 

@@ -1,4 +1,4 @@
-"""The culling boxes of the coincidence search (scenes.geometry): every point whose surface
+"""The culling boxes of the coincidence search (csgcheck.scenes.geometry): every point whose surface
 distance is below the tolerance lies in the primitive's near-surface box, and the slab test
 agrees with dense sampling of each segment, for random sheared boxes, tilted cones and
 cylinders and spheres at several scales and offsets."""
@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenes.geometry import near_surface_bounds, primitive_bounds, segments_meet_box
-from scenes.inside import surface_distance
-from scenes.model import Box, Cone, Cylinder, Sphere
+from csgcheck.scenes.geometry import near_surface_bounds, primitive_bounds, segments_meet_box
+from csgcheck.scenes.inside import surface_distance
+from csgcheck.scenes.model import Box, Cone, Cylinder, Sphere
 
 
 def _random_primitive(rng: np.random.Generator, kind: str, scale: float, offset: float):
@@ -65,7 +65,7 @@ def test_segments_meet_box_agrees_with_sampling() -> None:
 
 
 def test_cross_is_numpys_bit_for_bit() -> None:
-    from scenes.geometry import cross
+    from csgcheck.scenes.geometry import cross
 
     rng = np.random.default_rng(3)
     for shape in [(1000, 3), (3,), (4, 5, 3)]:
@@ -78,9 +78,9 @@ def test_cross_is_numpys_bit_for_bit() -> None:
 
 def test_points_in_a_box_by_sorted_search_are_those_a_scan_finds():
     """The judge finds a picture's edge points in each primitive's near-surface box by two
-    binary searches along x (harness.flags._SortedPoints): the same indices as testing every
+    binary searches along x (csgcheck.harness.judge.regions._SortedPoints): the same indices as testing every
     point, with ties on the box's faces, NaN coordinates and unbounded boxes."""
-    from harness.flags import _SortedPoints
+    from csgcheck.harness.judge.regions import _SortedPoints
 
     rng = np.random.default_rng(7)
     for _ in range(500):

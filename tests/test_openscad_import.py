@@ -1,5 +1,5 @@
 """Issue 26, first part: OpenSCAD models imported as meant (``csgcheck import``,
-``scenes.openscad_csg``), through the real OpenSCAD's CSG export."""
+``csgcheck.scenes.openscad_csg``), through the real OpenSCAD's CSG export."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.cli import main
-from scenes import csg, openscad_csg, read
-from scenes.errors import SceneError
-from scenes.inside import inside_scene
+from csgcheck.harness.cli import main
+from csgcheck.scenes import csg, openscad_csg, read
+from csgcheck.scenes.errors import SceneError
+from csgcheck.scenes.inside import inside_scene
 
 EXAMPLES = Path("/usr/share/openscad/examples")
 #: The shipped examples whose CSG export holds only what .RT holds (docs/openscad-csg-export.md,
@@ -195,7 +195,7 @@ def test_an_empty_model_is_an_error_not_an_empty_scene(tmp_path, capsys):
 def test_the_camera_frames_the_model_wherever_and_however_big_it_is():
     """Models of other scales and offsets (no test was written for them) all come out framed:
     every primitive's centre projects inside the picture."""
-    from scenes import Camera
+    from csgcheck.scenes import Camera
 
     for scale, offset in ((1e-3, (0, 0, 0)), (1.0, (500, -200, 30)), (1e4, (-3e4, 1e4, 0))):
         frame = _multmatrix(scale * np.eye(3), offset)
@@ -216,8 +216,8 @@ def test_a_mirrored_model_renders_as_its_unmirrored_equal(tmp_path):
     still bound the same solids, with outward normals (the same picture to the last bit)."""
     import dataclasses
 
-    from reference_renderer import raycast
-    from scenes.request import RenderRequest
+    from csgcheck.reference_renderer import raycast
+    from csgcheck.scenes.request import RenderRequest
 
     mirrored = "mirror([1,0,0]) cube([3,2,1]);\nmirror([0,0,1]) translate([0,0,2]) cylinder(h=1, r1=1, r2=0.5);\n"
     plain = "translate([-3,0,0]) cube([3,2,1]);\ntranslate([0,0,-3]) cylinder(h=1, r1=0.5, r2=1);\n"

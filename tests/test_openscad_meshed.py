@@ -1,5 +1,5 @@
 """Issue 26, second part: OpenSCAD models imported as OpenSCAD meshes them (``csgcheck import
---reading meshed``, ``scenes.openscad_polyhedra``), checked against the real OpenSCAD's own
+--reading meshed``, ``csgcheck.scenes.openscad_polyhedra``), checked against the real OpenSCAD's own
 STL of each primitive: every STL vertex lies on the boundary of the PLANEs' intersection,
 every STL triangle lies in one of the PLANEs and every PLANE holds at least 3 STL vertices,
 so the PLANEs bound the very solid OpenSCAD renders."""
@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.cli import main
-from harness.renderers import openscad
-from scenes import csg, openscad_polyhedra, read
+from csgcheck.harness.cli import main
+from csgcheck.harness.renderers import openscad
+from csgcheck.scenes import csg, openscad_polyhedra, read
 
 #: OpenSCAD's ASCII STL and its .csg both carry 6 significant digits (docs/openscad-csg-export.md,
 #: "Two number formats"): a vertex is off by up to 5e-6 of its largest coordinate, and the frame

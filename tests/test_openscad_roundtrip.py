@@ -1,6 +1,6 @@
 """Issue 26, part 5: every bundled ``.RT`` scene, written in OpenSCAD's own primitives
-(``translators.scad_native``), exported by the real OpenSCAD 2021.01 (``openscad -o
-model.csg``) and imported (``scenes.openscad_csg``), gives back the same solids within the
+(``csgcheck.translators.scad_native``), exported by the real OpenSCAD 2021.01 (``openscad -o
+model.csg``) and imported (``csgcheck.scenes.openscad_csg``), gives back the same solids within the
 rounding of OpenSCAD's export (6 significant digits): each primitive's kind and parameters,
 and the CSG tree's operators and shape, matched leaf by leaf.
 
@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from harness.renderers import openscad
-from scenes import csg, openscad_csg
-from scenes.geometry import primitive_bounds, scene_extent
-from scenes.inside import inside_primitive
-from scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Scene, Sphere
-from translators import scad_native
+from csgcheck import scenes
+from csgcheck.harness.renderers import openscad
+from csgcheck.scenes import csg, openscad_csg
+from csgcheck.scenes.geometry import primitive_bounds, scene_extent
+from csgcheck.scenes.inside import inside_primitive
+from csgcheck.scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Scene, Sphere
+from csgcheck.translators import scad_native
 
 #: "Float rounding": OpenSCAD writes 6 significant digits (each number within 5e-6 of
 #: itself), of numbers no larger than the scene (the emitter writes each primitive about the
@@ -31,7 +31,7 @@ from translators import scad_native
 #: Measured: at most 1.0e-6 of the size for the bundled scenes' primitives, 3.4e-6 of their
 #: own for the slabs, 1.0e-6 for the turned and shifted scene below.
 REL = 1e-5
-#: The import's diffuse colour of a material (scenes.openscad_csg: DIFRFL = 0.7 colour, the
+#: The import's diffuse colour of a material (csgcheck.scenes.openscad_csg: DIFRFL = 0.7 colour, the
 #: colour at most 1): what comes back of DIFRFL.
 DIFFUSE_CAP = 0.7
 SCENES = scenes.report_scenes()

@@ -1,4 +1,4 @@
-"""The project's own scenes of scenes/own/ (issue 10; tests and checks were developed on
+"""The project's own scenes of csgcheck/scenes/own/ (issue 10; tests and checks were developed on
 them, issue 22, so they are examples, not a validation set, which is ``make validate``): every one
 compares without an unexplained flag, each limit of the other tools showing as what it is
 (a predicted region, or "cannot decide here"), never as a false alarm."""
@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-import scenes
-from harness.compare import compare
-from harness.flags import Diagnosis
-from harness.renderers import povray_limits
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Diagnosis
+from csgcheck.harness.renderers import povray_limits
+from csgcheck.scenes.request import RenderRequest
 
 SIZE = (320, 200)
 OWN = sorted(scenes.OWN.glob("*.rt"))
@@ -27,7 +27,7 @@ def test_there_are_the_scenes_of_the_issue():
 
 
 #: Faults planted near every scene's features after those the explanations its clean
-#: comparison uses could hide (harness.selftest.GUARDS): a primitive's size, shadows, a box's
+#: comparison uses could hide (csgcheck.harness.studies.selftest.GUARDS): a primitive's size, shadows, a box's
 #: faces, the CSG, the camera.
 NEARBY_FAULTS = ("sphere-larger", "no-shadows", "box-v2-v3-swap", "swap-union-intersection", "camera-shift")
 #: In a scene of more primitives than :data:`LARGE`, the faults near its features that change
@@ -42,12 +42,12 @@ FAULTS_PER_SCENE = 2
 @pytest.mark.parametrize("path", OWN, ids=[p.stem for p in OWN])
 def test_own_scene_has_no_unexplained_flag(path: Path):
     """Clean, and not by explaining everything (issue 22): in the same comparison, the
-    faults that the explanations it uses could hide (harness.selftest.GUARDS), then faults
+    faults that the explanations it uses could hide (csgcheck.harness.studies.selftest.GUARDS), then faults
     near its features, are caught where they change the picture; the first
     :data:`FAULTS_PER_SCENE` that do are judged."""
-    from harness import selftest
-    from harness.flags import Verdict
-    from harness.renderers import RenderCache
+    from csgcheck.harness.judge.flags import Verdict
+    from csgcheck.harness.renderers import RenderCache
+    from csgcheck.harness.studies import selftest
 
     scene, cache = scenes.read(path), RenderCache()
     cmp = compare(scene, RenderRequest(size=SIZE), cache=cache)
@@ -93,7 +93,7 @@ def test_undecided_regions_are_shown_apart_and_exit_by_policy(capsys, tmp_path):
     by default and 1 with --fail-undecided; the page and summary carry the verdict."""
     import json
 
-    from harness.cli import main
+    from csgcheck.harness.cli import main
 
     path = str(scenes.OWN / "g1_shifted_1e7.rt")
     args = ["compare", path, "--size", "320x200", "--renderers", "ref,scad"]

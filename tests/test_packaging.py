@@ -14,7 +14,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-RUNTIME = ["csgcheck", "harness", "scenes", "translators", "reference_renderer"]
+RUNTIME = ["csgcheck"]
 #: The project's own modules: its packages, and the scripts of its other folders (imported by path).
 OWN = {*RUNTIME, "tests", "benchmarks", "tools", "examples"} | {
     p.stem for folder in ("tests", "tools", "benchmarks", "examples") for p in (ROOT / folder).rglob("*.py")

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import scenes
-from harness.flags import edge_band
-from reference_renderer import program, render
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.reference_renderer import program, render
+from csgcheck.scenes.request import RenderRequest
 
 
 def _pair(monkeypatch, scene, request: RenderRequest):
@@ -66,7 +66,7 @@ def _crowd(n: int, seed: int) -> scenes.Scene:
     written for it)."""
     import dataclasses
 
-    from scenes.model import Box, Cone, CsgLine, Cylinder, Sphere
+    from csgcheck.scenes.model import Box, Cone, CsgLine, Cylinder, Sphere
 
     rng = np.random.default_rng(seed)
     base = scenes.load("goruntu2")
@@ -118,7 +118,7 @@ def test_the_packet_code_does_not_grow_with_one_leaf_solids():
     """The generated code of a flat union is the same for 200 and 2000 primitives: the
     one-leaf solids' kinds, data and BVH are tables (only the CSG solids are code), so
     PoCL builds one program for both."""
-    from reference_renderer import raycast
+    from csgcheck.reference_renderer import raycast
 
     request = RenderRequest(size=(64, 40))
     small, large = (program.pack(_crowd(n, seed=3), request) for n in (200, 2000))
@@ -133,7 +133,7 @@ def test_a_bvh_node_names_its_nearer_child_for_every_sign_of_the_direction():
     children's boxes: for every octant of directions the child it names first has the
     smaller box centre along the axis the children are furthest apart on, times the
     direction's sign; leaves are as built; an unbounded child box still gives a code."""
-    from reference_renderer import packet
+    from csgcheck.reference_renderer import packet
 
     rng = np.random.default_rng(7)
     lo = rng.uniform(-100, 100, (60, 3))
@@ -169,7 +169,7 @@ def _twins(observer) -> scenes.Scene:
     in a ring, seen by ``observer`` (no scene here was written for it)."""
     import dataclasses
 
-    from scenes.model import Box, CsgLine, Sphere
+    from csgcheck.scenes.model import Box, CsgLine, Sphere
 
     base = scenes.load("goruntu2")
     mat = base.materials[0].type
@@ -207,7 +207,7 @@ def test_which_of_two_coincident_solids_shows_does_not_depend_on_a_packets_bvh_o
     scene = _twins(observer)
     request = RenderRequest(size=(160, 100), precision="fp32")
     monkeypatch.setattr(program, "GENERATED_MAX_INSTRUCTIONS", 10**6)
-    from reference_renderer import raycast
+    from csgcheck.reference_renderer import raycast
 
     assert "trace_bvh_solid" in raycast.kernel_source(program.pack(scene, request))
     packet = render(scene, request)

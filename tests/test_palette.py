@@ -1,4 +1,4 @@
-"""Naming primitives by colour in OpenSCAD's preview (translators/palette.py): any number
+"""Naming primitives by colour in OpenSCAD's preview (csgcheck/translators/palette.py): any number
 of primitives through several preview passes, and no decode of an uncertain colour."""
 
 from __future__ import annotations
@@ -8,13 +8,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from harness.flags import edge_band
-from harness.renderers import OpenScad
-from reference_renderer import render
-from scenes.model import Sphere
-from scenes.request import RenderRequest
-from translators import palette, scad
+from csgcheck import scenes
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.harness.renderers import OpenScad
+from csgcheck.reference_renderer import render
+from csgcheck.scenes.model import Sphere
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import palette, scad
 
 
 def _shade(colours, shades):

@@ -1,6 +1,6 @@
 """A bounded intersection of PLANEs (what ``csgcheck import --reading meshed`` makes of every
 OpenSCAD sphere and cylinder) is written as that exact convex polyhedron by the OpenSCAD and
-mesh translators (``translators.polyhedra``), not as one finite slab per PLANE: its vertices
+mesh translators (``csgcheck.translators.polyhedra``), not as one finite slab per PLANE: its vertices
 are OpenSCAD's own mesh's, every PLANE holds a face, no slab is listed for the judge, and the
 real OpenSCAD's preview and the Embree cast of the mesh then agree with the reference, where
 the slabs put the eye inside them and OpenSCAD drew a blank picture."""
@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, cKDTree
 
-from harness.compare import compare
-from harness.flags import Verdict
-from harness.renderers import openscad_limits
-from scenes import openscad_csg, openscad_polyhedra
-from scenes.model import Box, CsgLine, Ground, Material, Plane
-from scenes.openscad_csg import Reading
-from scenes.request import RenderRequest
-from translators import mesh, polyhedra, scad
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Verdict
+from csgcheck.harness.renderers import openscad_limits
+from csgcheck.scenes import openscad_csg, openscad_polyhedra
+from csgcheck.scenes.model import Box, CsgLine, Ground, Material, Plane
+from csgcheck.scenes.openscad_csg import Reading
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import mesh, polyhedra, scad
 
 #: Vertices and planes agree to this share of the polyhedron's largest coordinate: they are
 #: solved in float64 from planes that are themselves float64 (measured: 2e-15 of it).
@@ -43,7 +43,7 @@ def _frame(linear: np.ndarray, shift=(0.0, 0.0, 0.0)) -> np.ndarray:
     return m
 
 
-#: OpenSCAD's meshes of a sphere, cylinder, cone and frustum (scenes.openscad_polyhedra) under
+#: OpenSCAD's meshes of a sphere, cylinder, cone and frustum (csgcheck.scenes.openscad_polyhedra) under
 #: a rotation, an uneven scale and a mirror.
 SHAPES = {
     "sphere-turned-uneven": (

@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from harness import compare as judge
-from harness.renderers import OpenScad, PovRay
-from harness.renderers.model import FULL
-from harness.renderers.predictor import CoincidentShadowRays, predictors_of
-from scenes.request import RenderRequest
-from translators import mesh as meshes
-from translators.tessellation import sphere_deviation
+from csgcheck import scenes
+from csgcheck.harness.judge import compare as judge
+from csgcheck.harness.renderers import OpenScad, PovRay
+from csgcheck.harness.renderers.model import FULL
+from csgcheck.harness.renderers.predictor import CoincidentShadowRays, predictors_of
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import mesh as meshes
+from csgcheck.translators.tessellation import sphere_deviation
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = (120, 75)
@@ -68,7 +68,7 @@ def goruntu1():
 def test_the_judge_names_no_renderer():
     """No built-in renderer's name is a string in the judge's code: what is particular to a
     renderer comes from its adapter."""
-    source = (ROOT / "harness" / "compare.py").read_text()
+    source = (ROOT / "csgcheck" / "harness" / "judge" / "compare.py").read_text()
     code = "\n".join(line for line in source.splitlines() if not line.lstrip().startswith("#"))
     code = re.sub(r'"""(?:.|\n)*?"""', "", code)  # docstrings may tell of the tools
     for name in ("pov", "scad", "mesh"):
@@ -95,7 +95,7 @@ def test_a_renderer_s_predictors_travel_with_it_not_its_name(goruntu1):
 def test_every_adapter_declares_what_the_judge_needs():
     """Each built-in adapter carries its model, predictors and precision; a renderer of your
     own gets the generic coincident-shadow test (it honours the nudge)."""
-    from harness.renderers import ExternalRenderer, MeshCaster
+    from csgcheck.harness.renderers import ExternalRenderer, MeshCaster
 
     assert OpenScad().model.shaded is False and MeshCaster().model.shaded is False and PovRay().model == FULL
     assert OpenScad().relative_precision == 2.0**-22 and MeshCaster().relative_precision == 2.0**-23
@@ -126,7 +126,7 @@ def test_measured_deviation_is_the_mesh_s_own():
     a declared allowance would not."""
     import manifold3d as m3
 
-    s = scenes.read(ROOT / "scenes" / "features.rt")
+    s = scenes.read(ROOT / "csgcheck" / "scenes" / "features.rt")
     ms = meshes.build(s, 0.25, SIZE)
     measured = meshes.measured_deviation(s, ms)
     assert set(measured) == {i for i, t in enumerate(ms.tessellation) if t is not None}
@@ -148,9 +148,9 @@ def test_measured_deviation_is_the_mesh_s_own():
 def test_tessellated_renderers_report_the_measured_deviation(renderer):
     """What the mesh caster and OpenSCAD hand the judge is the measured deviation, in scene
     units and in pixels at the primitive's nearest distance."""
-    from harness.renderers import builtin
+    from csgcheck.harness.renderers import builtin
 
-    s = scenes.read(ROOT / "scenes" / "features.rt")
+    s = scenes.read(ROOT / "csgcheck" / "scenes" / "features.rt")
     out = builtin(renderer).render(s, RenderRequest(size=SIZE))
     assert out.ok, out.failure
     measured = meshes.measured_deviation(s, meshes.build(s, RenderRequest().tessellation_px, SIZE))

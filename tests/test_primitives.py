@@ -1,4 +1,4 @@
-"""Each primitive's span along a ray agrees with its inside test (scenes.inside), in any
+"""Each primitive's span along a ray agrees with its inside test (csgcheck.scenes.inside), in any
 orientation; the extra features (planes, polygons, lamps, reflection) render as the
 thesis says."""
 
@@ -15,10 +15,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from reference_renderer import program, render
-from scenes import Camera, csg
-from scenes.inside import inside_primitive
-from scenes.model import (
+from csgcheck.reference_renderer import program, render
+from csgcheck.scenes import Camera, csg
+from csgcheck.scenes.inside import inside_primitive
+from csgcheck.scenes.model import (
     Box,
     Cone,
     CsgLine,
@@ -31,7 +31,7 @@ from scenes.model import (
     Polygon,
     Sphere,
 )
-from scenes.request import RenderRequest
+from csgcheck.scenes.request import RenderRequest
 
 from . import kernels
 from .strategies import box_edges, simple_scene
@@ -214,7 +214,7 @@ def test_span_storage_is_sized_from_the_tree():
 def test_missing_opencl_platform_says_what_to_install(tmp_path):
     env = dict(os.environ, OCL_ICD_VENDORS=str(tmp_path), OPENCL_VENDOR_PATH=str(tmp_path))
     proc = subprocess.run(
-        [sys.executable, "-m", "harness", "render", "goruntu1", "-o", str(tmp_path / "x.png")],
+        [sys.executable, "-m", "csgcheck", "render", "goruntu1", "-o", str(tmp_path / "x.png")],
         env=env,
         capture_output=True,
         text=True,

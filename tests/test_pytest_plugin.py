@@ -95,7 +95,7 @@ def test_check_returns_the_judges_verdict():
 
 
 def _buggy():
-    from harness.renderers import ExternalRenderer
+    from csgcheck.harness.renderers import ExternalRenderer
 
     return ExternalRenderer("buggy", (*RENDER, "--fault", "no-shadows"), "linear", "buggy")
 

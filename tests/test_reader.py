@@ -7,11 +7,11 @@ import time
 
 import pytest
 
-import scenes
-from harness.cli import main
-from scenes import csg
-from scenes.model import Box, Cone, Ground, Sphere
-from scenes.rt_reader import listing, quote
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.scenes import csg
+from csgcheck.scenes.model import Box, Cone, Ground, Sphere
+from csgcheck.scenes.rt_reader import listing, quote
 
 
 def test_bundled_scenes_include_the_three_thesis_scenes():

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-import scenes
-from harness.cli import main
+from csgcheck import scenes
+from csgcheck.harness.cli import main
 
 MALFORMED = sorted((Path(__file__).parent / "malformed").glob("*.rt"))
 _EXPECT = re.compile(r"# expect: (\d+):(\d+): (.*)")

@@ -1,7 +1,7 @@
 """Property tests of the reader and writer.
 
 - Round trip: ``read(write(s)) == s`` on generated scenes.
-- Robustness: the ``.rt`` files under ``scenes/`` mutated by the mutators of
+- Robustness: the ``.rt`` files under ``csgcheck/scenes/`` mutated by the mutators of
   ``tools/fuzz_reader.py`` (driven here by Hypothesis, so that failures shrink) never raise
   anything but ``SceneError``, located on a line of the input, with a short one-line message;
   accepted ones survive the writer: 2500 examples of one to three mutators, 150 of each alone.
@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import scenes
-from scenes import SceneError
+from csgcheck import scenes
+from csgcheck.scenes import SceneError
 
 from .strategies import scenes_
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-import scenes
-from harness.renderers import RenderCache
-from harness.renderers.povray import PovRay
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.renderers import RenderCache
+from csgcheck.harness.renderers.povray import PovRay
+from csgcheck.scenes.request import RenderRequest
 
 SIZE = (160, 100)
 

@@ -10,9 +10,9 @@ import tracemalloc
 import numpy as np
 import pytest
 
-import scenes
-from reference_renderer import program, raycast, render
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.reference_renderer import program, raycast, render
+from csgcheck.scenes.request import RenderRequest
 from tests.test_deep_trees import chain_scene
 
 
@@ -76,7 +76,7 @@ def test_png_written_band_by_band_is_the_whole_picture(tmp_path, bits, height):
     quantize + encode, in a file Pillow reads too."""
     from PIL import Image
 
-    from scenes import images
+    from csgcheck.scenes import images
 
     rng = np.random.default_rng(height)
     colour = (rng.random((height, 37, 3)) * 1.2 - 0.1).astype(np.float32)
@@ -96,7 +96,7 @@ def test_compare_of_a_huge_scene_is_refused_before_rendering(tmp_path):
     path = tmp_path / "huge.rt"
     scenes.write(_huge(), path)
     proc = subprocess.run(
-        [sys.executable, "-m", "harness", "compare", str(path), "--renderers", "ref,pov"],
+        [sys.executable, "-m", "csgcheck", "compare", str(path), "--renderers", "ref,pov"],
         capture_output=True,
         text=True,
         timeout=300,

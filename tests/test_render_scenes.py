@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import scenes
-from harness.cli import main
-from harness.flags import edge_band
-from reference_renderer import build, program, raycast, render
-from scenes import images
-from scenes.model import Lamp, Resolution, Sphere
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.reference_renderer import build, program, raycast, render
+from csgcheck.scenes import images
+from csgcheck.scenes.model import Lamp, Resolution, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 from .strategies import simple_scene
 
@@ -190,7 +190,7 @@ def test_the_generic_program_renders_what_the_specialised_one_does():
     times its render); its pictures must be the specialised program's, bit for bit, and the
     same from run to run (a feature compiled in that the scene does not use must not read
     past its data: polygons counted from a dummy entry once made them vary)."""
-    from harness.generate import GeneratorOptions, generate
+    from csgcheck.harness.fuzz.generate import GeneratorOptions, generate
 
     cases = [scenes.load(n) for n in scenes.bundled()] + [generate(5, i, GeneratorOptions((48, 30))) for i in range(8)]
     for s in cases:
@@ -210,7 +210,7 @@ def test_a_render_with_planted_faults_takes_the_generic_program(monkeypatch, tmp
     faulty request with AUTO (one generic build per fault, not one per scene and fault),
     with the picture the scene's own program makes under that fault; the clean request, or
     a program asked for by name, keeps its program."""
-    from harness.renderers import Reference
+    from csgcheck.harness.renderers import Reference
 
     monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))  # AUTO takes a program built already
     s = scenes.load("goruntu2")

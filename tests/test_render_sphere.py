@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.flags import edge_band
-from reference_renderer import render
-from scenes import Camera
-from scenes.model import Lamp, Material, Sphere
-from scenes.request import RenderRequest
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.reference_renderer import render
+from csgcheck.scenes import Camera
+from csgcheck.scenes.model import Lamp, Material, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 from .strategies import simple_scene
 

@@ -1,4 +1,4 @@
-"""A renderer's declared model (harness/renderers/model.py): each key read from csgcheck.toml
+"""A renderer's declared model (csgcheck/harness/renderers/model.py): each key read from csgcheck.toml
 and the CLI, bad declarations refused with file:line:column, the reference rendering each key
 exactly, and the numpy caster of examples/ (written outside the harness's geometry, leaving
 terms out) compared like for like: honest, it agrees; its planted bugs are caught and named;
@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from harness.cli import main
-from harness.compare import compare
-from harness.flags import Diagnosis
-from harness.renderers import (
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Diagnosis
+from csgcheck.harness.renderers import (
     FULL,
     ContractError,
     ExternalRenderer,
@@ -27,11 +27,11 @@ from harness.renderers import (
     load_config,
     parse_model,
 )
-from harness.suggest import suggest
-from reference_renderer import raycast
-from scenes import transform
-from scenes.geometry import scene_extent
-from scenes.request import RenderRequest, Specular, Term
+from csgcheck.harness.studies.suggest import suggest
+from csgcheck.reference_renderer import raycast
+from csgcheck.scenes import transform
+from csgcheck.scenes.geometry import scene_extent
+from csgcheck.scenes.request import RenderRequest, Specular, Term
 
 ROOT = Path(__file__).resolve().parents[1]
 CASTER = ROOT / "examples" / "numpy_caster"
@@ -143,7 +143,7 @@ def test_each_key_becomes_the_scene_and_request_the_reference_renders():
 
 
 def test_lamps_not_drawn_show_what_lies_behind_them_and_still_light():
-    scene = scenes.resolve(str(ROOT / "scenes" / "own" / "mirror_corridor.rt"))
+    scene = scenes.resolve(str(ROOT / "csgcheck" / "scenes" / "own" / "mirror_corridor.rt"))
     drawn = raycast.render(scene, RenderRequest(size=SIZE))
     hidden = raycast.render(scene, RenderRequest(size=SIZE, terms_off={Term.LAMPS}))
     lamp = drawn.ids == -2
@@ -160,7 +160,7 @@ def test_lamps_not_drawn_show_what_lies_behind_them_and_still_light():
 # -- a renderer written outside the harness, compared like for like --------------------------
 
 
-@pytest.mark.parametrize("name", ["goruntu1", "features", str(ROOT / "scenes" / "own" / "operators.rt")])
+@pytest.mark.parametrize("name", ["goruntu1", "features", str(ROOT / "csgcheck" / "scenes" / "own" / "operators.rt")])
 def test_an_honest_declaration_of_a_correct_renderer_agrees(name):
     cmp = compare(scenes.resolve(name), RenderRequest(size=SIZE), ["ref", caster()])
     assert cmp.outputs["numpy"].ok, cmp.outputs["numpy"].failure

@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import scenes
-from harness import pictures
-from harness.compare import compare
-from harness.flags import Category, Diagnosis, Flag, Kind
-from harness.renderers import ExternalRenderer
-from harness.report import write_index, write_scene
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Category, Diagnosis, Flag, Kind
+from csgcheck.harness.renderers import ExternalRenderer
+from csgcheck.harness.report import pictures
+from csgcheck.harness.report.pages import write_index, write_scene
+from csgcheck.scenes.request import RenderRequest
 
 from .contract import SELF_RENDER
 

@@ -16,12 +16,12 @@ from urllib.parse import unquote, urlsplit
 import numpy as np
 import pytest
 
-import scenes
-from harness import metrics
-from harness.cli import main
-from harness.commands.common import SSIM_MIN_SIDE, finite_float, memory_size
-from harness.report import slug, unique_slugs
-from scenes import images
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.commands.common import SSIM_MIN_SIDE, finite_float, memory_size
+from csgcheck.harness.judge import metrics
+from csgcheck.harness.report.pages import slug, unique_slugs
+from csgcheck.scenes import images
 
 from .contract import apart_from_dashboard
 
@@ -146,7 +146,7 @@ def test_usage_error_is_one_line_with_exit_2(tmp_path, capsys, case):
 
 def test_usage_error_in_a_subprocess_is_one_line(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "harness", "render", "goruntu2", "-o", str(tmp_path / "no" / "x.png")],
+        [sys.executable, "-m", "csgcheck", "render", "goruntu2", "-o", str(tmp_path / "no" / "x.png")],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -215,7 +215,7 @@ def test_render_over_max_memory_is_one_line_exit_2(tmp_path, capsys, command):
 def test_report_jobs_worker_error_is_one_line_exit_2(tmp_path):
     args = ["report", "goruntu1", "goruntu2", "--renderers", "ref", "--jobs", "2", "--size", "64x40"]
     proc = subprocess.run(
-        [sys.executable, "-m", "harness", *args, "-o", str(tmp_path / "rep"), "--max-memory", "1K"],
+        [sys.executable, "-m", "csgcheck", *args, "-o", str(tmp_path / "rep"), "--max-memory", "1K"],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -255,7 +255,7 @@ def test_report_keeps_every_file_inside_its_folder(tmp_path):
     parent.mkdir()
     out = parent / "rep"
     proc = subprocess.run(
-        [sys.executable, "-m", "harness", "report", *map(str, files), "-o", str(out)]
+        [sys.executable, "-m", "csgcheck", "report", *map(str, files), "-o", str(out)]
         + ["--renderers", "ref", "--size", "32x20"],
         capture_output=True,
         text=True,

@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.cli import main
-from harness.renderers import openscad, process
-from harness.report import write_atomic
-from scenes import images
+from csgcheck.harness.cli import main
+from csgcheck.harness.renderers import openscad, process
+from csgcheck.harness.report.pages import write_atomic
+from csgcheck.scenes import images
 
 from .contract import DASHBOARD, apart_from_dashboard
 from .strategies import png_declaring
@@ -107,7 +107,7 @@ def _csgcheck(args: list[str], env: dict[str, str], **kw) -> subprocess.Popen:
     previous = {sig: signal.signal(sig, signal.SIG_DFL) for sig in (signal.SIGHUP, signal.SIGINT)}
     try:
         return subprocess.Popen(
-            [sys.executable, "-m", "harness", *args],
+            [sys.executable, "-m", "csgcheck", *args],
             cwd=ROOT,
             env={**os.environ, **env},
             stdout=subprocess.PIPE,
@@ -402,7 +402,7 @@ def test_a_run_started_with_sighup_ignored_keeps_ignoring_it(tmp_path):
     previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
     try:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "harness", "compare", "goruntu2", "--size", SIZE_ARG, "--renderers", "ref"],
+            [sys.executable, "-m", "csgcheck", "compare", "goruntu2", "--size", SIZE_ARG, "--renderers", "ref"],
             cwd=ROOT,
             env={**os.environ, "TMPDIR": str(tmp_path)},
             stdout=subprocess.PIPE,
@@ -504,7 +504,7 @@ def test_a_stop_of_the_caller_ends_the_tools_of_its_concurrent_calls(tmp_path, m
 WRITER = """
 import sys
 import numpy as np
-from scenes import images
+from csgcheck.scenes import images
 path, seed = sys.argv[1], int(sys.argv[2])
 img = np.random.default_rng(seed).integers(0, 256, (100, 160, 3)).astype(np.uint8)  # slow enough to overlap
 for _ in range(200):
@@ -564,9 +564,9 @@ def test_an_empty_csg_result_is_a_picture_of_nothing_for_every_renderer():
     """Issue 23: a valid scene whose CSG is empty (here a sphere minus a larger one around
     it, with no lamp: nothing at all to mesh) crashed the mesh renderer ("index -1 is out of
     bounds for axis 0 with size 0", exit 3); it is a picture of nothing, as for the others."""
-    from harness.compare import compare
-    from scenes.model import CsgLine, Sphere
-    from scenes.request import RenderRequest
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.scenes.model import CsgLine, Sphere
+    from csgcheck.scenes.request import RenderRequest
     from tests.strategies import simple_scene
 
     inner = Sphere((0.0, 0.0, 0.0), 50.0, "M", "A")

@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-import scenes
-from reference_renderer import program, render
-from scenes import Camera
-from scenes.model import Box, Cone, Cylinder, Lamp, Sphere
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.reference_renderer import program, render
+from csgcheck.scenes import Camera
+from csgcheck.scenes.model import Box, Cone, Cylinder, Lamp, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 
 def _open_sky(seed: int, lamp_in_view: bool) -> scenes.Scene:

@@ -1,30 +1,85 @@
-"""The code's structure as the README states it: dependencies point one way (harness ->
-translators and reference_renderer -> scenes), no module imports itself back through
-others, outside programs are started from one module, POV-Ray from one renderer module."""
+"""The code's structure as docs/layout.md states it: one top-level package, ``csgcheck``;
+dependencies point one way (harness -> translators and reference_renderer -> scenes), and
+inside the harness from the commands down to the renderers; the judge's stages import only
+downward; no module imports itself back through others; outside programs are started from
+one module, POV-Ray from one renderer module."""
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
 
+from csgcheck.harness.judge import STAGES
+
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("scenes", "translators", "reference_renderer", "harness")
-#: What each package may import of the others.
+PACKAGE = ROOT / "csgcheck"
+#: What each part of csgcheck may import of the others: the library's own layers, and the
+#: harness's packages (``harness.X``). ``api`` is the package's own modules (``check``, the
+#: pytest plugin, ``python -m csgcheck``).
 ALLOWED = {
     "scenes": set(),
     "translators": {"scenes"},
     "reference_renderer": {"scenes"},
-    "harness": {"scenes", "translators", "reference_renderer"},
+    # the adapters implement the judge's protocol and use its lower stages' words and bands
+    "harness.renderers": {"scenes", "translators", "reference_renderer", "harness.judge"},
+    # the top stage runs the adapters (the nudged and term-variant renders a diagnosis asks for)
+    "harness.judge": {"scenes", "reference_renderer", "harness.renderers"},
+    "harness.errors": {"harness.renderers"},
+    "harness.report": {"scenes", "translators", "harness.judge", "harness.renderers"},
+    "harness.studies": {"scenes", "reference_renderer", "harness.judge", "harness.renderers", "harness.report"},
+    "harness.engine": {
+        "scenes",
+        "harness.errors",
+        "harness.judge",
+        "harness.renderers",
+        "harness.report",
+        "harness.studies",
+    },
+    "harness.fuzz": {
+        "scenes",
+        "translators",
+        "harness.engine",
+        "harness.judge",
+        "harness.renderers",
+        "harness.report",
+        "harness.studies",
+    },
+    "harness.commands": {
+        "scenes",
+        "translators",
+        "reference_renderer",
+        *(f"harness.{p}" for p in ("engine", "errors", "fuzz", "judge", "renderers", "report", "studies")),
+    },
+    "harness.cli": {"scenes", "reference_renderer", "harness.commands", "harness.errors", "harness.renderers"},
+    "harness": set(),
+    "api": {
+        "scenes",
+        "harness.cli",
+        "harness.commands",
+        "harness.errors",
+        "harness.judge",
+        "harness.renderers",
+        "harness.report",
+    },
 }
+
+
+def _part(module: str) -> str:
+    """The part of csgcheck a module belongs to (a key of :data:`ALLOWED`)."""
+    parts = module.split(".")
+    if len(parts) == 1 or parts[1] in ("_api", "pytest_plugin", "__main__"):
+        return "api"
+    if parts[1] == "harness":
+        return "harness" if len(parts) == 2 else f"harness.{parts[2]}"
+    return parts[1]
 
 
 def _modules() -> dict[str, Path]:
     out = {}
-    for package in PACKAGES:
-        for path in (ROOT / package).rglob("*.py"):
-            parts = path.relative_to(ROOT).with_suffix("").parts
-            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-            out[name] = path
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
     return out
 
 
@@ -60,12 +115,57 @@ def _graph() -> dict[str, set[str]]:
 def test_dependencies_point_one_way():
     bad = []
     for name, targets in _graph().items():
-        mine = name.split(".")[0]
+        mine = _part(name)
         for t in targets:
-            other = t.split(".")[0]
-            if other != mine and other not in ALLOWED[mine]:
+            other = _part(t)
+            if other != mine and other != "api" and other not in ALLOWED[mine]:
                 bad.append(f"{name} imports {t}")
+            if other == "api" and mine != "api":
+                bad.append(f"{name} imports {t}")  # the public API is on top of everything
     assert bad == []
+
+
+#: The judge's package, and its modules by stage (csgcheck/harness/judge/__init__.py).
+JUDGE = "csgcheck.harness.judge"
+
+
+def _stage_violations(graph: dict[str, set[str]], stages: tuple[tuple[str, ...], ...]) -> list[str]:
+    """Each import of a judge module from a module of a later stage (a climb back up)."""
+    stage_of = {f"{JUDGE}.{m}": k for k, names in enumerate(stages) for m in names}
+    bad = []
+    for name, targets in graph.items():
+        if name not in stage_of:
+            continue
+        for t in targets:
+            if t in stage_of and stage_of[t] > stage_of[name]:
+                bad.append(f"{name} (stage {stage_of[name]}) imports {t} (stage {stage_of[t]})")
+    return bad
+
+
+def test_the_judge_is_one_package_whose_stages_import_only_downward():
+    graph = _graph()
+    judge = {n for n in graph if n.startswith(f"{JUDGE}.")}
+    staged = {f"{JUDGE}.{m}" for names in STAGES for m in names}
+    assert judge == staged  # every module of the judge has its stage, and every stage its module
+    assert _stage_violations(graph, STAGES) == []
+    # the renderers' adapters use the judge's lower stages, never its top (that runs them)
+    top = {f"{JUDGE}.{m}" for m in STAGES[-1]}
+    assert not [(n, t) for n, ts in graph.items() if n.startswith("csgcheck.harness.renderers") for t in ts & top]
+    # the check has teeth: a diagnosis reaching up to the verdict, a metric reaching regions
+    upward = {**graph, f"{JUDGE}.diagnose": graph[f"{JUDGE}.diagnose"] | {f"{JUDGE}.compare"}}
+    assert _stage_violations(upward, STAGES) == [f"{JUDGE}.diagnose (stage 4) imports {JUDGE}.compare (stage 5)"]
+    upward = {**graph, f"{JUDGE}.metrics": {f"{JUDGE}.regions"}}
+    assert _stage_violations(upward, STAGES) == [f"{JUDGE}.metrics (stage 2) imports {JUDGE}.regions (stage 3)"]
+
+
+def test_the_judge_names_no_renderer():
+    """The judge imports the renderers' protocol and registry, never one adapter's module."""
+    graph = _graph()
+    adapters = {
+        f"csgcheck.harness.renderers.{m}"
+        for m in ("povray", "povray_limits", "openscad", "openscad_limits", "mesh", "reference", "external")
+    }
+    assert [(n, t) for n, ts in graph.items() if n.startswith(JUDGE) for t in ts & adapters] == []
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -106,8 +206,11 @@ def test_no_import_circle():
 
 def test_the_translators_import_the_palette_not_each_other():
     graph = _graph()
-    assert "translators.palette" in graph["translators.scad"] and "translators.palette" in graph["translators.mesh"]
-    assert "translators.scad" not in graph["translators.mesh"]
+    assert (
+        "csgcheck.translators.palette" in graph["csgcheck.translators.scad"]
+        and "csgcheck.translators.palette" in graph["csgcheck.translators.mesh"]
+    )
+    assert "csgcheck.translators.scad" not in graph["csgcheck.translators.mesh"]
 
 
 def _sources() -> dict[str, str]:
@@ -117,9 +220,10 @@ def _sources() -> dict[str, str]:
 def test_outside_programs_start_in_one_module_and_povray_in_one_renderer():
     sources = _sources()
     starts = sorted(n for n, s in sources.items() if "import subprocess" in s or "Popen(" in s or "os.system" in s)
-    assert starts == ["harness.renderers.process"]
+    assert starts == ["csgcheck.harness.renderers.process"]
     povray = sorted(n for n, s in sources.items() if 'find("povray")' in s or "'povray'" in s)
-    assert povray == ["harness.renderers.povray"]
+    assert povray == ["csgcheck.harness.renderers.povray"]
     openscad = sorted(n for n, s in sources.items() if 'find("openscad")' in s)
-    assert openscad == ["harness.renderers.openscad"]
-    assert not any(".renderers" in t for n, ts in _graph().items() if n.startswith("translators") for t in ts)
+    assert openscad == ["csgcheck.harness.renderers.openscad"]
+    translators = {n: ts for n, ts in _graph().items() if n.startswith("csgcheck.translators")}
+    assert translators and not any(".renderers" in t for ts in translators.values() for t in ts)

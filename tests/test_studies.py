@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from harness import stress, tradeoff
-from harness.cli import main
-from reference_renderer import render
-from scenes import transform
-from scenes.geometry import scene_extent
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.studies import stress, tradeoff
+from csgcheck.reference_renderer import render
+from csgcheck.scenes import transform
+from csgcheck.scenes.geometry import scene_extent
+from csgcheck.scenes.request import RenderRequest
 
 
 def test_fp64_is_unchanged_across_the_whole_sweep():

@@ -15,16 +15,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from harness import diagnose
-from harness.cli import main
-from harness.compare import compare
-from harness.flags import Category, Diagnosis, Kind, Verdict, hit_points
-from harness.renderers.mesh import MeshCaster
-from scenes import transform
-from scenes.inside import surface_distance
-from scenes.model import Box, CsgLine, Cylinder, Ground, Lamp, Material, Observer, Sphere
-from scenes.request import RenderRequest
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.judge import diagnose
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Category, Diagnosis, Kind, Verdict
+from csgcheck.harness.judge.regions import hit_points
+from csgcheck.harness.renderers.mesh import MeshCaster
+from csgcheck.scenes import transform
+from csgcheck.scenes.inside import surface_distance
+from csgcheck.scenes.model import Box, CsgLine, Cylinder, Ground, Lamp, Material, Observer, Sphere
+from csgcheck.scenes.request import RenderRequest
 
 PLAIN = Material("M", "DUZ", (0.2, 0.2, 0.2), (0.7, 0.5, 0.3), (0.2, 0.2, 0.2), 10.0)
 RED = Material("R", "DUZ", (0.2, 0.05, 0.05), (0.8, 0.2, 0.15), (0.3, 0.3, 0.3), 12.0)
@@ -217,7 +218,7 @@ def test_overlapping_spheres_one_drawn_larger_are_flagged():
 
 
 def test_the_reference_s_spheres_one_percent_larger_stay_flagged_at_tangent_contacts():
-    """The planted ``sphere-larger`` (reference_renderer/faults.py): at 320x200 the 1 % (0.6
+    """The planted ``sphere-larger`` (csgcheck/reference_renderer/faults.py): at 320x200 the 1 % (0.6
     units) lies within the mesh's two deviations (0.6 + 0.6) at the contacts, so there only
     an exact renderer can witness it, and POV-Ray does; at 640x400 (0.29 each) the mesh does
     too."""

@@ -1,4 +1,4 @@
-"""The table of the judge's thresholds (harness/thresholds.py, issue 22): every numeric
+"""The table of the judge's thresholds (csgcheck/harness/judge/thresholds.py, issue 22): every numeric
 constant of the judge's modules is in it, with its value and a source of a kind that can be
 checked; a constant added without a source fails here."""
 
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from harness import thresholds
-from harness.thresholds import Basis
+from csgcheck.harness.judge import thresholds
+from csgcheck.harness.judge.thresholds import Basis
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -59,7 +59,7 @@ def test_every_constant_of_the_judge_is_in_the_table_with_its_value(module):
     names = _constants(module)
     live = importlib.import_module(module)
     missing = [n for n in names if thresholds.lookup(module, n) is None]
-    assert missing == [], f"{module}: {missing} have no source in harness/thresholds.py"
+    assert missing == [], f"{module}: {missing} have no source in csgcheck/harness/judge/thresholds.py"
     for name in names:
         entry = thresholds.lookup(module, name)
         value = getattr(live, name)

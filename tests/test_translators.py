@@ -13,17 +13,17 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import scenes
-from harness.cli import main
-from harness.renderers import mesh as meshcast
-from harness.renderers import openscad, povray, process
-from reference_renderer import program, render
-from scenes import Camera, csg, images
-from scenes.geometry import primitive_bounds
-from scenes.inside import inside_tree
-from scenes.model import Cone, Cylinder, Material, Sphere
-from scenes.request import RenderRequest
-from translators import mesh, palette, pov, scad
+from csgcheck import scenes
+from csgcheck.harness.cli import main
+from csgcheck.harness.renderers import mesh as meshcast
+from csgcheck.harness.renderers import openscad, povray, process
+from csgcheck.reference_renderer import program, render
+from csgcheck.scenes import Camera, csg, images
+from csgcheck.scenes.geometry import primitive_bounds
+from csgcheck.scenes.inside import inside_tree
+from csgcheck.scenes.model import Cone, Cylinder, Material, Sphere
+from csgcheck.scenes.request import RenderRequest
+from csgcheck.translators import mesh, palette, pov, scad
 
 from .strategies import simple_scene
 
@@ -45,7 +45,7 @@ def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys
     s = scenes.load(name)
     ref = render(s, RenderRequest(size=(160, 100)))
     # POV-Ray's picture is shaded, the mesh's is ID colours, OpenSCAD's preview is lit by
-    # OpenSCAD: its foreground is compared (translators.scad.BACKGROUND elsewhere)
+    # OpenSCAD: its foreground is compared (csgcheck.translators.scad.BACKGROUND elsewhere)
     expected = {
         "pov": images.quantize(ref.colour).astype(int),
         "glb": images.quantize(palette.id_colours(ref.ids, len(s.primitives))).astype(int),
@@ -137,7 +137,7 @@ def test_meshes_are_manifold_with_the_csg_volume(name):
 
 
 def _bounds(s, tree) -> np.ndarray:
-    from reference_renderer.program import _node_bounds_of
+    from csgcheck.reference_renderer.program import _node_bounds_of
 
     return csg.fold(tree, lambda leaf: primitive_bounds(s.primitives[leaf.index]), _node_bounds_of)
 

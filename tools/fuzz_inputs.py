@@ -13,9 +13,9 @@ Input ``I`` of seed ``S`` is made from ``random.Random(f"{S}:{I}")`` alone (``--
   option dropped, doubled or moved. ``build_parser().parse_args`` must give a namespace or
   exit 0/2 (argparse's one line); the argparse types are the options' checks.
 - **settings**: ``$CSGCHECK_TOOL_TIMEOUT`` and ``$CSGCHECK_MAX_MEMORY`` set to such values;
-  ``harness.cli.check_settings`` must pass or raise ``SettingError``.
+  ``csgcheck.harness.cli.check_settings`` must pass or raise ``SettingError``.
 - **configs**: ``tools/self-renderer.toml`` and a fuller one, mutated as text
-  (``tools/fuzz_reader.py``'s mutators); ``harness.renderers.declared`` must give renderers
+  (``tools/fuzz_reader.py``'s mutators); ``csgcheck.harness.renderers.declared`` must give renderers
   or raise ``ContractError``; so must a ``--renderer`` or ``--model`` declaration.
 - **baselines**: a real ``summary.json`` (the report of goruntu2 at 32x20 by the reference,
   made once at start) with a value at a random path replaced by another JSON value, or its
@@ -48,10 +48,10 @@ for path in (ROOT, ROOT / "tools"):
 
 import fuzz_reader  # noqa: E402
 
-from harness.baseline import baseline_error, regressions  # noqa: E402
-from harness.cli import build_parser, check_settings  # noqa: E402
-from harness.renderers import ContractError, declared, parse_declaration, parse_model  # noqa: E402
-from scenes import SettingError  # noqa: E402
+from csgcheck.harness.cli import build_parser, check_settings  # noqa: E402
+from csgcheck.harness.renderers import ContractError, declared, parse_declaration, parse_model  # noqa: E402
+from csgcheck.harness.report.baseline import baseline_error, regressions  # noqa: E402
+from csgcheck.scenes import SettingError  # noqa: E402
 
 #: Valid command lines, one or more per subcommand; values are replaced, options moved.
 COMMAND_LINES = (
@@ -149,7 +149,7 @@ COMMAND_LINES = (
     ["selftest", "goruntu1", "--faults", "no-shadows,sphere-larger", "--size", "64x40", "--json"],
     ["suggest", "mine", "goruntu1", "--size", "64x40", "--renderer", "mine=prog {scene}"],
     ["metamorphic", "goruntu2", "--size", "64x40", "--precision", "fp32"],
-    ["validate", "scenes/goruntu1.rt", "scenes/goruntu2.rt"],
+    ["validate", "csgcheck/scenes/goruntu1.rt", "csgcheck/scenes/goruntu2.rt"],
 )
 #: Values that broke or could break an option's check.
 NASTY_VALUES = (
@@ -335,7 +335,7 @@ def check_baseline(rng: random.Random, summary: dict, text: str) -> bool:
         raw = fuzz_reader.mutate(fuzz_reader.RandomChooser(rng), [text]).decode("utf-8", "replace")
     try:
         baseline = json.loads(raw)
-    except (ValueError, RecursionError):  # as report reads it (harness/commands/report_cmd.py)
+    except (ValueError, RecursionError):  # as report reads it (csgcheck/harness/commands/report_cmd.py)
         return True
     wrong = baseline_error(baseline)
     if wrong is not None:
@@ -350,7 +350,7 @@ def real_summary(folder: Path) -> dict:
     cmd = [
         sys.executable,
         "-m",
-        "harness",
+        "csgcheck",
         "report",
         "goruntu2",
         "--size",

@@ -3,12 +3,12 @@
 
     .venv/bin/python tools/fuzz_reader.py --count 100000 [--seed S] [--start I]
 
-Each input is one of the ``.rt`` files under ``scenes/`` (the bundled scenes and the built
+Each input is one of the ``.rt`` files under ``csgcheck/scenes/`` (the bundled scenes and the built
 extreme cases) changed by one to three mutators (:data:`MUTATORS`): truncation, character,
 line and token edits, numbers of thousands of digits, Unicode and ASCII line breaks
 (U+2028, U+2029, U+0085, ``\\v``, ``\\f``, ``\\x1c``-``\\x1e``, a bare ``\\r``), control characters,
 1 MiB tokens, CR LF line ends, stray bytes and random bytes. :func:`check` reads it and
-insists on the reader's contract: only :class:`~scenes.errors.SceneError` comes out, on a line
+insists on the reader's contract: only :class:`~csgcheck.scenes.errors.SceneError` comes out, on a line
 of the input, within it, in a message of at most :data:`MAX_MESSAGE` characters; the text
 and its bytes read alike; an accepted scene survives the writer.
 
@@ -37,8 +37,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-import scenes  # noqa: E402
-from scenes import SceneError  # noqa: E402
+from csgcheck import scenes  # noqa: E402
+from csgcheck.scenes import SceneError  # noqa: E402
 
 #: Longest error message the reader may give (its values are cut; see ``rt_reader.quote``).
 MAX_MESSAGE = 300
@@ -208,7 +208,7 @@ MUTATORS = (*TEXT_MUTATORS, *BYTE_MUTATORS)
 
 
 def seed_texts() -> list[str]:
-    """The texts mutated: every ``.rt`` file under ``scenes/`` (the bundled scenes first)."""
+    """The texts mutated: every ``.rt`` file under ``csgcheck/scenes/`` (the bundled scenes first)."""
     paths = [scenes.LIBRARY / f"{name}.rt" for name in scenes.bundled()]
     paths += sorted((scenes.LIBRARY / "extreme").glob("*.rt"))
     return [p.read_text(encoding="ascii") for p in paths]

@@ -1,4 +1,4 @@
-"""Writes scenes/extreme/*.rt, the built cases of the stability study (harness/stress.py).
+"""Writes csgcheck/scenes/extreme/*.rt, the built cases of the stability study (csgcheck/harness/studies/stress.py).
 
 Run: .venv/bin/python tools/make_extreme_scenes.py  (the files are committed; this says
 how they were made).
@@ -13,10 +13,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import scenes  # noqa: E402
-from scenes.model import Box, CsgLine, Ground, Lamp, Material, Sphere  # noqa: E402
+from csgcheck import scenes
+from csgcheck.scenes.model import Box, CsgLine, Ground, Lamp, Material, Sphere
 
-OUT = Path(__file__).resolve().parent.parent / "scenes" / "extreme"
+OUT = Path(__file__).resolve().parent.parent / "csgcheck" / "scenes" / "extreme"
 BASE = scenes.load("goruntu2")
 MAT = (Material("M", "DUZ", (0.2, 0.2, 0.2), (0.7, 0.5, 0.3), (0.2, 0.2, 0.2), 10.0),)
 LAMP = (Lamp((-1000.0, -800.0, 1000.0), 300.0, (1.0, 1.0, 1.0)),)

@@ -3,7 +3,7 @@ offsets at the tools' numeric limits, many primitives, faces on checker boundari
 tangent solids, a mirror corridor, coloured lamps, several focal lengths and every
 primitive kind as each operand of each operator.
 
-Run: ``.venv/bin/python tools/make_own_scenes.py [OUTDIR]`` (default ``scenes/own/``; the
+Run: ``.venv/bin/python tools/make_own_scenes.py [OUTDIR]`` (default ``csgcheck/scenes/own/``; the
 files are committed, and this says how they were made).
 """
 
@@ -16,20 +16,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import scenes  # noqa: E402
-from scenes import transform  # noqa: E402
-from scenes.model import (  # noqa: E402
-    Box,
-    Checker,
-    Cone,
-    CsgLine,
-    Cylinder,
-    Ground,
-    Lamp,
-    Material,
-    Observer,
-    Sphere,
-)
+from csgcheck import scenes
+from csgcheck.scenes import transform
+from csgcheck.scenes.model import Box, Checker, Cone, CsgLine, Cylinder, Ground, Lamp, Material, Observer, Sphere
 
 G1 = scenes.load("goruntu1")
 BASE = scenes.load("goruntu2")
@@ -235,7 +224,7 @@ def operators() -> scenes.Scene:
 
 def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "scenes" / "own"
+    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "csgcheck" / "scenes" / "own"
     out.mkdir(parents=True, exist_ok=True)
     made = {
         "g1_scaled_1e4": (transform.similarity(G1, 1e4), "thesis scene 1 scaled by 1e4 about the origin"),

@@ -33,9 +33,9 @@ def renderers_of(signature: list[str]) -> list[str]:
 
 def status_of(scene, signature: list[str]) -> tuple[str, collections.Counter]:
     """The finding's status now and the diagnoses (or failed transformations) behind it."""
-    from harness import metamorphic
-    from harness.compare import compare
-    from scenes.request import RenderRequest
+    from csgcheck.harness.judge.compare import compare
+    from csgcheck.harness.studies import metamorphic
+    from csgcheck.scenes.request import RenderRequest
 
     if signature[0] == "metamorphic":  # the same check again, not a comparison
         failed = [r.name for r in metamorphic.check(scene) if not r.ok]
@@ -45,7 +45,7 @@ def status_of(scene, signature: list[str]) -> tuple[str, collections.Counter]:
 
 
 def recheck(run: Path) -> list[dict]:
-    import scenes
+    from csgcheck import scenes
 
     rows = []
     for f in json.loads((run / "findings.json").read_text())["findings"]:

@@ -36,7 +36,7 @@ import numpy as np
 from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the .RT reader only
-import scenes  # noqa: E402
+from csgcheck import scenes
 
 BUGS = ("difference-normal", "ambient-twice", "sphere-larger", "specular-gloss")
 

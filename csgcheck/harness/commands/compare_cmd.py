@@ -1,0 +1,93 @@
+"""``csgcheck compare SCENE``: render one scene every way, compare, flag and explain."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from csgcheck.harness.commands.common import (
+    SSIM_MIN_SIDE,
+    add_fail_undecided,
+    add_fault_option,
+    add_max_memory,
+    add_precision,
+    add_renderer_options,
+    check_aspect,
+    check_output_folder,
+    chosen_renderers,
+    load_scene,
+    require_ssim_size,
+    ssim_size_arg,
+)
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.report.pages import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
+from csgcheck.scenes.request import RenderRequest
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    if args.size is None:
+        require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
+    if args.out:
+        check_output_folder(args.out, "--out")
+    renderers = chosen_renderers(args)
+    check_aspect(scene, args.size, renderers)
+    request = RenderRequest(size=args.size, precision=args.precision, faults=frozenset(args.fault))
+    cmp = compare(scene, request, renderers)
+    if args.out:
+        write_scene(cmp, Path(args.out))
+    if args.json:
+        print(json.dumps(cmp.to_json(), indent=2))
+    else:
+        print(f"{scene.name} at {cmp.size[0]}x{cmp.size[1]}: {cmp.status}")
+        for r, c in cmp.classification.items():
+            print(
+                f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
+            )
+        for r, s in cmp.shading.items():
+            print(f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
+        for r, e in cmp.failures.items():
+            first, *tail = e.splitlines()
+            print(f"  {cmp.label(r)} FAILED: {first}")
+            for line in tail[-8:]:  # the tail of its stderr (process.ToolError)
+                print(f"    | {line[:200]}")
+        for k, f in enumerate(cmp.flags, 1):
+            side = f.sides[0] if f.sides else {}
+            print(
+                f"  flag {k}: {f.category.value} vs {cmp.label(f.renderer)}, {f.area} px at {f.box}: "
+                f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis_text}"
+                + {"explained": "", "undecided": " (UNDECIDED)", "unexplained": " (UNEXPLAINED)"}[f.verdict.value]
+            )
+        if args.out:
+            print(f"  pictures and page: {Path(args.out) / 'index.html'}")
+    if cmp.unexplained or (args.fail_undecided and cmp.undecided):
+        return EXIT_FAIL
+    return EXIT_RENDERER if cmp.failures else EXIT_OK
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "compare",
+        help="compare one scene across renderers",
+        description="Render SCENE with each renderer at one size, compare (SSIM, FLIP, ID agreement), flag the "
+        "disagreements and diagnose them. Exit 0 agree/explained/undecided, 1 unexplained (or undecided with "
+        "--fail-undecided), 2 usage, 3 a renderer failed.",
+        epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1; with a renderer of your own: "
+        "csgcheck compare goruntu1 --renderers ref,pov,mine --renderer 'mine=my-renderer {scene} {width} {height} "
+        "{out}' (README: Put your renderer under test)",
+    )
+    p.add_argument("scene", metavar="SCENE")
+    p.add_argument(
+        "--size",
+        type=ssim_size_arg,
+        help=f"WxH (default the scene's XRES x YRES; at least {SSIM_MIN_SIDE}x{SSIM_MIN_SIDE} for SSIM)",
+    )
+    add_renderer_options(p)
+    add_precision(p, "of the reference renderer (default fp64)")
+    p.add_argument("--out", metavar="DIR", help="write the pictures, maps and a page there")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    add_fail_undecided(p)
+    add_max_memory(p)
+    add_fault_option(p, "to see a fuzz finding of a planted fault again")
+    p.set_defaults(run=run)

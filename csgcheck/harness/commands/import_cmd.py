@@ -1,0 +1,70 @@
+"""``csgcheck import MODEL -o SCENE.rt [--reading meant|meshed]``: a user's OpenSCAD model as
+an ``.RT`` scene, its primitives as meant or as OpenSCAD meshes them (``csgcheck.scenes.openscad_csg``),
+with a camera, a lamp and materials that frame it, for the user to edit."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from csgcheck.harness.commands.common import check_output_file, shown
+from csgcheck.harness.errors import UsageError
+from csgcheck.harness.renderers import openscad
+from csgcheck.scenes import openscad_csg, rt_writer
+
+#: What ``import`` reads: an OpenSCAD program (run through OpenSCAD's own evaluator) or the
+#: CSG tree OpenSCAD exported from one.
+SUFFIXES = (".scad", ".csg")
+
+
+def run(args: argparse.Namespace) -> int:
+    model = Path(args.model)
+    if model.suffix.lower() not in SUFFIXES:
+        raise UsageError(f"{shown(args.model)}: expected an OpenSCAD model, a .scad or .csg file")
+    if not model.is_file():
+        raise UsageError(f"{shown(args.model)}: no such file")
+    out = check_output_file(args.output or model.with_suffix(".rt").name, "-o")
+    if model.suffix.lower() == ".scad":
+        try:
+            text = openscad.export_csg(model)
+        except openscad.ModelError as exc:  # the model's own mistake, as OpenSCAD words it
+            raise UsageError(f"{model}: OpenSCAD: {str(exc).splitlines()[0].split(': ', 1)[-1]}") from None
+        where, by = f"{model} (OpenSCAD's CSG export)", f" through {openscad.version()}"
+    else:
+        text = model.read_text(encoding="utf-8", errors="replace")
+        where, by = str(model), ""
+    reading = openscad_csg.Reading(args.reading)
+    scene = openscad_csg.read_text(text, where, name=model.stem, reading=reading)
+    header = f"imported by csgcheck from {model.name}{by}, {reading.described}"
+    rt_writer.write(scene, out, header=header)
+    print(
+        f"{out}: {len(scene.primitives)} primitive(s), {len(scene.csg)} CSG line(s), {len(scene.materials)} material(s)"
+    )
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "import",
+        help="an OpenSCAD model (.scad or .csg) as an .RT scene",
+        description="Read an OpenSCAD model: a .scad program (run through OpenSCAD's own evaluator, "
+        "'openscad -o model.csg') or the .csg tree it exports; write its cubes, spheres, cylinders and "
+        "cones as the .RT scene's BOX, SPHERE, CYLINDER and CONE (a frustum: a CONE cut by a PLANE) "
+        "with its union, difference and intersection as CSG lines, and a camera, a lamp and materials "
+        "that frame it. With --reading meshed each sphere and cylinder is instead the convex polyhedron "
+        "OpenSCAD meshes it into ($fn, $fa, $fs), as the PLANEs of its faces joined by '*', under any "
+        "frame. A node .RT cannot hold (polyhedron, extrusions, hull, minkowski, text, import, "
+        "2D shapes, as meant a sphere scaled unevenly) is one error naming it and its line in the .csg; "
+        "nothing is written.",
+        epilog="example: csgcheck import /usr/share/openscad/examples/Old/example001.scad -o example001.rt",
+    )
+    p.add_argument("model", metavar="MODEL")
+    p.add_argument("-o", "--output", help="the .rt file to write (default MODEL's name with .rt, here)")
+    p.add_argument(
+        "--reading",
+        choices=[r.value for r in openscad_csg.Reading],
+        default=openscad_csg.Reading.MEANT.value,
+        help="meant: spheres and cylinders as the true SPHERE, CYLINDER and CONE (the default); meshed: "
+        "as the convex polyhedra OpenSCAD renders, PLANEs",
+    )
+    p.set_defaults(run=run)

@@ -1,0 +1,47 @@
+"""Running the comparison of one scene end to end (render, compare, metamorphic checks,
+pictures and page): the unit of work of ``csgcheck report``, a task of the Dask engine
+(:mod:`csgcheck.harness.engine.cluster`) with ``--jobs``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from csgcheck import scenes
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.renderers import Renderer
+from csgcheck.harness.report.pages import write_scene
+from csgcheck.harness.studies import metamorphic
+from csgcheck.scenes.request import RenderRequest
+
+
+def scene_report(
+    spec: str,
+    folder: str | Path,
+    request: RenderRequest,
+    renderers: Sequence[Renderer],
+    with_metamorphic: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, object]:
+    """Compare one scene and write its pictures and page into ``folder`` (the scene's own
+    folder); returns its summary. ``request`` is what every renderer is asked for (its size
+    None: the scene's); ``renderers`` the reference (its memory limit) and the others."""
+    scene = scenes.resolve(spec)
+    cmp = compare(scene, request, renderers, progress=progress)
+    meta = metamorphic.check(scene, cmp.request, cmp.renderers["ref"], cmp.cache) if with_metamorphic else None
+    if progress:
+        progress("metamorphic")
+    summary = write_scene(cmp, Path(folder), meta)
+    summary["source"] = _source(scene.path)
+    return summary
+
+
+def _source(path: str | None) -> str | None:
+    """The scene's file as CI annotations name it: relative to the working folder (a
+    repository's root) when inside it."""
+    if path is None:
+        return None
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return str(path)

@@ -1,0 +1,140 @@
+"""The judge's words: what disagrees (:class:`Category`), how (:class:`Kind`), why
+(:class:`Diagnosis`) and what follows (:class:`Verdict`), and one disagreement, a
+:class:`Flag`. Stage 0 of the judge (:mod:`csgcheck.harness.judge`): every stage may use
+these; they use no stage. Where flags come from is :mod:`.regions`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+#: Colour difference (largest channel, linear) that counts as a shading disagreement.
+SHADING_THRESHOLD = 2 / 255
+FLOAT32_EPS = float(np.finfo(np.float32).eps)
+
+
+class Category(StrEnum):
+    """What disagrees: which surface a pixel shows, or its colour."""
+
+    CLASSIFICATION = "classification"
+    SHADING = "shading"
+
+
+class Kind(StrEnum):
+    """The shape of a disagreement."""
+
+    REGION = "region"  # a connected region
+    SCATTERED = "scattered"  # many isolated pixels
+    EDGE_BAND = "edge-band"  # too much of the one-pixel edge band
+    EDGE_SHIFT = "edge-shift"  # a silhouette moved on average (csgcheck/harness/judge/silhouette.py)
+    PLAUSIBILITY = "plausibility"  # a picture that does not show the scene
+
+
+class Diagnosis(StrEnum):
+    """Why two renderers disagree; the value is how the report words it. The explained ones
+    are causes computed from the scene and the other renderer's documented behaviour."""
+
+    UNEXPLAINED = "unexplained"
+    COINCIDENT_SURFACES = "coincident surfaces"
+    UNITED_SURFACES = "one surface of a union, two names"
+    COINCIDENT_TIE = "coincident surfaces, a tie broken differently"
+    CANNOT_DECIDE = "cannot decide here"
+    SPECULAR_CUT = "specular cut"
+    COINCIDENT_SHADOW_RAYS = "coincident surfaces in shadow rays"
+    POV_TOLERANCES = "POV-Ray's absolute tolerances"
+    POV_DROPPED_POLYGON = "POV-Ray's degenerate polygons left out"
+    POV_INSIDE_SOLID = "POV-Ray's shading inside a solid"
+    POV_ABSOLUTE_SIZE = "POV-Ray's absolute lengths (the scene rescaled agrees)"
+    LIGHT_PATH_EDGE = "on an edge of a reflection, shadow or tile"
+    #: a tessellated renderer moves the boundary of two surfaces that pass closer to each
+    #: other than their meshes' deviations (surfaces that touch, tangent: diagnose.within_deviations)
+    WITHIN_DEVIATIONS = "surfaces within their tessellations' deviations"
+    #: attributed, not explained: one shading term (``Flag.term``) accounts for it
+    TERM = "term"
+    #: attributed, not explained: it lies where one term (``Flag.term``) matters
+    TERM_REGION = "term region"
+    #: attributed, not explained: the other renderer's colour is the reference's with one
+    #: term (``Flag.term``) scaled (an ambient counted twice, a diffuse term lost)
+    TERM_SCALE = "term scaled"
+
+
+class Verdict(StrEnum):
+    """What a flag means for the run (issue 22): explained by a cause computed from the
+    scene and the renderer's documented behaviour; undecided, where the renderer's own
+    precision cannot tell the answer and no render decides it (shown and counted apart:
+    nothing is claimed there either way; ``--fail-undecided`` makes it fail the run); or
+    unexplained, which fails the run."""
+
+    EXPLAINED = "explained"
+    UNDECIDED = "undecided"
+    UNEXPLAINED = "unexplained"
+
+
+#: Diagnoses that decide nothing: the question is beyond what the renderer can answer.
+UNDECIDING = frozenset({Diagnosis.CANNOT_DECIDE})
+
+
+@dataclass
+class Flag:
+    """One disagreement: what, where, between which primitives, and why."""
+
+    category: Category
+    renderer: str
+    kind: Kind
+    area: int
+    box: tuple[int, int, int, int]  # x0, y0, x1, y1 inclusive
+    sides: list[dict[str, object]] = field(default_factory=list)
+    diagnosis: Diagnosis = Diagnosis.UNEXPLAINED
+    explained: bool = False
+    detail: str = ""
+    mask: np.ndarray | None = field(default=None, repr=False)
+    #: the shading term a TERM or TERM_REGION diagnosis names
+    term: str | None = None
+
+    def __post_init__(self):
+        self.category, self.kind = Category(self.category), Kind(self.kind)
+
+    @property
+    def verdict(self) -> Verdict:
+        """Explained, undecided or unexplained (:class:`Verdict`)."""
+        if self.diagnosis in UNDECIDING:
+            return Verdict.UNDECIDED
+        return Verdict.EXPLAINED if self.explained else Verdict.UNEXPLAINED
+
+    @property
+    def diagnosis_text(self) -> str:
+        """The diagnosis as the report words it (``shadows term``)."""
+        if self.diagnosis is Diagnosis.TERM:
+            return f"{self.term} term"
+        if self.diagnosis is Diagnosis.TERM_REGION:
+            return f"in the {self.term} region"
+        if self.diagnosis is Diagnosis.TERM_SCALE:
+            return f"{self.term} term scaled"
+        return self.diagnosis.value
+
+    def key(self) -> str:
+        """Identity for baseline comparison: renderer, category, diagnosis (by its code, not
+        its wording), main primitives."""
+        top = self.sides[0] if self.sides else {}
+        code = self.diagnosis.name + (f":{self.term}" if self.term else "")
+        return f"{self.renderer}/{self.category.value}/{code}/{top.get('reference', '')}|{top.get('other', '')}"
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "category": self.category.value,
+            "renderer": self.renderer,
+            "kind": self.kind.value,
+            "area": self.area,
+            "box": list(self.box),
+            "sides": self.sides,
+            "diagnosis": self.diagnosis_text,
+            "diagnosis_code": self.diagnosis.name,
+            "term": self.term,
+            "explained": self.explained,
+            "verdict": self.verdict.value,
+            "detail": self.detail,
+            "key": self.key(),
+        }

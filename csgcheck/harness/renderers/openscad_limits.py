@@ -1,0 +1,206 @@
+"""OpenSCAD 2021.01's documented behaviour where its preview differs from an exact renderer,
+as predictors (``csgcheck/harness/renderers/predictor.py``) its adapter (``openscad.py``) carries.
+
+Sources (OpenSCAD tag openscad-2021.01):
+
+- OpenSCAD's preview draws the CSG model with OpenCSG (1.5.0 here, Debian libopencsg1,
+  which OpenSCAD 2021.01 links), whose image-based algorithms render wrongly when the camera
+  is inside the CSG model: "rendering errors usually happen if the camera is inside of the
+  geometry" (OpenCSG doc/news.html, 18-Jan-2025, the 1.7.0 release that improved it;
+  doc/index.html, "My camera is inside of the CSG model", and inside of subtracted
+  primitives). OpenCSG draws the normalised tree's primitives one by one, so with the eye
+  inside any primitive the whole preview is predicted (a blank one included). A bounded
+  intersection of PLANEs is one ``polyhedron()`` of the program (``csgcheck.translators.polyhedra``):
+  the eye is inside it only when it is inside every one of its planes.
+- OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
+  (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
+  view axis is clipped. Where a surface crosses the far plane, the clipped edge is
+  rasterised at window positions of a limited precision: OpenGL requires at least 4
+  subpixel bits (``SUBPIXEL_BITS``, minimum 4 among the OpenGL 2.1 specification's
+  implementation-dependent values), so a pixel whose centre lies within 1/16 px of that
+  edge may fall on either side of it (found by
+  fuzzing: a ground whose hits on the horizon row lay 0.0003 px inside the far plane's
+  edge, at eye depth 8211 against 8235, shown as background).
+- OpenSCAD hands the geometry to OpenGL, whose fixed-function pipeline transforms it in
+  float32 (src/renderer.cc:137-169, ``glVertex3d`` into Mesa): a vertex at coordinate
+  magnitude M moves by up to about M 2^-22 once the eye is subtracted, so edges move by
+  that many pixels (measured: a model moved by 1e7 with the camera changed 28 % of a
+  200x200 preview).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from enum import Enum
+
+import numpy as np
+from scipy import ndimage
+
+from csgcheck.harness.judge.limits import Prediction, coordinate_magnitude, eye_z, primitives_around_eye
+from csgcheck.harness.judge.regions import edge_band
+from csgcheck.harness.renderers.predictor import Judged, Predictor
+from csgcheck.scenes import Camera, Scene
+
+#: OpenSCAD's near and far clipping planes, as multiples of the view distance (GLView.cc:93).
+SCAD_NEAR, SCAD_FAR = 0.1, 100.0
+#: Relative error of a float32 vertex after the eye is subtracted (a few ulps of 2^-24): the
+#: adapter's relative precision too.
+FLOAT32_ERROR = 2.0**-22
+#: The renderer these predictions are for (the adapter's name).
+NAME = "scad"
+
+
+class ScadLimit(Enum):
+    """A documented numeric limit of OpenSCAD's preview."""
+
+    SCAD_NEAR_CLIP = "OpenSCAD's near clipping plane"
+    SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
+    SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
+    SCAD_EYE_INSIDE = "OpenCSG with the camera inside"
+
+
+#: Where each limit is documented.
+SOURCES = {
+    ScadLimit.SCAD_NEAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective near = 0.1 dist)",
+    ScadLimit.SCAD_FAR_CLIP: "OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
+    ScadLimit.SCAD_FLOAT32: "OpenSCAD src/renderer.cc:137-169 (vertices to OpenGL, transformed in float32)",
+    ScadLimit.SCAD_EYE_INSIDE: "OpenCSG doc/news.html (18-Jan-2025: rendering errors usually happen if the camera "
+    "is inside of the geometry; improved in 1.7.0), doc/index.html (camera inside of the CSG model); libopencsg1 "
+    "1.5.0 here",
+}
+
+
+def _prediction(limit: ScadLimit, mask: np.ndarray, evidence: str) -> Prediction:
+    return Prediction(limit, NAME, mask, evidence, SOURCES[limit])
+
+
+#: The window-position precision OpenGL guarantees (``GL_SUBPIXEL_BITS`` >= 4): 1/16 px.
+GL_SUBPIXEL = 1.0 / 16
+
+
+def near_far_edge(scene: Scene, size, ref, far: float) -> np.ndarray:
+    """Visible pixels of flat surfaces (the ground, a PLANE, a POLYGON, a box's face) on the
+    near side of the far plane within :data:`GL_SUBPIXEL` of where their surface crosses it:
+    the ray through a point that far from the pixel centre, up, down, left or right, meets
+    the surface's plane (the normal AOV at the hit) beyond ``far`` along the view axis. A
+    curved surface's tangent plane would put every grazing silhouette there."""
+    from csgcheck.scenes.model import Box, Ground, Plane, Polygon
+
+    cam = Camera.from_scene(scene, size)
+    eye, forward = np.array(cam.eye), np.array(cam.forward)
+    centre = cam.ray_directions()
+    flat = np.array([isinstance(p, (Box, Ground, Plane, Polygon)) for p in scene.primitives])
+    shown = ref.ids >= 0
+    visible = shown & flat[np.where(shown, ref.ids, 0)] & (ref.depth * (centre @ forward) <= far)
+    out = np.zeros(ref.ids.shape, bool)
+    if not visible.any():
+        return out
+    hit = eye + ref.depth[..., None].astype(float) * centre
+    n = ref.normal.astype(float)
+    reach = np.einsum("...i,...i->...", n, hit - eye)
+    for dx, dy in ((GL_SUBPIXEL, 0.0), (-GL_SUBPIXEL, 0.0), (0.0, GL_SUBPIXEL), (0.0, -GL_SUBPIXEL)):
+        d = cam.ray_directions((0.5 + dx, 0.5 + dy))
+        facing = np.einsum("...i,...i->...", n, d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.where(facing * reach > 0, reach / facing, 0.0) * (d @ forward)
+        out |= visible & (z > far)
+    return out
+
+
+def solids_around_eye(scene: Scene, polys=()) -> list[str]:
+    """The names of the solids OpenSCAD is given that contain the eye: the primitives
+    (``limits.primitives_around_eye``) but for the PLANEs written as polyhedra (``polys``,
+    ``csgcheck.translators.polyhedra.find``), and each of those polyhedra that contains it, by its
+    CSG name."""
+    from csgcheck.translators.polyhedra import half_spaces, polyhedron_planes
+
+    written = {scene.primitives[i].name for i in polyhedron_planes(polys)}
+    out = [name for name in primitives_around_eye(scene) if name not in written]
+    eye = np.array(scene.observer.obspos, float)
+    for poly in polys:
+        rows = half_spaces(scene, poly.planes)
+        if not poly.empty and np.all(rows[:, :3] @ eye + rows[:, 3] <= 0.0):
+            out.append(f"{poly.name} (a polyhedron of {len(poly.faces)} PLANEs)")
+    return out
+
+
+def regions(scene: Scene, size, ref, view_distance: float, polys=()) -> list[Prediction]:
+    """OpenSCAD's predicted regions for the ID comparison: the whole picture with the eye
+    inside a solid of the program (:func:`solids_around_eye`), hits clipped by the near or
+    far plane, and edges within the float32 error of the geometry at the scene's coordinates."""
+    out: list[Prediction] = []
+    around = solids_around_eye(scene, polys)
+    if around:
+        out.append(
+            _prediction(
+                ScadLimit.SCAD_EYE_INSIDE,
+                np.ones(ref.ids.shape, bool),
+                f"the eye lies inside {', '.join(around)}: OpenCSG 1.5.0 draws the preview wrongly with the camera "
+                "inside the model's primitives",
+            )
+        )
+    visible = ref.ids >= 0
+    z = eye_z(scene, size, ref)
+    near, far = SCAD_NEAR * view_distance, SCAD_FAR * view_distance
+    for limit, mask, what in (
+        (ScadLimit.SCAD_NEAR_CLIP, visible & (z < near), f"nearer than the near plane at {near:.4g}"),
+        (ScadLimit.SCAD_FAR_CLIP, visible & (z > far), f"beyond the far plane at {far:.4g}"),
+        (
+            ScadLimit.SCAD_FAR_CLIP,
+            near_far_edge(scene, size, ref, far),
+            f"within {GL_SUBPIXEL:g} px of where the surface crosses the far plane at {far:.4g} "
+            "(GL_SUBPIXEL_BITS >= 4)",
+        ),
+    ):
+        if mask.any():
+            zs = z[mask]
+            out.append(_prediction(limit, mask, f"the reference's hits are {zs.min():.4g} to {zs.max():.4g} {what}"))
+    px = float32_edge_error_px(scene, size, ref)
+    if px > 0.5:
+        width = math.ceil(px) + 1  # at least 2
+        band = ndimage.binary_dilation(edge_band(ref.ids), iterations=width - 1)
+        magnitude = coordinate_magnitude(scene)
+        out.append(
+            _prediction(
+                ScadLimit.SCAD_FLOAT32,
+                band,
+                f"coordinates up to {magnitude:.3g} carry a float32 error of about "
+                f"{magnitude * FLOAT32_ERROR:.3g}, {px:.2f} px at the nearest hit: edges within {width} px may move",
+            )
+        )
+    return out
+
+
+def float32_edge_error_px(scene: Scene, size, ref) -> float:
+    """How many pixels OpenSCAD's float32 geometry may move an edge at the scene's
+    coordinates: the vertex error over the smallest pixel footprint among the hits."""
+    visible = ref.ids >= 0
+    if not visible.any():
+        return 0.0
+    cam = Camera.from_scene(scene, size)
+    footprint = float(ref.depth[visible].min()) * cam.height / (cam.flength * size[1])
+    return coordinate_magnitude(scene) * FLOAT32_ERROR / max(footprint, 1e-300)
+
+
+#: Relative precision of each renderer's geometry at large coordinates: OpenSCAD's
+#: preview transforms float32 vertices (FLOAT32_ERROR); the mesh is float32 vertices
+#: (manifold3d to_mesh) cast by Embree in float32. POV-Ray intersects in double (DBL,
+#: source/backend/frame.h); its float32 bounding boxes (frame.h:725, BBOX_VAL) only cull,
+
+
+class DocumentedRegions(Predictor):
+    """The pixels OpenSCAD's preview must draw otherwise, from the reference's AOVs and the
+    view distance the translation sets (:func:`regions`)."""
+
+    def regions(self, cmp: Judged, name: str) -> list[Prediction]:
+        from csgcheck.translators.polyhedra import find
+        from csgcheck.translators.scad import view
+
+        polys = list(find(cmp.scene).values())
+        distance = float(view(cmp.scene, cmp.size, polys)["vpd"])
+        return [dataclasses.replace(p, renderer=name) for p in regions(cmp.scene, cmp.size, cmp.ref, distance, polys)]
+
+
+#: What OpenSCAD's adapter carries.
+PREDICTORS: tuple[Predictor, ...] = (DocumentedRegions(),)

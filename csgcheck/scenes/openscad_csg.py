@@ -1,0 +1,576 @@
+"""OpenSCAD's CSG export read into a scene, *as meant* (issue 26): the flattened tree that
+``openscad -o model.csg model.scad`` writes (OpenSCAD's own evaluator has run every module,
+loop and variable; src/nodedumper.cc writes one node a line), mapped onto the thesis's solids.
+
+The format and every rule below are OpenSCAD 2021.01's, with their sources, in
+docs/openscad-csg-export.md. The mapping:
+
+- ``multmatrix(M)`` composes the affine frame (its bottom row must be ``[0, 0, 0, 1]``);
+- ``cube(size, center)`` is a BOX whose edges V1-V3 are the frame's columns times the size
+  (any affine frame: the BOX's edges need not be orthogonal);
+- ``sphere(r)`` under a similarity (the frame's columns orthogonal and of one length) is a
+  SPHERE; under any other frame it is an ellipsoid, which ``.RT`` cannot hold;
+- ``cylinder(h, r1, r2, center)`` whose frame maps its base circle to a circle and its axis
+  square to it is a CYLINDER (``r1 = r2``), a CONE (one radius 0), or a frustum: the CONE it
+  is cut from, intersected with the PLANE of its narrow end;
+- ``color([r, g, b, a])`` gives the primitives under it a MATERIAL of that colour (alpha is
+  ignored); ``group``, ``union`` and ``render`` are ``+`` of their children; ``difference``
+  is its first child ``-`` each of the others; ``intersection`` is ``*``;
+- the ``%`` modifier's subtree is left out (OpenSCAD's render and export leave it out too),
+  ``#`` is kept (it only highlights).
+
+Anything else (``polyhedron``, ``linear_extrude``, ``rotate_extrude``, ``hull``,
+``minkowski``, ``import``, ``text``, ``surface``, ``projection``, 2D nodes, ``resize``, as
+meant a sphere or cylinder under a frame that deforms it) is a :class:`SceneError` naming the
+node and its line and column in the ``.csg``.
+
+That is the reading *as meant* (:attr:`Reading.MEANT`). The reading *as OpenSCAD meshes it*
+(:attr:`Reading.MESHED`, ``csgcheck import --reading meshed``) differs only in spheres and
+cylinders: each is the convex polyhedron OpenSCAD makes of it (its ``$fn``/``$fa``/``$fs``
+fragment count, its vertices; :mod:`csgcheck.scenes.openscad_polyhedra`), written as the PLANEs of its
+faces joined by ``*``, under any affine frame (an unevenly scaled sphere is still a convex
+polyhedron), so the reference renders the very solid OpenSCAD renders. Cubes are BOXes in both.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from csgcheck.scenes import openscad_polyhedra as polyhedra
+from csgcheck.scenes.errors import SceneError
+from csgcheck.scenes.model import (
+    AmbientLight,
+    Box,
+    Cone,
+    CsgLine,
+    Cylinder,
+    Environment,
+    Lamp,
+    Material,
+    Observer,
+    Plane,
+    Resolution,
+    Scene,
+    Sphere,
+)
+
+#: Relative tolerance of the similarity and square-axis tests: OpenSCAD writes every matrix
+#: entry to 6 significant digits (src/value.cc:52-65), and composed rotations come out
+#: non-orthogonal by a few 1e-6 (example021 failed a test at 1e-6).
+FRAME_TOLERANCE = 1e-5
+#: Nodes that are the union of their children.
+UNIONS = frozenset({"group", "union", "render"})
+#: Nodes that are CSG geometry or structure, mapped by :func:`_solid`.
+SUPPORTED = UNIONS | {"difference", "intersection", "multmatrix", "color", "cube", "sphere", "cylinder"}
+#: The default colour of OpenSCAD's CGAL faces (#f9d72c, src/colormap.cc "Cornfield"),
+#: for primitives under no ``color()``.
+DEFAULT_COLOUR = (0.976, 0.843, 0.173)
+
+_TOKEN = re.compile(
+    r"""(?P<space>[ \t\r]+)|(?P<newline>\n)|(?P<comment>//[^\n]*)
+    |(?P<number>[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|inf|nan)(?![A-Za-z0-9_]))
+    |(?P<name>\$?[A-Za-z_][A-Za-z0-9_]*)
+    |(?P<string>"(?:[^"\\\n]|\\.)*")
+    |(?P<punct>[()\[\]{},;=:%#!*])""",
+    re.X,
+)
+
+
+@dataclass(frozen=True)
+class _Token:
+    kind: str
+    text: str
+    line: int
+    column: int
+
+
+@dataclass
+class Node:
+    """One node of the ``.csg`` tree: its name, named arguments, children, position and the
+    modifier characters before it (``%``, ``#``, ``!``, ``*``)."""
+
+    name: str
+    args: dict[str | int, object]
+    children: list[Node] = field(default_factory=list)
+    line: int = 1
+    column: int = 1
+    modifiers: str = ""
+
+
+def _tokens(text: str, path: str) -> list[_Token]:
+    out, line, start, pos = [], 1, 0, 0
+    while pos < len(text):
+        m = _TOKEN.match(text, pos)
+        if m is None:
+            shown = text[pos : pos + 12].split("\n")[0]
+            raise SceneError(f"unexpected {shown!r} in OpenSCAD CSG text", path, line, pos - start + 1)
+        kind = m.lastgroup
+        if kind == "newline":
+            line, start = line + 1, m.end()
+        elif kind not in ("space", "comment"):
+            out.append(_Token(kind, m.group(), line, pos - start + 1))
+        pos = m.end()
+    return out
+
+
+class _Parser:
+    """Recursive descent over the statements of a ``.csg`` file (docs/openscad-csg-export.md,
+    "Grammar"), with an explicit stack for the nesting (a deep tree has no recursion limit)."""
+
+    def __init__(self, tokens: list[_Token], path: str):
+        self.tokens, self.path, self.k = tokens, path, 0
+
+    def error(self, token: _Token | None, message: str) -> SceneError:
+        if token is None:
+            last = self.tokens[-1] if self.tokens else _Token("", "", 1, 1)
+            return SceneError(f"expected {message}, found the end of the file", self.path, last.line, last.column)
+        return SceneError(f"found {token.text!r}, expected {message}", self.path, token.line, token.column)
+
+    def peek(self) -> _Token | None:
+        return self.tokens[self.k] if self.k < len(self.tokens) else None
+
+    def take(self, expected: str | None = None, kind: str | None = None) -> _Token:
+        t = self.peek()
+        if t is None or (expected is not None and t.text != expected) or (kind is not None and t.kind != kind):
+            raise self.error(t, repr(expected) if expected else (kind or "more"))
+        self.k += 1
+        return t
+
+    def statements(self) -> list[Node]:
+        top: list[Node] = []
+        open_nodes: list[Node] = []  # nodes whose ``{`` block is open
+        while True:
+            t = self.peek()
+            if t is None:
+                if open_nodes:
+                    raise self.error(None, f"'}}' closing {open_nodes[-1].name}() of line {open_nodes[-1].line}")
+                return top
+            if t.text == "}":
+                if not open_nodes:
+                    raise self.error(t, "a node name")
+                self.k += 1
+                open_nodes.pop()
+                continue
+            node, has_block = self.node()
+            (open_nodes[-1].children if open_nodes else top).append(node)
+            if has_block:
+                open_nodes.append(node)
+
+    def node(self) -> tuple[Node, bool]:
+        modifiers = ""
+        while (t := self.peek()) is not None and t.text in "%#!*" and t.kind == "punct":
+            modifiers += t.text
+            self.k += 1
+        name = self.take(kind="name")
+        self.take("(")
+        args: dict[str | int, object] = {}
+        while (t := self.peek()) is not None and t.text != ")":
+            if args:
+                self.take(",")
+                t = self.peek()
+            following = self.tokens[self.k + 1] if self.k + 1 < len(self.tokens) else None
+            if t is not None and t.kind == "name" and following is not None and following.text == "=":
+                self.k += 2
+                args[t.text] = self.value()
+            else:  # a positional argument (multmatrix's matrix, color's vector): by its place
+                args[len(args)] = self.value()
+        self.take(")")
+        end = self.peek()
+        if end is not None and end.text in (";", "{"):
+            self.k += 1
+            return Node(name.text, args, [], name.line, name.column, modifiers), end.text == "{"
+        raise self.error(end, "';' or '{'")
+
+    def value(self) -> object:
+        t = self.peek()
+        if t is None:
+            raise self.error(None, "a value")
+        if t.kind == "number":
+            self.k += 1
+            return float(t.text)
+        if t.kind == "string":
+            self.k += 1
+            return t.text[1:-1]
+        if t.kind == "name" and t.text in ("true", "false", "undef"):
+            self.k += 1
+            return {"true": True, "false": False, "undef": None}[t.text]
+        if t.text == "[":
+            self.k += 1
+            items: list[object] = []
+            while (u := self.peek()) is not None and u.text != "]":
+                if items:
+                    self.take(":" if u.text == ":" else ",")
+                items.append(self.value())
+            self.take("]")
+            return items
+        raise self.error(t, "a number, a string, a vector, true, false or undef")
+
+
+def parse(text: str, path: str = "<string>") -> list[Node]:
+    """The top-level nodes of OpenSCAD CSG ``text`` (SceneError on text that is not one)."""
+    return _Parser(_tokens(text, path), path).statements()
+
+
+# ------------------------------------------------------------------ the mapping
+class Reading(enum.Enum):
+    """How spheres and cylinders are read: as meant (true quadrics) or as OpenSCAD meshes them
+    (the convex polyhedra of its fragments, as PLANEs; see the module docstring)."""
+
+    MEANT = "meant"
+    MESHED = "meshed"
+
+    @property
+    def described(self) -> str:
+        """What the reading makes of the primitives, for the ``.rt`` file's header."""
+        if self is Reading.MEANT:
+            return "its primitives as meant"
+        return "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs)"
+
+
+#: The most faces the meshed reading writes for one sphere or cylinder (a PLANE each): a sphere
+#: of 200 fragments has 200 * 99 + 2 = 19 802.
+MAX_FACES = 20000
+
+
+@dataclass
+class _Build:
+    """What the walk collects: primitives, CSG lines, materials by colour; in the meshed
+    reading, the polyhedra's vertices too (their PLANEs have no bounds to frame)."""
+
+    path: str
+    primitives: list = field(default_factory=list)
+    csg: list[CsgLine] = field(default_factory=list)
+    colours: dict[tuple[float, float, float], str] = field(default_factory=dict)
+    reading: Reading = Reading.MEANT
+    points: list[np.ndarray] = field(default_factory=list)
+
+    def material(self, colour: tuple[float, float, float]) -> str:
+        if colour not in self.colours:
+            self.colours[colour] = f"M{len(self.colours) + 1}"
+        return self.colours[colour]
+
+    def add(self, make, kind: str) -> tuple[str, str]:
+        """Add a primitive made by ``make(name)``; its operand (name, class ``P``)."""
+        name = f"{kind}{len(self.primitives) + 1}"
+        self.primitives.append(make(name))
+        return name, "P"
+
+    def combine(self, op: str, operands: list[tuple[str, str]]) -> tuple[str, str] | None:
+        """``operands`` folded left by ``op`` into CSG lines; the last result (None: none)."""
+        if not operands:
+            return None
+        acc = operands[0]
+        for right in operands[1:]:
+            result = f"C{len(self.csg) + 1}"
+            self.csg.append(CsgLine(acc[0], acc[1], right[0], right[1], op, result))  # type: ignore[arg-type]
+            acc = (result, "C")
+        return acc
+
+
+def _number(node: Node, build: _Build, key: str, default: float | None = None) -> float:
+    value = node.args.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, float) or not math.isfinite(value):
+        raise SceneError(
+            f"{node.name}(): {key} = {value!r}, expected a finite number", build.path, node.line, node.column
+        )
+    return value
+
+
+def _frame(node: Node, build: _Build) -> np.ndarray:
+    m = node.args.get("m", node.args.get(0))
+    rows = m if isinstance(m, list) and len(m) == 4 else None
+    if rows is None or any(not isinstance(r, list) or len(r) != 4 for r in rows):
+        raise SceneError(f"multmatrix(): m = {m!r}, expected a 4x4 matrix", build.path, node.line, node.column)
+    a = np.array(rows, dtype=object)
+    if any(isinstance(x, bool) or not isinstance(x, float) or not math.isfinite(x) for x in a.ravel()):
+        raise SceneError("multmatrix(): a matrix entry that is not a finite number", build.path, node.line, node.column)
+    mat = a.astype(float)
+    if not np.allclose(mat[3], (0.0, 0.0, 0.0, 1.0), rtol=0.0, atol=FRAME_TOLERANCE):
+        raise SceneError(
+            f"multmatrix(): bottom row {mat[3].tolist()}, expected [0, 0, 0, 1] (a projective matrix is no "
+            "solid .RT can hold)",
+            build.path,
+            node.line,
+            node.column,
+        )
+    return mat
+
+
+def _similarity(lin: np.ndarray) -> float | None:
+    """The scale of ``lin`` if it is a similarity (orthogonal columns of one length), else None."""
+    lengths = np.linalg.norm(lin, axis=0)
+    s = float(lengths.mean())
+    if s == 0.0:
+        return None
+    gram = lin.T @ lin / (s * s)
+    return s if np.allclose(gram, np.eye(3), rtol=0.0, atol=FRAME_TOLERANCE * 10) else None
+
+
+def _unsupported(node: Node, build: _Build, why: str) -> SceneError:
+    return SceneError(f"{node.name}(): {why}", build.path, node.line, node.column)
+
+
+def _cube(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
+    size = node.args.get("size")
+    if isinstance(size, float):
+        size = [size] * 3
+    if not (isinstance(size, list) and len(size) == 3 and all(isinstance(x, float) and x > 0 for x in size)):
+        raise _unsupported(node, build, f"size = {size!r}, expected three sizes above 0")
+    centre = node.args.get("center") is True
+    lin, t = mat[:3, :3], mat[:3, 3]
+    corner = -0.5 * np.array(size) if centre else np.zeros(3)
+    loc = lin @ corner + t
+    edges = [lin[:, k] * size[k] for k in range(3)]
+    if abs(np.linalg.det(np.array(edges))) == 0.0:
+        raise _unsupported(node, build, "its frame flattens it (a singular matrix)")
+    matl = build.material(colour)
+    return build.add(lambda name: Box(_v(loc), _v(edges[0]), _v(edges[1]), _v(edges[2]), matl, name), "B")
+
+
+def _sphere(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
+    if build.reading is Reading.MESHED:
+        return _meshed(node, build, mat, colour)
+    r = _number(node, build, "r", 1.0)
+    scale = _similarity(mat[:3, :3])
+    if scale is None:
+        raise _unsupported(
+            node,
+            build,
+            "under a scale that is not the same along every axis (an ellipsoid: .RT's SPHERE is round; "
+            "the meshed reading takes it)",
+        )
+    if r <= 0:
+        raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
+    matl = build.material(colour)
+    centre = mat[:3, 3]
+    return build.add(lambda name: Sphere(_v(centre), r * scale, matl, name), "S")
+
+
+def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str] | None:
+    h = _number(node, build, "h", 1.0)
+    r1, r2 = _number(node, build, "r1", 1.0), _number(node, build, "r2", 1.0)
+    if h <= 0 or r1 < 0 or r2 < 0 or (r1 == 0 and r2 == 0):
+        return None  # OpenSCAD makes no geometry of it (primitives.cc: h <= 0 or both radii 0)
+    if build.reading is Reading.MESHED:
+        return _meshed(node, build, mat, colour)
+    lin, t = mat[:3, :3], mat[:3, 3]
+    ex, ey, ez = lin[:, 0], lin[:, 1], lin[:, 2]
+    s = float(np.linalg.norm(ex))
+    axis_len = float(np.linalg.norm(ez))
+    round_base = (
+        s > 0 and abs(np.linalg.norm(ey) - s) <= FRAME_TOLERANCE * s and abs(ex @ ey) <= FRAME_TOLERANCE * s * s
+    )
+    square = (
+        axis_len > 0
+        and abs(ex @ ez) <= FRAME_TOLERANCE * s * axis_len
+        and abs(ey @ ez) <= FRAME_TOLERANCE * s * axis_len
+    )
+    if not (round_base and square):
+        raise _unsupported(
+            node,
+            build,
+            "under a frame that makes its circles ellipses or slants its axis "
+            "(.RT's CYLINDER and CONE are right circular; the meshed reading takes it)",
+        )
+    z0 = -h / 2 if node.args.get("center") is True else 0.0
+    direct = ez / axis_len
+    height = h * axis_len
+    base = lin @ np.array([0.0, 0.0, z0]) + t
+    top = base + direct * height
+    ra, rb = r1 * s, r2 * s
+    matl = build.material(colour)
+    if ra == rb:
+        return build.add(lambda name: Cylinder(_v(base), _v(direct), ra, height, matl, name), "Y")
+    # a cone (thesis: apex at LOC, base disc RADIUS at LOC - HEIGHT * axis), pointing to the narrow end
+    wide, narrow, rw, rn, up = (base, top, ra, rb, direct) if ra > rb else (top, base, rb, ra, -direct)
+    full = height * rw / (rw - rn)  # from the wide end to the apex
+    apex = wide + up * full
+    cone = build.add(lambda name: Cone(_v(apex), _v(up), rw, full, matl, name), "K")
+    if rn == 0.0:
+        return cone
+    # cut at the narrow end: the half-space n . p + d <= 0 below it, n along the axis
+    d = -float(up @ narrow)
+    cut = build.add(lambda name: Plane((*_v(up), d), matl, name), "H")
+    return build.combine("*", [cone, cut])
+
+
+def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
+    """A sphere or cylinder as OpenSCAD meshes it (:mod:`csgcheck.scenes.openscad_polyhedra`): the
+    PLANEs of its convex polyhedron's faces under the frame ``mat``, joined by ``*``."""
+    fn = node.args.get("$fn", 0.0)  # inf or nan is 3 fragments (calc.cc:43): no _number
+    if isinstance(fn, bool) or not isinstance(fn, float):
+        raise _unsupported(node, build, f"$fn = {fn!r}, expected a number")
+    fa, fs = _number(node, build, "$fa", 12.0), _number(node, build, "$fs", 2.0)
+    if node.name == "sphere":
+        r = _number(node, build, "r", 1.0)
+        if r <= 0:
+            raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
+    else:
+        h, r1, r2 = (_number(node, build, k, 1.0) for k in ("h", "r1", "r2"))
+        r = max(r1, r2)
+    if np.linalg.det(mat[:3, :3]) == 0.0:
+        raise _unsupported(node, build, "its frame flattens it (a singular matrix)")
+    try:
+        n = polyhedra.fragments(r, fn, fs, fa)
+        faces = polyhedra.face_count(node.name, n)
+        if faces > MAX_FACES:
+            raise ValueError(f"{n} fragments make {faces} faces, more than the {MAX_FACES} PLANEs allowed")
+        if node.name == "sphere":
+            local = polyhedra.sphere(r, n)
+        else:
+            local = polyhedra.cylinder(h, r1, r2, node.args.get("center") is True, n)
+        poly = polyhedra.transformed(local, mat)
+        planes = polyhedra.face_planes(poly)
+    except ValueError as exc:
+        raise _unsupported(node, build, str(exc)) from None
+    build.points.append(poly.vertices)
+    matl = build.material(colour)
+    cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in planes]
+    return _balanced(build, "*", cuts)
+
+
+def _balanced(build: _Build, op: str, operands: list[tuple[str, str]]) -> tuple[str, str]:
+    """``operands`` joined by ``op`` pairwise, level by level: a tree of depth log2 of their
+    number, not a chain as long as they are (thousands of PLANEs for one sphere)."""
+    while len(operands) > 1:
+        pairs = [build.combine(op, operands[k : k + 2]) for k in range(0, len(operands) - 1, 2)]
+        operands = pairs + operands[len(pairs) * 2 :]  # type: ignore[operator]
+    return operands[0]
+
+
+def _v(a) -> tuple[float, float, float]:
+    return tuple(float(x) for x in a)  # type: ignore[return-value]
+
+
+def _colour(node: Node, build: _Build, current):
+    c = node.args.get("c", node.args.get(0))
+    if not (isinstance(c, list) and len(c) == 4 and all(isinstance(x, float) for x in c)):
+        raise _unsupported(node, build, f"c = {c!r}, expected [r, g, b, a]")
+    if c[:3] == [-1.0, -1.0, -1.0]:  # color() without a colour, or an unknown name
+        return current
+    return tuple(min(max(x, 0.0), 1.0) for x in c[:3])
+
+
+def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
+    """The operand of ``root``'s subtree (None: it is empty), walked with an explicit stack
+    (no recursion limit): each structural node's operands fill one slot per child, in the
+    children's order, and it is combined once its children are."""
+    top: list = [None]
+    frames: list[tuple[Node, list, list, int]] = []  # in the order visited: parents before children
+    todo: list[tuple[Node, np.ndarray, object, list, int]] = [(root, np.eye(4), DEFAULT_COLOUR, top, 0)]
+    while todo:
+        node, mat, colour, slots, k = todo.pop()
+        if "%" in node.modifiers or "*" in node.modifiers:
+            continue
+        if node.name not in SUPPORTED:
+            raise _unsupported(
+                node, build, "not a solid .RT can hold (its CSG holds boxes, spheres, cylinders, cones and planes)"
+            )
+        if node.name in ("cube", "sphere", "cylinder"):
+            if node.children:
+                raise _unsupported(node, build, "a primitive with children")
+            slots[k] = {"cube": _cube, "sphere": _sphere, "cylinder": _cylinder}[node.name](node, build, mat, colour)
+            continue
+        if node.name == "multmatrix":
+            mat = mat @ _frame(node, build)
+        elif node.name == "color":
+            colour = _colour(node, build, colour)
+        own: list = [None] * len(node.children)
+        frames.append((node, own, slots, k))
+        todo.extend((child, mat, colour, own, i) for i, child in reversed(list(enumerate(node.children))))
+    for node, own, slots, k in reversed(frames):
+        slots[k] = _operator(node, own, build)
+    return top[0]
+
+
+def _operator(node: Node, operands: list, build: _Build) -> tuple[str, str] | None:
+    """A structural node's operand from its children's (None: an empty child, dropped; a
+    difference of an empty first child, and an intersection with an empty child, are empty)."""
+    if node.name == "difference":
+        if not operands or operands[0] is None:
+            return None
+        return build.combine("-", [o for o in operands if o is not None])
+    if node.name == "intersection":
+        return None if any(o is None for o in operands) else build.combine("*", operands)
+    return build.combine("+", [o for o in operands if o is not None])  # group, union, render, multmatrix, color
+
+
+def read_text(text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT) -> Scene:
+    """The scene of OpenSCAD CSG ``text`` in ``reading`` (see the module docstring), with a
+    camera, a lamp and materials that frame it (:func:`framed`). Raises SceneError
+    (path:line:column) for text that is no ``.csg`` and for a node ``.RT`` cannot hold."""
+    nodes = parse(text, path)
+    if any("!" in n.modifiers for n in nodes):
+        nodes = [n for n in nodes if "!" in n.modifiers]
+    build = _Build(path, reading=reading)
+    top = [op for n in nodes if (op := _solid(n, build)) is not None]
+    build.combine("+", top)
+    if not build.primitives:
+        raise SceneError("the model has no solid (an empty OpenSCAD CSG tree)", path, 1, 1)
+    materials = tuple(_material(name_, colour) for colour, name_ in build.colours.items())
+    return framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points)
+
+
+def _material(name: str, colour) -> Material:
+    c = tuple(round(x, 6) for x in colour)
+    return Material(
+        name, "DUZ", tuple(round(0.2 * x, 6) for x in c), tuple(round(0.7 * x, 6) for x in c), (0.2, 0.2, 0.2), 20.0
+    )  # type: ignore[arg-type]
+
+
+#: The view of OpenSCAD's default camera (src/Camera.cc: rotation 55, 0, 25 degrees about x,
+#: y and z), in the thesis's terms: looking 25 degrees to the left of +y, 35 degrees down.
+VIEW_ROTATE, VIEW_TILT = -25.0, 35.0
+#: Image-plane distance of the framing camera: OpenSCAD's default vertical field of view,
+#: 22.5 degrees (src/Camera.cc, fov), on the thesis's image plane 2 units high.
+VIEW_FLENGTH = 1.0 / math.tan(math.radians(22.5) / 2)
+#: The picture's size (4:3, as many pixels as the report's scenes).
+VIEW_SIZE = (400, 300)
+
+
+def framed(primitives, csg, materials, name: str, points=()) -> Scene:
+    """A scene of ``primitives`` whose camera looks at their bounding sphere from OpenSCAD's
+    default direction, close enough that the sphere fills the picture's height (as
+    ``--viewall --autocenter`` does), with one lamp over the camera's shoulder. ``points``:
+    ``(k, 3)`` arrays of vertices the bounds must hold too (the meshed reading's polyhedra)."""
+    lo, hi = _bounds(primitives, points)
+    centre = (lo + hi) / 2
+    radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
+    rot, tilt = math.radians(VIEW_ROTATE), math.radians(VIEW_TILT)
+    forward = np.array([math.sin(rot) * math.cos(tilt), math.cos(rot) * math.cos(tilt), -math.sin(tilt)])
+    half = math.atan(1.0 / VIEW_FLENGTH)  # the vertical half angle (the narrower one at 4:3)
+    dist = radius / math.sin(half)
+    eye = centre - dist * forward
+    up = np.array([0.0, 0.0, 1.0])
+    lamp = eye + dist * 0.5 * up - dist * 0.2 * forward
+    return Scene(
+        Resolution(*VIEW_SIZE),
+        Environment((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (0.03, 0.03, 0.03), (1.0, 1.0, 1.0), 1),
+        Observer(VIEW_FLENGTH, _rounded(eye), VIEW_ROTATE, VIEW_TILT),
+        AmbientLight((0.5, 0.5, 0.5)),
+        materials,
+        (Lamp(_rounded(lamp), radius * 0.01, (0.9, 0.9, 0.9)),),
+        primitives,
+        csg,
+        name=name,
+    )
+
+
+def _rounded(v) -> tuple[float, float, float]:
+    return tuple(float(f"{x:.6g}") for x in v)  # type: ignore[return-value]
+
+
+def _bounds(primitives, points=()) -> tuple[np.ndarray, np.ndarray]:
+    """The box around every bounded primitive (a frustum's cutting PLANE is unbounded and
+    lies within its cone's box) and every one of ``points`` (a polyhedron's PLANEs lie
+    within its vertices' box)."""
+    from csgcheck.scenes.geometry import primitive_bounds
+
+    boxes = [primitive_bounds(p) for p in primitives if p.kind != "PLANE"]
+    boxes = np.array(boxes + [np.concatenate([v.min(axis=0), v.max(axis=0)]) for v in points])
+    return boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)

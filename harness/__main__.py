@@ -1,5 +1,0 @@
-"""``python -m harness`` is ``csgcheck``."""
-
-from .cli import console
-
-console()

@@ -1,9 +1,0 @@
-"""The reference renderer: the thesis's CSG ray casting in OpenCL C on PoCL, fp32 and fp64.
-
-``render(scene, ...)`` returns the colour and the AOVs as arrays; see
-:mod:`reference_renderer.raycast`. The kernel sources are in ``kernels/``.
-"""
-
-from .raycast import RenderResult, render
-
-__all__ = ["RenderResult", "render"]
