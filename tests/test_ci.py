@@ -19,7 +19,7 @@ from csgcheck.harness.engine.runs import scene_report
 from csgcheck.harness.renderers import PovRay, Reference
 from csgcheck.harness.report import baseline as bl
 from csgcheck.harness.report import ci
-from csgcheck.harness.report.pages import write_index
+from csgcheck.harness.report.pages import EXIT_NOT_CHECKED, write_index
 from csgcheck.scenes.request import RenderRequest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -281,7 +281,7 @@ def test_report_runs_on_a_running_dask_cluster(tmp_path, capsys):
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         args = ["report", "goruntu2", "goruntu3", "--renderers", "ref", *SIZE, "-o", str(tmp_path / "rep")]
-        assert main([*args, "--scheduler", cluster.scheduler_address]) == 0
+        assert main([*args, "--scheduler", cluster.scheduler_address]) == EXIT_NOT_CHECKED  # the reference alone
     summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert [s["scene"] for s in summary["scenes"]] == ["goruntu2", "goruntu3"]  # the order asked for
     assert "report: 2/2 scenes" in capsys.readouterr().err

@@ -85,7 +85,9 @@ def test_chain_spans_live_in_global_scratch():
 @pytest.mark.parametrize("size", ["160x100", "161x100"])
 def test_cli_renders_and_compares_a_deep_chain(tmp_path, size):
     """Issue 9 case 1 as a user meets it: `csgcheck render` and `compare` on a 256-leaf
-    difference chain (it used to end with a segmentation fault at 160x100)."""
+    difference chain (it used to end with a segmentation fault at 160x100). At this size the
+    chain's 256 dimples are mostly edges: POV-Ray's pixels compared one by one are under the
+    coverage floor, so the compare says "not checked" (exit 4), not "agree" (issue 39)."""
     import subprocess
     import sys
 
@@ -96,8 +98,10 @@ def test_cli_renders_and_compares_a_deep_chain(tmp_path, size):
         ["compare", str(path), "--size", size, "--renderers", "ref,pov"],
     ):
         proc = subprocess.run([sys.executable, "-m", "csgcheck", *args], capture_output=True, text=True, timeout=600)
-        assert proc.returncode == 0, (args[0], proc.returncode, proc.stderr[-2000:])
+        expected = 4 if args[0] == "compare" else 0
+        assert proc.returncode == expected, (args[0], proc.returncode, proc.stderr[-2000:])
         assert "Traceback" not in proc.stderr
+    assert "POV-Ray 3.7.0.10 not checked: compared classification" in proc.stdout or "not checked" in proc.stdout
     assert (tmp_path / "c.png").stat().st_size > 0
 
 

@@ -281,14 +281,18 @@ def test_a_subtrahend_flush_with_its_minuend_is_a_tie_broken_differently():
 def test_an_edge_on_polygon_may_cover_no_pixel():
     """A polygon seen almost edge-on (its normal 89.9 degrees from the eye) falls between the
     pixel centres of every renderer; plausibility required something of its bounding box's
-    outline and flagged the reference. It now asks only what the polygon itself covers."""
+    outline and flagged the reference. It now asks only what the polygon itself covers: no
+    flag. A model on no pixel is compared nowhere, so the scene is "not checked", not
+    "agree" (issue 39)."""
     from csgcheck.harness.judge import plausibility
+    from csgcheck.harness.judge.flags import Status
 
     s = case("edge_on_polygon")
     _, _, expect = plausibility.coverage(s, (96, 60))
     assert expect.sum() < 0.01 * expect.size
     cmp = compare(s, RenderRequest(), [REF, "pov", "mesh"])
-    assert cmp.status == "agree"
+    assert not cmp.flags and cmp.status is Status.NOT_CHECKED
+    assert cmp.unchecked_reason.startswith(f"the model shows on {int((cmp.ref.ids >= 0).sum())} px")
 
 
 def test_openscad_sees_a_lone_plane_that_fills_the_view():
@@ -402,7 +406,7 @@ def test_an_edge_a_tessellated_sphere_cuts_moves_with_its_polygons():
     for size in ((96, 60), (384, 240)):
         cmp = compare(s, RenderRequest(size=size), [REF, "mesh"])
         assert unexplained(cmp, ["mesh"]) == [], size
-    mesh = cmp.render("mesh")
+    mesh = cmp.outputs["mesh"]  # with the deviations the judge granted
     rim = (cmp.ref.ids == 3) & (mesh.ids == 1)  # the ground's face shown as the polygon below
     assert rim.sum() >= 5
     assert cutting_deviation(s, rim, cmp.ref.ids, cmp.ref.depth, mesh.deviation_px) == mesh.deviation_px[0]
@@ -457,8 +461,10 @@ def test_a_straight_edge_on_the_pixel_grid_stays_within_the_tessellation_envelop
 
     s = case("cylinder_edge_on_pixel_grid")
     cmp = compare(s, RenderRequest(), [REF, "mesh"])
-    assert cmp.status == "agree"
-    mesh = cmp.render("mesh")
+    # no flag; the cylinder's 220 px are mostly edge and tessellation band at 96x60, too little
+    # compared pixel by pixel to say more: not checked (issue 39)
+    assert not cmp.flags and cmp.status == "not checked" and "mesh" in cmp.not_checked
+    mesh = cmp.outputs["mesh"]  # with the deviations the judge granted
     column = (cmp.ref.ids == 0) & (mesh.ids != 0)
     assert column.sum() >= 12
     inner = cmp.reference(scene=transform.inscribed(s, mesh.deviation, 1)).ids
@@ -549,9 +555,10 @@ def test_a_blank_preview_is_right_where_the_inscribed_scene_shows_nothing():
     s = case("scad_blank_one_pixel_lens")
     cmp = compare(s, RenderRequest(), [REF, "scad"])
     assert int((cmp.ref.ids >= 0).sum()) >= 1 and cmp.render("scad").timings.get("blank")
-    assert cmp.failures == {} and cmp.status == "agree"
+    # no failure; one pixel of model is too little to compare: not checked (issue 39), never "agree"
+    assert cmp.failures == {} and not cmp.flags and cmp.status == "not checked"
     window = (0, cmp.size[0], 0, cmp.size[1])
-    assert _required_pixels(cmp, "scad", cmp.render("scad"), window) == 0
+    assert _required_pixels(cmp, "scad", cmp.outputs["scad"], window) == 0
     assert _required_pixels(cmp, "exact", RenderOutput("exact"), window) == int((cmp.ref.ids >= 0).sum())
 
 

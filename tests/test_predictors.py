@@ -9,7 +9,6 @@ import math
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from csgcheck import scenes
@@ -105,56 +104,87 @@ def test_every_adapter_declares_what_the_judge_needs():
 
 
 def test_open_scad_predictions_come_from_its_adapter():
-    """With the eye inside a primitive, OpenSCAD's adapter predicts its whole frame (OpenCSG
-    with the camera inside, with its source), and the judge, asking its predictions and not
-    its name, requires no pixel of it (a blank preview would be right)."""
+    """With the eye inside a subtracted PLANE, OpenSCAD's adapter predicts the rays that
+    PLANE decides (OpenCSG with the camera inside, with its source): the rays through the
+    box it is subtracted from, not the frame (issue 39). The judge, asking its predictions
+    and not its name, requires no pixel of it there (a blank preview would be right there),
+    and with nearly every pixel of the model waived OpenSCAD is not checked."""
     s = scenes.read(ROOT / "tests" / "fuzz_cases" / "scad_eye_in_subtrahend.rt")
     cmp = judge.compare(s, RenderRequest(size=SIZE), ["scad"])
     (inside,) = [p for p in cmp.predictions if p.limit.name == "SCAD_EYE_INSIDE"]
-    assert inside.renderer == "scad" and inside.mask.all() and inside.source.startswith("OpenCSG doc/news.html")
+    assert inside.renderer == "scad" and inside.source.startswith("OpenCSG doc/news.html")
+    assert 0 < inside.mask.sum() < 0.1 * inside.mask.size  # bounded: the box's rays
+    # the box P2 where P1 does not cover it: C2 = P2 - (P6 - P1), so P6 decides nothing where P1 is in
+    assert inside.mask[cmp.ref.ids >= 0].mean() > 0.85
     window = (0, SIZE[0], 0, SIZE[1])
     assert (cmp.ref.ids >= 0).any()
-    assert judge._required_pixels(cmp, "scad", cmp.outputs["scad"], window) == 0
-    assert not cmp.unexplained
+    # what it must show is only what P6 cannot change (and it shows it: no failure, no flag)
+    must = int(((cmp.ref.ids >= 0) & ~inside.mask).sum())
+    assert judge._required_pixels(cmp, "scad", cmp.outputs["scad"], window) == must
+    out = cmp.outputs["scad"]
+    assert (
+        out.ok and (out.ids[(cmp.ref.ids >= 0) & ~inside.mask] == cmp.ref.ids[(cmp.ref.ids >= 0) & ~inside.mask]).all()
+    )
+    assert not cmp.unexplained and "scad" in cmp.not_checked and cmp.status == "not checked"
 
 
-def test_measured_deviation_is_the_mesh_s_own():
-    """The tessellation allowance is measured on the mesh the renderer was given: on the
-    translators' meshes it equals the sagitta of the circle (cylinders, cones: rim and side)
-    and the face-plane gap of manifold3d's sphere; a mesh coarser than its tessellation
-    declares (a leaf swapped for one of fewer segments) widens the allowance with it, which
-    a declared allowance would not."""
+def test_a_mesh_is_measured_against_the_true_surface():
+    """The judge measures a tessellated renderer's mesh against the scene's true surface
+    (judge/allowance.py): on the translators' meshes the vertices lie on it and the
+    deviation equals the sagitta of the circle (cylinders, cones: rim and side) and the
+    face-plane gap of manifold3d's sphere; a leaf swapped for one of fewer segments is a
+    fault (coarser than asked) and its allowance stays what was asked, not what it
+    measures; a sphere built 3 % larger has its vertices off the surface. A faulty mesh
+    is granted no more than was asked, and less where it measures less."""
     import manifold3d as m3
+
+    from csgcheck.harness.judge.allowance import FaultKind, granted, measure
 
     s = scenes.read(ROOT / "csgcheck" / "scenes" / "features.rt")
     ms = meshes.build(s, 0.25, SIZE)
-    measured = meshes.measured_deviation(s, ms)
-    assert set(measured) == {i for i, t in enumerate(ms.tessellation) if t is not None}
-    for i, dev in measured.items():
-        p, t = s.primitives[i], ms.tessellation[i]
+    leaves = meshes.leaf_meshes(ms)
+    assert set(leaves) == {i for i, t in enumerate(ms.tessellation) if t is not None}
+    for i, (v, t) in leaves.items():
+        p, tess = s.primitives[i], ms.tessellation[i]
+        m = measure(p, v, t)
+        assert m.vertex_offset < 1e-9 * p.radius
         if p.kind == "SPHERE":
-            assert dev == pytest.approx(sphere_deviation(p.radius, t.segments), rel=1e-9)
+            assert m.deviation == pytest.approx(sphere_deviation(p.radius, tess.segments), rel=1e-9)
         else:
-            assert dev == pytest.approx(p.radius * (1 - math.cos(math.pi / t.segments)), rel=1e-9), p.kind
+            assert m.deviation == pytest.approx(p.radius * (1 - math.cos(math.pi / tess.segments)), rel=1e-9), p.kind
+    clean = granted(s, SIZE, 0.25, leaves)
+    assert clean.faults == () and set(clean.deviation) == set(leaves)
     sphere = next(i for i, p in enumerate(s.primitives) if p.kind == "SPHERE")
     p = s.primitives[sphere]
-    ms.leaves[sphere] = m3.Manifold.sphere(p.radius, 8).translate(p.loc).as_original()
-    coarse = meshes.measured_deviation(s, ms)[sphere]
-    assert coarse == pytest.approx(sphere_deviation(p.radius, 8), rel=1e-9)
-    assert coarse > 3 * ms.tessellation[sphere].deviation  # the declaration stayed where it was
+    for solid, kind in (
+        (m3.Manifold.sphere(p.radius, 8).translate(p.loc), FaultKind.COARSER),
+        (m3.Manifold.sphere(1.03 * p.radius, ms.tessellation[sphere].segments).translate(p.loc), FaultKind.OFF_SURFACE),
+    ):
+        ms.leaves[sphere] = solid.as_original()
+        grant = granted(s, SIZE, 0.25, meshes.leaf_meshes(ms))
+        assert [(f.prim, f.kind) for f in grant.faults] == [(sphere, kind)]
+        measured = grant.measured[sphere].deviation
+        assert grant.deviation[sphere] == min(ms.tessellation[sphere].deviation, measured)  # never above what was asked
+        assert p.name in grant.faults[0].detail
 
 
 @pytest.mark.parametrize("renderer", ["mesh", "scad"])
-def test_tessellated_renderers_report_the_measured_deviation(renderer):
-    """What the mesh caster and OpenSCAD hand the judge is the measured deviation, in scene
-    units and in pixels at the primitive's nearest distance."""
+def test_tessellated_renderers_are_granted_what_the_scene_asks(renderer):
+    """The mesh caster and OpenSCAD hand the judge the tolerance they were asked for and
+    the meshes they drew, no deviation of their own; the comparison grants each curved
+    primitive the deviation its asked tessellation leaves, in scene units and in pixels."""
     from csgcheck.harness.renderers import builtin
 
     s = scenes.read(ROOT / "csgcheck" / "scenes" / "features.rt")
     out = builtin(renderer).render(s, RenderRequest(size=SIZE))
     assert out.ok, out.failure
-    measured = meshes.measured_deviation(s, meshes.build(s, RenderRequest().tessellation_px, SIZE))
-    assert set(out.deviation) == set(measured)
-    for i, dev in measured.items():
-        assert out.deviation[i] == pytest.approx(dev, rel=1e-6)
-        assert out.deviation_px[i] > 0 and np.isfinite(out.deviation_px[i])
+    assert out.tolerance_px == RenderRequest().tessellation_px and not out.deviation
+    asked = meshes.build(s, RenderRequest().tessellation_px, SIZE).tessellation
+    assert set(out.meshes) == {i for i, t in enumerate(asked) if t is not None}
+    cmp = judge.compare(s, RenderRequest(size=SIZE), [renderer])
+    granted = cmp.outputs[renderer]
+    assert set(granted.deviation) == set(out.meshes)
+    for i, dev in granted.deviation.items():
+        assert dev == pytest.approx(asked[i].deviation, rel=1e-6)
+        assert granted.deviation_px[i] == pytest.approx(asked[i].deviation_px, rel=1e-6)
+    assert not [f for f in cmp.flags if f.kind.value == "tessellation"]

@@ -211,8 +211,10 @@ def test_a_render_with_planted_faults_takes_the_generic_program(monkeypatch, tmp
     with the picture the scene's own program makes under that fault; the clean request, or
     a program asked for by name, keeps its program."""
     from csgcheck.harness.renderers import Reference
+    from csgcheck.reference_renderer import build
 
-    monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))  # AUTO takes a program built already
+    monkeypatch.setenv("CSGCHECK_CACHE", str(tmp_path))  # AUTO takes a program built already:
+    monkeypatch.setattr(build, "_programs", {})  # none on disk, none in this process (another test's)
     s = scenes.load("goruntu2")
     faulty = RenderRequest(size=(48, 30), faults={"no-shadows"})
     out = Reference().render(s, faulty)

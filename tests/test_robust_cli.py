@@ -20,7 +20,7 @@ from csgcheck import scenes
 from csgcheck.harness.cli import main
 from csgcheck.harness.commands.common import SSIM_MIN_SIDE, finite_float, memory_size
 from csgcheck.harness.judge import metrics
-from csgcheck.harness.report.pages import slug, unique_slugs
+from csgcheck.harness.report.pages import EXIT_NOT_CHECKED, slug, unique_slugs
 from csgcheck.scenes import images
 
 from .contract import apart_from_dashboard
@@ -162,7 +162,8 @@ def test_scene_smaller_than_the_ssim_window_needs_a_size(tmp_path, capsys):
     small.write_text(re.sub(r"YRES = 200", "YRES = 8", re.sub(r"XRES = 320", "XRES = 12", text)))
     err = _one_line_error(capsys, ["compare", str(small), "--renderers", "ref"])
     assert "12x8" in err and "--size" in err
-    assert main(["compare", str(small), "--renderers", "ref", "--size", f"{SSIM_MIN_SIDE}x{SSIM_MIN_SIDE}"]) == 0
+    size = f"{SSIM_MIN_SIDE}x{SSIM_MIN_SIDE}"
+    assert main(["compare", str(small), "--renderers", "ref", "--size", size]) == EXIT_NOT_CHECKED  # ref alone
 
 
 def test_render_takes_any_size_from_1x1(tmp_path, capsys):
@@ -262,7 +263,7 @@ def test_report_keeps_every_file_inside_its_folder(tmp_path):
         cwd=ROOT,
         timeout=600,
     )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.returncode == EXIT_NOT_CHECKED, proc.stdout + proc.stderr  # the reference alone: not checked
     assert [p.name for p in parent.iterdir()] == ["rep"]  # nothing beside the report folder
     assert sorted(p.name for p in src.iterdir()) == sorted(HOSTILE)
     summary = json.loads((out / "summary.json").read_text())

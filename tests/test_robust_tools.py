@@ -26,7 +26,7 @@ import pytest
 
 from csgcheck.harness.cli import main
 from csgcheck.harness.renderers import openscad, process
-from csgcheck.harness.report.pages import write_atomic
+from csgcheck.harness.report.pages import EXIT_NOT_CHECKED, write_atomic
 from csgcheck.scenes import images
 
 from .contract import DASHBOARD, apart_from_dashboard
@@ -418,7 +418,7 @@ def test_a_run_started_with_sighup_ignored_keeps_ignoring_it(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, err
+    assert proc.returncode == EXIT_NOT_CHECKED, err  # the reference alone compares nothing: exit 4
     assert "hung up" not in err and "terminated" not in err and "goruntu2" in out
 
 
@@ -439,7 +439,8 @@ def test_terminated_compare_ends_its_tool(tmp_path):
 
 def test_a_compare_stopped_at_any_moment_never_crashes(tmp_path):
     """SIGTERM at moments spread over a compare's start (imports, the OpenCL platform, the
-    kernel's build and first launch): exit code 143, or 0 (done first), or killed by the
+    kernel's build and first launch): exit code 143, or 4 (done first: the reference alone
+    is not checked), or killed by the
     signal (still importing, before its handler), never the C++ runtime's abort (134), which
     2 of 5 such stops gave before the CLI ended with os._exit."""
     codes = []
@@ -449,7 +450,7 @@ def test_a_compare_stopped_at_any_moment_never_crashes(tmp_path):
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=60)
         codes.append(proc.returncode)
-    assert set(codes) <= {0, 143, -signal.SIGTERM}, codes
+    assert set(codes) <= {EXIT_NOT_CHECKED, 143, -signal.SIGTERM}, codes
 
 
 def _hang_in(folder: Path, fake: Path):

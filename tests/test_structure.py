@@ -22,11 +22,20 @@ ALLOWED = {
     "reference_renderer": {"scenes"},
     # the adapters implement the judge's protocol and use its lower stages' words and bands
     "harness.renderers": {"scenes", "translators", "reference_renderer", "harness.judge"},
-    # the top stage runs the adapters (the nudged and term-variant renders a diagnosis asks for)
-    "harness.judge": {"scenes", "reference_renderer", "harness.renderers"},
+    # the top stage runs the adapters (the nudged and term-variant renders a diagnosis asks for);
+    # a tessellated renderer's allowance is the tessellation the scene asks for (judge/allowance.py)
+    "harness.judge": {"scenes", "translators", "reference_renderer", "harness.renderers"},
     "harness.errors": {"harness.renderers"},
     "harness.report": {"scenes", "translators", "harness.judge", "harness.renderers"},
-    "harness.studies": {"scenes", "reference_renderer", "harness.judge", "harness.renderers", "harness.report"},
+    # the pipeline's self-test writes a scene as an OpenSCAD program to plant the importer's faults
+    "harness.studies": {
+        "scenes",
+        "translators",
+        "reference_renderer",
+        "harness.judge",
+        "harness.renderers",
+        "harness.report",
+    },
     "harness.engine": {
         "scenes",
         "harness.errors",

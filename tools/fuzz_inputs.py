@@ -360,7 +360,9 @@ def real_summary(folder: Path) -> dict:
         "-o",
         str(out),
     ]
-    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, timeout=600)
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    if proc.returncode != 4:  # the reference alone is "not checked" (exit 4), with its summary written
+        raise RuntimeError(f"the report for the baselines exited {proc.returncode}: {proc.stderr[-500:]}")
     return json.loads((out / "summary.json").read_text())
 
 

@@ -185,3 +185,52 @@ def _bounds(scene: Scene, trees, k: int, member: np.ndarray, close: np.ndarray) 
                 break
         out[sel] = found
     return out
+
+
+def ray_breakpoints(p: Primitive, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Distances along the rays ``origin + t dirs`` (``dirs``: ``(N, 3)``) at which a ray
+    may cross the boundary of ``p``: the roots of each of its boundary's equations (a
+    sphere's or a side's quadric, a box's six face planes, a cylinder's or cone's two cap
+    planes), ``(N, k)``, NaN where there is none. Membership in ``p``
+    (:func:`inside_primitive`) is constant between consecutive breakpoints, so a CSG tree's
+    along a ray is known from its value at their midpoints."""
+    o = np.asarray(origin, float)
+    d = np.asarray(dirs, float)
+    if isinstance(p, Sphere):
+        loc, r2 = _constants(p)
+        return _quadratic_roots(np.sum(d * d, axis=1), 2 * d @ (o - loc), np.sum((o - loc) ** 2) - r2)
+    if isinstance(p, Box):
+        loc, box_from_world_t = _constants(p)
+        o_abc, d_abc = (o - loc) @ box_from_world_t, d @ box_from_world_t
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.concatenate([(0.0 - o_abc) / d_abc, (1.0 - o_abc) / d_abc], axis=1)
+    if isinstance(p, (Cone, Cylinder)):
+        base, axis = _constants(p)
+        z0, dz = (o - base) @ axis, d @ axis
+        o_perp, d_perp = (o - base) - z0 * axis, d - dz[:, None] * axis
+        k = 0.0 if isinstance(p, Cylinder) else p.radius / p.height  # the radius is r - k z
+        rim = p.radius - k * z0
+        side = _quadratic_roots(
+            np.sum(d_perp * d_perp, axis=1) - k * k * dz * dz,
+            2 * (d_perp @ o_perp + k * dz * rim),
+            np.full(len(d), o_perp @ o_perp - rim * rim),
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            caps = np.stack([(0.0 - z0) / dz, (p.height - z0) / dz], axis=1)
+        return np.concatenate([side, caps], axis=1)
+    if isinstance(p, (Ground, Plane)):
+        normal, offset = (np.array([0.0, 0.0, 1.0]), 0.0) if isinstance(p, Ground) else _constants(p)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return (-(o @ normal + offset) / (d @ normal))[:, None]
+    return np.full((len(d), 0), np.nan)  # a polygon holds no point
+
+
+def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Both real roots of ``a t^2 + b t + c`` per row (``(N, 2)``; the linear root where
+    ``a`` is 0; NaN where there is none)."""
+    disc = b * b - 4 * a * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        quad = np.stack([(-b - root) / (2 * a), (-b + root) / (2 * a)], axis=1)
+        linear = np.stack([-c / b, np.full(len(b), np.nan)], axis=1)
+    return np.where((a == 0)[:, None], linear, quad)

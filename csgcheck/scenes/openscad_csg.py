@@ -232,6 +232,14 @@ class Reading(enum.Enum):
         return "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs)"
 
 
+#: Faults the self-test and ``compare --import-fault`` plant in the importer (issue 39): every
+#: renderer of the imported scene draws them alike, so only a witness of the model itself
+#: (``renderers.openscad.ModelWitness``) can catch them.
+IMPORT_FAULTS = {
+    "import-angles": "each multmatrix's rotation read the other way (transposed)",
+    "import-radius": "a sphere's r read as its diameter (the radius halved)",
+}
+
 #: The most faces the meshed reading writes for one sphere or cylinder (a PLANE each): a sphere
 #: of 200 fragments has 200 * 99 + 2 = 19 802.
 MAX_FACES = 20000
@@ -248,6 +256,11 @@ class _Build:
     colours: dict[tuple[float, float, float], str] = field(default_factory=dict)
     reading: Reading = Reading.MEANT
     points: list[np.ndarray] = field(default_factory=list)
+    #: per primitive name, the ``(line, column)`` of the node it came from
+    origins: dict[str, tuple[int, int]] = field(default_factory=dict)
+    #: per curved primitive name (as meant), how far OpenSCAD's own mesh of its node lies from
+    #: it: the fragments' sagitta (:func:`facet_deviation`)
+    deviations: dict[str, float] = field(default_factory=dict)
 
     def material(self, colour: tuple[float, float, float]) -> str:
         if colour not in self.colours:
@@ -258,7 +271,13 @@ class _Build:
         """Add a primitive made by ``make(name)``; its operand (name, class ``P``)."""
         name = f"{kind}{len(self.primitives) + 1}"
         self.primitives.append(make(name))
+        self.origins[name] = self.at
         return name, "P"
+
+    #: the ``(line, column)`` of the node being read (set by the walk)
+    at: tuple[int, int] = (1, 1)
+    #: planted faults (:data:`IMPORT_FAULTS`)
+    faults: frozenset[str] = frozenset()
 
     def combine(self, op: str, operands: list[tuple[str, str]]) -> tuple[str, str] | None:
         """``operands`` folded left by ``op`` into CSG lines; the last result (None: none)."""
@@ -298,6 +317,10 @@ def _frame(node: Node, build: _Build) -> np.ndarray:
             node.line,
             node.column,
         )
+    if "import-angles" in build.faults:  # the planted fault: each rotation read the other way
+        scale = np.linalg.norm(mat[:3, :3], axis=0)
+        rotation = mat[:3, :3] / np.where(scale > 0, scale, 1.0)
+        mat[:3, :3] = rotation.T * scale
     return mat
 
 
@@ -335,7 +358,7 @@ def _cube(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]
 def _sphere(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
     if build.reading is Reading.MESHED:
         return _meshed(node, build, mat, colour)
-    r = _number(node, build, "r", 1.0)
+    r = _number(node, build, "r", 1.0) * (0.5 if "import-radius" in build.faults else 1.0)
     scale = _similarity(mat[:3, :3])
     if scale is None:
         raise _unsupported(
@@ -348,7 +371,9 @@ def _sphere(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
         raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
     matl = build.material(colour)
     centre = mat[:3, 3]
-    return build.add(lambda name: Sphere(_v(centre), r * scale, matl, name), "S")
+    out = build.add(lambda name: Sphere(_v(centre), r * scale, matl, name), "S")
+    build.deviations[out[0]] = facet_deviation("sphere", r * scale, _fragments(node, build, r))
+    return out
 
 
 def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str] | None:
@@ -384,19 +409,44 @@ def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, 
     top = base + direct * height
     ra, rb = r1 * s, r2 * s
     matl = build.material(colour)
+    deviation = facet_deviation("cylinder", max(ra, rb), _fragments(node, build, max(r1, r2)))
     if ra == rb:
-        return build.add(lambda name: Cylinder(_v(base), _v(direct), ra, height, matl, name), "Y")
+        out = build.add(lambda name: Cylinder(_v(base), _v(direct), ra, height, matl, name), "Y")
+        build.deviations[out[0]] = deviation
+        return out
     # a cone (thesis: apex at LOC, base disc RADIUS at LOC - HEIGHT * axis), pointing to the narrow end
     wide, narrow, rw, rn, up = (base, top, ra, rb, direct) if ra > rb else (top, base, rb, ra, -direct)
     full = height * rw / (rw - rn)  # from the wide end to the apex
     apex = wide + up * full
     cone = build.add(lambda name: Cone(_v(apex), _v(up), rw, full, matl, name), "K")
+    build.deviations[cone[0]] = deviation
     if rn == 0.0:
         return cone
     # cut at the narrow end: the half-space n . p + d <= 0 below it, n along the axis
     d = -float(up @ narrow)
     cut = build.add(lambda name: Plane((*_v(up), d), matl, name), "H")
     return build.combine("*", [cone, cut])
+
+
+def _fragments(node: Node, build: _Build, r: float) -> int:
+    """The fragments OpenSCAD gives a circle of radius ``r`` of ``node`` (its ``$fn``, ``$fa``
+    and ``$fs``; ``polyhedra.fragments``, src/calc.cc:39-46)."""
+    fn = node.args.get("$fn", 0.0)
+    if isinstance(fn, bool) or not isinstance(fn, float):
+        raise _unsupported(node, build, f"$fn = {fn!r}, expected a number")
+    return polyhedra.fragments(r, fn, _number(node, build, "$fs", 2.0), _number(node, build, "$fa", 12.0))
+
+
+def facet_deviation(kind: str, r: float, n: int) -> float:
+    """How far OpenSCAD's mesh of a sphere or a cylinder (or cone) of radius ``r`` (its larger
+    one) in ``n`` fragments lies inside the true surface at most: a circle's chord's sagitta
+    ``r (1 - cos(pi / n))``; for a sphere, whose ``(n + 1) // 2`` rings of ``n`` vertices each lie
+    on it (primitives.cc, sphere), a face's centre ``r (1 - cos(pi / n) cos(pi / (2 rings)))``,
+    the caps' gap at the poles too."""
+    if kind == "sphere":
+        rings = (n + 1) // 2
+        return r * (1.0 - math.cos(math.pi / n) * math.cos(math.pi / (2 * rings)))
+    return r * (1.0 - math.cos(math.pi / n))
 
 
 def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
@@ -474,6 +524,7 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
         if node.name in ("cube", "sphere", "cylinder"):
             if node.children:
                 raise _unsupported(node, build, "a primitive with children")
+            build.at = (node.line, node.column)
             slots[k] = {"cube": _cube, "sphere": _sphere, "cylinder": _cylinder}[node.name](node, build, mat, colour)
             continue
         if node.name == "multmatrix":
@@ -500,20 +551,63 @@ def _operator(node: Node, operands: list, build: _Build) -> tuple[str, str] | No
     return build.combine("+", [o for o in operands if o is not None])  # group, union, render, multmatrix, color
 
 
+@dataclass(frozen=True)
+class Imported:
+    """An imported model: its scene and where each primitive came from.
+
+    Attributes
+    ----------
+    scene : Scene
+    origins : dict
+        Per primitive name, the ``(line, column)`` in the ``.csg`` of the node it came from.
+    deviations : dict
+        Per curved primitive name (as meant), how far OpenSCAD's own mesh of its node lies
+        inside it at most (:func:`facet_deviation`, scene units).
+    path : str
+        The ``.csg`` text's name (for messages).
+    """
+
+    scene: Scene
+    origins: dict[str, tuple[int, int]]
+    deviations: dict[str, float]
+    path: str = "<string>"
+
+    def node(self, name: str) -> str:
+        """Primitive ``name`` with the node it came from (``S3 (model.csg:12:5)``)."""
+        line, column = self.origins.get(name, (0, 0))
+        return f"{name} ({self.path}:{line}:{column})" if line else name
+
+
 def read_text(text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT) -> Scene:
     """The scene of OpenSCAD CSG ``text`` in ``reading`` (see the module docstring), with a
     camera, a lamp and materials that frame it (:func:`framed`). Raises SceneError
     (path:line:column) for text that is no ``.csg`` and for a node ``.RT`` cannot hold."""
+    return read_model(text, path, name, reading).scene
+
+
+def read_model(
+    text: str,
+    path: str = "<string>",
+    name: str | None = None,
+    reading: Reading = Reading.MEANT,
+    faults: frozenset[str] = frozenset(),
+) -> Imported:
+    """:func:`read_text`'s scene with each primitive's node and OpenSCAD's own deviation;
+    ``faults`` planted (:data:`IMPORT_FAULTS`)."""
+    unknown = set(faults) - set(IMPORT_FAULTS)
+    if unknown:
+        raise ValueError(f"import faults {sorted(unknown)}, expected some of {sorted(IMPORT_FAULTS)}")
     nodes = parse(text, path)
     if any("!" in n.modifiers for n in nodes):
         nodes = [n for n in nodes if "!" in n.modifiers]
-    build = _Build(path, reading=reading)
+    build = _Build(path, reading=reading, faults=frozenset(faults))
     top = [op for n in nodes if (op := _solid(n, build)) is not None]
     build.combine("+", top)
     if not build.primitives:
         raise SceneError("the model has no solid (an empty OpenSCAD CSG tree)", path, 1, 1)
     materials = tuple(_material(name_, colour) for colour, name_ in build.colours.items())
-    return framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points)
+    scene = framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points)
+    return Imported(scene, dict(build.origins), dict(build.deviations), path)
 
 
 def _material(name: str, colour) -> Material:

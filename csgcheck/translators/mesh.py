@@ -270,84 +270,19 @@ def _palette(n: int) -> np.ndarray:
     return np.array([(*c, 1.0) for c in palette(n)])
 
 
-#: Triangles measured at a time (:func:`measured_deviation`): bounds the memory of a fine sphere.
-DEVIATION_CHUNK = 1 << 17
-
-
-def measured_deviation(scene: Scene, ms: MeshScene) -> dict[int, float]:
-    """Per tessellated primitive (a sphere, cone or cylinder), the largest distance between
-    its mesh as built (``ms.leaves``) and its true surface (``csgcheck.scenes.inside.surface_distance``),
-    in scene units: what the renderer was given, measured, not the tessellation's formula
-    (issue 21). Each triangle is measured at its edge midpoints, its centroid and, where it
-    lies inside the triangle, its circumcentre (the point of a triangle inscribed in a sphere
-    nearest the centre, where the gap is largest; a circle's chord has its largest sagitta
-    at its midpoint, an edge or a diagonal of a side's quad); its vertices lie on the
-    surface. A CSG result's triangles are pieces of these, so its deviation is at most
-    this; OpenSCAD draws the same vertices (the translation writes the spheres as these
-    polyhedra, cylinders and cones under the same matrix and ``$fn``, openscad-manifold.md)."""
-    from csgcheck.scenes.inside import surface_distance
-
-    out: dict[int, float] = {}
+def leaf_meshes(ms: MeshScene) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per tessellated primitive (a sphere, cone or cylinder), its own mesh as built
+    (``ms.leaves``, before the CSG: a result's triangles are pieces of these), vertices
+    ``(n, 3)`` float64 in scene coordinates and triangles ``(m, 3)``: what a tessellated
+    renderer hands the judge, which measures it against the true surface
+    (``csgcheck.harness.judge.allowance``)."""
+    out = {}
     for i, solid in ms.leaves.items():
         if i >= len(ms.tessellation) or ms.tessellation[i] is None:
             continue
         mesh = solid.to_mesh64()
-        verts = np.asarray(mesh.vert_properties, float)[:, :3]
-        tris = np.asarray(mesh.tri_verts, np.int64).reshape(-1, 3)
-        worst = 0.0
-        for start in range(0, len(tris), DEVIATION_CHUNK):
-            t = verts[tris[start : start + DEVIATION_CHUNK]]
-            points = [(t[:, 0] + t[:, 1]) / 2, (t[:, 1] + t[:, 2]) / 2, (t[:, 2] + t[:, 0]) / 2, t.mean(axis=1)]
-            centre, inside = _circumcentres(t)
-            points.append(centre[inside])
-            worst = max(worst, float(surface_distance(scene.primitives[i], np.concatenate(points)).max()))
-        out[i] = max(worst, _rim_gap(scene.primitives[i], verts, tris))
+        out[i] = (
+            np.asarray(mesh.vert_properties, float)[:, :3].copy(),
+            np.asarray(mesh.tri_verts, np.int64).reshape(-1, 3).copy(),
+        )
     return out
-
-
-def _rim_gap(p: Primitive, verts: np.ndarray, tris: np.ndarray) -> float:
-    """How far a cone's or cylinder's mesh draws a rim inside the true one: the largest
-    radial gap between an edge of the rim (the shortest chords whose ends lie on a rim
-    circle: the cap's diagonals join rim vertices too) and that circle, at the edge's
-    midpoint (the midpoint lies on the cap's plane, at no distance from the true
-    surface, yet the rim, a silhouette, has moved inward by the chord's sagitta; for a
-    cylinder it equals the side's, for a cone it is larger than the slanted side's gap)."""
-    if not isinstance(p, (Cone, Cylinder)):
-        return 0.0
-    base, _, _, w = axial_frame(p)
-    top = p.radius if isinstance(p, Cylinder) else 0.0
-    rel = verts - base
-    z = rel @ w
-    r = np.linalg.norm(rel - z[:, None] * w, axis=1)
-    every = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    worst = 0.0
-    for height, radius in ((0.0, p.radius), (p.height, top)):
-        if radius <= 0.0:
-            continue
-        # on the rim circle: the cap's plane (1e-9 of the primitive's size) and the radius (1e-6 of it)
-        on = (np.abs(z - height) <= 1e-9 * max(p.radius, p.height)) & (np.abs(r - radius) <= 1e-6 * radius)
-        edges = every[on[every[:, 0]] & on[every[:, 1]]]
-        if len(edges):  # the rim's own edges, not a cap's diagonals: the shortest chords
-            chord = np.linalg.norm(rel[edges[:, 0]] - rel[edges[:, 1]], axis=1)
-            edges = edges[chord <= (1 + 1e-6) * chord.min()]
-            mid = (rel[edges[:, 0]] + rel[edges[:, 1]]) / 2
-            mz = mid @ w
-            gap = radius - np.linalg.norm(mid - mz[:, None] * w, axis=1)
-            worst = max(worst, float(gap.max()))
-    return worst
-
-
-def _circumcentres(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each triangle's circumcentre (``t``: (N, 3, 3)) and whether it lies inside it."""
-    a, b = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    n = cross(a, b)
-    nn = np.einsum("ij,ij->i", n, n)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = (
-            cross(n, a) * np.einsum("ij,ij->i", b, b)[:, None] + cross(b, n) * np.einsum("ij,ij->i", a, a)[:, None]
-        ) / (2 * nn[:, None])
-        # barycentric coordinates of the circumcentre: inside when all are >= 0
-        u = np.einsum("ij,ij->i", cross(rel, b), n) / nn
-        v = np.einsum("ij,ij->i", cross(a, rel), n) / nn
-    inside = (nn > 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
-    return t[:, 0] + np.nan_to_num(rel), inside

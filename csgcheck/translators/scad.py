@@ -103,7 +103,7 @@ class ScadTranslation:
     tessellation: list[Tessellation | None] = field(default_factory=list)
     #: per half-space primitive, the finite slab standing in for it (``mesh.half_space_slab``)
     slabs: dict[int, meshes.Slab] = field(default_factory=dict)
-    #: the scene as translated (nudged) and its meshes, for :meth:`measured_deviation`
+    #: the scene as translated (nudged) and its meshes, for :meth:`leaf_meshes`
     scene: Scene | None = field(default=None, repr=False)
     mesh: meshes.MeshScene | None = field(default=None, repr=False)
     #: the primitive each colour slot names (a polyhedron's: the PLANE of its first face)
@@ -117,11 +117,11 @@ class ScadTranslation:
         """How many solids a colour names (the passes are ``passes(slots)``)."""
         return len(self.slot_primitive)
 
-    def measured_deviation(self) -> dict[int, float]:
-        """Per tessellated primitive, the largest distance of its vertices' mesh from its true
-        surface, measured (``mesh.measured_deviation``: OpenSCAD draws the same vertices).
-        Measured when asked, not for every program written."""
-        return meshes.measured_deviation(self.scene, self.mesh) if self.mesh is not None else {}
+    def leaf_meshes(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Per tessellated primitive, the mesh of the vertices OpenSCAD was given
+        (``mesh.leaf_meshes``: OpenSCAD draws the same vertices). Built when asked, not for
+        every program written."""
+        return meshes.leaf_meshes(self.mesh) if self.mesh is not None else {}
 
 
 def view(scene: Scene, size: tuple[int, int] | None = None, polys=None) -> dict[str, object]:

@@ -16,17 +16,19 @@ from csgcheck.harness.commands.common import (
     check_aspect,
     check_output_folder,
     chosen_renderers,
-    load_scene,
     require_ssim_size,
     ssim_size_arg,
 )
 from csgcheck.harness.judge.compare import compare
-from csgcheck.harness.report.pages import EXIT_FAIL, EXIT_OK, EXIT_RENDERER, write_scene
+from csgcheck.harness.judge.flags import Status
+from csgcheck.harness.renderers import openscad
+from csgcheck.harness.report.pages import EXIT_FAIL, EXIT_NOT_CHECKED, EXIT_OK, EXIT_RENDERER, write_scene
+from csgcheck.scenes import openscad_csg
 from csgcheck.scenes.request import RenderRequest
 
 
 def run(args: argparse.Namespace) -> int:
-    scene = load_scene(args.scene)
+    scene, witnesses = openscad.scene_and_witnesses(args.scene, frozenset(args.import_fault))
     if args.size is None:
         require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     if args.out:
@@ -34,19 +36,27 @@ def run(args: argparse.Namespace) -> int:
     renderers = chosen_renderers(args)
     check_aspect(scene, args.size, renderers)
     request = RenderRequest(size=args.size, precision=args.precision, faults=frozenset(args.fault))
-    cmp = compare(scene, request, renderers)
+    cmp = compare(scene, request, renderers, witnesses=witnesses)
     if args.out:
         write_scene(cmp, Path(args.out))
     if args.json:
         print(json.dumps(cmp.to_json(), indent=2))
     else:
         print(f"{scene.name} at {cmp.size[0]}x{cmp.size[1]}: {cmp.status}")
+        if cmp.unchecked_reason:
+            print(f"  not checked: {cmp.unchecked_reason}")
+        for r, why in cmp.not_checked.items():
+            print(f"  {cmp.label(r)} not checked: {why}")
         for r, c in cmp.classification.items():
             print(
                 f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
+                f"  compared {100 * c.coverage.share:5.1f} % of {c.coverage.shown} px"
             )
         for r, s in cmp.shading.items():
-            print(f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}")
+            print(
+                f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}"
+                f"  compared {100 * s.coverage.share:5.1f} %"
+            )
         for r, e in cmp.failures.items():
             first, *tail = e.splitlines()
             print(f"  {cmp.label(r)} FAILED: {first}")
@@ -63,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"  pictures and page: {Path(args.out) / 'index.html'}")
     if cmp.unexplained or (args.fail_undecided and cmp.undecided):
         return EXIT_FAIL
-    return EXIT_RENDERER if cmp.failures else EXIT_OK
+    if cmp.failures:
+        return EXIT_RENDERER
+    return EXIT_NOT_CHECKED if cmp.status is Status.NOT_CHECKED else EXIT_OK
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -90,4 +102,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_fail_undecided(p)
     add_max_memory(p)
     add_fault_option(p, "to see a fuzz finding of a planted fault again")
+    p.add_argument(
+        "--import-fault",
+        action="append",
+        default=[],
+        choices=sorted(openscad_csg.IMPORT_FAULTS),
+        metavar="NAME",
+        help="plant a fault in the import of an OpenSCAD model (SCENE a .scad or .csg file): "
+        + "; ".join(f"{k}: {v}" for k, v in openscad_csg.IMPORT_FAULTS.items()),
+    )
     p.set_defaults(run=run)

@@ -35,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
         where, by = str(model), ""
     reading = openscad_csg.Reading(args.reading)
     scene = openscad_csg.read_text(text, where, name=model.stem, reading=reading)
-    header = f"imported by csgcheck from {model.name}{by}, {reading.described}"
+    header = f"imported by csgcheck from {model.name}{by}, {reading.described}\n"
+    header += openscad.model_line(model, Path(out), reading)
     rt_writer.write(scene, out, header=header)
     print(
         f"{out}: {len(scene.primitives)} primitive(s), {len(scene.csg)} CSG line(s), {len(scene.materials)} material(s)"

@@ -75,6 +75,11 @@ def run(args: argparse.Namespace) -> int:
         fails = f", {len(s['failures'])} renderer(s) failed" if s["failures"] else ""
         undecided = f", {n_und} undecided" if n_und else ""
         print(f"{s['scene']:<12} {s['status']:<15} {len(s['flags'])} flag(s), {n_un} unexplained{undecided}{fails}")
+        unchecked = s.get("not_checked", {})
+        if unchecked.get("scene"):
+            print(f"  not checked: {unchecked['scene']}")
+        for r, why in unchecked.get("renderers", {}).items():
+            print(f"  {r} not checked: {why}")
         for r, why in s["failures"].items():  # each failure's first line and the tail of the tool's stderr
             first, *tail = why.splitlines()
             print(f"  {r} FAILED: {first}")

@@ -7,18 +7,19 @@ import json
 
 from csgcheck import scenes
 from csgcheck.harness.commands.common import check_aspect, load_scene, require, size_arg
-from csgcheck.harness.renderers import BUILTIN, builtin
-from csgcheck.harness.studies import selftest
+from csgcheck.harness.renderers import BUILTIN, RenderCache, builtin
+from csgcheck.harness.studies import pipeline, selftest
+
+#: Every fault the self-test plants: the reference's, then the rest of the pipeline's.
+EVERY_FAULT = (*selftest.ALL_FAULTS, *pipeline.BY_NAME)
 
 
 def faults_arg(text: str) -> list[str]:
     faults = [f for f in text.split(",") if f]
-    unknown = [f for f in faults if f not in selftest.ALL_FAULTS]
+    unknown = [f for f in faults if f not in EVERY_FAULT]
     if unknown or not faults:
         bad = unknown[0] if unknown else text
-        raise argparse.ArgumentTypeError(
-            f"fault {bad!r}, expected a comma-separated list of {', '.join(selftest.ALL_FAULTS)}"
-        )
+        raise argparse.ArgumentTypeError(f"fault {bad!r}, expected a comma-separated list of {', '.join(EVERY_FAULT)}")
     return faults
 
 
@@ -28,25 +29,46 @@ def run(args: argparse.Namespace) -> int:
     require(bool(loaded), "no scene to test")
     for scene in loaded:
         check_aspect(scene, args.size, [builtin(name) for name in BUILTIN])
-    rows = []
+    rows, stage_rows = [], []
+    reference = [f for f in args.faults if f in selftest.ALL_FAULTS]
+    stages = [pipeline.BY_NAME[f] for f in args.faults if f in pipeline.BY_NAME]
     for scene in loaded:
-        rows += selftest.run(
-            scene,
-            args.faults,
-            args.size,
-            args.precision,
-            progress=None if args.json else lambda row: print(selftest.describe(row), flush=True),
-        )
-    missed = [r for r in rows if not r.ok]
+        cache = RenderCache()
+        if reference:
+            rows += selftest.run(
+                scene,
+                reference,
+                args.size,
+                args.precision,
+                cache=cache,
+                progress=None if args.json else lambda row: print(selftest.describe(row), flush=True),
+            )
+        if stages:
+            stage_rows += pipeline.run(
+                scene,
+                stages,
+                args.size,
+                args.precision,
+                cache=cache,
+                progress=None if args.json else lambda row: print(pipeline.describe(row), flush=True),
+            )
+    missed = [r for r in [*rows, *stage_rows] if not r.ok]
     if args.json:
-        print(json.dumps([r.to_json() for r in rows], indent=1))
+        print(json.dumps([r.to_json() for r in [*rows, *stage_rows]], indent=1))
     else:
         table = selftest.guards(rows)
         if table:
             print("\neach kind of explanation and the planted faults it could hide:")
             for guard in table:
                 print(selftest.describe_guard(guard))
-        seen = [r for r in rows if r.relevant]
+        if stage_rows:
+            print("\nfaults planted in the rest of the pipeline, by stage:")
+            for stage in pipeline.Stage:
+                mine = [r for r in stage_rows if r.stage is stage]
+                if mine:
+                    seen = [r for r in mine if r.relevant]
+                    print(f"{stage.value:12s} {sum(r.caught for r in seen)} of {len(seen)} caught where they show")
+        seen = [r for r in [*rows, *stage_rows] if r.relevant]
         print(f"{len(seen) - len(missed)} of {len(seen)} planted faults caught where they change the picture")
     return 1 if missed else 0
 
@@ -54,14 +76,24 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "selftest",
-        help="plant faults in the reference and check that each is flagged",
-        description="Plant each fault in the reference renderer and compare SCENE (default: every scene of "
+        help="plant faults in the reference and the pipeline and check that each is flagged",
+        description="Plant each fault in the reference renderer, and each of the pipeline's in its stage (the "
+        "translators, the adapters, the mesh builder, the importer), and compare SCENE (default: every scene of "
         "'csgcheck report'); exit 1 if a fault that changes the picture (a region outside the edge band) is not "
-        "flagged unexplained in its category (classification or shading).",
+        "flagged unexplained (a reference fault in its category, classification or shading; a stage's against "
+        "that stage's renderer, or the importer's witness). Prints the tables of both, and of the explanations "
+        "and the faults they could hide.",
         epilog="example: csgcheck selftest goruntu1 --faults no-shadows,sphere-larger",
     )
     p.add_argument("scenes", metavar="SCENE", nargs="*")
-    p.add_argument("--faults", type=faults_arg, default=list(selftest.ALL_FAULTS), help="comma-separated faults")
+    p.add_argument(
+        "--faults",
+        type=faults_arg,
+        default=list(EVERY_FAULT),
+        help="comma-separated faults: the reference's and the pipeline's ("
+        + ", ".join(f"{f.name}: {f.stage.value}" for f in pipeline.STAGE_FAULTS)
+        + ")",
+    )
     p.add_argument("--size", type=size_arg, default=(320, 200), help="WxH (default 320x200)")
     p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64")
     p.add_argument("--json", action="store_true", help="print the table as JSON")

@@ -7,9 +7,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from csgcheck import scenes
 from csgcheck.harness.judge.compare import compare
-from csgcheck.harness.renderers import Renderer
+from csgcheck.harness.renderers import Renderer, openscad
 from csgcheck.harness.report.pages import write_scene
 from csgcheck.harness.studies import metamorphic
 from csgcheck.scenes.request import RenderRequest
@@ -26,8 +25,8 @@ def scene_report(
     """Compare one scene and write its pictures and page into ``folder`` (the scene's own
     folder); returns its summary. ``request`` is what every renderer is asked for (its size
     None: the scene's); ``renderers`` the reference (its memory limit) and the others."""
-    scene = scenes.resolve(spec)
-    cmp = compare(scene, request, renderers, progress=progress)
+    scene, witnesses = openscad.scene_and_witnesses(spec)  # a model, or a scene imported from one
+    cmp = compare(scene, request, renderers, progress=progress, witnesses=witnesses)
     meta = metamorphic.check(scene, cmp.request, cmp.renderers["ref"], cmp.cache) if with_metamorphic else None
     if progress:
         progress("metamorphic")

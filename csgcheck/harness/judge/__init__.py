@@ -14,12 +14,14 @@ stage  modules                 what it does
                                :class:`~.limits.Prediction`, where the eye lies, a precision
                                at the scene's coordinates
 2      :mod:`.metrics`,        compare: SSIM, FLIP, ID agreement; silhouette displacement;
-       :mod:`.silhouette`,     whether each picture shows the scene at all
-       :mod:`.plausibility`
+       :mod:`.silhouette`,     whether each picture shows the scene at all; a tessellated
+       :mod:`.plausibility`,   renderer's allowance, granted from the scene and its meshes
+       :mod:`.allowance`       measured against the true surface
 3      :mod:`.regions`         find regions: the bands a renderer's own error allows (edge,
                                tessellation, slab, light path) and the connected regions left
-4      :mod:`.diagnose`        diagnose each region: coincident surfaces, precision, united
-                               surfaces, within deviations, shading terms
+4      :mod:`.diagnose`,       diagnose each region: coincident surfaces, precision, united
+       :mod:`.witness`         surfaces, within deviations, shading terms; the scene against a
+                               witness of the model it was imported from
 5      :mod:`.compare`         decide: run the stages for every renderer and give each flag
                                its verdict and the scene its status (:func:`~.compare.compare`)
 =====  ======================  ===========================================================
@@ -33,8 +35,8 @@ names no renderer.
 STAGES: tuple[tuple[str, ...], ...] = (
     ("flags", "thresholds"),
     ("limits",),
-    ("metrics", "silhouette", "plausibility"),
+    ("metrics", "silhouette", "plausibility", "allowance"),
     ("regions",),
-    ("diagnose",),
+    ("diagnose", "witness"),
     ("compare",),
 )

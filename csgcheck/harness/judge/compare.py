@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from csgcheck.harness.judge import diagnose, limits, metrics, plausibility, silhouette
-from csgcheck.harness.judge.flags import SHADING_THRESHOLD, Category, Diagnosis, Flag, Kind, Verdict
+from csgcheck.harness.judge import allowance, diagnose, limits, metrics, plausibility, silhouette, witness
+from csgcheck.harness.judge.flags import SHADING_THRESHOLD, Category, Diagnosis, Flag, Kind, Status, Verdict
 from csgcheck.harness.judge.regions import (
     EDGE_BAND_RATE,
     MIN_AREA,
@@ -50,7 +50,7 @@ from csgcheck.harness.renderers import (
     builtin,
     process,
 )
-from csgcheck.harness.renderers.interface import BLANK
+from csgcheck.harness.renderers.interface import BLANK, Witness, WitnessOutput
 from csgcheck.harness.renderers.predictor import (
     ColourCase,
     Explanation,
@@ -62,6 +62,16 @@ from csgcheck.harness.renderers.predictor import (
 from csgcheck.scenes import Scene, transform
 from csgcheck.scenes.geometry import scene_extent
 from csgcheck.scenes.request import RenderRequest, Specular, Term
+
+#: Least share of the pixels showing the model that a renderer's comparison must have
+#: compared, pixel by pixel, for its verdict to say anything (:class:`Coverage`): under it
+#: the renderer is "not checked" on the scene, shown apart and never counted as agreeing.
+COVERAGE_FLOOR = 0.25
+
+#: Least share of the picture (the scene's window) the reference must show the model on
+#: for a comparison to say anything: under it the scene is "not checked" (a camera that
+#: missed the model, a model a few pixels across).
+MIN_MODEL_SHARE = 0.002
 
 
 @dataclass
@@ -77,6 +87,32 @@ class Classification:
     predicted: np.ndarray = field(repr=False)
     #: pixels the other renderer could not name for sure (left out of every figure)
     undecided: int = 0
+    #: what was compared (:class:`Coverage`)
+    coverage: Coverage = field(default_factory=lambda: Coverage(0, 0))
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """How much of a picture a comparison compared (issue 39): of the pixels showing the
+    model in either picture (``shown``), those judged pixel by pixel (``compared``): not
+    predicted (a renderer's documented limit, an adapter's explanation region), banded
+    (the edge band, a tessellation or slab band), undecided or dropped as too small to
+    flag."""
+
+    compared: int
+    shown: int
+
+    @property
+    def share(self) -> float:
+        """``compared / shown``; 0 where nothing shows."""
+        return self.compared / self.shown if self.shown else 0.0
+
+    def checked(self) -> bool:
+        """Whether enough was compared to say anything (:data:`COVERAGE_FLOOR`)."""
+        return self.share >= COVERAGE_FLOOR
+
+    def to_json(self) -> dict[str, object]:
+        return {"share": self.share, "compared": self.compared, "shown": self.shown, "checked": self.checked()}
 
 
 @dataclass
@@ -90,6 +126,8 @@ class Shading:
     ssim_map: np.ndarray = field(repr=False)
     flip_map: np.ndarray = field(repr=False)
     diff_map: np.ndarray = field(repr=False)
+    #: what was compared: where the IDs agree, off the edges and the predictions (:class:`Coverage`)
+    coverage: Coverage = field(default_factory=lambda: Coverage(0, 0))
 
 
 @dataclass
@@ -120,6 +158,8 @@ class Comparison:
     #: the model the reference renders here (renderers/model.py): the full thesis model, or
     #: in :meth:`under` a renderer's declared one
     model: RendererModel = FULL
+    #: what each witness of the model the scene was imported from saw (judge/witness.py)
+    witnesses: dict[str, WitnessOutput] = field(default_factory=dict, repr=False)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -205,24 +245,80 @@ class Comparison:
         """Flags where the renderer's precision cannot decide the question (flags.Verdict)."""
         return [f for f in self.flags if f.verdict is Verdict.UNDECIDED]
 
+    def coverage(self, name: str) -> dict[Category, Coverage]:
+        """What renderer ``name``'s comparison compared, per category it was judged in."""
+        out = {}
+        if name in self.classification:
+            out[Category.CLASSIFICATION] = self.classification[name].coverage
+        if name in self.shading:
+            out[Category.SHADING] = self.shading[name].coverage
+        return out
+
     @property
-    def status(self) -> str:
-        """``agree``, ``explained``, ``undecided``, ``unexplained`` or ``renderer failed``:
-        the worst of its flags' verdicts."""
+    def not_checked(self) -> dict[str, str]:
+        """The renderers that ran but whose comparison compared too little, with why: a
+        category judged on less than :data:`COVERAGE_FLOOR` of the model's pixels, or none."""
+        out = {}
+        for name, o in self.outputs.items():
+            if not o.ok:
+                continue
+            low = [
+                f"{c.value} {v.share:.1%} of {v.shown} px" for c, v in self.coverage(name).items() if not v.checked()
+            ]
+            if low or not self.coverage(name):
+                compared = ", ".join(low) if low else "nothing"
+                out[name] = f"compared {compared} (at least {COVERAGE_FLOOR:.0%} needed)"
+        return out
+
+    @property
+    def model_share(self) -> float:
+        """The share of the window the reference shows the model on."""
+        from csgcheck.scenes import pixel_window
+
+        i0, i1, j0, j1 = pixel_window(self.scene.resolution, self.size)
+        window = self.ref.ids[j0:j1, i0:i1]
+        return float((window >= 0).sum() / max(window.size, 1))
+
+    @property
+    def unchecked_reason(self) -> str | None:
+        """Why this comparison says nothing, or None: the model on too few pixels
+        (:data:`MIN_MODEL_SHARE`), or no renderer but the reference checked."""
+        if self.model_share < MIN_MODEL_SHARE:
+            shown = int((self.ref.ids >= 0).sum())
+            return (
+                f"the model shows on {shown} px ({self.model_share:.2%} of the picture), under the "
+                f"{MIN_MODEL_SHARE:.1%} a comparison needs: is the camera on it?"
+            )
+        checked = [n for n, o in self.outputs.items() if o.ok and n not in self.not_checked]
+        if not checked:
+            return "no renderer but the reference was checked" + (
+                f" ({'; '.join(f'{self.label(n)} {why}' for n, why in self.not_checked.items())})"
+                if self.not_checked
+                else ""
+            )
+        return None
+
+    @property
+    def status(self) -> Status:
+        """The worst that holds (:class:`~.flags.Status`): a renderer failed, a flag
+        unexplained, a flag undecided, nothing checked, flags all explained, or agree."""
         if self.failures:
-            return "renderer failed"
+            return Status.FAILED
         if self.unexplained:
-            return "unexplained"
+            return Status.UNEXPLAINED
         if self.undecided:
-            return "undecided"
-        return "explained" if self.flags else "agree"
+            return Status.UNDECIDED
+        if self.unchecked_reason is not None:
+            return Status.NOT_CHECKED
+        return Status.EXPLAINED if self.flags else Status.AGREE
 
     def to_json(self) -> dict[str, object]:
         return {
             "scene": self.scene.name,
             "size": list(self.size),
             "precision": self.precision,
-            "status": self.status,
+            "status": self.status.value,
+            "not_checked": {"scene": self.unchecked_reason, "renderers": self.not_checked},
             "renderers": {
                 name: {"label": r.label, "version": _version(self, name), "model": model_of(r).describe()}
                 for name, r in self.renderers.items()
@@ -235,13 +331,20 @@ class Comparison:
                     "predicted_share": c.predicted_share,
                     "edge_band_rate": c.edge_band_rate,
                     "undecided": c.undecided,
+                    "coverage": c.coverage.to_json(),
                 }
                 for k, c in self.classification.items()
             },
             "shading": {
-                name: {"ssim": s.ssim, "flip": s.flip, **{f"absdiff_{k}": v for k, v in s.stats.items()}}
+                name: {
+                    "ssim": s.ssim,
+                    "flip": s.flip,
+                    **{f"absdiff_{k}": v for k, v in s.stats.items()},
+                    "coverage": s.coverage.to_json(),
+                }
                 for name, s in self.shading.items()
             },
+            "witnesses": {name: _witness_json(self, name, w) for name, w in self.witnesses.items()},
             "flags": [f.to_json() for f in self.flags],
             "predictions": [p.to_json() for p in self.predictions],
             "timings": self.timings,
@@ -268,6 +371,18 @@ def in_window(out: RenderOutput, scene: Scene, size: tuple[int, int]) -> RenderO
             a[outside] = fill
             changes[name] = a
     return dataclasses.replace(out, **changes)
+
+
+def _witness_json(cmp: Comparison, name: str, w: WitnessOutput) -> dict[str, object]:
+    """A witness's figures: the pixels it was judged at, and those that differ."""
+    judged, sil, depth = witness.compared(cmp.scene, cmp.size, cmp.ref, w)
+    shown = (cmp.ref.ids >= 0) | w.hit
+    return {
+        "label": cmp.label(name),
+        "coverage": Coverage(int((judged & shown).sum()), int(shown.sum())).to_json(),
+        "silhouette_differs": int(sil.sum()),
+        "depth_differs": int(depth.sum()),
+    }
 
 
 def _version(cmp: Comparison, name: str) -> str:
@@ -314,6 +429,7 @@ def compare(
     *,
     cache: RenderCache | None = None,
     progress: Callable[[str], None] | None = None,
+    witnesses: Sequence[Witness] = (),
 ) -> Comparison:
     """Render ``scene`` every way at one size and compare (see the module docstring).
 
@@ -331,6 +447,9 @@ def compare(
         Renders to reuse and add to (a self-test shares one across its faults).
     progress : callable, optional
         Called with each renderer's name when its render is done.
+    witnesses : sequence of Witness
+        Witnesses of the model the scene was imported from (``renderers.openscad.ModelWitness``):
+        each one's view of the original model against the reference's render (judge/witness.py).
     """
     request = (request or RenderRequest()).resolved(scene)
     named = _renderers(renderers)
@@ -350,6 +469,7 @@ def compare(
         cmp.outputs[name] = out
         cmp.timings[name] = out.seconds
         tick(name)
+    granted = _grant_allowances(cmp)
     for name, out in cmp.outputs.items():
         if out.ok:
             view = cmp.under(model_of(named[name]))
@@ -359,7 +479,12 @@ def compare(
     for name, out in cmp.outputs.items():
         if out.ok and out.ids is not None:
             _classify(cmp.under(model_of(named[name])), name, out)
+    for name, grant in granted.items():
+        cmp.flags.extend(_mesh_fault_flags(cmp, name, grant))
     _plausibility(cmp)
+    for w in witnesses:
+        _witness(cmp, w)
+        tick(w.name)
     _specular_cut_check(cmp)
     for name, out in cmp.outputs.items():
         model = model_of(named[name])
@@ -372,6 +497,63 @@ def compare(
 def model_of(renderer: Renderer) -> RendererModel:
     """What ``renderer`` declares it models (renderers/model.py; the full model if nothing)."""
     return getattr(renderer, "model", FULL)
+
+
+def _witness(cmp: Comparison, w: Witness) -> None:
+    """Witness ``w``'s view of the original model against the reference (judge/witness.py):
+    its flags, or its failure (as a renderer's: exit 3)."""
+    cmp.renderers[w.name] = w  # type: ignore[assignment]  (its label and case in the report)
+    out = w.witness(cmp.scene, cmp.request)
+    if out.failure is not None:
+        cmp.outputs[w.name] = RenderOutput(w.name, failure=out.failure)
+        return
+    cmp.witnesses[w.name] = out
+    cmp.flags.extend(witness.flags(cmp.scene, cmp.size, cmp.ref, out, w.name, w.label))
+
+
+def _grant_allowances(cmp: Comparison) -> dict[str, allowance.Allowance]:
+    """Each tessellated renderer's allowance, granted from the scene, the tolerance it was
+    asked for and its meshes measured against the true surface (:mod:`.allowance`), never
+    from what it says of itself: its output here carries the granted deviations (the cached
+    render stays as it was). A renderer that reports a deviation without its meshes is
+    granted what its tolerance asks of the scene's tessellation, at most."""
+    out: dict[str, allowance.Allowance] = {}
+    for name, o in cmp.outputs.items():
+        if not o.ok or (o.tolerance_px is None and not o.deviation):
+            continue
+        tol = o.tolerance_px if o.tolerance_px is not None else cmp.request.tessellation_px
+        grant = out[name] = allowance.granted(cmp.scene, cmp.size, tol, o.meshes)
+        deviation = {i: min(d, o.deviation.get(i, d)) for i, d in grant.deviation.items()}
+        deviation_px = {i: min(d, o.deviation_px.get(i, d)) for i, d in grant.deviation_px.items()}
+        cmp.outputs[name] = dataclasses.replace(o, deviation=deviation, deviation_px=deviation_px)
+    return out
+
+
+def _mesh_fault_flags(cmp: Comparison, name: str, grant: allowance.Allowance) -> list[Flag]:
+    """An unexplained flag per primitive whose mesh departs from what was asked of it
+    (:class:`.allowance.MeshFault`), over the pixels either picture shows it at (however few:
+    none at all still flags it)."""
+    out = cmp.outputs[name]
+    flags = []
+    for fault in grant.faults:
+        mask = cmp.ref.ids == fault.prim
+        if out.ids is not None:
+            mask = mask | (out.ids == fault.prim)
+        h, w = mask.shape
+        other = out.ids if out.ids is not None else cmp.ref.ids
+        flags.append(
+            Flag(
+                Category.CLASSIFICATION,
+                name,
+                Kind.TESSELLATION,
+                int(mask.sum()),
+                bounding_box(mask) if mask.any() else (0, 0, w - 1, h - 1),
+                sides(cmp.scene, mask, cmp.ref.ids, cmp.ref.surface, other, cmp.label(name)) if mask.any() else [],
+                detail=f"{cmp.label(name)}: {fault.detail}",
+                mask=mask,
+            )
+        )
+    return flags
 
 
 def _blank_outputs(cmp: Comparison) -> None:
@@ -447,6 +629,12 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     if shifted.any():
         shifted &= ~diagnose.united_pixels(scene, shifted, ref, out.ids, precision, union=False)
     rate = float(shifted.sum() / max(plain_band.sum(), 1))
+    flagged = np.zeros_like(band)
+    for f in region_flags:
+        flagged |= f.mask
+    dropped = mismatch & ~predicted & ~flagged  # regions too small to flag, too few to count as scattered
+    shown = (ref.ids >= 0) | (out.ids >= 0)
+    coverage = Coverage(int((shown & decided & ~predicted & ~dropped).sum()), int(shown.sum()))
     cmp.classification[name] = Classification(
         name,
         metrics.id_agreement(ref.ids, out.ids, decided),
@@ -456,6 +644,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         mismatch,
         predicted,
         undecided=int((~decided).sum()),
+        coverage=coverage,
     )
     label = cmp.label(name)
 
@@ -481,6 +670,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
     if name in cmp.nudged_regions and nudged() is not None:
         cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
     cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, tried, precision))
+    cmp.flags.extend(_presence_flags(cmp, name, out, far | ~decided | _moved_by_nudge(out, tried), precision))
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
         flag = Flag(
@@ -495,6 +685,104 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
             f"{100 * EDGE_BAND_RATE:.0f} % expected): edges have moved",
         )
         cmp.flags.append(flag)
+
+
+def _presence_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.ndarray, precision: float) -> list[Flag]:
+    """An unexplained flag per primitive that one picture shows and the other nowhere, however
+    few its pixels (issue 39: a union member covering 2-3 px vanished under the regions'
+    :data:`MIN_AREA` and passed): a solid primitive (sphere, box, cylinder, cone: not a
+    half-space or a polygon, whose pixels are faces of a solid, not a member of it) shown by
+    the reference off ``ignore`` (the predictions, the slab band, the undecided pixels, those
+    the nudge changes: which of two coincident surfaces shows is the tie's question) and by
+    the renderer nowhere, or the reverse. Not where its presence is within the renderer's
+    reach: the reference with the primitive shrunk (grown) by what an edge of the renderer
+    may move (:func:`_edge_reach`) shows it no more (shows it too), or, for a tessellated
+    renderer, the picture its tessellation may draw that shows it least (most) does
+    (:func:`_tessellation_decides`: a sphereflake's spheres shrunk by their deviation show
+    bits of the spheres behind them); nor where every such pixel is a tie (the primitive the
+    other picture shows there passes through the reference's visible point too: two names
+    for one surface; or the ray crosses coincident surfaces on the way, whose order is the
+    coincidence diagnosis's question: a box flush with its subtrahend), nor where a flag of
+    the renderer's already covers it."""
+    ref, scene = cmp.ref, cmp.scene
+    flagged = np.zeros(ref.ids.shape, bool)
+    for f in cmp.flags:
+        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
+            flagged |= f.mask
+    flags = []
+    for k, mine, theirs, way in (
+        *((int(k), ref.ids, out.ids, "vanished") for k in np.unique(ref.ids[(ref.ids >= 0) & ~ignore])),
+        *((int(k), out.ids, ref.ids, "appeared") for k in np.unique(out.ids[(out.ids >= 0) & ~ignore])),
+    ):
+        if (theirs == k).any() or scene.primitives[k].kind not in SOLIDS:
+            continue
+        mask = (mine == k) & ~ignore
+        if (mask & flagged).any():
+            continue
+        if out.deviation and _tessellation_decides(cmp, out, k, way == "vanished"):
+            continue  # at an end of what the tessellation may draw, it shows no more (or shows)
+        tie = diagnose.united_pixels(scene, mask, ref, out.ids, precision, union=False)
+        if (tie[mask] | diagnose.coincident_pixels(scene, cmp.size, mask, ref.depth, precision)[0]).all():
+            continue  # a tie: another name for the same surface, or coincident surfaces on the way
+        moved = _moved_primitive(scene, k, (-1 if way == "vanished" else 1) * _edge_reach(cmp, k, precision))
+        if (cmp.reference(scene=moved).ids == k).any() != (way == "vanished"):
+            continue  # an edge moved as far as the renderer's may changes whether it shows
+        label = cmp.label(name)
+        shown, missing = ("the reference", label) if way == "vanished" else (label, "the reference")
+        flags.append(
+            Flag(
+                Category.CLASSIFICATION,
+                name,
+                Kind.PRESENCE,
+                int(mask.sum()),
+                bounding_box(mask),
+                sides(scene, mask, ref.ids, ref.surface, out.ids, label),
+                mask=mask,
+                detail=f"{scene.primitives[k].name} shows on {int(mask.sum())} px in {shown}'s picture and nowhere in "
+                f"{missing}'s: a primitive {way}",
+            )
+        )
+    return flags
+
+
+def _tessellation_decides(cmp: Comparison, out: RenderOutput, k: int, shown: bool) -> bool:
+    """Whether a tessellated renderer's meshes may hide (``shown``) or show primitive ``k``:
+    the reference of the scene with ``k`` alone inscribed by its deviation (``transform.inscribed``)
+    shows it nowhere, or that with every other primitive inscribed and ``k`` as it is shows it."""
+    if shown:
+        alone = {k: out.deviation[k]} if k in out.deviation else {}
+    else:
+        alone = {i: d for i, d in out.deviation.items() if i != k}
+    if not alone:
+        return False
+    ids = cmp.reference(scene=transform.inscribed(cmp.scene, alone, 1)).ids
+    return (ids == k).any() != shown
+
+
+#: The primitives :func:`_presence_flags` asks about: the bounded solids.
+SOLIDS = frozenset({"SPHERE", "BOX", "CYLINDER", "CONE"})
+
+
+def _edge_reach(cmp: Comparison, k: int, precision: float) -> float:
+    """How far (scene units) renderer's edges may move at primitive ``k``: its precision, or
+    the largest mean displacement of an exact renderer's silhouette
+    (``silhouette.MAX_SHIFT_PX``) at ``k``'s nearest distance from the eye, the larger."""
+    from csgcheck.scenes import Camera
+    from csgcheck.scenes.geometry import primitive_bounds
+
+    cam = Camera.from_scene(cmp.scene, cmp.size)
+    b = primitive_bounds(cmp.scene.primitives[k])
+    centre, radius = (b[:3] + b[3:]) / 2, float(np.linalg.norm(b[3:] - b[:3])) / 2
+    nearest = max(float(np.linalg.norm(centre - np.array(cam.eye))) - radius, 0.01 * radius)
+    footprint = nearest * (cam.height / cam.yres) / cam.flength
+    return max(precision, silhouette.MAX_SHIFT_PX * footprint)
+
+
+def _moved_primitive(scene: Scene, k: int, delta: float) -> Scene:
+    """``scene`` with primitive ``k``'s faces moved outward by ``delta`` (``transform.grow``)."""
+    prims = list(scene.primitives)
+    prims[k] = transform.grow(prims[k], delta)
+    return dataclasses.replace(scene, primitives=tuple(prims))
 
 
 def _after_nudge(
@@ -578,26 +866,29 @@ def _edge_shifts(
             hits = hits or hit_points(cmp.scene, ref.ids, ref.depth)
             deviation = max(deviation, cutting_deviation(cmp.scene, m, ref.ids, ref.depth, out.deviation_px, hits))
         limit = silhouette.allowed(deviation)
-        if abs(shift.pixels) > limit and out.deviation:  # judged again without what tessellation explains
+        if shift.beyond(limit) and out.deviation:  # judged again without what tessellation explains
             if envelope is None:
                 envelope = _tessellation_envelope(cmp, out)
             again = [s for s in silhouette.shifts(ref.ids, out.ids, ignore | envelope) if s.prim == k]
-            shift = again[0] if again else dataclasses.replace(shift, pixels=0.0)
-            if abs(shift.pixels) > limit:  # and without the surfaces closer than their deviations
+            shift = again[0] if again else dataclasses.replace(shift, pixels=0.0, unsigned=0.0)
+            if shift.beyond(limit):  # and without the surfaces closer than their deviations
                 if contact is None:
                     region = (ref.ids != out.ids) & ~ignore & ~envelope
                     contact = diagnose.within_deviations(cmp.scene, region, ref, out.ids, out.deviation, precision)
                 again = [s for s in silhouette.shifts(ref.ids, out.ids, ignore | envelope | contact[0]) if s.prim == k]
                 rest = again[0] if again else None  # None: what is left is too short to judge
-                if (rest is None or abs(rest.pixels) <= limit) and (m & contact[0]).any():
+                if (rest is None or not rest.beyond(limit)) and (m & contact[0]).any():
                     flags.append(
                         _within_deviations_flag(cmp, name, out, m & contact[0], contact[1], shift, rest, limit)
                     )
                     continue
-        if abs(shift.pixels) <= limit:
+        if not shift.beyond(limit):
             continue
         prim = cmp.scene.primitives[k]
-        way = "outside" if shift.pixels > 0 else "inside"
+        label = cmp.label(name)
+        where = f"{abs(shift.pixels):.3f} px {'outside' if shift.pixels > 0 else 'inside'} {label}'s"
+        if abs(shift.pixels) <= limit:  # moved both ways: the unsigned mean is the evidence
+            where = f"{shift.unsigned:.3f} px from {label}'s whichever way (on balance {shift.pixels:+.3f} px)"
         flags.append(
             Flag(
                 Category.CLASSIFICATION,
@@ -607,9 +898,9 @@ def _edge_shifts(
                 bounding_box(m),
                 sides(cmp.scene, m, ref.ids, ref.surface, out.ids, cmp.label(name)),
                 mask=m,
-                detail=f"{prim.name}'s silhouette lies on average {abs(shift.pixels):.3f} px {way} {cmp.label(name)}'s "
-                f"along {shift.length} px of edge ({shift.area:+d} px of area); at most {limit:.3f} px expected "
-                "(csgcheck/harness/judge/silhouette.py): the primitive is drawn at another size or place",
+                detail=f"{prim.name}'s silhouette lies on average {where} along {shift.length} px of edge "
+                f"({shift.area:+d} px of area); at most {limit:.3f} px expected "
+                "(csgcheck/harness/judge/silhouette.py): the primitive is drawn at another size, shape or place",
             )
         )
     return flags
@@ -801,7 +1092,12 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
             if nudged.ids is not None:
                 ids = np.where(explained, nudged.ids, ids)
             colour = np.where(explained[..., None], nudged.colour, colour)
-    mask = (ref.ids == ids) & ~edge_band(ref.ids) & differ(ref.colour, colour)
+    compared = (ref.ids == ids) & ~edge_band(ref.ids)
+    # what its coverage counts: neither predicted for it nor, below, dropped as too small
+    judged = compared & ~cmp.predicted_for(name)
+    shown = (ref.ids >= 0) | (ids >= 0)
+    cmp.shading[name].coverage = Coverage(int((shown & judged).sum()), int(shown.sum()))
+    mask = compared & differ(ref.colour, colour)
     if not mask.any():
         return
     case = ColourCase(colour, ids, mask.copy(), ref.colour)
@@ -819,6 +1115,10 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
         ids,
     )
     flags = _region_flags(cmp, Category.SHADING, name, case.rest & ~path_edge, ids)
+    dropped = case.rest & ~path_edge
+    for flag in flags:
+        dropped &= ~flag.mask
+    cmp.shading[name].coverage = Coverage(int((shown & judged & ~dropped).sum()), int(shown.sum()))
     if not flags:
         return
     variants = _term_variants(cmp, **case.changes)

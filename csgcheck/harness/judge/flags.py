@@ -31,6 +31,8 @@ class Kind(StrEnum):
     EDGE_BAND = "edge-band"  # too much of the one-pixel edge band
     EDGE_SHIFT = "edge-shift"  # a silhouette moved on average (csgcheck/harness/judge/silhouette.py)
     PLAUSIBILITY = "plausibility"  # a picture that does not show the scene
+    PRESENCE = "presence"  # a primitive one picture shows and the other nowhere, however small
+    TESSELLATION = "tessellation"  # a mesh off its primitive's true surface, or coarser than asked (judge/allowance.py)
 
 
 class Diagnosis(StrEnum):
@@ -71,6 +73,20 @@ class Verdict(StrEnum):
     EXPLAINED = "explained"
     UNDECIDED = "undecided"
     UNEXPLAINED = "unexplained"
+
+
+class Status(StrEnum):
+    """A scene's outcome, the worst that holds (issue 39): a renderer failed; a flag is
+    unexplained; a flag is undecided; too little was compared to say anything (the model
+    shows on too few pixels, or no renderer but the reference was checked: never "agree",
+    and a run fails on it); every flag explained; nothing to flag."""
+
+    FAILED = "renderer failed"
+    UNEXPLAINED = "unexplained"
+    UNDECIDED = "undecided"
+    NOT_CHECKED = "not checked"
+    EXPLAINED = "explained"
+    AGREE = "agree"
 
 
 #: Diagnoses that decide nothing: the question is beyond what the renderer can answer.

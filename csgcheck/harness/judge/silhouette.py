@@ -12,7 +12,11 @@ silhouette, it is the mean displacement of the edge along its normal, positive w
 reference's ``k`` is the larger. This is the area-over-perimeter estimate of a mean
 boundary displacement (as in the boundary displacement error of image segmentation,
 Freixenet et al., ECCV 2002; here signed, so that edges moving both ways cancel, as
-they do between two exact renderers that sample the same pixel centres). The length is
+they do between two exact renderers that sample the same pixel centres). Its unsigned
+twin, the area of the two silhouettes' symmetric difference over the same length
+(:attr:`Shift.unsigned`), is the mean distance between them whichever way each part moved:
+a primitive drawn as an ellipse, or moved sideways by a fraction of a pixel, has a signed
+mean near zero and an unsigned one of its true displacement (issue 39). The length is
 Cauchy-Crofton's estimate from the pixel grid: pi/4 times the number of horizontal and
 vertical neighbour pairs that the silhouette separates (exact on average over
 directions: a disc's is its perimeter within 2 %; a straight edge's within +-21 %, so a
@@ -55,6 +59,12 @@ class Shift:
     length: int
     #: net area between the silhouettes, pixels
     area: int
+    #: mean displacement whichever way: the symmetric difference's area over the length (pixels)
+    unsigned: float = 0.0
+
+    def beyond(self, limit: float) -> bool:
+        """Whether the silhouette moved farther than ``limit`` pixels, on balance or apart."""
+        return abs(self.pixels) > limit or self.unsigned > limit
 
 
 def boundary(ids: np.ndarray, k: int) -> np.ndarray:
@@ -93,7 +103,7 @@ def shifts(ref: np.ndarray, other: np.ndarray, ignore: np.ndarray) -> list[Shift
             continue
         grow = int(((ref == k) & (other != k) & keep).sum())
         shrink = int(((other == k) & (ref != k) & keep).sum())
-        out.append(Shift(int(k), (grow - shrink) / edge, round(edge), grow - shrink))
+        out.append(Shift(int(k), (grow - shrink) / edge, round(edge), grow - shrink, (grow + shrink) / edge))
     return out
 
 

@@ -48,6 +48,8 @@ MODULES = (
     "csgcheck.harness.judge.diagnose",
     "csgcheck.harness.judge.silhouette",
     "csgcheck.harness.judge.plausibility",
+    "csgcheck.harness.judge.allowance",
+    "csgcheck.harness.judge.witness",
     "csgcheck.harness.judge.limits",
     "csgcheck.harness.renderers.predictor",
     "csgcheck.harness.renderers.povray_limits",
@@ -247,7 +249,84 @@ TABLE: tuple[Threshold, ...] = (
         "largest share of foreground where the scene cannot be",
         RATES,
     ),
+    # --- allowance.py: a tessellated renderer's mesh against the scene's true surface
+    _T(
+        "csgcheck.harness.judge.allowance",
+        "ON_SURFACE",
+        2.0**-24,
+        Basis.FORMULA,
+        "a float32 ulp of a primitive's reach (its centre's distance from the origin plus its size): both "
+        "tessellated renderers draw in float32, so nothing finer shows (the translators' worst, a cone's axis "
+        "frame in lamp_near_eye, 7e-9 of its reach)",
+    ),
+    _T(
+        "csgcheck.harness.judge.allowance",
+        "CHORD_SLACK",
+        1e-6,
+        Basis.FORMULA,
+        "the asked tessellation's deviation and the drawn mesh's, measured at its chords, are one number "
+        "computed two ways in float64 (within 8e-10 over the bundled scenes at 320x200); a thousandfold margin",
+    ),
+    _T(
+        "csgcheck.harness.judge.allowance",
+        "CHUNK",
+        1 << 17,
+        Basis.FORMULA,
+        "triangles measured at a time: about 60 MiB of float64 points, whatever the sphere's segments",
+    ),
+    # --- witness.py: the imported scene against OpenSCAD's own mesh of the model
+    _T(
+        "csgcheck.harness.judge.witness",
+        "MIN_COSINE",
+        0.25,
+        Basis.FORMULA,
+        "a mesh inside its surface by d lies up to d / cos farther along a ray; beyond 75 degrees from the "
+        "normal a pixel is an edge's, judged by the silhouette",
+    ),
+    _T(
+        "csgcheck.harness.judge.witness",
+        "DEPTH_PRECISION",
+        2.0**-16,
+        Basis.FORMULA,
+        "128 times the float32 rounding (2^-23) of Embree's hit distance and of the reference's depth AOV",
+    ),
+    # --- openscad_limits.py: the eye inside a solid, per ray
+    _T(
+        "csgcheck.harness.renderers.openscad_limits",
+        "HIT_SLACK",
+        2.0**-16,
+        Basis.FORMULA,
+        "256 times the float32 rounding of the reference's depth AOV (2^-24), against which a float64 "
+        "breakpoint of the same surface is compared",
+    ),
+    _T(
+        "csgcheck.harness.renderers.openscad_limits",
+        "EYE_CHUNK",
+        4096,
+        Basis.FORMULA,
+        "rays asked at a time: a few breakpoints a primitive each, a few MiB of points per chunk",
+    ),
     # --- compare.py
+    _T(
+        "csgcheck.harness.judge.compare",
+        "COVERAGE_FLOOR",
+        0.25,
+        Basis.MEASURED,
+        "a quarter of the model's pixels judged pixel by pixel: on make report's scenes at 320x200 the lowest "
+        "is POV-Ray on g1_scaled_1e4 at 45 % (38 % of its frame beyond POV-Ray's MAX_DISTANCE), then the "
+        "sphereflake chain's tessellated renderers at 53 %; a frame wholly predicted (OpenSCAD with the eye "
+        "inside both cylinders of a bowl) compares none",
+        "benchmarks/coverage.py",
+    ),
+    _T(
+        "csgcheck.harness.judge.compare",
+        "MIN_MODEL_SHARE",
+        0.002,
+        Basis.MEASURED,
+        "0.2 % of the window, 128 px at 320x200: the smallest model of the bundled scenes (far_small_sphere) "
+        "shows on 0.49 %; cameras that missed an imported model showed it on 0 to 6 px of 19,200",
+        "benchmarks/coverage.py",
+    ),
     _T(
         "csgcheck.harness.judge.compare",
         "COMPARE_BYTES_PER_PIXEL",

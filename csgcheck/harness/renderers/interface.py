@@ -49,8 +49,17 @@ class RenderOutput:
         The renderer's own timings (build, trace, BVH) and counts (triangles, passes).
     version : str
         The tool and its version (``POV-Ray 3.7.0.10``), for the report.
+    tolerance_px : float or None
+        A tessellated renderer's: the largest deviation from the true surface, in pixels,
+        it was asked to tessellate to (``RenderRequest.tessellation_px``); None: exact.
+    meshes : dict
+        A tessellated renderer's: per curved primitive, the mesh it drew (vertices ``(n, 3)``
+        in scene coordinates, triangles ``(m, 3)``), which the judge measures against the
+        scene's true surface (``csgcheck.harness.judge.allowance``).
     deviation_px : dict
-        Per primitive, its tessellation's largest deviation in pixels (OpenSCAD, mesh).
+        Per curved primitive, the deviation in pixels its silhouette may move by: what the
+        judge grants (``allowance.granted``, from the scene, the tolerance asked and the
+        meshes measured), never what the renderer says.
     deviation : dict
         The same in scene units: the inscribed surface lies within it of the true one.
     slabs : dict
@@ -70,6 +79,8 @@ class RenderOutput:
     seconds: float = 0.0
     timings: dict[str, object] = field(default_factory=dict)
     version: str = ""
+    tolerance_px: float | None = None
+    meshes: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
     deviation_px: dict[int, float] = field(default_factory=dict)
     deviation: dict[int, float] = field(default_factory=dict)
     slabs: dict[int, object] = field(default_factory=dict)
@@ -78,6 +89,50 @@ class RenderOutput:
     @property
     def ok(self) -> bool:
         return self.failure is None
+
+
+@dataclass
+class WitnessOutput:
+    """What a witness of the scene's geometry saw: where its own evaluation of the model the
+    scene was made from shows a surface, and how far along each ray (issue 39: an importer's
+    fault is drawn alike by every renderer of the scene, and only the model's own evaluation
+    can see it).
+
+    Attributes
+    ----------
+    hit : (H, W) bool
+        Pixels whose ray meets the witness's surface.
+    depth : (H, W) float
+        Distance along the ray to it (where ``hit``).
+    deviation : dict
+        Per primitive index of the scene, how far the witness's own surface may lie from the
+        primitive's (scene units; its documented tessellation, never its output).
+    deviation_px : dict
+        The same in pixels at the primitive's nearest distance from the eye.
+    nodes : dict
+        Per primitive index, what the model calls it (``S3 (model.csg:12:5)``).
+    failure : str or None
+        Why there is nothing to compare.
+    """
+
+    hit: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    deviation: dict[int, float] = field(default_factory=dict)
+    deviation_px: dict[int, float] = field(default_factory=dict)
+    nodes: dict[int, str] = field(default_factory=dict)
+    failure: str | None = None
+
+
+@runtime_checkable
+class Witness(Protocol):
+    """What the judge asks of a witness of the scene's geometry (:class:`WitnessOutput`):
+    ``name`` and ``label`` as a renderer's, and ``witness(scene, request)``, which returns a
+    failure, never raises."""
+
+    name: str
+    label: str
+
+    def witness(self, scene: Scene, request: RenderRequest) -> WitnessOutput: ...
 
 
 @runtime_checkable

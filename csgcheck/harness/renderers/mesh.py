@@ -254,8 +254,8 @@ class MeshCaster:
                 "bvh_seconds": hits.build_seconds,
                 "trace_seconds": hits.trace_seconds,
             }
-            # the allowance is the mesh's own deviation, measured (csgcheck.translators.mesh.measured_deviation)
-            out.deviation = meshes.measured_deviation(s, ms)
-            out.deviation_px = {i: ms.tessellation[i].pixels(d) for i, d in out.deviation.items()}
+            # what was asked and what was drawn: the judge grants the allowance (judge/allowance.py)
+            out.tolerance_px = request.tessellation_px
+            out.meshes = meshes.leaf_meshes(ms)
             out.slabs = dict(ms.slabs)
         return out

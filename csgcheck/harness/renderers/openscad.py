@@ -6,6 +6,7 @@ OpenSCAD (its exports too: ``csgcheck convert --render``, the benchmarks).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 import tempfile
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from csgcheck.harness.renderers import openscad_limits, process
-from csgcheck.harness.renderers.interface import BLANK, RenderOutput, attempt
+from csgcheck.harness.renderers.interface import BLANK, RenderOutput, WitnessOutput, attempt
 from csgcheck.harness.renderers.model import RendererModel
 from csgcheck.scenes import Scene, images
 from csgcheck.scenes.request import RenderRequest
@@ -143,6 +144,154 @@ def export_csg(model: Path, timeout: float | None = None) -> str:
         return out.read_text(encoding="utf-8", errors="replace")
 
 
+#: What ``compare`` and ``report`` take as an OpenSCAD model instead of a scene.
+MODEL_SUFFIXES = (".scad", ".csg")
+
+
+def import_model(model: Path, reading=None, faults: frozenset[str] = frozenset()):
+    """``model`` (a ``.scad`` program, through OpenSCAD's CSG export, or a ``.csg`` tree) read
+    as a scene (``csgcheck.scenes.openscad_csg.read_model``, as meant by default): the
+    :class:`~csgcheck.scenes.openscad_csg.Imported` scene with its primitives' nodes."""
+    from csgcheck.scenes import openscad_csg
+
+    if model.suffix.lower() == ".scad":
+        text, where = export_csg(model), f"{model.name} (OpenSCAD's CSG export)"
+    else:
+        text, where = model.read_text(encoding="utf-8", errors="replace"), str(model)
+    reading = reading or openscad_csg.Reading.MEANT
+    return openscad_csg.read_model(text, where, name=model.stem, reading=reading, faults=faults)
+
+
+def export_mesh(model: Path, timeout: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """OpenSCAD's own mesh of ``model`` (``openscad -o out.stl``: its CGAL render of the
+    original program, in the model's folder): vertices ``(n, 3)`` and triangles ``(m, 3)``.
+    Raises :class:`ModelError` or ``process.ToolError`` as :func:`export_csg` does."""
+    import trimesh
+
+    exe = process.find("openscad")
+    timeout = timeout or process.default_timeout()
+    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
+        out = Path(tmp, "out.stl")
+        cmd = [exe, "-o", str(out), str(model.absolute())]
+        proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))
+        first_error = re.search(r"^ERROR: (.*)$", proc.stderr, re.M)
+        if first_error:
+            raise ModelError("openscad", model.name, first_error.group(1), proc.stderr)
+        if proc.returncode != 0 or not out.is_file():
+            raise process.ToolError("openscad", model.name, f"exit code {proc.returncode}", proc.stderr)
+        mesh = trimesh.load(str(out), file_type="stl", process=False, force="mesh")
+        return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+
+
+class ModelWitness:
+    """OpenSCAD's own evaluation of the model a scene was imported from (issue 39): its CGAL
+    mesh of the original program (:func:`export_mesh`), cast by Embree from the scene's camera
+    (``renderers.mesh.cast``). Every renderer of the scene draws what the importer made of the
+    model; this sees what OpenSCAD makes of it. Its allowance is OpenSCAD's documented
+    faceting of each node (``$fn``, ``$fa``, ``$fs``: ``openscad_csg.facet_deviation``), never
+    its mesh."""
+
+    name = "scad-model"
+    label = "OpenSCAD's own mesh of the model"
+
+    def __init__(self, model: Path, imported):
+        self.source, self.imported = Path(model), imported  # not "model": a renderer's declared model
+        self._mesh: tuple[np.ndarray, np.ndarray] | None = None
+
+    def witness(self, scene: Scene, request: RenderRequest) -> WitnessOutput:
+        from csgcheck.harness.renderers.mesh import cast
+        from csgcheck.scenes import Camera
+        from csgcheck.scenes.geometry import primitive_bounds
+        from csgcheck.translators.mesh import TriangleMesh
+        from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
+
+        request = request.resolved(scene)
+        try:
+            if self._mesh is None:
+                self._mesh = export_mesh(self.source)
+        except process.ToolError as exc:
+            return WitnessOutput(failure=f"{self.label} failed on {self.source.name}: {exc}")
+        verts, tris = self._mesh
+        if not len(tris):
+            hit = np.zeros((request.size[1], request.size[0]), bool)
+            depth = np.zeros(hit.shape)
+        else:
+            hits = cast(scene, TriangleMesh(verts, tris, np.zeros(len(tris), np.int32)), request.size, lamps=False)
+            hit, depth = hits.ids >= 0, hits.depth
+        cam = Camera.from_scene(scene, request.size)
+        out = WitnessOutput(hit, depth)
+        for i, p in enumerate(scene.primitives):
+            out.nodes[i] = self.imported.node(p.name)
+            if p.name in self.imported.deviations:
+                d = self.imported.deviations[p.name]
+                b = primitive_bounds(p)
+                centre, radius = (b[:3] + b[3:]) / 2, float(np.linalg.norm(b[3:] - b[:3])) / 2
+                out.deviation[i] = d
+                out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, tuple(centre), radius))
+        return out
+
+
+#: The ``.rt`` header line ``csgcheck import`` writes naming the model (relative to the scene's
+#: folder) and the reading: ``# model: ../models/part.scad (meant)``.
+MODEL_LINE = re.compile(r"^#\s*model:\s*(?P<path>.+?)\s+\((?P<reading>meant|meshed)\)\s*$")
+
+
+def model_line(model: Path, scene_file: Path, reading) -> str:
+    """The header line naming ``model`` for the scene written to ``scene_file``."""
+    import os
+
+    where = os.path.relpath(model.absolute(), scene_file.absolute().parent)
+    return f"model: {where} ({reading.value})"
+
+
+def scene_and_witnesses(spec: str, faults: frozenset[str] = frozenset()) -> tuple[Scene, list[ModelWitness]]:
+    """The scene of a command-line argument and the witnesses of the model it comes from: a
+    ``.scad`` or ``.csg`` model is imported as meant and witnessed by OpenSCAD's own mesh of it
+    (:class:`ModelWitness`); a scene ``csgcheck import`` wrote, whose model still exists
+    (its :data:`MODEL_LINE`), is witnessed by that model; any other scene has none. ``faults``:
+    planted in the import of a model (``openscad_csg.IMPORT_FAULTS``), never in its witness."""
+    from csgcheck import scenes
+    from csgcheck.scenes import openscad_csg
+
+    path = Path(spec)
+    if path.suffix.lower() in MODEL_SUFFIXES:
+        if not path.is_file():
+            raise scenes.SceneError("cannot read the model (no such file)", spec)
+        imported = _imported(path)
+        scene = _imported(path, faults=faults).scene if faults else imported.scene
+        return dataclasses.replace(scene, path=str(path)), [ModelWitness(path, imported)]
+    scene = scenes.resolve(spec)
+    model, reading = _model_of(scene.path)
+    if model is None:
+        return scene, []
+    return scene, [ModelWitness(model, _imported(model, openscad_csg.Reading(reading)))]
+
+
+def _imported(model: Path, reading=None, faults: frozenset[str] = frozenset()):
+    """:func:`import_model`, a mistake of the model a SceneError (one line, as ``import`` says it)."""
+    from csgcheck.scenes import SceneError
+
+    try:
+        return import_model(model, reading, faults)
+    except ModelError as exc:
+        raise SceneError(f"OpenSCAD: {str(exc).splitlines()[0].split(': ', 1)[-1]}", str(model), 1, 1) from None
+
+
+def _model_of(scene_path: str | None) -> tuple[Path | None, str]:
+    """The model a scene's header names (:data:`MODEL_LINE`) if it still exists, and its reading."""
+    if scene_path is None or not Path(scene_path).is_file():
+        return None, ""
+    with open(scene_path, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if not line.startswith("#"):
+                break
+            m = MODEL_LINE.match(line.strip())
+            if m:
+                model = Path(scene_path).parent / m.group("path")
+                return (model, m.group("reading")) if model.is_file() else (None, "")
+    return None, ""
+
+
 def _imgsize(args: list[str]) -> tuple[int, int] | None:
     """The (width, height) of an ``--imgsize=W,H`` argument, if any."""
     for a in args:
@@ -220,8 +369,9 @@ class OpenScad:
                 "blank": all(is_blank(img) for img in previews),
             }
             tr = shots[-1][2]
-            # the allowance is the deviation of the vertices OpenSCAD was given, measured
-            out.deviation = tr.measured_deviation()  # the passes share one geometry: measured once
-            out.deviation_px = {i: tr.tessellation[i].pixels(d) for i, d in out.deviation.items()}
+            # what was asked and the vertices OpenSCAD was given (the passes share one geometry):
+            # the judge grants the allowance (judge/allowance.py)
+            out.tolerance_px = request.tessellation_px
+            out.meshes = tr.leaf_meshes()
             out.slabs = dict(tr.slabs)
         return out

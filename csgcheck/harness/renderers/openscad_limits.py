@@ -8,10 +8,15 @@ Sources (OpenSCAD tag openscad-2021.01):
   is inside the CSG model: "rendering errors usually happen if the camera is inside of the
   geometry" (OpenCSG doc/news.html, 18-Jan-2025, the 1.7.0 release that improved it;
   doc/index.html, "My camera is inside of the CSG model", and inside of subtracted
-  primitives). OpenCSG draws the normalised tree's primitives one by one, so with the eye
-  inside any primitive the whole preview is predicted (a blank one included). A bounded
-  intersection of PLANEs is one ``polyhedron()`` of the program (``csgcheck.translators.polyhedra``):
-  the eye is inside it only when it is inside every one of its planes.
+  primitives). OpenCSG decides which fragments lie inside a primitive by counting its faces
+  in front of them, and with the camera inside it the near plane has cut its front faces
+  away, so that primitive's inside and outside may be misjudged along every ray. A pixel is
+  predicted only where that can change the picture (:func:`eye_inside_rays`): where, at some
+  point of its ray before the reference's hit, the CSG result differs with the primitive
+  taken as all inside or all outside (issue 39: before, the whole frame was predicted, and
+  a preview wrong on 14 % of a model's pixels read "agree"). A bounded intersection of PLANEs
+  is one ``polyhedron()`` of the program (``csgcheck.translators.polyhedra``): the eye is
+  inside it only when it is inside every one of its planes.
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
   view axis is clipped. Where a surface crosses the far plane, the clipped edge is
@@ -125,6 +130,95 @@ def solids_around_eye(scene: Scene, polys=()) -> list[str]:
     return out
 
 
+def eye_inside_indices(scene: Scene, polys=()) -> list[int]:
+    """The primitives, by index, whose solid OpenSCAD is given contains the eye: the
+    primitives (but the PLANEs written as polyhedra) and each PLANE of a polyhedron that
+    contains it (:func:`solids_around_eye` names the same solids)."""
+    from csgcheck.scenes.inside import inside_primitive
+    from csgcheck.translators.polyhedra import half_spaces, polyhedron_planes
+
+    eye = np.array([scene.observer.obspos], float)
+    written = set(polyhedron_planes(polys))
+    out = [i for i, p in enumerate(scene.primitives) if i not in written and inside_primitive(p, eye)[0]]
+    for poly in polys:
+        rows = half_spaces(scene, poly.planes)
+        if not poly.empty and np.all(rows[:, :3] @ eye[0] + rows[:, 3] <= 0.0):
+            out += sorted(polyhedron_planes([poly]))
+    return out
+
+
+def eye_inside_rays(scene: Scene, size, ref, around: list[int]) -> np.ndarray:
+    """Pixels whose ray primitives ``around`` the eye can change as OpenCSG draws them: at
+    some point of the ray from the eye up to just past the reference's hit (to infinity on
+    background), the CSG result with one of them taken as all inside differs from the
+    result with it all outside. The result is constant between the breakpoints where the
+    ray crosses a primitive's boundary (``csgcheck.scenes.inside.ray_breakpoints``), so it
+    is asked at their midpoints. A subtracted primitive around the eye so reaches only the
+    rays through what it is subtracted from; a united one reaches every ray that leaves the
+    rest of its solid (the whole frame, as OpenCSG may draw it)."""
+    from csgcheck.scenes import csg
+
+    h, w = ref.ids.shape
+    cam = Camera.from_scene(scene, (w, h))
+    eye = np.array(cam.eye, float)
+    dirs = cam.ray_directions().reshape(-1, 3)
+    end = np.where(ref.ids >= 0, ref.depth.astype(float), np.inf).reshape(-1)
+    trees = [t for t in csg.forest(scene) if {leaf.index for leaf in csg.leaves(t)} & set(around)]
+    used = sorted({leaf.index for t in trees for leaf in csg.leaves(t)})
+    out = np.zeros(h * w, bool)
+    for lo in range(0, h * w, EYE_CHUNK):
+        rays = slice(lo, lo + EYE_CHUNK)
+        out[rays] = _decided_on(scene, trees, used, around, eye, dirs[rays], end[rays])
+    return out.reshape(h, w)
+
+
+def _decided_on(scene: Scene, trees, used: list[int], around: list[int], eye, dirs, end) -> np.ndarray:
+    """Per ray, whether one of ``around`` decides the result of ``trees`` at some midpoint
+    between the breakpoints of the primitives ``used`` that begins before ``end``."""
+    from csgcheck.scenes.inside import inside_primitive, ray_breakpoints
+
+    cuts = np.concatenate([ray_breakpoints(scene.primitives[i], eye, dirs) for i in used], axis=1)
+    cuts = np.sort(np.where(np.isfinite(cuts) & (cuts > 0), cuts, np.inf), axis=1)
+    starts = np.concatenate([np.zeros((len(dirs), 1)), cuts], axis=1)
+    stops = np.concatenate([cuts, np.full((len(dirs), 1), np.inf)], axis=1)
+    # the midpoint of each interval (past the last breakpoint: as far again), those that begin
+    # before the hit, or at it (the solid just behind the visible surface)
+    asked = np.isfinite(starts) & (starts <= end[:, None] * (1 + HIT_SLACK))
+    mid = np.where(np.isfinite(stops), (starts + stops) / 2, 2 * starts + 1.0)
+    mid = np.where(asked, mid, 0.0)
+    pts = eye + (mid[..., None] * dirs[:, None, :]).reshape(-1, 3)
+    members = {i: inside_primitive(scene.primitives[i], pts) for i in used}
+    decided = np.zeros(len(pts), bool)
+    for i in around:
+        for tree in trees:
+            decided |= _decided_by(tree, members, i, True) != _decided_by(tree, members, i, False)
+    return (decided.reshape(mid.shape) & asked).any(axis=1)
+
+
+#: How far past the reference's hit (relatively) an interval of a ray may begin and still be
+#: the solid just behind the visible surface (:func:`eye_inside_rays`): the hit's depth is
+#: the reference's float32 AOV (2^-24 relative), its breakpoint recomputed in float64; 2^-16
+#: leaves 256 times that.
+HIT_SLACK = 2.0**-16
+#: Rays asked at a time by :func:`eye_inside_rays` (bounds its memory: a ray has a few
+#: breakpoints per primitive).
+EYE_CHUNK = 4096
+
+
+_OPS = {"+": np.logical_or, "*": np.logical_and, "-": lambda a, b: a & ~b}
+
+
+def _decided_by(tree, members: dict[int, np.ndarray], forced: int, value: bool) -> np.ndarray:
+    """Membership in ``tree`` at the points ``members`` (per primitive) was computed for,
+    with primitive ``forced`` taken as ``value`` everywhere."""
+    from csgcheck.scenes import csg
+
+    def leaf(node) -> np.ndarray:
+        return np.full(len(members[node.index]), value) if node.index == forced else members[node.index]
+
+    return csg.fold(tree, leaf, lambda n, a, b: _OPS[n.op](a, b))
+
+
 def regions(scene: Scene, size, ref, view_distance: float, polys=()) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: the whole picture with the eye
     inside a solid of the program (:func:`solids_around_eye`), hits clipped by the near or
@@ -132,12 +226,14 @@ def regions(scene: Scene, size, ref, view_distance: float, polys=()) -> list[Pre
     out: list[Prediction] = []
     around = solids_around_eye(scene, polys)
     if around:
+        rays = eye_inside_rays(scene, size, ref, eye_inside_indices(scene, polys))
         out.append(
             _prediction(
                 ScadLimit.SCAD_EYE_INSIDE,
-                np.ones(ref.ids.shape, bool),
-                f"the eye lies inside {', '.join(around)}: OpenCSG 1.5.0 draws the preview wrongly with the camera "
-                "inside the model's primitives",
+                rays,
+                f"the eye lies inside {', '.join(around)}: OpenCSG 1.5.0 may misjudge what lies inside "
+                f"{'it' if len(around) == 1 else 'them'} with the camera inside, on the {int(rays.sum())} pixels "
+                "whose ray it decides",
             )
         )
     visible = ref.ids >= 0

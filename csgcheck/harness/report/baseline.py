@@ -324,3 +324,14 @@ def updated(summary: dict[str, object], old: dict[str, object] | None) -> dict[s
     if old and "tolerances" in old:
         new["tolerances"] = old["tolerances"]
     return new
+
+
+def coverage_text(s: dict, r: str) -> str | None:
+    """Renderer ``r``'s coverage on scene summary ``s`` (``classification.R.coverage`` and
+    the same under ``shading``): ``compared 93.5 % (IDs), 97.1 % (colour)``, or None."""
+    parts = []
+    for figures, what in ((s.get("classification", {}), "IDs"), (shadings(s), "colour")):
+        cov = figures.get(r, {}).get("coverage")
+        if cov is not None:
+            parts.append(f"{100 * cov['share']:.1f} % ({what})")
+    return f"compared {', '.join(parts)}" if parts else None

@@ -6,8 +6,11 @@ annotations and a Markdown job summary.
   scene for the reference's own metamorphic checks. A case *fails* on an unexplained flag of its
   renderer (each flag in the failure's text: where, how many pixels, which primitives, the
   diagnosis), on an undecided one with ``--fail-undecided``, and on a regression against the
-  baseline; it is an *error* when the renderer failed to run. A scene or renderer lost since
-  the baseline is a failed case of its own. Written with ``junitparser`` (the schema Jenkins,
+  baseline; it is an *error* when the renderer failed to run; it fails too when its scene was
+  not checked (the model on too few pixels, or no renderer checked: ``flags.Status``), and is
+  *skipped*, never passed, when its renderer alone was not checked (it compared too little of
+  the model's pixels: ``compare.Coverage``). A scene or renderer lost since the baseline is a
+  failed case of its own. Written with ``junitparser`` (the schema Jenkins,
   GitLab and the GitHub test-report actions read).
 - **Annotations** (under ``GITHUB_ACTIONS=true``): a workflow command per unexplained flag,
   regression and failed renderer (``::error``) and per undecided flag and drift (``::warning``),
@@ -27,7 +30,15 @@ from pathlib import Path
 from typing import TextIO
 
 from csgcheck.harness.judge.flags import Verdict
-from csgcheck.harness.report.baseline import Change, ChangeKind, Severity, labels, renderers_of, shadings
+from csgcheck.harness.report.baseline import (
+    Change,
+    ChangeKind,
+    Severity,
+    coverage_text,
+    labels,
+    renderers_of,
+    shadings,
+)
 
 #: Most annotations of each kind GitHub shows for a step (10 errors and 10 warnings per step,
 #: 50 per job: GitHub's documentation of annotations' limits); the rest are summed up in one.
@@ -76,6 +87,8 @@ class Outcome:
     error: str | None = None
     warnings: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
+    #: why the case says nothing (its renderer compared too little), or None
+    skipped: str | None = None
 
     @property
     def failed(self) -> bool:
@@ -116,6 +129,9 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcom
     names = labels(s)
     scene_wide = [c.message for c in by_case.get((name, None), []) if c.severity is Severity.REGRESSION]
     timings = s.get("timings", {})
+    unchecked = s.get("not_checked", {})
+    if unchecked.get("scene"):
+        scene_wide.append(f"not checked: {unchecked['scene']}")
     out = []
     for r in renderers_of(s):
         mine = [f for f in s["flags"] if f.get("renderer") == r]
@@ -131,6 +147,10 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcom
         warnings += [c.message for c in changes if c.severity is Severity.WARNING]
         notes = [flag_line(f, label) for f in mine if f not in bad and f["verdict"] == Verdict.EXPLAINED.value]
         failure = s.get("failures", {}).get(r)
+        why = unchecked.get("renderers", {}).get(r)
+        skipped = f"{label} not checked on {name}: {why}" if why else None
+        if skipped:
+            warnings.append(skipped)
         out.append(
             Outcome(
                 name,
@@ -142,6 +162,7 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcom
                 failure,
                 tuple(warnings),
                 tuple(notes),
+                skipped,
             )
         )
     if scene_wide and not out:  # the reference alone: the scene's own changes get a case of their own
@@ -162,7 +183,7 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcom
 # ------------------------------------------------------------------ JUnit
 def junit_xml(summary: dict, found: Sequence[Change], fail_undecided: bool = False) -> bytes:
     """The run as JUnit XML (module docstring)."""
-    from junitparser import Error, Failure, JUnitXml, TestCase, TestSuite
+    from junitparser import Error, Failure, JUnitXml, Skipped, TestCase, TestSuite
 
     suite = TestSuite("csgcheck report")
     suite.add_property("tools", str(summary.get("tools", "")))
@@ -177,6 +198,8 @@ def junit_xml(summary: dict, found: Sequence[Change], fail_undecided: bool = Fal
             fail = Failure(f"{len(o.problems)} problem(s): {o.problems[0][:200]}", "csgcheck")
             fail.text = "\n".join(o.problems)
             case.result = [fail]
+        elif o.skipped is not None:
+            case.result = [Skipped(o.skipped, "not-checked")]
         if o.warnings or o.notes:
             case.system_out = "\n".join(o.warnings + o.notes)
         suite.add_testcase(case)
@@ -229,17 +252,26 @@ def step_summary(summary: dict, found: Sequence[Change], report_index: str) -> s
     """The job summary in GitHub-flavoured Markdown: the verdict, a row per scene, the
     regressions."""
     code = summary.get("exit_code")
-    verdict = {0: "pass", 1: "fail", 3: "a renderer failed"}.get(code, str(code))
+    verdict = {0: "pass", 1: "fail", 3: "a renderer failed", 4: "not checked"}.get(code, str(code))
     lines = [f"## csgcheck report: {verdict} (exit {code})", ""]
-    lines += ["| scene | status | flags (unexplained) | ID agreement | SSIM |", "|---|---|---|---|---|"]
+    lines += [
+        "| scene | status | flags (unexplained) | ID agreement | SSIM | compared |",
+        "|---|---|---|---|---|---|",
+    ]
     for s in summary["scenes"]:
         names = labels(s)
         agreement = ", ".join(f"{names.get(r, r)} {100 * c['agreement']:.2f} %" for r, c in s["classification"].items())
         ssim = ", ".join(f"{names.get(r, r)} {v['ssim']:.4f}" for r, v in shadings(s).items())
         n_un = sum(1 for f in s["flags"] if f["verdict"] == Verdict.UNEXPLAINED.value)
+        unchecked = s.get("not_checked", {}).get("renderers", {})
+        compared = "; ".join(
+            f"{names.get(r, r)} {'not checked, ' if r in unchecked else ''}{text.removeprefix('compared ')}"
+            for r in renderers_of(s)
+            if (text := coverage_text(s, r))
+        )
         lines.append(
             f"| {_cell(s['scene'])} | {s['status']} | {len(s['flags'])} ({n_un}) | {_cell(agreement) or '—'} | "
-            f"{_cell(ssim) or '—'} |"
+            f"{_cell(ssim) or '—'} | {_cell(compared) or '—'} |"
         )
     regress = [c.message for c in found if c.severity is Severity.REGRESSION]
     drifts = [c.message for c in found if c.severity is Severity.WARNING]

@@ -4,7 +4,10 @@ scenes, a JSON summary beside it, and the comparison with a stored baseline.
 Exit codes (like OpenImageIO's ``idiff``): 0 everything agrees, is explained or undecided
 (``flags.Verdict``: shown and counted apart; ``fail_undecided`` makes it 1), 1 an
 unexplained flag, a failed metamorphic check or a regression against the baseline, 2 a
-usage or scene error, 3 a renderer could not run (the report is still written).
+usage or scene error, 3 a renderer could not run (the report is still written), 4 a scene
+was not checked (``flags.Status.NOT_CHECKED``: the model on too few pixels, or no renderer
+but the reference compared on enough of them): a CI must not pass on a comparison that
+compared nothing, and 4 tells it from a disagreement.
 """
 
 from __future__ import annotations
@@ -22,11 +25,11 @@ from urllib.parse import quote
 
 import numpy as np
 
-from csgcheck.harness.judge.compare import Comparison, model_of
-from csgcheck.harness.judge.flags import Verdict
+from csgcheck.harness.judge.compare import COVERAGE_FLOOR, Comparison, model_of
+from csgcheck.harness.judge.flags import Status, Verdict
 from csgcheck.harness.renderers import BUILTIN, FULL
 from csgcheck.harness.report import pictures
-from csgcheck.harness.report.baseline import Change, Severity, changes, labels, renderers_of, shadings
+from csgcheck.harness.report.baseline import Change, Severity, changes, coverage_text, labels, renderers_of, shadings
 from csgcheck.harness.report.pictures import (
     VERDICT_COLOURS,
     ColourBar,
@@ -43,7 +46,7 @@ from csgcheck.scenes import images
 from csgcheck.translators.palette import id_colours
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
-EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_RENDERER = 0, 1, 2, 3
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_RENDERER, EXIT_NOT_CHECKED = 0, 1, 2, 3, 4
 #: Names a scene's folder may not take in the report folder: the index's own files.
 RESERVED_NAMES = frozenset({"index.html", "summary.json"})
 #: Prefixes of the studies' folders (listed on the index as studies, not scenes).
@@ -341,6 +344,8 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
             precision=cmp.precision,
             status=cmp.status,
             status_class=_status_class(cmp.status),
+            not_checked=summary["not_checked"],
+            coverage_floor=COVERAGE_FLOOR,
             failures=cmp.failures,
             labels=cmp.labels,
             renderers=summary["renderers"],
@@ -367,7 +372,8 @@ def _stem(name: str) -> str:
 
 
 def _status_class(status: str) -> str:
-    return {"agree": "agree", "explained": "explained", "undecided": "undecided"}.get(status, "unexplained")
+    classes = {"agree": "agree", "explained": "explained", "undecided": "undecided", "not checked": "notchecked"}
+    return classes.get(status, "unexplained")
 
 
 # ------------------------------------------------------------------ the whole report
@@ -385,7 +391,7 @@ class ReportResult:
 
 
 def exit_code(scene_summaries: list[dict[str, object]], regress: list[str], fail_undecided: bool = False) -> int:
-    """0, 1 or 3 as in the module docstring."""
+    """0, 1, 3 or 4 as in the module docstring."""
     bad = any(s["status"] == "unexplained" for s in scene_summaries)
     bad |= fail_undecided and any(f.get("verdict") == "undecided" for s in scene_summaries for f in s["flags"])
     bad |= any(m and not all(x["ok"] for x in m) for m in (s.get("metamorphic") for s in scene_summaries))
@@ -393,6 +399,8 @@ def exit_code(scene_summaries: list[dict[str, object]], regress: list[str], fail
         return EXIT_FAIL
     if any(s["failures"] for s in scene_summaries):
         return EXIT_RENDERER
+    if any(s["status"] == Status.NOT_CHECKED for s in scene_summaries):
+        return EXIT_NOT_CHECKED
     return EXIT_OK
 
 
@@ -413,7 +421,9 @@ def write_index(
     summary["changes"] = [c.to_json() for c in found]
     summary["exit_code"] = code
     rows = [_index_row(s) for s in scene_summaries]
-    overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed"}[code]
+    overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed", EXIT_NOT_CHECKED: "not checked"}[
+        code
+    ]
     studies = [
         {"href": page_link(p.parent.name), "name": p.parent.name}
         for p in sorted(folder.glob("tradeoff-*/index.html")) + sorted(folder.glob("stress-*/index.html"))
@@ -430,7 +440,9 @@ def write_index(
             regressions=regress,
             drifts=[c.message for c in found if c.severity is Severity.WARNING],
             overall=overall,
-            overall_class={EXIT_OK: "agree", EXIT_RENDERER: "failed"}.get(code, "unexplained"),
+            overall_class={EXIT_OK: "agree", EXIT_RENDERER: "failed", EXIT_NOT_CHECKED: "notchecked"}.get(
+                code, "unexplained"
+            ),
             exit_code=code,
             columns=_columns(scene_summaries),
             tally=_tally(scene_summaries),
@@ -484,6 +496,8 @@ def _cell(s: dict, r: str) -> dict[str, object]:
     c, sh = s.get("classification", {}).get(r), shadings(s).get(r)
     return {
         "failed": r in s.get("failures", {}),
+        "not_checked": r in s.get("not_checked", {}).get("renderers", {}),
+        "coverage": coverage_text(s, r),
         "agreement": None if c is None else f"{100 * c['agreement']:.3f} %",
         "ssim": None if sh is None else f"{sh['ssim']:.4f}",
         "flip": None if sh is None else f"{sh['flip']:.4f}",
@@ -504,6 +518,13 @@ def _reasons(s: dict) -> list[dict[str, str]]:
     out += [
         {"class": "failed", "text": f"{names.get(r, r)} failed", "title": e} for r, e in s.get("failures", {}).items()
     ]
+    unchecked = s.get("not_checked", {})
+    if unchecked.get("scene"):
+        out.append({"class": "notchecked", "text": "not checked", "title": unchecked["scene"]})
+    out += [
+        {"class": "notchecked", "text": f"{names.get(r, r)} not checked", "title": why}
+        for r, why in unchecked.get("renderers", {}).items()
+    ]
     return out
 
 
@@ -518,7 +539,7 @@ def _tally(scene_summaries: list[dict]) -> list[tuple[str, int, str]]:
     counts: dict[str, int] = {}
     for s in scene_summaries:
         counts[s["status"]] = counts.get(s["status"], 0) + 1
-    order = ("agree", "explained", "undecided", "unexplained", "renderer failed")
+    order = tuple(reversed(Status))
     ranked = sorted(counts, key=lambda st: order.index(st) if st in order else len(order))
     return [(st, counts[st], _status_class(st)) for st in ranked]
 
