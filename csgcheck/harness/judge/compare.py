@@ -652,6 +652,10 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         o = cmp.render(name, nudge=nudge, shaded=False) if nudges else None
         return o.ids if o is not None and o.ok else None
 
+    def variant(other: Scene) -> tuple[np.ndarray | None, np.ndarray]:
+        o = cmp.render(name, scene=other, shaded=False)
+        return (o.ids if o.ok else None), cmp.reference(scene=other).ids
+
     def nudged_reference() -> np.ndarray:
         return cmp.reference(scene=transform.nudge(scene, nudge, scene_extent(scene)[0])).ids
 
@@ -660,7 +664,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         # two names the renderers give the shared faces pixel by pixel along the inner box's edge)
         if flag.kind in (Kind.REGION, Kind.SCATTERED):
             diagnose.diagnose_classification(
-                scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision, nudged_reference
+                scene, cmp.size, flag, ref, out.ids, nudged if nudges else None, precision, nudged_reference, variant
             )
             if flag.diagnosis is Diagnosis.UNEXPLAINED and out.deviation:  # a tessellated renderer's boundary moved
                 diagnose.diagnose_within_deviations(scene, flag, ref, out.ids, out.deviation, precision)

@@ -25,7 +25,7 @@ import numpy as np
 
 from csgcheck.harness.judge.flags import FLOAT32_EPS, SHADING_THRESHOLD, Diagnosis, Flag
 from csgcheck.harness.judge.regions import hit_points
-from csgcheck.scenes import Camera, Scene
+from csgcheck.scenes import Camera, Scene, transform
 from csgcheck.scenes.geometry import scene_extent
 from csgcheck.scenes.inside import bounds_at, inside_primitive, surface_distance
 from csgcheck.scenes.model import Material, Plane
@@ -189,6 +189,42 @@ def coincident_pixels(
     return hit, f"{scene.primitives[a].name} and {scene.primitives[b].name}"
 
 
+def one_operand(
+    scene: Scene,
+    flag: Flag,
+    pair: str,
+    share: float,
+    step: float,
+    variant: Callable[[Scene], tuple[np.ndarray | None, np.ndarray]],
+) -> bool:
+    """Try the coincident ``pair`` (``"X0 and Y2"``) one operand at a time: each grown, then
+    shrunk, by ``step`` (scene units, ``transform.grow``) alone; the first under which the
+    other renderer and the reference agree on :data:`RESOLVED_SHARE` of the flag's region
+    explains it (``flag`` set in place, the move and the share its evidence). Returns whether
+    one did."""
+    index = {p.name: i for i, p in enumerate(scene.primitives)}
+    region = flag.mask
+    for name in pair.split(" and "):
+        if name not in index:
+            continue
+        for sign, how in ((1, "grown"), (-1, "shrunk")):
+            prims = list(scene.primitives)
+            prims[index[name]] = transform.grow(prims[index[name]], sign * step)
+            theirs, ours = variant(dataclasses.replace(scene, primitives=tuple(prims)))
+            if theirs is None:
+                return False
+            agree = float((theirs[region] == ours[region]).mean())
+            if agree >= RESOLVED_SHARE:
+                flag.diagnosis, flag.explained = Diagnosis.COINCIDENT_ONE_OPERAND, True
+                flag.detail = (
+                    f"{pair} coincide at {100 * share:.0f} % of the pixels, and the nudge moves both alike; with "
+                    f"{name} alone {how} by {step:.3g}, {100 * agree:.0f} % of the region agrees (both renderers "
+                    "given that scene)"
+                )
+                return True
+    return False
+
+
 def diagnose_classification(
     scene: Scene,
     size,
@@ -198,6 +234,7 @@ def diagnose_classification(
     nudged_ids: Callable[[], np.ndarray | None] | None,
     precision: float = 0.0,
     nudged_reference: Callable[[], np.ndarray] | None = None,
+    variant: Callable[[Scene], tuple[np.ndarray | None, np.ndarray]] | None = None,
 ) -> None:
     """Set ``flag.diagnosis`` for an ID disagreement (in place). ``precision`` is how far
     the other renderer may misplace a surface at the scene's coordinates (scene units,
@@ -205,7 +242,13 @@ def diagnose_classification(
     than that, the renderer cannot decide the question here. ``nudged_reference`` gives the
     reference's IDs of the same nudged scene: where the reference names the region's surface
     with one primitive throughout (a tie-break, not the speckle of a coincidence decided by
-    rounding) and the nudged pictures agree, the renderers break a tie differently."""
+    rounding) and the nudged pictures agree, the renderers break a tie differently.
+    ``variant(scene)`` gives the other renderer's and the reference's IDs of another scene
+    (same camera): where the nudge moves both coincident operands alike (two subtracted bars
+    whose floors coincide: both grow, and still coincide), each of the pair is nudged alone,
+    grown and shrunk (:func:`one_operand`), and where both renderers then agree on the region,
+    the coincidence accounts for it (issue 39: a lattice of grooves, whose crossings POV-Ray
+    drew as holes)."""
     region = flag.mask
     # checked first: it needs no crossing search (a standalone POLYGON on a face has none)
     named = united_names(scene, region, ref, other_ids, precision)
@@ -257,17 +300,19 @@ def diagnose_classification(
         f"only {100 * (1 - remaining):.0f} %"
     )
     names = np.unique(ref.ids[region])
-    if nudged_reference is None or len(names) != 1:
-        return
-    both = float((nudged_reference()[region] == nudged[region]).mean())
-    if both >= RESOLVED_SHARE:
-        flag.diagnosis, flag.explained = Diagnosis.COINCIDENT_TIE, True
-        flag.detail = (
-            f"{pair} coincide at {100 * share:.0f} % of the pixels, where the reference names the surface "
-            f"{scene.primitives[int(names[0])].name} throughout: a tie the renderers break differently; with both "
-            f"scenes nudged by {nudge:.3g}, {100 * both:.0f} % of the region agrees (found by fuzzing: a subtrahend "
-            "flush with its minuend)"
-        )
+    if nudged_reference is not None and len(names) == 1:
+        both = float((nudged_reference()[region] == nudged[region]).mean())
+        if both >= RESOLVED_SHARE:
+            flag.diagnosis, flag.explained = Diagnosis.COINCIDENT_TIE, True
+            flag.detail = (
+                f"{pair} coincide at {100 * share:.0f} % of the pixels, where the reference names the surface "
+                f"{scene.primitives[int(names[0])].name} throughout: a tie the renderers break differently; with "
+                f"both scenes nudged by {nudge:.3g}, {100 * both:.0f} % of the region agrees (found by fuzzing: a "
+                "subtrahend flush with its minuend)"
+            )
+            return
+    if variant is not None:
+        one_operand(scene, flag, pair, share, nudge * extent, variant)
 
 
 def united(scene: Scene, i: int, j: int) -> bool:

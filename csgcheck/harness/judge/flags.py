@@ -43,6 +43,9 @@ class Diagnosis(StrEnum):
     COINCIDENT_SURFACES = "coincident surfaces"
     UNITED_SURFACES = "one surface of a union, two names"
     COINCIDENT_TIE = "coincident surfaces, a tie broken differently"
+    #: coincident faces of two operands the nudge moves alike (two subtrahends' floors), told
+    #: apart by nudging one of them alone (diagnose.diagnose_classification)
+    COINCIDENT_ONE_OPERAND = "coincident surfaces, one operand nudged"
     CANNOT_DECIDE = "cannot decide here"
     SPECULAR_CUT = "specular cut"
     COINCIDENT_SHADOW_RAYS = "coincident surfaces in shadow rays"

@@ -327,10 +327,12 @@ def updated(summary: dict[str, object], old: dict[str, object] | None) -> dict[s
 
 
 def coverage_text(s: dict, r: str) -> str | None:
-    """Renderer ``r``'s coverage on scene summary ``s`` (``classification.R.coverage`` and
-    the same under ``shading``): ``compared 93.5 % (IDs), 97.1 % (colour)``, or None."""
+    """Renderer ``r``'s coverage on scene summary ``s`` (``classification.R.coverage``, the same
+    under ``shading``, and a witness's under ``witnesses``): ``compared 93.5 % (IDs), 97.1 %
+    (colour)``, or None."""
     parts = []
-    for figures, what in ((s.get("classification", {}), "IDs"), (shadings(s), "colour")):
+    figures_of = ((s.get("classification", {}), "IDs"), (shadings(s), "colour"), (s.get("witnesses", {}), "the model"))
+    for figures, what in figures_of:
         cov = figures.get(r, {}).get("coverage")
         if cov is not None:
             parts.append(f"{100 * cov['share']:.1f} % ({what})")

@@ -72,6 +72,8 @@ GUARDS: dict[Diagnosis, tuple[str, ...]] = {
     Diagnosis.UNITED_SURFACES: ("cone-exit-surface",),
     # a tie between two operands broken the wrong way
     Diagnosis.COINCIDENT_TIE: ("swap-union-intersection",),
+    # which of two coincident faces shows, decided by nudging one operand alone
+    Diagnosis.COINCIDENT_ONE_OPERAND: ("csg-tolerance-zero", "swap-union-intersection"),
     # the specular term cut elsewhere than at the thesis's N.H 0.6
     Diagnosis.SPECULAR_CUT: ("specular-cut-low", "specular-cut-high"),
     # a feeler blocked by the point's own surface (shadow acne)
