@@ -125,3 +125,19 @@ def test_an_imported_scene_is_witnessed_by_its_model_by_default(models, tmp_path
 def test_a_scene_of_no_model_has_no_witness():
     scene, witnesses = openscad.scene_and_witnesses("goruntu1")
     assert witnesses == [] and scene == scenes.load("goruntu1")
+
+
+def test_a_scene_whose_model_no_longer_imports_is_compared_and_its_witness_fails(models, tmp_path):
+    """The model changed since the import into something the importer refuses: the scene is
+    compared all the same, and the witness's failure is the comparison's (exit 3), saying why."""
+    from csgcheck.harness.cli import main
+
+    out = tmp_path / "pawn.rt"
+    assert main(["import", str(models["pawn"]), "-o", str(out)]) == 0
+    broken = tmp_path / "broken.scad"
+    broken.write_text("linear_extrude(3) square(2);\n")
+    out.write_text(re.sub(r"^# model: .*$", "# model: broken.scad (meant)", out.read_text(), flags=re.M))
+    scene, witnesses = openscad.scene_and_witnesses(str(out))
+    cmp = compare(scene, RenderRequest(size=(160, 120)), ["ref", "mesh"], witnesses=witnesses)
+    assert cmp.status is Status.FAILED and "linear_extrude" in cmp.failures[openscad.ModelWitness.name]
+    assert "mesh" in cmp.classification  # the scene itself was compared

@@ -244,7 +244,7 @@ def model_line(model: Path, scene_file: Path, reading) -> str:
     return f"model: {where} ({reading.value})"
 
 
-def scene_and_witnesses(spec: str, faults: frozenset[str] = frozenset()) -> tuple[Scene, list[ModelWitness]]:
+def scene_and_witnesses(spec: str, faults: frozenset[str] = frozenset()) -> tuple[Scene, list]:
     """The scene of a command-line argument and the witnesses of the model it comes from: a
     ``.scad`` or ``.csg`` model is imported as meant and witnessed by OpenSCAD's own mesh of it
     (:class:`ModelWitness`); a scene ``csgcheck import`` wrote, whose model still exists
@@ -264,7 +264,23 @@ def scene_and_witnesses(spec: str, faults: frozenset[str] = frozenset()) -> tupl
     model, reading = _model_of(scene.path)
     if model is None:
         return scene, []
-    return scene, [ModelWitness(model, _imported(model, openscad_csg.Reading(reading)))]
+    try:
+        return scene, [ModelWitness(model, _imported(model, openscad_csg.Reading(reading)))]
+    except (scenes.SceneError, process.ToolError) as exc:  # the scene stands; its witness failed
+        return scene, [UnreadModel(model, str(exc).splitlines()[0])]
+
+
+class UnreadModel:
+    """The witness of a scene whose model could not be read now (changed since the import,
+    OpenSCAD missing): the scene is compared all the same, and the witness reports its failure."""
+
+    name, label = ModelWitness.name, ModelWitness.label
+
+    def __init__(self, model: Path, why: str):
+        self.source, self.why = model, why
+
+    def witness(self, scene: Scene, request: RenderRequest) -> WitnessOutput:
+        return WitnessOutput(failure=f"{self.label} failed: {self.source} could not be read: {self.why}")
 
 
 def _imported(model: Path, reading=None, faults: frozenset[str] = frozenset()):
