@@ -54,6 +54,12 @@ def primitive_bounds(p) -> np.ndarray:
     return np.array([-inf, -inf, -inf, inf, inf, inf])
 
 
+def bounding_sphere(p) -> tuple[tuple[float, float, float], float]:
+    """The centre and radius of the sphere about :func:`primitive_bounds` (a bounded primitive)."""
+    b = primitive_bounds(p)
+    return tuple(float(x) for x in (b[:3] + b[3:]) / 2), float(np.linalg.norm(b[3:] - b[:3])) / 2  # type: ignore[return-value]
+
+
 def scene_extent(scene: Scene) -> tuple[float, float]:
     """``(size, magnitude)``: the diagonal of the finite primitives' bounds, and the
     largest coordinate magnitude of them and the eye (for the rounding-noise term)."""

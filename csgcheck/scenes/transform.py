@@ -56,6 +56,13 @@ def grow(p: Primitive, delta: float) -> Primitive:
     raise TypeError(f"unknown primitive {p!r}")
 
 
+def grow_one(scene: Scene, index: int, delta: float) -> Scene:
+    """``scene`` with primitive ``index`` alone grown by ``delta`` (scene units; :func:`grow`)."""
+    prims = list(scene.primitives)
+    prims[index] = grow(prims[index], delta)
+    return dataclasses.replace(scene, primitives=tuple(prims))
+
+
 def nudged_operands(scene: Scene) -> set[int]:
     """Indices of primitives that are subtracted or intersected: every leaf of the right
     operand of a ``-`` or ``*`` node."""

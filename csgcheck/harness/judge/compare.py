@@ -158,8 +158,9 @@ class Comparison:
     #: the model the reference renders here (renderers/model.py): the full thesis model, or
     #: in :meth:`under` a renderer's declared one
     model: RendererModel = FULL
-    #: what each witness of the model the scene was imported from saw (judge/witness.py)
-    witnesses: dict[str, WitnessOutput] = field(default_factory=dict, repr=False)
+    #: per witness of the model the scene was imported from, what it saw and the pixels it
+    #: was judged at, differs in silhouette and in depth at (judge/witness.py)
+    witnesses: dict[str, tuple[WitnessOutput, tuple[np.ndarray, ...]]] = field(default_factory=dict, repr=False)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -344,7 +345,7 @@ class Comparison:
                 }
                 for name, s in self.shading.items()
             },
-            "witnesses": {name: _witness_json(self, name, w) for name, w in self.witnesses.items()},
+            "witnesses": {name: _witness_json(self, name, *seen) for name, seen in self.witnesses.items()},
             "flags": [f.to_json() for f in self.flags],
             "predictions": [p.to_json() for p in self.predictions],
             "timings": self.timings,
@@ -373,9 +374,9 @@ def in_window(out: RenderOutput, scene: Scene, size: tuple[int, int]) -> RenderO
     return dataclasses.replace(out, **changes)
 
 
-def _witness_json(cmp: Comparison, name: str, w: WitnessOutput) -> dict[str, object]:
+def _witness_json(cmp: Comparison, name: str, w: WitnessOutput, masks) -> dict[str, object]:
     """A witness's figures: the pixels it was judged at, and those that differ."""
-    judged, sil, depth = witness.compared(cmp.scene, cmp.size, cmp.ref, w)
+    judged, sil, depth = masks
     shown = (cmp.ref.ids >= 0) | w.hit
     return {
         "label": cmp.label(name),
@@ -507,8 +508,9 @@ def _witness(cmp: Comparison, w: Witness) -> None:
     if out.failure is not None:
         cmp.outputs[w.name] = RenderOutput(w.name, failure=out.failure)
         return
-    cmp.witnesses[w.name] = out
-    cmp.flags.extend(witness.flags(cmp.scene, cmp.size, cmp.ref, out, w.name, w.label))
+    masks = witness.compared(cmp.scene, cmp.size, cmp.ref, out)
+    cmp.witnesses[w.name] = (out, masks)
+    cmp.flags.extend(witness.flags(cmp.ref, out, masks, w.name, w.label))
 
 
 def _grant_allowances(cmp: Comparison) -> dict[str, allowance.Allowance]:
@@ -709,10 +711,7 @@ def _presence_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.nd
     coincidence diagnosis's question: a box flush with its subtrahend), nor where a flag of
     the renderer's already covers it."""
     ref, scene = cmp.ref, cmp.scene
-    flagged = np.zeros(ref.ids.shape, bool)
-    for f in cmp.flags:
-        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
-            flagged |= f.mask
+    flagged = _flagged(cmp, name)
     flags = []
     for k, mine, theirs, way in (
         *((int(k), ref.ids, out.ids, "vanished") for k in np.unique(ref.ids[(ref.ids >= 0) & ~ignore])),
@@ -728,7 +727,7 @@ def _presence_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.nd
         tie = diagnose.united_pixels(scene, mask, ref, out.ids, precision, union=False)
         if (tie[mask] | diagnose.coincident_pixels(scene, cmp.size, mask, ref.depth, precision)[0]).all():
             continue  # a tie: another name for the same surface, or coincident surfaces on the way
-        moved = _moved_primitive(scene, k, (-1 if way == "vanished" else 1) * _edge_reach(cmp, k, precision))
+        moved = transform.grow_one(scene, k, (-1 if way == "vanished" else 1) * _edge_reach(cmp, k, precision))
         if (cmp.reference(scene=moved).ids == k).any() != (way == "vanished"):
             continue  # an edge moved as far as the renderer's may changes whether it shows
         label = cmp.label(name)
@@ -747,6 +746,15 @@ def _presence_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.nd
             )
         )
     return flags
+
+
+def _flagged(cmp: Comparison, name: str) -> np.ndarray:
+    """The pixels of renderer ``name``'s classification flags so far."""
+    out = np.zeros(cmp.ref.ids.shape, bool)
+    for f in cmp.flags:
+        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
+            out |= f.mask
+    return out
 
 
 def _tessellation_decides(cmp: Comparison, out: RenderOutput, k: int, shown: bool) -> bool:
@@ -772,21 +780,12 @@ def _edge_reach(cmp: Comparison, k: int, precision: float) -> float:
     the largest mean displacement of an exact renderer's silhouette
     (``silhouette.MAX_SHIFT_PX``) at ``k``'s nearest distance from the eye, the larger."""
     from csgcheck.scenes import Camera
-    from csgcheck.scenes.geometry import primitive_bounds
+    from csgcheck.scenes.geometry import bounding_sphere
+    from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
 
     cam = Camera.from_scene(cmp.scene, cmp.size)
-    b = primitive_bounds(cmp.scene.primitives[k])
-    centre, radius = (b[:3] + b[3:]) / 2, float(np.linalg.norm(b[3:] - b[:3])) / 2
-    nearest = max(float(np.linalg.norm(centre - np.array(cam.eye))) - radius, 0.01 * radius)
-    footprint = nearest * (cam.height / cam.yres) / cam.flength
-    return max(precision, silhouette.MAX_SHIFT_PX * footprint)
-
-
-def _moved_primitive(scene: Scene, k: int, delta: float) -> Scene:
-    """``scene`` with primitive ``k``'s faces moved outward by ``delta`` (``transform.grow``)."""
-    prims = list(scene.primitives)
-    prims[k] = transform.grow(prims[k], delta)
-    return dataclasses.replace(scene, primitives=tuple(prims))
+    nearest = nearest_distance(cam, *bounding_sphere(cmp.scene.primitives[k]))
+    return max(precision, silhouette.MAX_SHIFT_PX / pixels_per_unit(cam, nearest))
 
 
 def _after_nudge(
@@ -854,10 +853,7 @@ def _edge_shifts(
     by importing OpenSCAD's example022). A shift the second leaves within the allowance is
     an explained flag over those pixels, with their distances as its evidence."""
     ref = cmp.ref
-    flagged = np.zeros_like(predicted)
-    for f in cmp.flags:
-        if f.renderer == name and f.category is Category.CLASSIFICATION and f.mask is not None:
-            flagged |= f.mask
+    flagged = _flagged(cmp, name)
     ignore = predicted | (ndimage.binary_dilation(flagged, iterations=3) if flagged.any() else flagged)
     ignore |= _moved_by_nudge(out, nudged)
     ignore |= diagnose.united_pixels(cmp.scene, ref.ids != out.ids, ref, out.ids, precision, union=False)

@@ -208,9 +208,7 @@ def one_operand(
         if name not in index:
             continue
         for sign, how in ((1, "grown"), (-1, "shrunk")):
-            prims = list(scene.primitives)
-            prims[index[name]] = transform.grow(prims[index[name]], sign * step)
-            theirs, ours = variant(dataclasses.replace(scene, primitives=tuple(prims)))
+            theirs, ours = variant(transform.grow_one(scene, index[name], sign * step))
             if theirs is None:
                 return False
             agree = float((theirs[region] == ours[region]).mean())

@@ -67,10 +67,10 @@ def compared(scene: Scene, size, ref, out) -> tuple[np.ndarray, np.ndarray, np.n
     return judged, silhouette, depth
 
 
-def flags(scene: Scene, size, ref, out, name: str, label: str) -> list[Flag]:
+def flags(ref, out, masks: tuple[np.ndarray, np.ndarray, np.ndarray], name: str, label: str) -> list[Flag]:
     """The unexplained flags of witness ``name`` (``label``) against the reference's render
-    ``ref`` of ``scene`` (module docstring)."""
-    _, silhouette, depth = compared(scene, size, ref, out)
+    ``ref``, of the masks :func:`compared` gave (module docstring)."""
+    _, silhouette, depth = masks
     found = []
     for mask, what in ((silhouette, "silhouette"), (depth & ~silhouette, "depth")):
         for region in regions(mask):

@@ -124,16 +124,16 @@ class ModelError(process.ToolError):
     """OpenSCAD refused the user's model: its first ``ERROR:`` line is the message."""
 
 
-def export_csg(model: Path, timeout: float | None = None) -> str:
-    """OpenSCAD's CSG export of the user's ``model`` (a ``.scad`` file): its own evaluator
-    runs the program in the model's folder (so its ``include``/``use`` of relative files
-    resolve) and writes the flattened tree (docs/openscad-csg-export.md). Raises
-    :class:`ModelError` for a mistake in the model (OpenSCAD's first ``ERROR:`` line is its
-    message), process.ToolError for a failed run (a crash, a timeout)."""
+def _export(model: Path, suffix: str, read, timeout: float | None = None):
+    """``read(path)`` of OpenSCAD's export of the user's ``model`` to a file of ``suffix``
+    (``.csg``, ``.stl``): its own evaluator runs the program in the model's folder (so its
+    ``include``/``use`` of relative files resolve). Raises :class:`ModelError` for a mistake
+    in the model (OpenSCAD's first ``ERROR:`` line is its message), process.ToolError for a
+    failed run (a crash, a timeout)."""
     exe = process.find("openscad")
     timeout = timeout or process.default_timeout()
     with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
-        out = Path(tmp, "out.csg")
+        out = Path(tmp, "out" + suffix)
         cmd = [exe, "-o", str(out), str(model.absolute())]
         proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))
         first_error = re.search(r"^ERROR: (.*)$", proc.stderr, re.M)
@@ -141,46 +141,48 @@ def export_csg(model: Path, timeout: float | None = None) -> str:
             raise ModelError("openscad", model.name, first_error.group(1), proc.stderr)
         if proc.returncode != 0 or not out.is_file():
             raise process.ToolError("openscad", model.name, f"exit code {proc.returncode}", proc.stderr)
-        return out.read_text(encoding="utf-8", errors="replace")
+        return read(out)
+
+
+def export_csg(model: Path, timeout: float | None = None) -> str:
+    """OpenSCAD's CSG export of the user's ``model`` (a ``.scad`` file): the flattened tree
+    (docs/openscad-csg-export.md; :func:`_export`)."""
+    return _export(model, ".csg", lambda out: out.read_text(encoding="utf-8", errors="replace"), timeout)
 
 
 #: What ``compare`` and ``report`` take as an OpenSCAD model instead of a scene.
 MODEL_SUFFIXES = (".scad", ".csg")
 
 
-def import_model(model: Path, reading=None, faults: frozenset[str] = frozenset()):
-    """``model`` (a ``.scad`` program, through OpenSCAD's CSG export, or a ``.csg`` tree) read
-    as a scene (``csgcheck.scenes.openscad_csg.read_model``, as meant by default): the
-    :class:`~csgcheck.scenes.openscad_csg.Imported` scene with its primitives' nodes."""
+def model_text(model: Path) -> tuple[str, str]:
+    """The CSG text of ``model`` (a ``.scad`` program, through OpenSCAD's CSG export, or a
+    ``.csg`` tree) and its name for messages."""
+    if model.suffix.lower() == ".scad":
+        return export_csg(model), f"{model.name} (OpenSCAD's CSG export)"
+    return model.read_text(encoding="utf-8", errors="replace"), str(model)
+
+
+def import_model(model: Path, reading=None, faults: frozenset[str] = frozenset(), text=None):
+    """``model`` read as a scene (``csgcheck.scenes.openscad_csg.read_model``, as meant by
+    default): the :class:`~csgcheck.scenes.openscad_csg.Imported` scene with its primitives'
+    nodes. ``text``: :func:`model_text` of it, where the caller has it already."""
     from csgcheck.scenes import openscad_csg
 
-    if model.suffix.lower() == ".scad":
-        text, where = export_csg(model), f"{model.name} (OpenSCAD's CSG export)"
-    else:
-        text, where = model.read_text(encoding="utf-8", errors="replace"), str(model)
+    text, where = text or model_text(model)
     reading = reading or openscad_csg.Reading.MEANT
     return openscad_csg.read_model(text, where, name=model.stem, reading=reading, faults=faults)
 
 
 def export_mesh(model: Path, timeout: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """OpenSCAD's own mesh of ``model`` (``openscad -o out.stl``: its CGAL render of the
-    original program, in the model's folder): vertices ``(n, 3)`` and triangles ``(m, 3)``.
-    Raises :class:`ModelError` or ``process.ToolError`` as :func:`export_csg` does."""
+    original program; :func:`_export`): vertices ``(n, 3)`` and triangles ``(m, 3)``."""
     import trimesh
 
-    exe = process.find("openscad")
-    timeout = timeout or process.default_timeout()
-    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
-        out = Path(tmp, "out.stl")
-        cmd = [exe, "-o", str(out), str(model.absolute())]
-        proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))
-        first_error = re.search(r"^ERROR: (.*)$", proc.stderr, re.M)
-        if first_error:
-            raise ModelError("openscad", model.name, first_error.group(1), proc.stderr)
-        if proc.returncode != 0 or not out.is_file():
-            raise process.ToolError("openscad", model.name, f"exit code {proc.returncode}", proc.stderr)
+    def read(out: Path) -> tuple[np.ndarray, np.ndarray]:
         mesh = trimesh.load(str(out), file_type="stl", process=False, force="mesh")
         return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+
+    return _export(model, ".stl", read, timeout)
 
 
 class ModelWitness:
@@ -201,7 +203,7 @@ class ModelWitness:
     def witness(self, scene: Scene, request: RenderRequest) -> WitnessOutput:
         from csgcheck.harness.renderers.mesh import cast
         from csgcheck.scenes import Camera
-        from csgcheck.scenes.geometry import primitive_bounds
+        from csgcheck.scenes.geometry import bounding_sphere
         from csgcheck.translators.mesh import TriangleMesh
         from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
 
@@ -223,11 +225,8 @@ class ModelWitness:
         for i, p in enumerate(scene.primitives):
             out.nodes[i] = self.imported.node(p.name)
             if p.name in self.imported.deviations:
-                d = self.imported.deviations[p.name]
-                b = primitive_bounds(p)
-                centre, radius = (b[:3] + b[3:]) / 2, float(np.linalg.norm(b[3:] - b[:3])) / 2
-                out.deviation[i] = d
-                out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, tuple(centre), radius))
+                d = out.deviation[i] = self.imported.deviations[p.name]
+                out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, *bounding_sphere(p)))
         return out
 
 
@@ -257,15 +256,16 @@ def scene_and_witnesses(spec: str, faults: frozenset[str] = frozenset()) -> tupl
     if path.suffix.lower() in MODEL_SUFFIXES:
         if not path.is_file():
             raise scenes.SceneError("cannot read the model (no such file)", spec)
-        imported = _imported(path)
-        scene = _imported(path, faults=faults).scene if faults else imported.scene
+        text = _guarded(model_text, path)  # exported once, read clean and, with faults, again
+        imported = _guarded(import_model, path, text=text)
+        scene = _guarded(import_model, path, faults=faults, text=text).scene if faults else imported.scene
         return dataclasses.replace(scene, path=str(path)), [ModelWitness(path, imported)]
     scene = scenes.resolve(spec)
     model, reading = _model_of(scene.path)
     if model is None:
         return scene, []
     try:
-        return scene, [ModelWitness(model, _imported(model, openscad_csg.Reading(reading)))]
+        return scene, [ModelWitness(model, _guarded(import_model, model, openscad_csg.Reading(reading)))]
     except (scenes.SceneError, process.ToolError) as exc:  # the scene stands; its witness failed
         return scene, [UnreadModel(model, str(exc).splitlines()[0])]
 
@@ -283,12 +283,13 @@ class UnreadModel:
         return WitnessOutput(failure=f"{self.label} failed: {self.source} could not be read: {self.why}")
 
 
-def _imported(model: Path, reading=None, faults: frozenset[str] = frozenset()):
-    """:func:`import_model`, a mistake of the model a SceneError (one line, as ``import`` says it)."""
+def _guarded(read, model: Path, *args, **kwargs):
+    """``read(model, ...)`` (:func:`model_text`, :func:`import_model`), a mistake of the model a
+    SceneError (one line, as ``import`` says it)."""
     from csgcheck.scenes import SceneError
 
     try:
-        return import_model(model, reading, faults)
+        return read(model, *args, **kwargs)
     except ModelError as exc:
         raise SceneError(f"OpenSCAD: {str(exc).splitlines()[0].split(': ', 1)[-1]}", str(model), 1, 1) from None
 

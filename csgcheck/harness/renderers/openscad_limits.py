@@ -118,15 +118,25 @@ def solids_around_eye(scene: Scene, polys=()) -> list[str]:
     (``limits.primitives_around_eye``) but for the PLANEs written as polyhedra (``polys``,
     ``csgcheck.translators.polyhedra.find``), and each of those polyhedra that contains it, by its
     CSG name."""
-    from csgcheck.translators.polyhedra import half_spaces, polyhedron_planes
+    from csgcheck.translators.polyhedra import polyhedron_planes
 
     written = {scene.primitives[i].name for i in polyhedron_planes(polys)}
     out = [name for name in primitives_around_eye(scene) if name not in written]
+    return out + [
+        f"{poly.name} (a polyhedron of {len(poly.faces)} PLANEs)" for poly in _polyhedra_around_eye(scene, polys)
+    ]
+
+
+def _polyhedra_around_eye(scene: Scene, polys) -> list:
+    """The polyhedra of ``polys`` that contain the eye (inside every one of their planes)."""
+    from csgcheck.translators.polyhedra import half_spaces
+
     eye = np.array(scene.observer.obspos, float)
+    out = []
     for poly in polys:
         rows = half_spaces(scene, poly.planes)
         if not poly.empty and np.all(rows[:, :3] @ eye + rows[:, 3] <= 0.0):
-            out.append(f"{poly.name} (a polyhedron of {len(poly.faces)} PLANEs)")
+            out.append(poly)
     return out
 
 
@@ -135,15 +145,13 @@ def eye_inside_indices(scene: Scene, polys=()) -> list[int]:
     primitives (but the PLANEs written as polyhedra) and each PLANE of a polyhedron that
     contains it (:func:`solids_around_eye` names the same solids)."""
     from csgcheck.scenes.inside import inside_primitive
-    from csgcheck.translators.polyhedra import half_spaces, polyhedron_planes
+    from csgcheck.translators.polyhedra import polyhedron_planes
 
     eye = np.array([scene.observer.obspos], float)
     written = set(polyhedron_planes(polys))
     out = [i for i, p in enumerate(scene.primitives) if i not in written and inside_primitive(p, eye)[0]]
-    for poly in polys:
-        rows = half_spaces(scene, poly.planes)
-        if not poly.empty and np.all(rows[:, :3] @ eye[0] + rows[:, 3] <= 0.0):
-            out += sorted(polyhedron_planes([poly]))
+    for poly in _polyhedra_around_eye(scene, polys):
+        out += sorted(polyhedron_planes([poly]))
     return out
 
 

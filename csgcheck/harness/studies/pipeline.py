@@ -32,9 +32,10 @@ import numpy as np
 from csgcheck.harness.judge import silhouette
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.judge.flags import Category
-from csgcheck.harness.judge.regions import MIN_AREA, edge_band, regions
+from csgcheck.harness.judge.regions import MIN_AREA
 from csgcheck.harness.renderers import RenderCache, builtin
 from csgcheck.harness.renderers.interface import RenderOutput
+from csgcheck.harness.studies import selftest
 from csgcheck.scenes import Scene
 from csgcheck.scenes.model import Sphere
 from csgcheck.scenes.request import RenderRequest
@@ -158,12 +159,6 @@ class StageRow:
         return {**dataclasses.asdict(self), "stage": self.stage.value, "caught": self.caught, "ok": self.ok}
 
 
-def changed(clean: np.ndarray, faulty: np.ndarray) -> int:
-    """The largest region where ``faulty`` names another primitive than ``clean``, off the
-    clean render's edge band."""
-    return max((int(r.sum()) for r in regions((clean != faulty) & ~edge_band(clean))), default=0)
-
-
 def run(
     scene: Scene,
     faults=STAGE_FAULTS,
@@ -196,7 +191,7 @@ def _renderer(scene: Scene, fault: StageFault, request: RenderRequest, cache: Re
     out = cmp.outputs[faulty.name]
     px, moved = 0, 0.0
     if clean.ok and out.ok and clean.ids is not None:
-        px = changed(clean.ids, out.ids)
+        px = selftest.changed_pixels(clean, out, colour=False)
         shifts = silhouette.shifts(out.ids, clean.ids, np.zeros(clean.ids.shape, bool))
         moved = max((max(abs(s.pixels), s.unsigned) for s in shifts), default=0.0)
     measured = fault.stage is Stage.MESH and any(p.kind in ("SPHERE", "CONE", "CYLINDER") for p in scene.primitives)
@@ -220,12 +215,13 @@ def _importer(scene: Scene, fault: StageFault, request: RenderRequest, cache: Re
     with tempfile.TemporaryDirectory(prefix="csgcheck-import-") as tmp:
         model = Path(tmp, f"{scene.name}.scad")
         model.write_text(scad_native.translate(scene).text)
-        clean_scene, witnesses = openscad.scene_and_witnesses(str(model))
-        faulty_scene, _ = openscad.scene_and_witnesses(str(model), frozenset({fault.name}))
-        faulty_scene = dataclasses.replace(faulty_scene, observer=clean_scene.observer, lamps=clean_scene.lamps)
-        cmp = compare(faulty_scene, request, ["ref"], cache=cache, witnesses=witnesses)
-        clean = compare(clean_scene, request, ["ref"], cache=cache).ref
-    px = changed(clean.ids, cmp.ref.ids)  # the two imports name their primitives alike
+        text = openscad.model_text(model)  # exported once, read clean and with the fault
+        imported = openscad.import_model(model, text=text)
+        faulty = openscad.import_model(model, faults=frozenset({fault.name}), text=text).scene
+        faulty = dataclasses.replace(faulty, observer=imported.scene.observer, lamps=imported.scene.lamps)
+        cmp = compare(faulty, request, ["ref"], cache=cache, witnesses=[openscad.ModelWitness(model, imported)])
+        clean = compare(imported.scene, request, ["ref"], cache=cache).ref
+    px = selftest.changed_pixels(clean, cmp.ref, colour=False)  # the two imports name their primitives alike
     kinds = tuple(sorted({f.kind.value for f in cmp.unexplained if f.renderer == openscad.ModelWitness.name}))
     return StageRow(scene.name, fault.name, fault.stage, px, px >= MIN_AREA, kinds, 0.0)
 
