@@ -127,3 +127,52 @@ def test_two_processes_build_one_program_once(tmp_path):
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs)
     assert sorted(json.loads(o) for o in outs) == [False, True], outs
+
+
+_BUILD_ONCE = """
+import sys, time
+from csgcheck.reference_renderer import build
+device = build.get_device()
+src = "__kernel void k(__global int *a) { a[get_global_id(0)] = 5; }"
+print(build._digest(device, src), flush=True)
+sys.stdin.readline()  # the test holds the lock now
+t0 = time.time()
+build.build(device, src)
+print(time.time() - t0, flush=True)
+"""
+
+
+def test_a_build_waits_on_the_lock_of_a_shared_pocl_cache(tmp_path):
+    """CI, stop 46: a test with its own ``$CSGCHECK_CACHE`` and the shared ``$POCL_CACHE_DIR``
+    built the program another process was building into that PoCL cache (the lock lay in
+    csgcheck's folder alone) and the build failed. The lock is held in PoCL's folder too:
+    a build with a cache of its own waits while another process holds it there."""
+    import fcntl
+    import time
+
+    pocl = tmp_path / "pocl"
+    env = dict(os.environ, CSGCHECK_CACHE=str(tmp_path / "own"), POCL_CACHE_DIR=str(pocl))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _BUILD_ONCE],
+        env=env,
+        cwd=ROOT,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        digest = proc.stdout.readline().strip()
+        pocl.mkdir(parents=True, exist_ok=True)
+        fd = os.open(pocl / f"{digest}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+        fcntl.flock(fd, fcntl.LOCK_EX)  # as another process's build would
+        proc.stdin.write("go\n")
+        proc.stdin.flush()
+        time.sleep(3.0)
+        assert proc.poll() is None, "the build went ahead under another process's lock"
+        os.close(fd)
+        waited = float(proc.stdout.readline())
+        assert proc.wait(timeout=300) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert waited >= 2.5  # it waited for the lock, then built

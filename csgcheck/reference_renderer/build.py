@@ -217,20 +217,43 @@ def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
     return program, cached
 
 
+def lock_folders() -> list[Path]:
+    """The folders a build writes into, each holding the build's lock: csgcheck's cache
+    (:func:`cache_dir`) and, where the platform keeps builds, PoCL's (``$POCL_CACHE_DIR``,
+    :func:`.pocl_cache.root`). The two are set apart (a test's or a user's own
+    ``$CSGCHECK_CACHE`` beside a shared ``$POCL_CACHE_DIR``): a lock in the first alone let two
+    processes build one source into one PoCL cache at once (CI, stop 46: "1 error generated",
+    a kernel build failed with an empty log). Sorted, so that every process takes them in
+    one order."""
+    folders = {cache_dir()}
+    if os.environ.get("POCL_CACHE_DIR"):
+        folders.add(pocl_cache.root())
+    return sorted(folders)
+
+
 @contextlib.contextmanager
 def _one_build_at_a_time(digest: str):
-    """Hold the cache's lock of one program across processes (``flock`` on
-    ``<digest>.lock``) while it is built or loaded: the engine's workers start on scenes of
-    the same program together, and two PoCL builds of one source into the same kernel cache
+    """Hold the lock of one program across processes (``flock`` on ``<digest>.lock`` in each
+    of :func:`lock_folders`) while it is built or loaded: the engine's workers start on scenes
+    of the same program together, and two PoCL builds of one source into the same kernel cache
     race (found by fuzzing on 2 workers with a fresh ``$POCL_CACHE_DIR``: "Final linking of
     kernel render failed", then a rebuild); each also costs a core. The second to come
-    waits, then finds the build done. Where no lock file can be made (a read-only cache),
-    builds go unlocked, as before."""
+    waits, then finds the build done. Where no lock file can be made (a read-only folder),
+    that folder's lock is skipped, as before."""
+    with contextlib.ExitStack() as held:
+        for folder in lock_folders():
+            held.enter_context(_folder_lock(folder / f"{digest}.lock"))
+        yield
+
+
+@contextlib.contextmanager
+def _folder_lock(path: Path):
+    """An exclusive ``flock`` on ``path`` while the block runs; none where it cannot be made."""
     import fcntl
 
     try:
-        cache_dir().mkdir(parents=True, exist_ok=True)
-        fd = os.open(cache_dir() / f"{digest}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
     except OSError:
         yield
         return
