@@ -193,7 +193,8 @@ def ray_breakpoints(p: Primitive, origin: np.ndarray, dirs: np.ndarray) -> np.nd
     sphere's or a side's quadric, a box's six face planes, a cylinder's or cone's two cap
     planes), ``(N, k)``, NaN where there is none. Membership in ``p``
     (:func:`inside_primitive`) is constant between consecutive breakpoints, so a CSG tree's
-    along a ray is known from its value at their midpoints."""
+    along a ray is known from its value at their midpoints. ``origin`` is one point; for a
+    PLANE or the GROUND it may be one per ray, ``(N, 3)`` (``diagnose.boundary_crossings``)."""
     o = np.asarray(origin, float)
     d = np.asarray(dirs, float)
     if isinstance(p, Sphere):

@@ -84,7 +84,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="compare one scene across renderers",
         description="Render SCENE with each renderer at one size, compare (SSIM, FLIP, ID agreement), flag the "
         "disagreements and diagnose them. Exit 0 agree/explained/undecided, 1 unexplained (or undecided with "
-        "--fail-undecided), 2 usage, 3 a renderer failed.",
+        "--fail-undecided), 2 usage, 3 a renderer failed, 4 not checked (too little of the picture compared to say).",
         epilog="example: csgcheck compare goruntu1 --size 640x400 --out out/g1; with a renderer of your own: "
         "csgcheck compare goruntu1 --renderers ref,pov,mine --renderer 'mine=my-renderer {scene} {width} {height} "
         "{out}' (README: Put your renderer under test)",

@@ -211,7 +211,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "summary. "
         "Exit 0 all agree, explained or undecided, 1 unexplained flag (or undecided with --fail-undecided) / "
         "metamorphic failure / regression, 2 usage or scene "
-        "error, 3 a renderer failed, 130 / 143 interrupted / terminated.",
+        "error, 3 a renderer failed, 4 a scene not checked (too little of its picture compared to say), 130 / 143 "
+        "interrupted / terminated.",
         epilog="example: csgcheck report -o reports --baseline ci/baseline.json --junit reports/junit.xml --jobs 2",
     )
     p.add_argument(

@@ -27,7 +27,7 @@ from csgcheck.harness.judge.flags import FLOAT32_EPS, SHADING_THRESHOLD, Diagnos
 from csgcheck.harness.judge.regions import hit_points
 from csgcheck.scenes import Camera, Scene, transform
 from csgcheck.scenes.geometry import scene_extent
-from csgcheck.scenes.inside import bounds_at, inside_primitive, surface_distance
+from csgcheck.scenes.inside import bounds_at, inside_primitive, ray_breakpoints, surface_distance
 from csgcheck.scenes.model import Material, Plane
 from csgcheck.scenes.request import Term
 
@@ -83,13 +83,11 @@ def boundary_crossings(
 
 
 def _plane_crossings(p: Plane, origins: np.ndarray, dirs: np.ndarray, t_max: np.ndarray) -> list[np.ndarray]:
-    """:func:`boundary_crossings` of a PLANE: where ``normal . x + offset`` (its inside
-    test's, csgcheck/scenes/inside.py) is zero along each ray, where that is in (0, t_max]."""
-    n = np.array(p.normal, float)
-    along = dirs @ n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = -(origins @ n + p.offset) / along
-    crosses = (along != 0) & (t > 0) & (t <= t_max)
+    """:func:`boundary_crossings` of a PLANE: its one breakpoint along each ray
+    (:func:`csgcheck.scenes.inside.ray_breakpoints`, whose PLANE root takes an origin per ray),
+    where that is in (0, t_max]."""
+    t = ray_breakpoints(p, origins, dirs)[:, 0]
+    crosses = np.isfinite(t) & (t > 0) & (t <= t_max)
     empty = np.zeros(0)
     return [np.array([v]) if c else empty for v, c in zip(t.tolist(), crosses.tolist(), strict=True)]
 
