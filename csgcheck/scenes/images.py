@@ -62,27 +62,30 @@ def encode(image: np.ndarray) -> bytes:
     )
 
 
-def _create_unique(path: Path) -> tuple[int, Path]:
+def _create_unique(path: Path, dir_fd: int | None = None) -> tuple[int, Path]:
     """A new file beside ``path`` with a name no other process or thread uses, opened for writing.
 
     Unlike ``tempfile.mkstemp`` the file is created with mode 0666 less the umask, so the file it
-    becomes has the permissions a plain ``open(path, "wb")`` would give it.
+    becomes has the permissions a plain ``open(path, "wb")`` would give it. ``O_EXCL`` with
+    ``O_CREAT`` never follows a link at the name (open(2)), ``O_NOFOLLOW`` says so twice;
+    ``dir_fd``: ``path`` is relative to that open folder.
     """
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
     while True:
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}.tmp")
         try:
-            return os.open(tmp, flags, 0o666), tmp
+            return os.open(tmp, flags, 0o666, dir_fd=dir_fd), tmp
         except FileExistsError:  # pragma: no cover - 64 random bits
             continue
 
 
-def require_replaceable(path: Path) -> None:
+def require_replaceable(path: Path, dir_fd: int | None = None) -> None:
     """Raise OSError (EEXIST) unless ``path`` is absent or a regular file: the rename that
     ends :func:`atomic_output` would replace a symlink, a device or a FIFO itself (``-o
-    /dev/stdout`` as root), which no output of csgcheck may do."""
+    /dev/stdout`` as root), which no output of csgcheck may do (``dir_fd``: ``path`` is
+    relative to that open folder)."""
     try:
-        mode = os.lstat(path).st_mode
+        mode = os.lstat(path, dir_fd=dir_fd).st_mode
     except FileNotFoundError:
         return
     if not stat.S_ISREG(mode):
@@ -91,7 +94,7 @@ def require_replaceable(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
+def atomic_output(path: str | Path, dir_fd: int | None = None) -> Iterator[BinaryIO]:
     """A binary file to write ``path``'s new content into, renamed onto ``path`` at the end.
 
     The content goes to a uniquely named temporary file in the same folder, so processes and
@@ -103,6 +106,9 @@ def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
     ----------
     path : str or Path
         The file to (re)place.
+    dir_fd : int, optional
+        An open folder ``path`` is relative to (``os.open``'s ``dir_fd``): the caller has
+        walked to it without following links (:mod:`csgcheck.harness.report.output_dir`).
 
     Yields
     ------
@@ -110,15 +116,15 @@ def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
         The open temporary file.
     """
     p = Path(path)
-    require_replaceable(p)
-    fd, tmp = _create_unique(p)
+    require_replaceable(p, dir_fd)
+    fd, tmp = _create_unique(p, dir_fd)
     try:
         with os.fdopen(fd, "wb") as f:
             yield f
-        os.replace(tmp, p)
+        os.replace(tmp, p, src_dir_fd=dir_fd, dst_dir_fd=dir_fd)  # rename(2) replaces a link, never follows it
     except BaseException:
         with contextlib.suppress(OSError):
-            os.unlink(tmp)
+            os.unlink(tmp, dir_fd=dir_fd)
         raise
 
 
@@ -176,9 +182,14 @@ def png_size(data: bytes) -> tuple[int, int]:
     Raises ImageError for bytes that are not a PNG, or that declare more pixels than
     Pillow's decompression-bomb limit (twice ``PIL.Image.MAX_IMAGE_PIXELS``, about 13378
     squared: a few kilobytes may declare a picture of gigabytes); below it Pillow only
-    warns, and the warning is not shown.
+    warns, and the warning is not shown. No message quotes the bytes: a picture a user's
+    renderer hands back may be a hard link to any file (Pillow's ``SyntaxError`` names a
+    broken chunk by its bytes, ``PIL/PngImagePlugin.py`` ``ChunkStream.read``).
     """
     from PIL import Image
+
+    if data[: len(_SIGNATURE)] != _SIGNATURE:
+        raise ImageError(f"not a PNG: its first {len(_SIGNATURE)} bytes are not the PNG signature")
 
     # for the whole process: warnings.catch_warnings "is not thread-safe" (Python's
     # documentation of it), and a worker of the engine reads pictures on several threads
@@ -189,7 +200,7 @@ def png_size(data: bytes) -> tuple[int, int]:
     except Image.DecompressionBombError as exc:
         raise ImageError(f"refused by the decompression-bomb check of Pillow: {exception_text(exc)}") from None
     except (OSError, ValueError, SyntaxError, EOFError) as exc:  # what Pillow raises for a broken header
-        raise ImageError(f"not a readable PNG ({exception_text(exc)})") from None
+        raise ImageError(f"not a readable PNG: Pillow cannot read its header ({type(exc).__name__})") from None
 
 
 def decode(data: bytes, size: tuple[int, int] | None = None) -> np.ndarray:

@@ -22,6 +22,7 @@ from csgcheck.harness.commands.common import (
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.judge.flags import Status
 from csgcheck.harness.renderers import openscad
+from csgcheck.harness.report.output_dir import OutputFolder
 from csgcheck.harness.report.pages import EXIT_FAIL, EXIT_NOT_CHECKED, EXIT_OK, EXIT_RENDERER, write_scene
 from csgcheck.scenes import openscad_csg
 from csgcheck.scenes.request import RenderRequest
@@ -33,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     if args.out:
         check_output_folder(args.out, "--out")
+        OutputFolder.of(args.out).check()  # a link planted there: refused before anything is rendered
     renderers = chosen_renderers(args)
     check_aspect(scene, args.size, renderers)
     request = RenderRequest(size=args.size, precision=args.precision, faults=frozenset(args.fault))

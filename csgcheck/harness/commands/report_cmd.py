@@ -30,6 +30,7 @@ from csgcheck.harness.engine.runs import scene_report
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.report.baseline import baseline_error, updated
 from csgcheck.harness.report.ci import CiOptions, emit
+from csgcheck.harness.report.output_dir import OutputFolder
 from csgcheck.harness.report.pages import now, unique_slugs, write_atomic, write_index
 from csgcheck.harness.report.progress import Progress
 from csgcheck.scenes.request import RenderRequest
@@ -63,7 +64,10 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.junit, "--junit")
     ci = CiOptions.from_environment(Path(args.junit) if args.junit else None, args.fail_undecided)
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
-    folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
+    root = OutputFolder.of(out)
+    folders = [root / name for name in unique_slugs(scene.name for scene in loaded)]
+    for folder in (root, *folders):  # a link planted in -o: refused before any scene is rendered
+        folder.check()
     summaries = _run_all(specs, folders, args, renderers, [_cost(scene, args.size) for scene in loaded])
     result = write_index(out, summaries, info, None if args.update_baseline else baseline, args.fail_undecided)
     if args.update_baseline:
@@ -132,7 +136,7 @@ def _cost(scene: scenes.Scene, size: tuple[int, int] | None) -> int:
     return (len(scene.primitives) + 1) * w * h
 
 
-def _run_all(specs, folders: list[Path], args, renderers, costs: list[int]) -> list[dict[str, object]]:
+def _run_all(specs, folders: list[OutputFolder], args, renderers, costs: list[int]) -> list[dict[str, object]]:
     """Every scene's summary, in the order of ``specs``: in this process (``--jobs 1``), or as
     tasks of the Dask engine (:mod:`csgcheck.harness.engine.cluster`) that ``fuzz`` runs on too: an embedded
     cluster of ``--jobs`` workers, or the cluster at ``--scheduler``, the costliest scenes
@@ -160,7 +164,7 @@ def _done_note(summary: dict[str, object]) -> str:
 
 
 def _run_on_engine(
-    specs, folders: list[Path], args, renderers, progress: Progress, costs: list[int]
+    specs, folders: list[OutputFolder], args, renderers, progress: Progress, costs: list[int]
 ) -> list[dict[str, object]]:
     """The scenes as Dask tasks (the report folder must be on a file system the workers see).
     A worker that dies has its task run again by the scheduler; one that dies every time is
@@ -180,7 +184,7 @@ def _run_on_engine(
                 eng.client.submit(
                     scene_report,
                     specs[i],
-                    str(folders[i].absolute()),
+                    folders[i],
                     _request(args),
                     renderers,
                     pure=False,

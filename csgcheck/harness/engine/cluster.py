@@ -18,6 +18,7 @@ import logging
 import os
 import shutil
 import signal
+import ssl
 import sys
 import tempfile
 import uuid
@@ -28,8 +29,9 @@ from subprocess import Popen, TimeoutExpired
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from csgcheck.harness.engine.watchdog import ENGINE_MARK
-from csgcheck.harness.errors import Terminated
+from csgcheck.harness.errors import Terminated, UsageError
 from csgcheck.harness.renderers import process
+from csgcheck.scenes.images import exception_text
 
 #: Seconds to wait for a ``--scheduler`` to answer.
 CONNECT_SECONDS = 10
@@ -85,12 +87,53 @@ class Engine:
         return link or None
 
 
+#: Schemes whose connector needs a TLS context from Dask's security settings
+#: (distributed/comm/tcp.py ``_expect_tls_context``; distributed/comm/ws.py ``WSSConnector``).
+TLS_SCHEMES = frozenset({"tls", "wss"})
+
+
+def check_scheduler(address: str) -> None:
+    """A UsageError (one line, exit 2) unless Dask can connect by ``address``'s scheme here.
+
+    Dask decides: its registry's backend for the scheme must give a connector
+    (``distributed.comm.registry.get_backend(scheme).get_connector()``; distributed 2026.8's
+    ``ucx`` backend cannot be instantiated without UCX-Py: a TypeError), and a ``tls://`` or
+    ``wss://`` scheduler needs the TLS context Dask's security settings make
+    (``distributed.security.Security().get_connection_args("client")["ssl_context"]``; without
+    one its connector raises a TypeError, distributed/comm/tcp.py ``_expect_tls_context``).
+    Both were tracebacks from ``Client(address)``.
+    """
+    from distributed.comm.addressing import parse_address
+    from distributed.comm.registry import get_backend
+    from distributed.security import Security
+
+    scheme, _ = parse_address(address)
+    try:
+        get_backend(scheme).get_connector()
+    except (TypeError, ValueError, ImportError, RuntimeError) as exc:
+        raise UsageError(
+            f"--scheduler {address}: Dask cannot connect by {scheme}:// here ({exception_text(exc)}); use tcp://"
+        ) from None
+    if scheme not in TLS_SCHEMES:
+        return
+    try:
+        context = Security().get_connection_args("client").get("ssl_context")
+    except (OSError, ValueError, TypeError) as exc:  # a certificate file missing or not PEM
+        raise UsageError(f"--scheduler {address}: Dask's TLS settings cannot be used ({exception_text(exc)})") from None
+    if not isinstance(context, ssl.SSLContext):
+        raise UsageError(
+            f"--scheduler {address}: a {scheme}:// scheduler needs Dask's TLS settings (distributed.comm.tls: "
+            "ca-file, client.cert and client.key, e.g. $DASK_DISTRIBUTED__COMM__TLS__CA_FILE); none are set"
+        )
+
+
 def connect(address: str):
-    """A Dask client of the scheduler at ``address`` (OSError when it does not answer within
-    :data:`CONNECT_SECONDS`). A scheduler with no worker yet is said so on stderr, once: the
-    run waits for one, and would otherwise wait without a word."""
+    """A Dask client of the scheduler at ``address`` (:func:`check_scheduler` first; OSError
+    when it does not answer within :data:`CONNECT_SECONDS`). A scheduler with no worker yet is
+    said so on stderr, once: the run waits for one, and would otherwise wait without a word."""
     from dask.distributed import Client
 
+    check_scheduler(address)
     client = Client(address, timeout=CONNECT_SECONDS)
     if not client.scheduler_info().get("workers"):
         print(

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.renderers import Renderer, openscad
+from csgcheck.harness.report.output_dir import OutputFolder
 from csgcheck.harness.report.pages import write_scene
 from csgcheck.harness.studies import metamorphic
 from csgcheck.scenes.request import RenderRequest
@@ -16,7 +17,7 @@ from csgcheck.scenes.request import RenderRequest
 
 def scene_report(
     spec: str,
-    folder: str | Path,
+    folder: str | Path | OutputFolder,
     request: RenderRequest,
     renderers: Sequence[Renderer],
     with_metamorphic: bool = True,
@@ -30,7 +31,7 @@ def scene_report(
     meta = metamorphic.check(scene, cmp.request, cmp.renderers["ref"], cmp.cache) if with_metamorphic else None
     if progress:
         progress("metamorphic")
-    summary = write_scene(cmp, Path(folder), meta)
+    summary = write_scene(cmp, OutputFolder.of(folder), meta)
     summary["source"] = _source(scene.path)
     return summary
 

@@ -61,7 +61,7 @@ from csgcheck.harness.renderers import process
 from csgcheck.harness.renderers.interface import RenderOutput, attempt
 from csgcheck.harness.renderers.model import FULL, RendererModel
 from csgcheck.harness.renderers.predictor import CoincidentShadowRays
-from csgcheck.scenes import Scene, images, transform
+from csgcheck.scenes import Scene, transform
 from csgcheck.scenes.geometry import scene_extent
 from csgcheck.scenes.request import RenderRequest
 from csgcheck.scenes.rt_reader import quote
@@ -243,32 +243,58 @@ def _inside(folder: Path, path: Path, name: str, scene: str, stderr: str) -> Pat
     return path
 
 
+#: The first bytes of every ``.npy`` file (numpy.lib.format.MAGIC_PREFIX).
+NPY_MAGIC = b"\x93NUMPY"
+
+
+def _dtype_text(dtype: np.dtype) -> str:
+    """``dtype`` as a message may show it: a plain one by its name, a structured one not
+    (its field names are text of the file's)."""
+    return "structured" if dtype.names is not None or dtype.subdtype is not None else str(dtype)
+
+
 def _load_ids_npy(path: Path, size, name: str, scene: str, stderr: str) -> np.ndarray:
     """``ids.npy`` loaded once its header (numpy.lib.format) says it is a 2-d array of the
     picture's size and its file holds that many values: a header that claims 100000 x 100000
-    must not make csgcheck allocate 75 GiB."""
+    must not make csgcheck allocate 75 GiB.
+
+    No message quotes the file: numpy's own errors do (``read_magic``: "expected
+    b'\\x93NUMPY', got b'root:x'"; a header it cannot parse is shown whole, numpy/lib/format.py
+    ``_read_array_header``), and the file is whatever the renderer handed back, a hard link to
+    ``/etc/shadow`` as well. Each check says what was wrong instead.
+    """
     from numpy.lib import format as npy_format
+
+    def refuse(why: str) -> process.ToolError:
+        return process.ToolError(name, scene, f"ids.npy is {why}", stderr)
 
     try:
         with path.open("rb") as f:
-            major, _ = npy_format.read_magic(f)
-            header = npy_format.read_array_header_1_0 if major == 1 else npy_format.read_array_header_2_0
-            shape, _, dtype = header(f)
+            if f.read(len(NPY_MAGIC)) != NPY_MAGIC:
+                raise refuse(f"not a .npy file: its first {len(NPY_MAGIC)} bytes are not \\x93NUMPY")
+            major = f.read(2)[:1]
+            if major not in (b"\x01", b"\x02", b"\x03"):
+                raise refuse("not a .npy file of a format version numpy writes (1, 2 or 3)")
+            f.seek(0)
+            try:
+                npy_format.read_magic(f)
+                header = npy_format.read_array_header_1_0 if major == b"\x01" else npy_format.read_array_header_2_0
+                shape, _, dtype = header(f)
+            except (ValueError, SyntaxError, TypeError):
+                raise refuse("a .npy file whose header numpy.lib.format cannot read") from None
             offset = f.tell()
         body = path.stat().st_size - offset
-    except (OSError, ValueError) as exc:
-        raise process.ToolError(name, scene, f"ids.npy is unreadable ({images.exception_text(exc)})", stderr) from None
+    except OSError as exc:
+        raise refuse(f"unreadable ({exc.strerror or type(exc).__name__})") from None
     if len(shape) != 2 or dtype.kind not in "iu" or dtype.hasobject:
-        raise process.ToolError(
-            name, scene, f"ids.npy is a {len(shape)}-d {dtype} array; expected a 2-d integer one", stderr
-        )
+        raise refuse(f"a {len(shape)}-d {_dtype_text(dtype)} array; expected a 2-d integer one")
     process.check_size(name, scene, shape[1], shape[0], size, stderr)
     if body != shape[0] * shape[1] * dtype.itemsize:
-        raise process.ToolError(name, scene, f"ids.npy holds {body} bytes of data, not its {shape} {dtype}", stderr)
+        raise refuse(f"{body} bytes of data, not its {shape} {dtype}")
     try:
         return np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise process.ToolError(name, scene, f"ids.npy is unreadable ({images.exception_text(exc)})", stderr) from None
+    except (OSError, ValueError):
+        raise refuse("unreadable (numpy.load refused it)") from None
 
 
 def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr: str) -> np.ndarray | None:
@@ -293,7 +319,10 @@ def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr:
         ids = _load_ids_npy(_inside(folder, npy, name, scene, stderr), size, name, scene, stderr)
         if ids.ndim != 2 or not np.issubdtype(ids.dtype, np.integer):
             raise process.ToolError(
-                name, scene, f"ids.npy is a {ids.ndim}-d {ids.dtype} array; expected a 2-d integer one", stderr
+                name,
+                scene,
+                f"ids.npy is a {ids.ndim}-d {_dtype_text(ids.dtype)} array; expected a 2-d integer one",
+                stderr,
             )
     else:
         return None

@@ -30,6 +30,7 @@ from csgcheck.harness.judge.flags import Status, Verdict
 from csgcheck.harness.renderers import BUILTIN, FULL
 from csgcheck.harness.report import pictures
 from csgcheck.harness.report.baseline import Change, Severity, changes, coverage_text, labels, renderers_of, shadings
+from csgcheck.harness.report.output_dir import OutputFolder
 from csgcheck.harness.report.pictures import (
     VERDICT_COLOURS,
     ColourBar,
@@ -186,7 +187,7 @@ PAIR_WIDTH = 420
 class _ScenePictures:
     """Writes one scene's pictures into its folder and describes them for the page."""
 
-    def __init__(self, cmp: Comparison, folder: Path):
+    def __init__(self, cmp: Comparison, folder: OutputFolder):
         self.cmp, self.folder = cmp, folder
         self.n = len(cmp.scene.primitives)
         self.scale = 2 if cmp.size[0] <= 480 else 1
@@ -196,17 +197,17 @@ class _ScenePictures:
 
     def save(self, name: str, img: np.ndarray, caption: str, **extra) -> Picture:
         """``img`` (linear float RGB) enlarged as ``NAME.png``."""
-        images.write(self.folder / f"{name}.png", np.asarray(enlarge(img, self.scale)).astype(np.uint8))
+        self.folder.write_png(f"{name}.png", np.asarray(enlarge(img, self.scale)).astype(np.uint8))
         return Picture(f"{name}.png", caption, self.width, **extra)
 
     def overview(self) -> list[Picture]:
         """The reference with every flag outlined and numbered, and its IDs; and the index
         page's thumbnail, the plain reference picture (``ref.png``, also the pairs' left side)."""
         ref = self.cmp.ref
-        images.write(self.folder / "ref.png", images.quantize(ref.colour))
+        self.folder.write_png("ref.png", images.quantize(ref.colour))
         label_px = round(pictures.LABEL_PX * self.cmp.size[0] * self.scale / self.width)
         drawn = [(k, f) for k, f in self.numbered if f.mask is not None]
-        images.write(self.folder / "ref_flags.png", outline(ref.colour, drawn, self.scale, label_px).astype(np.uint8))
+        self.folder.write_png("ref_flags.png", outline(ref.colour, drawn, self.scale, label_px).astype(np.uint8))
         caption = "Reference renderer (thesis specular), flagged regions outlined and numbered: click one for its row"
         return [
             Picture("ref_flags.png", caption, self.width, legend=OUTLINE_LEGEND),
@@ -318,14 +319,14 @@ class _ScenePictures:
         crops = []
         for suffix, caption, img in sources:
             file = f"flag-{k}-{suffix}.png"
-            images.write(self.folder / file, crop(img, f, where).astype(np.uint8))
+            self.folder.write_png(file, crop(img, f, where).astype(np.uint8))
             crops.append(Picture(file, caption, where.shown_width))
         return FlagView(k, f.to_json(), crops)
 
 
-def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, object]:
+def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) -> dict[str, object]:
     """The scene's pictures and page; returns the scene's JSON summary."""
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = OutputFolder.of(folder).make()
     pics = _ScenePictures(cmp, folder)
     overview = pics.overview()
     plain_ref = Picture("ref.png", "Reference renderer (thesis specular)", pics.width)
@@ -360,8 +361,8 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
             predictions=summary["predictions"],
         )
     )
-    write_atomic(folder / "index.html", page)
-    write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
+    folder.write("index.html", page)
+    folder.write("summary.json", json.dumps(summary, indent=2))
     return summary
 
 
@@ -449,9 +450,9 @@ def write_index(
             studies=studies,
         )
     )
-    folder.mkdir(parents=True, exist_ok=True)
-    write_atomic(folder / "index.html", page)
-    write_atomic(folder / "summary.json", json.dumps(summary, indent=2))
+    out = OutputFolder.of(folder).make()
+    out.write("index.html", page)
+    out.write("summary.json", json.dumps(summary, indent=2))
     return ReportResult(code, summary, folder / "index.html", found)
 
 
