@@ -127,3 +127,36 @@ def test_writes_are_atomic_and_the_folder_travels_to_a_worker(tmp_path):
     assert isinstance(error, OutputLinkError) and str(error) == "x is a symbolic link"
     with pytest.raises(ValueError):
         OutputFolder.of(tmp_path) / ".."
+
+
+@pytest.mark.parametrize(
+    ("command", "planted"),
+    [
+        (["tradeoff", "goruntu2"], "tradeoff-goruntu2"),
+        (["stress", "goruntu2", "--no-povray"], "stress-goruntu2"),
+        (["fuzz", "--count", "1"], "scenes.jsonl"),
+        (["fuzz", "--count", "1"], "findings.json"),
+    ],
+)
+def test_the_studies_and_fuzz_refuse_a_link_in_o_before_any_work(tmp_path, elsewhere, capsys, command, planted):
+    out = tmp_path / "out"
+    out.mkdir()
+    folder = not planted.endswith("json") and not planted.endswith("jsonl")
+    (out / planted).symlink_to(elsewhere if folder else elsewhere / planted, target_is_directory=folder)
+    code = main([*command, "-o", str(out)])
+    _refused(capsys, code, out / planted)
+    assert list(elsewhere.iterdir()) == []
+    assert [p.name for p in out.iterdir()] == [planted]
+
+
+def test_the_fuzz_log_is_made_anew_not_written_through_a_hard_link(tmp_path):
+    """``open(path, "w")`` truncated a file hard-linked at ``scenes.jsonl``; the log is now a new
+    file renamed onto the name."""
+    other = tmp_path / "other.txt"
+    other.write_text("keep me")
+    (tmp_path / "out").mkdir()
+    os.link(other, tmp_path / "out" / "scenes.jsonl")
+    with (OutputFolder.of(tmp_path / "out")).open_new("scenes.jsonl") as log:
+        log.write("{}\n")
+    assert other.read_text() == "keep me"
+    assert (tmp_path / "out" / "scenes.jsonl").read_text() == "{}\n"

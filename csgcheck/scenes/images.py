@@ -62,7 +62,7 @@ def encode(image: np.ndarray) -> bytes:
     )
 
 
-def _create_unique(path: Path, dir_fd: int | None = None) -> tuple[int, Path]:
+def create_unique(path: Path, dir_fd: int | None = None) -> tuple[int, Path]:
     """A new file beside ``path`` with a name no other process or thread uses, opened for writing.
 
     Unlike ``tempfile.mkstemp`` the file is created with mode 0666 less the umask, so the file it
@@ -117,7 +117,7 @@ def atomic_output(path: str | Path, dir_fd: int | None = None) -> Iterator[Binar
     """
     p = Path(path)
     require_replaceable(p, dir_fd)
-    fd, tmp = _create_unique(p, dir_fd)
+    fd, tmp = create_unique(p, dir_fd)
     try:
         with os.fdopen(fd, "wb") as f:
             yield f

@@ -15,6 +15,7 @@ from csgcheck.harness.commands.common import (
     size_arg,
     ssim_size_arg,
 )
+from csgcheck.harness.report.output_dir import OutputFolder
 from csgcheck.harness.report.pages import slug
 from csgcheck.harness.studies import stress, tradeoff
 
@@ -31,9 +32,11 @@ def run_tradeoff(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     require_ssim_size(size, f"scene {scene.name}")
-    folder = check_output_folder(args.output, "-o") / f"tradeoff-{slug(scene.name)}"
+    out = check_output_folder(args.output, "-o")
+    folder, written = out / f"tradeoff-{slug(scene.name)}", OutputFolder.of(out) / f"tradeoff-{slug(scene.name)}"
+    written.check()  # a link planted there: refused before the sweep
     settings, info = tradeoff.sweep(scene, size, args.repeats, _progress("tradeoff"))
-    best = tradeoff.write(scene, size, settings, info, folder, args.budget)
+    best = tradeoff.write(scene, size, settings, info, written, args.budget)
     print(f"\n{'family':<14} {'setting':<18} {'seconds':>8} {'SSIM':>8} {'FLIP':>8} {'ID diff':>8}")
     for s in settings:
         ssim = "—" if s.ssim is None else f"{s.ssim:.5f}"
@@ -48,10 +51,12 @@ def run_tradeoff(args: argparse.Namespace) -> int:
 def run_stress(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
-    folder = check_output_folder(args.output, "-o") / f"stress-{slug(scene.name)}"
+    out = check_output_folder(args.output, "-o")
+    folder, written = out / f"stress-{slug(scene.name)}", OutputFolder.of(out) / f"stress-{slug(scene.name)}"
+    written.check()  # a link planted there: refused before the sweep
     points = stress.sweep(scene, size, not args.no_povray, _progress("stress"))
     extremes = stress.extreme_cases(size, not args.no_povray)
-    data = stress.write(scene, size, points, folder, extremes)
+    data = stress.write(scene, size, points, written, extremes)
     print()
     for r, b in data["breakdown"].items():
         print(

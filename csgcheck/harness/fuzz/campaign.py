@@ -29,7 +29,8 @@ from csgcheck.harness.fuzz import generate, reduce
 from csgcheck.harness.fuzz import page as fuzz_page
 from csgcheck.harness.judge.compare import Comparison, compare
 from csgcheck.harness.renderers import RenderCache, Renderer
-from csgcheck.harness.report.pages import slug, write_atomic, write_scene
+from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.pages import slug, write_scene
 from csgcheck.harness.studies import metamorphic
 from csgcheck.scenes import Scene
 from csgcheck.scenes.request import RenderRequest
@@ -258,8 +259,8 @@ class _Writer:
         self.out, self.options, self.result = out, options, result
         self.reducing_: dict[str, dict[str, object]] = {}
         self.written = 0.0
-        out.mkdir(parents=True, exist_ok=True)
-        self.log = open(out / "scenes.jsonl", "w")  # noqa: SIM115 - kept open for the run
+        self.dir = OutputFolder.of(out).make()  # written through no link (output_dir)
+        self.log = self.dir.open_new("scenes.jsonl")  # kept open for the run
         self.index()
 
     def scene(self, r: SceneResult) -> None:
@@ -282,15 +283,15 @@ class _Writer:
     def finding(self, result: FuzzResult, entry: dict[str, object]) -> None:
         result.findings[str(entry["key"])] = entry
         self.reducing_.pop(str(entry["key"]), None)
-        write_atomic(self.out / "findings.json", json.dumps(result.to_json(), indent=2))
+        self.dir.write("findings.json", json.dumps(result.to_json(), indent=2))
         self.index()
 
     def index(self, finished: bool = False) -> None:
         fuzz_page.write_index(self.out, self.options, self.result, self.reducing_, finished)
         self.written = time.monotonic()
 
-    def folder(self, key: str) -> Path:
-        return self.out / slug(key.replace("/", "-"))
+    def folder(self, key: str) -> OutputFolder:
+        return self.dir / slug(key.replace("/", "-"))
 
     def close(self) -> None:
         self.log.close()
@@ -386,8 +387,7 @@ def _run(options: FuzzOptions, out: Path, client, progress) -> FuzzResult:
                     elif f.key not in reductions and not _done(options, result, reductions):
                         reductions[f.key] = _first(f, value, options.seed)
                         folder = writer.folder(f.key)
-                        folder.mkdir(parents=True, exist_ok=True)
-                        (folder / "original.rt").write_text(value.text)
+                        folder.make().write("original.rt", value.text)
                         writer.reducing(reductions[f.key])
                         name = f"fuzz-{options.seed}-{value.index}"
                         pending.add(
@@ -419,7 +419,7 @@ def _run(options: FuzzOptions, out: Path, client, progress) -> FuzzResult:
     finally:
         result.seconds = time.perf_counter() - t0
         writer.close()
-        write_atomic(out / "findings.json", json.dumps(result.to_json(), indent=2))
+        writer.dir.write("findings.json", json.dumps(result.to_json(), indent=2))
     result.digests.sort()
     return result
 
@@ -448,14 +448,13 @@ def _first(f: Finding, r: SceneResult, seed: int) -> dict[str, object]:
 def _write_reduced(writer: _Writer, key: str, value: Reduced, options: FuzzOptions, entry: dict[str, object]) -> None:
     """``reduced.rt`` and the reduced scene's comparison page in the finding's folder."""
     folder = writer.folder(key)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "reduced.rt").write_text(value.text)
+    folder.make().write("reduced.rt", value.text)
     entry["folder"] = folder.name
     try:
         scene = dataclasses.replace(scenes.read_text(value.text, f"{folder.name}/reduced.rt"), name=key)
         renderers = _renderers_for(value.signature, options.renderers)
         entry["reproduce_reduced"] = fuzz_page.reduced_command(
-            options, value.signature, renderers, folder.absolute() / "reduced.rt", value.size_after
+            options, value.signature, renderers, folder.path / "reduced.rt", value.size_after
         )
         cmp = compare(scene, RenderRequest(faults=options.faults), renderers, cache=RenderCache())
         write_scene(cmp, folder)

@@ -16,7 +16,8 @@ import numpy as np
 
 from csgcheck.harness.fuzz import generate
 from csgcheck.harness.renderers import FULL, ExternalRenderer, Renderer
-from csgcheck.harness.report.pages import _env, page_link, write_atomic
+from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.pages import _env, page_link
 from csgcheck.scenes import images
 from csgcheck.translators.palette import id_colours
 
@@ -97,7 +98,7 @@ def _enlarged(img: np.ndarray, boxes, scale: int) -> np.ndarray:
     return np.asarray(big)
 
 
-def write_previews(cmp, folder: Path, signature: Sequence[str]) -> list[dict[str, object]]:
+def write_previews(cmp, folder: OutputFolder, signature: Sequence[str]) -> list[dict[str, object]]:
     """The reduced scene's pictures for the index (``preview-*.png``): the reference's colour,
     and for a flag the other renderer's colour where it has one, else both ID maps; each
     flag's box outlined, enlarged to at least :data:`PREVIEW_WIDTH` pixels wide."""
@@ -115,7 +116,7 @@ def write_previews(cmp, folder: Path, signature: Sequence[str]) -> list[dict[str
     previews = []
     for k, (name, what, img) in enumerate(shown):
         file = f"preview-{k}-{name}.png"
-        images.write(folder / file, _enlarged(img, boxes, scale).astype(np.uint8))
+        folder.write_png(file, _enlarged(img, boxes, scale).astype(np.uint8))
         caption = f"{cmp.label(name)}: {what} (×{scale}; flags boxed in yellow)"
         previews.append({"file": file, "caption": caption, "width": width * scale})
     return previews
@@ -172,4 +173,4 @@ def write_index(out: Path, options, result, reducing: dict[str, dict[str, object
             findings=[_row(k, e, out) for k, e in enumerate(entries, 1)],
         )
     )
-    write_atomic(out / "index.html", page)
+    OutputFolder.of(out).write("index.html", page)

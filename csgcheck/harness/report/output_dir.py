@@ -20,12 +20,13 @@ changes during the run).
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import stat
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, TextIO
 
 import numpy as np
 
@@ -36,7 +37,7 @@ from csgcheck.scenes import images
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
 #: The endings of the files csgcheck writes into a page's folder (pictures, pages, summaries):
 #: a link of such a name found there before the run is refused before any work.
-OUTPUT_SUFFIXES = (".png", ".html", ".json", ".svg", ".rt")
+OUTPUT_SUFFIXES = (".png", ".html", ".json", ".jsonl", ".svg", ".rt")
 
 
 class OutputLinkError(UsageError):
@@ -174,3 +175,34 @@ class OutputFolder:
     def write_png(self, file: str, image: np.ndarray) -> None:
         """Write ``image`` (uint8 or uint16, see :func:`csgcheck.scenes.images.encode`) as ``file``."""
         self.write(file, images.encode(image))
+
+    def write_figure(self, file: str, fig, dpi: int = 110) -> None:
+        """Save a matplotlib figure as ``file`` (its format from the ending) and close it."""
+        import matplotlib.pyplot as plt
+
+        buf = io.BytesIO()
+        try:
+            fig.savefig(buf, dpi=dpi, format=Path(file).suffix.lstrip(".") or "png")
+        finally:
+            plt.close(fig)
+        self.write(file, buf.getvalue())
+
+    def open_new(self, file: str) -> TextIO:
+        """``file`` made anew, empty, and open for writing as text: a log kept open for a run
+        (``fuzz``'s ``scenes.jsonl``). Made as :meth:`output` makes a file and renamed onto
+        ``file`` at once, so a link there is refused and a file hard-linked elsewhere is
+        replaced, not truncated (``open(path, "w")`` did both)."""
+        name = _plain_name(file)
+        with self._opened(create=True) as folder:
+            mode = _lstat_mode(name, folder)
+            if mode is not None and not stat.S_ISREG(mode):
+                raise _refusal(self.path / name, Path(self.root), mode)
+            fd, tmp = images.create_unique(Path(name), folder)
+            try:
+                os.replace(tmp, name, src_dir_fd=folder, dst_dir_fd=folder)
+            except BaseException:
+                os.close(fd)
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp, dir_fd=folder)
+                raise
+        return os.fdopen(fd, "w", encoding="utf-8")

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import functools
-import io
 import json
 import re
 from collections.abc import Iterable
@@ -95,15 +94,8 @@ def page_link(folder_name: str, file: str = "index.html") -> str:
 
 
 def save_figure(fig, path: Path) -> None:
-    """Save a matplotlib figure atomically and close it."""
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    try:
-        fig.savefig(buf, dpi=110, format=path.suffix.lstrip(".") or "png")
-    finally:
-        plt.close(fig)
-    images.write_bytes_atomic(path, buf.getvalue())
+    """Save a matplotlib figure atomically and close it (:meth:`OutputFolder.write_figure`)."""
+    OutputFolder.of(path.parent).write_figure(path.name, fig)
 
 
 @functools.cache

@@ -31,7 +31,8 @@ import numpy as np
 from csgcheck.harness.judge.flags import SHADING_THRESHOLD
 from csgcheck.harness.judge.regions import edge_band
 from csgcheck.harness.renderers import PovRay, Reference
-from csgcheck.harness.report.pages import _env, save_figure, write_atomic
+from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.pages import _env
 from csgcheck.reference_renderer.raycast import Program
 from csgcheck.scenes import Scene, transform
 from csgcheck.scenes.request import RenderRequest
@@ -136,7 +137,7 @@ def breakdown(points: list[Point], sweep_name: str, renderer: str, colour: bool 
     return None
 
 
-def plot(points: list[Point], path: Path, title: str) -> None:
+def plot(points: list[Point], folder: OutputFolder, file: str, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -162,14 +163,19 @@ def plot(points: list[Point], path: Path, title: str) -> None:
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    save_figure(fig, path)
+    folder.write_figure(file, fig)
 
 
 def write(
-    scene: Scene, size, points: list[Point], folder: Path, extremes: list[dict[str, object]] | None = None
+    scene: Scene,
+    size,
+    points: list[Point],
+    folder: Path | OutputFolder,
+    extremes: list[dict[str, object]] | None = None,
 ) -> dict:
-    folder.mkdir(parents=True, exist_ok=True)
-    plot(points, folder / "stress.png", f"{scene.name} at {size[0]}x{size[1]}: agreement against magnitude")
+    """stress.png, stress.json and index.html under ``folder`` (through no link: :mod:`.output_dir`)."""
+    folder = OutputFolder.of(folder).make()
+    plot(points, folder, "stress.png", f"{scene.name} at {size[0]}x{size[1]}: agreement against magnitude")
     renderers = sorted({p.renderer for p in points})
     breaks = {
         r: {
@@ -185,7 +191,7 @@ def write(
         "breakdown": breaks,
         "extremes": extremes or [],
     }
-    write_atomic(folder / "stress.json", json.dumps(data, indent=2))
+    folder.write("stress.json", json.dumps(data, indent=2))
     page = (
         _env()
         .get_template("stress.html")
@@ -198,7 +204,7 @@ def write(
             points=[_point_row(p) for p in points],
         )
     )
-    write_atomic(folder / "index.html", page)
+    folder.write("index.html", page)
     return data
 
 

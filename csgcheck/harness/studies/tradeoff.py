@@ -25,7 +25,8 @@ from pathlib import Path
 
 from csgcheck.harness.judge import metrics
 from csgcheck.harness.renderers import MeshCaster, PovRay, Reference
-from csgcheck.harness.report.pages import _env, save_figure, write_atomic
+from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.pages import _env
 from csgcheck.scenes import Scene
 from csgcheck.scenes.request import RenderRequest
 
@@ -393,13 +394,14 @@ def figure(settings: list[Setting], title: str, budget: tuple[str, float] | None
 
 def plot(
     settings: list[Setting],
-    path: Path,
+    folder: OutputFolder,
+    file: str,
     title: str,
     budget: tuple[str, float] | None = None,
     best: Setting | None = None,
 ) -> None:
-    """:func:`figure` saved to ``path``."""
-    save_figure(figure(settings, title, budget, best), path)
+    """:func:`figure` saved as ``file`` in ``folder``."""
+    folder.write_figure(file, figure(settings, title, budget, best))
 
 
 def _row(k: int, s: Setting, best: Setting | None) -> dict[str, object]:
@@ -419,15 +421,15 @@ def _row(k: int, s: Setting, best: Setting | None) -> dict[str, object]:
     }
 
 
-def write(scene: Scene, size, settings: list[Setting], info, folder: Path, budget) -> Setting | None:
-    """tradeoff.png, tradeoff.json and index.html under ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
+def write(scene: Scene, size, settings: list[Setting], info, folder: Path | OutputFolder, budget) -> Setting | None:
+    """tradeoff.png, tradeoff.json and index.html under ``folder`` (through no link: :mod:`.output_dir`)."""
+    folder = OutputFolder.of(folder).make()
     best = cheapest(settings, budget) if budget else None
-    plot(settings, folder / "tradeoff.png", f"{scene.name} at {size[0]}x{size[1]}: error against time", budget, best)
+    plot(settings, folder, "tradeoff.png", f"{scene.name} at {size[0]}x{size[1]}: error against time", budget, best)
     data = {"scene": scene.name, "size": list(size), "settings": [s.to_json() for s in settings], **info}
     if budget:
         data["budget"] = {"metric": budget[0], "value": budget[1], "cheapest": best.label if best else None}
-    write_atomic(folder / "tradeoff.json", json.dumps(data, indent=2))
+    folder.write("tradeoff.json", json.dumps(data, indent=2))
     page = (
         _env()
         .get_template("tradeoff.html")
@@ -443,7 +445,7 @@ def write(scene: Scene, size, settings: list[Setting], info, folder: Path, budge
             floor=f"{FLOOR:g}",
         )
     )
-    write_atomic(folder / "index.html", page)
+    folder.write("index.html", page)
     return best
 
 
