@@ -26,7 +26,8 @@ ALLOWED = {
     # a tessellated renderer's allowance is the tessellation the scene asks for (judge/allowance.py)
     "harness.judge": {"scenes", "translators", "reference_renderer", "harness.renderers"},
     "harness.errors": {"harness.renderers"},
-    "harness.report": {"scenes", "translators", "harness.judge", "harness.renderers"},
+    # a link met under the output folder is a usage error (report/output_dir.py)
+    "harness.report": {"scenes", "translators", "harness.errors", "harness.judge", "harness.renderers"},
     # the pipeline's self-test writes a scene as an OpenSCAD program to plant the importer's faults
     "harness.studies": {
         "scenes",
