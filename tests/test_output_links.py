@@ -160,3 +160,14 @@ def test_the_fuzz_log_is_made_anew_not_written_through_a_hard_link(tmp_path):
         log.write("{}\n")
     assert other.read_text() == "keep me"
     assert (tmp_path / "out" / "scenes.jsonl").read_text() == "{}\n"
+
+
+def test_the_users_other_links_in_compare_out_are_left_alone(tmp_path, elsewhere, capsys):
+    """``--out .`` in a project: only a link at a name csgcheck writes is refused."""
+    out = tmp_path / "page"
+    out.mkdir()
+    (out / "notes.json").symlink_to(elsewhere / "notes.json")
+    code = main(["compare", "goruntu2", "--out", str(out), *RUN])
+    assert code == 4, capsys.readouterr()  # the reference alone: not checked, by design
+    assert (out / "index.html").is_file() and (out / "notes.json").is_symlink()
+    assert list(elsewhere.iterdir()) == []

@@ -20,7 +20,7 @@ from csgcheck.harness.errors import UsageError
 from csgcheck.harness.fuzz import campaign as fuzz
 from csgcheck.harness.fuzz import generate
 from csgcheck.harness.renderers import Reference
-from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.output_dir import FUZZ_FILES, OutputFolder
 from csgcheck.harness.report.progress import Progress
 from csgcheck.reference_renderer.raycast import Program
 
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.count is None and args.minutes is None:
         args.count = 200
     out = check_output_folder(args.output, "-o")
-    OutputFolder.of(out).check()  # a link planted there: refused before any scene is drawn
+    OutputFolder.of(out).check(FUZZ_FILES)  # a link planted there: refused before any scene is drawn
     renderers = chosen_renderers(args)
     renderers[0] = Reference(max_memory=None, program=Program.AUTO)  # every scene is new: no build for each
     options = fuzz.FuzzOptions(

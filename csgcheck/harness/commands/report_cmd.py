@@ -30,7 +30,7 @@ from csgcheck.harness.engine.runs import scene_report
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.report.baseline import baseline_error, updated
 from csgcheck.harness.report.ci import CiOptions, emit
-from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.output_dir import INDEX_FILES, OutputFolder
 from csgcheck.harness.report.pages import now, unique_slugs, write_atomic, write_index
 from csgcheck.harness.report.progress import Progress
 from csgcheck.scenes.request import RenderRequest
@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
     root = OutputFolder.of(out)
     folders = [root / name for name in unique_slugs(scene.name for scene in loaded)]
-    for folder in (root, *folders):  # a link planted in -o: refused before any scene is rendered
+    root.check(INDEX_FILES)  # a link planted in -o: refused before any scene is rendered
+    for folder in folders:
         folder.check()
     summaries = _run_all(specs, folders, args, renderers, [_cost(scene, args.size) for scene in loaded])
     result = write_index(out, summaries, info, None if args.update_baseline else baseline, args.fail_undecided)

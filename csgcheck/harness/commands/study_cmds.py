@@ -15,7 +15,7 @@ from csgcheck.harness.commands.common import (
     size_arg,
     ssim_size_arg,
 )
-from csgcheck.harness.report.output_dir import OutputFolder
+from csgcheck.harness.report.output_dir import STUDY_FILES, OutputFolder
 from csgcheck.harness.report.pages import slug
 from csgcheck.harness.studies import stress, tradeoff
 
@@ -34,7 +34,7 @@ def run_tradeoff(args: argparse.Namespace) -> int:
     require_ssim_size(size, f"scene {scene.name}")
     out = check_output_folder(args.output, "-o")
     folder, written = out / f"tradeoff-{slug(scene.name)}", OutputFolder.of(out) / f"tradeoff-{slug(scene.name)}"
-    written.check()  # a link planted there: refused before the sweep
+    written.check(STUDY_FILES)  # a link planted there: refused before the sweep
     settings, info = tradeoff.sweep(scene, size, args.repeats, _progress("tradeoff"))
     best = tradeoff.write(scene, size, settings, info, written, args.budget)
     print(f"\n{'family':<14} {'setting':<18} {'seconds':>8} {'SSIM':>8} {'FLIP':>8} {'ID diff':>8}")
@@ -53,7 +53,7 @@ def run_stress(args: argparse.Namespace) -> int:
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     out = check_output_folder(args.output, "-o")
     folder, written = out / f"stress-{slug(scene.name)}", OutputFolder.of(out) / f"stress-{slug(scene.name)}"
-    written.check()  # a link planted there: refused before the sweep
+    written.check(STUDY_FILES)  # a link planted there: refused before the sweep
     points = stress.sweep(scene, size, not args.no_povray, _progress("stress"))
     extremes = stress.extreme_cases(size, not args.no_povray)
     data = stress.write(scene, size, points, written, extremes)

@@ -20,6 +20,7 @@ changes during the run).
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import io
 import os
 import stat
@@ -35,9 +36,15 @@ from csgcheck.scenes import images
 
 #: Flags of a folder opened to walk through: a link at its name fails with ELOOP (open(2)).
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
-#: The endings of the files csgcheck writes into a page's folder (pictures, pages, summaries):
-#: a link of such a name found there before the run is refused before any work.
-OUTPUT_SUFFIXES = (".png", ".html", ".json", ".jsonl", ".svg", ".rt")
+#: The files csgcheck writes into a scene's page folder (``fnmatch`` patterns): a link of such
+#: a name found there is refused before any work (:meth:`OutputFolder.check`).
+PAGE_FILES = ("index.html", "summary.json", "*.png")
+#: Those of a report's own folder (``-o``): the index.
+INDEX_FILES = ("index.html", "summary.json")
+#: Those of a study's folder (``tradeoff-SCENE``, ``stress-SCENE``).
+STUDY_FILES = ("index.html", "*.json", "*.png")
+#: Those of a fuzz run's folder.
+FUZZ_FILES = ("index.html", "findings.json", "scenes.jsonl")
 
 
 class OutputLinkError(UsageError):
@@ -137,15 +144,16 @@ class OutputFolder:
         finally:
             os.close(fd)
 
-    def check(self) -> None:
+    def check(self, files: tuple[str, ...] = PAGE_FILES) -> None:
         """Refuse (:class:`OutputLinkError`) a link or a non-folder on the way to this folder, or
-        a link among its entries named like csgcheck's files (:data:`OUTPUT_SUFFIXES`); nothing
-        is created. Called before any work, so a planted link stops the run before it starts."""
+        a link among its entries at a name csgcheck writes there (``files``: ``fnmatch``
+        patterns; the user's other links are left alone); nothing is created. Called before
+        any work, so a planted link stops the run before it starts."""
         with self._opened(create=False) as fd:
             if fd is None:
                 return
-            for entry in os.listdir(fd):
-                if entry.lower().endswith(OUTPUT_SUFFIXES) and stat.S_ISLNK(_lstat_mode(entry, fd) or 0):
+            for entry in sorted(os.listdir(fd)):
+                if any(fnmatch.fnmatchcase(entry, p) for p in files) and stat.S_ISLNK(_lstat_mode(entry, fd) or 0):
                     raise _refusal(self.path / entry, Path(self.root), stat.S_IFLNK)
 
     def make(self) -> OutputFolder:
