@@ -34,14 +34,18 @@ polyhedron), so the reference renders the very solid OpenSCAD renders. Cubes are
 
 from __future__ import annotations
 
+import collections
 import enum
 import math
+import os
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from csgcheck.scenes import openscad_polyhedra as polyhedra
+from csgcheck.scenes import rt_reader
 from csgcheck.scenes.errors import SceneError
 from csgcheck.scenes.model import (
     AmbientLight,
@@ -65,8 +69,10 @@ from csgcheck.scenes.model import (
 FRAME_TOLERANCE = 1e-5
 #: Nodes that are the union of their children.
 UNIONS = frozenset({"group", "union", "render"})
+#: The primitives of the tree (each one primitive of the scene as meant, a frustum two).
+PRIMITIVES = frozenset({"cube", "sphere", "cylinder"})
 #: Nodes that are CSG geometry or structure, mapped by :func:`_solid`.
-SUPPORTED = UNIONS | {"difference", "intersection", "multmatrix", "color", "cube", "sphere", "cylinder"}
+SUPPORTED = UNIONS | {"difference", "intersection", "multmatrix", "color"} | PRIMITIVES
 #: The default colour of OpenSCAD's CGAL faces (#f9d72c, src/colormap.cc "Cornfield"),
 #: for primitives under no ``color()``.
 DEFAULT_COLOUR = (0.976, 0.843, 0.173)
@@ -76,12 +82,13 @@ _TOKEN = re.compile(
     |(?P<number>[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|inf|nan)(?![A-Za-z0-9_]))
     |(?P<name>\$?[A-Za-z_][A-Za-z0-9_]*)
     |(?P<string>"(?:[^"\\\n]|\\.)*")
-    |(?P<punct>[()\[\]{},;=:%#!*])""",
-    re.X,
+    |(?P<punct>[()\[\]{},;=:%#!*])
+    |(?P<bad>.)""",
+    re.X | re.S,
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class _Token:
     kind: str
     text: str
@@ -89,7 +96,7 @@ class _Token:
     column: int
 
 
-@dataclass
+@dataclass(slots=True)
 class Node:
     """One node of the ``.csg`` tree: its name, named arguments, children, position and the
     modifier characters before it (``%``, ``#``, ``!``, ``*``)."""
@@ -102,48 +109,65 @@ class Node:
     modifiers: str = ""
 
 
-def _tokens(text: str, path: str) -> list[_Token]:
-    out, line, start, pos = [], 1, 0, 0
-    while pos < len(text):
-        m = _TOKEN.match(text, pos)
-        if m is None:
-            shown = text[pos : pos + 12].split("\n")[0]
-            raise SceneError(f"unexpected {shown!r} in OpenSCAD CSG text", path, line, pos - start + 1)
+def _tokens(text: str, path: str) -> Iterator[_Token]:
+    """The tokens of ``text``, one at a time: a list of them would hold some 250 bytes a token,
+    twenty times the text (a 5 MB model took 0.5 GB)."""
+    line, start = 1, 0
+    for m in _TOKEN.finditer(text):
         kind = m.lastgroup
         if kind == "newline":
             line, start = line + 1, m.end()
+        elif kind == "bad":
+            pos = m.start()
+            shown = text[pos : pos + 12].split("\n")[0]
+            raise SceneError(f"unexpected {shown!r} in OpenSCAD CSG text", path, line, pos - start + 1)
         elif kind not in ("space", "comment"):
-            out.append(_Token(kind, m.group(), line, pos - start + 1))
-        pos = m.end()
-    return out
+            yield _Token(kind, m.group(), line, m.start() - start + 1)
 
 
 class _Parser:
     """Recursive descent over the statements of a ``.csg`` file (docs/openscad-csg-export.md,
     "Grammar"), with an explicit stack for the nesting (a deep tree has no recursion limit)."""
 
-    def __init__(self, tokens: list[_Token], path: str):
-        self.tokens, self.path, self.k = tokens, path, 0
+    def __init__(self, tokens: Iterator[_Token], path: str):
+        self.stream, self.path = tokens, path
+        self.ahead: collections.deque[_Token] = collections.deque()  # read, not yet taken
+        self.last = _Token("", "", 1, 1)  # the last token read, for an error at the end
 
     def error(self, token: _Token | None, message: str) -> SceneError:
         if token is None:
-            last = self.tokens[-1] if self.tokens else _Token("", "", 1, 1)
+            last = self.last
             return SceneError(f"expected {message}, found the end of the file", self.path, last.line, last.column)
         return SceneError(f"found {token.text!r}, expected {message}", self.path, token.line, token.column)
 
-    def peek(self) -> _Token | None:
-        return self.tokens[self.k] if self.k < len(self.tokens) else None
+    def peek(self, k: int = 0) -> _Token | None:
+        """The token ``k`` after the next one (None past the end), read from the stream as needed."""
+        while len(self.ahead) <= k:
+            t = next(self.stream, None)
+            if t is None:
+                return None
+            self.ahead.append(t)
+            self.last = t
+        return self.ahead[k]
+
+    def skip(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.ahead.popleft()
 
     def take(self, expected: str | None = None, kind: str | None = None) -> _Token:
         t = self.peek()
         if t is None or (expected is not None and t.text != expected) or (kind is not None and t.kind != kind):
             raise self.error(t, repr(expected) if expected else (kind or "more"))
-        self.k += 1
+        self.skip()
         return t
 
     def statements(self) -> list[Node]:
+        """The top-level nodes. A primitive beyond :data:`MAX_PRIMITIVES` (one not left out by
+        ``%`` or ``*``) is refused where it stands, before the rest of the tree is built."""
         top: list[Node] = []
         open_nodes: list[Node] = []  # nodes whose ``{`` block is open
+        left_out = [False]  # per open node (and the top), whether its subtree is left out
+        primitives = 0
         while True:
             t = self.peek()
             if t is None:
@@ -153,19 +177,26 @@ class _Parser:
             if t.text == "}":
                 if not open_nodes:
                     raise self.error(t, "a node name")
-                self.k += 1
+                self.skip()
                 open_nodes.pop()
+                left_out.pop()
                 continue
             node, has_block = self.node()
             (open_nodes[-1].children if open_nodes else top).append(node)
+            out = left_out[-1] or "%" in node.modifiers or "*" in node.modifiers
+            if node.name in PRIMITIVES and not out:
+                primitives += 1
+                if primitives > MAX_PRIMITIVES:
+                    raise SceneError(f"{node.name}(): {_too_many(primitives)}", self.path, node.line, node.column)
             if has_block:
                 open_nodes.append(node)
+                left_out.append(out)
 
     def node(self) -> tuple[Node, bool]:
         modifiers = ""
         while (t := self.peek()) is not None and t.text in "%#!*" and t.kind == "punct":
             modifiers += t.text
-            self.k += 1
+            self.skip()
         name = self.take(kind="name")
         self.take("(")
         args: dict[str | int, object] = {}
@@ -173,16 +204,16 @@ class _Parser:
             if args:
                 self.take(",")
                 t = self.peek()
-            following = self.tokens[self.k + 1] if self.k + 1 < len(self.tokens) else None
+            following = self.peek(1)
             if t is not None and t.kind == "name" and following is not None and following.text == "=":
-                self.k += 2
+                self.skip(2)
                 args[t.text] = self.value()
             else:  # a positional argument (multmatrix's matrix, color's vector): by its place
                 args[len(args)] = self.value()
         self.take(")")
         end = self.peek()
         if end is not None and end.text in (";", "{"):
-            self.k += 1
+            self.skip()
             return Node(name.text, args, [], name.line, name.column, modifiers), end.text == "{"
         raise self.error(end, "';' or '{'")
 
@@ -191,16 +222,16 @@ class _Parser:
         if t is None:
             raise self.error(None, "a value")
         if t.kind == "number":
-            self.k += 1
+            self.skip()
             return float(t.text)
         if t.kind == "string":
-            self.k += 1
+            self.skip()
             return t.text[1:-1]
         if t.kind == "name" and t.text in ("true", "false", "undef"):
-            self.k += 1
+            self.skip()
             return {"true": True, "false": False, "undef": None}[t.text]
         if t.text == "[":
-            self.k += 1
+            self.skip()
             items: list[object] = []
             while (u := self.peek()) is not None and u.text != "]":
                 if items:
@@ -209,6 +240,24 @@ class _Parser:
             self.take("]")
             return items
         raise self.error(t, "a number, a string, a vector, true, false or undef")
+
+
+def read_file(path: str | os.PathLike, where: str) -> str:
+    """The text of the ``.csg`` file ``path`` (``where``: its name in messages), refused unread
+    when it is larger than :data:`MAX_MODEL_BYTES` and read no further than that (a file's
+    stated size may be 0 or wrong: a FIFO, /proc). Bytes that are not UTF-8 become U+FFFD
+    (OpenSCAD writes UTF-8; a string argument is all they can be in)."""
+    limit = f"expected an OpenSCAD CSG file of at most {MAX_MODEL_BYTES >> 20} MiB (openscad_csg.MAX_MODEL_BYTES)"
+    try:
+        with open(path, "rb") as f:
+            if os.fstat(f.fileno()).st_size > MAX_MODEL_BYTES:
+                raise SceneError(f"the file is {os.fstat(f.fileno()).st_size} bytes, {limit}", where)
+            data = f.read(MAX_MODEL_BYTES + 1)
+    except OSError as exc:
+        raise SceneError(f"cannot read the model ({exc.strerror}), expected a readable .csg file", where) from None
+    if len(data) > MAX_MODEL_BYTES:
+        raise SceneError(f"the file is larger than {MAX_MODEL_BYTES} bytes, {limit}", where)
+    return data.decode("utf-8", errors="replace")
 
 
 def parse(text: str, path: str = "<string>") -> list[Node]:
@@ -244,6 +293,22 @@ IMPORT_FAULTS = {
 #: of 200 fragments has 200 * 99 + 2 = 19 802.
 MAX_FACES = 20000
 
+#: The most bytes one primitive adds to the ``.RT`` the importer writes: a BOX of four
+#: 3-vectors of 24-character numbers (Python's longest float ``repr``, ``-1.2345678901234567e-100``)
+#: with its MATL and NAME (about 320 bytes), its CSG line (31) and, each in a colour of its own,
+#: its MATERIAL block (about 140 bytes of six-digit colours): 600 bytes, rounded up.
+PRIMITIVE_BYTES = 600
+#: The most primitives an imported model may hold: as many as fit the largest ``.RT`` file the
+#: reader reads (``rt_reader.MAX_FILE_BYTES``, 64 MiB) at :data:`PRIMITIVE_BYTES` each (111 848),
+#: well within the reference renderer's ``program.MAX_PRIMITIVES`` (1 << 20). A model of more is
+#: refused at the node of the first primitive too many, before its scene is built.
+MAX_PRIMITIVES = rt_reader.MAX_FILE_BYTES // PRIMITIVE_BYTES
+#: The largest ``.csg`` file read (bytes): :data:`MAX_PRIMITIVES` primitives at about 300
+#: bytes of OpenSCAD's export each (a ``multmatrix`` line of sixteen six-digit entries,
+#: src/value.cc:52-65, its node's line and their indentation) is 33.5 MB; a larger file is
+#: refused unread, so the parse's memory (about 30 bytes a byte of text) stays under a GB.
+MAX_MODEL_BYTES = 32 << 20
+
 
 @dataclass
 class _Build:
@@ -268,14 +333,25 @@ class _Build:
         return self.colours[colour]
 
     def add(self, make, kind: str) -> tuple[str, str]:
-        """Add a primitive made by ``make(name)``; its operand (name, class ``P``)."""
+        """Add a primitive made by ``make(name)``, checked to be one ``.RT`` holds
+        (:func:`_check_primitive`); its operand (name, class ``P``)."""
+        if len(self.primitives) >= MAX_PRIMITIVES:  # a frustum's PLANE, a meshed sphere's faces
+            raise self.refused(_too_many(len(self.primitives) + 1))
         name = f"{kind}{len(self.primitives) + 1}"
-        self.primitives.append(make(name))
-        self.origins[name] = self.at
+        primitive = make(name)
+        _check_primitive(primitive, self)
+        self.primitives.append(primitive)
+        self.origins[name] = (self.node.line, self.node.column)
         return name, "P"
 
-    #: the ``(line, column)`` of the node being read (set by the walk)
-    at: tuple[int, int] = (1, 1)
+    def refused(self, why: str) -> SceneError:
+        """The error of the node being read: ``why`` after its name, at its line and column."""
+        return SceneError(f"{self.node.name}(): {why}", self.path, self.node.line, self.node.column)
+
+    #: the node being read (set by the walk)
+    node: Node = field(default_factory=lambda: Node("group", {}))
+    #: how far the farthest-reaching primitive reaches from the origin, and its node
+    farthest: tuple[float, Node] = field(default_factory=lambda: (0.0, Node("group", {})))
     #: planted faults (:data:`IMPORT_FAULTS`)
     faults: frozenset[str] = frozenset()
 
@@ -289,6 +365,71 @@ class _Build:
             self.csg.append(CsgLine(acc[0], acc[1], right[0], right[1], op, result))  # type: ignore[arg-type]
             acc = (result, "C")
         return acc
+
+
+#: What .RT holds of a number, for messages.
+_HOLDS = f"a finite number of magnitude <= {rt_reader.MAX_MAGNITUDE:g} (what .RT holds)"
+
+
+def _check_primitive(p, build: _Build) -> None:
+    """Refuse a primitive whose numbers ``rt_reader`` would refuse (a magnitude above
+    ``MAX_MAGNITUDE``, inf, nan: a frame of 1e308 entries composed twice), a radius or height
+    that is no longer positive, a BOX ``rt_reader`` calls degenerate (``BOX_DEGENERACY``), or
+    bounds whose camera would stand beyond what ``.RT`` holds (the farthest-reaching node is
+    kept for :func:`_check_framing` to name)."""
+    fields = {"LOC": getattr(p, "loc", None), "V1": getattr(p, "v1", None), "V2": getattr(p, "v2", None)}
+    fields |= {"V3": getattr(p, "v3", None), "DIRECT": getattr(p, "direct", None), "COEF": getattr(p, "coef", None)}
+    fields |= {"RADIUS": getattr(p, "radius", None), "HEIGHT": getattr(p, "height", None)}
+    for key, value in fields.items():
+        for x in value if isinstance(value, tuple) else () if value is None else (value,):
+            if not (math.isfinite(x) and abs(x) <= rt_reader.MAX_MAGNITUDE):
+                raise build.refused(f"its {p.kind}'s {key} would be {x:g}, expected {_HOLDS}")
+            if key in ("RADIUS", "HEIGHT") and not x > 0:
+                raise build.refused(f"its {p.kind}'s {key} would be {x:g}, expected a positive number")
+    if isinstance(p, Box):
+        lengths = math.prod(float(np.linalg.norm(v)) for v in (p.v1, p.v2, p.v3))
+        if not abs(float(np.linalg.det(np.array([p.v1, p.v2, p.v3])))) >= rt_reader.BOX_DEGENERACY * lengths > 0:
+            raise build.refused(
+                f"its frame flattens it (|det| of its edges under {rt_reader.BOX_DEGENERACY:g} times their "
+                "lengths' product, rt_reader.BOX_DEGENERACY), expected a solid box"
+            )
+    if p.kind != "PLANE":
+        from csgcheck.scenes.geometry import primitive_bounds
+
+        _reach(primitive_bounds(p), p.kind, build)
+
+
+def _reach(points: np.ndarray, kind: str, build: _Build) -> None:
+    """Note how far ``points`` (a primitive's bounds, a polyhedron's vertices) reach from the
+    origin, refusing them beyond what ``.RT`` holds (before a polyhedron's planes are
+    computed: their products would overflow), and keep the farthest node."""
+    reach = float(np.max(np.abs(points)))
+    if not reach <= rt_reader.MAX_MAGNITUDE:
+        raise build.refused(f"its {kind} reaches {reach:g} from the origin, expected {_HOLDS}")
+    if reach > build.farthest[0]:
+        build.farthest = (reach, build.node)
+
+
+def _check_framing(scene: Scene, build: _Build) -> None:
+    """Refuse a model whose framing camera or lamp (:func:`framed`: some ten times the model's
+    reach from the origin) would stand beyond what ``.RT`` holds, naming the node that reaches
+    farthest."""
+    lamp = scene.lamps[0]
+    for key, value in (("OBSPOS", scene.observer.obspos), ("lamp LOC", lamp.loc), ("lamp RADIUS", (lamp.radius,))):
+        worst = max(value, key=abs)
+        if not abs(worst) <= rt_reader.MAX_MAGNITUDE:
+            reach, build.node = build.farthest
+            raise build.refused(
+                f"it reaches {reach:g} from the origin, and the camera framing the model would have {key} "
+                f"{worst:g}, expected {_HOLDS}"
+            )
+
+
+def _too_many(count: int) -> str:
+    return (
+        f"the model's primitive number {count}, expected at most {MAX_PRIMITIVES} (as many as a .RT file "
+        f"of {rt_reader.MAX_FILE_BYTES >> 20} MiB holds, openscad_csg.MAX_PRIMITIVES)"
+    )
 
 
 def _number(node: Node, build: _Build, key: str, default: float | None = None) -> float:
@@ -326,11 +467,13 @@ def _frame(node: Node, build: _Build) -> np.ndarray:
 
 def _similarity(lin: np.ndarray) -> float | None:
     """The scale of ``lin`` if it is a similarity (orthogonal columns of one length), else None."""
-    lengths = np.linalg.norm(lin, axis=0)
-    s = float(lengths.mean())
-    if s == 0.0:
+    big = float(np.max(np.abs(lin)))
+    if not 0.0 < big < math.inf:
         return None
-    gram = lin.T @ lin / (s * s)
+    lengths = np.linalg.norm(lin / big, axis=0)  # scaled first: the norm of a 1e200 column overflows
+    unit = lin / (big * float(lengths.mean()))
+    gram = unit.T @ unit
+    s = big * float(lengths.mean())
     return s if np.allclose(gram, np.eye(3), rtol=0.0, atol=FRAME_TOLERANCE * 10) else None
 
 
@@ -342,8 +485,9 @@ def _cube(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]
     size = node.args.get("size")
     if isinstance(size, float):
         size = [size] * 3
-    if not (isinstance(size, list) and len(size) == 3 and all(isinstance(x, float) and x > 0 for x in size)):
-        raise _unsupported(node, build, f"size = {size!r}, expected three sizes above 0")
+    finite = isinstance(size, list) and all(isinstance(x, float) and math.isfinite(x) for x in size)
+    if not (finite and len(size) == 3 and all(x > 0 for x in size)):
+        raise _unsupported(node, build, f"size = {size!r}, expected three finite sizes above 0")
     centre = node.args.get("center") is True
     lin, t = mat[:3, :3], mat[:3, 3]
     corner = -0.5 * np.array(size) if centre else np.zeros(3)
@@ -475,6 +619,10 @@ def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
         else:
             local = polyhedra.cylinder(h, r1, r2, node.args.get("center") is True, n)
         poly = polyhedra.transformed(local, mat)
+    except ValueError as exc:
+        raise _unsupported(node, build, str(exc)) from None
+    _reach(poly.vertices, "polyhedron", build)
+    try:
         planes = polyhedra.face_planes(poly)
     except ValueError as exc:
         raise _unsupported(node, build, str(exc)) from None
@@ -509,7 +657,9 @@ def _colour(node: Node, build: _Build, current):
 def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
     """The operand of ``root``'s subtree (None: it is empty), walked with an explicit stack
     (no recursion limit): each structural node's operands fill one slot per child, in the
-    children's order, and it is combined once its children are."""
+    children's order, and it is combined once its children are. The walk takes the subtree:
+    each node's children are let go as they are read (the tree of a model is some fifteen
+    times its text; held whole beside the scene it doubled the peak)."""
     top: list = [None]
     frames: list[tuple[Node, list, list, int]] = []  # in the order visited: parents before children
     todo: list[tuple[Node, np.ndarray, object, list, int]] = [(root, np.eye(4), DEFAULT_COLOUR, top, 0)]
@@ -517,23 +667,28 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
         node, mat, colour, slots, k = todo.pop()
         if "%" in node.modifiers or "*" in node.modifiers:
             continue
+        build.node = node
         if node.name not in SUPPORTED:
             raise _unsupported(
                 node, build, "not a solid .RT can hold (its CSG holds boxes, spheres, cylinders, cones and planes)"
             )
-        if node.name in ("cube", "sphere", "cylinder"):
+        if node.name in PRIMITIVES:
             if node.children:
                 raise _unsupported(node, build, "a primitive with children")
-            build.at = (node.line, node.column)
             slots[k] = {"cube": _cube, "sphere": _sphere, "cylinder": _cylinder}[node.name](node, build, mat, colour)
             continue
         if node.name == "multmatrix":
             mat = mat @ _frame(node, build)
+            if not np.isfinite(mat).all():
+                raise _unsupported(
+                    node, build, f"its matrix composed with the frames around it overflows (to inf), expected {_HOLDS}"
+                )
         elif node.name == "color":
             colour = _colour(node, build, colour)
         own: list = [None] * len(node.children)
         frames.append((node, own, slots, k))
         todo.extend((child, mat, colour, own, i) for i, child in reversed(list(enumerate(node.children))))
+        node.children = []  # each child is held by the stack alone, and let go once read (memory)
     for node, own, slots, k in reversed(frames):
         slots[k] = _operator(node, own, build)
     return top[0]
@@ -601,12 +756,14 @@ def read_model(
     if any("!" in n.modifiers for n in nodes):
         nodes = [n for n in nodes if "!" in n.modifiers]
     build = _Build(path, reading=reading, faults=frozenset(faults))
-    top = [op for n in nodes if (op := _solid(n, build)) is not None]
+    with np.errstate(all="ignore"):  # overflows are found by the checks (_check_primitive), not warned of
+        top = [op for n in nodes if (op := _solid(n, build)) is not None]
     build.combine("+", top)
     if not build.primitives:
         raise SceneError("the model has no solid (an empty OpenSCAD CSG tree)", path, 1, 1)
     materials = tuple(_material(name_, colour) for colour, name_ in build.colours.items())
     scene = framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points)
+    _check_framing(scene, build)
     return Imported(scene, dict(build.origins), dict(build.deviations), path)
 
 

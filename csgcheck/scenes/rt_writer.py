@@ -8,9 +8,45 @@ CSG, END), one ``KEY = values`` per line, every key written (``ID`` and
 
 from __future__ import annotations
 
+import itertools
+import os
+import urllib.parse
+from collections.abc import Iterator
 from pathlib import Path
 
 from csgcheck.scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Primitive, Scene, Sphere
+
+#: The bytes of a path written as themselves by :func:`path_text`: printable ASCII but the
+#: space (a header's words are split at spaces) and ``%`` (the escape itself).
+_PATH_SAFE = "".join(chr(c) for c in range(0x21, 0x7F) if chr(c) != "%")
+
+
+def path_text(path: str | os.PathLike) -> str:
+    """``path`` as ``.RT`` text can hold it: its bytes (``os.fsencode``: a name that is not
+    UTF-8 keeps its bytes) percent-encoded where they are not printable ASCII, a space or
+    ``%`` (RFC 3986, section 2.1), so that ``rt_reader`` reads the line back (it refuses any
+    other character, a control character such as ESC included) and :func:`text_path` gives
+    back the very path.
+
+    Examples
+    --------
+    >>> path_text("mod\u00e8le 1.csg")
+    'mod%C3%A8le%201.csg'
+    """
+    return urllib.parse.quote_from_bytes(os.fsencode(path), safe=_PATH_SAFE)
+
+
+def text_path(text: str) -> str:
+    """The path :func:`path_text` wrote as ``text`` (``os.fsdecode``: bytes that are not UTF-8
+    come back as the surrogates the file system's name gave)."""
+    return os.fsdecode(urllib.parse.unquote_to_bytes(text))
+
+
+def comment_text(line: str) -> str:
+    """``line`` as a ``#`` comment ``rt_reader`` reads: each character but printable ASCII and
+    the tab written as its Python escape (``\\x1b``, ``\\u00e8``, ``\\udcff`` for a byte of
+    a name that is not UTF-8), so that no header a caller passes makes the file unreadable."""
+    return "".join(c if " " <= c <= "~" or c == "\t" else c.encode("unicode_escape").decode("ascii") for c in line)
 
 
 def _num(x: float) -> str:
@@ -53,9 +89,19 @@ def _primitive_lines(p: Primitive) -> list[str]:
 
 def write_text(scene: Scene, header: str | None = None) -> str:
     """Canonical ``.RT`` text of ``scene``; ``header`` lines become ``#`` comments at the top."""
+    return "".join(line + "\n" for line in _lines(scene, header))
+
+
+def _lines(scene: Scene, header: str | None) -> Iterator[str]:
+    """The lines of :func:`write_text`, one block at a time (:func:`write` streams them: the
+    whole text as a list of lines held about 600 bytes a primitive)."""
     res, env, obs = scene.resolution, scene.environment, scene.observer
-    out: list[str] = [f"# {line}".rstrip() for line in (header.splitlines() if header else [])]
-    out.append("RESOLUTION")
+    # lines split at line feeds only (splitlines breaks at a form feed, U+2028 and more, and a
+    # comment's line broken there would lose its '#'); what else a line holds is escaped
+    lines = header.removesuffix("\n").split("\n") if header else []
+    out: list[str] = [f"# {comment_text(line)}".rstrip() for line in lines]
+    yield from out
+    out = ["RESOLUTION"]
     if res.outfile is not None:
         out.append(f"OUTFILE = {res.outfile}")
     out += [
@@ -97,6 +143,8 @@ def write_text(scene: Scene, header: str | None = None) -> str:
                 f"TILE2 = {_vals(*c.tile2)}",
                 f"TILE = {_num(c.tile)}",
             ]
+    yield from out
+    out = []
     for lamp in scene.lamps:
         out += [
             "LAMP",
@@ -104,17 +152,26 @@ def write_text(scene: Scene, header: str | None = None) -> str:
             f"RADIUS = {_num(lamp.radius)}",
             f"INTENS = {_vals(*lamp.intens)}",
         ]
+    yield from out
     for p in scene.primitives:
-        out += _primitive_lines(p)
+        yield from _primitive_lines(p)
     if scene.csg:
-        out.append("CSG")
-        out += [f"{c.left} {c.left_class} {c.right} {c.right_class} {c.op} {c.result}" for c in scene.csg]
-    out.append("END")
-    return "\n".join(out) + "\n"
+        yield "CSG"
+        for c in scene.csg:
+            yield f"{c.left} {c.left_class} {c.right} {c.right_class} {c.op} {c.result}"
+    yield "END"
+
+
+#: Lines encoded and written at a time by :func:`write`.
+WRITE_LINES = 4096
 
 
 def write(scene: Scene, path: str | Path, header: str | None = None) -> None:
-    """Write ``scene`` as canonical ``.RT`` text to ``path`` (atomically)."""
-    from csgcheck.scenes.images import write_bytes_atomic
+    """Write ``scene`` as canonical ``.RT`` text to ``path`` (atomically), :data:`WRITE_LINES`
+    lines at a time: the text of a 100 000-primitive scene is never held whole."""
+    from csgcheck.scenes.images import atomic_output
 
-    write_bytes_atomic(Path(path), write_text(scene, header).encode("ascii"))
+    lines = _lines(scene, header)
+    with atomic_output(Path(path)) as f:
+        while batch := list(itertools.islice(lines, WRITE_LINES)):
+            f.write("".join(line + "\n" for line in batch).encode("ascii"))

@@ -5,6 +5,7 @@ with a camera, a lamp and materials that frame it, for the user to edit."""
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from csgcheck.harness.commands.common import check_output_file, shown
@@ -28,20 +29,31 @@ def run(args: argparse.Namespace) -> int:
         try:
             text = openscad.export_csg(model)
         except openscad.ModelError as exc:  # the model's own mistake, as OpenSCAD words it
-            raise UsageError(f"{model}: OpenSCAD: {str(exc).splitlines()[0].split(': ', 1)[-1]}") from None
-        where, by = f"{model} (OpenSCAD's CSG export)", f" through {openscad.version()}"
+            raise UsageError(f"{_shown_path(model)}: OpenSCAD: {str(exc).splitlines()[0].split(': ', 1)[-1]}") from None
+        where, by = f"{_shown_path(model)} (OpenSCAD's CSG export)", f" through {openscad.version()}"
     else:
-        text = model.read_text(encoding="utf-8", errors="replace")
-        where, by = str(model), ""
+        where, by = _shown_path(model), ""
+        text = openscad_csg.read_file(model, where)
     reading = openscad_csg.Reading(args.reading)
     scene = openscad_csg.read_text(text, where, name=model.stem, reading=reading)
-    header = f"imported by csgcheck from {model.name}{by}, {reading.described}\n"
+    del text  # the model's text is not needed while the scene is written
+    header = f"imported by csgcheck from {_shown_path(model.name)}{by}, {reading.described}\n"
     header += openscad.model_line(model, Path(out), reading)
     rt_writer.write(scene, out, header=header)
     print(
-        f"{out}: {len(scene.primitives)} primitive(s), {len(scene.csg)} CSG line(s), {len(scene.materials)} material(s)"
+        f"{_shown_path(out)}: {len(scene.primitives)} primitive(s), {len(scene.csg)} CSG line(s), "
+        f"{len(scene.materials)} material(s)"
     )
     return 0
+
+
+def _shown_path(path: str | os.PathLike) -> str:
+    """``path`` for a message or the header: a byte of a name that is not UTF-8 as ``\\xe9``
+    and a control character (ESC, a line feed) as its escape, so that the line stays one line
+    and printing it cannot fail (stdout encodes strictly: a lone surrogate raised
+    UnicodeEncodeError); a UTF-8 name is shown as it is."""
+    text = os.fsencode(path).decode("utf-8", "backslashreplace")
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

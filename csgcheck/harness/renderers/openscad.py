@@ -147,7 +147,10 @@ def _export(model: Path, suffix: str, read, timeout: float | None = None):
 def export_csg(model: Path, timeout: float | None = None) -> str:
     """OpenSCAD's CSG export of the user's ``model`` (a ``.scad`` file): the flattened tree
     (docs/openscad-csg-export.md; :func:`_export`)."""
-    return _export(model, ".csg", lambda out: out.read_text(encoding="utf-8", errors="replace"), timeout)
+    from csgcheck.scenes import openscad_csg
+
+    where = f"{model.name} (OpenSCAD's CSG export)"
+    return _export(model, ".csg", lambda out: openscad_csg.read_file(out, where), timeout)
 
 
 #: What ``compare`` and ``report`` take as an OpenSCAD model instead of a scene.
@@ -159,7 +162,9 @@ def model_text(model: Path) -> tuple[str, str]:
     ``.csg`` tree) and its name for messages."""
     if model.suffix.lower() == ".scad":
         return export_csg(model), f"{model.name} (OpenSCAD's CSG export)"
-    return model.read_text(encoding="utf-8", errors="replace"), str(model)
+    from csgcheck.scenes import openscad_csg
+
+    return openscad_csg.read_file(model, str(model)), str(model)
 
 
 def import_model(model: Path, reading=None, faults: frozenset[str] = frozenset(), text=None):
@@ -231,7 +236,7 @@ class ModelWitness:
 
 
 #: The ``.rt`` header line ``csgcheck import`` writes naming the model (relative to the scene's
-#: folder) and the reading: ``# model: ../models/part.scad (meant)``.
+#: folder, percent-encoded by ``rt_writer.path_text``) and the reading: ``# model: ../models/part.scad (meant)``.
 MODEL_LINE = re.compile(r"^#\s*model:\s*(?P<path>.+?)\s+\((?P<reading>meant|meshed)\)\s*$")
 
 
@@ -239,8 +244,10 @@ def model_line(model: Path, scene_file: Path, reading) -> str:
     """The header line naming ``model`` for the scene written to ``scene_file``."""
     import os
 
+    from csgcheck.scenes import rt_writer
+
     where = os.path.relpath(model.absolute(), scene_file.absolute().parent)
-    return f"model: {where} ({reading.value})"
+    return f"model: {rt_writer.path_text(where)} ({reading.value})"
 
 
 def scene_and_witnesses(spec: str, faults: frozenset[str] = frozenset()) -> tuple[Scene, list]:
@@ -296,6 +303,8 @@ def _guarded(read, model: Path, *args, **kwargs):
 
 def _model_of(scene_path: str | None) -> tuple[Path | None, str]:
     """The model a scene's header names (:data:`MODEL_LINE`) if it still exists, and its reading."""
+    from csgcheck.scenes import rt_writer
+
     if scene_path is None or not Path(scene_path).is_file():
         return None, ""
     with open(scene_path, encoding="utf-8", errors="replace") as f:
@@ -304,7 +313,7 @@ def _model_of(scene_path: str | None) -> tuple[Path | None, str]:
                 break
             m = MODEL_LINE.match(line.strip())
             if m:
-                model = Path(scene_path).parent / m.group("path")
+                model = Path(scene_path).parent / rt_writer.text_path(m.group("path"))
                 return (model, m.group("reading")) if model.is_file() else (None, "")
     return None, ""
 
