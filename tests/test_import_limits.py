@@ -54,6 +54,14 @@ def _one_error_line(capsys) -> str:
             "1:1",
             "1e+300",
         ),
+        # a frame the reader calls degenerate (|det| < 1e-9 |V1||V2||V3|), though not singular
+        (
+            "multmatrix([[1, 1, 0, 0], [0, 1e-10, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]) {\n"
+            "\tcube(size = [1, 1, 1], center = false);\n}\n",
+            "meant",
+            "2:2",
+            "flattens it",
+        ),
         # every number within 1e18, but the camera framing it stands some ten times further out:
         # the error names the node that reaches farthest
         (

@@ -30,6 +30,13 @@ cylinders: each is the convex polyhedron OpenSCAD makes of it (its ``$fn``/``$fa
 fragment count, its vertices; :mod:`csgcheck.scenes.openscad_polyhedra`), written as the PLANEs of its
 faces joined by ``*``, under any affine frame (an unevenly scaled sphere is still a convex
 polyhedron), so the reference renders the very solid OpenSCAD renders. Cubes are BOXes in both.
+
+What ``.RT`` cannot hold is refused at the node, before anything is written (issue 40): a number
+the ``.RT`` reader would refuse (inf, nan, a magnitude over ``rt_reader.MAX_MAGNITUDE``, also one
+a product of frames overflows to, or the framing camera's), a BOX it calls degenerate, a model of
+more than :data:`MAX_PRIMITIVES` primitives or a file of more than :data:`MAX_MODEL_BYTES`. The
+text is parsed as a stream of tokens and the tree let go as it is walked, so memory stays some
+thirty times the text at most.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -88,8 +96,10 @@ _TOKEN = re.compile(
 )
 
 
-@dataclass(frozen=True, slots=True)
-class _Token:
+class _Token(NamedTuple):
+    """One token: a tuple, the cheapest object to make a million of (a frozen dataclass's
+    ``__init__`` sets each field through ``object.__setattr__``)."""
+
     kind: str
     text: str
     line: int
@@ -142,7 +152,10 @@ class _Parser:
 
     def peek(self, k: int = 0) -> _Token | None:
         """The token ``k`` after the next one (None past the end), read from the stream as needed."""
-        while len(self.ahead) <= k:
+        ahead = self.ahead
+        if len(ahead) > k:  # the common case, first
+            return ahead[k]
+        while len(ahead) <= k:
             t = next(self.stream, None)
             if t is None:
                 return None
@@ -151,7 +164,8 @@ class _Parser:
         return self.ahead[k]
 
     def skip(self, n: int = 1) -> None:
-        for _ in range(n):
+        self.ahead.popleft()
+        if n == 2:
             self.ahead.popleft()
 
     def take(self, expected: str | None = None, kind: str | None = None) -> _Token:
@@ -293,20 +307,25 @@ IMPORT_FAULTS = {
 #: of 200 fragments has 200 * 99 + 2 = 19 802.
 MAX_FACES = 20000
 
-#: The most bytes one primitive adds to the ``.RT`` the importer writes: a BOX of four
-#: 3-vectors of 24-character numbers (Python's longest float ``repr``, ``-1.2345678901234567e-100``)
-#: with its MATL and NAME (about 320 bytes), its CSG line (31) and, each in a colour of its own,
-#: its MATERIAL block (about 140 bytes of six-digit colours): 600 bytes, rounded up.
+#: The most bytes one primitive adds to the ``.RT`` the importer writes. Basis: formula (the
+#: writer's format, rt_writer._primitive_lines): a BOX of four 3-vectors of 24-character numbers
+#: (Python's longest float ``repr``, ``-1.2345678901234567e-100``) with its MATL and NAME (about
+#: 320 bytes), its CSG line (31) and, each in a colour of its own, its MATERIAL block (about 140
+#: bytes of six-digit colours): 600, rounded up (tests/test_import_limits.py writes that block).
 PRIMITIVE_BYTES = 600
-#: The most primitives an imported model may hold: as many as fit the largest ``.RT`` file the
-#: reader reads (``rt_reader.MAX_FILE_BYTES``, 64 MiB) at :data:`PRIMITIVE_BYTES` each (111 848),
-#: well within the reference renderer's ``program.MAX_PRIMITIVES`` (1 << 20). A model of more is
-#: refused at the node of the first primitive too many, before its scene is built.
+#: The most primitives an imported model may hold (111 848). Basis: formula, the largest ``.RT``
+#: file the reader reads (``rt_reader.MAX_FILE_BYTES``, 64 MiB) over :data:`PRIMITIVE_BYTES`: a
+#: scene of more could be written but not read back; well within the reference renderer's
+#: ``program.MAX_PRIMITIVES`` (1 << 20). Counted as the ``.csg`` is parsed (a primitive under
+#: ``%`` or ``*`` is not one) and again as the scene is built (a frustum is two, a meshed sphere
+#: one a face): a model of more is refused at the node of the first one too many.
 MAX_PRIMITIVES = rt_reader.MAX_FILE_BYTES // PRIMITIVE_BYTES
-#: The largest ``.csg`` file read (bytes): :data:`MAX_PRIMITIVES` primitives at about 300
-#: bytes of OpenSCAD's export each (a ``multmatrix`` line of sixteen six-digit entries,
-#: src/value.cc:52-65, its node's line and their indentation) is 33.5 MB; a larger file is
-#: refused unread, so the parse's memory (about 30 bytes a byte of text) stays under a GB.
+#: The largest ``.csg`` file read (bytes). Basis: formula, :data:`MAX_PRIMITIVES` primitives at
+#: about 300 bytes of OpenSCAD's export each (a ``multmatrix`` line of sixteen six-digit
+#: entries, src/value.cc:52-65, its node's line and their indentation) is 33.5 MB: 32 MiB. A
+#: larger file is refused unread. Measured (/usr/bin/time -v, generated cubes under
+#: ``multmatrix``): 111 848 cubes (14 MB) import in 424 MB; 262 000 (32.9 MB) are refused at the
+#: 111 849th in 351 MB.
 MAX_MODEL_BYTES = 32 << 20
 
 
@@ -350,8 +369,8 @@ class _Build:
 
     #: the node being read (set by the walk)
     node: Node = field(default_factory=lambda: Node("group", {}))
-    #: how far the farthest-reaching primitive reaches from the origin, and its node
-    farthest: tuple[float, Node] = field(default_factory=lambda: (0.0, Node("group", {})))
+    #: per array of ``points``, the ``(line, column)`` of its node
+    point_origins: list[tuple[int, int]] = field(default_factory=list)
     #: planted faults (:data:`IMPORT_FAULTS`)
     faults: frozenset[str] = frozenset()
 
@@ -371,58 +390,66 @@ class _Build:
 _HOLDS = f"a finite number of magnitude <= {rt_reader.MAX_MAGNITUDE:g} (what .RT holds)"
 
 
+#: A primitive's numbers by the ``.RT`` key they are written as (rt_writer._primitive_lines).
+_KEYS = (("LOC", "loc"), ("V1", "v1"), ("V2", "v2"), ("V3", "v3"), ("DIRECT", "direct"), ("COEF", "coef"))
+_LENGTHS = (("RADIUS", "radius"), ("HEIGHT", "height"))
+
+
 def _check_primitive(p, build: _Build) -> None:
     """Refuse a primitive whose numbers ``rt_reader`` would refuse (a magnitude above
     ``MAX_MAGNITUDE``, inf, nan: a frame of 1e308 entries composed twice), a radius or height
-    that is no longer positive, a BOX ``rt_reader`` calls degenerate (``BOX_DEGENERACY``), or
-    bounds whose camera would stand beyond what ``.RT`` holds (the farthest-reaching node is
-    kept for :func:`_check_framing` to name)."""
-    fields = {"LOC": getattr(p, "loc", None), "V1": getattr(p, "v1", None), "V2": getattr(p, "v2", None)}
-    fields |= {"V3": getattr(p, "v3", None), "DIRECT": getattr(p, "direct", None), "COEF": getattr(p, "coef", None)}
-    fields |= {"RADIUS": getattr(p, "radius", None), "HEIGHT": getattr(p, "height", None)}
-    for key, value in fields.items():
-        for x in value if isinstance(value, tuple) else () if value is None else (value,):
-            if not (math.isfinite(x) and abs(x) <= rt_reader.MAX_MAGNITUDE):
+    that is no longer positive, or a BOX ``rt_reader`` calls degenerate (``BOX_DEGENERACY``,
+    by its own formula). Plain floats: numpy's per-call cost doubled the import's time."""
+    top = rt_reader.MAX_MAGNITUDE
+    for key, attr in _KEYS:
+        for x in getattr(p, attr, ()):
+            if not -top <= x <= top:  # nan and inf fail too
                 raise build.refused(f"its {p.kind}'s {key} would be {x:g}, expected {_HOLDS}")
-            if key in ("RADIUS", "HEIGHT") and not x > 0:
-                raise build.refused(f"its {p.kind}'s {key} would be {x:g}, expected a positive number")
+    for key, attr in _LENGTHS:
+        x = getattr(p, attr, 1.0)
+        if not 0 < x <= top:
+            expected = "a positive number" if x <= 0 else _HOLDS
+            raise build.refused(f"its {p.kind}'s {key} would be {x:g}, expected {expected}")
     if isinstance(p, Box):
-        lengths = math.prod(float(np.linalg.norm(v)) for v in (p.v1, p.v2, p.v3))
-        if not abs(float(np.linalg.det(np.array([p.v1, p.v2, p.v3])))) >= rt_reader.BOX_DEGENERACY * lengths > 0:
+        (a, b, c), (d, e, f), (g, h, i) = p.v1, p.v2, p.v3
+        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+        lengths = math.hypot(a, b, c) * math.hypot(d, e, f) * math.hypot(g, h, i)
+        if not abs(det) >= rt_reader.BOX_DEGENERACY * lengths > 0:
             raise build.refused(
                 f"its frame flattens it (|det| of its edges under {rt_reader.BOX_DEGENERACY:g} times their "
                 "lengths' product, rt_reader.BOX_DEGENERACY), expected a solid box"
             )
-    if p.kind != "PLANE":
-        from csgcheck.scenes.geometry import primitive_bounds
-
-        _reach(primitive_bounds(p), p.kind, build)
 
 
-def _reach(points: np.ndarray, kind: str, build: _Build) -> None:
-    """Note how far ``points`` (a primitive's bounds, a polyhedron's vertices) reach from the
-    origin, refusing them beyond what ``.RT`` holds (before a polyhedron's planes are
-    computed: their products would overflow), and keep the farthest node."""
+def _check_vertices(points: np.ndarray, build: _Build) -> None:
+    """Refuse a polyhedron whose vertices reach beyond what ``.RT`` holds (before its planes
+    are computed: their products would overflow)."""
     reach = float(np.max(np.abs(points)))
     if not reach <= rt_reader.MAX_MAGNITUDE:
-        raise build.refused(f"its {kind} reaches {reach:g} from the origin, expected {_HOLDS}")
-    if reach > build.farthest[0]:
-        build.farthest = (reach, build.node)
+        raise build.refused(f"its polyhedron reaches {reach:g} from the origin, expected {_HOLDS}")
 
 
 def _check_framing(scene: Scene, build: _Build) -> None:
     """Refuse a model whose framing camera or lamp (:func:`framed`: some ten times the model's
-    reach from the origin) would stand beyond what ``.RT`` holds, naming the node that reaches
-    farthest."""
+    reach from the origin) would stand beyond what ``.RT`` holds, at the node of the primitive
+    (or polyhedron) that reaches farthest."""
+    from csgcheck.scenes.geometry import primitive_bounds
+
     lamp = scene.lamps[0]
     for key, value in (("OBSPOS", scene.observer.obspos), ("lamp LOC", lamp.loc), ("lamp RADIUS", (lamp.radius,))):
         worst = max(value, key=abs)
-        if not abs(worst) <= rt_reader.MAX_MAGNITUDE:
-            reach, build.node = build.farthest
-            raise build.refused(
-                f"it reaches {reach:g} from the origin, and the camera framing the model would have {key} "
-                f"{worst:g}, expected {_HOLDS}"
-            )
+        if abs(worst) <= rt_reader.MAX_MAGNITUDE:
+            continue
+        reaches = [(float(np.max(np.abs(primitive_bounds(p)))), build.origins[p.name]) for p in scene.primitives]
+        reaches += [(float(np.max(np.abs(v))), at) for v, at in zip(build.points, build.point_origins)]
+        reach, (line, column) = max((r for r in reaches if math.isfinite(r[0])), key=lambda r: r[0])
+        raise SceneError(
+            f"it reaches {reach:g} from the origin, and the camera framing the model would have {key} "
+            f"{worst:g}, expected {_HOLDS}",
+            build.path,
+            line,
+            column,
+        )
 
 
 def _too_many(count: int) -> str:
@@ -621,12 +648,13 @@ def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
         poly = polyhedra.transformed(local, mat)
     except ValueError as exc:
         raise _unsupported(node, build, str(exc)) from None
-    _reach(poly.vertices, "polyhedron", build)
+    _check_vertices(poly.vertices, build)
     try:
         planes = polyhedra.face_planes(poly)
     except ValueError as exc:
         raise _unsupported(node, build, str(exc)) from None
     build.points.append(poly.vertices)
+    build.point_origins.append((node.line, node.column))
     matl = build.material(colour)
     cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in planes]
     return _balanced(build, "*", cuts)
