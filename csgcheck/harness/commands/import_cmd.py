@@ -21,9 +21,9 @@ SUFFIXES = (".scad", ".csg")
 def run(args: argparse.Namespace) -> int:
     model = Path(args.model)
     if model.suffix.lower() not in SUFFIXES:
-        raise UsageError(f"{shown(args.model)}: expected an OpenSCAD model, a .scad or .csg file")
+        raise UsageError(f"{shown(_shown_path(args.model))}: expected an OpenSCAD model, a .scad or .csg file")
     if not model.is_file():
-        raise UsageError(f"{shown(args.model)}: no such file")
+        raise UsageError(f"{shown(_shown_path(args.model))}: no such file")
     out = check_output_file(args.output or model.with_suffix(".rt").name, "-o")
     if model.suffix.lower() == ".scad":
         try:
