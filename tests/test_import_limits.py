@@ -54,6 +54,12 @@ def _one_error_line(capsys) -> str:
             "1:1",
             "1e+300",
         ),
+        (
+            "color([nan, 0, 0, 1]) {\n\tcube(size = [1, 1, 1], center = false);\n}\n",
+            "meant",
+            "1:1",
+            "c = [nan, 0.0, 0.0, 1.0], expected [r, g, b, a], four numbers",
+        ),
         # a frame the reader calls degenerate (|det| < 1e-9 |V1||V2||V3|), though not singular
         (
             "multmatrix([[1, 1, 0, 0], [0, 1e-10, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]) {\n"

@@ -675,8 +675,9 @@ def _v(a) -> tuple[float, float, float]:
 
 def _colour(node: Node, build: _Build, current):
     c = node.args.get("c", node.args.get(0))
-    if not (isinstance(c, list) and len(c) == 4 and all(isinstance(x, float) for x in c)):
-        raise _unsupported(node, build, f"c = {c!r}, expected [r, g, b, a]")
+    if not (isinstance(c, list) and len(c) == 4 and all(isinstance(x, float) and x == x for x in c)):
+        # nan (x != x) clamps to nan, a DIFRFL the .RT reader refuses; inf clamps to 1
+        raise _unsupported(node, build, f"c = {c!r}, expected [r, g, b, a], four numbers")
     if c[:3] == [-1.0, -1.0, -1.0]:  # color() without a colour, or an unknown name
         return current
     return tuple(min(max(x, 0.0), 1.0) for x in c[:3])
