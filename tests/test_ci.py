@@ -153,7 +153,8 @@ def test_github_actions_gets_annotations_and_a_job_summary(accepted, tmp_path):
 
 def test_workflow_commands_escape_what_github_would_misread():
     line = ci.command("error", "50% off\nnext, line", "a:b,c", "dir/x,y.rt")
-    assert line == "::error file=dir/x%2Cy.rt,title=a%3Ab%2Cc::50%25 off%0Anext, line"
+    # a newline is shown as \n (log_text.printable), as in every other line csgcheck prints
+    assert line == "::error file=dir/x%2Cy.rt,title=a%3Ab%2Cc::50%25 off\\nnext, line"
     many = ci._capped([f"::error::{k}" for k in range(25)], "error")
     assert len(many) == ci.MAX_ANNOTATIONS and "16 more" in many[-1]
 

@@ -20,6 +20,7 @@ from typing import NoReturn
 from csgcheck.harness.commands import COMMANDS
 from csgcheck.harness.errors import Terminated, UsageError, reset_stop, stop_handler
 from csgcheck.harness.renderers.process import ToolError
+from csgcheck.harness.report.log_text import log_line
 from csgcheck.scenes import SceneError, SettingError
 
 
@@ -92,7 +93,7 @@ def check_settings() -> None:
 
 
 def _fail(message: str) -> int:
-    print(f"csgcheck: error: {message}", file=sys.stderr)
+    print(log_line(f"csgcheck: error: {message}"), file=sys.stderr)  # it may quote a file's name
     return 2
 
 
@@ -111,14 +112,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SettingError as exc:
         return _fail(str(exc))
     except SceneError as exc:
-        print(f"{exc.path}:{exc.line}:{exc.column}: error: {exc.message}", file=sys.stderr)
+        print(log_line(f"{exc.path}:{exc.line}:{exc.column}: error: {exc.message}"), file=sys.stderr)
         return 2
     except UsageError as exc:
         return _fail(str(exc))
     except reference_errors as exc:
         return _fail((str(exc).strip().splitlines() or [type(exc).__name__])[0])
     except ToolError as exc:  # POV-Ray or OpenSCAD failing where a command needs it (convert, studies)
-        print(f"csgcheck: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        print(log_line(f"csgcheck: error: {(str(exc).splitlines() or [''])[0]}"), file=sys.stderr)
         return 3
     except OSError as exc:  # a file the command could not read or write
         where = f": {exc.filename}" if exc.filename else ""

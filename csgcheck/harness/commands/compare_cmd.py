@@ -22,9 +22,16 @@ from csgcheck.harness.commands.common import (
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.judge.flags import Status
 from csgcheck.harness.renderers import openscad
+from csgcheck.harness.report.log_text import log_json, log_line
 from csgcheck.harness.report.pages import EXIT_FAIL, EXIT_NOT_CHECKED, EXIT_OK, EXIT_RENDERER, write_scene
 from csgcheck.scenes import openscad_csg
 from csgcheck.scenes.request import RenderRequest
+
+
+def say(line: str) -> None:
+    """Print one line of the comparison: a plain line, never a workflow command (the scene's
+    name is its file's, a failure's text a tool's: :func:`~csgcheck.harness.report.log_text.log_line`)."""
+    print(log_line(line))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,37 +47,37 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         write_scene(cmp, Path(args.out))
     if args.json:
-        print(json.dumps(cmp.to_json(), indent=2))
+        print(log_json(json.dumps(cmp.to_json(), indent=2)))
     else:
-        print(f"{scene.name} at {cmp.size[0]}x{cmp.size[1]}: {cmp.status}")
+        say(f"{scene.name} at {cmp.size[0]}x{cmp.size[1]}: {cmp.status}")
         if cmp.unchecked_reason:
-            print(f"  not checked: {cmp.unchecked_reason}")
+            say(f"  not checked: {cmp.unchecked_reason}")
         for r, why in cmp.not_checked.items():
-            print(f"  {cmp.label(r)} not checked: {why}")
+            say(f"  {cmp.label(r)} not checked: {why}")
         for r, c in cmp.classification.items():
-            print(
+            say(
                 f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
                 f"  compared {100 * c.coverage.share:5.1f} % of {c.coverage.shown} px"
             )
         for r, s in cmp.shading.items():
-            print(
+            say(
                 f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}"
                 f"  compared {100 * s.coverage.share:5.1f} %"
             )
         for r, e in cmp.failures.items():
-            first, *tail = e.splitlines()
-            print(f"  {cmp.label(r)} FAILED: {first}")
+            first, *tail = e.splitlines() or [""]
+            say(f"  {cmp.label(r)} FAILED: {first}")
             for line in tail[-8:]:  # the tail of its stderr (process.ToolError)
-                print(f"    | {line[:200]}")
+                say(f"    | {line[:200]}")
         for k, f in enumerate(cmp.flags, 1):
             side = f.sides[0] if f.sides else {}
-            print(
+            say(
                 f"  flag {k}: {f.category.value} vs {cmp.label(f.renderer)}, {f.area} px at {f.box}: "
                 f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis_text}"
                 + {"explained": "", "undecided": " (UNDECIDED)", "unexplained": " (UNEXPLAINED)"}[f.verdict.value]
             )
         if args.out:
-            print(f"  pictures and page: {Path(args.out) / 'index.html'}")
+            say(f"  pictures and page: {Path(args.out) / 'index.html'}")
     if cmp.unexplained or (args.fail_undecided and cmp.undecided):
         return EXIT_FAIL
     if cmp.failures:

@@ -30,7 +30,8 @@ from csgcheck.harness.engine.runs import scene_report
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.report.baseline import baseline_error, updated
 from csgcheck.harness.report.ci import CiOptions, emit
-from csgcheck.harness.report.pages import now, unique_slugs, write_atomic, write_index
+from csgcheck.harness.report.log_text import log_line
+from csgcheck.harness.report.pages import EXIT_USAGE, now, unique_slugs, write_atomic, write_index
 from csgcheck.harness.report.progress import Progress
 from csgcheck.scenes.request import RenderRequest
 
@@ -62,33 +63,45 @@ def run(args: argparse.Namespace) -> int:
     if args.junit:
         check_output_file(args.junit, "--junit")
     ci = CiOptions.from_environment(Path(args.junit) if args.junit else None, args.fail_undecided)
+    wrong = ci.step_summary_error()
+    if wrong:
+        raise UsageError(f"$GITHUB_STEP_SUMMARY {shown(str(ci.step_summary))}: {wrong}")
     info = {"generated": now(), "tools": _tools(renderers), "precision": args.precision, "device": _device()}
     folders = [out / name for name in unique_slugs(scene.name for scene in loaded)]
     summaries = _run_all(specs, folders, args, renderers, [_cost(scene, args.size) for scene in loaded])
     result = write_index(out, summaries, info, None if args.update_baseline else baseline, args.fail_undecided)
     if args.update_baseline:
         write_atomic(Path(args.baseline), json.dumps(updated(result.summary, baseline), indent=2))
-    emit(ci, result.summary, result.changes, str(result.index), sys.stdout, write_atomic)
+    summary_written = emit(ci, result.summary, result.changes, str(result.index), sys.stdout, write_atomic)
+    for line in _scene_lines(summaries, result.changes):
+        print(log_line(line))
+    print(log_line(f"report: {result.index} (exit {result.exit_code})"))
+    return result.exit_code if summary_written or result.exit_code else EXIT_USAGE
+
+
+def _scene_lines(summaries: list[dict], found) -> list[str]:
+    """What the run prints on stdout after its annotations: a line per scene (with why it was
+    not checked, and each failed renderer's first line and the tail of its stderr), then a
+    line per change against the baseline. Each is a plain line, never a workflow command: the
+    caller prints it through :func:`~csgcheck.harness.report.log_text.log_line`."""
+    lines = []
     for s in summaries:
         n_un = sum(1 for f in s["flags"] if f["verdict"] == "unexplained")
         n_und = sum(1 for f in s["flags"] if f["verdict"] == "undecided")
         fails = f", {len(s['failures'])} renderer(s) failed" if s["failures"] else ""
         undecided = f", {n_und} undecided" if n_und else ""
-        print(f"{s['scene']:<12} {s['status']:<15} {len(s['flags'])} flag(s), {n_un} unexplained{undecided}{fails}")
+        counts = f"{len(s['flags'])} flag(s), {n_un} unexplained{undecided}{fails}"
+        lines.append(f"{s['scene']:<12} {s['status']:<15} {counts}")
         unchecked = s.get("not_checked", {})
         if unchecked.get("scene"):
-            print(f"  not checked: {unchecked['scene']}")
-        for r, why in unchecked.get("renderers", {}).items():
-            print(f"  {r} not checked: {why}")
+            lines.append(f"  not checked: {unchecked['scene']}")
+        lines += [f"  {r} not checked: {why}" for r, why in unchecked.get("renderers", {}).items()]
         for r, why in s["failures"].items():  # each failure's first line and the tail of the tool's stderr
-            first, *tail = why.splitlines()
-            print(f"  {r} FAILED: {first}")
-            for line in tail[-8:]:
-                print(f"    | {line[:200]}")
-    for c in result.changes:
-        print(f"{c.severity.value}: {c.message}")
-    print(f"report: {result.index} (exit {result.exit_code})")
-    return result.exit_code
+            first, *tail = why.splitlines() or [""]
+            lines.append(f"  {r} FAILED: {first}")
+            lines += [f"    | {line[:200]}" for line in tail[-8:]]
+    lines += [f"{c.severity.value}: {c.message}" for c in found]
+    return lines
 
 
 def _baseline(args) -> dict | None:

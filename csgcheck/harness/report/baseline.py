@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from csgcheck.harness.report.log_text import printable
+
 #: How much worse than the baseline a metric may get before it is a regression.
 DEFAULT_TOLERANCES = {"agreement": 1e-3, "ssim": 5e-3, "flip": 5e-3}
 #: Metrics where higher is better (FLIP is an error: lower is better).
@@ -69,6 +71,12 @@ class Change:
     kind: ChangeKind
     message: str
 
+    def __post_init__(self) -> None:
+        # one printable line wherever it goes (a log, the index page, JUnit, the job summary):
+        # it names a scene, whose name is its file's and may hold a newline or bytes that are
+        # not UTF-8 (log_text.printable)
+        object.__setattr__(self, "message", printable(self.message))
+
     @property
     def severity(self) -> Severity:
         return Severity.WARNING if self.kind is ChangeKind.DRIFT else Severity.REGRESSION
@@ -90,6 +98,12 @@ def _shape_error(where: str, value: object, expected: str) -> str:
 
 def _number(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _finite(value: object) -> bool:
+    """A number a metric can be compared with: not NaN (Python's ``json`` reads ``NaN`` and
+    ``Infinity``), against which every difference is neither worse nor better."""
+    return _number(value) and math.isfinite(value)
 
 
 def shadings(summary: dict) -> dict[str, dict]:
@@ -150,12 +164,22 @@ def _scene_error(at: str, s: object) -> str | None:
     for key in ("renderers",):
         if key in s and not isinstance(s[key], dict):
             return _shape_error(f"{at}.{key}", s[key], "an object")
+    for r, v in s.get("renderers", {}).items():
+        if not isinstance(v, dict):
+            return _shape_error(f"{at}.renderers.{printable(r)}", v, "an object (with the renderer's 'label')")
+        if not isinstance(v.get("label", ""), str):
+            return _shape_error(f"{at}.renderers.{printable(r)}.label", v["label"], "the renderer's name as text")
     for r, c in s.get("classification", {}).items():
         if not (isinstance(c, dict) and _number(c.get("agreement"))):
-            return f"{at}.classification.{r} has no numeric 'agreement'"
+            return f"{at}.classification.{printable(r)} has no numeric 'agreement'"
+        if not _finite(c["agreement"]):
+            return f"{at}.classification.{printable(r)}.agreement is {c['agreement']!r}, expected a finite number"
     for r, f in shadings(s).items():
         if not (isinstance(f, dict) and _number(f.get("ssim")) and _number(f.get("flip"))):
-            return f"{at}.shading.{r} has no numeric 'ssim' and 'flip'"
+            return f"{at}.shading.{printable(r)} has no numeric 'ssim' and 'flip'"
+        for metric in ("ssim", "flip"):
+            if not _finite(f[metric]):
+                return f"{at}.shading.{printable(r)}.{metric} is {f[metric]!r}, expected a finite number"
     for j, f in enumerate(s.get("flags", [])):
         if not (isinstance(f, dict) and isinstance(f.get("key"), str)):
             return f"{at}.flags[{j}] has no 'key'"
@@ -294,15 +318,15 @@ def _metric_changes(
             )
             continue
         worse = was[metric] - now[metric] if HIGHER_IS_BETTER[metric] else now[metric] - was[metric]
-        if worse <= 0:
+        if worse <= 0:  # better or the same (NaN is neither: it goes on, to a regression)
             continue
         verb = "fell" if HIGHER_IS_BETTER[metric] else "rose"
         towards = "with" if metric == "agreement" else "against"
         text = f"{scene}: {title} {towards} {who} {verb} from {was[metric]:.5f} to {now[metric]:.5f}"
-        if worse > allowed:
-            out.append(Change(scene, r, ChangeKind.WORSE, f"{text} (tolerance {allowed:g})"))
-        else:
+        if worse <= allowed:
             out.append(Change(scene, r, ChangeKind.DRIFT, f"{text}, within its tolerance {allowed:g}"))
+        else:  # worse than allowed, or not a number now (a NaN metric measured nothing)
+            out.append(Change(scene, r, ChangeKind.WORSE, f"{text} (tolerance {allowed:g})"))
     return out
 
 

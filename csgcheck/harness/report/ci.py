@@ -24,6 +24,9 @@ annotations and a Markdown job summary.
 from __future__ import annotations
 
 import os
+import stat
+import sys
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +41,14 @@ from csgcheck.harness.report.baseline import (
     labels,
     renderers_of,
     shadings,
+)
+from csgcheck.harness.report.log_text import (
+    log_line,
+    markdown_code,
+    markdown_text,
+    printable,
+    workflow_command,
+    xml_text,
 )
 
 #: Most annotations of each kind GitHub shows for a step (10 errors and 10 warnings per step,
@@ -71,6 +82,47 @@ class CiOptions:
         github = os.environ.get("GITHUB_ACTIONS") == "true"
         summary = os.environ.get("GITHUB_STEP_SUMMARY") if github else None
         return cls(junit, github, Path(summary) if summary else None, fail_undecided)
+
+    def step_summary_error(self) -> str | None:
+        """Why the job summary could not be appended to :attr:`step_summary`, or None: checked
+        before a run (like ``-o``), so that a folder, a missing folder or a device there is one
+        line (exit 2) before any scene is rendered, not a failure that replaces the run's
+        verdict at its end. GitHub's runner gives a regular file
+        (``$RUNNER_TEMP/_runner_file_commands/step_summary_*``); a device such as ``/dev/full``
+        is refused, as no write can be tried on it without writing."""
+        if self.step_summary is None:
+            return None
+        path = self.step_summary
+        try:
+            mode = os.stat(path).st_mode  # through a link: the file it names is appended to
+        except FileNotFoundError:
+            return _creatable_error(path.absolute().parent)
+        except OSError as exc:
+            return f"cannot read it ({exc.strerror})"
+        if stat.S_ISDIR(mode):
+            return "is a folder, expected a file to append the job summary to"
+        if not stat.S_ISREG(mode):
+            return "is not a regular file (a device, a FIFO or a socket), expected a file to append the job summary to"
+        try:
+            with open(path, "a", encoding="utf-8"):
+                pass
+        except OSError as exc:
+            return f"cannot append to it ({exc.strerror})"
+        return None
+
+
+def _creatable_error(folder: Path) -> str | None:
+    """Why no file can be made in ``folder``, or None: tried with a file removed at once
+    (``os.access`` says yes to root on a read-only mount)."""
+    if not folder.is_dir():
+        return f"the folder {folder} does not exist"
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".csgcheck-probe-", dir=folder)
+    except OSError as exc:
+        return f"cannot make a file in {folder} ({exc.strerror})"
+    os.close(fd)
+    os.unlink(probe)
+    return None
 
 
 # ------------------------------------------------------------------ what fails, per case
@@ -182,27 +234,18 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool) -> list[Outcom
 
 # ------------------------------------------------------------------ JUnit
 def junit_xml(summary: dict, found: Sequence[Change], fail_undecided: bool = False) -> bytes:
-    """The run as JUnit XML (module docstring)."""
-    from junitparser import Error, Failure, JUnitXml, Skipped, TestCase, TestSuite
+    """The run as JUnit XML (module docstring), every text through
+    :func:`~csgcheck.harness.report.log_text.xml_text` (a character XML 1.0 cannot hold is shown
+    escaped, ``\\x1b``, where lxml would refuse it). Linear in the cases: each is appended, and
+    the counts are taken once at the end (``TestSuite.add_testcase`` recounts every case it
+    holds each time it adds one, junitparser 5.0 ``junitparser.py``; 4000 cases took 67 s)."""
+    from junitparser import JUnitXml, TestSuite
 
     suite = TestSuite("csgcheck report")
-    suite.add_property("tools", str(summary.get("tools", "")))
-    suite.add_property("generated", str(summary.get("generated", "")))
+    suite.add_property("tools", xml_text(str(summary.get("tools", ""))))
+    suite.add_property("generated", xml_text(str(summary.get("generated", ""))))
     for o in outcomes(summary, found, fail_undecided):
-        case = TestCase(o.label, f"csgcheck.{o.scene}", o.seconds)
-        if o.error is not None:
-            err = Error((o.error.splitlines() or ["failed"])[0], "renderer-failed")
-            err.text = o.error
-            case.result = [err]
-        elif o.problems:
-            fail = Failure(f"{len(o.problems)} problem(s): {o.problems[0][:200]}", "csgcheck")
-            fail.text = "\n".join(o.problems)
-            case.result = [fail]
-        elif o.skipped is not None:
-            case.result = [Skipped(o.skipped, "not-checked")]
-        if o.warnings or o.notes:
-            case.system_out = "\n".join(o.warnings + o.notes)
-        suite.add_testcase(case)
+        suite.append(_case(o))
     suite.update_statistics()
     xml = JUnitXml("csgcheck")
     xml.add_testsuite(suite)
@@ -210,19 +253,32 @@ def junit_xml(summary: dict, found: Sequence[Change], fail_undecided: bool = Fal
     return b'<?xml version="1.0" encoding="utf-8"?>\n' + xml.tostring()
 
 
+def _case(o: Outcome):
+    """One outcome as a JUnit test case: an error, a failure, skipped, or passed. Its names and
+    one-line messages are :func:`~csgcheck.harness.report.log_text.printable` (a name is one
+    line), its texts :func:`~csgcheck.harness.report.log_text.xml_text` (they keep their
+    lines)."""
+    from junitparser import Error, Failure, Skipped, TestCase
+
+    case = TestCase(printable(o.label), printable(f"csgcheck.{o.scene}"), o.seconds)
+    if o.error is not None:
+        err = Error(printable((o.error.splitlines() or ["failed"])[0]), "renderer-failed")
+        err.text = xml_text(o.error)
+        case.result = [err]
+    elif o.problems:
+        fail = Failure(printable(f"{len(o.problems)} problem(s): {o.problems[0][:200]}"), "csgcheck")
+        fail.text = xml_text("\n".join(o.problems))
+        case.result = [fail]
+    elif o.skipped is not None:
+        case.result = [Skipped(printable(o.skipped), "not-checked")]
+    if o.warnings or o.notes:
+        case.system_out = xml_text("\n".join(o.warnings + o.notes))
+    return case
+
+
 # ------------------------------------------------------------------ GitHub Actions
-def _escape_data(text: str) -> str:
-    return text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
-
-
-def _escape_property(text: str) -> str:
-    return _escape_data(text).replace(":", "%3A").replace(",", "%2C")
-
-
-def command(kind: str, message: str, title: str, file: str | None = None) -> str:
-    """One workflow command line (``::error file=F,title=T::MESSAGE``)."""
-    props = ([f"file={_escape_property(file)}"] if file else []) + [f"title={_escape_property(title)}"]
-    return f"::{kind} {','.join(props)}::{_escape_data(message)}"
+#: One workflow command line (:func:`csgcheck.harness.report.log_text.workflow_command`).
+command = workflow_command
 
 
 def annotations(summary: dict, found: Sequence[Change], fail_undecided: bool = False) -> list[str]:
@@ -270,7 +326,7 @@ def step_summary(summary: dict, found: Sequence[Change], report_index: str) -> s
             if (text := coverage_text(s, r))
         )
         lines.append(
-            f"| {_cell(s['scene'])} | {s['status']} | {len(s['flags'])} ({n_un}) | {_cell(agreement) or '—'} | "
+            f"| {_cell(s['scene'])} | {_cell(s['status'])} | {len(s['flags'])} ({n_un}) | {_cell(agreement) or '—'} | "
             f"{_cell(ssim) or '—'} | {_cell(compared) or '—'} |"
         )
     regress = [c.message for c in found if c.severity is Severity.REGRESSION]
@@ -278,23 +334,34 @@ def step_summary(summary: dict, found: Sequence[Change], report_index: str) -> s
     for title, items in (("Regressions against the baseline", regress), ("Drifts within tolerance", drifts)):
         if items:
             lines += ["", f"### {title}", ""] + [f"- {_cell(m)}" for m in items]
-    lines += ["", f"Report: `{report_index}`", ""]
+    lines += ["", f"Report: {markdown_code(report_index)}", ""]
     return "\n".join(lines)
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    """Text for a table cell or list item of the summary (:func:`~csgcheck.harness.report.log_text.markdown_text`)."""
+    return markdown_text(text)
 
 
-def emit(options: CiOptions, summary: dict, found: Sequence[Change], report_index: str, stream: TextIO, write) -> None:
+def emit(options: CiOptions, summary: dict, found: Sequence[Change], report_index: str, stream: TextIO, write) -> bool:
     """Everything ``options`` asks for: the JUnit file (through ``write(path, bytes)``, an
-    atomic writer), the annotations on ``stream``, the job summary appended."""
+    atomic writer), the annotations on ``stream``, the job summary appended. False when the
+    job summary could not be appended after all (checked before the run,
+    :meth:`CiOptions.step_summary_error`; a disk that fills up meanwhile): one line on stderr,
+    and the run's verdict stands."""
     if options.junit is not None:
         write(options.junit, junit_xml(summary, found, options.fail_undecided))
     if options.annotations:
         for line in annotations(summary, found, options.fail_undecided):
             print(line, file=stream)
         stream.flush()
-    if options.step_summary is not None:
+    if options.step_summary is None:
+        return True
+    try:
         with open(options.step_summary, "a", encoding="utf-8") as f:
             f.write(step_summary(summary, found, report_index))
+    except OSError as exc:
+        why = f"cannot append the job summary ({exc.strerror})"
+        print(log_line(f"csgcheck: error: $GITHUB_STEP_SUMMARY {options.step_summary}: {why}"), file=sys.stderr)
+        return False
+    return True

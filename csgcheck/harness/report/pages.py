@@ -30,6 +30,7 @@ from csgcheck.harness.judge.flags import Status, Verdict
 from csgcheck.harness.renderers import BUILTIN, FULL
 from csgcheck.harness.report import pictures
 from csgcheck.harness.report.baseline import Change, Severity, changes, coverage_text, labels, renderers_of, shadings
+from csgcheck.harness.report.log_text import printable
 from csgcheck.harness.report.pictures import (
     VERDICT_COLOURS,
     ColourBar,
@@ -339,7 +340,7 @@ def write_scene(cmp: Comparison, folder: Path, metamorphic=None) -> dict[str, ob
         _env()
         .get_template("scene.html")
         .render(
-            name=cmp.scene.name,
+            name=printable(cmp.scene.name),  # a file's name: may hold controls, or bytes not UTF-8
             size=cmp.size,
             precision=cmp.precision,
             status=cmp.status,
@@ -464,7 +465,7 @@ def _index_row(s: dict) -> dict[str, object]:
     flags, meta = s["flags"], s.get("metamorphic")
     folder_name = s.get("folder") or slug(s["scene"])
     return {
-        "name": s["scene"],
+        "name": printable(s["scene"]),  # a file's name: may hold controls, or bytes not UTF-8
         "href": page_link(folder_name),
         "thumbnail": page_link(folder_name, "ref.png"),
         "status": s["status"],

@@ -3,7 +3,9 @@
 On a terminal: a tqdm bar (redrawn in place). Anywhere else (a CI job's log, a file): a plain
 line per finished item, ``report: 3/14 scenes, goruntu2 agree (12.3 s)``, at most one every
 ``every`` seconds (the last always), so a log shows how far a run got, and a line is never
-rewritten with carriage returns.
+rewritten with carriage returns. Every line, and the bar's text, goes through
+:mod:`csgcheck.harness.report.log_text` (a note names a scene, and a scene's name is its
+file's: it must not start a workflow command or carry a terminal's escape sequence).
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ from __future__ import annotations
 import sys
 import time
 from typing import TextIO
+
+from csgcheck.harness.report.log_text import log_line, printable
 
 
 class Progress:
@@ -44,7 +48,7 @@ class Progress:
     def note(self, text: str) -> None:
         """What the run is doing now (the bar's postfix; nothing in a log)."""
         if self.bar is not None:
-            self.bar.set_postfix_str(text)
+            self.bar.set_postfix_str(printable(text))
 
     def advance(self, n: int = 1, note: str = "") -> None:
         """``n`` more items finished; ``note`` says which (and how it went)."""
@@ -52,7 +56,7 @@ class Progress:
         if self.bar is not None:
             self.bar.update(n)
             if note:
-                self.bar.set_postfix_str(note)
+                self.bar.set_postfix_str(printable(note))
             return
         now = time.monotonic()
         last = self.total is not None and self.done >= self.total
@@ -60,9 +64,8 @@ class Progress:
             self.last = now
             of = f"/{self.total}" if self.total is not None else ""
             tail = f", {note}" if note else ""
-            print(
-                f"{self.desc}: {self.done}{of} {self.unit}s{tail} [{now - self.t0:.0f} s]", file=self.stream, flush=True
-            )
+            line = f"{self.desc}: {self.done}{of} {self.unit}s{tail} [{now - self.t0:.0f} s]"
+            print(log_line(line), file=self.stream, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
