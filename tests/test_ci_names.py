@@ -193,6 +193,15 @@ def test_compare_prints_hostile_names_escaped_and_writes_the_page(tmp_path, name
     (tmp_path / "out" / "index.html").read_bytes().decode("utf-8")
 
 
+def test_validate_prints_hostile_file_names_plainly(tmp_path):
+    """``csgcheck validate scenes/*.rt`` in a CI step: a line per file, each starting with its name."""
+    paths = _scene_files(tmp_path, FIXED)
+    proc = _run(["validate", *paths], {})
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")
+    assert _check_log(proc.stdout, set()) == []
+    assert len(proc.stdout.decode().strip().split("\n")) == len(FIXED)
+
+
 def test_a_scene_error_naming_a_hostile_file_is_one_plain_line(tmp_path):
     name = b"::error::x\nnext.rt"  # the error line starts with the file's name, relative here
     (tmp_path / os.fsdecode(name)).write_bytes(b"NOT A SCENE\n")

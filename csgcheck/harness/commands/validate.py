@@ -7,6 +7,7 @@ import sys
 from collections import Counter
 
 from csgcheck import scenes
+from csgcheck.harness.report.log_text import log_line
 from csgcheck.scenes import Camera, Scene, SceneError, csg
 
 
@@ -51,10 +52,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             scene = scenes.read(path)
         except SceneError as exc:
-            print(f"{exc.path}:{exc.line}:{exc.column}: error: {exc.message}", file=sys.stderr)
+            print(log_line(f"{exc.path}:{exc.line}:{exc.column}: error: {exc.message}"), file=sys.stderr)
             status = 2
             continue
-        print(f"{path}: {summary(scene)}")
+        print(log_line(f"{path}: {summary(scene)}"))  # a file's name: log_text.log_line
     return status
 
 
