@@ -59,7 +59,14 @@ ALLOWED = {
         "reference_renderer",
         *(f"harness.{p}" for p in ("engine", "errors", "fuzz", "judge", "renderers", "report", "studies")),
     },
-    "harness.cli": {"scenes", "reference_renderer", "harness.commands", "harness.errors", "harness.renderers"},
+    "harness.cli": {
+        "scenes",
+        "reference_renderer",
+        "harness.commands",
+        "harness.errors",
+        "harness.renderers",
+        "harness.report",  # its one-line errors are log lines (report.log_text)
+    },
     "harness": set(),
     "api": {
         "scenes",
