@@ -182,7 +182,7 @@ def test_generated_scene_names_reach_no_log_raw(names, tmp_path_factory):
     _check_report(tmp_path_factory.mktemp("names"), names)
 
 
-@pytest.mark.parametrize("name", [FIXED[0], FIXED[1], FIXED[3], FIXED[4], FIXED[6]], ids=repr)
+@pytest.mark.parametrize("name", [FIXED[0], FIXED[1], b"esc\x1b[31m bad\xff ##[error]x"], ids=repr)
 def test_compare_prints_hostile_names_escaped_and_writes_the_page(tmp_path, name):
     (path,) = _scene_files(tmp_path, [name])
     proc = _run(["compare", path, "--renderers", "ref", *SIZE, "--out", str(tmp_path / "out")], {})
@@ -315,3 +315,23 @@ def test_a_bad_step_summary_is_one_line_before_any_work(tmp_path, where):
     lines = proc.stderr.decode().strip().split("\n")
     assert proc.returncode == 2 and len(lines) == 1 and "$GITHUB_STEP_SUMMARY" in lines[0], proc.stderr
     assert not (tmp_path / "rep").exists()  # nothing rendered, nothing written
+
+
+def test_a_job_summary_that_cannot_be_appended_at_the_end_keeps_the_verdict(tmp_path, capsys):
+    """Checked first (above); should it fail at the end all the same (a disk that filled up), the
+    run's verdict stands and the failure is one line on stderr."""
+    folder = tmp_path / "became-a-folder"
+    folder.mkdir()
+    options = ci.CiOptions(step_summary=folder)
+    summary = {"exit_code": 1, "scenes": []}
+    assert ci.emit(options, summary, [], "index.html", sys.stdout, None) is False
+    err = capsys.readouterr().err.strip().split("\n")
+    assert len(err) == 1 and "cannot append the job summary" in err[0]
+
+
+def test_compare_json_holds_a_hostile_name_and_no_command(tmp_path):
+    name = FIXED[6] + FIXED[1]  # ##[ and a newline
+    (path,) = _scene_files(tmp_path, [name])
+    proc = _run(["compare", path, "--renderers", "ref", *SIZE, "--json"], {})
+    assert proc.returncode == 4 and _check_log(proc.stdout, set()) == []
+    assert json.loads(proc.stdout)["scene"] == os.fsdecode(name)  # the same name to a JSON reader
