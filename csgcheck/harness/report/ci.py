@@ -17,8 +17,15 @@ annotations and a Markdown job summary.
   pointing at the scene's ``.rt`` file: GitHub's "Workflow commands" documentation,
   ``::error file={name},title={title}::{message}``, with ``%``, CR and LF escaped as
   ``%25``, ``%0D``, ``%0A`` (and ``:`` and ``,`` in properties as ``%3A``, ``%2C``), as
-  ``@actions/core`` ``command.ts`` escapes them.
-- **Job summary**: a Markdown table appended to the file ``$GITHUB_STEP_SUMMARY`` names.
+  ``@actions/core`` ``command.ts`` escapes them, after a name's control characters are shown
+  escaped (:func:`csgcheck.harness.report.log_text.workflow_command`). Every other line a run
+  prints is a plain line GitHub cannot read as a command (``log_text.log_line``).
+- **Job summary**: a Markdown table appended to the file ``$GITHUB_STEP_SUMMARY`` names
+  (checked before the run: :meth:`CiOptions.step_summary_error`), its text Markdown-escaped
+  (``log_text.markdown_text``).
+
+JUnit's text goes through ``log_text.xml_text`` and its names through ``log_text.printable``:
+one escaping function per grammar, in :mod:`csgcheck.harness.report.log_text`.
 """
 
 from __future__ import annotations
