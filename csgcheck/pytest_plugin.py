@@ -12,6 +12,14 @@ of ``--csgcheck-config FILE``, or the ini option ``csgcheck_config``). A scene t
 raises an ``AssertionError`` listing each unexplained flag; its report page (pictures, flags
 outlined, metrics) is written under ``--csgcheck-pages DIR`` (default: the test's temporary
 folder) and named in the message.
+
+A stop of the pytest process while a check runs (SIGTERM, SIGHUP, Ctrl-C) ends the check as it
+ends a ``csgcheck`` command: its renderers and everything they started are ended and its
+temporary folders removed before the session stops (``pytest.exit``, exit code 128 + the
+signal's number, as the CLI's). pytest itself leaves SIGTERM at its default, which kills the
+process on the spot, with no cleanup, so the plugin holds it (and SIGHUP) for the length of
+each check only (:func:`csgcheck.harness.cli.stop_signals_unwind`), outside which the user's
+own tests keep pytest's ways.
 """
 
 from __future__ import annotations
@@ -40,8 +48,15 @@ class Checker:
     def check(self, scene, renderers=("pov",), **options):
         """:func:`csgcheck.check` with the session's ``csgcheck.toml``."""
         import csgcheck
+        from csgcheck.harness.cli import stop_signals_unwind
+        from csgcheck.harness.errors import Terminated
 
-        return csgcheck.check(scene, renderers, config=options.pop("config", self.config), **options)
+        config = options.pop("config", self.config)
+        try:
+            with stop_signals_unwind():
+                return csgcheck.check(scene, renderers, config=config, **options)
+        except Terminated as exc:  # everything the check started has ended: stop the session, not the test
+            pytest.exit(f"csgcheck: terminated ({exc.signal_name})", returncode=int(exc.code))
 
     def assert_clean(self, scene, renderers=("pov",), allow_undecided: bool = True, **options):
         """Check ``scene`` and fail the test on an unexplained flag or a failed renderer; the

@@ -3,14 +3,21 @@ and every failure raised as a ToolError naming the tool, the scene and its stder
 renderer modules beside this one build the command lines and check the outputs; no other
 module of the project starts a process.
 
-Each tool runs in a process group of its own (a new session), and the whole group is
-ended when the run times out or is interrupted (KeyboardInterrupt, or the CLI's SIGTERM
-handler). A process that leaves the group (``setsid``, as a daemon does) is found by the
-mark every tool run puts in its environment (:data:`RUN_MARK`, inherited by everything it
-starts) and ended too, and csgcheck is a child subreaper (``PR_SET_CHILD_SUBREAPER``,
-prctl(2)), so that such orphans become its children and are reaped rather than left to an
-init that may never reap them. So neither the tool nor anything it started (``xvfb-run``'s
-Xvfb, a child a tool forked) outlives the run.
+Each tool runs under a supervisor of its own (:mod:`csgcheck.harness.renderers.supervisor`,
+a small Python process started from the thread that waits for the run), in a session of its
+own: the supervisor is a child subreaper (``PR_SET_CHILD_SUBREAPER``, prctl(2)), so whatever
+the tool starts stays below it, found by parentage even after it cleared its environment and
+left the session (``env -i setsid``); it ends that tree when the tool ends or when the run
+ends it (timeout, Ctrl-C, the CLI's SIGTERM handler: SIGTERM to the session's group, which
+reaches the tool and the supervisor), and dies with csgcheck (``PR_SET_PDEATHSIG``), SIGKILL
+of csgcheck included, when no cleanup of csgcheck's can run. So neither the tool nor
+anything it started (``xvfb-run``'s Xvfb, a daemon a tool forked) outlives the run.
+
+Two nets stay under it: every tool run carries a mark in its environment (:data:`RUN_MARK`,
+inherited by what does not clear it), and what still carries it when the run ends is ended
+(:func:`end_strays`); and csgcheck itself is a child subreaper too, so that the tree of a
+supervisor killed by someone else's SIGKILL comes to csgcheck, to be ended by its mark and
+reaped, not left to an init that may never reap it.
 
 A tool's stdout and stderr go to files in its temporary folder, not to pipes: a child that
 keeps them open cannot hold a finished run, and only their first and last kilobytes are read
@@ -42,6 +49,7 @@ from typing import TypeVar
 
 import numpy as np
 
+from csgcheck.harness.renderers import supervisor
 from csgcheck.scenes.errors import SettingError, shown_setting
 
 T = TypeVar("T")
@@ -61,6 +69,11 @@ RUN_MARK = "CSGCHECK_TOOL_RUN"
 OUTPUT_KEEP = 64 << 10
 #: Seconds a tool's process group gets between SIGTERM and SIGKILL.
 KILL_GRACE = 1.0
+#: Seconds a tool's supervisor is given, past its own :data:`supervisor.GRACE`, to end the
+#: tool's tree and exit once asked to, before csgcheck kills that tree itself.
+SUPERVISOR_SLACK = 2.0
+#: The supervisor's program, run by path with ``python -I -S`` (standard library only).
+SUPERVISOR = Path(supervisor.__file__).resolve()
 #: Longest wait for a tool without going back to Python: a signal that reached another
 #: thread (PoCL's) is acted on within this time, not at the end of the run.
 POLL_SECONDS = 0.25
@@ -357,25 +370,33 @@ def hold_back(exc: BaseException) -> bool:
     return False
 
 
+class _Supervised(subprocess.Popen):
+    """The supervisor of a tool run (:mod:`.supervisor`)."""
+
+
+def _supervised(channel: int, report: int) -> list[str]:
+    """The argv of a tool's supervisor: it reads the tool's argv from the file descriptor
+    ``channel`` and writes to ``report`` the errno of an exec that failed. ``-I``: none of the
+    user's ``PYTHON*`` variables, which are the tool's; ``-S``: no site, the standard library
+    is all it uses."""
+    return [sys.executable, "-I", "-S", str(SUPERVISOR), str(os.getpid()), str(channel), str(report)]
+
+
 def _start(
     cmd: list[str], tool: str, scene: str, cwd: str, workdir: str | None, mark: str, outputs
 ) -> subprocess.Popen:
-    """``cmd`` started in a session of its own, stop signals held back (see :func:`hold_back`);
-    the caller must call ``_START.leave()`` inside the block that ends the process group.
-    ``cwd`` is the run's temporary folder (``$TMPDIR``); ``workdir`` the folder it runs in, when
-    not that one (a user's renderer runs in its configuration's folder); ``outputs`` the open
-    files its stdout and stderr go to."""
+    """``cmd`` started under its supervisor in a session of its own, stop signals held back
+    (see :func:`hold_back`); the caller must call ``_START.leave()`` inside the block that ends
+    the process group. ``cwd`` is the run's temporary folder (``$TMPDIR``); ``workdir`` the
+    folder it runs in, when not that one (a user's renderer runs in its configuration's
+    folder); ``outputs`` the open files its stdout and stderr go to.
+
+    The call returns once the tool has been executed (the supervisor says whether through a
+    pipe, as ``subprocess`` learns it from its child), so that a command that cannot be run
+    is a ToolMissingError, as it was when csgcheck executed tools itself."""
     _START.enter()
     try:
-        return subprocess.Popen(
-            cmd,
-            stdin=subprocess.DEVNULL,
-            stdout=outputs[0],
-            stderr=outputs[1],
-            cwd=workdir or cwd,
-            env=_tool_env(cwd, mark),
-            start_new_session=True,
-        )
+        proc = _popen(cmd, cwd, workdir, mark, outputs)
     except OSError as exc:
         _START.leave()  # a stop held back goes first
         hint = f"; install the Debian package {PACKAGES[tool]}" if tool in PACKAGES else ""
@@ -383,6 +404,42 @@ def _start(
     except BaseException:
         _START.starting = False
         raise
+    return proc
+
+
+def _popen(cmd: list[str], cwd: str, workdir: str | None, mark: str, outputs) -> subprocess.Popen:
+    """The supervisor of ``cmd``, once it has executed it (see :func:`_start`); OSError with the
+    errno of an exec that failed. Without a Python to run it (``sys.executable`` empty: an
+    embedded interpreter), ``cmd`` itself."""
+    options = {"stdin": subprocess.DEVNULL, "stdout": outputs[0], "stderr": outputs[1], "cwd": workdir or cwd}
+    env = _tool_env(cwd, mark)
+    if not sys.executable:  # pragma: no cover - an embedded interpreter
+        return subprocess.Popen(cmd, env=env, start_new_session=True, **options)
+    (argv_in, argv_out), (report_in, report_out) = os.pipe(), os.pipe()
+    try:
+        proc = _Supervised(
+            _supervised(argv_in, report_out), env=env, start_new_session=True, pass_fds=(argv_in, report_out), **options
+        )
+    except BaseException:
+        os.close(argv_out)
+        os.close(report_in)
+        raise
+    finally:
+        os.close(argv_in)
+        os.close(report_out)
+    try:
+        with os.fdopen(argv_out, "wb") as channel:
+            channel.write(supervisor.encode_argv(cmd))
+        with os.fdopen(report_in, "rb") as report:
+            failure = report.read()
+    except BaseException:  # BrokenPipeError; not a stop signal of csgcheck's (held back), a library user's Ctrl-C
+        _end_supervisor(proc)
+        raise
+    if failure:
+        proc.wait()
+        errno = int(failure)
+        raise OSError(errno, os.strerror(errno))
+    return proc
 
 
 def run(
@@ -431,14 +488,36 @@ def start_own(module: str, args: list[str]) -> subprocess.Popen:
 
 
 def _end(proc: subprocess.Popen, mark: str) -> None:
-    """End the run's process group, then whatever else carries its mark; reap the members
-    of the group that became this process's children (orphans, through the subreaper),
-    zombies among them: nobody else waits for them."""
+    """End the run: its supervisor and the tool's tree (:func:`_end_supervisor`), then
+    whatever is left in its process group or carries its mark; reap the members of the group
+    that became this process's children (orphans, through csgcheck's own subreaper), zombies
+    among them: nobody else waits for them."""
     members = _group_members(proc.pid)
+    if isinstance(proc, _Supervised) and proc.poll() is None:
+        _end_supervisor(proc)
     if proc.poll() is None or _group_alive(proc.pid):
         end_group(proc)
     end_strays(mark)
     _reap([pid for pid in members + _group_members(proc.pid) if pid != proc.pid])
+
+
+def _end_supervisor(proc: subprocess.Popen) -> None:
+    """SIGTERM to the supervisor's process group (the tool gets it at once, the supervisor
+    ends the tool's whole tree and exits: :func:`supervisor.end_tree`); should it not have
+    exited within :data:`supervisor.GRACE` + :data:`SUPERVISOR_SLACK` seconds, or an
+    interruption come meanwhile, its tree is killed from here, then it."""
+    _signal_group(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(timeout=supervisor.GRACE + SUPERVISOR_SLACK)
+    except subprocess.TimeoutExpired:
+        pass
+    finally:
+        if proc.poll() is None:
+            for pid in supervisor.descendants(proc.pid):
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.kill(pid, signal.SIGKILL)
+            _signal_group(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 def _group_members(pgid: int) -> list[int]:
