@@ -8,6 +8,10 @@ them. Every process the run starts carries ``CSGCHECK_ENGINE=MARK`` in its envir
 process, started by the run without it, waits until its stdin closes (the run ended or died)
 and then ends every process still carrying the mark.
 
+Each of those tools runs under a supervisor that ends the tool's tree by itself when the worker
+thread that started it dies (``csgcheck.harness.renderers.supervisor``: ``PR_SET_PDEATHSIG``),
+so the mark is the second net, for what a supervisor could not reach.
+
 The workers' temporary folders (``$TMPDIR``: their tools' folders among them) and Dask's
 scratch space are all in the engine's scratch folder, which it then removes.
 

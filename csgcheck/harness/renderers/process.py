@@ -415,6 +415,7 @@ def _popen(cmd: list[str], cwd: str, workdir: str | None, mark: str, outputs) ->
     env = _tool_env(cwd, mark)
     if not sys.executable:  # pragma: no cover - an embedded interpreter
         return subprocess.Popen(cmd, env=env, start_new_session=True, **options)
+    argv = supervisor.encode_argv(cmd)
     (argv_in, argv_out), (report_in, report_out) = os.pipe(), os.pipe()
     try:
         proc = _Supervised(
@@ -429,7 +430,7 @@ def _popen(cmd: list[str], cwd: str, workdir: str | None, mark: str, outputs) ->
         os.close(report_out)
     try:
         with os.fdopen(argv_out, "wb") as channel:
-            channel.write(supervisor.encode_argv(cmd))
+            channel.write(argv)
         with os.fdopen(report_in, "rb") as report:
             failure = report.read()
     except BaseException:  # BrokenPipeError; not a stop signal of csgcheck's (held back), a library user's Ctrl-C

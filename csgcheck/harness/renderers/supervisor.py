@@ -18,9 +18,9 @@ runs the tool as its child and
   started it ends ("the parent-death signal is sent upon subsequent termination of the parent
   thread", prctl(2)); csgcheck starts it from the thread that then waits for the run, which
   outlives it, and a process killed by SIGKILL ends all its threads. Its parent is checked
-  after the call, for a csgcheck that died before it. The tool itself gets SIGKILL should
-  this process die (its own ``PR_SET_PDEATHSIG``, set between fork and exec: this process is
-  single-threaded).
+  after the call, for a csgcheck that died before it. Should this process itself be killed
+  by someone else's SIGKILL, the tool comes to csgcheck (a subreaper too), which ends the
+  tool's process group and what carries the run's mark.
 
 Cgroups would hold the tree with no cooperation at all, but an unprivileged user cannot in
 general create one (a delegated cgroup v2 subtree is a systemd user session's, not a CI
@@ -53,7 +53,7 @@ GRACE = 1.0
 #: a user may send by hand.
 STOP_SIGNALS = frozenset({signal.SIGTERM, signal.SIGHUP, signal.SIGINT})
 #: The signals the supervisor waits for (blocked, taken with sigtimedwait(2)): no handler runs
-#: in the middle of its work, and none is left blocked in the tool (its mask is reset before exec).
+#: in the middle of its work, and none is left blocked in the tool (posix_spawn resets its mask).
 WATCHED = STOP_SIGNALS | {signal.SIGCHLD}
 #: The dispositions Python changes at start-up that a tool must get back at their defaults
 #: (``subprocess``'s ``restore_signals``: SIGPIPE ignored, SIGXFSZ too).
@@ -124,7 +124,13 @@ def _reap(tool: int, status: int | None) -> tuple[int | None, bool]:
 
 def end_tree(tool: int, status: int | None, grace: float = GRACE) -> int | None:
     """End every descendant of this process (SIGTERM, then SIGKILL after ``grace`` seconds) and
-    reap them all; returns the tool's wait status, if it has come."""
+    reap them all; returns the tool's wait status, if it has come.
+
+    With no child left there is no descendant either (the tool's own children came to this
+    process when it ended), so the usual end of a run costs no look through ``/proc``."""
+    status, left = _reap(tool, status)
+    if not left:
+        return status
     for sig, seconds in ((signal.SIGTERM, grace), (signal.SIGKILL, 30.0)):
         _signal_all(descendants(os.getpid()), sig)
         deadline = time.monotonic() + seconds
@@ -140,38 +146,16 @@ def end_tree(tool: int, status: int | None, grace: float = GRACE) -> int | None:
     return status  # pragma: no cover - a process SIGKILL did not end in 30 s (in the kernel)
 
 
-def _exec_tool(argv: list[str], supervisor: int, errors: int) -> None:
-    """In the forked child: the dispositions and signal mask a tool expects, death with the
-    supervisor, then the tool; an errno on ``errors`` (close-on-exec) if it cannot be run."""
-    try:
-        for sig in RESTORED:
-            signal.signal(sig, signal.SIG_DFL)
-        signal.pthread_sigmask(signal.SIG_SETMASK, set())
-        prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        if os.getppid() != supervisor:  # it has died already
-            os._exit(128 + signal.SIGKILL)
-        os.execvp(argv[0], argv)
-    except OSError as exc:
-        os.write(errors, str(exc.errno or 0).encode())
-    finally:
-        os._exit(127)
-
-
 def _start_tool(argv: list[str], report: int) -> int | None:
-    """Fork and exec the tool; its pid, or None (its errno written to ``report``) when it could not be executed."""
-    read_end, write_end = os.pipe()  # close-on-exec both (PEP 446): empty at EOF once the exec succeeded
-    pid = os.fork()
-    if pid == 0:
-        os.close(read_end)
-        _exec_tool(argv, os.getppid(), write_end)
-    os.close(write_end)
-    with os.fdopen(read_end, "rb") as f:
-        failure = f.read()
-    if failure:
-        os.waitpid(pid, 0)
-        os.write(report, failure)
+    """The tool started (``posix_spawnp``: no fork of this interpreter; the executable found on
+    ``$PATH`` as ``subprocess`` finds it, its errors raised as OSError) with the signal mask and
+    dispositions a program expects; its pid, or None (its errno written to ``report``) when it
+    could not be executed."""
+    try:
+        return os.posix_spawnp(argv[0], argv, os.environ, setsigmask=(), setsigdef=RESTORED)
+    except OSError as exc:
+        os.write(report, str(exc.errno or 0).encode())
         return None
-    return pid
 
 
 def _exit_like(status: int | None, stop: int | None) -> None:
@@ -198,18 +182,23 @@ def read_argv(fd: int) -> list[str]:
 
 
 def encode_argv(argv: list[str]) -> bytes:
-    """``argv`` as :func:`read_argv` reads it (no argument can hold a NUL: execve(2) takes C strings)."""
-    return b"\0".join(os.fsencode(a) for a in argv)
+    """``argv`` as :func:`read_argv` reads it; ValueError for an argument that holds a NUL, as
+    ``subprocess`` raises (none can: execve(2) takes C strings)."""
+    data = [os.fsencode(a) for a in argv]
+    if any(b"\0" in a for a in data):
+        raise ValueError("embedded null byte")
+    return b"\0".join(data)
 
 
 def main(argv: list[str]) -> None:
+    """Run the tool (``argv``: see the module's docstring), end its tree, exit as it did."""
     parent, report = int(argv[0]), int(argv[2])
-    tool_argv = read_argv(int(argv[1]))
     os.set_inheritable(report, False)
     signal.pthread_sigmask(signal.SIG_BLOCK, WATCHED)
     prctl(PR_SET_CHILD_SUBREAPER, 1)
     prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    if os.getppid() != parent:  # csgcheck died before the call: nothing to run
+    tool_argv = read_argv(int(argv[1]))  # all of it, or what came before csgcheck died
+    if os.getppid() != parent:  # csgcheck died before the call took effect: nothing to run
         os._exit(128 + signal.SIGTERM)
     tool = _start_tool(tool_argv, report)
     os.close(report)
