@@ -1,7 +1,8 @@
 """Issue 40, "processes left behind": a tool run's whole tree of processes ends with the run, found
 by its parentage, not only by the mark in its environment (``csgcheck.harness.renderers.supervisor``):
 a user's renderer whose grandchild clears its environment and leaves the session
-(``env -i setsid``); ``csgcheck import`` killed by SIGKILL while OpenSCAD evaluates the model;
+(``env -i setsid``), and the same renderer with ``csgcheck compare`` killed by SIGKILL; ``csgcheck
+import`` killed by SIGKILL while OpenSCAD evaluates the model;
 pytest stopped by SIGTERM while the plugin's fixture runs a renderer. Real processes throughout."""
 
 from __future__ import annotations
@@ -150,6 +151,31 @@ def test_openscad_dies_with_a_csgcheck_import_killed_by_sigkill(tmp_path):
             proc.kill()
             proc.wait()
         _kill(*found)
+
+
+def test_a_renderer_and_its_escaped_grandchild_die_with_a_compare_killed_by_sigkill(tmp_path):
+    script, state = _escaping(tmp_path, hang=True)
+    declaration = f"mine:linear={script} {{out}}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "csgcheck", "compare", "goruntu2", "--size", "32x20", "--renderers", "ref,mine"]
+        + ["--renderer", declaration, "--out", str(tmp_path / "page")],
+        cwd=ROOT,
+        env={**os.environ, "TMPDIR": str(tmp_path)},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    grandchild = renderer = -1
+    try:
+        assert _wait_until(state.exists, 60.0)
+        grandchild, renderer, _ = _state(state)
+        proc.kill()
+        proc.wait()
+        assert _wait_until(lambda: not _alive(renderer) and not _alive(grandchild), 5.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        _kill(grandchild, renderer)
 
 
 #: A throwaway project's test, its renderer one that hangs after starting a grandchild.
