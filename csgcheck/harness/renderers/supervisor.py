@@ -24,16 +24,19 @@ runs the tool as its child and
 
 Cgroups would hold the tree with no cooperation at all, but an unprivileged user cannot in
 general create one (a delegated cgroup v2 subtree is a systemd user session's, not a CI
-container's), so csgcheck does not depend on them. A tree escapes only by ptrace or by a
-process that makes itself a subreaper and is then orphaned by its own parent dying with this
-one; the environment mark (``process.RUN_MARK``) stays as a second net for those.
+container's), so csgcheck does not depend on them. Nothing leaves the tree of a subreaper
+(an orphan goes to its nearest subreaper ancestor, this one or one below it); what the tool
+has started *for* it by a process outside the tree (a D-Bus-activated service, ``systemd-run``)
+is not in it, and only a cgroup would hold that. The environment mark (``process.RUN_MARK``)
+stays as a second net, for a tree whose supervisor was killed by someone else's SIGKILL.
 
 Usage: ``python -I -S supervisor.py PARENT ARGV REPORT``: PARENT is csgcheck's pid, ARGV a
 file descriptor csgcheck writes the tool's argv to (NUL-separated, then closed; not on the
 command line, so that ``ps``, and a test that looks for a tool by its command line, find the
 tool once), REPORT one the supervisor writes ``errno`` to if the tool cannot be executed
 (nothing: it was), then closes. Only modules that cost little to import: this process
-starts for every tool run (40 ms in all on an idle machine, ctypes the largest part).
+starts for every tool run (28 ms of CPU a run on the project's 2-core CI machine, 18 of them
+the interpreter's own start, measured with ``getrusage(RUSAGE_CHILDREN)`` over 20 runs of ``true``).
 """
 
 from __future__ import annotations
