@@ -335,3 +335,19 @@ def test_compare_json_holds_a_hostile_name_and_no_command(tmp_path):
     proc = _run(["compare", path, "--renderers", "ref", *SIZE, "--json"], {})
     assert proc.returncode == 4 and _check_log(proc.stdout, set()) == []
     assert json.loads(proc.stdout)["scene"] == os.fsdecode(name)  # the same name to a JSON reader
+
+
+@pytest.mark.parametrize("name", [b"::error::x\n##[warning]y", b"esc\x1b[31m\xff"])
+def test_render_and_import_print_a_hostile_output_name_plainly(tmp_path, name):
+    """The other commands print through the same function (``commands.common.say``): the
+    picture ``render`` wrote and the scene ``import`` wrote, named by a hostile file name."""
+    out = os.path.join(os.fsencode(tmp_path), name + b".png")
+    proc = _run(["render", "goruntu2", *SIZE, "-o", out], {})
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")
+    assert _check_log(proc.stdout, set()) == [] and _check_log(proc.stderr, set()) == []
+    model = tmp_path / "cube.csg"
+    model.write_text("cube(size = [1, 2, 3], center = false);\n")
+    rt = os.path.join(os.fsencode(tmp_path), name + b".rt")
+    proc = _run(["import", str(model), "-o", rt], {})
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")
+    assert _check_log(proc.stdout, set()) == [] and proc.stdout.strip()

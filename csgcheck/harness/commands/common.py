@@ -9,12 +9,14 @@ import contextlib
 import math
 import os
 import re
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 from csgcheck import scenes
 from csgcheck.harness.errors import UsageError
+from csgcheck.harness.report.log_text import log_lines
 from csgcheck.scenes import Scene, images
 
 #: Largest picture side the commands accept.
@@ -30,6 +32,12 @@ MAX_MEMORY = 1 << 50
 
 #: Longest argument echoed whole in an error line; a longer one is shown by its start and length.
 MAX_SHOWN = 40
+
+
+def say(text: str = "", *, file=None, end: str = "\n", flush: bool = False) -> None:
+    """Print a command's text as plain log lines (:func:`~csgcheck.harness.report.log_text.log_lines`):
+    a scene's name is its file's, and no line of it may read as a workflow command in CI."""
+    print(log_lines(text), file=file if file is not None else sys.stdout, end=end, flush=flush)
 
 
 def shown(text: str) -> str:

@@ -13,6 +13,7 @@ from csgcheck.harness.commands.common import (
     chosen_renderers,
     finite_float,
     int_range,
+    say,
     scheduler_arg,
     ssim_size_arg,
 )
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     rate = result.scenes / result.seconds if result.seconds else 0.0
-    print(
+    say(
         f"{result.scenes} scenes in {result.seconds:.1f} s ({rate:.2f} scenes/s on {result.workers} worker(s)), "
         f"{len(result.findings)} distinct finding(s): {Path(out) / 'findings.json'}"
     )
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         size = ""
         if "primitives_after" in entry:
             size = f", reduced {entry['primitives_before']} -> {entry['primitives_after']} primitives"
-        print(f"  {entry['key']}: {entry.get('count', 1)} scene(s){size}")
+        say(f"  {entry['key']}: {entry.get('count', 1)} scene(s){size}")
     return 1 if result.findings else 0
 
 

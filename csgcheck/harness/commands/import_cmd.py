@@ -8,7 +8,7 @@ import argparse
 import os
 from pathlib import Path
 
-from csgcheck.harness.commands.common import check_output_file, shown
+from csgcheck.harness.commands.common import check_output_file, say, shown
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.renderers import openscad
 from csgcheck.scenes import openscad_csg, rt_writer
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     header = f"imported by csgcheck from {_shown_path(model.name)}{by}, {reading.described}\n"
     header += openscad.model_line(model, Path(out), reading)
     rt_writer.write(scene, out, header=header)
-    print(
+    say(
         f"{_shown_path(out)}: {len(scene.primitives)} primitive(s), {len(scene.csg)} CSG line(s), "
         f"{len(scene.materials)} material(s)"
     )

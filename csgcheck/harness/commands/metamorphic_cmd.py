@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from csgcheck.harness.commands.common import load_scene, size_arg
+from csgcheck.harness.commands.common import load_scene, say, size_arg
 from csgcheck.harness.studies import metamorphic
 from csgcheck.scenes.request import Precision, RenderRequest
 
@@ -12,7 +12,7 @@ from csgcheck.scenes.request import Precision, RenderRequest
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     results = metamorphic.check(scene, RenderRequest(size=args.size, precision=args.precision))
-    print(metamorphic.describe(results))
+    say(metamorphic.describe(results))
     return 0 if all(r.ok for r in results) else 1
 
 

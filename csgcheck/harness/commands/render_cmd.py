@@ -17,6 +17,7 @@ from csgcheck.harness.commands.common import (
     int_range,
     load_scene,
     require,
+    say,
     size_arg,
 )
 from csgcheck.harness.errors import UsageError
@@ -50,7 +51,7 @@ class _Bar:
                 file=sys.stderr,
             )
             if done == total:
-                print(file=sys.stderr)
+                say(file=sys.stderr)
 
 
 def save_aov(path: Path, result: reference.RenderResult) -> None:
@@ -119,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     if args.ids:
         save_ids(Path(args.ids), result.ids)
     w, h = size
-    print(
+    say(
         f"{out}: {w}x{h} {args.precision} {args.samples}x{args.samples} spp, "
         f"{result.seconds:.3f} s ({w * h / result.seconds / 1e6:.2f} Mpixel/s), "
         f"build {'cached' if result.cached else f'{result.build_seconds:.2f} s'}, {result.device}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from csgcheck import scenes
+from csgcheck.harness.commands.common import say
 from csgcheck.scenes import csg
 
 
@@ -13,7 +14,7 @@ def run(args: argparse.Namespace) -> int:
         scene = scenes.load(name)
         roots = [t.name for t in csg.forest(scene) if isinstance(t, csg.Node)]
         res = scene.resolution
-        print(
+        say(
             f"{name:<12} {scenes.LIBRARY / (name + '.rt')}  {len(scene.primitives)} primitives, "
             f"CSG roots {', '.join(roots) or 'none'}, {res.xres}x{res.yres}"
         )

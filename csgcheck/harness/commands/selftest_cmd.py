@@ -6,8 +6,9 @@ import argparse
 import json
 
 from csgcheck import scenes
-from csgcheck.harness.commands.common import check_aspect, load_scene, require, size_arg
+from csgcheck.harness.commands.common import check_aspect, load_scene, require, say, size_arg
 from csgcheck.harness.renderers import BUILTIN, RenderCache, builtin
+from csgcheck.harness.report.log_text import log_json
 from csgcheck.harness.studies import pipeline, selftest
 
 #: Every fault the self-test plants: the reference's, then the rest of the pipeline's.
@@ -41,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
                 args.size,
                 args.precision,
                 cache=cache,
-                progress=None if args.json else lambda row: print(selftest.describe(row), flush=True),
+                progress=None if args.json else lambda row: say(selftest.describe(row), flush=True),
             )
         if stages:
             stage_rows += pipeline.run(
@@ -50,26 +51,26 @@ def run(args: argparse.Namespace) -> int:
                 args.size,
                 args.precision,
                 cache=cache,
-                progress=None if args.json else lambda row: print(pipeline.describe(row), flush=True),
+                progress=None if args.json else lambda row: say(pipeline.describe(row), flush=True),
             )
     missed = [r for r in [*rows, *stage_rows] if not r.ok]
     if args.json:
-        print(json.dumps([r.to_json() for r in [*rows, *stage_rows]], indent=1))
+        print(log_json(json.dumps([r.to_json() for r in [*rows, *stage_rows]], indent=1)))
     else:
         table = selftest.guards(rows)
         if table:
-            print("\neach kind of explanation and the planted faults it could hide:")
+            say("\neach kind of explanation and the planted faults it could hide:")
             for guard in table:
-                print(selftest.describe_guard(guard))
+                say(selftest.describe_guard(guard))
         if stage_rows:
-            print("\nfaults planted in the rest of the pipeline, by stage:")
+            say("\nfaults planted in the rest of the pipeline, by stage:")
             for stage in pipeline.Stage:
                 mine = [r for r in stage_rows if r.stage is stage]
                 if mine:
                     seen = [r for r in mine if r.relevant]
-                    print(f"{stage.value:12s} {sum(r.caught for r in seen)} of {len(seen)} caught where they show")
+                    say(f"{stage.value:12s} {sum(r.caught for r in seen)} of {len(seen)} caught where they show")
         seen = [r for r in [*rows, *stage_rows] if r.relevant]
-        print(f"{len(seen) - len(missed)} of {len(seen)} planted faults caught where they change the picture")
+        say(f"{len(seen) - len(missed)} of {len(seen)} planted faults caught where they change the picture")
     return 1 if missed else 0
 
 

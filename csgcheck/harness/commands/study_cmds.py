@@ -12,9 +12,11 @@ from csgcheck.harness.commands.common import (
     int_range,
     load_scene,
     require_ssim_size,
+    say,
     size_arg,
     ssim_size_arg,
 )
+from csgcheck.harness.report.log_text import log_line
 from csgcheck.harness.report.output_dir import STUDY_FILES, OutputFolder
 from csgcheck.harness.report.pages import slug
 from csgcheck.harness.studies import stress, tradeoff
@@ -23,7 +25,7 @@ from csgcheck.harness.studies import stress, tradeoff
 def _progress(label: str):
     def tick(step: str) -> None:
         if sys.stderr.isatty():
-            print(f"\r{label}: {step:<40}", end="", file=sys.stderr, flush=True)
+            print(f"\r{log_line(label)}: {log_line(step):<40}", end="", file=sys.stderr, flush=True)
 
     return tick
 
@@ -37,14 +39,14 @@ def run_tradeoff(args: argparse.Namespace) -> int:
     written.check(STUDY_FILES)  # a link planted there: refused before the sweep
     settings, info = tradeoff.sweep(scene, size, args.repeats, _progress("tradeoff"))
     best = tradeoff.write(scene, size, settings, info, written, args.budget)
-    print(f"\n{'family':<14} {'setting':<18} {'seconds':>8} {'SSIM':>8} {'FLIP':>8} {'ID diff':>8}")
+    say(f"\n{'family':<14} {'setting':<18} {'seconds':>8} {'SSIM':>8} {'FLIP':>8} {'ID diff':>8}")
     for s in settings:
         ssim = "—" if s.ssim is None else f"{s.ssim:.5f}"
         flip = "—" if s.flip is None else f"{s.flip:.5f}"
-        print(f"{s.family:<14} {s.label:<18} {s.seconds:8.4f} {ssim:>8} {flip:>8} {100 * s.id_disagreement:7.3f}%")
+        say(f"{s.family:<14} {s.label:<18} {s.seconds:8.4f} {ssim:>8} {flip:>8} {100 * s.id_disagreement:7.3f}%")
     if args.budget:
-        print(f"cheapest within {args.budget[0]} {args.budget[1]:g}: {best.label if best else 'none'}")
-    print(f"plot and table: {folder / 'index.html'}")
+        say(f"cheapest within {args.budget[0]} {args.budget[1]:g}: {best.label if best else 'none'}")
+    say(f"plot and table: {folder / 'index.html'}")
     return 0
 
 
@@ -57,19 +59,19 @@ def run_stress(args: argparse.Namespace) -> int:
     points = stress.sweep(scene, size, not args.no_povray, _progress("stress"))
     extremes = stress.extreme_cases(size, not args.no_povray)
     data = stress.write(scene, size, points, written, extremes)
-    print()
+    say()
     for r, b in data["breakdown"].items():
-        print(
+        say(
             f"{r:<22} breaks down at scale {b['scale'] if b['scale'] is not None else 'never'}, "
             f"translation {b['translation'] if b['translation'] is not None else 'never'}"
         )
     fp64 = [p for p in points if p.renderer == "fp64"]
     unchanged = all(p.outside_band == 0 for p in fp64)
-    print(
+    say(
         f"fp64 unchanged across the sweep: {'yes' if unchanged else 'NO'}; NaN/Inf values: "
         f"{sum(p.nonfinite for p in points) + sum(e['nonfinite'] for e in extremes)}"
     )
-    print(f"plots and tables: {folder / 'index.html'}")
+    say(f"plots and tables: {folder / 'index.html'}")
     return 0 if unchanged else 1
 
 

@@ -92,6 +92,12 @@ def log_line(text: str) -> str:
     return _defuse_old_form(_defuse_leading_colons(s))
 
 
+def log_lines(text: str) -> str:
+    """Text of several lines for a log: each line through :func:`log_line` (a line break is
+    kept as one, not shown escaped)."""
+    return "\n".join(log_line(line) for line in text.split("\n"))
+
+
 def _significant(s: str, i: int) -> int:
     """The index of the first character at or after ``i`` that is not white space or a mark."""
     while i < len(s) and (s[i].isspace() or unicodedata.category(s[i]) in _IGNORABLE):
