@@ -238,7 +238,8 @@ def _script(folder: Path, name: str, body: str) -> str:
 def test_a_child_that_leaves_the_group_is_ended_and_cannot_hold_the_run(tmp_path, monkeypatch):
     """A tool whose child calls ``setsid`` (out of reach of the process group) and keeps the
     tool's stdout and stderr open: the finished run returns at once, not at its timeout, and
-    the child is ended by the run's mark, reaped as an orphan of csgcheck's (the subreaper)."""
+    the child is ended with the tool's tree by the run's supervisor (a subreaper of its own,
+    renderers/supervisor.py), the run's mark the second net."""
     mark = uuid.uuid4().hex
     monkeypatch.setenv("CSGCHECK_TEST_MARK", mark)
     before = set(_zombie_children())  # other tests' orphans may have been reaped by nobody
