@@ -13,10 +13,14 @@ source was saved.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import hashlib
 import json
 import os
+import shutil
+import stat
+import sys
 import tempfile
 import threading
 import time
@@ -93,6 +97,65 @@ _devices: dict[str, Device] = {}
 _programs: dict[tuple[str, str], object] = {}
 
 
+def _prepare_caches() -> None:
+    """Make both caches usable before PoCL reads ``$POCL_CACHE_DIR``: csgcheck's
+    (:func:`cache_dir`) and PoCL's (csgcheck's own ``pocl`` folder in it, :func:`.pocl_cache.own`,
+    or the user's).
+
+    PoCL finds no device at all where it cannot make its cache folder (PoCL 3.1
+    lib/CL/pocl_cache.c:506-521, ``pocl_cache_init_topdir`` failing, which
+    lib/CL/devices/devices.c:492 turns into CL_DEVICE_NOT_FOUND), so a cache folder that cannot
+    be made or written (``/dev/null/x``, a path under a regular file, in ``/proc``, a read-only
+    mount) would stop every render. A cache only saves time, a render's pixels do not depend on
+    it: the render goes on with each unusable cache replaced by a temporary folder for this run
+    (its processes too: the variables are set, so the engine's workers inherit them; removed at
+    exit) and one warning line, as pip does with a cache folder it cannot write ("The cache has
+    been disabled", pip/_internal/cli/base_command.py). csgcheck's own ``pocl`` folder, where
+    something other than a folder lies in its place, is removed and made again."""
+    own_pocl = "POCL_CACHE_DIR" not in os.environ
+    why = _unusable(cache_dir())
+    if why is not None:
+        _warn(f"kernel cache {cache_dir()} is unusable ({why}): kernels are built uncached for this run")
+        os.environ["CSGCHECK_CACHE"] = str(_temporary_folder() / "kernels")
+    pocl_cache.own(cache_dir())
+    if own_pocl and os.path.lexists(pocl_cache.root()) and not pocl_cache.root().is_dir():
+        _discard(pocl_cache.root())
+    why = _unusable(pocl_cache.root())
+    if why is not None:
+        _warn(f"PoCL's kernel cache {pocl_cache.root()} is unusable ({why}): PoCL builds uncached for this run")
+        os.environ["POCL_CACHE_DIR"] = str(_temporary_folder() / "pocl")
+
+
+def _unusable(folder: Path) -> str | None:
+    """Why ``folder`` cannot hold a cache (it cannot be made, or a file cannot be written in
+    it), or None."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except FileExistsError:
+        return "not a folder"
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+    return None
+
+
+_temporary: list[Path] = []
+
+
+def _temporary_folder() -> Path:
+    """This process's temporary cache folder, removed when it exits."""
+    if not _temporary:
+        _temporary.append(Path(tempfile.mkdtemp(prefix="csgcheck-cache-")))
+        atexit.register(shutil.rmtree, _temporary[0], ignore_errors=True)
+    return _temporary[0]
+
+
+def _warn(message: str) -> None:
+    print(f"csgcheck: warning: {message}", file=sys.stderr, flush=True)
+
+
 def get_device(spec: str | None = None) -> Device:
     """The OpenCL device: ``spec`` is ``PLATFORM:DEVICE`` indices (default: PoCL's CPU,
     else the first device). Raises :class:`OpenCLUnavailableError` with what to install."""
@@ -104,7 +167,7 @@ def get_device(spec: str | None = None) -> Device:
             import pyopencl as cl
         except ImportError as exc:  # pragma: no cover - the venv always has it
             raise OpenCLUnavailableError(f"pyopencl is not installed ({exc}); run `make setup`") from None
-        pocl_cache.own(cache_dir())  # before PoCL reads $POCL_CACHE_DIR, at the platform's first query
+        _prepare_caches()  # before PoCL reads $POCL_CACHE_DIR, at the platform's first query
         try:
             platforms = cl.get_platforms()
         except cl.Error:
@@ -124,7 +187,10 @@ def get_device(spec: str | None = None) -> Device:
                 ) from None
         else:
             pocl = [p for p in platforms if "Portable Computing Language" in p.name]
-            dev = (pocl or platforms)[0].get_devices()[0]
+            found = (pocl or platforms)[0].get_devices()
+            if not found:  # PoCL lists none where it cannot make its cache folder (devices.c:492)
+                raise OpenCLUnavailableError(f"{INSTALL_HINT} (the platform lists no device)")
+            dev = found[0]
         ctx = cl.Context([dev])
         device = Device(ctx, dev, cl.CommandQueue(ctx))
         _devices[key] = device
@@ -181,7 +247,7 @@ def is_cached(device: Device, src: str) -> bool:
     with _lock:
         if (str(id(device.context)), digest) in _programs:
             return True
-    return _entry(device, digest).is_file()
+    return _is_regular(_entry(device, digest))
 
 
 def build(device: Device, src: str, warm_up=None) -> tuple[object, bool]:
@@ -248,13 +314,22 @@ def _one_build_at_a_time(digest: str):
 
 @contextlib.contextmanager
 def _folder_lock(path: Path):
-    """An exclusive ``flock`` on ``path`` while the block runs; none where it cannot be made."""
+    """An exclusive ``flock`` on ``path`` while the block runs; none where it cannot be made.
+    Only a regular file is locked: something else in its place (a FIFO, whose opening would
+    wait for a writer; a link) is removed and the lock file made again."""
     import fcntl
 
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
-    except OSError:
+    fd = None
+    for _ in range(2):
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd = _open_regular(path, os.O_CREAT | os.O_RDWR)
+        except OSError:
+            fd = None
+        if fd is not None:
+            break
+        _discard(path)
+    if fd is None:
         yield
         return
     try:
@@ -320,13 +395,20 @@ def _build_recorded(cl, device: Device, src: str, digest: str, options: list[str
 
     The record lists the files of the PoCL entries the build used (:mod:`.pocl_cache`); an
     entry whose recorded file has changed since is removed before the build, so that PoCL
-    builds it again instead of aborting the process on it."""
-    recorded = _recorded_files(path)
+    builds it again instead of aborting the process on it, and so is one of its entries that
+    is :func:`.pocl_cache.unsound` (a FIFO for ``last_accessed``, a kernel file added since).
+    Without a whole record every entry is checked so (:func:`.pocl_cache.sweep`): the one PoCL
+    would serve this source from is not known (its name is a hash of the preprocessed source,
+    pocl_cache.c:363-441)."""
+    recorded = _recorded_files(path, digest)
     if recorded:
         broken = pocl_cache.damaged(recorded)
-        if broken:
-            pocl_cache.remove(broken)
+        pocl_cache.remove(broken)
+        swept = pocl_cache.sweep(pocl_cache.entries_of(recorded))
+        if broken or swept or pocl_cache.missing(recorded):
             recorded = None
+    elif pocl_cache.sweep():  # no record vouches for an entry: PoCL may serve this build from any
+        recorded = None
     cached = recorded is not None
     t0 = time.time()
     program = _compile(cl, device, src, digest, options)
@@ -338,18 +420,29 @@ def _build_recorded(cl, device: Device, src: str, digest: str, options: list[str
     return program, cached
 
 
-def _recorded_files(path: Path) -> dict[str, list] | None:
+def _recorded_files(path: Path, digest: str) -> dict[str, list] | None:
     """The PoCL files a build record lists ({} for a record of before issue 23, which lists
-    none), or None where there is no whole record."""
+    none), or None where there is no whole record of ``digest`` (a record that is no JSON
+    object of that digest, or whose files are not ``path: [size, sha256]``, is removed)."""
     data = _load(path)
     if data is None:
         return None
     try:
         record = json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError):
-        return {}
-    files = record.get("pocl") if isinstance(record, dict) else None
-    return files if isinstance(files, dict) else {}
+        record = None
+    if not isinstance(record, dict) or record.get("digest") != digest:
+        _discard(path)
+        return None
+    files = record.get("pocl", {})
+    if not isinstance(files, dict) or not all(_is_size_and_hash(v) for v in files.values()):
+        _discard(path)
+        return None
+    return files
+
+
+def _is_size_and_hash(value: object) -> bool:
+    return isinstance(value, list) and len(value) == 2 and isinstance(value[0], int) and isinstance(value[1], str)
 
 
 def _compile(cl, device: Device, src: str, digest: str, options: list[str]):
@@ -367,17 +460,64 @@ def _compile(cl, device: Device, src: str, digest: str, options: list[str]):
 
 def _load(path: Path) -> bytes | None:
     """The binary of a cache entry whose checksum holds, else None (a damaged entry is
-    removed so that the rebuild replaces it)."""
-    try:
-        data = path.read_bytes()
-    except OSError:
+    removed so that the rebuild replaces it). Only a regular file is read
+    (:func:`_read_regular`)."""
+    data = _read_regular(path)
+    if data is None:
         return None
     body = data[_CHECKSUM_BYTES:]
     if len(data) > _CHECKSUM_BYTES and hashlib.sha256(body).digest() == data[:_CHECKSUM_BYTES]:
         return body
-    with contextlib.suppress(OSError):
-        path.unlink()
+    _discard(path)
     return None
+
+
+def _open_regular(path: Path, flags: int = os.O_RDONLY) -> int | None:
+    """A descriptor of ``path`` where it is a regular file, None where it is something else
+    (a FIFO, a device, a folder, a link: none is followed or waited on, ``O_NOFOLLOW`` and
+    ``O_NONBLOCK``, open(2)); OSError where it cannot be opened."""
+    fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+    if stat.S_ISREG(os.fstat(fd).st_mode):
+        return fd
+    os.close(fd)
+    return None
+
+
+def _read_regular(path: Path) -> bytes | None:
+    """The bytes of the regular file ``path``; None where there is none. Anything else in its
+    place (a FIFO, whose opening or reading would wait for ever; a device such as /dev/zero,
+    endless; a folder; a link) is removed, so that the rebuild can store a good entry there."""
+    try:
+        fd = _open_regular(path)
+    except FileNotFoundError:
+        return None
+    except OSError:  # a link (ELOOP), an unreadable file
+        fd = None
+    if fd is None:
+        _discard(path)
+        return None
+    with os.fdopen(fd, "rb") as f:
+        try:
+            return f.read()
+        except OSError:
+            return None
+
+
+def _is_regular(path: Path) -> bool:
+    """Whether ``path`` is a regular file itself (not a link to one)."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def _discard(path: Path) -> None:
+    """Remove whatever is at ``path`` (a folder with what is in it), if anything."""
+    with contextlib.suppress(OSError):
+        if stat.S_ISDIR(os.lstat(path).st_mode):
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink()
 
 
 def _store(path: Path, binary: bytes) -> None:
