@@ -239,3 +239,77 @@ def test_the_suite_covers_every_file_and_damage():
     assert {t for c in SUITE for t, _ in c.damages} == set(TARGETS)
     assert {d for c in SUITE for _, d in c.damages} == set(Damage)
     assert {pair for c in SUITE for pair in c.damages} <= {pair for c in all_cases() for pair in c.damages}
+
+
+def _unusable_render(tmp_path: Path, **env_changes: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("POCL_CACHE_DIR", "CSGCHECK_KERNEL_BINARIES")}
+    cmd = [sys.executable, "-m", "csgcheck", "render", "goruntu2", "--size", "40x25", "-o", str(tmp_path / "u.png")]
+    try:
+        return subprocess.run(
+            cmd, env={**env, **env_changes}, capture_output=True, text=True, timeout=RENDER_TIMEOUT_S, cwd=ROOT
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"the render hung (over {RENDER_TIMEOUT_S} s)")
+
+
+@pytest.mark.parametrize("which", ["csgcheck", "pocl"])
+def test_an_unusable_cache_folder_is_one_warning_and_the_render_works(which, pristine, tmp_path):
+    """``$CSGCHECK_CACHE=/dev/null/x`` ended in an IndexError (PoCL lists no device where it
+    cannot make its cache folder, and csgcheck put PoCL's in its own); a ``$POCL_CACHE_DIR``
+    that is a regular file the same. A cache only saves time: the render goes on uncached,
+    draws the same picture and says so in one warning line, exit 0."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    if which == "csgcheck":
+        result = _unusable_render(tmp_path, CSGCHECK_CACHE="/dev/null/x")
+        named = "kernel cache /dev/null/x is unusable (Not a directory)"
+    else:
+        result = _unusable_render(tmp_path, CSGCHECK_CACHE=str(tmp_path / "cache"), POCL_CACHE_DIR=str(blocker))
+        named = f"PoCL's kernel cache {blocker} is unusable (not a folder)"
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr
+    warnings = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1 and warnings[0].startswith(f"csgcheck: warning: {named}"), result.stderr
+    assert (tmp_path / "u.png").read_bytes() == pristine(Mode.RECORD).png
+    assert blocker.read_text() == "not a folder"  # a folder the user named is never removed
+
+
+def test_which_cache_folders_are_unusable(tmp_path):
+    """What :func:`build._unusable` says of a folder: it cannot be made under a regular file,
+    in /proc, where a file is; a folder that can be written is usable (run as root here,
+    so a folder without write permission cannot be tried)."""
+    from csgcheck.reference_renderer import build
+
+    (tmp_path / "file").write_text("x")
+    assert build._unusable(tmp_path / "file" / "cache") == "Not a directory"
+    assert build._unusable(tmp_path / "file") == "not a folder"
+    assert build._unusable(Path("/proc/csgcheck-cache")) is not None
+    assert build._unusable(tmp_path / "new" / "cache") is None
+    assert list((tmp_path / "new" / "cache").iterdir()) == []  # the probe leaves nothing
+
+
+def _pristine_files(pristine: Pristine) -> tuple[bytes, bytes]:
+    return TARGETS["program.bc"](pristine.cache).read_bytes(), TARGETS["kernel.so"](pristine.cache).read_bytes()
+
+
+def test_the_form_checks_find_every_cut_and_pass_the_whole_files(pristine):
+    """PoCL's ``program.bc`` and kernel ``.so`` as PoCL 3.1 wrote them pass
+    (:func:`.pocl_cache.bitcode_problem`, :func:`.pocl_cache.elf_problem`); each of them cut
+    short at any of 400 lengths and at each of its first 80 does not: that is
+    what no record can tell PoCL otherwise, and what made it abort."""
+    import io
+
+    from csgcheck.reference_renderer import pocl_cache
+
+    bitcode, elf = _pristine_files(pristine(Mode.RECORD))
+    assert pocl_cache.bitcode_problem(io.BytesIO(bitcode), len(bitcode)) is None
+    assert pocl_cache.elf_problem(io.BytesIO(elf), len(elf)) is None
+    for data, check in ((bitcode, pocl_cache.bitcode_problem), (elf, pocl_cache.elf_problem)):
+        cuts = sorted(set(random.Random(40).sample(range(len(data)), 400)) | set(range(0, 80)) | {len(data) - 4})
+        passing = [n for n in cuts if check(io.BytesIO(data[:n]), n) is None]
+        assert passing == [], f"{check.__name__} passes {data[:4]!r} cut to {passing[:5]}"
+    # the bitcode wrapper (docs/BitCodeFormat.rst): its offset and size are honoured
+    wrapped = pocl_cache.WRAPPER_MAGIC + (0).to_bytes(4, "little") + (20).to_bytes(4, "little")
+    wrapped += len(bitcode).to_bytes(4, "little") + (0).to_bytes(4, "little") + bitcode
+    assert pocl_cache.bitcode_problem(io.BytesIO(wrapped), len(wrapped)) is None
+    assert pocl_cache.bitcode_problem(io.BytesIO(wrapped[:-8]), len(wrapped) - 8) is not None
