@@ -110,7 +110,7 @@ def _prepare_caches() -> None:
     it: the render goes on with each unusable cache replaced by a temporary folder for this run
     (its processes too: the variables are set, so the engine's workers inherit them; removed at
     exit) and one warning line, as pip does with a cache folder it cannot write ("The cache has
-    been disabled", pip/_internal/cli/base_command.py). csgcheck's own ``pocl`` folder, where
+    been disabled", pip 23.2.1 pip/_internal/cli/base_command.py:161-171). csgcheck's own ``pocl`` folder, where
     something other than a folder lies in its place, is removed and made again."""
     own_pocl = "POCL_CACHE_DIR" not in os.environ
     why = _unusable(cache_dir())
@@ -328,7 +328,7 @@ def _folder_lock(path: Path):
             fd = None
         if fd is not None:
             break
-        _discard(path)
+        _discard_unless_regular(path)  # never another process's lock file
     if fd is None:
         yield
         return
@@ -489,12 +489,10 @@ def _read_regular(path: Path) -> bytes | None:
     endless; a folder; a link) is removed, so that the rebuild can store a good entry there."""
     try:
         fd = _open_regular(path)
-    except FileNotFoundError:
-        return None
-    except OSError:  # a link (ELOOP), an unreadable file
+    except OSError:  # gone, a link (ELOOP), an unreadable file
         fd = None
     if fd is None:
-        _discard(path)
+        _discard_unless_regular(path)
         return None
     with os.fdopen(fd, "rb") as f:
         try:
@@ -509,6 +507,13 @@ def _is_regular(path: Path) -> bool:
         return stat.S_ISREG(os.lstat(path).st_mode)
     except OSError:
         return False
+
+
+def _discard_unless_regular(path: Path) -> None:
+    """:func:`_discard` what is at ``path`` unless it is a regular file (that one, unreadable
+    to this process, may be another's)."""
+    if os.path.lexists(path) and not _is_regular(path):
+        _discard(path)
 
 
 def _discard(path: Path) -> None:

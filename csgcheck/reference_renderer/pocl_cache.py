@@ -1,8 +1,8 @@
 """csgcheck's own PoCL kernel cache, checked before PoCL reads it.
 
 PoCL keeps every program it builds under ``$POCL_CACHE_DIR`` (PoCL 3.1
-lib/CL/pocl_cache.c:453-497, ``pocl_cache_init``: read once, when the platform is first
-asked for), one folder per program hash with its ``program.bc`` and a shared object per
+lib/CL/pocl_cache.c:446-547, ``pocl_cache_init_topdir``: read once, when the platform is
+first asked for), one folder per program hash with its ``program.bc`` and a shared object per
 kernel and work-group size. A damaged ``program.bc`` there (truncated by a full disk or by
 hand) aborts every later process that builds the same source: PoCL asserts while loading it
 (``pocl_llvm_build.cc:638``, exit 134), which no Python code can catch, and only deleting
@@ -22,8 +22,9 @@ recorded: every miss), the entries are checked for what PoCL cannot survive
 file it serves whole, pocl_file_util.c:139-147 and 154-204: a FIFO hangs it), a
 ``program.bc`` that is not whole LLVM bitcode (read whole and parsed,
 pocl_llvm_build.cc:613-638, the parse asserted) and a kernel's shared object that is not
-a whole ELF file (opened with ``dlopen``, its failure an abort, devices/common.c:1072-1083). Bytes
-changed inside a well-formed file are found only against a record.
+a whole ELF file (opened with ``dlopen``, its failure an abort, devices/common.c:1072-1083;
+a cut one was a SIGBUS). Bytes changed inside a well-formed file are found only against a
+record.
 """
 
 from __future__ import annotations
