@@ -191,7 +191,7 @@ def test_convert_render_with_wrong_output_is_one_line_and_writes_no_picture(tmp_
     assert main(["convert", "goruntu2", "--to", "scad", "--size", SIZE_ARG, "-o", str(out), "--render"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
-    assert not out.with_suffix(".png").exists()
+    assert not out.with_name(out.name + ".png").exists()
 
 
 def test_cut_short_mesh_export_is_a_tool_error(tmp_path, monkeypatch):
@@ -319,7 +319,7 @@ def test_real_openscad_run_leaves_no_xvfb_behind(tmp_path, capsys):
     out = tmp_path / "g2.scad"
     for _ in range(2):
         assert main(["convert", "goruntu2", "--to", "scad", "--size", "64x40", "-o", str(out), "--render"]) == 0
-    assert images.read(out.with_suffix(".png")).shape[:2] == (40, 64)
+    assert images.read(out.with_name(out.name + ".png")).shape[:2] == (40, 64)
     assert _stale_x_locks(since) == []
 
 

@@ -55,6 +55,8 @@ def test_every_scene_converts_to_every_format_and_renders(name, tmp_path, capsys
         args = ["convert", name, "--to", fmt, "-o", str(out), "--size", "160x100", "--json"]
         if fmt in ("pov", "scad", "glb"):
             args.append("--render")
+        if fmt == "scad":  # the program the OpenSCAD renderer previews (native: test_convert_output.py)
+            args += ["--scad-style", "preview"]
         assert main(args) == 0, fmt
         report = json.loads(capsys.readouterr().out)
         assert out.stat().st_size > 0 and report["format"] == fmt
@@ -235,8 +237,11 @@ def test_names_cannot_inject_code(tmp_path):
         ),
     )
     for text in (pov.translate(s).text, pov.translate(s, "id").text, scad.translate(s, tol_px=2).text):
-        assert "sphere { <0,0,0>, 1000" not in text and "cube(1000)" not in text and '"' not in text
-        assert all(line.count("//") <= 1 for line in text.splitlines() if evil[:2] in line)
+        # the names are kept as written, inside line comments, their line break escaped
+        for line in text.splitlines():
+            for piece in ("sphere { <0,0,0>, 1000", "cube(1000)", '"'):
+                assert piece not in line or line.index(piece) > line.index("//"), line
+        assert "//\\n} cube(1000)" in text
     # the evil names change nothing in the pictures
     a = povray.run_povray(pov.translate(s, "id").text, (160, 100)).image
     b = povray.run_povray(pov.translate(base, "id").text, (160, 100)).image

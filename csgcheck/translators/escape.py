@@ -1,29 +1,104 @@
-"""Text from ``.RT`` files on its way into generated SDL or SCAD.
+"""Text and numbers from ``.RT`` files on their way into generated SDL or SCAD.
 
-Names only ever appear inside ``//`` line comments in the output; identifiers are
-generated from indices. A comment cannot be ended early except by a line break, but
-the text is still reduced to a safe alphabet so that no brace, quote, backslash,
-``#``, control character or line break from a scene file reaches the output.
+**Comments.** Names and notes only ever appear inside ``//`` line comments in the output;
+identifiers are generated from indices. A ``//`` comment runs to the end of its line in both
+targets (POV-Ray 3.7's tokenizer skips to the next line break, ``source/parser/tokenize.cpp``
+``Parse_C_Comments``, its text stream turning CR and CR LF into LF; OpenSCAD 2021.01's lexer
+``src/lexer.l``: ``"//"[^\\n]*``), so the one thing its grammar needs escaped is a line break.
+Everything else of the scene's text is kept as written, punctuation and letters of any script
+included (``{``, ``"``, ``#``, ``*/`` and ``è`` end nothing there). Escaped besides the line
+breaks, as :mod:`csgcheck.harness.report.log_text` escapes what reaches a log (the same
+categories, written here again: ``translators`` does not import ``harness``): the other control
+characters, format characters (bidirectional overrides reorder what a reader of the file sees),
+lone surrogates (a file name's bytes that are not UTF-8, which UTF-8 cannot encode), line and
+paragraph separators and unassigned code points, each as a Python string literal writes it
+(``\\n``, ``\\x1b``, ``\\u202e``).
+
+**Numbers.** A number the scene holds is written with the digits it was read with; a number
+computed from the scene's (a colour ``DIFRFL * LOCLWGT``, a cylinder's top ``LOC + HEIGHT *
+AXIS``) is written with the fewest significant digits that come within :data:`NOISE_ULPS` units
+in the last place of it: float64 arithmetic adds an error of half an ulp an operation (IEEE 754
+round to nearest), so ``0.2 * 0.4``, ``0.08000000000000002`` in ``repr``, is written ``0.08``.
+A scene's value typed with 16 or 17 digits may lose its last (it is within 4 ulps of the
+16-digit number), which no picture can show. The basis is ulps, not a relative
+1e-12: a scene moved 1e9 away (``csgcheck stress``) holds coordinates such as
+``1000000000.1234568``, which a relative 1e-12 would move by 5e-4, 4000 times float64's own
+resolution there; 4 ulps moves a value by at most 9e-16 of itself, so the renders of the
+POV-Ray and OpenSCAD adapters stay the pictures of the exact numbers.
 """
 
 from __future__ import annotations
 
-import re
+import math
+import unicodedata
 
-_SAFE = re.compile(r"[^A-Za-z0-9_.+\-]")
+#: Unicode categories a comment escapes (as ``csgcheck.harness.report.log_text.ESCAPED_CATEGORIES``):
+#: controls (line breaks among them), format characters, lone surrogates, line and paragraph
+#: separators, unassigned code points.
+ESCAPED_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp", "Cn"})
+#: Named escapes, as in a Python string literal.
+NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+#: How far (units in the last place) a written number may be from the float it stands for:
+#: a few float64 operations' rounding (module docstring).
+NOISE_ULPS = 4
+#: The longest ``repr`` written as it is without a search: 15 characters hold at most 14
+#: significant digits, and two decimals of 15 digits or fewer lie more than 4 ulps apart.
+SHORT = 15
+#: float64 round-trips through 17 significant digits (IEEE 754-2008 §5.12.2): the most written.
+MAX_DIGITS = 17
+
+
+def _escape_char(c: str) -> str:
+    """One character as a Python string literal writes it (a lone surrogate of
+    ``surrogateescape``, U+DC80-U+DCFF, as the byte it stands for: ``\\xff``)."""
+    if c in NAMED:
+        return NAMED[c]
+    n = ord(c)
+    if 0xDC80 <= n <= 0xDCFF:
+        return f"\\x{n - 0xDC00:02x}"
+    if n <= 0xFF:
+        return f"\\x{n:02x}"
+    if n <= 0xFFFF:
+        return f"\\u{n:04x}"
+    return f"\\U{n:08x}"
 
 
 def comment_text(text: str) -> str:
-    """``text`` with every character outside ``[A-Za-z0-9_.+-]`` as ``?``."""
-    return _SAFE.sub("?", text)
+    """``text`` for a ``//`` line comment: as written, but for the characters of
+    :data:`ESCAPED_CATEGORIES` (line breaks first), escaped (module docstring)."""
+    if text.isprintable():  # the common case, at C speed (no Cc, Cf, Cs, Zl, Zp, Cn; spaces kept)
+        return text
+    return "".join(_escape_char(c) if unicodedata.category(c) in ESCAPED_CATEGORIES else c for c in text)
 
 
 def number(x: float) -> str:
-    """A float in the shortest form that reads back exactly (``repr``), finite only."""
+    """A finite float in the fewest significant digits within :data:`NOISE_ULPS` of it
+    (``repr``'s exact form where that is as short; module docstring)."""
     v = float(x)
-    if v != v or v in (float("inf"), float("-inf")):
+    if not math.isfinite(v):
         raise ValueError(f"non-finite number {v!r} cannot be written")
-    return repr(v) if v != 0 else "0"
+    if v == 0:
+        return "0"
+    exact = repr(v)
+    if len(exact) <= SHORT:  # no shorter decimal is within a few ulps of a number this short
+        return exact
+    # the error of rounding to d digits never grows with d (the finer grid holds the coarser):
+    # the fewest digits within the allowance, by bisection
+    allowed = NOISE_ULPS * math.ulp(v)
+
+    def near(digits: int) -> bool:
+        return abs(float(f"{v:.{digits}g}") - v) <= allowed
+
+    if not near(15):  # most such numbers (a sphere's vertices): 16 or 17 digits, two tries
+        return repr(float(f"{v:.16g}")) if near(16) else exact
+    low, high = 1, 15
+    while low < high:
+        mid = (low + high) // 2
+        if near(mid):
+            high = mid
+        else:
+            low = mid + 1
+    return repr(float(f"{v:.{low}g}"))  # the shortest exact form of the float written (1e5 as 100000.0)
 
 
 def vector(v) -> str:

@@ -271,8 +271,9 @@ def translate(
 
 
 def comment_text_line(text: str) -> str:
-    """Free text for a comment line: safe characters, spaces kept."""
-    return " ".join(comment_text(w) for w in text.split())
+    """Free text for a comment line (:func:`csgcheck.translators.escape.comment_text`: as
+    written, line breaks and other controls escaped)."""
+    return comment_text(text)
 
 
 def _lights(scene: Scene, mode: str) -> list[str]:

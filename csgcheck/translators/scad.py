@@ -248,7 +248,7 @@ def translate_passes(
     head = [
         f"// csgcheck: {comment_text(scene.name)} as an OpenSCAD program, tolerance {number(tol_px)} px"
         + (f", nudge {number(nudge)}" if nudge else ""),
-        "// preview: openscad -o out.png --imgsize=W,H " + " ".join(_camera_args(vp)) + " this.scad",
+        "// preview: " + preview_command(vp, size or (scene.resolution.xres, scene.resolution.yres)),
     ]
     head += [f"// deviation: {comment_text_line(d)}" for d in deviations]
     segments = [
@@ -329,6 +329,18 @@ def decode_ids(tr: ScadTranslation, previews: list[np.ndarray], size: tuple[int,
             if mask.any() and len(poly.faces):
                 flat[mask] = polyhedra.seen_faces(poly, tr.scene, cam.eye, rays[mask])
     return out.astype(np.int32)
+
+
+def preview_command(
+    vp: dict[str, object], size: tuple[int, int], program: str = "this.scad", picture: str = "out.png"
+) -> str:
+    """The command that previews ``program`` as the harness does, for a shell
+    (``shlex.quote``: ``$vpt=[...]`` would otherwise be expanded by it). The harness itself runs
+    it without a shell, under ``xvfb-run`` (``csgcheck.harness.renderers.openscad.run_openscad``)."""
+    import shlex
+
+    argv = ["openscad", "-o", picture, f"--imgsize={size[0]},{size[1]}", *_camera_args(vp), program]
+    return shlex.join(argv)
 
 
 def _camera_args(vp: dict[str, object]) -> list[str]:

@@ -38,6 +38,7 @@ slab's twice as large), and come back within a few 1e-6 of the scene's size.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -133,8 +134,18 @@ def rounded(x: float, digits: int = EXPORT_DIGITS) -> float:
     return float(f"{x:.{digits}g}")
 
 
-def translate(scene: Scene) -> NativeProgram:
-    """The OpenSCAD program of ``scene``'s solids in native primitives (module docstring)."""
+def translate(scene: Scene, fragments: Mapping[int, int] | None = None, header: Sequence[str] = ()) -> NativeProgram:
+    """The OpenSCAD program of ``scene``'s solids in native primitives (module docstring).
+
+    Parameters
+    ----------
+    fragments : mapping of primitive index to ``$fn``, optional
+        The fragments of each sphere, cylinder and cone (``csgcheck convert``: its
+        tessellation for the picture's size); None leaves OpenSCAD's ``$fa``/``$fs`` default,
+        which the import does not read (the round trip writes none).
+    header : lines
+        Comment lines (without ``//``) written after the first, e.g. the preview command.
+    """
     box = bounds(scene)
     origin = np.array([rounded(x) for x in (box[:3] + box[3:]) / 2])
     slabs = {i: slab(p, box) for i, p in enumerate(scene.primitives) if isinstance(p, (Ground, Plane))}
@@ -153,11 +164,12 @@ def translate(scene: Scene) -> NativeProgram:
     order: list[int] = []
     lines = [
         f"// csgcheck: {comment_text(scene.name)}, its solids as meant in OpenSCAD's own primitives",
+        *(f"// {comment_text(line)}" for line in header),
         *(f"// note: {line}" for line in notes),
         f"multmatrix({_matrix(np.eye(3), origin)}) {{ // the origin",
     ]
     for tree in trees:
-        lines += _tree(scene, tree, origin, slabs, order)
+        lines += _tree(scene, tree, origin, slabs, order, fragments or {})
     lines.append("}")
     return NativeProgram(
         "\n".join(lines) + "\n", _v(origin), tuple(float(x) for x in box), tuple(order), slabs, tuple(notes)
@@ -172,7 +184,14 @@ def _extent(s: Slab) -> float:
     return max(float(np.linalg.norm(s.v1)), float(np.linalg.norm(s.v2)))
 
 
-def _tree(scene: Scene, tree: csg.Tree, origin: np.ndarray, slabs: dict[int, Slab], order: list[int]) -> list[str]:
+def _tree(
+    scene: Scene,
+    tree: csg.Tree,
+    origin: np.ndarray,
+    slabs: dict[int, Slab],
+    order: list[int],
+    fragments: Mapping[int, int],
+) -> list[str]:
     """The tree's lines (``csgcheck.translators.scad.operator_lines``); leaves appended to ``order``
     in the order written."""
 
@@ -180,22 +199,28 @@ def _tree(scene: Scene, tree: csg.Tree, origin: np.ndarray, slabs: dict[int, Sla
         if not isinstance(item, csg.Leaf):
             return None
         order.append(item.index)
-        return _leaf(scene, item.index, origin, slabs.get(item.index))
+        return _leaf(scene, item.index, origin, slabs.get(item.index), fragments.get(item.index))
 
     return operator_lines(tree, solid)
 
 
-def _leaf(scene: Scene, i: int, origin: np.ndarray, half: Slab | None) -> str:
-    """Primitive ``i`` as ``color(c) multmatrix(M) primitive;`` about ``origin``."""
+def _leaf(scene: Scene, i: int, origin: np.ndarray, half: Slab | None, fn: int | None = None) -> str:
+    """Primitive ``i`` as ``color(c) multmatrix(M) primitive;`` about ``origin`` (``fn``: its
+    ``$fn``, for a sphere, cylinder or cone)."""
     p = scene.primitives[i]
+    fn_arg = f", $fn = {int(fn)}" if fn else ""
     c = f"color({array(colour(scene.material(p.matl)))}) "
     name = f" // {p.kind} {comment_text(p.name)}"
     if isinstance(p, Sphere):
-        return c + f"multmatrix({_matrix(np.eye(3), np.array(p.loc) - origin)}) sphere(r = {number(p.radius)});" + name
+        return (
+            c
+            + f"multmatrix({_matrix(np.eye(3), np.array(p.loc) - origin)}) sphere(r = {number(p.radius)}{fn_arg});"
+            + name
+        )
     if isinstance(p, (Cone, Cylinder)):
         base, u, v, w = axial_frame(p)
         top = p.radius if isinstance(p, Cylinder) else 0.0
-        shape = f"cylinder(h = {number(p.height)}, r1 = {number(p.radius)}, r2 = {number(top)});"
+        shape = f"cylinder(h = {number(p.height)}, r1 = {number(p.radius)}, r2 = {number(top)}{fn_arg});"
         return c + f"multmatrix({_matrix(np.column_stack([u, v, w]), base - origin)}) {shape}" + name
     b = half if half is not None else p
     assert isinstance(b, (Box, Slab)), p

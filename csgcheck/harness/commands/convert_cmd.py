@@ -1,5 +1,14 @@
 """``csgcheck convert SCENE --to FORMAT``: a scene as POV-Ray SDL, an OpenSCAD program or a
-manifold3d mesh, optionally rendered by the real tool."""
+manifold3d mesh, optionally rendered by the real tool.
+
+``--to scad`` writes, by default, the scene's solids in OpenSCAD's own primitives
+(``csgcheck.translators.scad_native``: ``sphere``, ``cylinder``, ``cube`` under ``multmatrix``, a
+``color`` per material), the program a person reads and edits; ``--scad-style preview`` writes
+the program the OpenSCAD adapter previews (``csgcheck.translators.scad``: spheres as the
+polyhedra manifold3d makes, a colour per primitive that names it, lamps), which is what the
+judge compares. ``--render`` writes ``OUTPUT.png`` beside ``OUTPUT`` (``g2.pov.png``,
+``g2.scad.png``): the POV-Ray and the OpenSCAD picture of one scene do not overwrite each other.
+"""
 
 from __future__ import annotations
 
@@ -11,11 +20,14 @@ from pathlib import Path
 from csgcheck.harness.commands.common import check_aspect, check_output_file, finite_float, load_scene, size_arg
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.renderers import MeshCaster, OpenScad, PovRay, RenderOutput
-from csgcheck.scenes import images
+from csgcheck.scenes import Scene, images
 from csgcheck.scenes.request import RenderRequest
-from csgcheck.translators import mesh, palette, pov, scad
+from csgcheck.translators import mesh, palette, pov, scad, scad_native
+from csgcheck.translators.tessellation import tessellate
 
 FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
+#: ``--scad-style``: OpenSCAD's own primitives (the default), or the adapter's preview program.
+SCAD_STYLES = ("native", "preview")
 #: Largest --nudge: operands grown by a tenth of the scene's size.
 MAX_NUDGE = 0.1
 
@@ -38,26 +50,34 @@ def run(args: argparse.Namespace) -> int:
         ids_only = args.mode == "id"
         rendered = _render(PovRay(), scene, request.replace(aovs=ids_only, shaded=not ids_only), args.render)
         _write_text(out, tr.text)
-    elif fmt == "scad":
+    elif fmt == "scad" and args.scad_style == "preview":
         check_aspect(scene, args.size, [OpenScad()])
         tr = scad.translate(scene, args.tolerance_px, size, args.nudge)
-        report.update(deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation))
+        report.update(
+            style="preview", deviations=tr.deviations, notes=tr.notes, tessellation=_tess(scene, tr.tessellation)
+        )
         _refuse_if_strict(args, tr.deviations)
         rendered = _render(OpenScad(), scene, request, args.render)
         _write_text(out, tr.text)
+    elif fmt == "scad":
+        check_aspect(scene, args.size, [OpenScad()])
+        program, camera, tess, deviations = _native(scene, size, args.tolerance_px, args.nudge, out)
+        report.update(style="native", deviations=deviations, notes=list(program.notes), tessellation=tess)
+        _refuse_if_strict(args, deviations)
+        rendered = None  # OpenSCAD's preview of this program, not the adapter's: below
+        picture = _render_native(program.text, camera, size, scene.name) if args.render else None
+        _write_text(out, program.text)
+        if picture is not None:
+            png = _picture_path(out)
+            images.write(png, picture)
+            report.update(rendered=str(png))
     else:
         ms = mesh.build(scene, args.tolerance_px, size)
         tm = mesh.triangles(ms)
         report.update(triangles=tm.count, tessellation=_tess(scene, ms.tessellation), deviations=[])
         rendered = _render(MeshCaster(), scene, request, args.render)
         mesh.export(tm, out, fmt)
-    if rendered is not None:
-        png = out.with_suffix(".png")
-        picture = (
-            rendered.colour if rendered.colour is not None else palette.id_colours(rendered.ids, len(scene.primitives))
-        )
-        images.write(png, images.quantize(picture))
-        report.update(rendered=str(png), seconds=rendered.seconds, **rendered.timings)
+    _write_rendered(report, out, scene, rendered)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         print()
@@ -68,6 +88,66 @@ def run(args: argparse.Namespace) -> int:
         for d in devs:
             print(f"  deviation: {d}")
     return 0
+
+
+def _picture_path(out: Path) -> Path:
+    """Where ``--render`` writes the picture of ``out``: ``OUT.EXT.png`` beside it, so that
+    the pictures of one scene's POV-Ray and OpenSCAD translations are two files."""
+    return out.with_name(out.name + ".png")
+
+
+def _write_rendered(report: dict[str, object], out: Path, scene: Scene, rendered: RenderOutput | None) -> None:
+    """The PNG of an adapter's render (its colour, or its IDs in palette colours)."""
+    if rendered is None:
+        return
+    png = _picture_path(out)
+    picture = (
+        rendered.colour if rendered.colour is not None else palette.id_colours(rendered.ids, len(scene.primitives))
+    )
+    images.write(png, images.quantize(picture))
+    report.update(rendered=str(png), seconds=rendered.seconds, **rendered.timings)
+
+
+def _native(
+    scene: Scene, size: tuple[int, int], tol_px: float, nudge: float, out: Path
+) -> tuple[scad_native.NativeProgram, list[str], list[dict[str, object]], list[str]]:
+    """The program in OpenSCAD's own primitives (nudged as ``--nudge`` asks), the camera
+    arguments that frame it as the scene's camera (``scad.view``), its tessellation and its
+    deviations. Each curved primitive gets the ``$fn`` of the tessellation the mesh and the
+    adapter use for ``size`` and ``tol_px`` (csgcheck.translators.tessellation), not OpenSCAD's
+    ``$fa = 12, $fs = 2`` default, under which a sphere of radius 1 has 5 fragments."""
+    from csgcheck.scenes import transform
+    from csgcheck.scenes.geometry import scene_extent
+
+    if nudge:
+        scene = transform.nudge(scene, nudge, scene_extent(scene)[0])
+    tess = tessellate(scene, tol_px, size)
+    vp = scad.view(scene, size)
+    picture = _picture_path(out).name
+    header = [f"preview: {scad.preview_command(vp, size, out.name, picture)}"]
+    if nudge:
+        header.append(f"nudge {nudge:g}: every subtracted or intersected operand grown by it of the scene's size")
+    fragments = {i: t.segments for i, t in enumerate(tess) if t is not None}
+    program = scad_native.translate(scene, fragments, header)
+    res = scene.resolution
+    deviations = []
+    if res.xpitch != res.ypitch:
+        deviations.append("pitch: OpenSCAD's preview has square pixels; XPITCH != YPITCH distorts it")
+    return program, scad._camera_args(vp), _tess(scene, tess), deviations
+
+
+def _render_native(text: str, camera: list[str], size: tuple[int, int], name: str):
+    """OpenSCAD's preview of the native program (``openscad.run_openscad``, under
+    ``xvfb-run``), an (H, W, 3) uint8 array; a failure is a UsageError before anything is
+    written, as :func:`_render`'s."""
+    from csgcheck.harness.renderers import process
+    from csgcheck.harness.renderers.openscad import openscad_image, run_openscad
+
+    try:
+        data, _, stderr = run_openscad(text, "out.png", name, [f"--imgsize={size[0]},{size[1]}", *camera])
+        return openscad_image(data, size, name, stderr)
+    except process.ToolError as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
 
 
 def _render(renderer, scene, request: RenderRequest, wanted: bool) -> RenderOutput | None:
@@ -112,6 +192,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--to", required=True, choices=FORMATS)
     p.add_argument("-o", "--output", help="file to write (default SCENE.FORMAT)")
     p.add_argument("--mode", choices=pov.MODES, default="shaded", help="POV-Ray: shaded (default) or id")
+    p.add_argument(
+        "--scad-style",
+        choices=SCAD_STYLES,
+        default="native",
+        help="OpenSCAD: native (default: its own sphere, cylinder, cube, a colour per material) or preview "
+        "(the program the OpenSCAD renderer previews: spheres as polyhedra, a colour per primitive, lamps)",
+    )
     p.add_argument("--size", type=size_arg, help="WxH (default the scene's XRES x YRES)")
     p.add_argument(
         "--tolerance-px",
@@ -127,7 +214,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="EPS",
         help=f"grow subtracted/intersected operands by EPS of the scene size (0 <= EPS <= {MAX_NUDGE:g})",
     )
-    p.add_argument("--render", action="store_true", help="also run the tool (or the mesh caster) and write a PNG")
+    p.add_argument(
+        "--render",
+        action="store_true",
+        help="also run the tool (or the mesh caster) and write OUTPUT.png beside OUTPUT",
+    )
     p.add_argument("--json", action="store_true", help="print what was done as JSON")
     p.add_argument("--strict", action="store_true", help="refuse to write a translation with deviations")
     p.set_defaults(run=run)
