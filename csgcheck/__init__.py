@@ -2,12 +2,14 @@
 tests (``pytest``: the ``csgcheck`` fixture of :mod:`csgcheck.pytest_plugin`).
 
 >>> import csgcheck
->>> result = csgcheck.check("goruntu2", ["pov"], size=(64, 40))      # doctest: +SKIP
->>> result.status, len(result.unexplained)                           # doctest: +SKIP
-('explained', 0)
->>> result.assert_clean()                                            # doctest: +SKIP
+>>> result = csgcheck.check("goruntu2", renderers="pov", size="64x40")  # doctest: +SKIP
+>>> result                                                              # doctest: +SKIP
+<Check goruntu2 at 64x40: explained, 1 flag(s) (0 unexplained, 0 undecided), 0 failed renderer(s); ref against pov>
+>>> result.assert_clean()                                               # doctest: +SKIP
 
-A renderer is a built-in one's name (``pov``, ``scad``, ``mesh``), the name of one declared in
+``renderers`` is a list or one renderer (a string is one name, never its letters); ``size`` is
+``(width, height)`` or ``"WxH"``, each side at least 11 (SSIM's window). A renderer is a
+built-in one's name (``pov``, ``scad``, ``mesh``), the name of one declared in
 a ``csgcheck.toml`` (``config=``), a declaration string as ``--renderer`` takes it, or a
 renderer object (:class:`csgcheck.harness.renderers.Renderer`). The judge is the one ``csgcheck
 compare`` and ``csgcheck report`` run: the same flags, verdicts and diagnoses.
