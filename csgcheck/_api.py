@@ -213,7 +213,10 @@ def check(
     if size is not None:
         size = picture_size(size)
     else:
-        picture_size((s.resolution.xres, s.resolution.yres), f"scene {s.name}'s XRES x YRES (give size=)")
+        try:
+            picture_size((s.resolution.xres, s.resolution.yres), f"scene {s.name}'s XRES x YRES")
+        except ValueError as exc:
+            raise ValueError(f"{exc}; give size=(width, height)") from None
     try:
         chosen = _resolve(renderers, config)
         check_aspect(s, size, chosen, "size")

@@ -6,6 +6,7 @@ it is."""
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 import re
@@ -98,6 +99,14 @@ def test_a_size_that_is_not_one_is_one_value_error(size, message):
     with pytest.raises(ValueError, match=re.escape(message)) as info:
         csgcheck.check("goruntu2", "pov", size=size)
     assert "\n" not in str(info.value) and "win_size" not in str(info.value)
+
+
+def test_a_scene_too_small_for_ssim_says_to_give_a_size():
+    small = dataclasses.replace(
+        scenes.load("goruntu2"), resolution=dataclasses.replace(scenes.load("goruntu2").resolution, xres=8, yres=5)
+    )
+    with pytest.raises(ValueError, match=r"^scene goruntu2's XRES x YRES 8x5: at least 11x11 for SSIM .*; give size="):
+        csgcheck.check(small, "pov")
 
 
 def test_a_check_by_keyword_with_a_text_size_has_a_short_repr():
