@@ -106,7 +106,8 @@ def test_render_writes_a_picture_per_target(tmp_path, monkeypatch, capsys):
 
 @pytest.mark.parametrize("fmt", ["pov", "scad"])
 def test_header_lines_are_comments_whatever_the_name(fmt):
-    s = dataclasses.replace(scenes.load("goruntu1"), name="a\r\nb\x00c\u2028d")
+    base = scenes.load("goruntu1")
+    s = dataclasses.replace(base, name='a\r\nb\x00c\u2028d } cube(1000); /* "e"')
     if fmt == "pov":
         text = pov.translate(s).text
     else:
@@ -114,5 +115,12 @@ def test_header_lines_are_comments_whatever_the_name(fmt):
 
         text = scad_native.translate(s).text
     first = text.splitlines()[0]
-    assert first.startswith("// csgcheck: a\\r\\nb\\x00c\\u2028d")
+    assert first.startswith('// csgcheck: a\\r\\nb\\x00c\\u2028d } cube(1000); /* "e"')
     assert text.splitlines()[1].startswith("//")
+    if fmt == "scad":  # OpenSCAD reads the name as a comment: the same picture as the plain name's
+        from csgcheck.harness.renderers import openscad
+        from csgcheck.translators import scad_native
+
+        args = ["--imgsize=40,25", *scad._camera_args(scad.view(base, (40, 25)))]
+        pictures = [openscad.run_openscad(scad_native.translate(x).text, "out.png", "n", args)[0] for x in (s, base)]
+        assert np.array_equal(images.decode(pictures[0]), images.decode(pictures[1]))

@@ -2,9 +2,10 @@
 
 **Comments.** Names and notes only ever appear inside ``//`` line comments in the output;
 identifiers are generated from indices. A ``//`` comment runs to the end of its line in both
-targets (POV-Ray 3.7's tokenizer skips to the next line break, ``source/parser/tokenize.cpp``
-``Parse_C_Comments``, its text stream turning CR and CR LF into LF; OpenSCAD 2021.01's lexer
-``src/lexer.l``: ``"//"[^\\n]*``), so the one thing its grammar needs escaped is a line break.
+targets (POV-Ray's tokenizer, ``Get_Token`` in ``source/tokenize.cpp`` of 3.6, ``case '/'``:
+after ``//`` it reads to the next ``'\\n'``; OpenSCAD's lexer, ``src/lexer.l``:
+``"//"[^\\n]*\\n?``), so the one thing the grammar needs escaped is a line break (CR too: an
+editor ends a line there; tests/test_convert_output.py renders such names with POV-Ray 3.7).
 Everything else of the scene's text is kept as written, punctuation and letters of any script
 included (``{``, ``"``, ``#``, ``*/`` and ``è`` end nothing there). Escaped besides the line
 breaks, as :mod:`csgcheck.harness.report.log_text` escapes what reaches a log (the same
