@@ -39,8 +39,8 @@ _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | getattr(os, "O_CLOEX
 #: The files csgcheck writes into a scene's page folder (``fnmatch`` patterns): a link of such
 #: a name found there is refused before any work (:meth:`OutputFolder.check`).
 PAGE_FILES = ("index.html", "summary.json", "*.png")
-#: Those of a report's own folder (``-o``): the index.
-INDEX_FILES = ("index.html", "summary.json")
+#: Those of a report's own folder (``-o``): the index and its failures view.
+INDEX_FILES = ("index.html", "failures.html", "summary.json")
 #: Those of a study's folder (``tradeoff-SCENE``, ``stress-SCENE``).
 STUDY_FILES = ("index.html", "*.json", "*.png")
 #: Those of a fuzz run's folder.
@@ -179,6 +179,28 @@ class OutputFolder:
         """Write ``data`` (text as UTF-8) to ``file`` in this folder (see :meth:`output`)."""
         with self.output(file) as f:
             f.write(data.encode("utf-8") if isinstance(data, str) else data)
+
+    def read_text(self, file: str) -> str | None:
+        """``file`` in this folder as UTF-8 text (a page csgcheck wrote, to be rewritten), None
+        where it or the folder is not there. Opened with ``O_NOFOLLOW | O_NONBLOCK`` (a link
+        fails with ELOOP; a FIFO opens without waiting for a writer) and refused
+        (:class:`OutputLinkError`) unless it is a plain file."""
+        name = _plain_name(file)
+        with self._opened(create=False) as folder:
+            if folder is None:
+                return None
+            flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+            try:
+                fd = os.open(name, flags, dir_fd=folder)
+            except FileNotFoundError:
+                return None
+            except OSError:
+                raise _refusal(self.path / name, Path(self.root), _lstat_mode(name, folder)) from None
+            with os.fdopen(fd, "rb") as f:
+                mode = os.fstat(f.fileno()).st_mode
+                if not stat.S_ISREG(mode):
+                    raise _refusal(self.path / name, Path(self.root), mode)
+                return f.read().decode("utf-8", errors="replace")
 
     def write_png(self, file: str, image: np.ndarray) -> None:
         """Write ``image`` (uint8 or uint16, see :func:`csgcheck.scenes.images.encode`) as ``file``."""

@@ -17,7 +17,7 @@ import datetime
 import functools
 import json
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote
@@ -27,7 +27,7 @@ import numpy as np
 from csgcheck.harness.judge.compare import COVERAGE_FLOOR, Comparison, model_of
 from csgcheck.harness.judge.flags import Status, Verdict
 from csgcheck.harness.renderers import BUILTIN, FULL
-from csgcheck.harness.report import pictures
+from csgcheck.harness.report import pictures, triage
 from csgcheck.harness.report.baseline import Change, Severity, changes, coverage_text, labels, renderers_of, shadings
 from csgcheck.harness.report.log_text import printable
 from csgcheck.harness.report.output_dir import OutputFolder
@@ -49,7 +49,7 @@ from csgcheck.translators.palette import id_colours
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_RENDERER, EXIT_NOT_CHECKED = 0, 1, 2, 3, 4
 #: Names a scene's folder may not take in the report folder: the index's own files.
-RESERVED_NAMES = frozenset({"index.html", "summary.json"})
+RESERVED_NAMES = frozenset({"index.html", "failures.html", "summary.json"})
 #: Prefixes of the studies' folders (listed on the index as studies, not scenes).
 STUDY_PREFIXES = ("tradeoff-", "stress-")
 #: Longest folder name made from a scene's name.
@@ -136,23 +136,37 @@ class Pair:
 
 
 @dataclass
-class RendererView:
-    """What the scene's page shows of one renderer: its pairs and its difference pictures."""
-
-    name: str
-    label: str
-    anchor: str
-    pairs: list[Pair] = field(default_factory=list)
-    differences: list[Picture] = field(default_factory=list)
-
-
-@dataclass
 class FlagView:
     """One row of the flags table: the flag as in the summary, its number and its crops."""
 
     number: int
     flag: dict[str, object]
     crops: list[Picture] = field(default_factory=list)
+
+    @property
+    def verdict(self) -> Verdict:
+        return triage.verdict_of(self.flag)
+
+
+@dataclass
+class RendererView:
+    """What the scene's page shows of one renderer: its flags (those that fail or may fail
+    the run shown, the explained ones collapsed), its pairs and its difference pictures."""
+
+    name: str
+    label: str
+    anchor: str
+    pairs: list[Pair] = field(default_factory=list)
+    differences: list[Picture] = field(default_factory=list)
+    standing: triage.Standing = triage.Standing.AGREES
+    #: unexplained, then undecided (triage.VERDICT_ORDER), each by number
+    shown_flags: list[FlagView] = field(default_factory=list)
+    explained_flags: list[FlagView] = field(default_factory=list)
+
+    def take_flags(self, flags: Iterable[FlagView]) -> None:
+        """Keep ``flags`` (already in :data:`triage.VERDICT_ORDER`) for this section."""
+        for fv in flags:
+            (self.explained_flags if fv.verdict is Verdict.EXPLAINED else self.shown_flags).append(fv)
 
 
 def _css(rgb: tuple[float, float, float] | tuple[int, int, int]) -> str:
@@ -237,7 +251,7 @@ class _ScenePictures:
         out, label, stem = cmp.outputs[name], cmp.label(name), _stem(name)
         if not out.ok:
             return None
-        view = RendererView(name, label, f"renderer-{slug(name)}")
+        view = RendererView(name, label, triage.renderer_anchor(name))
         if out.colour is not None:
             view.pairs.append(self.pair(f"pair-{stem}-colour", "colour", *self._colour_pair(name, plain_ref)))
         if out.ids is not None:
@@ -323,12 +337,14 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
     pics = _ScenePictures(cmp, folder)
     overview = pics.overview()
     plain_ref = Picture("ref.png", "Reference renderer (thesis specular)", pics.width)
-    order = [name for name in cmp.renderers if name in cmp.outputs]  # as the run names them: POV-Ray first
-    views = [pics.renderer(name, plain_ref, overview[1]) for name in order]
-    flags = [pics.flag(k, f) for k, f in pics.numbered]
     summary = cmp.to_json()
     summary["folder"] = folder.name
     summary["metamorphic"] = [m.to_json() for m in metamorphic] if metamorphic is not None else None
+    ran = [name for name in cmp.renderers if name in cmp.outputs]  # as the run names them: POV-Ray first
+    views = [v for v in (pics.renderer(name, plain_ref, overview[1]) for name in ran) if v is not None]
+    flags = {k: pics.flag(k, f) for k, f in pics.numbered}
+    others = RendererView("", "renderers with no pictures", "flags-other")
+    others.take_flags(_sections(summary, views, [flags[k] for k in triage.flag_order(summary["flags"])]))
     page = (
         _env()
         .get_template("scene.html")
@@ -341,12 +357,15 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
             not_checked=summary["not_checked"],
             coverage_floor=COVERAGE_FLOOR,
             failures=cmp.failures,
+            failure_anchor=triage.failure_anchor,
             labels=cmp.labels,
             renderers=summary["renderers"],
             overview=overview,
             hotspots=pics.hotspots(),
-            views=[v for v in views if v is not None],
-            flags=flags,
+            views=sorted(views, key=lambda v: v.standing.rank),
+            flags=list(flags.values()),
+            other_flags=others if others.shown_flags or others.explained_flags else None,
+            **_scene_baseline_context(summary, None),
             classification=cmp.classification,
             shading=summary["shading"],
             timings=cmp.timings,
@@ -357,6 +376,70 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
     folder.write("index.html", page)
     folder.write("summary.json", json.dumps(summary, indent=2))
     return summary
+
+
+def _sections(summary: dict, views: list[RendererView], ordered: list[FlagView]) -> list[FlagView]:
+    """Give each renderer's section its standing and its flags (``ordered``: in
+    :data:`triage.VERDICT_ORDER`); returns the flags of no section's renderer (one that did
+    not render), for a section of their own."""
+    by_name = {v.name: v for v in views}
+    for v in views:
+        v.standing = triage.standing(summary, v.name)
+        v.take_flags(fv for fv in ordered if fv.flag["renderer"] == v.name)
+    return [fv for fv in ordered if fv.flag["renderer"] not in by_name]
+
+
+#: Where ``write_index`` rewrites a scene's page with the baseline's changes: the block
+#: between ``<!-- csgcheck:NAME -->`` and ``<!-- /csgcheck:NAME -->``, rendered from the
+#: template ``_scene_NAME.html`` (each a partial the page includes between its markers). A
+#: value on the page is escaped (``autoescape``), so no scene's name can write a marker.
+SCENE_BLOCKS = ("summary", "baseline")
+
+
+def _scene_baseline_context(summary: dict, found: list[dict] | None) -> dict[str, object]:
+    """What the page's blocks :data:`SCENE_BLOCKS` show: the problems, worst first, with
+    links to them; the notes; and the changes against the baseline (``found``: None where
+    none was compared, as when the scene's page is first written)."""
+    return {
+        "problems": triage.problems(summary, found),
+        "notes": triage.notes(summary, found),
+        "compared": found is not None,
+        "regressions": triage.regressions_of(found),
+        "drifts": [c for c in found or () if c["severity"] == Severity.WARNING.value],
+    }
+
+
+def _marker(name: str, end: bool = False) -> str:
+    return f"<!-- {'/' if end else ''}csgcheck:{name} -->"
+
+
+def rewrite_scene_blocks(page: str, context: dict[str, object]) -> str:
+    """``page`` with each of its :data:`SCENE_BLOCKS` rendered anew from ``context``; a page
+    without a block's markers (written by an older csgcheck) keeps what it has."""
+    for name in SCENE_BLOCKS:
+        head, start, rest = page.partition(_marker(name))
+        body, end, tail = rest.partition(_marker(name, end=True))
+        if start and end:
+            html = _env().get_template(f"_scene_{name}.html").render(**context)
+            page = head + start + html + end + tail
+    return page
+
+
+def _update_scene_pages(folder: Path, scene_summaries: list[dict], found: list[dict]) -> None:
+    """Write the baseline's changes onto each scene's page (its summary of problems and its
+    block against the baseline): the pages are written as each scene is compared, before
+    the run's changes are known (``report_cmd.run`` compares with the baseline last)."""
+    root = OutputFolder.of(folder)
+    for s in scene_summaries:
+        if not s.get("folder"):
+            continue
+        scene_folder = root / str(s["folder"])
+        page = scene_folder.read_text("index.html")
+        if page is None:
+            continue
+        new = rewrite_scene_blocks(page, _scene_baseline_context(s, triage.of_scene(found, s)))
+        if new != page:
+            scene_folder.write("index.html", new)
 
 
 def _stem(name: str) -> str:
@@ -405,8 +488,10 @@ def write_index(
     baseline=None,
     fail_undecided: bool = False,
 ) -> ReportResult:
-    """The index page and ``summary.json``, with the baseline comparison (``fail_undecided``:
-    an undecided flag fails the run too)."""
+    """The index page, its failures view (``failures.html``: the failing scenes only) and
+    ``summary.json``, with the baseline comparison, also written onto each scene's page
+    (``fail_undecided``: an undecided flag fails the run too). The index lists the failing
+    scenes first (:func:`triage.scene_rank`), the run's order kept within each rank."""
     summary = {"generated": info["generated"], "tools": info["tools"], "scenes": scene_summaries}
     found = changes(summary, baseline) if baseline else []
     regress = [c.message for c in found if c.severity is Severity.REGRESSION]
@@ -414,7 +499,13 @@ def write_index(
     summary["regressions"] = regress
     summary["changes"] = [c.to_json() for c in found]
     summary["exit_code"] = code
-    rows = [_index_row(s) for s in scene_summaries]
+    if baseline:
+        _update_scene_pages(folder, scene_summaries, summary["changes"])
+    ranked = sorted(
+        ((s, triage.of_scene(summary["changes"], s)) for s in scene_summaries),
+        key=lambda sc: triage.scene_rank(sc[0], sc[1], fail_undecided),
+    )
+    rows = [_index_row(s, mine, triage.fails(s, mine, fail_undecided)) for s, mine in ranked]
     overall = {EXIT_OK: "pass", EXIT_FAIL: "fail", EXIT_RENDERER: "a renderer failed", EXIT_NOT_CHECKED: "not checked"}[
         code
     ]
@@ -422,29 +513,28 @@ def write_index(
         {"href": page_link(p.parent.name), "name": p.parent.name}
         for p in sorted(folder.glob("tradeoff-*/index.html")) + sorted(folder.glob("stress-*/index.html"))
     ]
-    page = (
-        _env()
-        .get_template("index.html")
-        .render(
-            generated=info["generated"],
-            tools=info["tools"],
-            precision=info["precision"],
-            device=info["device"],
-            scenes=rows,
-            regressions=regress,
-            drifts=[c.message for c in found if c.severity is Severity.WARNING],
-            overall=overall,
-            overall_class={EXIT_OK: "agree", EXIT_RENDERER: "failed", EXIT_NOT_CHECKED: "notchecked"}.get(
-                code, "unexplained"
-            ),
-            exit_code=code,
-            columns=_columns(scene_summaries),
-            tally=_tally(scene_summaries),
-            studies=studies,
-        )
-    )
+    context = {
+        "generated": info["generated"],
+        "tools": info["tools"],
+        "precision": info["precision"],
+        "device": info["device"],
+        "total": len(rows),
+        "failing": sum(1 for r in rows if r["fails"]),
+        "regressions": regress,
+        "drifts": [c.message for c in found if c.severity is Severity.WARNING],
+        "overall": overall,
+        "overall_class": {EXIT_OK: "agree", EXIT_RENDERER: "failed", EXIT_NOT_CHECKED: "notchecked"}.get(
+            code, "unexplained"
+        ),
+        "exit_code": code,
+        "columns": _columns(scene_summaries),
+        "tally": _tally(scene_summaries),
+        "studies": studies,
+    }
+    template = _env().get_template("index.html")
     out = OutputFolder.of(folder).make()
-    out.write("index.html", page)
+    out.write("index.html", template.render(scenes=rows, failures_only=False, **context))
+    out.write("failures.html", template.render(scenes=[r for r in rows if r["fails"]], failures_only=True, **context))
     out.write("summary.json", json.dumps(summary, indent=2))
     return ReportResult(code, summary, folder / "index.html", found)
 
@@ -453,8 +543,10 @@ def write_index(
 MAX_REASON = 48
 
 
-def _index_row(s: dict) -> dict[str, object]:
-    """One scene's row on the index: its status with the reasons, a cell per renderer."""
+def _index_row(s: dict, found: Sequence[dict] = (), fails: bool = False) -> dict[str, object]:
+    """One scene's row on the index: its status with the reasons (its regressions against the
+    baseline among them: ``found``, its changes), a cell per renderer; ``fails``: whether it
+    fails the run (listed on the failures view)."""
     flags, meta = s["flags"], s.get("metamorphic")
     folder_name = s.get("folder") or slug(s["scene"])
     return {
@@ -463,7 +555,8 @@ def _index_row(s: dict) -> dict[str, object]:
         "thumbnail": page_link(folder_name, "ref.png"),
         "status": s["status"],
         "status_class": _status_class(s["status"]),
-        "reasons": _reasons(s),
+        "reasons": _reasons(s) + _regression_reasons(found),
+        "fails": fails,
         "cells": {r: _cell(s, r) for r in renderers_of(s)},
         "explained": sum(1 for f in flags if _verdict(f) == "explained"),
         "unexplained": sum(1 for f in flags if _verdict(f) == "unexplained"),
@@ -522,6 +615,12 @@ def _reasons(s: dict) -> list[dict[str, str]]:
     return out
 
 
+def _regression_reasons(found: Sequence[dict]) -> list[dict[str, str]]:
+    """A reason per regression of the scene against the baseline (the message its tooltip)."""
+    regress = triage.regressions_of(found)
+    return [{"class": "regression", "text": f"regression: {c['kind']}", "title": c["message"]} for c in regress]
+
+
 def _shorten(text: str) -> str:
     """A diagnosis for the index: without its parenthesis, at most :data:`MAX_REASON` characters."""
     short = re.sub(r"\s*\([^)]*\)", "", text).strip() or text
@@ -544,4 +643,4 @@ def now() -> str:
 
 def _verdict(flag: dict) -> str:
     """A summary flag's verdict (a summary written before issue 22 has only ``explained``)."""
-    return flag.get("verdict") or ("explained" if flag["explained"] else "unexplained")
+    return triage.verdict_of(flag).value
