@@ -27,6 +27,7 @@ from csgcheck.harness.report.pages import rewrite_scene_blocks, write_index, wri
 from csgcheck.scenes.request import RenderRequest
 
 INFO = {"generated": "now", "tools": "t", "precision": "fp64", "device": "d"}
+END_MARK = "<!-- /csgcheck:summary -->"
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +100,9 @@ def test_the_summary_at_the_top_links_to_each_problem(failing):
 
 
 def test_a_failed_renderer_is_first_and_linked_from_the_summary(tmp_path):
-    broken = ExternalRenderer("broken", (sys.executable, "-c", "import sys; sys.exit(5)"), "srgb", "Broken")
+    # its stderr holds a block's end marker: shown escaped, it cannot end the block
+    code = f"import sys; sys.stderr.write({END_MARK!r}); sys.exit(5)"
+    broken = ExternalRenderer("broken", (sys.executable, "-c", code), "srgb", "Broken")
     cmp = compare(scenes.load("goruntu2"), RenderRequest(size=(40, 25)), ["ref", "mesh", broken])
     summary = write_scene(cmp, tmp_path / "goruntu2")
     assert "broken" in summary["failures"]
@@ -110,6 +113,8 @@ def test_a_failed_renderer_is_first_and_linked_from_the_summary(tmp_path):
     body = list(page.body.iter())
     assert body.index(failure) < body.index(page.get_element_by_id("pictures"))
     assert "exit code 5" in failure.text_content()
+    text = (tmp_path / "goruntu2" / "index.html").read_text()
+    assert END_MARK in failure.text_content() and text.count(END_MARK) == 1
 
 
 def _baseline_of(summary: dict) -> dict:

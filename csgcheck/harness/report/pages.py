@@ -1,5 +1,7 @@
-"""The regression report: per scene pictures, difference maps and flags, an index over
-scenes, a JSON summary beside it, and the comparison with a stored baseline.
+"""The regression report: per scene pictures, difference maps and flags (the failures first:
+:mod:`~csgcheck.harness.report.triage`), an index over scenes (the failing first) with a
+failures-only view (``failures.html``), a JSON summary beside it, and the comparison with a
+stored baseline, also written onto each scene's page.
 
 Exit codes (like OpenImageIO's ``idiff``): 0 everything agrees, is explained or undecided
 (``flags.Verdict``: shown and counted apart; ``fail_undecided`` makes it 1), 1 an
@@ -365,7 +367,7 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
             views=sorted(views, key=lambda v: v.standing.rank),
             flags=list(flags.values()),
             other_flags=others if others.shown_flags or others.explained_flags else None,
-            **_scene_baseline_context(summary, None),
+            **_scene_baseline_context(summary, None, None),
             classification=cmp.classification,
             shading=summary["shading"],
             timings=cmp.timings,
@@ -396,11 +398,15 @@ def _sections(summary: dict, views: list[RendererView], ordered: list[FlagView])
 SCENE_BLOCKS = ("summary", "baseline")
 
 
-def _scene_baseline_context(summary: dict, found: list[dict] | None) -> dict[str, object]:
+def _scene_baseline_context(summary: dict, found: list[dict] | None, before: dict | None) -> dict[str, object]:
     """What the page's blocks :data:`SCENE_BLOCKS` show: the problems, worst first, with
     links to them; the notes; and the changes against the baseline (``found``: None where
-    none was compared, as when the scene's page is first written)."""
+    none was compared, as when the scene's page is first written). ``scene`` and ``before``
+    (the baseline's summary of the scene, None where it has none) are there for a block
+    that sets the two side by side."""
     return {
+        "scene": summary,
+        "before": before,
         "problems": triage.problems(summary, found),
         "notes": triage.notes(summary, found),
         "compared": found is not None,
@@ -425,11 +431,12 @@ def rewrite_scene_blocks(page: str, context: dict[str, object]) -> str:
     return page
 
 
-def _update_scene_pages(folder: Path, scene_summaries: list[dict], found: list[dict]) -> None:
+def _update_scene_pages(folder: Path, scene_summaries: list[dict], found: list[dict], baseline: dict) -> None:
     """Write the baseline's changes onto each scene's page (its summary of problems and its
     block against the baseline): the pages are written as each scene is compared, before
     the run's changes are known (``report_cmd.run`` compares with the baseline last)."""
     root = OutputFolder.of(folder)
+    accepted = {b["scene"]: b for b in baseline.get("scenes", [])}  # by name, as baseline.changes matches them
     for s in scene_summaries:
         if not s.get("folder"):
             continue
@@ -437,7 +444,8 @@ def _update_scene_pages(folder: Path, scene_summaries: list[dict], found: list[d
         page = scene_folder.read_text("index.html")
         if page is None:
             continue
-        new = rewrite_scene_blocks(page, _scene_baseline_context(s, triage.of_scene(found, s)))
+        context = _scene_baseline_context(s, triage.of_scene(found, s), accepted.get(s["scene"]))
+        new = rewrite_scene_blocks(page, context)
         if new != page:
             scene_folder.write("index.html", new)
 
@@ -500,7 +508,7 @@ def write_index(
     summary["changes"] = [c.to_json() for c in found]
     summary["exit_code"] = code
     if baseline:
-        _update_scene_pages(folder, scene_summaries, summary["changes"])
+        _update_scene_pages(folder, scene_summaries, summary["changes"], baseline)
     ranked = sorted(
         ((s, triage.of_scene(summary["changes"], s)) for s in scene_summaries),
         key=lambda sc: triage.scene_rank(sc[0], sc[1], fail_undecided),
