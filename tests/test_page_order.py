@@ -211,6 +211,8 @@ def test_the_index_lists_failing_scenes_first_and_a_failures_view_only_them(tmp_
     assert index.xpath("//nav[@id='views']/a/@href") == ["failures.html"]
     assert "failures only (4)" in index.get_element_by_id("views").text_content()
     assert _page(tmp_path / "failures.html").xpath("//nav[@id='views']/a/@href") == ["index.html"]
+    banner = _page(tmp_path / "failures.html").xpath("string(//div[contains(@class, 'banner')])")
+    assert "7 scene(s)" in banner  # the run's, not the view's
     # with --fail-undecided an undecided scene fails too
     write_index(tmp_path, summaries, INFO, baseline=baseline, fail_undecided=True)
     assert "undecided" in _rows(tmp_path / "failures.html")
