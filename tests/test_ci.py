@@ -117,7 +117,10 @@ def test_a_planted_fault_is_a_failed_case_carrying_its_flags(tmp_path):
     flags = [f for f in summary["flags"] if f["verdict"] == "unexplained"]
     assert flags and all(f["key"] in failure.text and f["diagnosis"] in failure.text for f in flags)
     lines = ci.annotations(result.summary, result.changes)
-    assert lines and all(line.startswith("::error file=csgcheck/scenes/goruntu2.rt,title=") for line in lines)
+    # on the flagged primitive's block: P10 (the ground) starts at line 75 of goruntu2.rt
+    assert lines and all(
+        line.startswith("::error file=csgcheck/scenes/goruntu2.rt,line=75,col=1,title=") for line in lines
+    )
 
 
 def test_a_failed_renderer_is_an_error_case(tmp_path):
@@ -148,7 +151,7 @@ def test_github_actions_gets_annotations_and_a_job_summary(accepted, tmp_path):
     ]
     text = summary_md.read_text()
     assert text.startswith("earlier step\n## csgcheck report: fail (exit 1)")  # appended, not replaced
-    assert "| goruntu2 | explained |" in text and "### Regressions against the baseline" in text
+    assert "| goruntu2 | explained |" in text and "### Problems (1)" in text
 
 
 def test_workflow_commands_escape_what_github_would_misread():
@@ -299,4 +302,4 @@ def test_a_scene_change_of_a_reference_only_run_still_fails_a_case():
     found = bl.changes(now, base)
     assert [c.kind for c in found] == [bl.ChangeKind.REQUEST]
     cases = [o for o in ci.outcomes(now, found) if o.failed]
-    assert [(o.renderer, o.problems) for o in cases] == [("baseline", (found[0].message,))]
+    assert [(o.renderer, o.messages) for o in cases] == [("baseline", (found[0].message,))]

@@ -752,3 +752,24 @@ def read(path: str | Path) -> Scene:
     if len(data) > MAX_FILE_BYTES:
         raise SceneError(f"is larger than {MAX_FILE_BYTES >> 20} MiB, expected a .RT scene", str(p))
     return read_text(data, str(p))
+
+
+def name_positions(path: str | Path) -> dict[str, tuple[int, int]]:
+    """Where each primitive of a ``.RT`` file starts: its ``NAME`` to the line and column of
+    its block's keyword (``SPHERE``), 1-based. For a CI annotation on the primitive a flag names
+    (``ci.annotations``): the scene model keeps no positions, so the file is read again, and
+    a file that cannot be read or is no longer a valid scene gives ``{}`` (an annotation then
+    names the file alone)."""
+    try:
+        with Path(path).open("rb") as f:
+            data = _read_bounded(f, MAX_FILE_BYTES + 1)
+        r = _Reader(str(path))
+        blocks, _ = r.blocks(r.tokens(r.decode(data)))
+    except (OSError, SceneError):
+        return {}
+    out: dict[str, tuple[int, int]] = {}
+    for block in blocks:
+        names = [e.values[0].text for e in block.entries if e.key.text == "NAME" and e.values]
+        if names:
+            out.setdefault(names[0], (block.name.line, block.name.column))
+    return out

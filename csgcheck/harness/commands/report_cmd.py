@@ -29,7 +29,7 @@ from csgcheck.harness.commands.common import (
 from csgcheck.harness.engine.runs import scene_report
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.report.baseline import baseline_error, updated
-from csgcheck.harness.report.ci import CiOptions, emit
+from csgcheck.harness.report.ci import CiOptions, console_lines, emit
 from csgcheck.harness.report.log_text import log_line
 from csgcheck.harness.report.output_dir import INDEX_FILES, OutputFolder
 from csgcheck.harness.report.pages import EXIT_USAGE, now, unique_slugs, write_atomic, write_index
@@ -78,17 +78,18 @@ def run(args: argparse.Namespace) -> int:
     if args.update_baseline:
         write_atomic(Path(args.baseline), json.dumps(updated(result.summary, baseline), indent=2))
     summary_written = emit(ci, result.summary, result.changes, str(result.index), sys.stdout, write_atomic)
-    for line in _scene_lines(summaries, result.changes):
+    for line in _scene_lines(summaries) + console_lines(result.summary, result.changes, args.fail_undecided):
         print(log_line(line))
     print(log_line(f"report: {result.index} (exit {result.exit_code})"))
     return result.exit_code if summary_written or result.exit_code else EXIT_USAGE
 
 
-def _scene_lines(summaries: list[dict], found) -> list[str]:
+def _scene_lines(summaries: list[dict]) -> list[str]:
     """What the run prints on stdout after its annotations: a line per scene (with why it was
-    not checked, and each failed renderer's first line and the tail of its stderr), then a
-    line per change against the baseline. Each is a plain line, never a workflow command: the
-    caller prints it through :func:`~csgcheck.harness.report.log_text.log_line`."""
+    not checked, and each failed renderer's first line and the tail of its stderr); the
+    changes against the baseline and the count of problems follow (``ci.console_lines``).
+    Each is a plain line, never a workflow command: the caller prints it through
+    :func:`~csgcheck.harness.report.log_text.log_line`."""
     lines = []
     for s in summaries:
         n_un = sum(1 for f in s["flags"] if f["verdict"] == "unexplained")
@@ -105,7 +106,6 @@ def _scene_lines(summaries: list[dict], found) -> list[str]:
             first, *tail = why.splitlines() or [""]
             lines.append(f"  {r} FAILED: {first}")
             lines += [f"    | {line[:200]}" for line in tail[-8:]]
-    lines += [f"{c.severity.value}: {c.message}" for c in found]
     return lines
 
 

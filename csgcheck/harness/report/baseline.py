@@ -49,6 +49,9 @@ class ChangeKind(Enum):
     DRIFT = "metric drift"
     NEW_FLAG = "new flag"
     FAILED = "renderer failed"
+    #: a renderer the baseline's scene did not run: one warning, its flags not compared (they
+    #: have nothing to be new against; its unexplained flags fail the run as flags)
+    NEW_RENDERER = "new renderer"
 
 
 @dataclass(frozen=True)
@@ -64,12 +67,16 @@ class Change:
     kind : ChangeKind
     message : str
         One line for a person (``goruntu1: ID agreement with POV-Ray fell from ...``).
+    key : str or None
+        A new flag's key (``Flag.key``), so that a flag both new and unexplained is one
+        problem (``ci.outcomes``), not two.
     """
 
     scene: str
     renderer: str | None
     kind: ChangeKind
     message: str
+    key: str | None = None
 
     def __post_init__(self) -> None:
         # one printable line wherever it goes (a log, the index page, JUnit, the job summary):
@@ -79,7 +86,7 @@ class Change:
 
     @property
     def severity(self) -> Severity:
-        return Severity.WARNING if self.kind is ChangeKind.DRIFT else Severity.REGRESSION
+        return Severity.WARNING if self.kind in (ChangeKind.DRIFT, ChangeKind.NEW_RENDERER) else Severity.REGRESSION
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -275,15 +282,27 @@ def _scene_changes(s: dict, b: dict, baseline: dict) -> list[Change]:
                 name, "ref", ChangeKind.LOST_METRIC, f"{name}: the metamorphic checks are in the baseline, not run now"
             )
         )
+    new_renderers = sorted(set(renderers_of(s, True)) - set(renderers_of(b, True)))
+    for r in new_renderers:
+        out.append(
+            Change(
+                name,
+                r,
+                ChangeKind.NEW_RENDERER,
+                f"{name}: {names.get(r, r)} is new since the baseline (its flags are not compared with it; "
+                "accept it with --update-baseline)",
+            )
+        )
     old_keys = {f["key"] for f in b.get("flags", [])}
     for f in s.get("flags", []):
-        if f["key"] not in old_keys:
+        if f["key"] not in old_keys and f.get("renderer") not in new_renderers:
             out.append(
                 Change(
                     name,
                     f.get("renderer"),
                     ChangeKind.NEW_FLAG,
                     f"{name}: new flag {f['key']} ({f['area']} pixels, {f['diagnosis']})",
+                    f["key"],
                 )
             )
     return out

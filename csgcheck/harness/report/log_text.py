@@ -142,11 +142,19 @@ def _command_property(text: str) -> str:
     return _command_data(text).replace(":", "%3A").replace(",", "%2C")
 
 
-def workflow_command(kind: str, message: str, title: str, file: str | None = None) -> str:
-    """One workflow command line (``::error file=F,title=T::MESSAGE``), the only lines csgcheck
-    means a CI to read as commands: ``kind`` is csgcheck's own (``error``, ``warning``), the
-    rest escaped (module docstring)."""
-    props = ([f"file={_command_property(file)}"] if file else []) + [f"title={_command_property(title)}"]
+def workflow_command(
+    kind: str, message: str, title: str, file: str | None = None, line: int | None = None, col: int | None = None
+) -> str:
+    """One workflow command line (``::error file=F,line=L,col=C,title=T::MESSAGE``), the only
+    lines csgcheck means a CI to read as commands: ``kind`` is csgcheck's own (``error``,
+    ``warning``), the rest escaped (module docstring); ``line`` and ``col`` (1-based, GitHub's
+    "Workflow commands" documentation) only with a ``file``."""
+    where = [f"file={_command_property(file)}"] if file else []
+    if file and line is not None:
+        where.append(f"line={int(line)}")
+        if col is not None:
+            where.append(f"col={int(col)}")
+    props = where + [f"title={_command_property(title)}"]
     return f"::{kind} {','.join(props)}::{_command_data(message)}"
 
 
