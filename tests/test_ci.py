@@ -249,7 +249,7 @@ def test_the_ci_example_runs_commands_csgcheck_takes():
 
     text = (ROOT / "examples" / "ci" / "github-actions.yml").read_text()
     steps = yaml.safe_load(text)["jobs"]["csgcheck"]["steps"]
-    commands = [s["run"] for s in steps if str(s.get("run", "")).startswith("csgcheck ")]
+    commands = [line for s in steps for line in str(s.get("run", "")).splitlines() if line.startswith("csgcheck ")]
     commands += [
         line.split("#", 1)[1].strip() for line in text.splitlines() if line.strip().startswith("#   csgcheck ")
     ]
