@@ -114,7 +114,7 @@ def test_a_renderer_new_since_the_baseline_is_one_warning_not_a_regression_per_f
         "flags": [{**flag, "verdict": "explained"}, unexplained],
     }
     found = bl.changes({"scenes": [now_scene]}, base)
-    assert [(c.kind, c.severity) for c in found] == [(bl.ChangeKind.NEW_RENDERER, bl.Severity.WARNING)]
+    assert [(c.kind.value, c.severity.value) for c in found] == [("new renderer", "warning")]
     box = {"box": [0, 0, 1, 1], "category": "shading", "sides": []}
     now = {"scenes": [{**now_scene, "flags": [{**f, **box} for f in now_scene["flags"]]}]}
     outs = ci.outcomes(now, found)

@@ -11,16 +11,29 @@ annotations and a Markdown job summary.
   *skipped*, never passed, when its renderer alone was not checked (it compared too little of
   the model's pixels: ``compare.Coverage``). A scene or renderer lost since the baseline is a
   failed case of its own. Written with ``junitparser`` (the schema Jenkins,
-  GitLab and the GitHub test-report actions read).
+  GitLab and the GitHub test-report actions read), valid against the Jenkins xUnit plugin's
+  ``junit-10.xsd`` (:func:`junit_xml`).
+- **One count** (:func:`outcomes`, :func:`problems`, :func:`count`): each thing that fails is
+  one problem wherever it is said. A flag that is unexplained and new since the baseline is
+  one problem whose message says both; a renderer new since the baseline is one warning
+  (``ChangeKind.NEW_RENDERER``), its flags not "new"; a renderer that newly failed is its
+  error; a scene's own problem (a changed size, not checked) fails each of its cases but is
+  counted and annotated once. The console's count (``report: N problem(s)``), the ``::error``
+  annotations (before their cap) and the job summary's heading give the same number, and the
+  JUnit cases' failures and errors hold the same problems (a scene's own in each of its cases).
 - **Annotations** (under ``GITHUB_ACTIONS=true``): a workflow command per unexplained flag,
   regression and failed renderer (``::error``) and per undecided flag and drift (``::warning``),
-  pointing at the scene's ``.rt`` file: GitHub's "Workflow commands" documentation,
-  ``::error file={name},title={title}::{message}``, with ``%``, CR and LF escaped as
+  pointing at the scene's ``.rt`` file, relative to ``$GITHUB_WORKSPACE`` (:func:`workspace_path`),
+  and for a flag at the block of the primitive it is on (``line=`` and ``col=``,
+  :func:`csgcheck.scenes.rt_reader.name_positions`): GitHub's "Workflow commands" documentation,
+  ``::error file={name},line={line},col={col},title={title}::{message}``, with ``%``, CR and LF escaped as
   ``%25``, ``%0D``, ``%0A`` (and ``:`` and ``,`` in properties as ``%3A``, ``%2C``), as
   ``@actions/core`` ``command.ts`` escapes them, after a name's control characters are shown
   escaped (:func:`csgcheck.harness.report.log_text.workflow_command`). Every other line a run
   prints is a plain line GitHub cannot read as a command (``log_text.log_line``).
-- **Job summary**: a Markdown table appended to the file ``$GITHUB_STEP_SUMMARY`` names
+- **Job summary**: the count, a Markdown table, each failed renderer's reason and the
+  problems (the first :data:`MAX_SUMMARY_PROBLEMS`, with or without a baseline), appended to
+  the file ``$GITHUB_STEP_SUMMARY`` names
   (checked before the run: :meth:`CiOptions.step_summary_error`), its text Markdown-escaped
   (``log_text.markdown_text``).
 
@@ -375,7 +388,7 @@ class Count:
             new = f", {self.new_failing_flags} of them new since the baseline" if self.new_failing_flags else ""
             parts.append(f"{self.failing_flags} unexplained flag(s){new}")
         if self.others:
-            parts.append(f"{self.others} other(s): regressions, metamorphic checks, scenes not checked")
+            parts.append(f"{self.others} more: regressions, failed metamorphic checks, scenes not checked")
         if self.failed_renderers:
             parts.append(f"{self.failed_renderers} failed renderer(s)")
         return f"{self.total} problem(s)" + (f" ({'; '.join(parts)})" if parts else "")
