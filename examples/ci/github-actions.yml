@@ -22,7 +22,8 @@ jobs:
       # dependency: the versions its own CI ran)
       CSGCHECK_REPOSITORY: "YOUR-ORG/csgcheck"
       CSGCHECK_REF: "main"
-      # the compiled OpenCL kernels, kept between runs (2 scenes: 31 s cold, 11 s warm)
+      # the compiled OpenCL kernels (PoCL's builds inside), kept between runs: two scenes at
+      # 64x40 took 20.9 s with an empty cache, 7.0 s with a warm one (2 cores)
       CSGCHECK_CACHE: ${{ github.workspace }}/.csgcheck-cache/kernels
     steps:
       - uses: actions/checkout@v4
