@@ -242,3 +242,23 @@ def test_the_example_workflow_caches_installs_the_lock_and_publishes_the_junit()
     assert "junit.xml" in uses["dorny/test-reporter"]["with"]["path"]
     assert uses["actions/upload-artifact"]["with"]["path"] == "reports/"
     assert flow["permissions"]["checks"] == "write"
+
+
+def test_a_scenes_own_problem_fails_each_case_and_is_counted_once():
+    scene = {
+        "scene": "s",
+        "size": [64, 40],
+        "renderers": {"pov": {"label": "POV-Ray"}, "mine": {"label": "mine"}},
+        "classification": {"pov": {"agreement": 1.0}, "mine": {"agreement": 1.0}},
+        "failures": {},
+        "flags": [],
+        "status": "agree",
+    }
+    now = {"scenes": [{**scene, "size": [80, 50]}]}
+    found = bl.changes(now, {"scenes": [scene]})
+    assert [c.kind for c in found] == [bl.ChangeKind.REQUEST]
+    outs = ci.outcomes(now, found)
+    assert [o.renderer for o in outs if o.failed] == ["pov", "mine"]  # each case of the scene fails
+    errors = ci.annotations(now, found)
+    assert len(errors) == 1 and errors[0].endswith("::s: size 64x40 in the baseline, 80x50 now"), errors
+    assert ci.count(outs).total == 1

@@ -158,7 +158,7 @@ class Finding:
         One line (a flag's :func:`flag_line`, a change's message).
     primitive : str or None
         The ``NAME`` of the primitive a flag is on (its first side's, ``P10 (ground)`` read as
-        ``P10``), for the annotation's ``line=`` and ``col=`` (:func:`location`).
+        ``P10``), for the annotation's ``line=`` and ``col=`` (:class:`_Locator`).
     scene_wide : bool
         The scene's, not the case's (a changed size, a scene not checked): it fails each case
         of its scene, and is counted and annotated once.
@@ -349,17 +349,18 @@ def _renderer_outcome(
 
 
 def problems(outs: Sequence[Outcome]) -> list[tuple[Outcome, Finding]]:
-    """Each problem of the run once, with the case it is first said in (a scene-wide one is
-    said in each case of its scene): what the console counts, the annotations annotate and
-    the job summary lists, so that they all give one count."""
-    seen: set[tuple[str, str | None, str]] = set()
+    """Each problem of the run once, with the case it is said in (a scene-wide one with the
+    first of its scene's cases, each of which it fails): what the console counts, the
+    annotations annotate and the job summary lists, so that they all give one count."""
+    seen: set[tuple[str, str]] = set()
     out = []
     for o in outs:
         for p in o.problems:
-            key = (o.scene, None if p.scene_wide else o.renderer, p.message)
-            if key not in seen:
-                seen.add(key)
-                out.append((o, p))
+            if p.scene_wide:
+                if (o.scene, p.message) in seen:
+                    continue
+                seen.add((o.scene, p.message))
+            out.append((o, p))
     return out
 
 
