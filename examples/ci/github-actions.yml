@@ -57,7 +57,9 @@ jobs:
           mkdir -p reports
           csgcheck report scenes/*.rt -o reports --baseline ci/baseline.json --junit reports/junit.xml --jobs 2
       - name: The test report (a check run from the JUnit file)
-        if: ${{ !cancelled() }}
+        # a pull request from a fork gets a read-only token: no check run there (the artifact
+        # below still has the JUnit file)
+        if: ${{ !cancelled() && (github.event_name != 'pull_request' || !github.event.pull_request.head.repo.fork) }}
         uses: dorny/test-reporter@v1
         with:
           name: csgcheck
