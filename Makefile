@@ -27,8 +27,10 @@ venv: $(VENV)/.installed $(VENV)/bin/actionlint
 # releases at build time, which a machine that reaches only the package registries cannot).
 ACTIONLINT_VERSION := v1.7.12
 GO ?= $(shell command -v go || echo /usr/local/go/bin/go)
+# A machine without Go gets Debian's (golang-go).
 $(VENV)/bin/actionlint: | $(VENV)/.installed
-	GOFLAGS=-mod=mod GOBIN=$(abspath $(VENV))/bin $(GO) install github.com/rhysd/actionlint/cmd/actionlint@$(ACTIONLINT_VERSION)
+	@test -x "$(GO)" || tools/ensure-debian-packages.sh golang-go
+	GOFLAGS=-mod=mod GOBIN=$(abspath $(VENV))/bin "$$(test -x "$(GO)" && echo "$(GO)" || command -v go)" install github.com/rhysd/actionlint/cmd/actionlint@$(ACTIONLINT_VERSION)
 
 $(VENV)/.installed: requirements.txt pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
