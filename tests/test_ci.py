@@ -144,7 +144,7 @@ def test_github_actions_gets_annotations_and_a_job_summary(accepted, tmp_path):
     errors = [line for line in proc.stdout.splitlines() if line.startswith("::error ")]
     assert errors == [
         "::error title=csgcheck goruntu1 / baseline::goruntu1: in the baseline but not in this run "
-        "(run it, or accept its removal with --update-baseline)"
+        "(run it; or, its file gone, accept its removal with --update-baseline)"
     ]
     text = summary_md.read_text()
     assert text.startswith("earlier step\n## csgcheck report: fail (exit 1)")  # appended, not replaced
@@ -210,7 +210,7 @@ def test_lost_metrics_and_new_flags_are_regressions():
 
 def test_update_keeps_the_tolerances_and_bad_tolerances_are_refused():
     old = {**_summary(), "tolerances": {"agreement": 0.01, "scenes": {"s": {"flip": 0}}}}
-    assert bl.updated({**_summary(), "changes": []}, old)["tolerances"] == old["tolerances"]
+    assert bl.updated({**_summary(), "changes": []}, old).baseline["tolerances"] == old["tolerances"]
     for wrong, says in (
         ({"agreement": -1}, "expected a finite number >= 0"),
         ({"agreemnt": 0.1}, "is not a tolerance"),

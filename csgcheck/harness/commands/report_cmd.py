@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -28,11 +29,12 @@ from csgcheck.harness.commands.common import (
 )
 from csgcheck.harness.engine.runs import scene_report
 from csgcheck.harness.errors import UsageError
-from csgcheck.harness.report.baseline import baseline_error, updated
+from csgcheck.harness.report import baseline_pictures
+from csgcheck.harness.report.baseline import baseline_error, dumps, updated
 from csgcheck.harness.report.ci import CiOptions, emit
 from csgcheck.harness.report.log_text import log_line
 from csgcheck.harness.report.output_dir import INDEX_FILES, OutputFolder
-from csgcheck.harness.report.pages import EXIT_USAGE, now, unique_slugs, write_atomic, write_index
+from csgcheck.harness.report.pages import EXIT_OK, EXIT_USAGE, now, unique_slugs, write_atomic, write_index
 from csgcheck.harness.report.progress import Progress
 from csgcheck.scenes.request import RenderRequest
 
@@ -61,8 +63,9 @@ def run(args: argparse.Namespace) -> int:
     for scene in loaded:
         check_aspect(scene, args.size, renderers)
     baseline = _baseline(args)
+    before = _baseline_pictures(args, baseline, [scene.name for scene in loaded])
     if args.junit:
-        check_output_file(args.junit, "--junit")
+        _check_output_file(args.junit, "--junit")
     ci = CiOptions.from_environment(Path(args.junit) if args.junit else None, args.fail_undecided)
     wrong = ci.step_summary_error()
     if wrong:
@@ -73,13 +76,15 @@ def run(args: argparse.Namespace) -> int:
     root.check(INDEX_FILES)  # a link planted in -o: refused before any scene is rendered
     for folder in folders:
         folder.check()
-    summaries = _run_all(specs, folders, args, renderers, [_cost(scene, args.size) for scene in loaded])
+    costs = [_cost(scene, args.size) for scene in loaded]
+    befores = [before.get(scene.name) for scene in loaded]
+    summaries = _run_all(specs, folders, args, renderers, costs, befores)
     result = write_index(out, summaries, info, None if args.update_baseline else baseline, args.fail_undecided)
-    if args.update_baseline:
-        write_atomic(Path(args.baseline), json.dumps(updated(result.summary, baseline), indent=2))
-    summary_written = emit(ci, result.summary, result.changes, str(result.index), sys.stdout, write_atomic)
+    summary_written = emit(ci, result.summary, result.changes, str(result.index), sys.stdout, _write_making_folder)
     for line in _scene_lines(summaries, result.changes):
         print(log_line(line))
+    if args.update_baseline:
+        _update_baseline(args, baseline, result.summary, result.exit_code, root)
     print(log_line(f"report: {result.index} (exit {result.exit_code})"))
     return result.exit_code if summary_written or result.exit_code else EXIT_USAGE
 
@@ -114,15 +119,13 @@ def _baseline(args) -> dict | None:
     ``--update-baseline``, which then creates it, and its folder)."""
     if args.update_baseline and not args.baseline:
         raise UsageError("--update-baseline needs --baseline FILE (where to store this run's summary)")
+    if args.accept_failures and not args.update_baseline:
+        raise UsageError("--accept-failures goes with --update-baseline (it lets a failing run be accepted)")
     path = Path(args.baseline) if args.baseline else None
     if path is None:
         return None
     if args.update_baseline:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UsageError(f"--baseline {args.baseline}: cannot make its folder ({exc.strerror})") from None
-        check_output_file(args.baseline, "--baseline")
+        _check_output_file(args.baseline, "--baseline")
     if not path.is_file():
         if args.update_baseline:
             return None
@@ -139,6 +142,115 @@ def _baseline(args) -> dict | None:
     return baseline
 
 
+def _baseline_pictures(args, baseline: dict | None, names: list[str]) -> dict[str, dict[str, bytes]]:
+    """The baseline's small pictures of the scenes ``names`` (scene -> renderer -> PNG), read
+    before the run for the scene pages' before/after (:mod:`~csgcheck.harness.report.baseline_pictures`);
+    with ``--update-baseline`` the folders they are written into are checked for planted links
+    first (:meth:`~csgcheck.harness.report.output_dir.OutputFolder.check`)."""
+    if not args.baseline:
+        return {}
+    folder = baseline_pictures.folder_of(args.baseline)
+    scenes_ = (baseline or {}).get("scenes", [])
+    if args.update_baseline:
+        root = OutputFolder.of(folder)
+        root.check(("*.png",))
+        for name in baseline_pictures.scene_folders(scenes_, names).values():
+            (root / name).check(("*.png",))
+    wanted = set(names)
+    out: dict[str, dict[str, bytes]] = {}
+    for s in scenes_:
+        if s["scene"] in wanted:
+            pictures = {r: baseline_pictures.read(folder, rel) for r, rel in (s.get("pictures") or {}).items()}
+            out[s["scene"]] = {r: data for r, data in pictures.items() if data is not None}
+    return out
+
+
+def _update_baseline(args, old: dict | None, summary: dict, code: int, report: OutputFolder) -> None:
+    """Accept this run into ``--baseline`` (:func:`~csgcheck.harness.report.baseline.updated`:
+    only the scenes and renderers it ran are replaced), with each scene's small pictures
+    beside it, and print a line per scene; refused (one line, the run's exit code stands)
+    when the run fails, unless ``--accept-failures``."""
+    path = Path(args.baseline)
+    if code != EXIT_OK and not args.accept_failures:
+        print(
+            log_line(
+                f"baseline {path} not written: this run fails (exit {code}); fix what fails, or accept the run as "
+                "it is with --accept-failures"
+            )
+        )
+        return
+    folder = baseline_pictures.folder_of(path)
+    old_scenes = (old or {}).get("scenes", [])
+    places = baseline_pictures.scene_folders(old_scenes, [s["scene"] for s in summary["scenes"]])
+    writes: dict[str, bytes] = {}
+    redrawn: dict[str, list[str]] = {}
+    accepted = []
+    for s in summary["scenes"]:
+        pictures = {}
+        for r, thumb in (s.get("pictures") or {}).items():
+            rel = f"{places[s['scene']]}/{baseline_pictures.file_name(r)}"
+            writes[rel] = baseline_pictures.read_thumbnail(report.path / s["folder"], thumb)
+            pictures[r] = rel
+            was = baseline_pictures.read(folder, rel)
+            if was is not None and was != writes[rel]:
+                redrawn.setdefault(s["scene"], []).append(r)
+        accepted.append({**s, "pictures": pictures})
+    update = updated({**summary, "scenes": accepted}, old, _gone, redrawn)
+    root = OutputFolder.of(folder)
+    for rel, data in writes.items():
+        scene_folder, name = rel.split("/")
+        (root / scene_folder).write(name, data)
+    _write_making_folder(path, dumps(update.baseline))
+    kept = {rel for s in update.baseline["scenes"] for rel in (s.get("pictures") or {}).values()}
+    for rel in sorted({rel for s in old_scenes for rel in (s.get("pictures") or {}).values()} - kept):
+        scene_folder, name = rel.split("/")
+        (root / scene_folder).remove(name)
+    for line in update.scenes:
+        print(log_line(line.line()))
+    print(log_line(f"baseline: {path} written, {len(update.baseline['scenes'])} scene(s), pictures in {folder}"))
+
+
+def _gone(s: dict) -> str | None:
+    """Why baseline scene ``s``, not run, leaves the baseline: its file (``source``, as the
+    run that accepted it named it) is gone; a bundled scene never goes. None: it stays."""
+    source = s.get("source")
+    if not isinstance(source, str) or s["scene"] in scenes.bundled() or os.path.lexists(source):
+        return None
+    return f"its file {source} is gone"
+
+
+def _check_output_file(path: str, option: str) -> Path:
+    """``path`` as a file the run writes at its end, its folder made then when missing, as
+    pytest makes ``--junitxml``'s (``_pytest/junitxml.py``, ``LogXML.pytest_sessionfinish``:
+    ``os.makedirs(dirname, exist_ok=True)``): CI checks out no git-ignored ``reports/``.
+    Checked before any work, nothing created: an existing folder as
+    :func:`~csgcheck.harness.commands.common.check_output_file` checks it (a link, a device
+    or a folder at ``path`` refused); a missing one's nearest existing ancestor must be a
+    writable folder, and nothing on the way may be a dangling link."""
+    p = Path(path)
+    parent = p.absolute().parent
+    if parent.is_dir():
+        return check_output_file(path, option)
+    ancestor = parent
+    while not os.path.lexists(ancestor) and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        what = "is a dangling link" if ancestor.is_symlink() else "is not a folder"
+        raise UsageError(f"{option} {shown(str(path))}: cannot make its folder ({ancestor} {what})")
+    check_output_folder(ancestor, option)  # writable: a file is made there and removed
+    return p
+
+
+def _write_making_folder(path: Path, data: str | bytes) -> None:
+    """Write ``path`` atomically (:func:`~csgcheck.harness.report.pages.write_atomic`), its
+    folder made first when missing (checked before the run: :func:`_check_output_file`)."""
+    try:
+        Path(path).absolute().parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{shown(str(path))}: cannot make its folder ({exc.strerror})") from None
+    write_atomic(path, data)
+
+
 def _request(args) -> RenderRequest:
     return RenderRequest(size=args.size, precision=args.precision)
 
@@ -150,24 +262,26 @@ def _cost(scene: scenes.Scene, size: tuple[int, int] | None) -> int:
     return (len(scene.primitives) + 1) * w * h
 
 
-def _run_all(specs, folders: list[OutputFolder], args, renderers, costs: list[int]) -> list[dict[str, object]]:
+def _run_all(
+    specs, folders: list[OutputFolder], args, renderers, costs: list[int], befores: list
+) -> list[dict[str, object]]:
     """Every scene's summary, in the order of ``specs``: in this process (``--jobs 1``), or as
     tasks of the Dask engine (:mod:`csgcheck.harness.engine.cluster`) that ``fuzz`` runs on too: an embedded
     cluster of ``--jobs`` workers, or the cluster at ``--scheduler``, the costliest scenes
     first (``costs``: longest processing time first, so that no big scene starts last and
-    runs alone). Progress goes to stderr as each scene finishes, whatever order they finish
-    in."""
+    runs alone; ``befores``: the baseline's small pictures of each scene, for its page).
+    Progress goes to stderr as each scene finishes, whatever order they finish in."""
     progress = Progress(len(specs), "report", "scene")
     try:
         if args.jobs <= 1 and not args.scheduler:
             summaries = []
-            for spec, folder in zip(specs, folders, strict=True):
+            for spec, folder, before in zip(specs, folders, befores, strict=True):
                 progress.note(str(spec))
-                summary = scene_report(spec, folder, _request(args), renderers, progress=progress.note)
+                summary = scene_report(spec, folder, _request(args), renderers, progress=progress.note, before=before)
                 summaries.append(summary)
                 progress.advance(note=_done_note(summary))
             return summaries
-        return _run_on_engine(specs, folders, args, renderers, progress, costs)
+        return _run_on_engine(specs, folders, args, renderers, progress, costs, befores)
     finally:
         progress.close()
 
@@ -178,7 +292,7 @@ def _done_note(summary: dict[str, object]) -> str:
 
 
 def _run_on_engine(
-    specs, folders: list[OutputFolder], args, renderers, progress: Progress, costs: list[int]
+    specs, folders: list[OutputFolder], args, renderers, progress: Progress, costs: list[int], befores: list
 ) -> list[dict[str, object]]:
     """The scenes as Dask tasks (the report folder must be on a file system the workers see).
     A worker that dies has its task run again by the scheduler; one that dies every time is
@@ -203,6 +317,7 @@ def _run_on_engine(
                     renderers,
                     pure=False,
                     priority=costs[i],
+                    before=befores[i],
                 ): i
                 for i in order
             }
@@ -249,7 +364,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--update-baseline",
         action="store_true",
-        help="accept this run: write its summary to --baseline (keeping the baseline's tolerances)",
+        help="accept this run into --baseline: the scenes and renderers it ran replace theirs, the others are "
+        "kept (a scene whose file is gone is removed), the tolerances too; the scenes' small pictures go beside it "
+        "(ci/baseline/SCENE/NAME.png); a line per scene says what changed. Refused when the run fails",
+    )
+    p.add_argument(
+        "--accept-failures",
+        action="store_true",
+        help="with --update-baseline: accept a failing run too (exit 1, 3 or 4: its unexplained flags, failed "
+        "renderers and scenes not checked become the baseline's; the run's exit code stands)",
     )
     p.add_argument(
         "--junit",

@@ -22,16 +22,18 @@ def scene_report(
     renderers: Sequence[Renderer],
     with_metamorphic: bool = True,
     progress: Callable[[str], None] | None = None,
+    before: dict[str, bytes] | None = None,
 ) -> dict[str, object]:
     """Compare one scene and write its pictures and page into ``folder`` (the scene's own
     folder); returns its summary. ``request`` is what every renderer is asked for (its size
-    None: the scene's); ``renderers`` the reference (its memory limit) and the others."""
+    None: the scene's); ``renderers`` the reference (its memory limit) and the others;
+    ``before`` the baseline's small pictures of the scene by renderer, for its page."""
     scene, witnesses = openscad.scene_and_witnesses(spec)  # a model, or a scene imported from one
     cmp = compare(scene, request, renderers, progress=progress, witnesses=witnesses)
     meta = metamorphic.check(scene, cmp.request, cmp.renderers["ref"], cmp.cache) if with_metamorphic else None
     if progress:
         progress("metamorphic")
-    summary = write_scene(cmp, OutputFolder.of(folder), meta)
+    summary = write_scene(cmp, OutputFolder.of(folder), meta, before)
     summary["source"] = _source(scene.path)
     return summary
 

@@ -19,10 +19,12 @@ keeps them.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from enum import Enum
 
+from csgcheck.harness.report.baseline_pictures import picture_error
 from csgcheck.harness.report.log_text import printable
 
 #: How much worse than the baseline a metric may get before it is a regression.
@@ -185,6 +187,8 @@ def _scene_error(at: str, s: object) -> str | None:
             return f"{at}.flags[{j}] has no 'key'"
     if "metamorphic" in s and not isinstance(s["metamorphic"], (list, type(None))):
         return _shape_error(f"{at}.metamorphic", s["metamorphic"], "a list or null")
+    if "pictures" in s:
+        return picture_error(f"{at}.pictures", s["pictures"])
     return None
 
 
@@ -221,8 +225,8 @@ def changes(current: dict[str, object], baseline: dict[str, object]) -> list[Cha
                     b["scene"],
                     None,
                     ChangeKind.LOST_SCENE,
-                    f"{b['scene']}: in the baseline but not in this run (run it, or accept its removal with "
-                    "--update-baseline)",
+                    f"{b['scene']}: in the baseline but not in this run (run it; or, its file gone, accept its "
+                    "removal with --update-baseline)",
                 )
             )
     base_scenes = {s["scene"]: s for s in baseline.get("scenes", [])}
@@ -317,12 +321,15 @@ def _metric_changes(
                 )
             )
             continue
-        worse = was[metric] - now[metric] if HIGHER_IS_BETTER[metric] else now[metric] - was[metric]
+        # both as the baseline file keeps them (:data:`DECIMALS`): the run that was accepted
+        # compares equal to its own rounded figures, never as a drift of its rounding
+        old_value, new_value = rounded(was[metric]), rounded(now[metric])
+        worse = old_value - new_value if HIGHER_IS_BETTER[metric] else new_value - old_value
         if worse <= 0:  # better or the same (NaN is neither: it goes on, to a regression)
             continue
         verb = "fell" if HIGHER_IS_BETTER[metric] else "rose"
         towards = "with" if metric == "agreement" else "against"
-        text = f"{scene}: {title} {towards} {who} {verb} from {was[metric]:.5f} to {now[metric]:.5f}"
+        text = f"{scene}: {title} {towards} {who} {verb} from {old_value:.5f} to {new_value:.5f}"
         if worse <= allowed:
             out.append(Change(scene, r, ChangeKind.DRIFT, f"{text}, within its tolerance {allowed:g}"))
         else:  # worse than allowed, or not a number now (a NaN metric measured nothing)
@@ -341,15 +348,6 @@ def regressions(current: dict[str, object], baseline: dict[str, object]) -> list
     return [c.message for c in changes(current, baseline) if c.severity is Severity.REGRESSION]
 
 
-def updated(summary: dict[str, object], old: dict[str, object] | None) -> dict[str, object]:
-    """This run's summary as the new baseline, keeping the old one's tolerances."""
-    new = dict(summary)
-    new.pop("changes", None)
-    if old and "tolerances" in old:
-        new["tolerances"] = old["tolerances"]
-    return new
-
-
 def coverage_text(s: dict, r: str) -> str | None:
     """Renderer ``r``'s coverage on scene summary ``s`` (``classification.R.coverage``, the same
     under ``shading``, and a witness's under ``witnesses``): ``compared 93.5 % (IDs), 97.1 %
@@ -361,3 +359,241 @@ def coverage_text(s: dict, r: str) -> str | None:
         if cov is not None:
             parts.append(f"{100 * cov['share']:.1f} % ({what})")
     return f"compared {', '.join(parts)}" if parts else None
+
+
+# ------------------------------------------------------------------ the file as kept
+#: Decimals the baseline keeps of every number that is not a count. The comparison tells
+#: apart no less than its smallest default tolerance, 1e-3 (:data:`DEFAULT_TOLERANCES`; the
+#: judge's thresholds, ``csgcheck/harness/judge/thresholds.py``, never reach the baseline),
+#: and a tolerance of 0 (a scene's own) should still see one pixel: an ID agreement is a
+#: share of pixels, one pixel of a 10-megapixel picture is 1e-7. Seven decimals keep both;
+#: what they drop (the 17 digits a float64 prints) is below anything a comparison can
+#: tell, so the same accept twice writes the same digits.
+DECIMALS = 7
+#: Widest line of the file (a list or object short enough is written on one line, so that a
+#: change of one number is a change of one line, not of an object of numbers one per line).
+LINE_WIDTH = 120
+#: What a run's summary holds that the baseline does not keep: when it ran and its verdict
+#: against the previous baseline (the report's ``summary.json`` keeps them).
+RUN_ONLY = ("generated", "regressions", "changes", "exit_code")
+#: What a scene's summary holds that the baseline does not keep: its timings (which change
+#: every run) and its folder in the report (which depends on the other scenes run with it).
+SCENE_ONLY = ("timings", "folder")
+
+
+def rounded(value: object) -> object:
+    """``value`` with every finite float rounded to :data:`DECIMALS` (``round``: half to
+    even, the same on every machine), inside lists and objects too; counts, booleans and
+    text as they are."""
+    if isinstance(value, float):
+        return round(value, DECIMALS) if math.isfinite(value) else value
+    if isinstance(value, dict):
+        return {k: rounded(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [rounded(v) for v in value]
+    return value
+
+
+def _flag_order(flag: dict) -> tuple:
+    return (str(flag.get("renderer")), str(flag.get("key")), str(flag.get("box")), str(flag.get("area")))
+
+
+def stable_scene(s: dict) -> dict:
+    """Scene summary ``s`` as the baseline keeps it: no timings or report folder
+    (:data:`SCENE_ONLY`), its numbers :func:`rounded`, its flags and predictions sorted (by
+    renderer, key and box: the judge lists them in the order it found them, which a change
+    elsewhere in the picture reorders) and its shading by renderer (:func:`shadings`)."""
+    out = {k: v for k, v in s.items() if k not in SCENE_ONLY}
+    if "shading" in out:
+        out["shading"] = shadings(s)
+    if isinstance(out.get("flags"), list):
+        out["flags"] = sorted(out["flags"], key=_flag_order)
+    if isinstance(out.get("predictions"), list):
+        out["predictions"] = sorted(out["predictions"], key=lambda p: (str(p.get("renderer")), str(p.get("limit"))))
+    return rounded(out)
+
+
+def stable(baseline: dict) -> dict:
+    """A baseline as it is written: no time stamp or verdict of the run (:data:`RUN_ONLY`),
+    its scenes sorted by name, each :func:`stable_scene`."""
+    out = {k: v for k, v in baseline.items() if k not in RUN_ONLY}
+    out["scenes"] = sorted((stable_scene(s) for s in baseline.get("scenes", [])), key=lambda s: s["scene"])
+    return out
+
+
+def dumps(baseline: dict) -> str:
+    """The text of a baseline file: :func:`stable`, keys sorted, two spaces a level, every
+    list or object that fits in :data:`LINE_WIDTH` on one line, a newline at the end. The
+    same baseline is always the same bytes."""
+    return _formatted(stable(baseline), 0, 0) + "\n"
+
+
+def _formatted(value: object, level: int, taken: int) -> str:
+    """``value`` as JSON at indent ``level``, ``taken`` characters of its line already used."""
+    inline = json.dumps(value, sort_keys=True, separators=(", ", ": "))
+    if not isinstance(value, (dict, list)) or not value or 2 * level + taken + len(inline) <= LINE_WIDTH:
+        return inline
+    pad, end = "  " * (level + 1), "  " * level
+    if isinstance(value, dict):
+        items = []
+        for k in sorted(value):
+            head = f"{json.dumps(k)}: "
+            items.append(f"{pad}{head}{_formatted(value[k], level + 1, len(head))}")
+        return "{\n" + ",\n".join(items) + f"\n{end}}}"
+    return "[\n" + ",\n".join(f"{pad}{_formatted(v, level + 1, 0)}" for v in value) + f"\n{end}]"
+
+
+# ------------------------------------------------------------------ updating
+class Verb(Enum):
+    """What ``--update-baseline`` did to a scene of the baseline."""
+
+    ADDED = "added"
+    CHANGED = "changed"
+    UNCHANGED = "unchanged"
+    KEPT = "kept"
+    REMOVED = "removed"
+
+
+@dataclass(frozen=True)
+class SceneUpdate:
+    """One scene's line of an update (``baseline: changed goruntu2 (pov: classification)``)."""
+
+    scene: str
+    verb: Verb
+    detail: str = ""
+
+    def line(self) -> str:
+        return f"baseline: {self.verb.value} {self.scene}" + (f" ({self.detail})" if self.detail else "")
+
+
+@dataclass(frozen=True)
+class Update:
+    """The new baseline and what changed, scene by scene (in the file's order)."""
+
+    baseline: dict
+    scenes: tuple[SceneUpdate, ...]
+
+
+#: The parts of a scene summary that are objects by renderer name.
+RENDERER_PARTS = ("renderers", "failures", "classification", "shading", "witnesses", "pictures")
+#: The parts of a scene summary that are lists of objects naming their ``renderer``.
+RENDERER_LISTS = ("flags", "predictions")
+
+
+def _renderer_part(s: dict, r: str) -> dict:
+    """Everything scene summary ``s`` says of renderer ``r``."""
+    part = {k: (shadings(s) if k == "shading" else s.get(k, {})).get(r) for k in RENDERER_PARTS}
+    part.update({k: [x for x in s.get(k, []) if x.get("renderer") == r] for k in RENDERER_LISTS})
+    part["not_checked"] = (s.get("not_checked") or {}).get("renderers", {}).get(r)
+    return {k: v for k, v in part.items() if v not in (None, [])}
+
+
+def _with_renderer(s: dict, r: str, part: dict) -> None:
+    """Put renderer ``r``'s ``part`` (:func:`_renderer_part` of another summary) into ``s``."""
+    for k in RENDERER_PARTS:
+        if k in part:
+            s[k] = {**(shadings(s) if k == "shading" else s.get(k, {})), r: part[k]}
+    for k in RENDERER_LISTS:
+        s[k] = [*s.get(k, []), *part.get(k, [])]
+    if "not_checked" in part:
+        nc = dict(s.get("not_checked") or {"scene": None})
+        nc["renderers"] = {**nc.get("renderers", {}), r: part["not_checked"]}
+        s["not_checked"] = nc
+
+
+def _status(s: dict) -> str:
+    """A merged scene's status, the worst that holds (as ``Comparison.status`` decides it,
+    ``csgcheck/harness/judge/compare.py``), from its parts: the renderers kept from the old
+    baseline count as they were accepted."""
+    verdicts = {f.get("verdict") for f in s.get("flags", [])}
+    if s.get("failures"):
+        return "renderer failed"
+    for verdict in ("unexplained", "undecided"):
+        if verdict in verdicts:
+            return verdict
+    if (s.get("not_checked") or {}).get("scene"):
+        return "not checked"
+    return "explained" if s.get("flags") else "agree"
+
+
+def _merged(new: dict, old: dict) -> tuple[dict, list[str]]:
+    """Scene summary ``new`` (this run's) with the renderers of ``old`` it did not run kept,
+    and what was dropped: when the scene was rendered at another size or precision, the old
+    renderers' figures are not comparable with the new ones, and go."""
+    ran = set(renderers_of(new, True))
+    others = [r for r in renderers_of(old, True) if r not in ran]
+    if not others:
+        return new, []
+    request = [k for k in ("size", "precision") if old.get(k) != new.get(k)]
+    if request:
+        return new, [f"{r} dropped: rendered at another {' and '.join(request)}" for r in others]
+    out = {**new, "shading": shadings(new)}
+    for r in others:
+        _with_renderer(out, r, _renderer_part(old, r))
+    out["status"] = _status(out)
+    return out, []
+
+
+def _what_changed(new: dict, old: dict, redrawn: list[str]) -> str:
+    """The parts of a scene that changed: scene-wide keys (the size and precision with their
+    values), then each renderer's (``redrawn``: those whose small picture changed)."""
+    new_s, old_s = stable_scene(new), stable_scene(old)
+    by_renderer = set(RENDERER_PARTS) | set(RENDERER_LISTS) | {"not_checked"}
+    parts = []
+    for k in sorted(set(new_s) | set(old_s)):
+        if k in by_renderer or new_s.get(k) == old_s.get(k):
+            continue
+        parts.append(f"{k} {_shown(old_s.get(k))} -> {_shown(new_s.get(k))}" if k in ("size", "precision") else k)
+    if (new_s.get("not_checked") or {}).get("scene") != (old_s.get("not_checked") or {}).get("scene"):
+        parts.append("not_checked")
+    for r in sorted(set(renderers_of(new_s, True)) | set(renderers_of(old_s, True))):
+        a, b = _renderer_part(new_s, r), _renderer_part(old_s, r)
+        if not b:
+            parts.append(f"{r} added")
+        elif not a:
+            parts.append(f"{r} removed")
+        else:
+            what = [k for k in sorted(set(a) | set(b)) if k != "pictures" and a.get(k) != b.get(k)]
+            what += ["picture"] if r in redrawn or a.get("pictures") != b.get("pictures") else []
+            if what:
+                parts.append(f"{r}: {', '.join(what)}")
+    return "; ".join(parts)
+
+
+def updated(summary: dict, old: dict | None, gone=lambda s: None, redrawn: dict | None = None) -> Update:
+    """The baseline after accepting this run (``summary``, its ``summary.json``) over ``old``.
+
+    Only what the run covered is replaced: each scene it ran, and in it each renderer it
+    ran; a renderer of the old baseline the run did not run on a scene is kept (unless the
+    scene was rendered at another size or precision: :func:`_merged`), and a scene it did not
+    run is kept, unless ``gone(scene_summary)`` gives why it goes (its file deleted:
+    :func:`~csgcheck.harness.commands.report_cmd` asks). The old baseline's tolerances are
+    kept. ``redrawn``: the renderers of each scene whose small picture changed (the picture
+    is not in the summary). Returns the new baseline and a :class:`SceneUpdate` per scene,
+    old and new."""
+    base = {**(old or {}), **{k: v for k, v in summary.items() if k not in RUN_ONLY and k != "scenes"}}
+    if old and "tolerances" in old:
+        base["tolerances"] = old["tolerances"]
+    before = {s["scene"]: s for s in (old or {}).get("scenes", [])}
+    now = {s["scene"]: s for s in summary["scenes"]}
+    scenes_, lines = [], []
+    for name in sorted(set(before) | set(now)):
+        if name not in now:
+            why = gone(before[name])
+            if why:
+                lines.append(SceneUpdate(name, Verb.REMOVED, why))
+            else:
+                scenes_.append(before[name])
+                lines.append(SceneUpdate(name, Verb.KEPT, "not run"))
+            continue
+        if name not in before:
+            scenes_.append(now[name])
+            lines.append(SceneUpdate(name, Verb.ADDED))
+            continue
+        merged, dropped = _merged(now[name], before[name])
+        scenes_.append(merged)
+        what = _what_changed(merged, before[name], (redrawn or {}).get(name, []))
+        changed = "; ".join(filter(None, [what, *dropped]))
+        lines.append(SceneUpdate(name, Verb.CHANGED, changed) if changed else SceneUpdate(name, Verb.UNCHANGED))
+    base["scenes"] = scenes_
+    return Update(stable(base), tuple(lines))

@@ -195,6 +195,22 @@ class OutputFolder:
             plt.close(fig)
         self.write(file, buf.getvalue())
 
+    def remove(self, file: str) -> None:
+        """Remove ``file`` from this folder when it is a regular file there (a link at it, or
+        at a folder on the way, is refused as :meth:`output` refuses it; a missing one is no
+        error): the baseline's pictures of a scene it no longer keeps."""
+        name = _plain_name(file)
+        with self._opened(create=False) as fd:
+            if fd is None:
+                return
+            mode = _lstat_mode(name, fd)
+            if mode is None:
+                return
+            if not stat.S_ISREG(mode):
+                raise _refusal(self.path / name, Path(self.root), mode)
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(name, dir_fd=fd)
+
     def open_new(self, file: str) -> TextIO:
         """``file`` made anew, empty, and open for writing as text: a log kept open for a run
         (``fuzz``'s ``scenes.jsonl``). Made as :meth:`output` makes a file and renamed onto

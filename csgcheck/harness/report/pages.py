@@ -27,7 +27,7 @@ import numpy as np
 from csgcheck.harness.judge.compare import COVERAGE_FLOOR, Comparison, model_of
 from csgcheck.harness.judge.flags import Status, Verdict
 from csgcheck.harness.renderers import BUILTIN, FULL
-from csgcheck.harness.report import pictures
+from csgcheck.harness.report import baseline_pictures, pictures
 from csgcheck.harness.report.baseline import Change, Severity, changes, coverage_text, labels, renderers_of, shadings
 from csgcheck.harness.report.log_text import printable
 from csgcheck.harness.report.output_dir import OutputFolder
@@ -317,8 +317,9 @@ class _ScenePictures:
         return FlagView(k, f.to_json(), crops)
 
 
-def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) -> dict[str, object]:
-    """The scene's pictures and page; returns the scene's JSON summary."""
+def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None, before=None) -> dict[str, object]:
+    """The scene's pictures and page; returns the scene's JSON summary (``before``: the
+    baseline's small pictures by renderer, shown against this run's: :mod:`.baseline_pictures`)."""
     folder = OutputFolder.of(folder).make()
     pics = _ScenePictures(cmp, folder)
     overview = pics.overview()
@@ -329,6 +330,9 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
     summary = cmp.to_json()
     summary["folder"] = folder.name
     summary["metamorphic"] = [m.to_json() for m in metamorphic] if metamorphic is not None else None
+    colours = {"ref": cmp.ref.colour, **{r: o.colour for r, o in cmp.outputs.items() if o.ok and o.colour is not None}}
+    summary["pictures"] = baseline_pictures.write_thumbnails(folder, colours)
+    before_after = baseline_pictures.before_after(folder, summary["pictures"], before, cmp.labels, cmp.size)
     page = (
         _env()
         .get_template("scene.html")
@@ -352,6 +356,7 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
             timings=cmp.timings,
             metamorphic=summary["metamorphic"],
             predictions=summary["predictions"],
+            before_after=before_after,
         )
     )
     folder.write("index.html", page)
