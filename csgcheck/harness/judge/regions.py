@@ -361,11 +361,13 @@ def describe(scene: Scene, prim: int, surface: int | None = None) -> str:
 
 
 def sides(scene: Scene, region: np.ndarray, ref_ids, ref_surface, other_ids, label: str, top: int = 3):
-    """The most common (reference surface, other renderer's primitive) pairs in a region."""
+    """The most common (reference surface, other renderer's primitive) pairs in a region;
+    pairs of as many pixels in the order of their ids (not of the pixel first met, which a
+    change elsewhere in the region reorders: the first pair names the flag's baseline key)."""
     pairs: dict[tuple[int, int, int], int] = {}
     for a, s, b in zip(ref_ids[region].tolist(), ref_surface[region].tolist(), other_ids[region].tolist(), strict=True):
         pairs[(a, s if a >= 0 else 0, b)] = pairs.get((a, s if a >= 0 else 0, b), 0) + 1
-    ranked = sorted(pairs.items(), key=lambda kv: -kv[1])[:top]
+    ranked = sorted(pairs.items(), key=lambda kv: (-kv[1], kv[0]))[:top]
     return [
         {"reference": describe(scene, a, s), "other": describe(scene, b), "renderer": label, "pixels": n}
         for (a, s, b), n in ranked
