@@ -1,5 +1,11 @@
-"""The baseline: an accepted run's ``summary.json``, kept where it can be committed (the
-README's CI workflow keeps it at ``ci/baseline.json``), and what a new run changed against it.
+"""The baseline: the accepted runs' scene summaries, kept where they can be committed (the
+README's CI workflow keeps them at ``ci/baseline.json``, their small pictures beside it:
+:mod:`.baseline_pictures`), what a new run changed against it, and how a run is accepted.
+
+Accepting (``--update-baseline``, :func:`updated`) replaces only what the run covered, the
+scenes and in them the renderers it ran, and writes a file made to be diffed (:func:`dumps`):
+keys and scenes sorted, no time stamp or timings, numbers rounded to :data:`DECIMALS`, short
+lists and objects on one line; the same accept twice is the same bytes.
 
 A run *regresses* (exit 1) when, against the baseline,
 
