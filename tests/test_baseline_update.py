@@ -169,6 +169,15 @@ def test_the_same_accept_twice_is_the_same_bytes_and_the_page_shows_before_and_a
     assert (page_folder / "baseline-pov.png").read_bytes() == kept
     ref = images.decode((page_folder / "baseline-ref.png").read_bytes())
     assert ref.shape == (25, 40, 3) and len(np.unique(ref.reshape(-1, 3), axis=0)) > 10
+    # a link planted among the baseline's pictures is refused before any work, not written through
+    secret = tmp_path / "secret"
+    secret.write_text("keep")
+    planted = tmp_path / "ci" / "baseline" / "goruntu2" / "pov.png"
+    planted.unlink()
+    planted.symlink_to(secret)
+    proc = _update(tmp_path, "goruntu2")
+    assert proc.returncode == 2 and "is a symbolic link inside the output folder" in proc.stderr
+    assert secret.read_text() == "keep" and "report: 1/1" not in proc.stderr
 
 
 def test_a_size_change_is_a_short_diff(tmp_path):

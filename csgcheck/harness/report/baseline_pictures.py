@@ -38,7 +38,8 @@ THUMB_WIDTH = 160
 #: Largest baseline picture read (bytes): a small picture is a few kilobytes; anything far
 #: larger is not one csgcheck wrote.
 MAX_PICTURE_BYTES = 4 << 20
-#: Widest the before/after pair is shown on the scene page (CSS pixels).
+#: Widest the before/after pair is shown on the scene page (CSS pixels; a small picture of a
+#: small scene is shown 4 times its size, its pixels square: ``image-rendering: pixelated``).
 SHOWN_WIDTH = 320
 
 
@@ -94,14 +95,15 @@ def before_after(
     (``thumbs``) as ``baseline-NAME.png``; one :class:`BeforeAfter` per renderer that has both."""
     out = []
     w, h = size
-    shown_h = max(1, round(SHOWN_WIDTH * h / w))
+    shown_w = min(SHOWN_WIDTH, 4 * max(1, w // max(1, math.ceil(w / THUMB_WIDTH))))  # 4x a small one, at most
+    shown_h = max(1, round(shown_w * h / w))
     for r, after in thumbs.items():
         data = (before or {}).get(r)
         if data is None:
             continue
         name = f"baseline-{file_name(r)}"
         folder.write(name, data)
-        out.append(BeforeAfter(r, labels.get(r, r), name, after, SHOWN_WIDTH, shown_h))
+        out.append(BeforeAfter(r, labels.get(r, r), name, after, shown_w, shown_h))
     return out
 
 
