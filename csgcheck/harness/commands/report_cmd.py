@@ -59,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
         for scene in loaded:
             require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     out = check_output_folder(args.output, "-o")
+    if out.is_symlink() and not out.exists():  # made when missing, through no dangling link
+        raise UsageError(f"-o {shown(str(out))}: is a dangling link, expected a folder")
     renderers = chosen_renderers(args)
     for scene in loaded:
         check_aspect(scene, args.size, renderers)

@@ -379,9 +379,11 @@ DECIMALS = 7
 #: Widest line of the file (a list or object short enough is written on one line, so that a
 #: change of one number is a change of one line, not of an object of numbers one per line).
 LINE_WIDTH = 120
-#: What a run's summary holds that the baseline does not keep: when it ran and its verdict
-#: against the previous baseline (the report's ``summary.json`` keeps them).
-RUN_ONLY = ("generated", "regressions", "changes", "exit_code")
+#: What a run's summary holds that the baseline does not keep: when it ran, its verdict
+#: against the previous baseline and the tools of that run alone (each scene keeps the
+#: versions of its renderers, ``renderers.NAME.version``; the report's ``summary.json``
+#: keeps all of them).
+RUN_ONLY = ("generated", "regressions", "changes", "exit_code", "tools")
 #: What a scene's summary holds that the baseline does not keep: its timings (which change
 #: every run) and its folder in the report (which depends on the other scenes run with it).
 SCENE_ONLY = ("timings", "folder")
