@@ -29,7 +29,7 @@ import numpy as np
 from csgcheck.harness.judge.compare import COVERAGE_FLOOR, Comparison, model_of
 from csgcheck.harness.judge.flags import Status, Verdict
 from csgcheck.harness.renderers import BUILTIN, FULL
-from csgcheck.harness.report import pictures, triage
+from csgcheck.harness.report import baseline_pictures, pictures, triage
 from csgcheck.harness.report.baseline import Change, Severity, changes, coverage_text, labels, renderers_of, shadings
 from csgcheck.harness.report.log_text import printable
 from csgcheck.harness.report.output_dir import OutputFolder
@@ -333,8 +333,9 @@ class _ScenePictures:
         return FlagView(k, f.to_json(), crops)
 
 
-def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) -> dict[str, object]:
-    """The scene's pictures and page; returns the scene's JSON summary."""
+def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None, before=None) -> dict[str, object]:
+    """The scene's pictures and page; returns the scene's JSON summary (``before``: the
+    baseline's small pictures by renderer, shown against this run's: :mod:`.baseline_pictures`)."""
     folder = OutputFolder.of(folder).make()
     pics = _ScenePictures(cmp, folder)
     overview = pics.overview()
@@ -347,6 +348,9 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
     flags = {k: pics.flag(k, f) for k, f in pics.numbered}
     others = RendererView("", "renderers with no pictures", "flags-other")
     others.take_flags(_sections(summary, views, [flags[k] for k in triage.flag_order(summary["flags"])]))
+    colours = {"ref": cmp.ref.colour, **{r: o.colour for r, o in cmp.outputs.items() if o.ok and o.colour is not None}}
+    summary["pictures"] = baseline_pictures.write_thumbnails(folder, colours)
+    before_after = baseline_pictures.before_after(folder, summary["pictures"], before, cmp.labels, cmp.size)
     page = (
         _env()
         .get_template("scene.html")
@@ -373,6 +377,7 @@ def write_scene(cmp: Comparison, folder: Path | OutputFolder, metamorphic=None) 
             timings=cmp.timings,
             metamorphic=summary["metamorphic"],
             predictions=summary["predictions"],
+            before_after=before_after,
         )
     )
     folder.write("index.html", page)
