@@ -8,7 +8,11 @@ Installed with csgcheck (the ``pytest11`` entry point ``csgcheck``), or named wi
         csgcheck.assert_clean("goruntu2", ["mine"], size=(160, 100))
 
 ``mine`` is a renderer declared in the ``csgcheck.toml`` of the folder pytest runs in (or
-of ``--csgcheck-config FILE``, or the ini option ``csgcheck_config``). A scene that fails
+of ``--csgcheck-config FILE``, or the ini option ``csgcheck_config``). With no renderer list
+(``csgcheck.assert_clean("goruntu2")``) every renderer declared there is checked: the fixture
+is for a project's own renderers, so that is what a test that names none means (a built-in
+renderer is checked only when named, ``["pov"]``); a project that declares none gets a
+``ValueError`` saying so and where the file was looked for. A scene that fails
 raises an ``AssertionError`` listing each unexplained flag; its report page (pictures, flags
 outlined, metrics) is written under ``--csgcheck-pages DIR`` (default: the test's temporary
 folder) and named in the message.
@@ -45,20 +49,41 @@ class Checker:
         self.config = config
         self.pages = pages
 
-    def check(self, scene, renderers=("pov",), **options):
-        """:func:`csgcheck.check` with the session's ``csgcheck.toml``."""
+    def check(self, scene, renderers=None, **options):
+        """:func:`csgcheck.check` with the session's ``csgcheck.toml``; ``renderers`` None:
+        every renderer it declares (see the module docstring)."""
         import csgcheck
         from csgcheck.harness.cli import stop_signals_unwind
         from csgcheck.harness.errors import Terminated
 
         config = options.pop("config", self.config)
+        if renderers is None:
+            renderers = self.declared(config)
         try:
             with stop_signals_unwind():
                 return csgcheck.check(scene, renderers, config=config, **options)
         except Terminated as exc:  # everything the check started has ended: stop the session, not the test
             pytest.exit(f"csgcheck: terminated ({exc.signal_name})", returncode=int(exc.code))
 
-    def assert_clean(self, scene, renderers=("pov",), allow_undecided: bool = True, **options):
+    @staticmethod
+    def declared(config: str | None) -> list[str]:
+        """The names of the renderers ``config`` (None: ``./csgcheck.toml``) declares; a
+        ``ValueError`` when it declares none or is not there."""
+        from csgcheck.harness.renderers import ContractError, declared
+
+        try:
+            found = declared(config)
+        except ContractError as exc:
+            raise ValueError(str(exc)) from None
+        if not found:
+            where = f"{found.config} declares none" if found.config else f"no csgcheck.toml at {found.looked}"
+            raise ValueError(
+                f"the csgcheck fixture checks your declared renderers when none is named, and {where}: declare "
+                "one as [renderers.NAME] (or give --csgcheck-config FILE), or name renderers, e.g. ['pov']"
+            )
+        return list(found)
+
+    def assert_clean(self, scene, renderers=None, allow_undecided: bool = True, **options):
         """Check ``scene`` and fail the test on an unexplained flag or a failed renderer; the
         scene's page is written when it fails. Returns the :class:`csgcheck.Check`."""
         result = self.check(scene, renderers, **options)

@@ -29,7 +29,7 @@ from csgcheck.harness.renderers.cache import RenderCache
 from csgcheck.harness.renderers.external import ColourEncoding, ContractError, ExternalRenderer
 from csgcheck.harness.renderers.interface import UNDECIDED, Renderer, RenderOutput
 from csgcheck.harness.renderers.mesh import MeshCaster
-from csgcheck.harness.renderers.model import FULL, ModelError, RendererModel, SpecularModel
+from csgcheck.harness.renderers.model import FULL, ModelError, RendererModel, SpecularModel, toml_text
 from csgcheck.harness.renderers.openscad import OpenScad
 from csgcheck.harness.renderers.povray import PovRay
 from csgcheck.harness.renderers.reference import Reference
@@ -41,6 +41,14 @@ BUILTIN = ("ref", "pov", "scad", "mesh")
 CONFIG_NAME = "csgcheck.toml"
 #: Keys of a ``[renderers.NAME]`` table.
 CONFIG_KEYS = {"command": list, "colour": str, "label": str, "timeout": (int, float), "model": dict}
+#: What each key of :data:`CONFIG_KEYS` takes, as TOML spells it (for an error).
+_KIND = {
+    "command": 'an array of strings, e.g. ["./mine", "{scene}", "{out}"]',
+    "colour": '"linear" or "srgb"',
+    "label": "a string",
+    "timeout": "a number of seconds",
+    "model": "a table, [renderers.NAME.model]",
+}
 
 __all__ = [
     "BUILTIN",
@@ -161,7 +169,7 @@ def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
     tables = data.get("renderers", {})
     if not isinstance(tables, dict):
         line = next((k for k, t in enumerate(text.splitlines()) if re.match(r"\s*renderers\s*=", t)), 0)
-        raise ContractError(f"{path}:{line + 1}:1: renderers = {tables!r:.40}: expected [renderers.NAME] tables")
+        raise ContractError(f"{path}:{line + 1}:1: renderers = {toml_text(tables)}: expected [renderers.NAME] tables")
     out = {}
     for name, table in tables.items():
         where, label = _where(path, text, name), quote(name, "")
@@ -174,7 +182,9 @@ def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
                     f"{at}: unknown key {quote(key)} in [renderers.{label}], expected {', '.join(CONFIG_KEYS)}"
                 )
             if not isinstance(value, CONFIG_KEYS[key]) or isinstance(value, bool):
-                raise ContractError(f"{at}: {key} = {value!r:.40} has the wrong type in [renderers.{label}]")
+                raise ContractError(
+                    f"{at}: {key} = {toml_text(value)} has the wrong type in [renderers.{label}], expected {_KIND[key]}"
+                )
         command = table.get("command")
         if not command or not all(isinstance(a, str) for a in command):
             at = _where(path, text, name, "command")
@@ -211,14 +221,32 @@ def parse_model(text: str) -> tuple[str, RendererModel]:
         raise ContractError(f"--model {name.strip()}: {exc}") from None
 
 
-def declared(
-    config: str | Path | None, declarations: Iterable[str] = (), models: Iterable[str] = ()
-) -> dict[str, ExternalRenderer]:
+class Declared(dict):
+    """The user's renderers by name (:func:`declared`), and where they were looked for: an
+    unknown name's error says which file was read, or that none was found where (a newcomer
+    running ``--renderers ref,mine`` outside the folder of its ``csgcheck.toml``).
+
+    Attributes
+    ----------
+    config : Path, optional
+        The ``csgcheck.toml`` read (None: none was).
+    looked : Path
+        Where it was looked for.
+    """
+
+    def __init__(self, items=(), config: Path | None = None, looked: Path | None = None):
+        super().__init__(items)
+        self.config = config
+        self.looked = looked if looked is not None else Path(CONFIG_NAME).absolute()
+
+
+def declared(config: str | Path | None, declarations: Iterable[str] = (), models: Iterable[str] = ()) -> Declared:
     """The user's renderers: those of ``config`` (None: ``./csgcheck.toml`` if there is one),
     then each ``--renderer`` declaration (a later one of the same name wins), then each
     ``--model NAME:...`` (it replaces the model of renderer NAME)."""
     path = Path(config) if config is not None else Path(CONFIG_NAME)
-    out = load_config(path) if config is not None or path.is_file() else {}
+    found = config is not None or path.is_file()
+    out = Declared(load_config(path) if found else {}, path.absolute() if found else None, path.absolute())
     for text in declarations:
         r = parse_declaration(text)
         out[r.name] = r
@@ -243,7 +271,7 @@ def resolve(
     device: str | None = None,
 ) -> list[Renderer]:
     """The renderers called ``names``, the reference first (added when missing)."""
-    externals = externals or {}
+    externals = externals if externals is not None else {}
     out: list[Renderer] = [builtin("ref", max_memory, device)]
     for name in dict.fromkeys(names):
         if name == "ref":
@@ -254,5 +282,21 @@ def resolve(
             out.append(builtin(name))
         else:
             known = [*BUILTIN, *externals]
-            raise ContractError(f"unknown renderer '{name}', expected some of {','.join(known)}")
+            raise ContractError(
+                f"unknown renderer '{name}', expected some of {','.join(known)}{_where_declared(name, externals)}"
+            )
     return out
+
+
+def _where_declared(name: str, externals: Mapping[str, ExternalRenderer]) -> str:
+    """What an unknown renderer's error adds: the config that was read and what it declares,
+    or that none was found where it was looked for, and how to declare ``name``."""
+    config, looked = getattr(externals, "config", None), getattr(externals, "looked", None)
+    if config is not None:
+        return f"; {config} declares {', '.join(n for n in externals if n not in BUILTIN) or 'none'}"
+    if looked is None:
+        return ""
+    return (
+        f"; no {CONFIG_NAME} was found ({looked} does not exist): declare it there as [renderers.{name}] with "
+        f"command = [...], name another file with --config FILE, or give --renderer '{name}=COMMAND'"
+    )

@@ -216,6 +216,28 @@ def _toml(value: object) -> str:
     return str(value)
 
 
+def toml_text(value: object) -> str:
+    """``value`` spelled as TOML writes it, for an error about a TOML file (``false``, not
+    Python's ``False``; ``"text"``; ``[1, "a"]``; ``{ k = 1 }``), cut as :func:`quote` cuts."""
+
+    def spell(v: object) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(spell(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {spell(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, float) and v != v:
+            return "nan"
+        if isinstance(v, float) and v in (float("inf"), float("-inf")):
+            return "inf" if v > 0 else "-inf"
+        return str(v)
+
+    return quote(spell(value), "")
+
+
 def _cli_value(text: str) -> object:
     """A CLI value as TOML would type it: true/false, an integer, else a string."""
     if text in ("true", "false"):
@@ -229,7 +251,7 @@ def _cli_value(text: str) -> object:
 def _checked(key: str, value: object, where: str) -> object:
     """``value`` of ``key`` if its type fits, else a :class:`ModelError`."""
     kind = KEYS[key].kind
-    shown = quote(value) if isinstance(value, str) else quote(str(value), "")
+    shown = quote(value) if isinstance(value, str) else toml_text(value)
     if kind == "bool":
         if not isinstance(value, bool):
             raise ModelError(f"{where}{key} = {shown}: expected true or false")
