@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
                 f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis_text}"
                 + {"explained": "", "undecided": " (UNDECIDED)", "unexplained": " (UNEXPLAINED)"}[f.verdict.value]
             )
+            for hint in f.hints:
+                say(f"    hint: {hint}")
         if args.out:
             say(f"  pictures and page: {Path(args.out) / 'index.html'}")
     if cmp.unexplained or (args.fail_undecided and cmp.undecided):

@@ -491,8 +491,22 @@ def compare(
         model = model_of(named[name])
         if out.ok and out.colour is not None and model.shaded:
             _shade(cmp.under(model), name, out)
+    _hints(cmp)
     cmp.timings["total"] = time.perf_counter() - t0
     return cmp
+
+
+def _hints(cmp: Comparison) -> None:
+    """Each renderer's adapter's ``hints`` (advice beside its unexplained flags, as its
+    ``predictors`` are asked about its disagreements) on the view it is judged in; a hint
+    adds a line to a flag and changes nothing else of it."""
+    for name, out in cmp.outputs.items():
+        advisers = getattr(cmp.renderers[name], "hints", ())
+        mine = [f for f in cmp.flags if f.renderer == name and f.verdict is Verdict.UNEXPLAINED]
+        if advisers and mine and out.ok:
+            view = cmp.under(model_of(cmp.renderers[name]))
+            for advise in advisers:
+                advise(view, name, out, mine)
 
 
 def model_of(renderer: Renderer) -> RendererModel:

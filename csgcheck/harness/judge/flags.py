@@ -112,6 +112,9 @@ class Flag:
     mask: np.ndarray | None = field(default=None, repr=False)
     #: the shading term a TERM or TERM_REGION diagnosis names
     term: str | None = None
+    #: advice beside the flag from the renderer's adapter (``hints``, e.g. a declaration that
+    #: looks wrong): shown with it, never part of its verdict or its key
+    hints: list[str] = field(default_factory=list)
 
     def __post_init__(self):
         self.category, self.kind = Category(self.category), Kind(self.kind)
@@ -155,5 +158,6 @@ class Flag:
             "explained": self.explained,
             "verdict": self.verdict.value,
             "detail": self.detail,
+            "hints": list(self.hints),
             "key": self.key(),
         }

@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from csgcheck import scenes
-from csgcheck.harness.renderers import process
+from csgcheck.harness.renderers import hints, process
 from csgcheck.harness.renderers.interface import RenderOutput, attempt
 from csgcheck.harness.renderers.model import FULL, RendererModel
 from csgcheck.harness.renderers.predictor import CoincidentShadowRays
@@ -157,6 +157,8 @@ class ExternalRenderer:
     #: feelers meet is decided by its render of the nudged scene, as for the built-ins; nothing
     #: else of it is documented (its precision is taken as exact)
     predictors = (CoincidentShadowRays(),)
+    #: advice beside its unexplained flags: a declaration its pictures contradict (hints.py)
+    hints = (hints.advise,)
 
     def __post_init__(self):
         if not NAME.fullmatch(self.name):

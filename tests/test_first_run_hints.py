@@ -1,0 +1,112 @@
+"""A renderer author's first hour (issue 41): the hints beside an unexplained flag that point
+at a wrong declaration (csgcheck/harness/renderers/hints.py), an unknown renderer's error that
+says where csgcheck.toml was looked for, TOML errors spelled as TOML, the fixture's default.
+
+The renderer under test is one of our own (tests/renderers/altered.py): the reference's
+faithful picture of a model, altered as an author's mistake alters it."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from csgcheck.harness.cli import main
+from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Verdict
+from csgcheck.harness.renderers import ContractError, ExternalRenderer, RendererModel, load_config
+from csgcheck.pytest_plugin import Checker
+from csgcheck.scenes import resolve
+from csgcheck.scenes.request import RenderRequest
+
+ALTERED = Path(__file__).resolve().parent / "renderers" / "altered.py"
+SIZE = (160, 100)
+
+
+def altered(*options: str, colour: str = "srgb", model: RendererModel | None = None) -> ExternalRenderer:
+    argv = (sys.executable, str(ALTERED), "{scene}", "{width}", "{height}", "{out}", *options)
+    return ExternalRenderer("client", argv, colour, model=model or RendererModel())
+
+
+def _judge(renderer: ExternalRenderer, scene: str = "goruntu1"):
+    cmp = compare(resolve(scene), RenderRequest(size=SIZE), ["ref", renderer])
+    return cmp, [f for f in cmp.flags if f.renderer == "client"]
+
+
+def test_linear_colour_declared_srgb_gets_the_encoding_hint_and_stays_unexplained():
+    cmp, flags = _judge(altered("--linear-out"))
+    hinted = [f for f in flags if f.hints]
+    assert len(hinted) == 1 and hinted[0].verdict is Verdict.UNEXPLAINED  # advice, not an explanation
+    assert 'its colour looks linear: declare colour = "linear"' in hinted[0].hints[0]
+    assert cmp.unexplained and hinted[0].to_json()["hints"] == hinted[0].hints
+    assert "suggest" not in " ".join(hinted[0].hints)  # the encoding, not a model
+    # declared as it writes, it agrees: the hint was right
+    assert _judge(altered("--linear-out", colour="linear"))[0].unexplained == []
+
+
+def test_srgb_colour_declared_linear_gets_the_reverse_hint():
+    _, flags = _judge(altered(colour="linear"))
+    assert any('looks sRGB: declare colour = "srgb"' in h for f in flags for h in f.hints)
+
+
+def test_a_renderer_that_models_less_and_declares_nothing_is_pointed_at_suggest(capsys):
+    cmd = (
+        f"client={sys.executable} {ALTERED} {{scene}} {{width}} {{height}} {{out}} --model shadows=false,specular=blinn"
+    )
+    assert main(["compare", "goruntu1", "--size", "160x100", "--renderers", "ref,client", "--renderer", cmd]) == 1
+    out = capsys.readouterr().out
+    hints = [line for line in out.splitlines() if line.startswith("    hint: ")]
+    assert len(hints) == 1 and "run `csgcheck suggest client`" in hints[0] and "declares no model" in hints[0]
+    assert "(UNEXPLAINED)" in out
+
+
+def test_no_hint_for_an_honest_declaration_or_a_real_bug():
+    cmp, flags = _judge(altered())
+    assert cmp.unexplained == [] and not any(f.hints for f in flags)
+    # declared with a model, a model hint is not given (the declaration is the user's)
+    model = RendererModel(shadows=False)
+    _, flags = _judge(altered("--model", "shadows=false,ambient=false", model=model))
+    assert flags and not any("suggest" in h for f in flags for h in f.hints)
+
+
+def test_an_unknown_renderer_says_no_config_was_found_and_how_to_declare_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", "goruntu1", "--size", "40x25", "--renderers", "ref,client"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"no csgcheck.toml was found ({tmp_path / 'csgcheck.toml'} does not exist)" in err
+    assert "[renderers.client]" in err and "--config FILE" in err and "--renderer 'client=COMMAND'" in err
+    assert "\n" not in err
+    (tmp_path / "csgcheck.toml").write_text('[renderers.other]\ncommand = ["x"]\n')
+    assert main(["compare", "goruntu1", "--size", "40x25", "--renderers", "ref,client"]) == 2
+    assert f"{tmp_path / 'csgcheck.toml'} declares other" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ('[renderers.m]\ncommand = ["x"]\ntimeout = false\n', "timeout = false has the wrong type"),
+        ('[renderers.m]\ncommand = ["x"]\nlabel = [1, true]\n', "label = [1, true] has the wrong type"),
+        ('[renderers.m]\ncommand = ["x"]\n[renderers.m.model]\nsamples = true\n', "samples = true: expected"),
+        ("renderers = false\n", "renderers = false: expected"),
+    ],
+)
+def test_toml_errors_spell_values_as_toml(tmp_path, text, needle):
+    path = tmp_path / "csgcheck.toml"
+    path.write_text(text)
+    with pytest.raises(ContractError) as err:
+        load_config(path)
+    assert needle in str(err.value) and "False" not in str(err.value) and "True" not in str(err.value)
+
+
+def test_the_fixture_checks_the_declared_renderers_by_default(tmp_path, monkeypatch):
+    config = tmp_path / "csgcheck.toml"
+    argv = [sys.executable, str(ALTERED), "{scene}", "{width}", "{height}", "{out}"]
+    config.write_text("[renderers.client]\ncommand = [" + ", ".join(f'"{a}"' for a in argv) + "]\n")
+    result = Checker(str(config), tmp_path / "pages").check("goruntu2", size=(40, 25))
+    assert set(result.comparison.renderers) == {"ref", "client"}  # the user's, not POV-Ray
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    monkeypatch.chdir(empty)
+    with pytest.raises(ValueError, match=r"checks your declared renderers when none is named, and no csgcheck.toml"):
+        Checker(None, tmp_path / "pages").check("goruntu2", size=(40, 25))
