@@ -179,7 +179,7 @@ def test_declarations_that_break_the_contract_are_one_line_usage_errors(tmp_path
     assert "unknown renderer 'other'" in capsys.readouterr().err
     config = tmp_path / "csgcheck.toml"
     config.write_text('[renderers.mine]\ncommand = ["prog", "{out}"]\n\n[renderers.bad]\ncommand = "prog"\n')
-    with pytest.raises(ContractError, match=r"csgcheck.toml:5:1: command = 'prog' has the wrong type"):
+    with pytest.raises(ContractError, match=r'csgcheck.toml:5:1: command = "prog" has the wrong type'):
         load_config(config)
     config.write_text('[renderers.mine]\ncommand = ["prog"\n')
     with pytest.raises(ContractError, match=r"csgcheck.toml:\d+:\d+: "):

@@ -110,3 +110,61 @@ def test_the_fixture_checks_the_declared_renderers_by_default(tmp_path, monkeypa
     monkeypatch.chdir(empty)
     with pytest.raises(ValueError, match=r"checks your declared renderers when none is named, and no csgcheck.toml"):
         Checker(None, tmp_path / "pages").check("goruntu2", size=(40, 25))
+
+
+# -- suggest and the judge on lamps; term names that say what differs (issue 41, point 8) ----------
+
+OPERATORS = str(Path(__file__).resolve().parents[1] / "csgcheck" / "scenes" / "own" / "operators.rt")
+
+
+def _suggest(capsys, *scenes: str, options: str = "--model lamps_visible=false") -> str:
+    cmd = f"client={sys.executable} {ALTERED} {{scene}} {{width}} {{height}} {{out}} {options}"
+    assert main(["suggest", "client", *scenes, "--renderer", cmd]) == 0
+    return capsys.readouterr().out
+
+
+def test_suggest_says_cannot_tell_for_lamps_where_no_lamp_shows(capsys):
+    out = _suggest(capsys, "goruntu1")  # its lamp is out of the frame
+    assert "lamps_visible: cannot tell (true and false fit these scenes alike" in out
+    table = out[out.index("[renderers.client.model]") :]
+    assert "# lamps_visible = ?" in table and "\nlamps_visible" not in table  # nothing suggested for it
+    assert "False" not in out and "True" not in out
+
+
+def test_suggest_tells_a_renderer_that_draws_no_lamps_on_a_scene_whose_lamp_is_in_the_edge_band(capsys):
+    out = _suggest(capsys, OPERATORS)  # a 6-px lamp, all of it in the edge band
+    assert "\nlamps_visible = false\n" in out and "lamps_visible: cannot tell" not in out
+    from csgcheck.harness.commands.suggest_cmd import DEFAULT_SCENES
+
+    assert OPERATORS in DEFAULT_SCENES  # the defaults include a scene that shows a lamp
+
+
+def test_a_false_lamps_visible_true_is_caught_at_160x100():
+    cmp, flags = _judge(altered("--model", "lamps_visible=false"), OPERATORS)  # declares the full model
+    lamp = [f for f in flags if "lamps vanished" in f.detail]
+    assert len(lamp) == 1 and lamp[0].verdict is Verdict.UNEXPLAINED and lamp[0].area == 6
+    assert "declares lamps_visible = false" in lamp[0].detail
+    honest = altered("--model", "lamps_visible=false", model=RendererModel(lamps_visible=False))
+    assert _judge(honest, OPERATORS)[0].status == "agree"
+    # and the reverse (it draws the lamp, its declaration says it does not): off the reference's
+    # edge band, a region flag already
+    _, flags = _judge(altered(model=RendererModel(lamps_visible=False)), OPERATORS)
+    assert [(f.category.value, f.area, f.verdict) for f in flags] == [("classification", 6, Verdict.UNEXPLAINED)]
+
+
+def test_a_missing_clamp_of_n_dot_l_is_named_the_diffuse_terms_sign_not_ambient():
+    declared = "shadows=false,specular=none,reflection=0"
+    model = RendererModel.parse(declared)
+    for scene in ("goruntu1", "goruntu2"):
+        _, flags = _judge(altered("--model", declared, "--unclamped", model=model), scene)
+        unexplained = [f for f in flags if f.verdict is Verdict.UNEXPLAINED]
+        assert unexplained and {f.term for f in unexplained} == {"diffuse sign"}
+        assert "N.L not clamped at 0" in unexplained[0].detail
+        assert all("ambient" not in f.diagnosis_text for f in unexplained)
+
+
+def test_a_local_weight_declared_wrongly_is_named_local_weight():
+    _, flags = _judge(altered("--model", "local_weight=false"), "goruntu2")  # declares LOCLWGT, renders none
+    unexplained = [f for f in flags if f.verdict is Verdict.UNEXPLAINED]
+    assert unexplained and {f.term for f in unexplained} == {"local weight"}
+    assert "LOCLWGT" in unexplained[0].detail and "diffuse" not in unexplained[0].diagnosis_text

@@ -7,13 +7,18 @@ picture of a model, then altered as a renderer author's mistakes alter it.
 ``--model``: what it models (``shadows=false,specular=none``: the reference renders that
 model, ``csgcheck.harness.renderers.model.RendererModel.apply``); ``lamps_visible=false``
 draws no lamps (their pixels show what lies behind). ``--linear-out`` writes linear colour
-into ``colour.png`` (a renderer whose author forgot the sRGB encoding). It writes
-``colour.png`` (8-bit RGB) and ``ids.npy``.
+into ``colour.png`` (a renderer whose author forgot the sRGB encoding). ``--unclamped``
+leaves N.L unclamped in the diffuse term (a surface facing away from a lamp is darkened by
+it): the reference's diffuse term of the scene with its normals turned inward (the planted
+fault ``inward-normals``: max(-N.L, 0) per lamp, nothing else) is subtracted; declare it
+with shadows=false,specular=none,reflection=0 (its subtraction has no shadows, specular or
+mirrors). It writes ``colour.png`` (8-bit RGB) and ``ids.npy``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -23,7 +28,19 @@ from PIL import Image
 from csgcheck import scenes
 from csgcheck.harness.renderers.model import RendererModel
 from csgcheck.reference_renderer import raycast
-from csgcheck.scenes.request import RenderRequest
+from csgcheck.scenes.request import RenderRequest, Term
+
+
+def back_diffuse(scene, request: RenderRequest) -> np.ndarray:
+    """The diffuse term's part an unclamped N.L adds, negated: sum over lamps of max(-N.L, 0)
+    DIFRFL INTENS (tile, LOCLWGT), from the reference with inward normals and every other term off."""
+    dull = tuple(dataclasses.replace(m, spcrfl=(0.0, 0.0, 0.0)) for m in scene.materials)
+    env = dataclasses.replace(scene.environment, rdepth=1)
+    flat = dataclasses.replace(scene, materials=dull, environment=env)
+    off = request.replace(
+        terms_off=frozenset({Term.SHADOWS, Term.AMBIENT, Term.LAMPS}), faults=frozenset({"inward-normals"})
+    )
+    return raycast.render(flat, off).colour.astype(float)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,12 +51,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out")
     ap.add_argument("--model", default="")
     ap.add_argument("--linear-out", action="store_true")
+    ap.add_argument("--unclamped", action="store_true")
     args = ap.parse_args(argv)
     scene = scenes.read(args.scene)
     model = RendererModel.parse(args.model)
     scene, request = model.apply(scene, RenderRequest(size=(args.width, args.height)).resolved(scene))
     result = raycast.render(scene, request)
-    colour = np.clip(result.colour.astype(float), 0, 1)
+    colour = result.colour.astype(float)
+    if args.unclamped:
+        colour = colour - np.where((result.ids >= 0)[..., None], back_diffuse(scene, request), 0)
+    colour = np.clip(colour, 0, 1)
     if not args.linear_out:
         colour = np.where(colour <= 0.0031308, 12.92 * colour, 1.055 * colour ** (1 / 2.4) - 0.055)
     out = Path(args.out)

@@ -6,15 +6,27 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
+from csgcheck import scenes
 from csgcheck.harness.commands.common import add_renderer_options, chosen_renderers, load_scene, require, ssim_size_arg
 from csgcheck.harness.renderers import BUILTIN
-from csgcheck.harness.renderers.model import KEYS
+from csgcheck.harness.renderers.model import toml_text
 from csgcheck.harness.studies import suggest
 from csgcheck.scenes.request import RenderRequest
 
-#: Scenes measured when none is named: the bundled thesis scenes and the one with every feature.
-DEFAULT_SCENES = ("goruntu1", "goruntu2", "goruntu3", "features")
+#: What a ``lamps_visible`` that cannot be told needs: a lamp in the picture.
+LAMP_NOTE = ", a lamp in view, e.g. csgcheck/scenes/own/operators.rt"
+#: Scenes measured when none is named: the bundled thesis scenes, the one with every feature,
+#: and the own scene operators, the one whose lamp is in view (6 px at 160x100): none of the
+#: others shows a lamp, so without it ``lamps_visible`` could not be told.
+DEFAULT_SCENES = (
+    "goruntu1",
+    "goruntu2",
+    "goruntu3",
+    "features",
+    str(Path(scenes.__file__).parent / "own" / "operators.rt"),
+)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,15 +51,14 @@ def run(args: argparse.Namespace) -> int:
         f"best model for {args.name}: {best.model.describe()} ({100 * best.disagree:.3f} % of the pixels off the "
         f"edges disagree, mean |d| {best.mean_diff:.5f}); declare it if it is what {args.name} means to model:"
     )
-    same = [
-        ", ".join(f"{k} = {getattr(f.model, k)}" for k in KEYS if getattr(f.model, k) != getattr(best.model, k))
-        for f in fits[1:]
-        if (f.disagree, f.mean_diff) == (best.disagree, best.mean_diff)
-    ]
-    if same:
-        print(f"(these scenes cannot tell it from: {'; '.join(same)}: add scenes that show what they change)")
+    unknown = suggest.undetermined(fits)
+    for key, values in unknown.items():
+        print(
+            f"{key}: cannot tell ({' and '.join(toml_text(v) for v in values)} fit these scenes alike; "
+            f"add a scene that shows what it changes{LAMP_NOTE if key == 'lamps_visible' else ''}); nothing suggested"
+        )
     print()
-    print(best.model.to_toml(args.name), end="")
+    print(best.model.to_toml(args.name, unknown=set(unknown)), end="")
     return 0
 
 
@@ -55,8 +66,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "suggest",
         help="measure which declared model a renderer of your own matches best",
-        description="Render SCENEs (default: the thesis scenes and features) with your renderer NAME and the "
-        "reference's variants of the model keys, and print the model whose pictures match best with its residual, "
+        description="Render SCENEs (default: the thesis scenes, features and operators) with your renderer NAME and "
+        "the reference's variants of the model keys, and print the model whose pictures match best with its residual, "
         "as a [renderers.NAME.model] table; nothing is applied.",
         epilog="example: csgcheck suggest mine goruntu1 --renderer 'mine=my-renderer {scene} {width} {height} {out}'",
     )

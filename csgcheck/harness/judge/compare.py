@@ -691,6 +691,7 @@ def _classify(cmp: Comparison, name: str, out: RenderOutput) -> None:
         cmp.flags.extend(_after_nudge(cmp, name, cmp.nudged_regions[name], out.ids, nudged(), nudge, far | ~decided))
     cmp.flags.extend(_edge_shifts(cmp, name, out, far | ~decided, tried, precision))
     cmp.flags.extend(_presence_flags(cmp, name, out, far | ~decided | _moved_by_nudge(out, tried), precision))
+    cmp.flags.extend(_lamp_flags(cmp, name, out, far | ~decided, precision))
     if rate > EDGE_BAND_RATE:
         m = mismatch & plain_band
         flag = Flag(
@@ -760,6 +761,57 @@ def _presence_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.nd
             )
         )
     return flags
+
+
+def _lamp_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.ndarray, precision: float) -> list[Flag]:
+    """An unexplained flag where the reference (of the renderer's declared model) draws a
+    lamp and the renderer's ID map shows a lamp nowhere, or the reverse: the presence check
+    of :func:`_presence_flags` for the lamps' spheres. A lamp far away covers a few pixels,
+    every one of them in the edge band (operators at 160x100: 6 px), so neither a region nor
+    the band's rate sees a renderer that draws none while its declaration says it does.
+    Not where an edge moved as far as the renderer's may (:func:`_edge_reach`'s
+    ``silhouette.MAX_SHIFT_PX`` at the lamp's distance) changes whether a lamp shows: the
+    reference with every lamp shrunk (grown) by that reach shows none (shows one)."""
+    from csgcheck.scenes import Camera
+    from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
+
+    ref, scene = cmp.ref, cmp.scene
+    theirs, mine = out.ids == LAMP, (ref.ids == LAMP) & ~ignore
+    if mine.any() == theirs.any() or _flagged(cmp, name)[mine | theirs].any():
+        return []
+    way = "vanished" if mine.any() else "appeared"
+    cam = Camera.from_scene(scene, cmp.size)
+    sign = -1 if way == "vanished" else 1
+
+    def moved(lamp):
+        reach = max(
+            precision, silhouette.MAX_SHIFT_PX / pixels_per_unit(cam, nearest_distance(cam, lamp.loc, lamp.radius))
+        )
+        return dataclasses.replace(lamp, radius=max(lamp.radius + sign * reach, 0.0))
+
+    edged = dataclasses.replace(scene, lamps=tuple(moved(lamp) for lamp in scene.lamps))
+    if (cmp.reference(scene=edged).ids == LAMP).any() != (way == "vanished"):
+        return []
+    mask = mine if way == "vanished" else theirs
+    label = cmp.label(name)
+    shown, missing = ("the reference", label) if way == "vanished" else (label, "the reference")
+    return [
+        Flag(
+            Category.CLASSIFICATION,
+            name,
+            Kind.PRESENCE,
+            int(mask.sum()),
+            bounding_box(mask),
+            sides(scene, mask, ref.ids, ref.surface, out.ids, label),
+            mask=mask,
+            detail=f"a lamp shows on {int(mask.sum())} px in {shown}'s picture and nowhere in {missing}'s (its ID "
+            f"map never says a lamp): lamps {way}; a renderer that draws no lamps declares lamps_visible = false",
+        )
+    ]
+
+
+#: The ID of a lamp's pixels in an ID map (``RenderOutput.ids``).
+LAMP = -2
 
 
 def _flagged(cmp: Comparison, name: str) -> np.ndarray:
@@ -1212,8 +1264,16 @@ def _light_path_detail(offsets: list[tuple[float, float]]) -> str:
 def _term_variants(cmp: Comparison, **changes) -> dict[str, np.ndarray]:
     """The reference's colour with one term changed, per term the model has
     (diagnose.term_variants), with ``changes`` to the request (the base a predictor chose)."""
-    return {
+    out = {
         term: cmp.reference(scene=scene, **{**changes, **extra}).colour
         for term, (scene, extra) in diagnose.term_variants(cmp.scene).items()
         if cmp.model.has(term)
     }
+    sign = diagnose.diffuse_sign_parts(cmp.scene)
+    if sign is not None:  # the reference's colour less what an unclamped N.L would subtract
+        scene, extra = sign
+        faults = cmp.request.faults | {extra.pop("fault")}
+        back = cmp.reference(scene=scene, **{**changes, **extra, "faults": faults})
+        base = cmp.reference(**changes)
+        out["diffuse sign"] = np.where((base.ids >= 0)[..., None], base.colour - back.colour, base.colour)
+    return out

@@ -543,7 +543,8 @@ def specular_cut_violations(
 def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:
     """The reference re-renders changing one term each: per term, the scene to render and
     the changes to the request (only the terms the scene has): shadows, ambient, reflection,
-    the diffuse term (DIFRFL 0), the specular term (SPCRFL 0) and the checker. Without shadows only the
+    the diffuse term (DIFRFL 0), the specular term (SPCRFL 0), the local weight (LOCLWGT 1) and
+    the checker (:func:`diffuse_sign_parts` gives one more, the diffuse term's sign). Without shadows only the
     colour is needed (the specular cut check renders the same where there is no reflection)."""
     out: dict[str, tuple[Scene, dict[str, object]]] = {}
     if scene.lamps:
@@ -558,12 +559,39 @@ def term_variants(scene: Scene) -> dict[str, tuple[Scene, dict[str, object]]]:
     if scene.lamps and any(max(m.spcrfl) > 0 for m in scene.materials):
         dull = tuple(dataclasses.replace(m, spcrfl=(0.0, 0.0, 0.0)) for m in scene.materials)
         out["specular"] = (dataclasses.replace(scene, materials=dull), {})
+    if scene.environment.loclwgt != (1.0, 1.0, 1.0):
+        env = dataclasses.replace(scene.environment, loclwgt=(1.0, 1.0, 1.0))
+        out["local weight"] = (dataclasses.replace(scene, environment=env), {})
     if any(m.check is not None for m in scene.materials):
         plain = tuple(
             Material(m.type, "DUZ", m.ambrfl, m.difrfl, m.spcrfl, m.gloss) if m.check else m for m in scene.materials
         )
         out["checker"] = (dataclasses.replace(scene, materials=plain), {})
     return out
+
+
+#: What a term's name means, where the name alone would not say it (a flag's detail).
+TERM_MEANING = {
+    "diffuse sign": "N.L not clamped at 0 in the diffuse term: a surface facing away from a lamp is darkened by it",
+    "local weight": "LOCLWGT, which multiplies the local colour: a model's local_weight",
+}
+
+
+def diffuse_sign_parts(scene: Scene) -> tuple[Scene, dict[str, object]] | None:
+    """The render from which the diffuse term's sign variant is made (None where the scene
+    has no diffuse term): the reference with every normal turned inward (its own planted
+    fault ``inward-normals``, kernels/render.cl) and every term but the diffuse one off
+    (SPCRFL 0, RDEPTH 1, no shadows, ambient or lamps' spheres) renders, per pixel, the sum
+    over lamps of max(-N.L, 0) DIFRFL INTENS (tile, LOCLWGT): what a diffuse term that does
+    not clamp N.L at 0 adds, negated. The variant is the reference's colour minus it
+    (``compare._term_variants``): a renderer that forgets the clamp shows it, and without
+    it the difference is named for the ambient term (what the back faces keep) or scaled."""
+    if not (scene.lamps and any(max(m.difrfl) > 0 for m in scene.materials)):
+        return None
+    dull = tuple(dataclasses.replace(m, spcrfl=(0.0, 0.0, 0.0)) for m in scene.materials)
+    env = dataclasses.replace(scene.environment, rdepth=1)
+    off = {Term.SHADOWS, Term.AMBIENT, Term.LAMPS}
+    return dataclasses.replace(scene, materials=dull, environment=env), {"terms_off": off, "fault": "inward-normals"}
 
 
 #: A term whose region covers more than this share of the foreground says nothing about
@@ -612,16 +640,21 @@ def diagnose_shading(
     """Set ``flag.diagnosis`` for a colour disagreement that neither the specular cut nor
     coincident surfaces account for (in place); ``base`` is the reference at blinn."""
     region = flag.mask
-    fixed, inside = {}, {}
+    fixed, inside, error = {}, {}, {}
     for term, colour in variants.items():
-        agree = np.abs(np.clip(colour[region], 0, 1) - other_colour[region]).max(axis=1) <= SHADING_THRESHOLD
-        fixed[term] = float(agree.mean())
+        gap = np.abs(np.clip(colour[region], 0, 1) - other_colour[region]).max(axis=1)
+        fixed[term], error[term] = float((gap <= SHADING_THRESHOLD).mean()), float(gap.mean())
         inside[term] = float((np.abs(colour[region] - base[region]).max(axis=1) > SHADING_THRESHOLD).mean())
-    best = max(fixed, key=fixed.get) if fixed else None
+    # of terms that fix as much, the one whose variant comes closest, then the one that
+    # changes least of the picture (a diffuse term's lost sign darkens back faces to black,
+    # as no ambient term would: both fix them, but the ambient term changes every pixel)
+    reach = {t: int((np.abs(c - base).max(axis=2) > SHADING_THRESHOLD).sum()) for t, c in variants.items()}
+    best = max(fixed, key=lambda t: (fixed[t], -error[t], -reach[t])) if fixed else None
     if best is not None and fixed[best] >= TERM_SHARE:
         flag.diagnosis, flag.term = Diagnosis.TERM, best
+        meaning = f" ({TERM_MEANING[best]})" if best in TERM_MEANING else ""
         flag.detail = (
-            f"re-rendered with the {best} term changed, {100 * fixed[best]:.0f} % of the region agrees: "
+            f"re-rendered with the {best} term changed{meaning}, {100 * fixed[best]:.0f} % of the region agrees: "
             "the renderers differ in that term"
         )
         return
@@ -629,8 +662,9 @@ def diagnose_shading(
     if scaled is not None:
         term, factor, share = scaled
         flag.diagnosis, flag.term = Diagnosis.TERM_SCALE, term
+        meaning = f" ({TERM_MEANING[term]})" if term in TERM_MEANING else ""
         flag.detail = (
-            f"the other renderer's colour is the reference's with its {term} term times {factor:.3g} at "
+            f"the other renderer's colour is the reference's with its {term} term{meaning} times {factor:.3g} at "
             f"{100 * share:.0f} % of the region (least squares over the region): a bug in that term"
         )
         return

@@ -154,6 +154,7 @@ class RendererModel:
             "specular": self.specular is not SpecularModel.NONE,
             "specular cut": self.specular is SpecularModel.THESIS,
             "lamps": self.lamps_visible,
+            "local weight": self.local_weight,
         }.get(term, True)
 
     # -- how people read and write it ---------------------------------------------------
@@ -171,12 +172,16 @@ class RendererModel:
         """``full thesis model`` or the keys that differ from it (``shadows = false, ...``)."""
         return ", ".join(self.left_out()) or "the full thesis model"
 
-    def to_toml(self, name: str) -> str:
-        """A ``[renderers.NAME.model]`` table declaring this model (every key)."""
+    def to_toml(self, name: str, unknown: set[str] = frozenset()) -> str:
+        """A ``[renderers.NAME.model]`` table declaring this model (every key but those of
+        ``unknown``, which a comment says were not told: the default stands for them until
+        the user declares them)."""
         lines = [f"[renderers.{name}.model]"]
         for key in KEYS:
             value = getattr(self, key)
-            if value is not None:
+            if key in unknown:
+                lines.append(f"# {key} = ?   (cannot tell from these scenes; declare it yourself)")
+            elif value is not None:
                 lines.append(f"{key} = {_toml(value)}")
         return "\n".join(lines) + "\n"
 

@@ -64,9 +64,19 @@ def alternatives(model: RendererModel, scenes: Sequence[Scene]) -> list[Renderer
     return out
 
 
+#: The ID of a lamp's pixels (``RenderOutput.ids``).
+LAMP = -2
+
+
 def residual(ref: RenderOutput, out: RenderOutput) -> tuple[int, int, float]:
-    """Pixels compared, pixels disagreeing, and the summed colour difference where IDs agree."""
-    compared = ~edge_band(ref.ids)
+    """Pixels compared, pixels disagreeing, and the summed colour difference where IDs agree.
+
+    Compared: the pixels off the reference's edge band, and every pixel where either picture
+    draws a lamp. A lamp far away covers a few pixels, all of them edge band (operators at
+    160x100: 6 px), so without them no scene tells ``lamps_visible`` (a renderer that draws
+    no lamps was told "true")."""
+    lamps = (ref.ids == LAMP) | (out.ids == LAMP if out.ids is not None else False)
+    compared = ~edge_band(ref.ids) | lamps
     same = (ref.ids == out.ids) if out.ids is not None else np.ones_like(compared)
     diff = np.abs(np.clip(ref.colour, 0, 1) - out.colour).max(axis=2)
     bad = compared & (~same | (diff > SHADING_THRESHOLD))
@@ -127,3 +137,24 @@ def suggest(
             break
         best = better
     return sorted(tried.values(), key=lambda f: (f.disagree, f.mean_diff))
+
+
+def undetermined(fits: Sequence[Fit]) -> dict[str, list[object]]:
+    """Per key of the best model (``fits[0]``) that these scenes cannot tell (another model
+    with that key changed fits exactly as well), the values that fit alike: ``suggest``
+    prints "cannot tell" for it and declares nothing, rather than the full model's value
+    (a renderer that draws no lamps was told ``lamps_visible = true`` where no lamp shows)."""
+    from csgcheck.harness.renderers.model import KEYS
+
+    best = fits[0]
+    out: dict[str, list[object]] = {}
+    for f in fits[1:]:
+        if (f.disagree, f.mean_diff) != (best.disagree, best.mean_diff):
+            continue
+        for key in KEYS:
+            mine, theirs = getattr(best.model, key), getattr(f.model, key)
+            if mine != theirs:
+                values = out.setdefault(key, [mine])
+                if theirs not in values:
+                    values.append(theirs)
+    return out
