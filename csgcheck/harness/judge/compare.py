@@ -1193,7 +1193,21 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
     selective = diagnose.selective_terms(case.base, variants, ref.ids != -1)
     for flag in flags:
         diagnose.diagnose_shading(flag, case.base, colour, variants, selective)
-        cmp.flags.append(flag)
+    # the diffuse term's sign costs a render of its own (a kernel with inward normals): made
+    # only where a flag would otherwise be named for what an unclamped N.L looks like
+    unsure = [
+        f
+        for f in flags
+        if f.term in diagnose.SIGN_LOOKALIKES
+        or (f.diagnosis is Diagnosis.UNEXPLAINED and diagnose.faces_away(cmp.scene, f.mask, ref, case.base, colour))
+    ]
+    sign = _diffuse_sign(cmp, **case.changes) if unsure else None
+    if sign is not None:
+        variants = {**variants, "diffuse sign": sign}
+        for flag in unsure:
+            flag.diagnosis, flag.term, flag.detail = Diagnosis.UNEXPLAINED, None, ""
+            diagnose.diagnose_shading(flag, case.base, colour, variants, selective)
+    cmp.flags.extend(flags)
 
 
 def _explained_flags(
@@ -1269,11 +1283,18 @@ def _term_variants(cmp: Comparison, **changes) -> dict[str, np.ndarray]:
         for term, (scene, extra) in diagnose.term_variants(cmp.scene).items()
         if cmp.model.has(term)
     }
-    sign = diagnose.diffuse_sign_parts(cmp.scene)
-    if sign is not None:  # the reference's colour less what an unclamped N.L would subtract
-        scene, extra = sign
-        faults = cmp.request.faults | {extra.pop("fault")}
-        back = cmp.reference(scene=scene, **{**changes, **extra, "faults": faults})
-        base = cmp.reference(**changes)
-        out["diffuse sign"] = np.where((base.ids >= 0)[..., None], base.colour - back.colour, base.colour)
     return out
+
+
+def _diffuse_sign(cmp: Comparison, **changes) -> np.ndarray | None:
+    """The reference's colour with the diffuse term's N.L left unclamped (its colour less
+    the inward-normals render of :func:`diagnose.diffuse_sign_parts`), with ``changes``; None
+    where the scene has no diffuse term."""
+    sign = diagnose.diffuse_sign_parts(cmp.scene)
+    if sign is None:
+        return None
+    scene, extra = sign
+    faults = cmp.request.faults | {extra.pop("fault")}
+    back = cmp.reference(scene=scene, **{**changes, **extra, "faults": faults})
+    base = cmp.reference(**changes)
+    return np.where((base.ids >= 0)[..., None], base.colour - back.colour, base.colour)

@@ -577,6 +577,28 @@ TERM_MEANING = {
 }
 
 
+#: The terms an unclamped N.L is taken for without its own variant: back faces darkened to
+#: black look like no ambient term, or like a scaled ambient or diffuse term.
+SIGN_LOOKALIKES = frozenset({"ambient", "diffuse"})
+
+
+def faces_away(scene: Scene, region: np.ndarray, ref, base: np.ndarray, other: np.ndarray) -> bool:
+    """Whether ``region`` looks like an unclamped N.L where no term's variant names it: at
+    :data:`TERM_SHARE` of its pixels the reference's surface faces away from some lamp (N.L
+    < 0 at the reference's hit point and normal) and the other renderer is no brighter than
+    the reference (a negative diffuse term only darkens). Cheap, so the render of the sign's
+    variant is made only where it can tell."""
+    if ref.normal is None or ref.depth is None or not scene.lamps:
+        return False
+    points, _ = hit_points(scene, ref.ids, ref.depth)
+    p, n = points[region], ref.normal[region].astype(float)
+    away = np.zeros(len(p), bool)
+    for lamp in scene.lamps:
+        away |= np.einsum("ij,ij->i", np.asarray(lamp.loc) - p, n) < 0
+    darker = (np.clip(other[region], 0, 1) - np.clip(base[region], 0, 1)).max(axis=1) <= SHADING_THRESHOLD
+    return float((away & darker).mean()) >= TERM_SHARE
+
+
 def diffuse_sign_parts(scene: Scene) -> tuple[Scene, dict[str, object]] | None:
     """The render from which the diffuse term's sign variant is made (None where the scene
     has no diffuse term): the reference with every normal turned inward (its own planted
