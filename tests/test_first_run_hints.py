@@ -45,6 +45,15 @@ def test_linear_colour_declared_srgb_gets_the_encoding_hint_and_stays_unexplaine
     assert _judge(altered("--linear-out", colour="linear"))[0].unexplained == []
 
 
+def test_the_hint_is_on_the_report_console_and_the_scene_page(tmp_path, capsys):
+    cmd = f"client={sys.executable} {ALTERED} {{scene}} {{width}} {{height}} {{out}} --linear-out"
+    args = ["report", "goruntu1", "--size", "160x100", "--renderers", "ref,client", "--renderer", cmd]
+    assert main([*args, "-o", str(tmp_path / "r")]) == 1  # the verdict stays: unexplained
+    assert 'hint for client: its colour looks linear: declare colour = "linear"' in capsys.readouterr().out
+    page = (tmp_path / "r" / "goruntu1" / "index.html").read_text()
+    assert "hint: its colour looks linear: declare colour = &#34;linear&#34;" in page
+
+
 def test_srgb_colour_declared_linear_gets_the_reverse_hint():
     _, flags = _judge(altered(colour="linear"))
     assert any('looks sRGB: declare colour = "srgb"' in h for f in flags for h in f.hints)

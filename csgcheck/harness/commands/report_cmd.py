@@ -105,6 +105,9 @@ def _scene_lines(summaries: list[dict], found) -> list[str]:
             first, *tail = why.splitlines() or [""]
             lines.append(f"  {r} FAILED: {first}")
             lines += [f"    | {line[:200]}" for line in tail[-8:]]
+        # advice beside a renderer's unexplained flag (renderers/hints.py), once per renderer and hint
+        hints = {(f["renderer"], h): None for f in s["flags"] for h in f.get("hints", ())}
+        lines += [f"  hint for {r}: {h}" for r, h in hints]
     lines += [f"{c.severity.value}: {c.message}" for c in found]
     return lines
 
