@@ -113,6 +113,9 @@ def _scene_lines(summaries: list[dict]) -> list[str]:
             first, *tail = why.splitlines() or [""]
             lines.append(f"  {r} FAILED: {first}")
             lines += [f"    | {line[:200]}" for line in tail[-8:]]
+        # advice beside a renderer's unexplained flag (renderers/hints.py), once per renderer and hint
+        hints = {(f["renderer"], h): None for f in s["flags"] for h in f.get("hints", ())}
+        lines += [f"  hint for {r}: {h}" for r, h in hints]
     return lines
 
 

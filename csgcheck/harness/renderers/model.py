@@ -154,6 +154,7 @@ class RendererModel:
             "specular": self.specular is not SpecularModel.NONE,
             "specular cut": self.specular is SpecularModel.THESIS,
             "lamps": self.lamps_visible,
+            "local weight": self.local_weight,
         }.get(term, True)
 
     # -- how people read and write it ---------------------------------------------------
@@ -171,12 +172,16 @@ class RendererModel:
         """``full thesis model`` or the keys that differ from it (``shadows = false, ...``)."""
         return ", ".join(self.left_out()) or "the full thesis model"
 
-    def to_toml(self, name: str) -> str:
-        """A ``[renderers.NAME.model]`` table declaring this model (every key)."""
+    def to_toml(self, name: str, unknown: set[str] = frozenset()) -> str:
+        """A ``[renderers.NAME.model]`` table declaring this model (every key but those of
+        ``unknown``, which a comment says were not told: the default stands for them until
+        the user declares them)."""
         lines = [f"[renderers.{name}.model]"]
         for key in KEYS:
             value = getattr(self, key)
-            if value is not None:
+            if key in unknown:
+                lines.append(f"# {key} = ?   (cannot tell from these scenes; declare it yourself)")
+            elif value is not None:
                 lines.append(f"{key} = {_toml(value)}")
         return "\n".join(lines) + "\n"
 
@@ -216,6 +221,28 @@ def _toml(value: object) -> str:
     return str(value)
 
 
+def toml_text(value: object) -> str:
+    """``value`` spelled as TOML writes it, for an error about a TOML file (``false``, not
+    Python's ``False``; ``"text"``; ``[1, "a"]``; ``{ k = 1 }``), cut as :func:`quote` cuts."""
+
+    def spell(v: object) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(spell(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {spell(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, float) and v != v:
+            return "nan"
+        if isinstance(v, float) and v in (float("inf"), float("-inf")):
+            return "inf" if v > 0 else "-inf"
+        return str(v)
+
+    return quote(spell(value), "")
+
+
 def _cli_value(text: str) -> object:
     """A CLI value as TOML would type it: true/false, an integer, else a string."""
     if text in ("true", "false"):
@@ -229,7 +256,7 @@ def _cli_value(text: str) -> object:
 def _checked(key: str, value: object, where: str) -> object:
     """``value`` of ``key`` if its type fits, else a :class:`ModelError`."""
     kind = KEYS[key].kind
-    shown = quote(value) if isinstance(value, str) else quote(str(value), "")
+    shown = quote(value) if isinstance(value, str) else toml_text(value)
     if kind == "bool":
         if not isinstance(value, bool):
             raise ModelError(f"{where}{key} = {shown}: expected true or false")
