@@ -1278,12 +1278,11 @@ def _light_path_detail(offsets: list[tuple[float, float]]) -> str:
 def _term_variants(cmp: Comparison, **changes) -> dict[str, np.ndarray]:
     """The reference's colour with one term changed, per term the model has
     (diagnose.term_variants), with ``changes`` to the request (the base a predictor chose)."""
-    out = {
+    return {
         term: cmp.reference(scene=scene, **{**changes, **extra}).colour
         for term, (scene, extra) in diagnose.term_variants(cmp.scene).items()
         if cmp.model.has(term)
     }
-    return out
 
 
 def _diffuse_sign(cmp: Comparison, **changes) -> np.ndarray | None:
