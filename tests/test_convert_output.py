@@ -30,13 +30,23 @@ def _significant(token: str) -> int:
 
 
 def test_a_computed_number_is_written_with_the_digits_it_holds():
-    assert repr(0.2 * 0.4) == "0.08000000000000002" and escape.number(0.2 * 0.4) == "0.08"
-    assert escape.number(0.1 * 3) == "0.3" and escape.number(1 / 3) == repr(1 / 3)
-    assert escape.number(1e9 + 0.123456789) == "1000000000.123457"  # 1e-7 off, not 5e-4
+    assert repr(0.2 * 0.4) == "0.08000000000000002" and escape.readable(0.2 * 0.4) == "0.08"
+    assert escape.readable(0.1 * 3) == "0.3" and escape.readable(1 / 3) == repr(1 / 3)
+    assert escape.readable(1e9 + 0.123456789) == "1000000000.123457"  # 1e-7 off, not 5e-4
     rng = np.random.default_rng(41)
     for v in rng.uniform(-1, 1, 2000) * 10.0 ** rng.integers(-30, 30, 2000):
-        written = float(escape.number(v))
+        written = float(escape.readable(v))
         assert abs(written - v) <= escape.NOISE_ULPS * math.ulp(v), v
+
+
+def test_what_an_adapter_hands_its_tool_is_exact_and_convert_alone_rounds():
+    """The adapters' text holds the scene's floats exactly (a witness must see coincident faces
+    coincident); only ``convert``, for people, writes the readable digits."""
+    assert escape.number(0.2 * 0.4) == "0.08000000000000002"
+    with escape.readable_numbers():
+        assert escape.number(0.2 * 0.4) == "0.08"
+    assert escape.number(0.2 * 0.4) == "0.08000000000000002"
+    assert "0.08000000000000002" in pov.translate(scenes.load("goruntu2")).text
 
 
 def test_pov_output_has_no_float_noise_and_keeps_the_notes_punctuation(tmp_path, capsys):

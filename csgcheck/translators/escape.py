@@ -30,8 +30,11 @@ POV-Ray and OpenSCAD adapters stay the pictures of the exact numbers.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import unicodedata
+from collections.abc import Iterator
 
 #: Unicode categories a comment escapes (as ``csgcheck.harness.report.log_text.ESCAPED_CATEGORIES``):
 #: controls (line breaks among them), format characters, lone surrogates, line and paragraph
@@ -72,14 +75,38 @@ def comment_text(text: str) -> str:
     return "".join(_escape_char(c) if unicodedata.category(c) in ESCAPED_CATEGORIES else c for c in text)
 
 
+#: Whether :func:`number` writes for a person (:func:`readable_numbers`) or exactly.
+_READABLE: contextvars.ContextVar[bool] = contextvars.ContextVar("csgcheck_readable_numbers", default=False)
+
+
+@contextlib.contextmanager
+def readable_numbers() -> Iterator[None]:
+    """Within the block (``csgcheck convert``, whose output people read), :func:`number` writes
+    :func:`readable`'s digits. Outside it, the exact ``repr``: what an adapter hands its tool
+    is the scene's own floats, so that faces the scene makes coincident stay coincident in the
+    tool (rounded by up to 4 ulps, two boxes' shared face in tests/test_fuzz_findings.py's
+    intersection_of_flush_boxes no longer was, and POV-Ray's shadow feelers there changed)."""
+    token = _READABLE.set(True)
+    try:
+        yield
+    finally:
+        _READABLE.reset(token)
+
+
 def number(x: float) -> str:
-    """A finite float in the fewest significant digits within :data:`NOISE_ULPS` of it
-    (``repr``'s exact form where that is as short; module docstring)."""
+    """A finite float: exactly (``repr``, the shortest form that reads back as it), or, within
+    :func:`readable_numbers`, as :func:`readable` writes it."""
     v = float(x)
     if not math.isfinite(v):
         raise ValueError(f"non-finite number {v!r} cannot be written")
     if v == 0:
         return "0"
+    return readable(v) if _READABLE.get() else repr(v)
+
+
+def readable(v: float) -> str:
+    """A finite, non-zero float in the fewest significant digits within :data:`NOISE_ULPS` of
+    it (``repr``'s exact form where that is as short; module docstring)."""
     exact = repr(v)
     if len(exact) <= SHORT:  # no shorter decimal is within a few ulps of a number this short
         return exact

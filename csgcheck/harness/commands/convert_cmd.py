@@ -22,7 +22,7 @@ from csgcheck.harness.errors import UsageError
 from csgcheck.harness.renderers import MeshCaster, OpenScad, PovRay, RenderOutput
 from csgcheck.scenes import Scene, images
 from csgcheck.scenes.request import RenderRequest
-from csgcheck.translators import mesh, palette, pov, scad, scad_native
+from csgcheck.translators import escape, mesh, palette, pov, scad, scad_native
 from csgcheck.translators.tessellation import tessellate
 
 FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
@@ -37,6 +37,13 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Convert a scene; its numbers written for a person to read (``escape.readable_numbers``):
+    the file, and the picture ``--render`` makes of it."""
+    with escape.readable_numbers():
+        return _convert(args)
+
+
+def _convert(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     fmt = args.to
     out = check_output_file(args.output if args.output else f"{scene.name}.{fmt}", "-o")
