@@ -50,7 +50,7 @@ from csgcheck.harness.renderers import (
     builtin,
     process,
 )
-from csgcheck.harness.renderers.interface import BLANK, Witness, WitnessOutput
+from csgcheck.harness.renderers.interface import BLANK, LAMP, Witness, WitnessOutput
 from csgcheck.harness.renderers.predictor import (
     ColourCase,
     Explanation,
@@ -808,10 +808,6 @@ def _lamp_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.ndarra
             f"map never says a lamp): lamps {way}; a renderer that draws no lamps declares lamps_visible = false",
         )
     ]
-
-
-#: The ID of a lamp's pixels in an ID map (``RenderOutput.ids``).
-LAMP = -2
 
 
 def _flagged(cmp: Comparison, name: str) -> np.ndarray:

@@ -22,6 +22,8 @@ from csgcheck.scenes import Scene
 from csgcheck.scenes.request import RenderRequest
 from csgcheck.translators.scad import UNDECIDED  # noqa: F401  (re-exported: an ID no renderer is sure of)
 
+#: The ID of a lamp's pixels in an ID map (:attr:`RenderOutput.ids`).
+LAMP = -2
 #: How an adapter reports a blank picture (the background colour everywhere, exit code 0)
 #: where the reference shows primitives: the judge words the failure with it.
 BLANK = "blank image (the background colour everywhere) with exit code 0"
@@ -39,7 +41,7 @@ class RenderOutput:
         Linear colour in [0, 1] (None: the renderer has none, or it was not asked for).
     ids : (H, W) int32 or None
         Index in ``Scene.primitives`` of the visible primitive per pixel; -1 background,
-        -2 a lamp, :data:`UNDECIDED` not known for sure. None: the renderer has no ID map.
+        :data:`LAMP` (-2) a lamp, :data:`UNDECIDED` not known for sure. None: the renderer has no ID map.
     surface, depth, normal, path : arrays or None
         Where the renderer has them (the reference: see ``reference_renderer.RenderResult``;
         ``path`` is its light-path signature, whose edges the light-path band marks).
