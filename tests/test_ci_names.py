@@ -340,7 +340,8 @@ def test_compare_json_holds_a_hostile_name_and_no_command(tmp_path):
 @pytest.mark.parametrize("name", [b"::error::x\n##[warning]y", b"esc\x1b[31m\xff"])
 def test_render_and_import_print_a_hostile_output_name_plainly(tmp_path, name):
     """The other commands print through the same function (``commands.common.say``): the
-    picture ``render`` wrote and the scene ``import`` wrote, named by a hostile file name."""
+    picture ``render`` wrote, the scene ``import`` wrote and its conversion, named by a hostile
+    file name (the scene's name is its file's)."""
     out = os.path.join(os.fsencode(tmp_path), name + b".png")
     proc = _run(["render", "goruntu2", *SIZE, "-o", out], {})
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")
@@ -349,5 +350,9 @@ def test_render_and_import_print_a_hostile_output_name_plainly(tmp_path, name):
     model.write_text("cube(size = [1, 2, 3], center = false);\n")
     rt = os.path.join(os.fsencode(tmp_path), name + b".rt")
     proc = _run(["import", str(model), "-o", rt], {})
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")
+    assert _check_log(proc.stdout, set()) == [] and proc.stdout.strip()
+    pov_file = os.path.join(os.fsencode(tmp_path), name + b".pov")
+    proc = _run(["convert", rt, "--to", "pov", "-o", pov_file], {})
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")
     assert _check_log(proc.stdout, set()) == [] and proc.stdout.strip()

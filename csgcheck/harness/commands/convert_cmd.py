@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from csgcheck.harness.commands.common import check_aspect, check_output_file, finite_float, load_scene, size_arg
+from csgcheck.harness.commands.common import check_aspect, check_output_file, finite_float, load_scene, say, size_arg
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.renderers import MeshCaster, OpenScad, PovRay, RenderOutput
+from csgcheck.harness.report.log_text import log_json
 from csgcheck.scenes import Scene, images
 from csgcheck.scenes.request import RenderRequest
 from csgcheck.translators import escape, mesh, palette, pov, scad, scad_native
@@ -86,14 +86,13 @@ def _convert(args: argparse.Namespace) -> int:
         mesh.export(tm, out, fmt)
     _write_rendered(report, out, scene, rendered)
     if args.json:
-        json.dump(report, sys.stdout, indent=2)
-        print()
+        print(log_json(json.dumps(report, indent=2)))
     else:
         extra = f"; rendered {report['rendered']}" if "rendered" in report else ""
         devs = report.get("deviations") or []
-        print(f"{out}: {scene.name} as {fmt}" + (f", {len(devs)} deviation(s)" if devs else "") + extra)
+        say(f"{out}: {scene.name} as {fmt}" + (f", {len(devs)} deviation(s)" if devs else "") + extra)
         for d in devs:
-            print(f"  deviation: {d}")
+            say(f"  deviation: {d}")
     return 0
 
 

@@ -9,7 +9,14 @@ import sys
 from pathlib import Path
 
 from csgcheck import scenes
-from csgcheck.harness.commands.common import add_renderer_options, chosen_renderers, load_scene, require, ssim_size_arg
+from csgcheck.harness.commands.common import (
+    add_renderer_options,
+    chosen_renderers,
+    load_scene,
+    require,
+    say,
+    ssim_size_arg,
+)
 from csgcheck.harness.renderers import BUILTIN
 from csgcheck.harness.renderers.model import toml_text
 from csgcheck.harness.studies import suggest
@@ -37,28 +44,26 @@ def run(args: argparse.Namespace) -> int:
     request = RenderRequest(size=args.size or (160, 100))
 
     def report(f: suggest.Fit) -> None:
-        print(
-            f"  {100 * f.disagree:7.3f} % disagree, mean |d| {f.mean_diff:.5f}: {f.model.describe()}", file=sys.stderr
-        )
+        say(f"  {100 * f.disagree:7.3f} % disagree, mean |d| {f.mean_diff:.5f}: {f.model.describe()}", file=sys.stderr)
 
-    print(
+    say(
         f"measuring {renderer.label} on {', '.join(s.name for s in loaded)} at {request.size[0]}x{request.size[1]}",
         file=sys.stderr,
     )
     fits = suggest.suggest(loaded, renderer, request, progress=report)
     best = fits[0]
-    print(
+    say(
         f"best model for {args.name}: {best.model.describe()} ({100 * best.disagree:.3f} % of the pixels off the "
         f"edges disagree, mean |d| {best.mean_diff:.5f}); declare it if it is what {args.name} means to model:"
     )
     unknown = suggest.undetermined(fits)
     for key, values in unknown.items():
-        print(
+        say(
             f"{key}: cannot tell ({' and '.join(toml_text(v) for v in values)} fit these scenes alike; "
             f"add a scene that shows what it changes{LAMP_NOTE if key == 'lamps_visible' else ''}); nothing suggested"
         )
-    print()
-    print(best.model.to_toml(args.name, unknown=set(unknown)), end="")
+    say()
+    say(best.model.to_toml(args.name, unknown=set(unknown)), end="")
     return 0
 
 
