@@ -745,22 +745,26 @@ def _presence_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.nd
         moved = transform.grow_one(scene, k, (-1 if way == "vanished" else 1) * _edge_reach(cmp, k, precision))
         if (cmp.reference(scene=moved).ids == k).any() != (way == "vanished"):
             continue  # an edge moved as far as the renderer's may changes whether it shows
-        label = cmp.label(name)
-        shown, missing = ("the reference", label) if way == "vanished" else (label, "the reference")
-        flags.append(
-            Flag(
-                Category.CLASSIFICATION,
-                name,
-                Kind.PRESENCE,
-                int(mask.sum()),
-                bounding_box(mask),
-                sides(scene, mask, ref.ids, ref.surface, out.ids, label),
-                mask=mask,
-                detail=f"{scene.primitives[k].name} shows on {int(mask.sum())} px in {shown}'s picture and nowhere in "
-                f"{missing}'s: a primitive {way}",
-            )
-        )
+        flags.append(_presence_flag(cmp, name, out, mask, way, scene.primitives[k].name, f": a primitive {way}"))
     return flags
+
+
+def _presence_flag(cmp: Comparison, name: str, out: RenderOutput, mask: np.ndarray, way: str, what: str, why: str):
+    """The unexplained PRESENCE flag of ``what`` (a primitive's name, "a lamp") on ``mask``,
+    which one picture shows and the other nowhere (``way``: "vanished" from the renderer's,
+    or "appeared" in it), its detail ending in ``why``."""
+    label = cmp.label(name)
+    shown, missing = ("the reference", label) if way == "vanished" else (label, "the reference")
+    return Flag(
+        Category.CLASSIFICATION,
+        name,
+        Kind.PRESENCE,
+        int(mask.sum()),
+        bounding_box(mask),
+        sides(cmp.scene, mask, cmp.ref.ids, cmp.ref.surface, out.ids, label),
+        mask=mask,
+        detail=f"{what} shows on {int(mask.sum())} px in {shown}'s picture and nowhere in {missing}'s{why}",
+    )
 
 
 def _lamp_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.ndarray, precision: float) -> list[Flag]:
@@ -772,42 +776,22 @@ def _lamp_flags(cmp: Comparison, name: str, out: RenderOutput, ignore: np.ndarra
     Not where an edge moved as far as the renderer's may (:func:`_edge_reach`'s
     ``silhouette.MAX_SHIFT_PX`` at the lamp's distance) changes whether a lamp shows: the
     reference with every lamp shrunk (grown) by that reach shows none (shows one)."""
-    from csgcheck.scenes import Camera
-    from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
-
     ref, scene = cmp.ref, cmp.scene
     theirs, mine = out.ids == LAMP, (ref.ids == LAMP) & ~ignore
     if mine.any() == theirs.any() or _flagged(cmp, name)[mine | theirs].any():
         return []
     way = "vanished" if mine.any() else "appeared"
-    cam = Camera.from_scene(scene, cmp.size)
     sign = -1 if way == "vanished" else 1
 
     def moved(lamp):
-        reach = max(
-            precision, silhouette.MAX_SHIFT_PX / pixels_per_unit(cam, nearest_distance(cam, lamp.loc, lamp.radius))
-        )
+        reach = _reach_at(cmp, lamp.loc, lamp.radius, precision)
         return dataclasses.replace(lamp, radius=max(lamp.radius + sign * reach, 0.0))
 
     edged = dataclasses.replace(scene, lamps=tuple(moved(lamp) for lamp in scene.lamps))
     if (cmp.reference(scene=edged).ids == LAMP).any() != (way == "vanished"):
         return []
-    mask = mine if way == "vanished" else theirs
-    label = cmp.label(name)
-    shown, missing = ("the reference", label) if way == "vanished" else (label, "the reference")
-    return [
-        Flag(
-            Category.CLASSIFICATION,
-            name,
-            Kind.PRESENCE,
-            int(mask.sum()),
-            bounding_box(mask),
-            sides(scene, mask, ref.ids, ref.surface, out.ids, label),
-            mask=mask,
-            detail=f"a lamp shows on {int(mask.sum())} px in {shown}'s picture and nowhere in {missing}'s (its ID "
-            f"map never says a lamp): lamps {way}; a renderer that draws no lamps declares lamps_visible = false",
-        )
-    ]
+    why = f" (its ID map never says a lamp): lamps {way}; a renderer that draws no lamps declares lamps_visible = false"
+    return [_presence_flag(cmp, name, out, mine if way == "vanished" else theirs, way, "a lamp", why)]
 
 
 def _flagged(cmp: Comparison, name: str) -> np.ndarray:
@@ -841,13 +825,19 @@ def _edge_reach(cmp: Comparison, k: int, precision: float) -> float:
     """How far (scene units) renderer's edges may move at primitive ``k``: its precision, or
     the largest mean displacement of an exact renderer's silhouette
     (``silhouette.MAX_SHIFT_PX``) at ``k``'s nearest distance from the eye, the larger."""
-    from csgcheck.scenes import Camera
     from csgcheck.scenes.geometry import bounding_sphere
+
+    return _reach_at(cmp, *bounding_sphere(cmp.scene.primitives[k]), precision)
+
+
+def _reach_at(cmp: Comparison, centre, radius: float, precision: float) -> float:
+    """:func:`_edge_reach` of a sphere (``centre``, ``radius``): a primitive's bounding one,
+    or a lamp."""
+    from csgcheck.scenes import Camera
     from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
 
     cam = Camera.from_scene(cmp.scene, cmp.size)
-    nearest = nearest_distance(cam, *bounding_sphere(cmp.scene.primitives[k]))
-    return max(precision, silhouette.MAX_SHIFT_PX / pixels_per_unit(cam, nearest))
+    return max(precision, silhouette.MAX_SHIFT_PX / pixels_per_unit(cam, nearest_distance(cam, centre, radius)))
 
 
 def _after_nudge(
