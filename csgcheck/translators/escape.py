@@ -9,7 +9,7 @@ editor ends a line there; tests/test_convert_output.py renders such names with P
 Everything else of the scene's text is kept as written, punctuation and letters of any script
 included (``{``, ``"``, ``#``, ``*/`` and ``è`` end nothing there). Escaped besides the line
 breaks, as :mod:`csgcheck.harness.report.log_text` escapes what reaches a log (the same
-categories, written here again: ``translators`` does not import ``harness``): the other control
+categories and escapes: it takes them from here): the other control
 characters, format characters (bidirectional overrides reorder what a reader of the file sees),
 lone surrogates (a file name's bytes that are not UTF-8, which UTF-8 cannot encode), line and
 paragraph separators and unassigned code points, each as a Python string literal writes it
@@ -36,7 +36,7 @@ import math
 import unicodedata
 from collections.abc import Iterator
 
-#: Unicode categories a comment escapes (as ``csgcheck.harness.report.log_text.ESCAPED_CATEGORIES``):
+#: Unicode categories a comment escapes, and a log line too (``csgcheck.harness.report.log_text``):
 #: controls (line breaks among them), format characters, lone surrogates, line and paragraph
 #: separators, unassigned code points.
 ESCAPED_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp", "Cn"})
@@ -52,7 +52,7 @@ SHORT = 15
 MAX_DIGITS = 17
 
 
-def _escape_char(c: str) -> str:
+def escape_char(c: str) -> str:
     """One character as a Python string literal writes it (a lone surrogate of
     ``surrogateescape``, U+DC80-U+DCFF, as the byte it stands for: ``\\xff``)."""
     if c in NAMED:
@@ -72,7 +72,7 @@ def comment_text(text: str) -> str:
     :data:`ESCAPED_CATEGORIES` (line breaks first), escaped (module docstring)."""
     if text.isprintable():  # the common case, at C speed (no Cc, Cf, Cs, Zl, Zp, Cn; spaces kept)
         return text
-    return "".join(_escape_char(c) if unicodedata.category(c) in ESCAPED_CATEGORIES else c for c in text)
+    return "".join(escape_char(c) if unicodedata.category(c) in ESCAPED_CATEGORIES else c for c in text)
 
 
 #: Whether :func:`number` writes for a person (:func:`readable_numbers`) or exactly.

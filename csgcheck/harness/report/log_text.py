@@ -39,34 +39,20 @@ from __future__ import annotations
 
 import unicodedata
 
-#: Unicode categories :func:`printable` escapes: controls (C0, DEL, C1), format characters
-#: (bidirectional overrides that reorder what a reader sees, zero-width characters that
-#: .NET's culture-aware ``StartsWith`` and ``IndexOf`` skip), lone surrogates (bytes that
-#: were not UTF-8), line and paragraph separators, and unassigned code points (U+FFFE, U+FFFF
-#: and the other noncharacters among them).
-ESCAPED_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp", "Cn"})
-#: Named escapes, as in a Python string literal.
-NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+from csgcheck.translators.escape import ESCAPED_CATEGORIES, escape_char
+
+# The Unicode categories :func:`printable` escapes, and how (translators/escape.py, whose
+# comments escape the same): controls (C0, DEL, C1), format characters (bidirectional
+# overrides that reorder what a reader sees, zero-width characters that .NET's culture-aware
+# ``StartsWith`` and ``IndexOf`` skip), lone surrogates (bytes that were not UTF-8), line and
+# paragraph separators, and unassigned code points (U+FFFE, U+FFFF and the other
+# noncharacters among them), each as a Python string literal writes it.
+
 #: Characters Markdown may act on in running text or a table cell (backslash-escaped there).
 MARKDOWN_SPECIAL = frozenset("\\`*_[]<>|#!~&$")
 #: Categories of marks a culture-aware .NET comparison may ignore between ``#`` and ``[`` or
 #: before ``::`` (combining and enclosing marks; format characters are escaped already).
 _IGNORABLE = frozenset({"Mn", "Me"})
-
-
-def escape_char(c: str) -> str:
-    """One character as a Python string literal would write it (a lone surrogate from
-    ``surrogateescape``, U+DC80–U+DCFF, as the byte it stands for: ``\\xff``)."""
-    if c in NAMED:
-        return NAMED[c]
-    n = ord(c)
-    if 0xDC80 <= n <= 0xDCFF:
-        return f"\\x{n - 0xDC00:02x}"
-    if n <= 0xFF:
-        return f"\\x{n:02x}"
-    if n <= 0xFFFF:
-        return f"\\u{n:04x}"
-    return f"\\U{n:08x}"
 
 
 def _needs_escape(c: str) -> bool:
