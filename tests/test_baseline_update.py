@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import difflib
 import json
-import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,20 +21,14 @@ from csgcheck import scenes
 from csgcheck.harness.judge.regions import sides
 from csgcheck.harness.report import baseline as bl
 from csgcheck.scenes import images
+from tests.conftest import run_csgcheck
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = ["--renderers", "ref,pov", "--size", "40x25"]
 
 
 def _csgcheck(args: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "csgcheck", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-        env={**os.environ, **(env or {})},
-    )
+    return run_csgcheck(args, env, timeout=300)
 
 
 def _update(tmp: Path, *scene_args: str, extra: tuple[str, ...] = (), env=None) -> subprocess.CompletedProcess:

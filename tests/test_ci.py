@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import subprocess
-import sys
 import urllib.request
 from pathlib import Path
 
@@ -21,6 +19,7 @@ from csgcheck.harness.report import baseline as bl
 from csgcheck.harness.report import ci
 from csgcheck.harness.report.pages import EXIT_NOT_CHECKED, write_index
 from csgcheck.scenes.request import RenderRequest
+from tests.conftest import run_csgcheck
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = ["--size", "64x40"]
@@ -28,14 +27,7 @@ INFO = {"generated": "now", "tools": "test", "precision": "fp64", "device": "PoC
 
 
 def _csgcheck(args: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "csgcheck", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=400,
-        env={**os.environ, **(env or {})},
-    )
+    return run_csgcheck(args, env, timeout=400)
 
 
 def _cases(path: Path) -> dict[tuple[str, str], object]:

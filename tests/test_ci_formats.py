@@ -21,6 +21,7 @@ from junitparser import Failure, JUnitXml
 
 from csgcheck.harness.report import baseline as bl
 from csgcheck.harness.report import ci
+from tests.conftest import run_csgcheck
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the Jenkins xUnit plugin's JUnit schema, vendored (its header says from where)
@@ -33,14 +34,7 @@ MINE = "mine:linear=csgcheck render {scene} --size {width}x{height} -o {out}/col
 
 def _csgcheck(args: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"  # `csgcheck` for MINE
-    return subprocess.run(
-        [sys.executable, "-m", "csgcheck", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=400,
-        env={**os.environ, "PATH": path, **(env or {})},
-    )
+    return run_csgcheck(args, {"PATH": path, **(env or {})})
 
 
 # ------------------------------------------------------------------ point 4: one count
