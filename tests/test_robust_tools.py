@@ -28,6 +28,7 @@ from csgcheck.harness.cli import main
 from csgcheck.harness.renderers import openscad, process
 from csgcheck.harness.report.pages import EXIT_NOT_CHECKED, write_atomic
 from csgcheck.scenes import images
+from tests.conftest import alive, wait_until
 
 from .contract import DASHBOARD, apart_from_dashboard
 from .strategies import png_declaring
@@ -87,15 +88,6 @@ def _parent(pid: int) -> int | None:
     except OSError:
         return None
     return int(stat.rsplit(")", 1)[1].split()[1])
-
-
-def _wait_until(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.1)
-    return predicate()
 
 
 def _csgcheck(args: list[str], env: dict[str, str], **kw) -> subprocess.Popen:
@@ -223,7 +215,7 @@ def test_timed_out_tool_leaves_no_process_and_no_file(tmp_path, tool):
     assert proc.returncode == 3, out + err
     assert "timed out after 2 s" in out and "Traceback" not in err
     # the tool's forked child (and, for OpenSCAD, Xvfb) must be gone with it
-    assert _wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
+    assert wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
     assert list(tmpdir.iterdir()) == []
     assert _stale_x_locks(since) == []  # Xvfb ended on SIGTERM, cleaning up after itself
 
@@ -247,7 +239,7 @@ def test_a_child_that_leaves_the_group_is_ended_and_cannot_hold_the_run(tmp_path
     t0 = time.monotonic()
     proc, _ = process.run([tool], "tool", "scene", 60.0, str(tmp_path))
     assert time.monotonic() - t0 < 10 and proc.returncode == 0 and proc.stdout == "done\n"
-    assert _wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
+    assert wait_until(lambda: not _marked(mark), 3.0), _marked(mark)
     # the orphan was this process's child once its parent had gone, and it has been reaped
     # (only sleeps are counted: a helper process of an earlier test, a Dask watchdog, may end
     # and wait for its reaping meanwhile: seen once in a run of this file with -n 2)
@@ -301,18 +293,9 @@ def _stale_x_locks(since: float) -> list[str]:
             pid = int(lock.read_text().strip())
         except (OSError, ValueError):
             continue
-        if not _alive(pid):
+        if not alive(pid):
             stale.append(lock.name)
     return stale
-
-
-def _alive(pid: int) -> bool:
-    """Whether ``pid`` is a live process (a zombie is not: nobody may ever reap it here)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat[stat.rindex(")") + 2] != "Z"
 
 
 def test_real_openscad_run_leaves_no_xvfb_behind(tmp_path, capsys):
@@ -380,7 +363,7 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
         def workers_in_povray() -> int:
             return len({_parent(pid) for pid, cmd in _marked(mark) if str(fake) in cmd})
 
-        started = _wait_until(lambda: workers_in_povray() >= 2, 90.0)
+        started = wait_until(lambda: workers_in_povray() >= 2, 90.0)
         assert started, _marked(mark)
         workers = [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]
         assert len(workers) >= 2  # the two Dask workers (and the resource tracker)
@@ -391,7 +374,7 @@ def test_stopped_report_leaves_no_worker_tool_or_tracker(tmp_path, sig):
     assert proc.returncode == code
     if word is not None:
         assert err.strip().splitlines() == [err.strip()] and word in err and "Traceback" not in err
-    assert _wait_until(lambda: not _marked(mark), 10.0), _marked(mark)
+    assert wait_until(lambda: not _marked(mark), 10.0), _marked(mark)
     assert list(tmpdir.iterdir()) == []  # each worker removed its tools' temporary folders
     if out.exists():
         assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
@@ -427,14 +410,14 @@ def test_terminated_compare_ends_its_tool(tmp_path):
     mark, fake, tmpdir, env = _hanging_povray(tmp_path)
     proc = _csgcheck(["compare", "goruntu2", "--size", SIZE_ARG, "--renderers", "ref,pov"], env)
     try:
-        assert _wait_until(lambda: any(str(fake) in cmd for _, cmd in _marked(mark)), 60.0)
+        assert wait_until(lambda: any(str(fake) in cmd for _, cmd in _marked(mark)), 60.0)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 143 and err == "csgcheck: terminated (SIGTERM)\n"
-    assert _wait_until(lambda: not _marked(mark), 5.0), _marked(mark)
+    assert wait_until(lambda: not _marked(mark), 5.0), _marked(mark)
     assert list(tmpdir.iterdir()) == []
 
 
@@ -492,7 +475,7 @@ def test_a_stop_of_the_caller_ends_the_tools_of_its_concurrent_calls(tmp_path, m
     monkeypatch.setenv("CSGCHECK_TEST_MARK", mark)
 
     def stop_once_both_run() -> None:
-        assert _wait_until(lambda: sum(str(fake) in cmd for _, cmd in _marked(mark)) >= 2, 60.0), _marked(mark)
+        assert wait_until(lambda: sum(str(fake) in cmd for _, cmd in _marked(mark)) >= 2, 60.0), _marked(mark)
         raise stop()
 
     t0 = time.monotonic()
@@ -594,16 +577,16 @@ def test_a_stopped_fuzz_run_is_one_line_and_leaves_no_worker(tmp_path, sig):
 
     def under_way() -> None:
         workers = lambda: [p for p, cmd in _marked(mark) if "multiprocessing" in cmd]  # noqa: E731
-        assert _wait_until(lambda: len(workers()) >= 2, 90.0), _marked(mark)
+        assert wait_until(lambda: len(workers()) >= 2, 90.0), _marked(mark)
         log = tmp_path / "f" / "scenes.jsonl"
-        assert _wait_until(lambda: log.is_file() and log.stat().st_size > 0, 120.0)  # scenes under way
+        assert wait_until(lambda: log.is_file() and log.stat().st_size > 0, 120.0)  # scenes under way
 
     err = _stop_when(proc, under_way, sig, 60)
     code, word = STOPS[sig]
     # the run's progress lines are its log (a scene that finished before the stop), not the stop's
     stop = [line for line in err.strip().splitlines() if not re.match(r"fuzz: \d+/200 scenes, ", line)]
     assert proc.returncode == code and len(stop) == 1 and word in stop[0], err
-    assert _wait_until(lambda: not _marked(mark), 15.0), _marked(mark)
+    assert wait_until(lambda: not _marked(mark), 15.0), _marked(mark)
 
 
 def test_pictures_are_read_by_libraries_exactly_whatever_their_filters_and_depth(tmp_path):

@@ -11,11 +11,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from csgcheck.harness.cli import main
 from csgcheck.harness.renderers import process
+from tests.conftest import alive, wait_until
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,28 +30,10 @@ echo "$! $$ $TMPDIR" > "{state}.part" && mv "{state}.part" "{state}"
 """
 
 
-def _alive(pid: int) -> bool:
-    """Whether ``pid`` is a live process (a zombie is not)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat[stat.rindex(")") + 2] != "Z"
-
-
-def _wait_until(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return predicate()
-
-
 def _kill(*pids: int) -> None:
     """End what a failing test left running (its own processes only)."""
     for pid in pids:
-        if _alive(pid):
+        if alive(pid):
             os.kill(pid, signal.SIGKILL)
 
 
@@ -77,7 +59,7 @@ def test_a_renderers_grandchild_without_mark_and_session_is_gone_when_compare_re
     grandchild, _, tmp = _state(state)
     try:
         assert code == 3, capsys.readouterr()  # the renderer wrote no picture: a failed render
-        assert not _alive(grandchild)  # no waiting: it was gone before compare returned
+        assert not alive(grandchild)  # no waiting: it was gone before compare returned
         assert not tmp.exists()
     finally:
         _kill(grandchild)
@@ -98,17 +80,17 @@ def test_a_grandchild_of_one_concurrent_run_is_not_ended_by_another(tmp_path):
             return str(exc)
 
     def quick_after_the_slow_one_started():
-        assert _wait_until(state.exists, 30.0)
+        assert wait_until(state.exists, 30.0, step=0.05)
         grandchild, renderer, _ = _state(state)
         for _ in range(3):
             quick()
-        return _alive(grandchild) and _alive(renderer), grandchild, renderer
+        return alive(grandchild) and alive(renderer), grandchild, renderer
 
-    (both_alive, grandchild, renderer), failure = process.concurrently([quick_after_the_slow_one_started, slow])
+    (bothalive, grandchild, renderer), failure = process.concurrently([quick_after_the_slow_one_started, slow])
     try:
-        assert both_alive  # three other runs came and went meanwhile
+        assert bothalive  # three other runs came and went meanwhile
         assert "timed out after 2 s" in failure
-        assert not _alive(grandchild) and not _alive(renderer)
+        assert not alive(grandchild) and not alive(renderer)
     finally:
         _kill(grandchild, renderer)
 
@@ -122,7 +104,7 @@ def _openscad_of(model: Path) -> list[int]:
                 found.append(int(d.name))
         except OSError:
             continue
-    return [pid for pid in found if _alive(pid)]
+    return [pid for pid in found if alive(pid)]
 
 
 #: A model whose evaluation takes days at constant memory (10^12 turns of a comprehension that
@@ -142,10 +124,10 @@ def test_openscad_dies_with_a_csgcheck_import_killed_by_sigkill(tmp_path):
     )
     found: list[int] = []
     try:
-        assert _wait_until(lambda: bool(found.extend(_openscad_of(model)) or found), 60.0)
+        assert wait_until(lambda: bool(found.extend(_openscad_of(model)) or found), 60.0, step=0.05)
         proc.kill()  # SIGKILL: nothing of csgcheck's runs after it
         proc.wait()
-        assert _wait_until(lambda: not any(map(_alive, found)), 5.0), found
+        assert wait_until(lambda: not any(map(alive, found)), 5.0, step=0.05), found
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -166,11 +148,11 @@ def test_a_renderer_and_its_escaped_grandchild_die_with_a_compare_killed_by_sigk
     )
     grandchild = renderer = -1
     try:
-        assert _wait_until(state.exists, 60.0)
+        assert wait_until(state.exists, 60.0, step=0.05)
         grandchild, renderer, _ = _state(state)
         proc.kill()
         proc.wait()
-        assert _wait_until(lambda: not _alive(renderer) and not _alive(grandchild), 5.0)
+        assert wait_until(lambda: not alive(renderer) and not alive(grandchild), 5.0, step=0.05)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -208,12 +190,12 @@ def test_sigterm_to_pytest_ends_the_fixtures_renderer_and_removes_its_folder(tmp
     )
     grandchild = renderer = -1
     try:
-        assert _wait_until(state.exists, 120.0)
+        assert wait_until(state.exists, 120.0, step=0.05)
         grandchild, renderer, tmp = _state(state)
-        assert tmp.is_dir() and _alive(renderer)
+        assert tmp.is_dir() and alive(renderer)
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=60)[0]
-        assert not _alive(renderer) and not _alive(grandchild), out
+        assert not alive(renderer) and not alive(grandchild), out
         assert not tmp.exists(), out
         assert proc.returncode == 143, out  # as the CLI: 128 + SIGTERM, the session stopped
         assert "terminated (SIGTERM)" in out and "1 passed" not in out, out
