@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from csgcheck.scenes.ids import LAMP, UNDECIDED
+
 #: Grey of the lamps (never a palette colour: the palette has no grey).
 LAMP_COLOUR = (0.5, 0.5, 0.5)
 #: Colours told apart in one OpenSCAD preview pass (nearest chromaticities 0.13 apart).
@@ -54,5 +56,5 @@ def id_colours(ids: np.ndarray, n: int) -> np.ndarray:
     grey, background black, an undecided pixel (-3) white."""
     pal = np.array([*(np.array(palette(max(n, 1))) / 0.8), LAMP_COLOUR, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)])
     lamp, background, undecided = len(pal) - 3, len(pal) - 2, len(pal) - 1
-    idx = np.where(ids >= 0, ids, np.where(ids == -2, lamp, np.where(ids == -3, undecided, background)))
+    idx = np.where(ids >= 0, ids, np.where(ids == LAMP, lamp, np.where(ids == UNDECIDED, undecided, background)))
     return pal[np.minimum(idx, len(pal) - 1)]

@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 
 from csgcheck.scenes import Scene, csg, transform
+from csgcheck.scenes.ids import BACKGROUND, LAMP
 from csgcheck.scenes.model import Box, Cone, Cylinder, Ground, Material, Plane, Polygon, Primitive, Sphere
 from csgcheck.translators.escape import comment_text, number, vector
 
@@ -59,8 +60,8 @@ def decode_ids(rgb) -> object:
 
     v = rgb[..., 0].astype(np.int64) | (rgb[..., 1].astype(np.int64) << 8) | (rgb[..., 2].astype(np.int64) << 16)
     out = v - 1
-    out[v == 0] = -1
-    out[v > LAMP_ID - 4096] = -2
+    out[v == 0] = BACKGROUND
+    out[v > LAMP_ID - 4096] = LAMP
     return out.astype(np.int32)
 
 

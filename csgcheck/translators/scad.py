@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from csgcheck.scenes import Camera, Scene, csg
+from csgcheck.scenes.ids import LAMP, UNDECIDED  # noqa: F401  (UNDECIDED re-exported)
 from csgcheck.scenes.model import Box, Cone, Cylinder, Ground, Plane, Polygon, Sphere
 from csgcheck.translators import mesh as meshes
 from csgcheck.translators import polyhedra
@@ -36,8 +37,6 @@ from csgcheck.translators.tessellation import DEFAULT_TOLERANCE_PX, Tessellation
 
 #: Cornfield, OpenSCAD's default colour scheme: background colour of a preview.
 BACKGROUND = (255, 255, 229)
-#: ID of a pixel whose colour names no primitive for sure (left out of comparisons).
-UNDECIDED = -3
 #: Farthest chromaticity from its palette colour that still names it: under half the
 #: palette's closest spacing (0.13), far above the 8-bit rounding of the darkest shade
 #: (0.2 * 0.8 * 255 = 41 levels, chromaticity within 0.013).
@@ -55,7 +54,7 @@ def decode_digits(rgb: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     d = ((pc[:, None, :] - chroma[None, :, :]) ** 2).sum(axis=2)
     idx = np.argmin(d, axis=1).astype(np.int32)
     sure = np.sqrt(d[np.arange(len(idx)), idx]) <= DECODE_RADIUS
-    idx[idx == len(colours) - 1] = -2
+    idx[idx == len(colours) - 1] = LAMP
     background = np.all(px == BACKGROUND, axis=1)
     idx[background] = -1
     sure |= background

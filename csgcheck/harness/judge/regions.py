@@ -41,6 +41,7 @@ from scipy import ndimage
 
 from csgcheck.harness.judge.flags import FLOAT32_EPS
 from csgcheck.scenes import Scene
+from csgcheck.scenes.ids import BACKGROUND, LAMP
 
 #: Largest share of the one-pixel edge band that may disagree before a systematic edge
 #: shift is flagged (clean renders measured at 0-3 %; a one-pixel camera shift gives >15 %).
@@ -291,7 +292,7 @@ def slab_band(scene: Scene, size, ref_ids: np.ndarray, ref_depth: np.ndarray, sl
     cam = Camera.from_scene(scene, size)
     d = cam.ray_directions().reshape(-1, 3)
     eye = np.array(cam.eye)
-    hit = np.where(ref_ids.reshape(-1) == -1, np.inf, ref_depth.reshape(-1).astype(float))
+    hit = np.where(ref_ids.reshape(-1) == BACKGROUND, np.inf, ref_depth.reshape(-1).astype(float))
     out = np.zeros(len(d), bool)
     extent = scene_extent(scene)[0]
     # the reference's depth is float32: a ray meeting the half-space just where it is hit
@@ -349,9 +350,9 @@ SURFACES = {
 
 def describe(scene: Scene, prim: int, surface: int | None = None) -> str:
     """``P6 (box face a2=0)``, ``P1 (sphere)``, ``background`` or ``a lamp``."""
-    if prim == -1:
+    if prim == BACKGROUND:
         return "background"
-    if prim == -2:
+    if prim == LAMP:
         return "a lamp"
     if not 0 <= prim < len(scene.primitives):
         return f"unknown id {prim}"

@@ -63,6 +63,7 @@ from csgcheck.harness.renderers.model import FULL, RendererModel
 from csgcheck.harness.renderers.predictor import CoincidentShadowRays
 from csgcheck.scenes import Scene, transform
 from csgcheck.scenes.geometry import scene_extent
+from csgcheck.scenes.ids import LAMP
 from csgcheck.scenes.request import RenderRequest
 from csgcheck.scenes.rt_reader import quote
 
@@ -316,7 +317,7 @@ def read_ids(folder: Path, size, primitives: int, name: str, scene: str, stderr:
                 stderr,
             )
         raw = img[..., 0].astype(np.int64)
-        ids = np.where(raw == LAMP_ID, -2, raw - 1)
+        ids = np.where(raw == LAMP_ID, LAMP, raw - 1)
     elif npy.is_file():
         ids = _load_ids_npy(_inside(folder, npy, name, scene, stderr), size, name, scene, stderr)
         if ids.ndim != 2 or not np.issubdtype(ids.dtype, np.integer):

@@ -19,11 +19,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from csgcheck.scenes import Scene
+from csgcheck.scenes.ids import BACKGROUND, LAMP, UNDECIDED  # noqa: F401  (re-exported: the ID map's special values)
 from csgcheck.scenes.request import RenderRequest
-from csgcheck.translators.scad import UNDECIDED  # noqa: F401  (re-exported: an ID no renderer is sure of)
 
-#: The ID of a lamp's pixels in an ID map (:attr:`RenderOutput.ids`).
-LAMP = -2
 #: How an adapter reports a blank picture (the background colour everywhere, exit code 0)
 #: where the reference shows primitives: the judge words the failure with it.
 BLANK = "blank image (the background colour everywhere) with exit code 0"

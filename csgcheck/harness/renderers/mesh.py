@@ -14,6 +14,7 @@ from csgcheck.harness.renderers.interface import RenderOutput, attempt
 from csgcheck.harness.renderers.model import RendererModel
 from csgcheck.scenes import Camera, Scene, transform
 from csgcheck.scenes.geometry import cross, scene_extent
+from csgcheck.scenes.ids import LAMP
 from csgcheck.scenes.request import RenderRequest
 from csgcheck.translators import mesh as meshes
 from csgcheck.translators.mesh import TriangleMesh
@@ -208,7 +209,7 @@ def _with_lamps(scene: Scene, verts, tris, labels):
         t = np.asarray(m.tri_verts, np.int64).reshape(-1, 3) + offset
         vs.append(v)
         ts.append(t)
-        ls.append(np.full(len(t), -2, np.int32))
+        ls.append(np.full(len(t), LAMP, np.int32))
         offset += len(v)
     return np.concatenate(vs), np.concatenate(ts), np.concatenate(ls)
 

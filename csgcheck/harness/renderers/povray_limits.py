@@ -66,6 +66,7 @@ from csgcheck.harness.renderers.predictor import (
 from csgcheck.reference_renderer.program import POV_SHADOW_TOLERANCE
 from csgcheck.scenes import Camera, Scene, transform
 from csgcheck.scenes.geometry import scene_extent
+from csgcheck.scenes.ids import LAMP
 from csgcheck.scenes.request import Specular
 
 #: POV-Ray's MAX_DISTANCE (source/backend/configbackend.h:168).
@@ -198,7 +199,7 @@ def regions(scene: Scene, ref, size=None) -> list[Prediction]:
         at = ref.ids == i
         limit[at] = _pov_reach(scene.primitives[i], d[at])
     far = visible & (ref.depth > limit)
-    far |= (ref.ids == -2) & (ref.depth > POV_MAX_DISTANCE)  # a lamp's looks_like sphere
+    far |= (ref.ids == LAMP) & (ref.depth > POV_MAX_DISTANCE)  # a lamp's looks_like sphere
     out = []
     if far.any():
         t = ref.depth[far]

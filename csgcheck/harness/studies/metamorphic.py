@@ -26,6 +26,7 @@ from csgcheck.harness.judge.regions import edge_band
 from csgcheck.harness.renderers import Reference, RenderCache, Renderer
 from csgcheck.scenes import Camera, Scene, csg, transform
 from csgcheck.scenes.geometry import scene_extent
+from csgcheck.scenes.ids import BACKGROUND, LAMP
 from csgcheck.scenes.model import CsgLine, Plane, Sphere
 from csgcheck.scenes.request import RenderRequest
 
@@ -206,7 +207,7 @@ def check(
         if t is None:
             continue
         ids = reference.render(t.scene, request).ids
-        lut = np.array(t.origin + [-2, -1])  # index -2 -> lamp, -1 -> background
+        lut = np.array(t.origin + [LAMP, BACKGROUND])  # index -2 -> lamp, -1 -> background
         mapped = np.where(ids >= 0, lut[np.maximum(ids, 0)], ids)
         differ = mapped != base
         # a surface that united primitives share may bear either name, by their order (found

@@ -31,6 +31,7 @@ from csgcheck.harness.renderers import (
     SpecularModel,
 )
 from csgcheck.scenes import Scene
+from csgcheck.scenes.ids import LAMP
 from csgcheck.scenes.request import RenderRequest
 
 
@@ -62,10 +63,6 @@ def alternatives(model: RendererModel, scenes: Sequence[Scene]) -> list[Renderer
     for depth in sorted({0, deepest} - {model.reflection if model.reflection is not None else deepest}):
         out.append(dataclasses.replace(model, reflection=None if depth == deepest else depth))
     return out
-
-
-#: The ID of a lamp's pixels (``RenderOutput.ids``).
-LAMP = -2
 
 
 def residual(ref: RenderOutput, out: RenderOutput) -> tuple[int, int, float]:
