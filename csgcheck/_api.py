@@ -15,6 +15,7 @@ from csgcheck.harness.judge.compare import Comparison, compare
 from csgcheck.harness.judge.flags import Flag, Verdict
 from csgcheck.harness.renderers import BUILTIN, ContractError, Renderer, declared, parse_declaration, resolve
 from csgcheck.harness.report.ci import flag_line
+from csgcheck.harness.report.output_dir import OutputFolder
 from csgcheck.scenes import Scene
 from csgcheck.scenes.request import RenderRequest
 
@@ -97,12 +98,16 @@ class Check:
         """The scene's JSON summary, as ``report`` writes it."""
         return self.comparison.to_json()
 
-    def write(self, folder: str | os.PathLike) -> Path:
-        """The scene's report page (pictures, flags, metrics) in ``folder``; returns its path."""
+    def write(self, folder: str | os.PathLike | OutputFolder) -> Path:
+        """The scene's report page (pictures, flags, metrics) in ``folder``; returns its path.
+        A link planted at a folder or file the page is written into below ``folder`` (an
+        :class:`~csgcheck.harness.report.output_dir.OutputFolder`: below its root) is refused,
+        never followed."""
         from csgcheck.harness.report.pages import write_scene
 
-        write_scene(self.comparison, Path(folder))
-        return Path(folder) / "index.html"
+        out = OutputFolder.of(folder)
+        write_scene(self.comparison, out)
+        return out.path / "index.html"
 
     def problems(self, allow_undecided: bool = True) -> list[str]:
         """One line per reason the scene does not pass (empty: it passes)."""

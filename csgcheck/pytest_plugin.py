@@ -33,6 +33,8 @@ from pathlib import Path
 
 import pytest
 
+from csgcheck.harness.report.output_dir import OutputFolder
+
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     group = parser.getgroup("csgcheck", "csgcheck: CSG renderers checked against the thesis's reference")
@@ -45,7 +47,7 @@ class Checker:
     """What the ``csgcheck`` fixture gives a test: :func:`csgcheck.check` with the session's
     configuration, and an assertion."""
 
-    def __init__(self, config: str | None, pages: Path):
+    def __init__(self, config: str | None, pages: OutputFolder):
         self.config = config
         self.pages = pages
 
@@ -88,7 +90,7 @@ class Checker:
         scene's page is written when it fails. Returns the :class:`csgcheck.Check`."""
         result = self.check(scene, renderers, **options)
         name = Path(os.fspath(scene)).stem if not hasattr(scene, "name") else scene.name
-        result.assert_clean(allow_undecided, page=self.pages / name)
+        result.assert_clean(allow_undecided, page=self.pages / page_name(name))
         return result
 
 
@@ -100,4 +102,13 @@ def csgcheck(request: pytest.FixtureRequest, tmp_path: Path) -> Checker:
     if config is None and cfg.getini("csgcheck_config"):
         config = str(Path(str(cfg.inipath)).parent / cfg.getini("csgcheck_config"))
     pages = cfg.getoption("csgcheck_pages")
-    return Checker(config, Path(pages) / request.node.name if pages else tmp_path / "csgcheck")
+    # the user's --csgcheck-pages DIR is theirs (a link in it too); below it, csgcheck follows no link
+    root = OutputFolder.of(pages) / page_name(request.node.name) if pages else OutputFolder.of(tmp_path / "csgcheck")
+    return Checker(config, root)
+
+
+def page_name(name: str) -> str:
+    """``name`` (a test's node name, a scene's) as one folder name: a parametrized test's id
+    may hold ``/`` (``test_x[a/b]``), which would reach into another folder."""
+    plain = name.replace("/", "_").replace("\0", "_")
+    return plain if plain not in ("", ".", "..") else f"_{plain}"

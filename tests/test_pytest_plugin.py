@@ -103,3 +103,20 @@ def _buggy():
 def test_the_api_is_what_the_package_says():
     assert set(csgcheck.__all__) == {"Check", "CheckError", "check", "renderers"}
     assert Path(csgcheck.__file__).parent.name == "csgcheck"
+
+
+def test_a_link_planted_at_a_failing_tests_pages_folder_is_refused_not_followed(tmp_path):
+    """``--csgcheck-pages DIR``: the folder of a test's pages below DIR is made by csgcheck,
+    so a link planted there (pointing anywhere) is refused and nothing is written through it."""
+    from csgcheck.harness.report.output_dir import OutputFolder, OutputLinkError
+    from csgcheck.pytest_plugin import Checker, page_name
+
+    elsewhere, pages = tmp_path / "elsewhere", tmp_path / "pages"
+    elsewhere.mkdir()
+    pages.mkdir()
+    (pages / "test_buggy").symlink_to(elsewhere)
+    checker = Checker(None, OutputFolder.of(pages) / "test_buggy")
+    with pytest.raises(OutputLinkError, match="is a symbolic link inside the output folder"):
+        checker.assert_clean("goruntu2", ["ref", _buggy()], size=(48, 30))
+    assert list(elsewhere.iterdir()) == []
+    assert page_name("test_x[a/b]") == "test_x[a_b]" and page_name("..") == "_.."
