@@ -56,6 +56,7 @@ clean:
 bench: setup
 	$(PY) benchmarks/render_speed.py
 	$(PY) benchmarks/bench.py
+	$(PY) benchmarks/witness_speed.py
 	$(PY) benchmarks/compile_time.py
 	$(PY) benchmarks/memory.py
 	$(PY) benchmarks/fuzz_rate.py

@@ -149,10 +149,17 @@ def test_a_renderer_and_its_escaped_grandchild_die_with_a_compare_killed_by_sigk
     grandchild = renderer = -1
     try:
         assert wait_until(state.exists, 60.0, step=0.05)
-        grandchild, renderer, _ = _state(state)
+        grandchild, renderer, scratch_folder = _state(state)
         proc.kill()
         proc.wait()
         assert wait_until(lambda: not alive(renderer) and not alive(grandchild), 5.0, step=0.05)
+        # the killed run's scratch folder stays, and the next run's first scratch folder sweeps it
+        assert scratch_folder.is_dir() and scratch_folder.parent == tmp_path
+        sweeping = "from csgcheck.harness.renderers import scratch\nwith scratch.folder('pov'): pass"
+        subprocess.run(
+            [sys.executable, "-c", sweeping], cwd=ROOT, env={**os.environ, "TMPDIR": str(tmp_path)}, check=True
+        )
+        assert not scratch_folder.exists()
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import re
 import string
-import tempfile
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -57,7 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from csgcheck import scenes
-from csgcheck.harness.renderers import hints, process
+from csgcheck.harness.renderers import hints, process, scratch
 from csgcheck.harness.renderers.interface import RenderOutput, attempt
 from csgcheck.harness.renderers.model import FULL, RendererModel
 from csgcheck.harness.renderers.predictor import CoincidentShadowRays
@@ -201,7 +200,7 @@ class ExternalRenderer:
 
     def _run(self, scene: Scene, request: RenderRequest) -> tuple[np.ndarray, np.ndarray | None]:
         timeout = self.timeout or request.timeout or process.default_timeout()
-        with tempfile.TemporaryDirectory(prefix=f"csgcheck-{self.name}-") as tmp:
+        with scratch.folder(self.name) as tmp:
             scene_file, folder = Path(tmp, "scene.rt"), Path(tmp, "out")
             folder.mkdir()
             written = transform.nudge(scene, request.nudge, scene_extent(scene)[0]) if request.nudge else scene

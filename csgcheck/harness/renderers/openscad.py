@@ -9,12 +9,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from csgcheck.harness.renderers import openscad_limits, process
+from csgcheck.harness.renderers import openscad_limits, process, scratch
 from csgcheck.harness.renderers.interface import BLANK, RenderOutput, WitnessOutput, attempt
 from csgcheck.harness.renderers.model import RendererModel
 from csgcheck.scenes import Scene, images
@@ -96,7 +95,7 @@ def run_openscad(
     exe = process.find("openscad")
     timeout = timeout or process.default_timeout()
     suffix = Path(output).suffix.lower()
-    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
+    with scratch.folder("scad") as tmp:
         Path(tmp, "scene.scad").write_text(source)
         cmd = [exe, "-o", f"out{suffix}", *(args or []), "scene.scad"]
         if suffix == ".png":
@@ -132,7 +131,7 @@ def _export(model: Path, suffix: str, read, timeout: float | None = None):
     failed run (a crash, a timeout)."""
     exe = process.find("openscad")
     timeout = timeout or process.default_timeout()
-    with tempfile.TemporaryDirectory(prefix="csgcheck-scad-") as tmp:
+    with scratch.folder("scad") as tmp:
         out = Path(tmp, "out" + suffix)
         cmd = [exe, "-o", str(out), str(model.absolute())]
         proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))

@@ -7,12 +7,11 @@ from __future__ import annotations
 
 import functools
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from csgcheck.harness.renderers import povray_limits, process
+from csgcheck.harness.renderers import povray_limits, process, scratch
 from csgcheck.harness.renderers.interface import RenderOutput, attempt
 from csgcheck.harness.renderers.model import FULL
 from csgcheck.scenes import Scene
@@ -61,7 +60,7 @@ def run_povray_frames(
     exe = process.find("povray")
     timeout = timeout or process.default_timeout()
     n = len(sources)
-    with tempfile.TemporaryDirectory(prefix="csgcheck-pov-") as tmp:
+    with scratch.folder("pov") as tmp:
         if n == 1:
             Path(tmp, "scene.pov").write_text(sources[0])
             frames, outputs = [], [Path(tmp, "out.png")]

@@ -49,7 +49,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from csgcheck.harness.renderers import supervisor
+from csgcheck.harness.renderers import scratch, supervisor
 from csgcheck.scenes.errors import SettingError, shown_setting
 
 T = TypeVar("T")
@@ -582,7 +582,7 @@ def version(tool: str, label: str, pattern: str) -> str:
         exe = find(tool)
     except ToolMissingError:
         return f"{label} missing"
-    with tempfile.TemporaryDirectory(prefix="csgcheck-version-") as tmp:
+    with scratch.folder("version") as tmp:
         try:
             proc, _ = run([exe, "--version"], tool, "--version", min(10.0, default_timeout()), tmp)
         except ToolError:

@@ -21,7 +21,6 @@ does, that the comparison flags that renderer (the importer's: its witness) unex
 from __future__ import annotations
 
 import dataclasses
-import tempfile
 import time
 from dataclasses import dataclass
 from enum import StrEnum
@@ -33,7 +32,7 @@ from csgcheck.harness.judge import silhouette
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.judge.flags import Category
 from csgcheck.harness.judge.regions import MIN_AREA
-from csgcheck.harness.renderers import RenderCache, builtin
+from csgcheck.harness.renderers import RenderCache, builtin, scratch
 from csgcheck.harness.renderers.interface import RenderOutput
 from csgcheck.harness.studies import selftest
 from csgcheck.scenes import Scene
@@ -212,7 +211,7 @@ def _importer(scene: Scene, fault: StageFault, request: RenderRequest, cache: Re
     from csgcheck.harness.renderers import openscad
     from csgcheck.translators import scad_native
 
-    with tempfile.TemporaryDirectory(prefix="csgcheck-import-") as tmp:
+    with scratch.folder("import") as tmp:
         model = Path(tmp, f"{scene.name}.scad")
         model.write_text(scad_native.translate(scene).text)
         text = openscad.model_text(model)  # exported once, read clean and with the fault
