@@ -12,7 +12,10 @@ import os
 import signal
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from csgcheck import scenes
 from csgcheck.harness.cli import main
@@ -304,3 +307,26 @@ def test_the_fuzz_index_lists_a_finding_with_commands_that_reproduce_it(tmp_path
     assert entry["key"] in {f["key"] for f in rerun["findings"]}
     assert reduced == entry["reproduce_reduced"] and reduced.startswith("csgcheck compare ")
     assert main(shlex.split(reduced)[1:]) == 1  # the reduced scene's unexplained flag
+
+
+@settings(max_examples=2000, deadline=None, database=None)
+@example(seed=3316)  # four vertices rounded onto one line: a POLYGON the reader refuses (issue 43)
+@example(seed=9311)
+@given(seed=st.integers(0, 2**63 - 1))
+def test_a_drawn_polygon_always_encloses_an_area(seed):
+    from csgcheck.scenes.rt_reader import POLYGON_PLANARITY
+
+    p = generate._Draw(np.random.default_rng(seed), generate.GeneratorOptions()).primitive("POLYGON", "M")
+    v = np.array(p.vertices, float)
+    newell = sum(np.cross(a, b) for a, b in zip(v, np.roll(v, -1, axis=0)))
+    size = max(np.linalg.norm(v - v[0], axis=1))
+    assert np.linalg.norm(newell) > POLYGON_PLANARITY * size**2
+
+
+@settings(max_examples=150, deadline=None, database=None)
+@given(seed=st.integers(0, 2**63 - 1), index=st.integers(0, 10**6))
+def test_every_scene_the_generator_writes_passes_validate(seed, index):
+    """Issue 43: the generator never emits a scene that ``csgcheck validate`` (the strict
+    reader) refuses: ``generate`` reads its own ``.RT`` text back and raises if not."""
+    s = generate.generate(seed, index)
+    assert scenes.read_text(scenes.write_text(s), s.name) == s

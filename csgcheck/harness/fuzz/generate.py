@@ -162,13 +162,20 @@ class _Draw:
         angles = np.sort(rng.uniform(0, 2 * np.pi, k))
         radii = 8 * (rng.uniform(0.5, 1.0, k) if rng.random() < 0.5 else np.ones(k))
         ab = list(dict.fromkeys((round(r * math.cos(t)), round(r * math.sin(t))) for t, r in zip(angles, radii)))
-        if len(ab) < 3:
+        if len(ab) < 3 or _lattice_area2(ab) == 0:
+            # rounding merged the vertices, or left them on one line ((4, 0), (7, 0), (-5, 0),
+            # (-8, 0): found by fuzzing, a POLYGON the reader rightly refuses): a triangle
             ab = [(0, 0), (8, 0), (0, 8)]
         origin = np.round(c)
         pts = [origin + step * (a * u + b * v) for a, b in ab]
-        if np.linalg.norm(np.cross(pts[1] - pts[0], pts[2] - pts[0])) == 0 and len(pts) == 3:
-            pts[2] = origin + step * (8 * v)
         return Polygon(tuple(_vec(p) for p in pts), matl, self.name())
+
+
+def _lattice_area2(ab: list[tuple[int, int]]) -> int:
+    """Twice the signed area of the lattice polygon ``ab`` (the shoelace formula, exact in
+    integers): zero when its vertices enclose no area. The plane's ``u x v`` is not zero, so
+    the polygon in space encloses ``|u x v|`` times this."""
+    return sum(a0 * b1 - a1 * b0 for (a0, b0), (a1, b1) in zip(ab, ab[1:] + ab[:1]))
 
 
 def _materials(rng: np.random.Generator) -> tuple[Material, ...]:
