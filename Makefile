@@ -57,6 +57,7 @@ bench: setup
 	$(PY) benchmarks/render_speed.py
 	$(PY) benchmarks/bench.py
 	$(PY) benchmarks/witness_speed.py
+	$(PY) benchmarks/judge_scaling.py
 	$(PY) benchmarks/compile_time.py
 	$(PY) benchmarks/memory.py
 	$(PY) benchmarks/fuzz_rate.py
