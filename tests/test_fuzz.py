@@ -330,3 +330,17 @@ def test_every_scene_the_generator_writes_passes_validate(seed, index):
     reader) refuses: ``generate`` reads its own ``.RT`` text back and raises if not."""
     s = generate.generate(seed, index)
     assert scenes.read_text(scenes.write_text(s), s.name) == s
+
+
+def test_a_run_without_seed_draws_a_fresh_one_and_prints_it(tmp_path, capsys):
+    """Issue 43: a run finds what no earlier run looked at (``make validate`` keeps its fixed
+    seed); the seed is printed first, so the run can be made again, and ``--index`` alone,
+    which names a scene of some seed, is refused."""
+    out = tmp_path / "run"
+    assert main(["fuzz", "--count", "1", "--renderers", "ref", "--size", "24x15", "-o", str(out)]) in (0, 1)
+    first = capsys.readouterr().out.splitlines()[0]
+    seed = int(first.split()[1])
+    assert first == f"seed {seed} (drawn at random; --seed {seed} makes this run again)"
+    assert f'"seed": {seed}' in (out / "findings.json").read_text() or str(seed) in (out / "index.html").read_text()
+    assert main(["fuzz", "--index", "3", "-o", str(tmp_path / "x")]) == 2
+    assert "give its --seed S too" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import secrets
 from pathlib import Path
 
 from csgcheck.harness.commands.common import (
@@ -46,6 +47,13 @@ def _bar(total: int | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.seed is None:
+        if args.index is not None:
+            raise UsageError("--index I checks scene I of a seed: give its --seed S too (a finding's command has both)")
+        # a fresh seed each run (issue 43): a run finds what no earlier run looked at; printed
+        # first, so that the run can be made again
+        args.seed = secrets.randbelow(2**63)
+        say(f"seed {args.seed} (drawn at random; --seed {args.seed} makes this run again)")
     if args.index is not None:  # one scene, as a finding's command on the run's index page reruns it
         args.count = 1
     elif args.count is None and args.minutes is None:
@@ -108,7 +116,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     how_many.add_argument(
         "--index", type=int_range(0, None, "index"), metavar="I", help="check scene I of the seed alone (a finding's)"
     )
-    p.add_argument("--seed", type=int_range(0, 2**63 - 1, "seed"), default=0, metavar="S", help="default 0")
+    p.add_argument(
+        "--seed",
+        type=int_range(0, 2**63 - 1, "seed"),
+        default=None,
+        metavar="S",
+        help="the run's seed (default: a fresh one drawn at random and printed)",
+    )
     add_renderer_options(p)
     p.add_argument(
         "--size",
