@@ -59,12 +59,12 @@ def run(args: argparse.Namespace) -> int:
         for r, c in cmp.classification.items():
             say(
                 f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
-                f"  compared {100 * c.coverage.share:5.1f} % of {c.coverage.shown} px"
+                f"  compared {100 * c.coverage.share:5.1f} % of {c.coverage.shown} px" + _witnessed(c.witnessed)
             )
         for r, s in cmp.shading.items():
             say(
                 f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}"
-                f"  compared {100 * s.coverage.share:5.1f} %"
+                f"  compared {100 * s.coverage.share:5.1f} %" + _witnessed(s.witnessed)
             )
         for r, e in cmp.failures.items():
             first, *tail = e.splitlines() or [""]
@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
                 f"reference {side.get('reference')} / {side.get('other')} -> {f.diagnosis_text}"
                 + {"explained": "", "undecided": " (UNDECIDED)", "unexplained": " (UNEXPLAINED)"}[f.verdict.value]
             )
+            if f.witness_detail:
+                say(f"    {f.witness_detail}")
             for hint in f.hints:
                 say(f"    hint: {hint}")
         if args.out:
@@ -123,3 +125,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         + "; ".join(f"{k}: {v}" for k, v in openscad_csg.IMPORT_FAULTS.items()),
     )
     p.set_defaults(run=run)
+
+
+def _witnessed(seen) -> str:
+    """The share of the explained pixels an independent renderer witnesses (judge/cross.py)."""
+    if seen is None or not seen.explained:
+        return ""
+    return f"  explanations witnessed {100 * seen.share:.0f} % of {seen.explained} px"

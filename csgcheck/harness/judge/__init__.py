@@ -22,8 +22,10 @@ stage  modules                 what it does
 4      :mod:`.diagnose`,       diagnose each region: coincident surfaces, precision, united
        :mod:`.witness`         surfaces, within deviations, shading terms; the scene against a
                                witness of the model it was imported from
-5      :mod:`.compare`         decide: run the stages for every renderer and give each flag
-                               its verdict and the scene its status (:func:`~.compare.compare`)
+5      :mod:`.compare`,        decide: run the stages for every renderer and give each flag
+       :mod:`.cross`           its verdict and the scene its status (:func:`~.compare.compare`);
+                               the renderers as one another's witnesses: disagreements
+                               independent ones share, explanations witnessed or contradicted
 =====  ======================  ===========================================================
 
 The renderers' adapters (:mod:`csgcheck.harness.renderers`) say what the judge needs to know
@@ -38,5 +40,5 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ("metrics", "silhouette", "plausibility", "allowance"),
     ("regions",),
     ("diagnose", "witness"),
-    ("compare",),
+    ("compare", "cross"),
 )

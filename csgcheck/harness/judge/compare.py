@@ -23,8 +23,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from csgcheck.harness.judge import allowance, diagnose, limits, metrics, plausibility, silhouette, witness
-from csgcheck.harness.judge.flags import SHADING_THRESHOLD, Category, Diagnosis, Flag, Kind, Status, Verdict
+from csgcheck.harness.judge import allowance, cross, diagnose, limits, metrics, plausibility, silhouette, witness
+from csgcheck.harness.judge.flags import (
+    SCENE_TIES,
+    SHADING_THRESHOLD,
+    Category,
+    Diagnosis,
+    Flag,
+    Kind,
+    Status,
+    Verdict,
+)
 from csgcheck.harness.judge.regions import (
     EDGE_BAND_RATE,
     MIN_AREA,
@@ -89,6 +98,8 @@ class Classification:
     undecided: int = 0
     #: what was compared (:class:`Coverage`)
     coverage: Coverage = field(default_factory=lambda: Coverage(0, 0))
+    #: how much of what was explained an independent renderer witnesses (judge/cross.py)
+    witnessed: cross.WitnessCoverage | None = None
 
 
 @dataclass(frozen=True)
@@ -128,6 +139,18 @@ class Shading:
     diff_map: np.ndarray = field(repr=False)
     #: what was compared: where the IDs agree, off the edges and the predictions (:class:`Coverage`)
     coverage: Coverage = field(default_factory=lambda: Coverage(0, 0))
+    #: how much of what was explained an independent renderer witnesses (judge/cross.py)
+    witnessed: cross.WitnessCoverage | None = None
+    #: for the other renderers' testimony (judge/cross.py): the pixels judged pixel by pixel
+    #: (IDs agreeing, off the edge band and the predictions), the colour compared there (its
+    #: nudged render's where coincident surfaces were found) and the reference's (of the
+    #: renderer's model), the pixels an explanation took, and of them those a limit of the
+    #: renderer's own took (no tie of the scene, flags.SCENE_TIES)
+    judged: np.ndarray | None = field(default=None, repr=False)
+    colour: np.ndarray | None = field(default=None, repr=False)
+    base: np.ndarray | None = field(default=None, repr=False)
+    waived: np.ndarray | None = field(default=None, repr=False)
+    limits: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass
@@ -333,6 +356,7 @@ class Comparison:
                     "edge_band_rate": c.edge_band_rate,
                     "undecided": c.undecided,
                     "coverage": c.coverage.to_json(),
+                    **({"witnessed": c.witnessed.to_json()} if c.witnessed is not None else {}),
                 }
                 for k, c in self.classification.items()
             },
@@ -342,6 +366,7 @@ class Comparison:
                     "flip": s.flip,
                     **{f"absdiff_{k}": v for k, v in s.stats.items()},
                     "coverage": s.coverage.to_json(),
+                    **({"witnessed": s.witnessed.to_json()} if s.witnessed is not None else {}),
                 }
                 for name, s in self.shading.items()
             },
@@ -491,9 +516,22 @@ def compare(
         model = model_of(named[name])
         if out.ok and out.colour is not None and model.shaded:
             _shade(cmp.under(model), name, out)
+    _cross_witness(cmp)
     _hints(cmp)
     cmp.timings["total"] = time.perf_counter() - t0
     return cmp
+
+
+def _cross_witness(cmp: Comparison) -> None:
+    """The renderers as one another's witnesses (judge/cross.py): the disagreements that
+    independent renderers share against the reference first, as flags of their own that
+    nothing explains, then each explained flag witnessed, unwitnessed or contradicted, and
+    each renderer's witness coverage."""
+    cmp.flags[:0] = cross.shared_flags(cmp)
+    for (name, category), seen in cross.witness_flags(cmp).items():
+        figures = cmp.classification if category is Category.CLASSIFICATION else cmp.shading
+        if name in figures:
+            figures[name].witnessed = seen
 
 
 def _hints(cmp: Comparison) -> None:
@@ -1148,7 +1186,10 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
     # what its coverage counts: neither predicted for it nor, below, dropped as too small
     judged = compared & ~cmp.predicted_for(name)
     shown = (ref.ids >= 0) | (ids >= 0)
-    cmp.shading[name].coverage = Coverage(int((shown & judged).sum()), int(shown.sum()))
+    shading = cmp.shading[name]
+    shading.coverage = Coverage(int((shown & judged).sum()), int(shown.sum()))
+    shading.judged, shading.colour, shading.base = judged, colour, ref.colour
+    shading.waived, shading.limits = np.zeros_like(judged), np.zeros_like(judged)
     mask = compared & differ(ref.colour, colour)
     if not mask.any():
         return
@@ -1156,6 +1197,8 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
     for predictor in predictors_of(renderer):
         for explanation in predictor.explain_colour(cmp, name, case):
             _explained_flags(cmp, Category.SHADING, name, explanation, explanation.mask & case.rest, ids)
+            if explanation.diagnosis not in SCENE_TIES:
+                shading.limits |= explanation.mask & case.rest
             case.rest &= ~explanation.mask
     path_edge, moved = _light_path_edges(cmp, case)
     _explained_flags(
@@ -1167,6 +1210,7 @@ def _shade(cmp: Comparison, name: str, out: RenderOutput) -> None:
         ids,
     )
     flags = _region_flags(cmp, Category.SHADING, name, case.rest & ~path_edge, ids)
+    shading.waived = mask & ~(case.rest & ~path_edge)
     dropped = case.rest & ~path_edge
     for flag in flags:
         dropped &= ~flag.mask

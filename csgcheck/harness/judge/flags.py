@@ -33,6 +33,7 @@ class Kind(StrEnum):
     PLAUSIBILITY = "plausibility"  # a picture that does not show the scene
     PRESENCE = "presence"  # a primitive one picture shows and the other nowhere, however small
     TESSELLATION = "tessellation"  # a mesh off its primitive's true surface, or coarser than asked (judge/allowance.py)
+    SHARED = "shared"  # independent renderers agree with each other against the reference (judge/cross.py)
 
 
 class Diagnosis(StrEnum):
@@ -64,6 +65,12 @@ class Diagnosis(StrEnum):
     #: attributed, not explained: the other renderer's colour is the reference's with one
     #: term (``Flag.term``) scaled (an ambient counted twice, a diffuse term lost)
     TERM_SCALE = "term scaled"
+    #: two or more independent renderers (``lineage``, judge/cross.py) agree with each other
+    #: and disagree with the reference here: never explained, it fails the run
+    LIKELY_REFERENCE_BUG = "likely reference bug"
+    #: an explanation an independent renderer contradicts: it shows what this renderer shows,
+    #: not the reference (judge/cross.py); not an explanation
+    CONTRADICTED = "explanation contradicted by an independent renderer"
 
 
 class Verdict(StrEnum):
@@ -95,6 +102,38 @@ class Status(StrEnum):
 #: Diagnoses that decide nothing: the question is beyond what the renderer can answer.
 UNDECIDING = frozenset({Diagnosis.CANNOT_DECIDE})
 
+#: Diagnoses that say the scene leaves the answer open to every renderer, not that one tool
+#: is off: which of two coincident (or united) surfaces shows or a feeler meets first, which
+#: side of a light-path edge a pixel centre takes, surfaces closer than the tessellations'
+#: deviations, a question no nudge decides; and the specular cut, the thesis's own model,
+#: which the reference checks against its formula (``compare._specular_cut_check``). Two
+#: independent renderers that both differ from the reference there are no evidence against
+#: it (judge/cross.py leaves these pixels out of a shared disagreement).
+SCENE_TIES = frozenset(
+    {
+        Diagnosis.COINCIDENT_SURFACES,
+        Diagnosis.UNITED_SURFACES,
+        Diagnosis.COINCIDENT_TIE,
+        Diagnosis.COINCIDENT_ONE_OPERAND,
+        Diagnosis.CANNOT_DECIDE,
+        Diagnosis.COINCIDENT_SHADOW_RAYS,
+        Diagnosis.LIGHT_PATH_EDGE,
+        Diagnosis.WITHIN_DEVIATIONS,
+        Diagnosis.SPECULAR_CUT,
+    }
+)
+
+
+class Witnessing(StrEnum):
+    """What the other renderers say of an explained flag (issue 42, judge/cross.py): an
+    independent renderer compared its pixels and agrees with the reference there; none
+    compared them (the explanation rests on its own evidence alone); or one shows what this
+    renderer shows, not the reference (the flag is then unexplained)."""
+
+    WITNESSED = "witnessed"
+    NONE = "no witness"
+    CONTRADICTED = "contradicted"
+
 
 @dataclass
 class Flag:
@@ -115,6 +154,12 @@ class Flag:
     #: advice beside the flag from the renderer's adapter (``hints``, e.g. a declaration that
     #: looks wrong): shown with it, never part of its verdict or its key
     hints: list[str] = field(default_factory=list)
+    #: a SHARED flag's: the renderers (their labels) that agree with each other against the reference
+    shared_by: tuple[str, ...] = ()
+    #: an explained (or contradicted) flag's witnesses (:class:`Witnessing`, judge/cross.py)
+    witness: Witnessing | None = None
+    #: the witnesses' evidence, as the report words it (``witnessed by OpenSCAD (97 % ...)``)
+    witness_detail: str = ""
 
     def __post_init__(self):
         self.category, self.kind = Category(self.category), Kind(self.kind)
@@ -135,6 +180,8 @@ class Flag:
             return f"in the {self.term} region"
         if self.diagnosis is Diagnosis.TERM_SCALE:
             return f"{self.term} term scaled"
+        if self.diagnosis is Diagnosis.LIKELY_REFERENCE_BUG and self.shared_by:
+            return f"{self.diagnosis.value} (shared by {' and '.join(self.shared_by)})"
         return self.diagnosis.value
 
     def key(self) -> str:
@@ -159,5 +206,8 @@ class Flag:
             "verdict": self.verdict.value,
             "detail": self.detail,
             "hints": list(self.hints),
+            "shared_by": list(self.shared_by),
+            "witness": self.witness.value if self.witness is not None else None,
+            "witness_detail": self.witness_detail,
             "key": self.key(),
         }

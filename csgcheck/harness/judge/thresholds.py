@@ -50,6 +50,7 @@ MODULES = (
     "csgcheck.harness.judge.plausibility",
     "csgcheck.harness.judge.allowance",
     "csgcheck.harness.judge.witness",
+    "csgcheck.harness.judge.cross",
     "csgcheck.harness.judge.limits",
     "csgcheck.harness.renderers.predictor",
     "csgcheck.harness.renderers.povray_limits",

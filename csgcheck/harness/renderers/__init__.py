@@ -40,7 +40,7 @@ BUILTIN = ("ref", "pov", "scad", "mesh")
 #: The file the commands read renderer declarations from when it is in the current folder.
 CONFIG_NAME = "csgcheck.toml"
 #: Keys of a ``[renderers.NAME]`` table.
-CONFIG_KEYS = {"command": list, "colour": str, "label": str, "timeout": (int, float), "model": dict}
+CONFIG_KEYS = {"command": list, "colour": str, "label": str, "timeout": (int, float), "model": dict, "lineage": list}
 #: What each key of :data:`CONFIG_KEYS` takes, as TOML spells it (for an error).
 _KIND = {
     "command": 'an array of strings, e.g. ["./mine", "{scene}", "{out}"]',
@@ -48,6 +48,7 @@ _KIND = {
     "label": "a string",
     "timeout": "a number of seconds",
     "model": "a table, [renderers.NAME.model]",
+    "lineage": 'an array of strings, what it shares with other renderers, e.g. ["manifold-mesh"]',
 }
 
 __all__ = [
@@ -141,7 +142,8 @@ def _where(path: Path, text: str, name: str, key: str | None = None, sub: str | 
 def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
     """The renderers declared in the TOML file ``path``: one ``[renderers.NAME]`` table each,
     with ``command`` (a list of strings with placeholders), and optionally ``colour``
-    (``srgb`` or ``linear``), ``label``, ``timeout`` (seconds) and a ``[renderers.NAME.model]``
+    (``srgb`` or ``linear``), ``label``, ``timeout`` (seconds), ``lineage`` (what it shares
+    with other renderers, ``interface.Renderer``) and a ``[renderers.NAME.model]``
     table (:class:`~.model.RendererModel`: what it models). Each command runs in the file's
     folder, so its relative paths are the file's.
 
@@ -204,6 +206,7 @@ def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
                 table.get("timeout"),
                 declared_model,
                 str(path.absolute().parent),
+                frozenset(table.get("lineage", ())),
             )
         except ContractError as exc:
             raise ContractError(f"{where}: {exc}") from None

@@ -139,6 +139,10 @@ class ExternalRenderer:
     folder : str, optional
         The folder it runs in, against which relative paths of ``argv`` resolve (None: the
         current folder when the render starts).
+    lineage : frozenset of str
+        What it shares with other renderers (``interface.Renderer``): a program that wraps
+        the reference declares ``{"reference"}``, one that renders the manifold3d mesh
+        ``{"manifold-mesh"}``; none declared, its own name (independent of every other).
     """
 
     name: str
@@ -148,6 +152,7 @@ class ExternalRenderer:
     timeout: float | None = None
     model: RendererModel = FULL
     folder: str | None = None
+    lineage: frozenset[str] = frozenset()
 
     has_ids = True  # may give an ID map: whether it did is read from each output
     waits = True  # an outside program
@@ -182,6 +187,10 @@ class ExternalRenderer:
             raise ContractError(f"renderer {self.name}: model {self.model!r} is not a RendererModel")
         if self.folder is not None:
             object.__setattr__(self, "folder", str(Path(self.folder).absolute()))
+        lineage = (self.lineage,) if isinstance(self.lineage, str) else tuple(self.lineage)
+        if not all(isinstance(x, str) and x.strip() for x in lineage):
+            raise ContractError(f"renderer {self.name}: lineage {lineage!r}, expected names (strings)")
+        object.__setattr__(self, "lineage", frozenset(lineage) or frozenset({self.name}))
 
     def version(self) -> str:
         return f"{self.label} ({' '.join(self.argv[:1])})"

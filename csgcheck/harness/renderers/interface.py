@@ -155,6 +155,16 @@ class Renderer(Protocol):
         Whether its render is mostly waiting on an outside program (POV-Ray's run is 0.65 s
         of wall time for 0.04 s of CPU on an empty scene): the engine then runs more than
         one scene at a time in each worker (``csgcheck.harness.fuzz.campaign.threads_per_worker``).
+
+    A renderer may also declare (the judge reads each with a default, so it is no member of
+    the protocol): ``model``, ``predictors``, ``relative_precision``, ``hints``, and
+    ``lineage``, a frozenset of str naming what it shares with other renderers, the code or
+    library a fault could sit in for both (``{"manifold-mesh"}`` for the mesh caster and any
+    renderer of the manifold3d mesh, ``{"openscad"}``, ``{"pov-translation"}``,
+    ``{"reference"}``). Two renderers whose lineages are disjoint are independent: one
+    witnesses the other's explanations, and a disagreement both share against the reference
+    is a likely reference bug (``csgcheck.harness.judge.cross``). Undeclared, it is the
+    renderer's own name (``predictor.lineage_of``): independent of every other.
     """
 
     name: str

@@ -236,6 +236,9 @@ class MeshCaster:
     #: IDs only: nothing of the shading is drawn
     model = RendererModel(shaded=False)
     relative_precision = RELATIVE_PRECISION
+    #: what it shares with other renderers (interface.Renderer): the manifold3d mesh
+    #: (``csgcheck.translators.mesh``), which any renderer of that mesh shares too
+    lineage = frozenset({"manifold-mesh"})
 
     def version(self) -> str:
         return version()

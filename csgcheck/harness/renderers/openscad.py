@@ -371,6 +371,8 @@ class OpenScad:
     #: its documented behaviour (``openscad_limits.py``) and its precision, for the judge
     predictors = openscad_limits.PREDICTORS
     relative_precision = openscad_limits.FLOAT32_ERROR
+    #: what it shares with other renderers (interface.Renderer): the program translation and OpenSCAD
+    lineage = frozenset({"openscad"})
     #: what its colour is, for the report
     colour_caption = "OpenSCAD preview (colours name primitives)"
 

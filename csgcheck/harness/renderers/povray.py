@@ -143,6 +143,8 @@ class PovRay:
     #: its documented behaviour (``povray_limits.py``) and its precision, for the judge
     predictors = povray_limits.PREDICTORS
     relative_precision = povray_limits.RELATIVE_PRECISION
+    #: what it shares with other renderers (interface.Renderer): the SDL translation and POV-Ray
+    lineage = frozenset({"pov-translation"})
     #: what its colour is, for the report
     colour_caption = "POV-Ray, shaded (linear 16-bit)"
 

@@ -158,6 +158,15 @@ def predictors_of(renderer: object) -> tuple[Predictor, ...]:
     return tuple(getattr(renderer, "predictors", ()))
 
 
+def lineage_of(renderer: object) -> frozenset[str]:
+    """What the renderer shares with others (its ``lineage``, :class:`~.interface.Renderer`):
+    the code, library or translation a fault could sit in for both. A renderer that declares
+    none shares nothing: its lineage is its own name. Two renderers are independent witnesses
+    of each other when their lineages are disjoint (``csgcheck.harness.judge.cross``)."""
+    declared = getattr(renderer, "lineage", None)
+    return frozenset(declared) if declared else frozenset({str(getattr(renderer, "name", ""))})
+
+
 def relative_precision_of(renderer: object) -> float:
     """The renderer's relative precision (0: exact as far as the judge knows)."""
     return float(getattr(renderer, "relative_precision", 0.0))

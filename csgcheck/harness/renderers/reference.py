@@ -55,6 +55,9 @@ class Reference:
     has_ids = True
     waits = False
     honours = HONOURS
+    #: what it shares with other renderers (interface.Renderer): the thesis kernel; a user's
+    #: renderer that wraps ``csgcheck render`` declares it too
+    lineage = frozenset({"reference"})
 
     def __init__(
         self,

@@ -376,14 +376,21 @@ def regressions(current: dict[str, object], baseline: dict[str, object]) -> list
 def coverage_text(s: dict, r: str) -> str | None:
     """Renderer ``r``'s coverage on scene summary ``s`` (``classification.R.coverage``, the same
     under ``shading``, and a witness's under ``witnesses``): ``compared 93.5 % (IDs), 97.1 %
-    (colour)``, or None."""
-    parts = []
+    (colour)``, then the share of its explained pixels an independent renderer witnesses
+    (``witnessed``, judge/cross.py: ``; explanations witnessed 80 % of 37 px (IDs)``), or None."""
+    parts, seen = [], []
     figures_of = ((s.get("classification", {}), "IDs"), (shadings(s), "colour"), (s.get("witnesses", {}), "the model"))
     for figures, what in figures_of:
         cov = figures.get(r, {}).get("coverage")
         if cov is not None:
             parts.append(f"{100 * cov['share']:.1f} % ({what})")
-    return f"compared {', '.join(parts)}" if parts else None
+        witnessed = figures.get(r, {}).get("witnessed")  # judge/cross.py: of the explained pixels
+        if witnessed is not None and witnessed.get("explained"):
+            seen.append(f"{100 * witnessed['share']:.0f} % of {witnessed['explained']} px ({what})")
+    text = f"compared {', '.join(parts)}" if parts else None
+    if text and seen:
+        text += f"; explanations witnessed {', '.join(seen)}"
+    return text
 
 
 # ------------------------------------------------------------------ the file as kept

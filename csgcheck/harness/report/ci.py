@@ -211,12 +211,15 @@ class Outcome:
 def flag_line(f: dict, label: str) -> str:
     """One flag (as ``Flag.to_json`` writes it) on one line, against the renderer ``label``:
     its verdict and category, where, its key, the primitives on either side, the diagnosis.
-    The JUnit failures, the annotations and ``csgcheck.Check.assert_clean`` all say it so."""
+    The JUnit failures, the annotations and ``csgcheck.Check.assert_clean`` all say it so,
+    with what the other renderers witness of it (``judge/cross.py``: witnessed, no witness,
+    contradicted) where it was asked."""
     x0, y0, x1, y1 = f["box"]
     sides = "; ".join(f"{s['reference']} / {s['other']} ({s['pixels']} px)" for s in f.get("sides", []))
     return (
         f"{f['verdict']} {f['category']} flag against {label}: {f['area']} px at ({x0},{y0})-({x1},{y1}), "
         f"{f['key']}; reference / other: {sides}; {f['diagnosis']}"
+        + (f"; {f['witness_detail']}" if f.get("witness_detail") else "")
     )
 
 
@@ -283,12 +286,16 @@ def _scene_outcomes(s: dict, by_case: dict, fail_undecided: bool, claimed: set[i
     claimed.update(id(c) for c in scene_changes)
     meta = s.get("metamorphic")
     ref_changes = by_case.get((name, "ref"), [])
-    if meta is not None or ref_changes:
+    # the reference's own flags: its specular cut against its formula, the disagreements
+    # independent renderers share against it (judge/cross.py)
+    ref_flags = [f for f in s["flags"] if f.get("renderer") == "ref" and _fails(f["verdict"], fail_undecided)]
+    if meta is not None or ref_changes or ref_flags:
         problems = [
             Finding(f"metamorphic check {m['name']} differs ({m['outside_band']} px outside the band)")
             for m in meta or []
             if not m["ok"]
         ]
+        problems += [Finding(flag_line(f, "reference"), flag_primitive(f), failing_flag=True) for f in ref_flags]
         problems += [Finding(c.message) for c in ref_changes if c.severity is Severity.REGRESSION]
         warnings = tuple(Finding(c.message) for c in ref_changes if c.severity is Severity.WARNING)
         claimed.update(id(c) for c in ref_changes)
