@@ -5,12 +5,23 @@ contradicts is no explanation; an explanation no independent renderer compared s
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 import pytest
 
 from csgcheck import scenes
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.judge.flags import Category, Diagnosis, Verdict
-from csgcheck.harness.renderers import ContractError, ExternalRenderer, MeshCaster, PovRay, RenderCache, load_config
+from csgcheck.harness.renderers import (
+    ContractError,
+    ExternalRenderer,
+    MeshCaster,
+    PovRay,
+    Reference,
+    RenderCache,
+    load_config,
+)
 from csgcheck.harness.renderers.predictor import Explanation, Predictor
 from csgcheck.harness.report.baseline import coverage_text
 from csgcheck.harness.report.ci import flag_line
@@ -91,7 +102,8 @@ def test_an_explanation_another_renderer_agrees_with_the_reference_at_is_witness
 
 
 def test_an_explanation_without_a_witness_says_so():
-    cmp = compare(scenes.load("features"), RenderRequest(size=(48, 30)), ["ref", "pov"])
+    shared = RenderCache()
+    cmp = compare(scenes.load("features"), RenderRequest(size=(48, 30)), ["ref", "pov"], cache=shared)
     explained = [f for f in cmp.flags if f.verdict is Verdict.EXPLAINED]
     assert explained and cmp.status == "explained"  # the status is what it was: a witness is evidence, not a verdict
     for flag in explained:
@@ -103,6 +115,13 @@ def test_an_explanation_without_a_witness_says_so():
     assert getattr(cmp.shading["pov"], "witnessed", None) is not None
     assert cmp.shading["pov"].witnessed.witnessed == 0
     assert "explanations witnessed 0 % of" in coverage_text(cmp.to_json(), "pov")
+    # a renderer of the same model compared in colour there witnesses POV-Ray's colour explanations
+    again = compare(
+        scenes.load("features"), RenderRequest(size=(48, 30)), ["ref", "pov", Faithful("mine")], cache=shared
+    )
+    cut = [f for f in again.flags if f.renderer == "pov" and f.category is Category.SHADING and f.area >= 3]
+    assert cut and all(f.witness_detail.startswith("witnessed by mine: 100 % of its pixels") for f in cut)
+    assert again.shading["pov"].witnessed.share == 1.0
 
 
 def test_each_renderer_declares_what_it_shares(tmp_path):
@@ -121,3 +140,36 @@ def test_each_renderer_declares_what_it_shares(tmp_path):
         '[renderers.wrap]\ncommand = ["wrap", "{scene}", "{out}"]\nlineage = ["reference"]\n'
     )
     assert lineage_of(load_config(tmp_path / "csgcheck.toml")["wrap"]) == {"reference"}
+
+
+class Faithful:
+    """A renderer of a user's own through the Python API (``interface.Renderer``): the
+    thesis's picture of the scene as the reference draws it without faults. It declares no
+    lineage, so each one is its own."""
+
+    honours = frozenset({"size"})
+    has_ids, waits = True, False
+
+    def __init__(self, name: str):
+        self.name = self.label = name
+
+    def version(self) -> str:
+        return f"{self.name} (the reference, faithful)"
+
+    def render(self, scene, request):
+        out = Reference().render(scene, RenderRequest(size=request.resolved(scene).size))
+        return dataclasses.replace(out, renderer=self.name)
+
+
+def test_a_colour_fault_of_the_reference_two_users_renderers_see_alike_is_shared_in_colour():
+    """Two renderers of a user's own against the reference without shadows: the shadows both
+    draw are one shared colour disagreement, compared like for like under their models."""
+    request = RenderRequest(size=(48, 30), faults=frozenset({"no-shadows"}))
+    cmp = compare(scenes.load("goruntu1"), request, ["ref", Faithful("mine"), Faithful("theirs")])
+    shared = [f for f in cmp.flags if f.kind == "shared"]
+    assert [f.category for f in shared] == [Category.SHADING], [f.to_json() for f in cmp.flags]
+    assert set(shared[0].shared_by) == {"mine", "theirs"} and shared[0].verdict is Verdict.UNEXPLAINED
+    # where they agree with each other and not with the reference, both are darker: the shadows
+    region = shared[0].mask
+    for name in ("mine", "theirs"):
+        assert (cmp.outputs[name].colour[region].sum(axis=1) < np.clip(cmp.ref.colour[region], 0, 1).sum(axis=1)).all()

@@ -210,6 +210,8 @@ def shared_flags(cmp: Comparison) -> list[Flag]:
 
 def _shared_flag(cmp: Comparison, category: Category, region: np.ndarray, sharers: list[str]) -> Flag:
     labels = tuple(cmp.label(n) for n in sharers)
+    *rest, last = labels
+    who = f"{', '.join(rest)} and {last}"
     first = cmp.outputs[sharers[0]]
     other = first.ids if first.ids is not None else cmp.ref.ids
     what = (
@@ -223,11 +225,11 @@ def _shared_flag(cmp: Comparison, category: Category, region: np.ndarray, sharer
         Kind.SHARED,
         int(region.sum()),
         bounding_box(region),
-        sides(cmp.scene, region, cmp.ref.ids, cmp.ref.surface, other, " and ".join(labels)),
+        sides(cmp.scene, region, cmp.ref.ids, cmp.ref.surface, other, who),
         diagnosis=Diagnosis.LIKELY_REFERENCE_BUG,
         mask=region,
         shared_by=labels,
-        detail=f"{' and '.join(labels)}, independent of each other (no lineage in common), {what} on "
+        detail=f"{who}, independent of each other (no lineage in common), {what} on "
         f"{int(region.sum())} px off the edge bands: a disagreement they share is evidence against the reference, "
         "whatever either one's limits explain (csgcheck/harness/judge/cross.py)",
     )

@@ -181,7 +181,8 @@ class Flag:
         if self.diagnosis is Diagnosis.TERM_SCALE:
             return f"{self.term} term scaled"
         if self.diagnosis is Diagnosis.LIKELY_REFERENCE_BUG and self.shared_by:
-            return f"{self.diagnosis.value} (shared by {' and '.join(self.shared_by)})"
+            *rest, last = self.shared_by
+            return f"{self.diagnosis.value} (shared by {', '.join(rest) + ' and ' if rest else ''}{last})"
         return self.diagnosis.value
 
     def key(self) -> str:
