@@ -24,7 +24,7 @@ from csgcheck.harness.renderers import (
 )
 from csgcheck.harness.renderers.predictor import Explanation, Predictor
 from csgcheck.harness.report.baseline import coverage_text
-from csgcheck.harness.report.ci import flag_line
+from csgcheck.harness.report.ci import flag_line, outcomes
 from csgcheck.scenes.request import RenderRequest
 
 #: Thesis scene 2 with the reference's union and intersection rows of Table 5.1 swapped: a
@@ -55,6 +55,9 @@ def test_a_reference_fault_two_independent_renderers_see_alike_is_a_likely_refer
     # POV-Ray and the mesh both show the same primitive there, the reference another
     pov, mesh = faulty.outputs["pov"].ids, faulty.outputs["mesh"].ids
     assert (pov[flag.mask] == mesh[flag.mask]).all() and (pov[flag.mask] != faulty.ref.ids[flag.mask]).all()
+    # the reference's JUnit case fails on it, in the words of every other flag's failure
+    cases = {o.renderer: o for o in outcomes({"scenes": [faulty.to_json()]}, [])}
+    assert any("likely reference bug (shared by" in m for m in cases["ref"].messages) and cases["ref"].failed
     # renderers that share a lineage are one witness, not two: no shared flag then
     from csgcheck.harness.judge import cross
 
