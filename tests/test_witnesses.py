@@ -176,3 +176,12 @@ def test_a_colour_fault_of_the_reference_two_users_renderers_see_alike_is_shared
     region = shared[0].mask
     for name in ("mine", "theirs"):
         assert (cmp.outputs[name].colour[region].sum(axis=1) < np.clip(cmp.ref.colour[region], 0, 1).sum(axis=1)).all()
+
+
+def test_a_documented_limit_predicted_before_comparing_names_its_witness():
+    """POV-Ray's maximum distance on thesis scene 1 scaled by 1e4: the far ground it drops is
+    predicted for it, and the mesh, which has no such limit, agrees with the reference there."""
+    cmp = compare(scenes.read(scenes.OWN / "g1_scaled_1e4.rt"), RenderRequest(size=(48, 30)), ["ref", "pov", "mesh"])
+    far = [p for p in cmp.predictions if p.renderer == "pov" and p.limit.name == "POV_MAX_DISTANCE"]
+    assert far, [p.to_json() for p in cmp.predictions]
+    assert far[0].to_json()["witness"].startswith(f"witnessed by {MeshCaster.label}: ")

@@ -532,6 +532,7 @@ def _cross_witness(cmp: Comparison) -> None:
         figures = cmp.classification if category is Category.CLASSIFICATION else cmp.shading
         if name in figures:
             figures[name].witnessed = seen
+    cross.witness_predictions(cmp)
 
 
 def _hints(cmp: Comparison) -> None:

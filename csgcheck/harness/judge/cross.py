@@ -61,6 +61,7 @@ from csgcheck.harness.judge.flags import (
     Verdict,
     Witnessing,
 )
+from csgcheck.harness.judge.limits import Prediction
 from csgcheck.harness.judge.regions import MIN_AREA, bounding_box, edge_band, regions, sides
 from csgcheck.harness.renderers import UNDECIDED, Renderer, RenderOutput
 from csgcheck.harness.renderers.predictor import differ, lineage_of
@@ -72,6 +73,7 @@ class Comparison(Protocol):
     run by it and imports it not)."""
 
     scene: Scene
+    predictions: list[Prediction]
     ref: RenderOutput
     renderers: dict[str, Renderer]
     outputs: dict[str, RenderOutput]
@@ -308,3 +310,26 @@ def _witness(cmp: Comparison, category: Category, name: str, flag: Flag, witness
         else:
             flag.witness_detail = "no witness (no independent renderer compared these pixels)"
     return agreed
+
+
+def witness_predictions(cmp: Comparison) -> None:
+    """Each prediction (a renderer's documented limit, waived before comparing) put to the
+    renderers independent of its own, as an explained flag's is (:func:`witness_flags`), in
+    the IDs: its ``witness`` says which of them judged its pixels and agrees with the
+    reference there. Informs only: a renderer that disagrees with the reference there has a
+    flag of its own."""
+    told = testimonies(cmp, Category.CLASSIFICATION)
+    for prediction in cmp.predictions:
+        area = int(prediction.mask.sum())
+        if not area or prediction.renderer not in cmp.outputs:
+            continue
+        said = []
+        for w in (t for n, t in told.items() if independent(cmp, prediction.renderer, n)):
+            judged = prediction.mask & w.judged
+            if judged.any():
+                said.append((cmp.label(w.name), int((judged & w.agrees).sum()), int(judged.sum())))
+        good = [f"{label}: {100 * n / area:.0f} % of its pixels" for label, n, _ in said if n >= min(MIN_AREA, area)]
+        if good:
+            prediction.witness = f"witnessed by {'; '.join(good)} agree with the reference (IDs)"
+        else:
+            prediction.witness = "no witness (no independent renderer compared these pixels in the IDs)"

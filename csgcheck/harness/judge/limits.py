@@ -49,6 +49,10 @@ class Prediction:
         solid): a fault of the reference still shows, so the self-test counts these pixels
         witnessed. Otherwise the renderer cannot show the exact picture here at all (beyond
         its maximum distance, outside its clipping planes).
+    witness : str
+        What the renderers independent of this one say of these pixels, once all are
+        compared (``judge/cross.py``: "witnessed by ...", "no witness ..."); a prediction
+        is no flag, so it only informs.
     """
 
     limit: Enum
@@ -57,6 +61,7 @@ class Prediction:
     evidence: str
     source: str = ""
     emulated: bool = False
+    witness: str = ""
 
     @property
     def share(self) -> float:
@@ -71,6 +76,7 @@ class Prediction:
             "evidence": self.evidence,
             "source": self.source,
             "emulated": self.emulated,
+            "witness": self.witness,
         }
 
 
