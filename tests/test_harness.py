@@ -279,6 +279,8 @@ def test_every_kind_of_explanation_names_the_faults_it_could_hide():
         Diagnosis.TERM,
         Diagnosis.TERM_REGION,
         Diagnosis.TERM_SCALE,
+        Diagnosis.LIKELY_REFERENCE_BUG,  # never explained (judge/cross.py)
+        Diagnosis.CONTRADICTED,  # an explanation taken back (judge/cross.py)
     }
     assert set(selftest.GUARDS) == deciding
     for faults in selftest.GUARDS.values():
