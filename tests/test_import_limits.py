@@ -44,7 +44,7 @@ def _one_error_line(capsys) -> str:
     ("text", "reading", "at", "found"),
     [
         ("cube(size = 1e200, center = false);\n", "meant", "1:1", "V1 would be 1e+200"),
-        ("cube(size = [1e999, 1, 1], center = false);\n", "meant", "1:1", "size = [inf, 1.0, 1.0]"),
+        ("cube(size = [1e999, 1, 1], center = false);\n", "meant", "1:1", "size = [inf, 1, 1], a side not above 0"),
         (HUGE + "\t" + HUGE + "\t\tcube(size = [1, 1, 1], center = false);\n\t}\n}\n", "meant", "2:2", "overflows"),
         (SCALE + "\t" + SPHERE + "}\n", "meant", "2:2", "RADIUS would be 1e+200"),
         (SCALE + "\t" + SPHERE + "}\n", "meshed", "2:2", "reaches 1e+200"),

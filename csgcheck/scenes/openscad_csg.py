@@ -55,6 +55,7 @@ import numpy as np
 from csgcheck.scenes import openscad_polyhedra as polyhedra
 from csgcheck.scenes import rt_reader
 from csgcheck.scenes.errors import SceneError
+from csgcheck.scenes.geometry import primitive_bounds
 from csgcheck.scenes.model import (
     AmbientLight,
     Box,
@@ -361,6 +362,8 @@ class _Build:
         _check_primitive(primitive, self)
         self.primitives.append(primitive)
         self.origins[name] = (self.node.line, self.node.column)
+        b = primitive_bounds(primitive)  # a PLANE's: all of space
+        self.bounds[name] = (b[:3], b[3:])
         return name, "P"
 
     def refused(self, why: str) -> SceneError:
@@ -373,6 +376,15 @@ class _Build:
     point_origins: list[tuple[int, int]] = field(default_factory=list)
     #: planted faults (:data:`IMPORT_FAULTS`)
     faults: frozenset[str] = frozenset()
+    #: per operand name, the box ``(lo, hi)`` its solid lies in as evaluated (:meth:`combine`):
+    #: a union the hull of its operands' boxes, an intersection their overlap, a difference
+    #: its first operand's, a frustum its own (not its cone's), a meshed polyhedron its
+    #: vertices'; what the camera frames (:func:`framed`)
+    bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    #: one line per empty primitive left out (:func:`_empty`), for the command to print
+    warnings: list[str] = field(default_factory=list)
+    #: the first empty primitive's node, where a model of nothing else is refused
+    first_empty: Node | None = None
 
     def combine(self, op: str, operands: list[tuple[str, str]]) -> tuple[str, str] | None:
         """``operands`` folded left by ``op`` into CSG lines; the last result (None: none)."""
@@ -382,8 +394,21 @@ class _Build:
         for right in operands[1:]:
             result = f"C{len(self.csg) + 1}"
             self.csg.append(CsgLine(acc[0], acc[1], right[0], right[1], op, result))  # type: ignore[arg-type]
+            (alo, ahi), (blo, bhi) = self.bounds[acc[0]], self.bounds[right[0]]
+            if op == "+":
+                self.bounds[result] = (np.minimum(alo, blo), np.maximum(ahi, bhi))
+            elif op == "*":
+                self.bounds[result] = (np.maximum(alo, blo), np.minimum(ahi, bhi))
+            else:  # a difference lies within what it is subtracted from
+                self.bounds[result] = (alo, ahi)
             acc = (result, "C")
         return acc
+
+    def bound(self, operand: tuple[str, str], lo, hi) -> tuple[str, str]:
+        """``operand`` with the box ``(lo, hi)`` its solid is known to lie in (tighter than
+        its operands' overlap: a frustum's, a polyhedron's)."""
+        self.bounds[operand[0]] = (np.asarray(lo, float), np.asarray(hi, float))
+        return operand
 
 
 #: What .RT holds of a number, for messages.
@@ -508,6 +533,53 @@ def _unsupported(node: Node, build: _Build, why: str) -> SceneError:
     return SceneError(f"{node.name}(): {why}", build.path, node.line, node.column)
 
 
+def _empty_reason(node: Node) -> str | None:
+    """Why OpenSCAD makes no geometry of primitive ``node`` (None: it makes some), by its own
+    tests (src/primitives.cc, 2021.01, ``PrimitiveNode::createGeometry``; docs/openscad-csg-export.md
+    §1b): a cube needs every side ``> 0`` and not inf (lines 353-409), a sphere ``r > 0`` and not
+    inf (411-474), a cylinder ``h > 0``, ``r1, r2 >= 0``, not both 0, none inf (477-536). A nan
+    fails each of these comparisons, so it is empty too. Values of another type (a string, a
+    boolean) are left to the readers, which refuse them."""
+    if node.name == "cube":
+        size = node.args.get("size")
+        sides = [size] * 3 if isinstance(size, float) else size
+        if not (isinstance(sides, list) and len(sides) == 3 and all(_is_number(x) for x in sides)):
+            return None
+        if all(0 < x < math.inf for x in sides):  # type: ignore[operator]
+            return None
+        return f"size = [{', '.join(f'{x:g}' for x in sides)}], a side not above 0 (or infinite)"  # type: ignore[union-attr]
+    if node.name == "sphere":
+        r = node.args.get("r", 1.0)
+        if not _is_number(r) or 0 < r < math.inf:  # type: ignore[operator]
+            return None
+        return f"r = {r:g}, not above 0 (or infinite)"
+    h, r1, r2 = (node.args.get(k, 1.0) for k in ("h", "r1", "r2"))
+    if not all(_is_number(x) for x in (h, r1, r2)):
+        return None
+    radii = r1 >= 0 and r2 >= 0 and (r1 > 0 or r2 > 0) and r1 < math.inf and r2 < math.inf  # type: ignore[operator]
+    if 0 < h < math.inf and radii:  # type: ignore[operator]
+        return None
+    tall = 0 < h < math.inf  # type: ignore[operator]
+    what = "no radius above 0 (or one negative or infinite)" if tall else "a height not above 0 (or infinite)"
+    return f"h = {h:g}, r1 = {r1:g}, r2 = {r2:g}, {what}"
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, float) and not isinstance(x, bool)
+
+
+def _empty(node: Node, build: _Build, why: str) -> None:
+    """Leave out an empty primitive as OpenSCAD does: an empty solid (a union or difference
+    goes on without it, an intersection with it is empty: :func:`_operator`), and one warning
+    line naming it (``path:line:column: cube(): ...``) for the command to print."""
+    build.warnings.append(
+        f"{build.path}:{node.line}:{node.column}: warning: {node.name}(): {why}: an empty solid, left out "
+        "(OpenSCAD makes no geometry of it, src/primitives.cc)"
+    )
+    if build.first_empty is None:
+        build.first_empty = node
+
+
 def _cube(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
     size = node.args.get("size")
     if isinstance(size, float):
@@ -538,8 +610,6 @@ def _sphere(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
             "under a scale that is not the same along every axis (an ellipsoid: .RT's SPHERE is round; "
             "the meshed reading takes it)",
         )
-    if r <= 0:
-        raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
     matl = build.material(colour)
     centre = mat[:3, 3]
     out = build.add(lambda name: Sphere(_v(centre), r * scale, matl, name), "S")
@@ -547,11 +617,9 @@ def _sphere(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
     return out
 
 
-def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str] | None:
+def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, str]:
     h = _number(node, build, "h", 1.0)
     r1, r2 = _number(node, build, "r1", 1.0), _number(node, build, "r2", 1.0)
-    if h <= 0 or r1 < 0 or r2 < 0 or (r1 == 0 and r2 == 0):
-        return None  # OpenSCAD makes no geometry of it (primitives.cc: h <= 0 or both radii 0)
     if build.reading is Reading.MESHED:
         return _meshed(node, build, mat, colour)
     lin, t = mat[:3, :3], mat[:3, 3]
@@ -596,7 +664,12 @@ def _cylinder(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, 
     # cut at the narrow end: the half-space n . p + d <= 0 below it, n along the axis
     d = -float(up @ narrow)
     cut = build.add(lambda name: Plane((*_v(up), d), matl, name), "H")
-    return build.combine("*", [cone, cut])
+    # the frustum's own box, the hull of its two end discs (its cone reaches to the apex:
+    # 4000 times as far for r1 = 4, r2 = 4.001)
+    sides = np.sqrt(np.maximum(0.0, 1.0 - direct * direct))
+    lo = np.minimum(base - ra * sides, top - rb * sides)
+    hi = np.maximum(base + ra * sides, top + rb * sides)
+    return build.bound(build.combine("*", [cone, cut]), lo, hi)  # type: ignore[arg-type]
 
 
 def _fragments(node: Node, build: _Build, r: float) -> int:
@@ -628,9 +701,7 @@ def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
         raise _unsupported(node, build, f"$fn = {fn!r}, expected a number")
     fa, fs = _number(node, build, "$fa", 12.0), _number(node, build, "$fs", 2.0)
     if node.name == "sphere":
-        r = _number(node, build, "r", 1.0)
-        if r <= 0:
-            raise _unsupported(node, build, f"r = {r:g}, expected a radius above 0")
+        r = _number(node, build, "r", 1.0)  # above 0: an empty one is left out first (_empty_reason)
     else:
         h, r1, r2 = (_number(node, build, k, 1.0) for k in ("h", "r1", "r2"))
         r = max(r1, r2)
@@ -657,7 +728,7 @@ def _meshed(node: Node, build: _Build, mat: np.ndarray, colour) -> tuple[str, st
     build.point_origins.append((node.line, node.column))
     matl = build.material(colour)
     cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in planes]
-    return _balanced(build, "*", cuts)
+    return build.bound(_balanced(build, "*", cuts), poly.vertices.min(axis=0), poly.vertices.max(axis=0))
 
 
 def _balanced(build: _Build, op: str, operands: list[tuple[str, str]]) -> tuple[str, str]:
@@ -704,6 +775,10 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
         if node.name in PRIMITIVES:
             if node.children:
                 raise _unsupported(node, build, "a primitive with children")
+            why = _empty_reason(node)
+            if why is not None:
+                _empty(node, build, why)  # its slot stays None: an empty operand
+                continue
             slots[k] = {"cube": _cube, "sphere": _sphere, "cylinder": _cylinder}[node.name](node, build, mat, colour)
             continue
         if node.name == "multmatrix":
@@ -749,12 +824,16 @@ class Imported:
         inside it at most (:func:`facet_deviation`, scene units).
     path : str
         The ``.csg`` text's name (for messages).
+    warnings : tuple of str
+        One line per empty primitive left out, as OpenSCAD leaves it out (``path:line:column:
+        warning: cube(): ...``): the importer prints nothing, the command prints these.
     """
 
     scene: Scene
     origins: dict[str, tuple[int, int]]
     deviations: dict[str, float]
     path: str = "<string>"
+    warnings: tuple[str, ...] = ()
 
     def node(self, name: str) -> str:
         """Primitive ``name`` with the node it came from (``S3 (model.csg:12:5)``)."""
@@ -787,13 +866,52 @@ def read_model(
     build = _Build(path, reading=reading, faults=frozenset(faults))
     with np.errstate(all="ignore"):  # overflows are found by the checks (_check_primitive), not warned of
         top = [op for n in nodes if (op := _solid(n, build)) is not None]
-    build.combine("+", top)
+    root = build.combine("+", top)
+    _keep_reached(build, root)
     if not build.primitives:
+        if build.first_empty is not None:  # nothing but empty primitives: refused at the first
+            node = build.first_empty
+            why = build.warnings[0].split(f"{node.name}(): ", 1)[1].split(": an empty solid")[0]
+            raise SceneError(
+                f"{node.name}(): {why}: an empty primitive, which OpenSCAD leaves out, "
+                "expected a model with another solid",
+                path,
+                node.line,
+                node.column,
+            )
         raise SceneError("the model has no solid (an empty OpenSCAD CSG tree)", path, 1, 1)
     materials = tuple(_material(name_, colour) for colour, name_ in build.colours.items())
-    scene = framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points)
+    solid = build.bounds[root[0]] if root is not None else None
+    scene = framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points, solid)
     _check_framing(scene, build)
-    return Imported(scene, dict(build.origins), dict(build.deviations), path)
+    return Imported(scene, dict(build.origins), dict(build.deviations), path, tuple(build.warnings))
+
+
+def _keep_reached(build: _Build, root: tuple[str, str] | None) -> None:
+    """Keep only the primitives and CSG lines the model's solid ``root`` is made of: an
+    intersection with an empty operand (or a difference of an empty first one) is empty, and
+    the solids of its other operands, built already, must go with it (a primitive no CSG line
+    uses is a top-level solid of its own, shown: csg.py, the scene is their union). Names stay
+    as they were (unique; the gaps are the left-out solids')."""
+    lines = {c.result: c for c in build.csg}
+    reached: set[str] = set()
+    todo = [root] if root is not None else []
+    while todo:
+        name, kind = todo.pop()
+        if name in reached:
+            continue
+        reached.add(name)
+        if kind == "C":
+            line = lines[name]
+            todo += [(line.left, line.left_class), (line.right, line.right_class)]
+    if len(reached) == len(build.primitives) + len(build.csg):
+        return
+    build.primitives = [p for p in build.primitives if p.name in reached]
+    build.csg = [c for c in build.csg if c.result in reached]
+    build.origins = {k: v for k, v in build.origins.items() if k in reached}
+    build.deviations = {k: v for k, v in build.deviations.items() if k in reached}
+    used = {m for p in build.primitives for m in [getattr(p, "matl", None)] if m}
+    build.colours = {c: m for c, m in build.colours.items() if m in used}
 
 
 def _material(name: str, colour) -> Material:
@@ -813,12 +931,20 @@ VIEW_FLENGTH = 1.0 / math.tan(math.radians(22.5) / 2)
 VIEW_SIZE = (400, 300)
 
 
-def framed(primitives, csg, materials, name: str, points=()) -> Scene:
-    """A scene of ``primitives`` whose camera looks at their bounding sphere from OpenSCAD's
-    default direction, close enough that the sphere fills the picture's height (as
-    ``--viewall --autocenter`` does), with one lamp over the camera's shoulder. ``points``:
-    ``(k, 3)`` arrays of vertices the bounds must hold too (the meshed reading's polyhedra)."""
+def framed(primitives, csg, materials, name: str, points=(), solid=None) -> Scene:
+    """A scene of ``primitives`` whose camera looks at the model's bounding sphere from
+    OpenSCAD's default direction, close enough that the sphere fills the picture's height (as
+    ``--viewall --autocenter`` does), with one lamp over the camera's shoulder, its position
+    at full precision (rounded to 6 digits, the eye of a model 1e-3 across at 1e4 moved by
+    ten times the model: it lay 55 degrees off the view axis). ``solid``: the box ``(lo, hi)``
+    the model's solid lies in as evaluated (``_Build.bounds``: a frustum's own, not its cone's
+    40 010 high; the CSG's extent); where it is None, unbounded or empty, the box of every
+    bounded primitive and of ``points``, ``(k, 3)`` arrays of vertices (the meshed reading's
+    polyhedra)."""
     lo, hi = _bounds(primitives, points)
+    finite = solid is not None and np.all(np.isfinite(solid[0])) and np.all(np.isfinite(solid[1]))
+    if finite and np.all(solid[0] <= solid[1]):
+        lo, hi = np.maximum(lo, solid[0]), np.minimum(hi, solid[1])
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
     rot, tilt = math.radians(VIEW_ROTATE), math.radians(VIEW_TILT)
@@ -831,18 +957,14 @@ def framed(primitives, csg, materials, name: str, points=()) -> Scene:
     return Scene(
         Resolution(*VIEW_SIZE),
         Environment((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (0.03, 0.03, 0.03), (1.0, 1.0, 1.0), 1),
-        Observer(VIEW_FLENGTH, _rounded(eye), VIEW_ROTATE, VIEW_TILT),
+        Observer(VIEW_FLENGTH, _v(eye), VIEW_ROTATE, VIEW_TILT),
         AmbientLight((0.5, 0.5, 0.5)),
         materials,
-        (Lamp(_rounded(lamp), radius * 0.01, (0.9, 0.9, 0.9)),),
+        (Lamp(_v(lamp), radius * 0.01, (0.9, 0.9, 0.9)),),
         primitives,
         csg,
         name=name,
     )
-
-
-def _rounded(v) -> tuple[float, float, float]:
-    return tuple(float(f"{x:.6g}") for x in v)  # type: ignore[return-value]
 
 
 def _bounds(primitives, points=()) -> tuple[np.ndarray, np.ndarray]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from csgcheck.harness.commands.common import (
@@ -37,6 +38,9 @@ def say(line: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene, witnesses = openscad.scene_and_witnesses(args.scene, frozenset(args.import_fault))
+    for w in witnesses:  # a model's empty primitives, left out as OpenSCAD leaves them out
+        for line in getattr(getattr(w, "imported", None), "warnings", ()):
+            print(log_line(line), file=sys.stderr)
     if args.size is None:
         require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     if args.out:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from csgcheck.harness.commands.common import check_output_file, say, shown
@@ -35,7 +36,10 @@ def run(args: argparse.Namespace) -> int:
         where, by = _shown_path(model), ""
         text = openscad_csg.read_file(model, where)
     reading = openscad_csg.Reading(args.reading)
-    scene = openscad_csg.read_text(text, where, name=model.stem, reading=reading)
+    imported = openscad_csg.read_model(text, where, name=model.stem, reading=reading)
+    scene = imported.scene
+    for line in imported.warnings:  # an empty primitive, left out as OpenSCAD leaves it out
+        say(line, file=sys.stderr)
     del text  # the model's text is not needed while the scene is written
     header = f"imported by csgcheck from {_shown_path(model.name)}{by}, {reading.described}\n"
     header += openscad.model_line(model, Path(out), reading)
