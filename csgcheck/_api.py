@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from csgcheck import scenes
-from csgcheck.harness.commands.common import MAX_SIDE, SSIM_MIN_SIDE, check_aspect
+from csgcheck.harness.commands.common import MAX_SIDE, SSIM_MIN_SIDE
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.judge.compare import Comparison, compare
 from csgcheck.harness.judge.flags import Flag, Verdict
@@ -224,7 +224,6 @@ def check(
             raise ValueError(f"{exc}; give size=(width, height)") from None
     try:
         chosen = _resolve(renderers, config)
-        check_aspect(s, size, chosen, "size")
     except (ContractError, UsageError) as exc:
         raise ValueError(str(exc)) from None
     if not {r.name for r in chosen} - {"ref"}:

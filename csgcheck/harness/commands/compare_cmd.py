@@ -14,7 +14,6 @@ from csgcheck.harness.commands.common import (
     add_max_memory,
     add_precision,
     add_renderer_options,
-    check_aspect,
     check_output_folder,
     chosen_renderers,
     require_ssim_size,
@@ -47,7 +46,6 @@ def run(args: argparse.Namespace) -> int:
         check_output_folder(args.out, "--out")
         OutputFolder.of(args.out).check()  # a link planted there: refused before anything is rendered
     renderers = chosen_renderers(args)
-    check_aspect(scene, args.size, renderers)
     request = RenderRequest(size=args.size, precision=args.precision, faults=frozenset(args.fault))
     cmp = compare(scene, request, renderers, witnesses=witnesses)
     if args.out:
@@ -65,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
                 f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
                 f"  compared {100 * c.coverage.share:5.1f} % of {c.coverage.shown} px"
             )
+        for o in cmp.outputs.values():  # a square-pixel renderer rendered on a grid of its own
+            if isinstance(note := o.timings.get("square_grid"), dict):
+                say(f"  {note['note']}")
         for r, s in cmp.shading.items():
             say(
                 f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}"

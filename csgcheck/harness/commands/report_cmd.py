@@ -16,7 +16,6 @@ from csgcheck.harness.commands.common import (
     add_max_memory,
     add_precision,
     add_renderer_options,
-    check_aspect,
     check_output_file,
     check_output_folder,
     chosen_renderers,
@@ -62,8 +61,6 @@ def run(args: argparse.Namespace) -> int:
     if out.is_symlink() and not out.exists():  # made when missing, through no dangling link
         raise UsageError(f"-o {shown(str(out))}: is a dangling link, expected a folder")
     renderers = chosen_renderers(args)
-    for scene in loaded:
-        check_aspect(scene, args.size, renderers)
     baseline = _baseline(args)
     before = _baseline_pictures(args, baseline, [scene.name for scene in loaded])
     if args.junit:

@@ -6,8 +6,8 @@ import argparse
 import json
 
 from csgcheck import scenes
-from csgcheck.harness.commands.common import check_aspect, load_scene, require, say, size_arg
-from csgcheck.harness.renderers import BUILTIN, RenderCache, builtin
+from csgcheck.harness.commands.common import load_scene, require, say, size_arg
+from csgcheck.harness.renderers import RenderCache
 from csgcheck.harness.report.log_text import log_json
 from csgcheck.harness.studies import pipeline, selftest
 
@@ -28,8 +28,6 @@ def run(args: argparse.Namespace) -> int:
     specs = args.scenes or scenes.report_scenes()
     loaded = [load_scene(s) for s in specs]
     require(bool(loaded), "no scene to test")
-    for scene in loaded:
-        check_aspect(scene, args.size, [builtin(name) for name in BUILTIN])
     rows, stage_rows = [], []
     reference = [f for f in args.faults if f in selftest.ALL_FAULTS]
     stages = [pipeline.BY_NAME[f] for f in args.faults if f in pipeline.BY_NAME]

@@ -2,13 +2,15 @@
 diagnoses (the nudged renders, the reference's variants) and the self-test all draw from it,
 so a render is made once however many consumers ask for it. The key keeps only the request
 fields the renderer honours (:func:`.interface.key`): POV-Ray's picture, rendered for the
-clean comparison, serves every planted fault of the reference."""
+clean comparison, serves every planted fault of the reference. A renderer that draws square
+pixels only is rendered on a square grid holding the requested pixels (:mod:`.square`)."""
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
 
+from csgcheck.harness.renderers import square
 from csgcheck.harness.renderers.interface import Renderer, RenderOutput, key
 from csgcheck.scenes import Scene
 from csgcheck.scenes.request import RenderRequest
@@ -39,7 +41,7 @@ class RenderCache:
         """The render of ``scene`` by ``renderer`` for ``request``, made now if not cached."""
         found = self.peek(renderer, scene, request)
         if found is None:
-            found = self._completed(renderer, scene, request) or renderer.render(scene, request)
+            found = self._completed(renderer, scene, request) or square.render(renderer, scene, request)
             self._outputs[key(renderer, scene, request)] = found
         return found
 
@@ -53,7 +55,7 @@ class RenderCache:
         ids_only = self._outputs.get(key(renderer, scene, request.replace(shaded=False)))
         if ids_only is None or not ids_only.ok or ids_only.ids is None:
             return None
-        colour = renderer.render(scene, request.replace(aovs=False))
+        colour = square.render(renderer, scene, request.replace(aovs=False))
         if not colour.ok:
             return colour
         return dataclasses.replace(colour, ids=ids_only.ids, seconds=ids_only.seconds + colour.seconds)
