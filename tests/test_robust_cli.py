@@ -100,12 +100,7 @@ def _cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "fuzz --scheduler tcp://[::1": (["fuzz", "--scheduler", "tcp://[::1"], "not a scheduler address"),
         "fuzz --scheduler inproc://x": (["fuzz", "--scheduler", "inproc://x"], "not a scheduler address"),
         "report --scheduler tls://x": (["report", "goruntu2", "--scheduler", "tls://x"], "not a scheduler address"),
-        # goruntu2 at 160x160 gave 516 px of unexplained OpenSCAD flags (its square pixels)
-        "compare --size of another aspect": (["compare", "goruntu2", "--size", "160x160"], "draws square pixels only"),
-        "report --size of another aspect": (
-            ["report", "goruntu2", "-o", str(tmp_path / "r"), "--size", "100x100"],
-            "e.g. 100x62",
-        ),
+        # compare and report at another aspect: OpenSCAD on a square grid (tests/test_import_framing.py)
         "convert --to scad --size of another aspect": (
             ["convert", "goruntu2", "--to", "scad", "--size", "64x64", "-o", str(tmp_path / "g.scad")],
             "leave scad out",
