@@ -212,7 +212,8 @@ def check(
         A scene that does not read (its message names file:line:column).
     ValueError
         An unknown renderer, a declaration that breaks the contract, a size that is not one,
-        is under 11 x 11 (SSIM's window) or that the renderers cannot frame.
+        or is under 11 x 11 (SSIM's window). A size of stretched pixels is compared for a
+        renderer that draws square ones on a square grid (``harness.renderers.square``).
     """
     s = scene if isinstance(scene, Scene) else scenes.resolve(os.fspath(scene))
     if size is not None:
