@@ -31,8 +31,9 @@ from csgcheck.scenes.request import RenderRequest
 MAX_SUBDIVISION = 8
 #: The most pixels the square grid may have, as a multiple of the requested picture's. Basis:
 #: cost: 4:3 framing at 16:10 (160x100) has its pixels on a grid 5 x 6 finer (800x601, 30 times
-#: the pixels); OpenSCAD's preview of a frustum at 800x601 took 1.1 s against 0.9 s at 160x100
-#: here (its time is mostly start-up and CSG, not pixels): 36 leaves that case whole.
+#: the pixels); OpenSCAD's render of the imported frustum cylinder(h=10, r1=4, r2=4.001) took
+#: 2.3-2.7 s at 800x601 against 1.7-2.0 s at 160x120 (measured twice each on this shared 2-core
+#: machine: its time is mostly start-up and CSG, not pixels): 36 leaves that case whole.
 MAX_PIXEL_FACTOR = 36
 #: How close (in rendered pixels) a requested centre must lie to a rendered one to be it: the
 #: float rounding of the pitch ratios (1e-12 relative on sides of thousands of pixels).
