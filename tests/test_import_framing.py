@@ -18,6 +18,7 @@ from csgcheck.harness.judge.flags import Status
 from csgcheck.harness.renderers import builtin, square
 from csgcheck.harness.renderers.interface import RenderOutput
 from csgcheck.harness.renderers.model import RendererModel
+from csgcheck.harness.report.pages import EXIT_NOT_CHECKED
 from csgcheck.scenes import Camera, openscad_csg
 from csgcheck.scenes.ids import UNDECIDED
 from csgcheck.scenes.request import RenderRequest
@@ -191,3 +192,50 @@ def test_a_picture_shifted_a_pixel_is_still_caught_at_a_stretched_size():
     cmp = compare(scene, RenderRequest(size=(80, 50)), [builtin("ref"), SquarePixels(shift=5)])
     assert cmp.status is Status.UNEXPLAINED
     assert any(f.renderer == "sq" for f in cmp.unexplained)
+
+
+# ---------------------------------------------------------------- item 3: a limit framing reveals
+def _frustum(r1: float, r2: float):
+    text = f"cylinder($fn = 0, $fa = 12, $fs = 2, h = 10, r1 = {r1}, r2 = {r2}, center = false);"
+    return openscad_csg.read_text(text, name="frustum")
+
+
+def _far_back(scene, size=(64, 48)):
+    from csgcheck.harness.renderers import openscad_limits
+    from csgcheck.translators import scad
+
+    tr = scad.translate(scene, size=size)
+    ref = builtin("ref").render(scene, RenderRequest(size=size))
+    far = openscad_limits.SCAD_FAR * float(scad.view(scene, size)["vpd"])
+    return ref, openscad_limits.far_back_faces(scene, size, ref, far, tr.slabs)
+
+
+def test_a_slab_whose_back_face_lies_beyond_the_far_plane_is_predicted_on_every_pixel_it_cuts():
+    """cylinder(h=10, r1=4.01, r2=4): its CONE 4010 high, cut by a PLANE whose slab is 4018
+    across; every ray of the model leaves the slab beyond OpenSCAD's far plane, and OpenCSG's
+    SCS resets each such pixel (OpenSCAD drew nothing: 2 unexplained flags before)."""
+    ref, found = _far_back(_frustum(4.01, 4))
+    mask, names = found
+    assert names == ["H2 (its slab)"] and np.array_equal(mask, ref.ids >= 0)
+
+
+def test_a_frustum_whose_slab_ends_within_the_far_plane_is_not_predicted():
+    """The apex below (r1 < r2): the slab's back face along the model's rays lies near, and
+    OpenSCAD draws it (99.4 % ID agreement at 160x120)."""
+    assert _far_back(_frustum(4, 4.01))[1] is None
+
+
+def test_compare_at_a_stretched_size_works_on_an_imported_frustum_openscad_draws_nothing_of(tmp_path, capsys):
+    """The whole path with the real OpenSCAD: imported (framed 4:3), compared at 16:10 (was
+    refused: exit 2), OpenSCAD on its square grid; the nothing it draws is predicted, so the
+    run is not 'unexplained' (exit 1) but 'not checked' (exit 4): no pixel of OpenSCAD's was
+    compared, and it says so."""
+    model = tmp_path / "frustum.csg"
+    model.write_text("cylinder($fn = 0, $fa = 12, $fs = 2, h = 10, r1 = 4.01, r2 = 4, center = false);\n")
+    assert main(["import", str(model), "-o", str(tmp_path / "f.rt")]) == 0
+    capsys.readouterr()
+    code = main(["compare", str(tmp_path / "f.rt"), "--size", "48x30", "--renderers", "ref,scad"])
+    out = capsys.readouterr().out
+    assert code == EXIT_NOT_CHECKED, out
+    assert "OpenSCAD draws square pixels only: rendered at 240x181" in out and "UNEXPLAINED" not in out
+    assert "OpenSCAD not checked: compared classification 0.0%" in out

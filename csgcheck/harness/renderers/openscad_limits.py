@@ -17,6 +17,21 @@ Sources (OpenSCAD tag openscad-2021.01):
   a preview wrong on 14 % of a model's pixels read "agree"). A bounded intersection of PLANEs
   is one ``polyhedron()`` of the program (``csgcheck.translators.polyhedra``): the eye is
   inside it only when it is inside every one of its planes.
+- OpenCSG draws an intersection of convex primitives (every primitive the translation writes)
+  with the SCS algorithm (OpenCSG src/opencsgRender.cpp, chooseAlgorithm: SCS unless a
+  primitive's convexity is 2 or more; OpenSCAD's PNG export sets no algorithm,
+  src/export_png.cc), which keeps a pixel only where it counts one back face of every
+  intersected primitive behind the furthest front face (src/renderSCS.cpp,
+  renderIntersectedFront: "where #back faces behind furthest front face != #intersected
+  shapes -> reset fragment"). A back face beyond OpenSCAD's far plane (below) is clipped, never
+  counted, so the pixel is reset to nothing (issue 44: a frustum cylinder(h=10, r1=4.01, r2=4)
+  is a CONE cut by a PLANE, the PLANE's slab 4018 across: along every ray of the model the
+  slab's back face lay beyond the far plane, and OpenSCAD drew nothing; measured, the same
+  cone cut by a cube 4018 x 4018 x 15 was drawn whole, by one 4018 x 4018 x 2015 not at all,
+  by one 4018 x 4018 x 1000 in part). Predicted at the pixels whose visible point lies in an
+  intersected primitive (one under ``*``, or the first operand of ``-``, an even number of
+  times a subtrahend) whose exit along the ray (for a PLANE, its slab's) lies beyond the far
+  plane (:func:`far_back_faces`).
 - OpenSCAD's preview projects with ``gluPerspective(fov, aspect, 0.1 dist, 100 dist)``
   (src/GLView.cc:93): what lies nearer than 0.1 dist or farther than 100 dist along the
   view axis is clipped. Where a surface crosses the far plane, the clipped edge is
@@ -63,6 +78,7 @@ class ScadLimit(Enum):
     SCAD_FAR_CLIP = "OpenSCAD's far clipping plane"
     SCAD_FLOAT32 = "OpenSCAD's float32 geometry"
     SCAD_EYE_INSIDE = "OpenCSG with the camera inside"
+    SCAD_FAR_BACK = "OpenCSG with a back face beyond the far plane"
 
 
 #: Where each limit is documented.
@@ -73,6 +89,9 @@ SOURCES = {
     ScadLimit.SCAD_EYE_INSIDE: "OpenCSG doc/news.html (18-Jan-2025: rendering errors usually happen if the camera "
     "is inside of the geometry; improved in 1.7.0), doc/index.html (camera inside of the CSG model); libopencsg1 "
     "1.5.0 here",
+    ScadLimit.SCAD_FAR_BACK: "OpenCSG src/renderSCS.cpp renderIntersectedFront (a pixel kept only where every "
+    "intersected primitive's back face is counted behind the furthest front face) and src/opencsgRender.cpp "
+    "chooseAlgorithm (SCS for convex primitives); OpenSCAD src/GLView.cc:93 (gluPerspective far = 100 dist)",
 }
 
 
@@ -227,7 +246,82 @@ def _decided_by(tree, members: dict[int, np.ndarray], forced: int, value: bool) 
     return csg.fold(tree, leaf, lambda n, a, b: _OPS[n.op](a, b))
 
 
-def regions(scene: Scene, size, ref, view_distance: float, polys=()) -> list[Prediction]:
+def intersected_leaves(scene: Scene) -> set[int]:
+    """The primitives OpenSCAD's CSG products intersect with another (OpenSCAD normalises the
+    tree into a union of products, src/CSGTreeNormalizer.cc): leaves under some ``*`` or
+    ``-`` that are a subtrahend an even number of times (``A - (B - C)`` intersects ``C``)."""
+    from csgcheck.scenes import csg
+
+    out: set[int] = set()
+    for tree in csg.forest(scene):
+        todo = [(tree, False, 0)]
+        while todo:
+            node, joined, negations = todo.pop()
+            if isinstance(node, csg.Leaf):
+                if joined and negations % 2 == 0:
+                    out.add(node.index)
+                continue
+            here = joined or node.op in ("*", "-")
+            todo.append((node.left, here, negations))
+            todo.append((node.right, here, negations + (node.op == "-")))
+    return out
+
+
+def far_back_faces(scene: Scene, size, ref, far: float, slabs: dict, polys=()) -> tuple[np.ndarray, list[str]] | None:
+    """Pixels whose visible point lies inside an intersected primitive (:func:`intersected_leaves`;
+    a PLANE as its slab, ``slabs``: the translation's) whose exit along the ray lies beyond
+    ``far`` along the view axis, and those primitives' names; None where there are none."""
+    from csgcheck.scenes.model import Box, Ground, Plane
+    from csgcheck.translators.polyhedra import polyhedron_planes
+
+    shown = ref.ids >= 0
+    if not shown.any():
+        return None
+    cam = Camera.from_scene(scene, size)
+    eye, forward = np.array(cam.eye, float), np.array(cam.forward, float)
+    dirs = cam.ray_directions()[shown]
+    hit = ref.depth[shown].astype(float)
+    written = set(polyhedron_planes(polys))
+    mask, names = np.zeros(len(hit), bool), []
+    for i in sorted(intersected_leaves(scene) - written):
+        p = scene.primitives[i]
+        if isinstance(p, (Plane, Ground)):
+            if i not in slabs:
+                continue
+            sl = slabs[i]
+            p = Box(sl.loc, sl.v1, sl.v2, sl.v3, p.matl, p.name)
+        exits = _exits(p, eye, dirs, hit)
+        beyond = np.isfinite(exits) & (exits * (dirs @ forward) > far)
+        if beyond.any():
+            mask |= beyond
+            names.append(scene.primitives[i].name + (" (its slab)" if p is not scene.primitives[i] else ""))
+    if not mask.any():
+        return None
+    out = np.zeros(shown.shape, bool)
+    out[shown] = mask
+    return out, names
+
+
+def _exits(p, eye: np.ndarray, dirs: np.ndarray, hit: np.ndarray) -> np.ndarray:
+    """Per ray, where it leaves ``p`` after its visible point ``hit`` (inf: never; nan: the
+    point just past the hit is outside ``p``), from ``p``'s breakpoints."""
+    from csgcheck.scenes.inside import inside_primitive, ray_breakpoints
+
+    cuts = ray_breakpoints(p, eye, dirs)
+    after = np.isfinite(cuts) & (cuts > hit[:, None] * (1 + HIT_SLACK))
+    cuts = np.sort(np.where(after, cuts, np.inf), axis=1)
+    starts = np.concatenate([hit[:, None], cuts], axis=1)
+    stops = np.concatenate([cuts, np.full((len(hit), 1), np.inf)], axis=1)
+    mid = np.where(np.isfinite(stops), (starts + stops) / 2, np.where(np.isfinite(starts), 2 * starts + 1.0, 0.0))
+    inside = inside_primitive(p, (eye + mid[..., None] * dirs[:, None, :]).reshape(-1, 3)).reshape(mid.shape)
+    inside &= np.isfinite(starts)
+    first_out = np.argmax(~inside, axis=1)  # the first interval outside (0: outside just past the hit)
+    exits = np.take_along_axis(starts, first_out[:, None], axis=1)[:, 0]
+    exits = np.where(np.all(inside | ~np.isfinite(starts), axis=1) & inside[:, 0], np.inf, exits)
+    return np.where(inside[:, 0], exits, np.nan)
+
+
+def regions(scene: Scene, size, ref, view_distance: float, polys=(), slabs=None) -> list[Prediction]:
     """OpenSCAD's predicted regions for the ID comparison: the whole picture with the eye
     inside a solid of the program (:func:`solids_around_eye`), hits clipped by the near or
     far plane, and edges within the float32 error of the geometry at the scene's coordinates."""
@@ -244,9 +338,20 @@ def regions(scene: Scene, size, ref, view_distance: float, polys=()) -> list[Pre
                 "whose ray it decides",
             )
         )
+    near, far = SCAD_NEAR * view_distance, SCAD_FAR * view_distance
+    back = far_back_faces(scene, size, ref, far, slabs or {}, polys)
+    if back is not None:
+        mask, names = back
+        out.append(
+            _prediction(
+                ScadLimit.SCAD_FAR_BACK,
+                mask,
+                f"the back face of {', '.join(names)} along these {int(mask.sum())} pixels' rays lies beyond the far "
+                f"plane at {far:.4g}: OpenCSG's SCS never counts it and resets the pixel",
+            )
+        )
     visible = ref.ids >= 0
     z = eye_z(scene, size, ref)
-    near, far = SCAD_NEAR * view_distance, SCAD_FAR * view_distance
     for limit, mask, what in (
         (ScadLimit.SCAD_NEAR_CLIP, visible & (z < near), f"nearer than the near plane at {near:.4g}"),
         (ScadLimit.SCAD_FAR_CLIP, visible & (z > far), f"beyond the far plane at {far:.4g}"),
@@ -303,7 +408,11 @@ class DocumentedRegions(Predictor):
 
         polys = list(find(cmp.scene).values())
         distance = float(view(cmp.scene, cmp.size, polys)["vpd"])
-        return [dataclasses.replace(p, renderer=name) for p in regions(cmp.scene, cmp.size, cmp.ref, distance, polys)]
+        out = cmp.render(name)  # made already: its slabs are the PLANEs' stand-ins it drew
+        slabs = out.slabs if out.ok else {}
+        return [
+            dataclasses.replace(p, renderer=name) for p in regions(cmp.scene, cmp.size, cmp.ref, distance, polys, slabs)
+        ]
 
 
 #: What OpenSCAD's adapter carries.
