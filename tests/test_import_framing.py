@@ -239,3 +239,16 @@ def test_compare_at_a_stretched_size_works_on_an_imported_frustum_openscad_draws
     assert code == EXIT_NOT_CHECKED, out
     assert "OpenSCAD draws square pixels only: rendered at 240x181" in out and "UNEXPLAINED" not in out
     assert "OpenSCAD not checked: compared classification 0.0%" in out
+
+
+def test_openscad_s_own_mesh_of_a_tiny_far_model_keeps_its_triangles(tmp_path):
+    """The witness's STL: ASCII writes 6 digits and drops a triangle whose vertices then read
+    alike, so a 0.01 cube at 1e4 came out with no triangle (its witness flagged all of it);
+    binary keeps its 12, within float32 rounding."""
+    from csgcheck.harness.renderers import openscad
+
+    model = tmp_path / "far.scad"
+    model.write_text("translate([1e4, 1e4, 1e4]) cube(0.01);\n")
+    verts, tris = openscad.export_mesh(model)
+    assert len(tris) == 12
+    assert np.abs(verts - 1e4).max() <= 0.01 + 1e4 * openscad.STL_ROUNDING

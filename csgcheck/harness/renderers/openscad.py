@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import re
 from pathlib import Path
 
@@ -123,7 +124,7 @@ class ModelError(process.ToolError):
     """OpenSCAD refused the user's model: its first ``ERROR:`` line is the message."""
 
 
-def _export(model: Path, suffix: str, read, timeout: float | None = None):
+def _export(model: Path, suffix: str, read, timeout: float | None = None, args: tuple[str, ...] = ()):
     """``read(path)`` of OpenSCAD's export of the user's ``model`` to a file of ``suffix``
     (``.csg``, ``.stl``): its own evaluator runs the program in the model's folder (so its
     ``include``/``use`` of relative files resolve). Raises :class:`ModelError` for a mistake
@@ -133,7 +134,7 @@ def _export(model: Path, suffix: str, read, timeout: float | None = None):
     timeout = timeout or process.default_timeout()
     with scratch.folder("scad") as tmp:
         out = Path(tmp, "out" + suffix)
-        cmd = [exe, "-o", str(out), str(model.absolute())]
+        cmd = [exe, "-o", str(out), *args, str(model.absolute())]
         proc, _ = process.run(cmd, "openscad", model.name, timeout, tmp, str(model.absolute().parent))
         first_error = re.search(r"^ERROR: (.*)$", proc.stderr, re.M)
         if first_error:
@@ -177,16 +178,24 @@ def import_model(model: Path, reading=None, faults: frozenset[str] = frozenset()
     return openscad_csg.read_model(text, where, name=model.stem, reading=reading, faults=faults)
 
 
+#: The relative rounding of a vertex of OpenSCAD's binary STL (float32, src/export_stl.cc
+#: write_vector: half an ulp, 2^-24 of the coordinate at most, per coordinate).
+STL_ROUNDING = 2.0**-24
+
+
 def export_mesh(model: Path, timeout: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """OpenSCAD's own mesh of ``model`` (``openscad -o out.stl``: its CGAL render of the
-    original program; :func:`_export`): vertices ``(n, 3)`` and triangles ``(m, 3)``."""
+    """OpenSCAD's own mesh of ``model`` (``openscad -o out.stl --export-format binstl``: its
+    CGAL render of the original program; :func:`_export`): vertices ``(n, 3)`` and triangles
+    ``(m, 3)``. Binary: the ASCII STL writes each coordinate to 6 significant digits and
+    leaves out a triangle two of whose vertices then read alike (OpenSCAD 2021.01
+    src/export_stl.cc:39-42, 107-109): a model 0.01 across at 1e4 came out empty (issue 44)."""
     import trimesh
 
     def read(out: Path) -> tuple[np.ndarray, np.ndarray]:
         mesh = trimesh.load(str(out), file_type="stl", process=False, force="mesh")
         return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
 
-    return _export(model, ".stl", read, timeout)
+    return _export(model, ".stl", read, timeout, ("--export-format", "binstl"))
 
 
 class ModelWitness:
@@ -226,10 +235,12 @@ class ModelWitness:
             hit, depth = hits.ids >= 0, hits.depth
         cam = Camera.from_scene(scene, request.size)
         out = WitnessOutput(hit, depth)
+        # the STL's float32 vertices: each moved by up to sqrt(3) STL_ROUNDING of the largest coordinate
+        rounding = math.sqrt(3.0) * STL_ROUNDING * float(np.abs(verts).max()) if len(verts) else 0.0
         for i, p in enumerate(scene.primitives):
             out.nodes[i] = self.imported.node(p.name)
-            if p.name in self.imported.deviations:
-                d = out.deviation[i] = self.imported.deviations[p.name]
+            if p.name in self.imported.deviations or rounding > 0:
+                d = out.deviation[i] = self.imported.deviations.get(p.name, 0.0) + rounding
                 out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, *bounding_sphere(p)))
         return out
 
