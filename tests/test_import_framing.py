@@ -252,3 +252,12 @@ def test_openscad_s_own_mesh_of_a_tiny_far_model_keeps_its_triangles(tmp_path):
     verts, tris = openscad.export_mesh(model)
     assert len(tris) == 12
     assert np.abs(verts - 1e4).max() <= 0.01 + 1e4 * openscad.STL_ROUNDING
+
+
+def test_a_square_pixel_renderer_without_ids_fails_where_the_grid_misses_centres():
+    """Its colour at a pixel the grid does not hold would be compared where it does not lie:
+    it says so, not a picture."""
+    scene = openscad_csg.read_text(SCENE_TEXT, name="holed")
+    g = square.grid(scene, (49, 30))
+    out = square.sampled(RenderOutput("sq", colour=np.zeros((g.size[1], g.size[0], 3), np.float32)), g, (49, 30), "x")
+    assert not out.ok and f"holds {g.compared} of the 1470 pixel centres" in out.failure

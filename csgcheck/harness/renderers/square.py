@@ -156,6 +156,13 @@ def sampled(out: RenderOutput, g: SquareGrid, size: tuple[int, int], label: str)
     if not out.ok:
         return out
     w, h = size
+    if out.ids is None and g.compared < w * h:  # nothing to leave the other pixels out by
+        return dataclasses.replace(
+            out,
+            failure=f"{label} draws square pixels only and gives no ID map: its {g.size[0]}x{g.size[1]} grid holds "
+            f"{g.compared} of the {w * h} pixel centres of {w}x{h}, and its colour elsewhere would be compared "
+            "where it does not lie; give a size of the scene's aspect or a multiple of it",
+        )
     exact = (g.rows >= 0)[:, None] & (g.columns >= 0)[None, :]
     near_c, near_r = g.near_columns, g.near_rows
     changes: dict[str, object] = {}
