@@ -362,8 +362,7 @@ class _Build:
         _check_primitive(primitive, self)
         self.primitives.append(primitive)
         self.origins[name] = (self.node.line, self.node.column)
-        b = primitive_bounds(primitive)  # a PLANE's: all of space
-        self.bounds[name] = (b[:3], b[3:])
+        self.bounds[name] = primitive_bounds(primitive)  # (lo, hi) as one array; a PLANE's: all of space
         return name, "P"
 
     def refused(self, why: str) -> SceneError:
@@ -380,7 +379,7 @@ class _Build:
     #: a union the hull of its operands' boxes, an intersection their overlap, a difference
     #: its first operand's, a frustum its own (not its cone's), a meshed polyhedron its
     #: vertices'; what the camera frames (:func:`framed`)
-    bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    bounds: dict[str, np.ndarray] = field(default_factory=dict)
     #: one line per empty primitive left out (:func:`_empty`), for the command to print
     warnings: list[str] = field(default_factory=list)
     #: the first empty primitive's node, where a model of nothing else is refused
@@ -394,20 +393,21 @@ class _Build:
         for right in operands[1:]:
             result = f"C{len(self.csg) + 1}"
             self.csg.append(CsgLine(acc[0], acc[1], right[0], right[1], op, result))  # type: ignore[arg-type]
-            (alo, ahi), (blo, bhi) = self.bounds[acc[0]], self.bounds[right[0]]
+            # each operand is used once (a tree): its box is let go as it is combined (memory)
+            a, b = self.bounds.pop(acc[0]), self.bounds.pop(right[0])
             if op == "+":
-                self.bounds[result] = (np.minimum(alo, blo), np.maximum(ahi, bhi))
+                self.bounds[result] = np.concatenate([np.minimum(a[:3], b[:3]), np.maximum(a[3:], b[3:])])
             elif op == "*":
-                self.bounds[result] = (np.maximum(alo, blo), np.minimum(ahi, bhi))
+                self.bounds[result] = np.concatenate([np.maximum(a[:3], b[:3]), np.minimum(a[3:], b[3:])])
             else:  # a difference lies within what it is subtracted from
-                self.bounds[result] = (alo, ahi)
+                self.bounds[result] = a
             acc = (result, "C")
         return acc
 
     def bound(self, operand: tuple[str, str], lo, hi) -> tuple[str, str]:
         """``operand`` with the box ``(lo, hi)`` its solid is known to lie in (tighter than
         its operands' overlap: a frustum's, a polyhedron's)."""
-        self.bounds[operand[0]] = (np.asarray(lo, float), np.asarray(hi, float))
+        self.bounds[operand[0]] = np.concatenate([np.asarray(lo, float), np.asarray(hi, float)])
         return operand
 
 
@@ -881,7 +881,8 @@ def read_model(
             )
         raise SceneError("the model has no solid (an empty OpenSCAD CSG tree)", path, 1, 1)
     materials = tuple(_material(name_, colour) for colour, name_ in build.colours.items())
-    solid = build.bounds[root[0]] if root is not None else None
+    box = build.bounds[root[0]] if root is not None else None
+    solid = (box[:3], box[3:]) if box is not None else None
     scene = framed(tuple(build.primitives), tuple(build.csg), materials, name or "model", build.points, solid)
     _check_framing(scene, build)
     return Imported(scene, dict(build.origins), dict(build.deviations), path, tuple(build.warnings))
