@@ -325,7 +325,8 @@ MAX_PRIMITIVES = rt_reader.MAX_FILE_BYTES // PRIMITIVE_BYTES
 #: about 300 bytes of OpenSCAD's export each (a ``multmatrix`` line of sixteen six-digit
 #: entries, src/value.cc:52-65, its node's line and their indentation) is 33.5 MB: 32 MiB. A
 #: larger file is refused unread. Measured (/usr/bin/time -v, generated cubes under
-#: ``multmatrix``): 111 848 cubes (14 MB) import in 424 MB; 262 000 (32.9 MB) are refused at the
+#: ``multmatrix``): 111 848 cubes (13.5 MB) import in 436 MB (425 MB before the operands' boxes of
+#: issue 44); 262 000 (32.9 MB) are refused at the
 #: 111 849th in 351 MB.
 MAX_MODEL_BYTES = 32 << 20
 
