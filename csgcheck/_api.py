@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from csgcheck import scenes
-from csgcheck.harness.commands.common import MAX_SIDE, SSIM_MIN_SIDE, check_aspect
+from csgcheck.harness.commands.common import MAX_SIDE, SSIM_MIN_SIDE
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.judge.compare import Comparison, compare
 from csgcheck.harness.judge.flags import Flag, Verdict
@@ -212,7 +212,8 @@ def check(
         A scene that does not read (its message names file:line:column).
     ValueError
         An unknown renderer, a declaration that breaks the contract, a size that is not one,
-        is under 11 x 11 (SSIM's window) or that the renderers cannot frame.
+        or is under 11 x 11 (SSIM's window). A size of stretched pixels is compared for a
+        renderer that draws square ones on a square grid (``harness.renderers.square``).
     """
     s = scene if isinstance(scene, Scene) else scenes.resolve(os.fspath(scene))
     if size is not None:
@@ -224,7 +225,6 @@ def check(
             raise ValueError(f"{exc}; give size=(width, height)") from None
     try:
         chosen = _resolve(renderers, config)
-        check_aspect(s, size, chosen, "size")
     except (ContractError, UsageError) as exc:
         raise ValueError(str(exc)) from None
     if not {r.name for r in chosen} - {"ref"}:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from csgcheck.harness.commands.common import (
@@ -13,7 +14,6 @@ from csgcheck.harness.commands.common import (
     add_max_memory,
     add_precision,
     add_renderer_options,
-    check_aspect,
     check_output_folder,
     chosen_renderers,
     require_ssim_size,
@@ -37,13 +37,15 @@ def say(line: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene, witnesses = openscad.scene_and_witnesses(args.scene, frozenset(args.import_fault))
+    for w in witnesses:  # a model's empty primitives, left out as OpenSCAD leaves them out
+        for line in getattr(getattr(w, "imported", None), "warnings", ()):
+            print(log_line(line), file=sys.stderr)
     if args.size is None:
         require_ssim_size((scene.resolution.xres, scene.resolution.yres), f"scene {scene.name}")
     if args.out:
         check_output_folder(args.out, "--out")
         OutputFolder.of(args.out).check()  # a link planted there: refused before anything is rendered
     renderers = chosen_renderers(args)
-    check_aspect(scene, args.size, renderers)
     request = RenderRequest(size=args.size, precision=args.precision, faults=frozenset(args.fault))
     cmp = compare(scene, request, renderers, witnesses=witnesses)
     if args.out:
@@ -61,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
                 f"  {cmp.label(r):<28} ID agreement {100 * c.agreement:7.3f} %  silhouette IoU {c.silhouette_iou:.5f}"
                 f"  compared {100 * c.coverage.share:5.1f} % of {c.coverage.shown} px" + _witnessed(c.witnessed)
             )
+        for o in cmp.outputs.values():  # a square-pixel renderer rendered on a grid of its own
+            if isinstance(note := o.timings.get("square_grid"), dict):
+                say(f"  {note['note']}")
         for r, s in cmp.shading.items():
             say(
                 f"  shading vs {cmp.label(r)}: SSIM {s.ssim:.5f}  FLIP {s.flip:.5f}  mean |d| {s.stats['mean']:.5f}"
