@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 from dataclasses import dataclass
 from enum import Enum
@@ -73,9 +74,16 @@ from csgcheck.scenes.request import RenderRequest
 from csgcheck.translators import mesh as meshes
 from csgcheck.translators.mesh import TriangleMesh
 
-#: The variants tried, fastest first: ``llvm_ad_rgb`` needs libLLVM at run time (the wheel
-#: ships none); ``scalar_rgb`` runs on any CPU. Both are float32.
+#: The variant used: ``scalar_rgb``, which runs on any CPU. ``llvm_ad_rgb`` needs libLLVM at
+#: run time (the wheel ships none), and drjit 1.5.0 emits ``llvm.minimum``, which the
+#: x86 backend of the system's libLLVM 15 cannot select: the process aborts
+#: (``LLVM ERROR: Cannot select: f32 = fminimum``) on the first render, past any handler.
+#: With a newer libLLVM (``DRJIT_LIBLLVM_PATH``) it is faster once its kernels are compiled
+#: (goruntu1 at 320x200: 0.26 s against scalar's 2.2 s, after 1.5 s of compiling per
+#: process) and gives the same IDs: ``CSGCHECK_MITSUBA_VARIANT=llvm_ad_rgb`` picks it.
 VARIANTS = ("scalar_rgb", "llvm_ad_rgb")
+#: The environment variable that picks another of :data:`VARIANTS`.
+VARIANT_ENV = "CSGCHECK_MITSUBA_VARIANT"
 
 #: What to install where Mitsuba is missing.
 INSTALL = "pip install 'csgcheck[mitsuba]'"
@@ -138,21 +146,23 @@ class MitsubaMissingError(RuntimeError):
 
 @functools.cache
 def variant() -> str:
-    """The first of :data:`VARIANTS` Mitsuba loads, set as its variant; raises
-    :class:`MitsubaMissingError` (with :data:`INSTALL`) where none loads."""
+    """The variant of :data:`VARIANTS` chosen (:data:`VARIANT_ENV`, else the first), set as
+    Mitsuba's; raises :class:`MitsubaMissingError` (with :data:`INSTALL`) where Mitsuba or
+    that variant does not load."""
+    chosen = os.environ.get(VARIANT_ENV) or VARIANTS[0]
+    if chosen not in VARIANTS:
+        raise MitsubaMissingError(f"{VARIANT_ENV}={chosen!r}, expected one of {', '.join(VARIANTS)}")
     try:
         import mitsuba as mi
     except ImportError as exc:
         raise MitsubaMissingError(f"Mitsuba 3 missing ({exc.name}): {INSTALL}") from None
-    errors = []
-    for name in VARIANTS:
-        try:
-            mi.set_variant(name)
-            mi.load_dict({"type": "scene"})  # llvm_ad_rgb fails here without libLLVM
-            return name
-        except Exception as exc:  # Mitsuba raises ImportError, RuntimeError or its own
-            errors.append(f"{name}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
-    raise MitsubaMissingError(f"no Mitsuba variant loads ({'; '.join(errors)}): {INSTALL}")
+    try:
+        mi.set_variant(chosen)
+        mi.load_dict({"type": "scene"})  # llvm_ad_rgb fails here without libLLVM
+    except Exception as exc:  # Mitsuba raises ImportError, RuntimeError or its own
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise MitsubaMissingError(f"Mitsuba variant {chosen} does not load ({why})") from None
+    return chosen
 
 
 def _mi():
@@ -175,7 +185,7 @@ def version() -> str:
         name = variant()
         return f"Mitsuba {package_version('mitsuba')} ({name}) + manifold3d {package_version('manifold3d')}"
     except MitsubaMissingError as exc:
-        return str(exc) if "missing" in str(exc) else f"Mitsuba missing: {exc}"
+        return str(exc)
     except PackageNotFoundError as exc:
         return f"Mitsuba missing ({exc.name}): {INSTALL}"
 
