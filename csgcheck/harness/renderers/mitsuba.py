@@ -11,7 +11,7 @@ How each term of the thesis's shading (thesis.md §3, ``reference_renderer/kerne
   rendered by the ``direct`` integrator with ``emitter_samples`` 1 and ``bsdf_samples`` 0.
   ``direct`` adds ``bsdf_val * emitter_val`` of the one sampled emitter
   (src/integrators/direct.cpp:159-183; a point light is a delta: MIS weight 1), the
-  diffuse BSDF's value is ``reflectance / pi * cos`` (src/bsdfs/diffuse.cpp, ``eval``), the
+  diffuse BSDF's value is ``reflectance / pi * cos`` (src/bsdfs/diffuse.cpp:126-139), the
   point emitter's ``intensity / r^2`` (src/emitters/point.cpp:134-145), and its shadow ray
   (``test_visibility``) is Mitsuba's feeler. The thesis's lamps have no fall-off, so each
   pass is multiplied per pixel by ``r^2``, ``r`` the distance from the lamp to the hit
@@ -34,6 +34,14 @@ How each term of the thesis's shading (thesis.md §3, ``reference_renderer/kerne
   ``CHECKER`` texture (Mitsuba's ``checkerboard`` lies in a shape's UV space, not the 3-D
   cubes of the project's reading).
 
+Geometry: the mesh caster's mesh (``translators.mesh.build``, each top-level solid's own,
+one Mitsuba ``mesh`` per primitive's share of it), with each triangle corner's normal the
+primitive's exact one there (:func:`corner_normals`): Mitsuba interpolates them
+(``has_vertex_normals``), so N.L is off only by the facet's distance from the surface,
+which the build tolerance keeps to :data:`SHADING_SAGITTA` of each radius
+(:func:`build_tolerance`; the faceted normal was up to 12 degrees off at 96x60). The
+allowance the judge grants is that tolerance's (``RenderOutput.tolerance_px``).
+
 Sampling: the ``stratified`` sampler with ``jitter`` false and ``sample_count`` 1 puts every
 sample at the stratum's centre, 0.5 (src/samplers/stratified.cpp:126, 145-149), and the
 integrator's sample position is the pixel plus that (src/render/integrator.cpp:464-465), so
@@ -48,9 +56,9 @@ the scene's framing is refused (:attr:`Mitsuba.square_pixels`), as OpenSCAD's is
 Precision: Mitsuba is float32. The mesh is moved to the eye and scaled by a power of two
 (exact) so that the scene is :data:`SCENE_UNITS` across: Mitsuba's secondary rays leave a
 surface offset by ``(1 + max|p|) * 1500 * 2^-24`` (include/mitsuba/render/interaction.h:
-186-190, ``RayEpsilon``, include/mitsuba/core/math.h:18), relative to the distance from the
+165-169, ``RayEpsilon``, include/mitsuba/core/math.h:18), relative to the distance from the
 eye once ``|p|`` is large, and a shadow ray stops ``10 RayEpsilon`` of its length short of
-the lamp (interaction.h:166-172).
+the lamp (interaction.h:145-151).
 """
 
 from __future__ import annotations
@@ -288,8 +296,8 @@ def ambient_radiance(scene: Scene, i: int) -> np.ndarray:
 
 def _lit_scale(scene: Scene, labels) -> float:
     """The factor every reflectance is divided by and the lamp's intensity multiplied by,
-    so that each reflectance lies in [0, 1] as Mitsuba's ``rgb`` reflectance must: the pass
-    is the same, scaled by nothing."""
+    so that each reflectance lies in [0, 1] as Mitsuba's ``rgb`` reflectance must
+    (src/spectra/srgb.cpp:56 refuses another): the pass is the same, scaled by nothing."""
     rho = [diffuse_reflectance(scene, i).max() for i in labels if i >= 0]
     return max([1.0, *rho])
 
