@@ -13,7 +13,7 @@ from csgcheck import scenes
 from csgcheck.harness.commands.common import check_aspect
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.judge.compare import compare
-from csgcheck.harness.renderers import builtin, mitsuba
+from csgcheck.harness.renderers import RenderCache, builtin, mitsuba
 from csgcheck.harness.renderers.mesh import MeshCaster
 from csgcheck.scenes.model import Sphere
 from csgcheck.scenes.request import RenderRequest
@@ -115,3 +115,60 @@ def test_lit_passes_times_r_squared_are_the_thesis_diffuse():
     diff = np.abs(ref.colour - out.colour).max(axis=2)[inner]
     assert inner.sum() > 300
     assert np.quantile(diff, 0.9) < 1e-5  # shadow edges aside, the same numbers
+
+
+#: A cylinder seen broadside with its terminator (lamp at 5.4 degrees off its x axis) inside a
+#: facet past the facet's middle: that facet faces away from the lamp where the true surface
+#: faces it, and Mitsuba's shadow rays leave the facet's plane (mitsuba_limits.py).
+TERMINATOR = """RESOLUTION
+XRES = 320
+YRES = 200
+ENVIRONMENT
+LOCLWGT = 1 1 1
+REFLWGT = 0 0 0
+MINWGT = 0.03 0.03 0.03
+MAXWGT = 1 1 1
+RDEPTH = 1
+OBSERVER
+FLENGTH = 2
+OBSPOS = 0 -700 150
+ROTATE = 0
+TILT = 0
+AMBIENTLIGHT
+INTENS = 0.2 0.2 0.2
+MATERIAL
+TYPE = M
+TEXTURE = DUZ
+AMBRFL = 0.2 0.2 0.2
+DIFRFL = 0.9 0.9 0.9
+SPCRFL = 0 0 0
+GLOSS = 1
+GROUND
+MATL = M
+NAME = G
+LAMP
+LOC = 5000 470 150
+RADIUS = 10
+INTENS = 1 1 1
+CYLINDER
+LOC = 0 0 0
+DIRECT = 0 0 1
+RADIUS = 200
+HEIGHT = 300
+MATL = M
+NAME = Z
+END
+"""
+
+
+def test_a_lamp_lost_on_facets_facing_away_is_the_shadow_terminator(tmp_path, monkeypatch):
+    path = tmp_path / "terminator.rt"
+    path.write_text(TERMINATOR)
+    scene, cache = scenes.resolve(str(path)), RenderCache()
+    cmp = compare(scene, RenderRequest(size=(96, 60)), ["mitsuba"], cache=cache)
+    flags = [f for f in cmp.flags if f.renderer == "mitsuba" and f.category == "shading"]
+    assert flags and all(f.diagnosis == "a faceted surface's shadow terminator" and f.explained for f in flags)
+    assert "the reference without lamp 1 agrees" in flags[0].detail
+    assert cmp.status == "explained"
+    monkeypatch.setattr(mitsuba.Mitsuba, "predictors", ())  # without the prediction: flagged
+    assert _unexplained(compare(scene, RenderRequest(size=(96, 60)), ["mitsuba"], cache=cache), "shading")

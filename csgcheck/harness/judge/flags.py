@@ -57,6 +57,9 @@ class Diagnosis(StrEnum):
     #: a tessellated renderer moves the boundary of two surfaces that pass closer to each
     #: other than their meshes' deviations (surfaces that touch, tangent: diagnose.within_deviations)
     WITHIN_DEVIATIONS = "surfaces within their tessellations' deviations"
+    #: a tessellated renderer loses a lamp where it grazes a curved surface whose facets face
+    #: away from it (its shadow rays leave the facet's plane; the reference without that lamp agrees)
+    SHADOW_TERMINATOR = "a faceted surface's shadow terminator"
     #: attributed, not explained: one shading term (``Flag.term``) accounts for it
     TERM = "term"
     #: attributed, not explained: it lies where one term (``Flag.term``) matters

@@ -72,6 +72,7 @@ from enum import Enum
 
 import numpy as np
 
+from csgcheck.harness.renderers import mitsuba_limits
 from csgcheck.harness.renderers.interface import LAMP, RenderOutput, attempt
 from csgcheck.harness.renderers.mesh import MAX_SLAB_RADIUS
 from csgcheck.harness.renderers.model import RendererModel, SpecularModel
@@ -452,6 +453,8 @@ class Mitsuba:
     honours = frozenset({"size", "nudge", "tessellation_px"})
     #: what Mitsuba renders exactly (module docstring): no specular, no reflection, no checker
     model = RendererModel(specular=SpecularModel.NONE, reflection=0, checker=False)
+    #: its documented behaviour (``mitsuba_limits.py``), for the judge
+    predictors = mitsuba_limits.PREDICTORS
     #: its pixels are square (perspective.cpp: one field of view, no scale in ``to_world``)
     square_pixels = True
     relative_precision = RELATIVE_PRECISION

@@ -90,6 +90,8 @@ GUARDS: dict[Diagnosis, tuple[str, ...]] = {
     Diagnosis.LIGHT_PATH_EDGE: EDGE_FAULTS,
     # a primitive of the wrong size where it touches another (a tessellated renderer's allowance)
     Diagnosis.WITHIN_DEVIATIONS: ("sphere-larger",),
+    # a lamp's light lost where it grazes a surface (feelers blocked or moved at the terminator)
+    Diagnosis.SHADOW_TERMINATOR: ("shadow-edge-1px", "shadow-edge-2px"),
 }
 
 
