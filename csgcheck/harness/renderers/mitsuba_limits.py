@@ -4,6 +4,10 @@ exact reading, as predictors (``csgcheck/harness/renderers/predictor.py``) its a
 
 Sources (mitsuba3 tag v3.9.1):
 
+- Shadow feelers through coincident faces: Mitsuba's mesh is float32 and its shadow rays are
+  offset (as below), so of two faces that coincide in the scene it may see either; the nudged
+  render decides (``predictor.CoincidentShadowRays``, which every renderer honouring
+  ``nudge`` carries).
 - The shadow terminator of a faceted surface. Mitsuba shades with the interpolated normal
   (the mesh's ``vertex_normals``, the primitive's exact ones at the corners: ``mitsuba.py``
   ``corner_normals``), but its shadow ray leaves from the facet, offset along the facet's
@@ -25,7 +29,14 @@ import math
 import numpy as np
 
 from csgcheck.harness.judge.flags import Diagnosis
-from csgcheck.harness.renderers.predictor import ColourCase, Explanation, Judged, Predictor, differ
+from csgcheck.harness.renderers.predictor import (
+    CoincidentShadowRays,
+    ColourCase,
+    Explanation,
+    Judged,
+    Predictor,
+    differ,
+)
 from csgcheck.scenes import Camera, Scene
 from csgcheck.scenes.geometry import cross
 from csgcheck.scenes.model import Cone, Cylinder, Sphere
@@ -106,5 +117,6 @@ class ShadowTerminator(Predictor):
         return explanations
 
 
-#: The predictors the adapter carries.
-PREDICTORS = (ShadowTerminator(),)
+#: The predictors the adapter carries: its own, and the shadow feelers through coincident faces
+#: that every renderer honouring ``nudge`` shares (``predictor.CoincidentShadowRays``).
+PREDICTORS: tuple[Predictor, ...] = (CoincidentShadowRays(), ShadowTerminator())
