@@ -39,7 +39,8 @@ one Mitsuba ``mesh`` per primitive's share of it), with each triangle corner's n
 primitive's exact one there (:func:`corner_normals`): Mitsuba interpolates them
 (``has_vertex_normals``), so N.L is off only by the facet's distance from the surface,
 which the build tolerance keeps to :data:`SHADING_SAGITTA` of each radius
-(:func:`build_tolerance`; the faceted normal was up to 12 degrees off at 96x60). The
+(:func:`build_tolerance`; the faceted normal of features' spheres at 96x60 is a median 7 to 12
+degrees off). The
 allowance the judge grants is that tolerance's (``RenderOutput.tolerance_px``).
 
 Sampling: the ``stratified`` sampler with ``jitter`` false and ``sample_count`` 1 puts every
@@ -123,7 +124,7 @@ CAP_COSINE = 1.0 - 1e-9
 #: (:func:`corner_normals`): on a sphere the normal at the ray's point on the facet, off the
 #: true one by the point's distance from the surface over the radius, ``sagitta / r *
 #: tan(incidence)`` radians, which moves N.L by as much. At the tolerance asked (0.25 px) a
-#: sphere 5 px across is 0.05 of its radius off (N.L off by 0.05, against the judge's 2/255):
+#: sphere of 5 px radius is 0.05 of its radius off (N.L off by 0.05, against the judge's 2/255):
 #: at 1e-3 the error is 1e-3 tan(incidence), under 2/255 at incidences up to 80 degrees.
 SHADING_SAGITTA = 1e-3
 
