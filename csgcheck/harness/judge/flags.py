@@ -60,6 +60,12 @@ class Diagnosis(StrEnum):
     #: a tessellated renderer loses a lamp where it grazes a curved surface whose facets face
     #: away from it (its shadow rays leave the facet's plane; the reference without that lamp agrees)
     SHADOW_TERMINATOR = "a faceted surface's shadow terminator"
+    #: a renderer whose surfaces are one-sided draws one seen from behind (the eye inside a
+    #: solid) black, as its documented rule says
+    ONE_SIDED = "a one-sided surface seen from behind"
+    #: a float32 ray test on ill-conditioned triangles, where a float64 cast of the same mesh
+    #: agrees with the reference
+    FLOAT32_RAY_TEST = "a float32 ray test on ill-conditioned triangles"
     #: attributed, not explained: one shading term (``Flag.term``) accounts for it
     TERM = "term"
     #: attributed, not explained: it lies where one term (``Flag.term``) matters

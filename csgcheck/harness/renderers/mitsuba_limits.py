@@ -19,16 +19,26 @@ Sources (mitsuba3 tag v3.9.1):
   true normal, the reference's): a band along the terminator, as wide as the facets are
   coarse. There the reference without that lamp is the picture Mitsuba must show
   (:class:`ShadowTerminator`).
+- One-sided surfaces: the ``area`` emitter (src/emitters/area.cpp:83-87) and the ``diffuse``
+  BSDF (src/bsdfs/diffuse.cpp:136) give nothing seen from behind, so a surface the
+  reference shows from behind (the eye inside a solid) is black: explained where it is
+  (:func:`back_faces`).
+- Float32 ray tests: Mitsuba intersects the mesh in float32 (include/mitsuba/core/math.h:18),
+  as Embree does for the mesh caster, which intersects the ill-conditioned triangles in
+  float64 instead (``mesh.ILL_CONDITIONED``); Mitsuba cannot, so the rays that meet one are
+  explained where the mesh caster on the same mesh agrees with the reference
+  (:func:`sliver_cast`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from enum import Enum
 
 import numpy as np
 
-from csgcheck.harness.judge.flags import Diagnosis
+from csgcheck.harness.judge.flags import SHADING_THRESHOLD, Diagnosis
 from csgcheck.harness.renderers.predictor import (
     CoincidentShadowRays,
     ColourCase,
@@ -38,12 +48,119 @@ from csgcheck.harness.renderers.predictor import (
     differ,
 )
 from csgcheck.scenes import Camera, Scene
-from csgcheck.scenes.geometry import cross
+from csgcheck.scenes.geometry import cross, scene_extent
 from csgcheck.scenes.model import Cone, Cylinder, Sphere
+from csgcheck.translators import mesh as meshes
 from csgcheck.translators.mesh import TriangleMesh
 
 #: Where this module's rules are documented.
 SOURCE = "mitsuba3 v3.9.1 include/mitsuba/render/interaction.h:165-169 (offset_p)"
+
+
+class MitsubaLimit(Enum):
+    """A documented limit of Mitsuba 3 on the manifold mesh."""
+
+    ONE_SIDED = "Mitsuba's one-sided surfaces"
+    FLOAT32_SLIVERS = "Mitsuba's float32 ray test on ill-conditioned triangles"
+
+
+#: Where each limit is documented.
+SOURCES = {
+    MitsubaLimit.ONE_SIDED: (
+        "mitsuba3 v3.9.1 src/emitters/area.cpp:83-87 (emits where cos_theta(wi) > 0), "
+        "src/bsdfs/diffuse.cpp:136 (zero unless cos_theta_i > 0)"
+    ),
+    MitsubaLimit.FLOAT32_SLIVERS: (
+        "mitsuba3 v3.9.1 include/mitsuba/core/math.h:18 (float32 geometry); "
+        "csgcheck/harness/renderers/mesh.py t_error_bound, ILL_CONDITIONED"
+    ),
+}
+
+
+def back_faces(cmp: Judged) -> np.ndarray:
+    """The pixels where the reference shows a surface from behind (its normal, outward or a
+    difference's flipped one, along the ray: the eye inside a solid). The mesh's triangles
+    face as those normals do, and Mitsuba's ``area`` emitter and ``diffuse`` BSDF are
+    one-sided (:data:`SOURCES`): it draws such a surface black, ambient and diffuse alike."""
+    ref = cmp.ref
+    cam = Camera.from_scene(cmp.scene, cmp.size)
+    facing = np.einsum("hwj,hwj->hw", ref.normal.astype(float), cam.ray_directions())
+    return (ref.ids >= 0) & (facing > 0)
+
+
+def sliver_cast(scene: Scene, request) -> tuple[np.ndarray, np.ndarray, int]:
+    """On Mitsuba's mesh (``mitsuba.build_tolerance``), the pixels whose ray meets, in
+    float64, a triangle whose hit distance a float32 test may get wrong by more than the
+    mesh's precision (``mesh.t_error_bound`` over ``mesh.ILL_CONDITIONED``: slivers of a
+    half-space's slab cut by a box, or a slab's far triangles seen from inside it), widened
+    by a pixel; the mesh caster's IDs of that mesh (float64 for those triangles); and how
+    many there are. Mitsuba intersects all in float32 (found by fuzzing:
+    tests/fuzz_cases/mesh_solids_inside_plane.rt, 153 pixels of background where the mesh
+    caster, on the same mesh, shows the PLANE)."""
+    from csgcheck.harness.renderers import mesh as caster
+    from csgcheck.harness.renderers.mitsuba import build_tolerance
+
+    request = request.resolved(scene)
+    cam = Camera.from_scene(scene, request.size)
+    empty = np.zeros((cam.yres, cam.xres), bool)
+    built = meshes.build(
+        scene, build_tolerance(scene, request), request.size, caster.MAX_SLAB_RADIUS * scene_extent(scene)[0]
+    )
+    tm = meshes.triangles(built, separate=True)
+    if not tm.count:
+        return empty, np.full(empty.shape, -1, np.int32), 0
+    rel = tm.vertices - np.array(cam.eye)
+    a, b, c = rel[tm.triangles[:, 0]], rel[tm.triangles[:, 1]], rel[tm.triangles[:, 2]]
+    bad = caster.t_error_bound(a, b, c) > caster.ILL_CONDITIONED
+    ids = caster.cast(scene, tm, request.size).ids
+    if not bad.any():
+        return empty, ids, 0
+    a, b, c = a[bad], b[bad], c[bad]
+    d = cam.ray_directions().reshape(-1, 3)
+    _, k = caster.exact_hits(a, b, c, d, rays=caster.candidate_rays(cam, a, b, c))
+    met = (k >= 0).reshape(cam.yres, cam.xres)
+    grown = met.copy()
+    grown[1:] |= met[:-1]
+    grown[:-1] |= met[1:]
+    grown[:, 1:] |= grown[:, :-1].copy()
+    grown[:, :-1] |= grown[:, 1:].copy()
+    return grown, ids, int(bad.sum())
+
+
+class DocumentedRegions(Predictor):
+    """Mitsuba's documented limits (:class:`MitsubaLimit`), each explained with its evidence:
+    rays that meet an ill-conditioned triangle (:func:`sliver_cast`), where the float64
+    mesh cast agrees with the reference; surfaces seen from behind (:func:`back_faces`), whose
+    IDs it still gives, where it draws them black as its rule says."""
+
+    def explain_ids(self, cmp: Judged, name: str, rest: np.ndarray) -> list[Explanation]:
+        """Where a ray meets an ill-conditioned triangle (:func:`sliver_cast`) and the mesh
+        caster, intersecting it in float64 on the same mesh, agrees with the reference."""
+        if not rest.any():
+            return []
+        met, ids, count = sliver_cast(cmp.scene, cmp.request)
+        mask = rest & met & (ids == cmp.ref.ids)
+        if not mask.any():
+            return []
+        detail = (
+            f"{cmp.label(name)} intersects in float32 ({SOURCES[MitsubaLimit.FLOAT32_SLIVERS]}): these rays meet "
+            f"{count} triangle(s) whose float32 hit distance may be off by more than {2.0**-16:.2g} of it; "
+            "the mesh caster, on the same mesh in float64 there, agrees with the reference"
+        )
+        return [Explanation(mask, Diagnosis.FLOAT32_RAY_TEST, detail)]
+
+    def explain_colour(self, cmp: Judged, name: str, case: ColourCase) -> list[Explanation]:
+        """A surface seen from behind, drawn black as the one-sided rule says (its every
+        channel under the shading threshold): what Mitsuba must show there."""
+        back = back_faces(cmp) & case.rest
+        mask = back & (np.abs(case.colour).max(axis=2) <= SHADING_THRESHOLD)
+        if not mask.any():
+            return []
+        detail = (
+            f"{cmp.label(name)} draws {int(mask.sum())} px of surfaces seen from behind black: its area emitter "
+            f"and diffuse BSDF are one-sided ({SOURCES[MitsubaLimit.ONE_SIDED]})"
+        )
+        return [Explanation(mask, Diagnosis.ONE_SIDED, detail)]
 
 
 def facet_angles(scene: Scene, meshes: dict[int, tuple[np.ndarray, np.ndarray]]) -> dict[int, float]:
@@ -119,4 +236,4 @@ class ShadowTerminator(Predictor):
 
 #: The predictors the adapter carries: its own, and the shadow feelers through coincident faces
 #: that every renderer honouring ``nudge`` shares (``predictor.CoincidentShadowRays``).
-PREDICTORS: tuple[Predictor, ...] = (CoincidentShadowRays(), ShadowTerminator())
+PREDICTORS: tuple[Predictor, ...] = (DocumentedRegions(), CoincidentShadowRays(), ShadowTerminator())

@@ -92,6 +92,10 @@ GUARDS: dict[Diagnosis, tuple[str, ...]] = {
     Diagnosis.WITHIN_DEVIATIONS: ("sphere-larger",),
     # a lamp's light lost where it grazes a surface (feelers blocked or moved at the terminator)
     Diagnosis.SHADOW_TERMINATOR: ("shadow-edge-1px", "shadow-edge-2px"),
+    # normals the wrong way round (surfaces taken as seen from behind)
+    Diagnosis.ONE_SIDED: ("inward-normals",),
+    # a box's faces wrong where a half-space's slivers meet the rays
+    Diagnosis.FLOAT32_RAY_TEST: ("box-v2-v3-swap",),
 }
 
 
