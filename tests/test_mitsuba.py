@@ -5,6 +5,7 @@ model, and a planted shading fault and a planted geometry fault are each caught.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,11 +14,13 @@ from csgcheck import scenes
 from csgcheck.harness.commands.common import check_aspect
 from csgcheck.harness.errors import UsageError
 from csgcheck.harness.judge.compare import compare
+from csgcheck.harness.judge.flags import Diagnosis
 from csgcheck.harness.renderers import RenderCache, builtin, mitsuba
 from csgcheck.harness.renderers.mesh import MeshCaster
 from csgcheck.scenes.model import Sphere
 from csgcheck.scenes.request import RenderRequest
 
+ROOT = Path(__file__).resolve().parents[1]
 SIZE = (48, 30)
 #: Pixels where Mitsuba's float32 ray test and Embree's may take the other side of an edge
 #: of the same mesh (measured: 0 on every bundled scene at 48x30, 96x60 and 320x200).
@@ -172,3 +175,18 @@ def test_a_lamp_lost_on_facets_facing_away_is_the_shadow_terminator(tmp_path, mo
     assert cmp.status == "explained"
     monkeypatch.setattr(mitsuba.Mitsuba, "predictors", ())  # without the prediction: flagged
     assert _unexplained(compare(scene, RenderRequest(size=(96, 60)), ["mitsuba"], cache=cache), "shading")
+
+
+def test_the_eye_inside_a_solid_is_explained_by_its_documented_limits(monkeypatch):
+    """The eye inside a PLANE's half-space united with a box (a fuzz finding): Mitsuba draws
+    the slab seen from behind black (one-sided emitter and BSDF) and misses some far slab
+    triangles in float32 where the float64 mesh cast of the same mesh shows them; both
+    explained with that evidence, and flagged without it."""
+    scene, cache = scenes.resolve(str(ROOT / "tests/fuzz_cases/eye_in_union_with_plane.rt")), RenderCache()
+    cmp = compare(scene, RenderRequest(size=(96, 60)), ["mitsuba"], cache=cache)
+    found = {f.diagnosis for f in cmp.flags if f.renderer == "mitsuba"}
+    assert found == {Diagnosis.ONE_SIDED, Diagnosis.FLOAT32_RAY_TEST}
+    assert cmp.status == "explained"
+    monkeypatch.setattr(mitsuba.Mitsuba, "predictors", ())
+    bare = compare(scene, RenderRequest(size=(96, 60)), ["mitsuba"], cache=cache)
+    assert _unexplained(bare, "shading") and _unexplained(bare, "classification")
