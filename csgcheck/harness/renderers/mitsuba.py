@@ -459,6 +459,9 @@ class Mitsuba:
     #: its pixels are square (perspective.cpp: one field of view, no scale in ``to_world``)
     square_pixels = True
     relative_precision = RELATIVE_PRECISION
+    #: what a fault could sit in for it and another renderer (judge/cross.py): the manifold
+    #: mesh it draws is the mesh caster's, so it is no independent witness of the mesh
+    lineage = frozenset({"manifold-mesh", "mitsuba"})
     #: what its colour is, for the report
     colour_caption = "Mitsuba 3, diffuse and ambient (linear)"
 
