@@ -8,6 +8,7 @@ name        module                                          what it gives
 ``pov``     :mod:`.povray` (SDL translation, ``povray``)    colour and IDs
 ``scad``    :mod:`.openscad` (preview under ``xvfb-run``)   colour and IDs
 ``mesh``    :mod:`.mesh` (manifold3d mesh, Embree)          IDs, depth, normal
+``occt``    :mod:`.occt` (exact B-rep, OpenCASCADE)         colour, IDs and AOVs
 any other   :mod:`.external` (a user's program)             colour, IDs if written
 ==========  ==============================================  =====================
 
@@ -30,6 +31,7 @@ from csgcheck.harness.renderers.external import ColourEncoding, ContractError, E
 from csgcheck.harness.renderers.interface import UNDECIDED, Renderer, RenderOutput
 from csgcheck.harness.renderers.mesh import MeshCaster
 from csgcheck.harness.renderers.model import FULL, ModelError, RendererModel, SpecularModel, toml_text
+from csgcheck.harness.renderers.occt import OpenCascade
 from csgcheck.harness.renderers.openscad import OpenScad
 from csgcheck.harness.renderers.povray import PovRay
 from csgcheck.harness.renderers.reference import Reference
@@ -37,6 +39,8 @@ from csgcheck.scenes.rt_reader import quote
 
 #: The built-in renderers, the reference first.
 BUILTIN = ("ref", "pov", "scad", "mesh")
+#: Built-in renderers run only when named (not in the default set :data:`BUILTIN`).
+OPTIONAL = ("occt",)
 #: The file the commands read renderer declarations from when it is in the current folder.
 CONFIG_NAME = "csgcheck.toml"
 #: Keys of a ``[renderers.NAME]`` table.
@@ -52,6 +56,7 @@ _KIND = {
 
 __all__ = [
     "BUILTIN",
+    "OPTIONAL",
     "UNDECIDED",
     "ColourEncoding",
     "ContractError",
@@ -61,6 +66,7 @@ __all__ = [
     "RendererModel",
     "SpecularModel",
     "MeshCaster",
+    "OpenCascade",
     "OpenScad",
     "PovRay",
     "Reference",
@@ -79,9 +85,9 @@ def builtin(name: str, max_memory: int | None = None, device: str | None = None)
     """The built-in renderer ``name`` (``max_memory`` and ``device`` are the reference's)."""
     if name == "ref":
         return Reference(device, max_memory)
-    makers = {"pov": PovRay, "scad": OpenScad, "mesh": MeshCaster}
+    makers = {"pov": PovRay, "scad": OpenScad, "mesh": MeshCaster, "occt": OpenCascade}
     if name not in makers:
-        raise ContractError(f"unknown renderer '{name}', expected one of {', '.join(BUILTIN)}")
+        raise ContractError(f"unknown renderer '{name}', expected one of {', '.join(BUILTIN + OPTIONAL)}")
     return makers[name]()
 
 
@@ -251,7 +257,7 @@ def declared(config: str | Path | None, declarations: Iterable[str] = (), models
         r = parse_declaration(text)
         out[r.name] = r
     for name in out:
-        if name in BUILTIN:
+        if name in BUILTIN or name in OPTIONAL:
             raise ContractError(f"renderer name {quote(name)} is a built-in renderer's; choose another")
     for text in models:
         name, m = parse_model(text)
@@ -278,10 +284,10 @@ def resolve(
             continue
         if name in externals:
             out.append(externals[name])
-        elif name in BUILTIN:
+        elif name in BUILTIN or name in OPTIONAL:
             out.append(builtin(name))
         else:
-            known = [*BUILTIN, *externals]
+            known = [*BUILTIN, *OPTIONAL, *externals]
             raise ContractError(
                 f"unknown renderer '{name}', expected some of {','.join(known)}{_where_declared(name, externals)}"
             )

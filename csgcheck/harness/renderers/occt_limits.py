@@ -1,0 +1,76 @@
+"""OpenCASCADE's documented behaviour where it may differ from the thesis's exact reading,
+for its adapter (``occt.py``) and the judge. Sources: OpenCASCADE 8.0.1 (tag of the
+``cadquery-ocp-novtk 8.0.1.1.0`` wheel, github.com/Open-Cascade-SAS/OCCT at b8f597c677).
+
+- **Boolean failure.** ``BOPAlgo_BOP`` reports a failed operation as error alerts
+  (``BOPAlgo_Alert*``, BOPAlgo_Options.hxx:26-29: "Error means that the algorithm has
+  failed"); the builder (``translators/brep.py``) raises ``BrepError`` naming the CSG line
+  and the alerts, and also when the result is null or ``BRepCheck_Analyzer`` finds it
+  invalid. The renderer then fails (exit 3), never draws a picture.
+- **Fuzzy tolerance.** Faces, edges and vertices closer than the fuzzy value are one
+  (BOPAlgo_Options.hxx:31: "additional tolerance for the operation to detect touching or
+  coinciding cases"); the builder gives the reference's own fp64 CSG tolerance
+  (``brep.fuzzy_value``: 1e-9 of the scene's size plus 64 ulps of its coordinates), and
+  OpenCASCADE raises anything smaller to ``Precision::Confusion()`` = 1e-7
+  (BOPAlgo_Options.cxx:105-107). Precision.hxx:125-165: the tolerance is an absolute length
+  "tuned essentially with mechanical design applications, on the basis of the millimeter":
+  on a scene under about 100 units across it is coarser than the reference's relative one
+  (a scene 0.03 across, the x1e-4 scale: 3e-6 of its size), which :data:`RELATIVE_PRECISION`
+  does not cover and :func:`absolute_tolerance_share` states per scene.
+- **Cost per primitive.** ``IntCurvesFace_ShapeIntersector::PerformNearest`` tries every face
+  of the shape for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110, no hierarchy, the
+  faces reordered by past hits), so a ray costs time linear in the faces; the adapter casts
+  only rays that meet the shape's bounding box. Measured (one core, 96x60 = 5760 primary
+  rays): 0.26-0.71 s over 18-36 faces on the bundled scenes, 45-125 us a ray.
+- **Half-spaces clipped.** A GROUND or PLANE is a half-space in common with one box about
+  the finite primitives, the eye and the lamps, grown by ``brep.CLIP_MARGIN`` = 1000 scene
+  sizes: beyond it the stand-in ends. The adapter hands the box to the judge as each
+  half-space's slab (``RenderOutput.slabs``), whose ``regions.slab_band`` marks the pixels
+  whose ray passes through what the box leaves out (a ground seen to 1000 sizes ends 0.1
+  pixel under the horizon at 96x60 for an eye one size above it).
+- **Precision.** Planes and quadrics (every primitive's surface) are intersected
+  analytically in float64 (IntCurvesFace_Intersector.cxx:142-146; others by a polyhedral
+  approximation): a surface is placed to a few ulps of its coordinates. A hit within a
+  face's edge tolerance of its boundary counts as on it (IntCurvesFace_Intersector.cxx:
+  235-290: the 2-D classification tolerance is the larger of :data:`CLASSIFY_TOLERANCE` and
+  the edges' own, ``Precision::Confusion()`` or the Boolean's fuzzy value), so a silhouette
+  may move by that absolute length.
+"""
+
+from __future__ import annotations
+
+from csgcheck.scenes import Scene
+from csgcheck.scenes.geometry import scene_extent
+
+#: Relative precision of a surface's position: float64 analytic intersection, a few ulps
+#: of the coordinates (as POV-Ray's, povray_limits.RELATIVE_PRECISION); the absolute
+#: tolerances come on top of it on small scenes (:func:`absolute_tolerance_share`).
+RELATIVE_PRECISION = 2.0**-50
+#: The 2-D classification tolerance given to ``IntCurvesFace_ShapeIntersector::Load``
+#: (the edges' own tolerance is used where larger: IntCurvesFace_Intersector.cxx:235-248).
+CLASSIFY_TOLERANCE = 1e-9
+#: ``Precision::Confusion()`` (Precision.hxx:165).
+CONFUSION = 1e-7
+#: Secondary rays (shadow feelers, reflections) ignore OpenCASCADE's hits nearer than this
+#: share of the scene's size to their origin: OpenCASCADE puts a point on a curved face to
+#: within its tolerance, not to the ulps the reference's offset (shade.cl offset_origin)
+#: covers, and a feeler starting a hair inside its own surface must not shadow it.
+SELF_HIT_RELATIVE = 1e-9
+
+#: None of OpenCASCADE's behaviours needs a prediction on the bundled scenes (compare
+#: exits 0 on each); the clipping box's band is the judge's slab band (``RenderOutput.slabs``).
+PREDICTORS: tuple = ()
+
+
+def self_hit_distance(scene: Scene) -> float:
+    """The distance along a secondary ray within which a hit is its origin's own surface:
+    :data:`SELF_HIT_RELATIVE` of the scene's size, at least ``Precision::Confusion()``
+    (the faces' own tolerance)."""
+    return max(SELF_HIT_RELATIVE * scene_extent(scene)[0], CONFUSION)
+
+
+def absolute_tolerance_share(scene: Scene) -> float:
+    """``Precision::Confusion()`` as a share of the scene's size: above the reference's
+    relative CSG tolerance (1e-9) on scenes under 100 units across, where OpenCASCADE's
+    fuzzy Booleans merge more than the reference does."""
+    return CONFUSION / scene_extent(scene)[0]
