@@ -49,14 +49,18 @@ class Caster:
 
     A ray is given to OpenCASCADE only where it meets the shape's bounding box
     (``BRepBndLib``; a numpy slab test over all rays first): OpenCASCADE's own search tries
-    every face of the shape for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110)."""
+    every face of the shape for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110).
 
-    def __init__(self, shape, labels: brep.FaceLabels | None):
+    The shape lies in OpenCASCADE's frame (``brep.Frame``); rays, distances and planes are
+    given and returned in scene units, mapped here."""
+
+    def __init__(self, shape, labels: brep.FaceLabels | None, frame: brep.Frame):
         from OCP.Bnd import Bnd_Box
         from OCP.BRepBndLib import BRepBndLib
         from OCP.IntCurvesFace import IntCurvesFace_ShapeIntersector
 
         self.labels = labels
+        self.frame = frame
         self.empty = shape.IsNull() or not brep.faces_of(shape)
         self.it = IntCurvesFace_ShapeIntersector()
         if not self.empty:
@@ -64,7 +68,7 @@ class Caster:
             box = Bnd_Box()
             BRepBndLib.Add_s(shape, box, False)
             lo, hi = box.CornerMin(), box.CornerMax()
-            self.box = np.array([lo.X(), lo.Y(), lo.Z()]), np.array([hi.X(), hi.Y(), hi.Z()])
+            self.box = frame.to_scene([lo.X(), lo.Y(), lo.Z()]), frame.to_scene([hi.X(), hi.Y(), hi.Z()])
         self._faces: dict[int, tuple] = {}
         self.calls = 0
 
@@ -88,14 +92,17 @@ class Caster:
         t = np.full(n, np.inf)
         face = np.full(n, -1, np.int64)
         uv = np.zeros((n, 2))
-        far = np.full(n, 1e300) if t_max is None else np.asarray(t_max, float)
+        far = np.full(n, np.inf) if t_max is None else np.asarray(t_max, float)
+        k_scale = self.frame.scale
+        local = self.frame.to_local(o)
         for k in np.flatnonzero(self.meets_box(o, d, far)):
             self.calls += 1
-            self.it.PerformNearest(gp_Lin(gp_Pnt(*o[k]), gp_Dir(*d[k])), t_min, float(far[k]))
+            top = float(far[k]) * k_scale if np.isfinite(far[k]) else 1e300
+            self.it.PerformNearest(gp_Lin(gp_Pnt(*local[k]), gp_Dir(*d[k])), t_min * k_scale, top)
             if not self.it.IsDone():
                 raise brep.BrepError("IntCurvesFace_ShapeIntersector::PerformNearest failed (not done)")
             if self.it.NbPnt():
-                t[k] = self.it.WParameter(1)
+                t[k] = self.it.WParameter(1) / k_scale
                 face[k] = self.labels.index(self.it.Face(1)) if self.labels is not None else 0
                 uv[k] = self.it.UParameter(1), self.it.VParameter(1)
         return t, face, uv
@@ -132,12 +139,13 @@ class Caster:
         return np.zeros(3)
 
     def plane_of(self, k: int) -> tuple[np.ndarray, float] | None:
-        """``(n, offset)`` with ``n . p + offset = 0`` on face ``k`` if it is planar."""
+        """``(n, offset)`` with ``n . p + offset = 0`` (scene coordinates) on face ``k`` if it
+        is planar."""
         surf, sign, plane, _ = self._face(k)
         if plane is None:
             return None
         loc = surf.Plane().Location()
-        return plane, -float(plane @ np.array([loc.X(), loc.Y(), loc.Z()]))
+        return plane, -float(plane @ self.frame.to_scene([loc.X(), loc.Y(), loc.Z()]))
 
     def _face(self, k: int):
         if k not in self._faces:
@@ -159,7 +167,8 @@ class Caster:
 
 
 def lamp_shape(scene: Scene):
-    """The lamps as OpenCASCADE spheres in one compound and the lamp index of each face."""
+    """The lamps as OpenCASCADE spheres in one compound and the lamp index of each face
+    (``scene`` in OpenCASCADE's frame)."""
     from OCP.BRepPrimAPI import BRepPrimAPI_MakeSphere
 
     parts = []
@@ -189,11 +198,13 @@ class Shader:
 
     def __init__(self, scene: Scene, model: brep.Brep, request: RenderRequest):
         self.scene = scene
-        self.shape = model.shape
-        self.caster = Caster(model.shape, model.face_labels)
+        self.frame = model.frame
+        self.local_scene = model.frame.scene_in(scene)
+        self.shape = model.local.shape
+        self.caster = Caster(model.local.shape, model.local.face_labels, model.frame)
         self.lamps_drawn = bool(scene.lamps) and Term.LAMPS not in request.terms_off
         if self.lamps_drawn:
-            self.lamp_caster = Caster(*lamp_shape(scene))
+            self.lamp_caster = Caster(*lamp_shape(self.local_scene), model.frame)
         self.shadows = Term.SHADOWS not in request.terms_off
         self.ambient = Term.AMBIENT not in request.terms_off
         self.cut = SPECULAR_CUT if request.specular is Specular.THESIS else 0.0
@@ -201,7 +212,7 @@ class Shader:
         self.offset_abs = 4.0 * EPS * size  # program.py OFFSET_ABS (fp64)
         #: distance along a secondary ray within which OpenCASCADE's hits are its own origin's
         self.self_hit = occt_limits.self_hit_distance(scene)
-        labels = model.face_labels.labels
+        labels = model.local.face_labels.labels
         self.prim = np.array([lab[0] for lab in labels], np.int64)
         self.surf = np.array([lab[1] for lab in labels], np.int64)
         self.polygon = np.array([isinstance(scene.primitives[p], Polygon) for p in self.prim], bool)
@@ -233,7 +244,7 @@ class Shader:
 
         if self.caster.empty:
             return True
-        lp = self.scene.lamps[k]
+        lp = self.local_scene.lamps[k]
         vertex = BRepBuilderAPI_MakeVertex(brep._pnt(lp.loc)).Vertex()
         dist = BRepExtrema_DistShapeShape(vertex, self.shape)
         outside = brep.classify(self.shape, np.array([lp.loc]))[0] < 0
@@ -280,7 +291,7 @@ class Shader:
                         free = np.flatnonzero(ok)[~blocked[ok]]
                         if len(free):
                             ends = origin[sel[free]] + (reach[free, None]) * (towards[free] / length[free, None])
-                            blocked[free] = brep.classify(self.shape, ends) >= 0
+                            blocked[free] = brep.classify(self.shape, self.frame.to_local(ends)) >= 0
                 lit[sel] &= ~blocked
             h = lvec - d
             h /= np.linalg.norm(h, axis=1, keepdims=True)
@@ -359,26 +370,38 @@ class Shader:
         return Trace(colour, ids, surface, depth, normal, rays, feelers)
 
     def _surface_at(self, o, d, t, face, uv) -> tuple[np.ndarray, np.ndarray]:
-        """Hit points and outward normals: the point on the plane exactly for a planar face
-        (render.cl ``hit_point`` does so for half-spaces: a ground's checker needs z == 0),
-        a polygon's normal turned towards the ray (two-sided, render.cl ``surface_at``)."""
+        """Hit points and outward normals. The point is put on its plane exactly for a planar
+        face: a half-space's own plane (the scene's, as render.cl ``hit_point`` snaps it: the
+        ground's checker needs z == 0), another planar face's plane as OpenCASCADE holds it
+        (a box face on a tile boundary must not speckle). A polygon's normal is turned towards
+        the ray (two-sided, render.cl ``surface_at``)."""
         p = o + t[:, None] * d
         n = np.zeros_like(p)
         for k in np.unique(face):
             rows = np.flatnonzero(face == k)
             plane = self.caster.plane_of(int(k))
-            if plane is not None:
-                nk, off = plane
-                n[rows] = nk
-                p[rows] -= (p[rows] @ nk + off)[:, None] * nk
-                if abs(nk[2]) == 1.0 and nk[0] == 0.0 and nk[1] == 0.0:
-                    p[rows, 2] = -off / nk[2]
-            else:
+            if plane is None:
                 for r in rows:
                     n[r] = self.caster.normal(int(k), tuple(uv[r]))
+                continue
+            n[rows] = plane[0]
+            half = self._half_space_plane(int(k))
+            nk, off = half if half is not None else plane
+            p[rows] -= (p[rows] @ nk + off)[:, None] * nk
+            if nk[0] == 0.0 and nk[1] == 0.0:
+                p[rows, 2] = -off / nk[2]
         flip = self.polygon[face] & (np.einsum("ij,ij->i", n, d) > 0)
         n[flip] = -n[flip]
         return p, n
+
+    def _half_space_plane(self, k: int) -> tuple[np.ndarray, float] | None:
+        """The scene's plane ``(n, offset)`` of face ``k`` when it is a half-space's surface 0."""
+        p = self.scene.primitives[self.prim[k]]
+        if self.surf[k] != 0 or p.kind not in ("GROUND", "PLANE"):
+            return None
+        if p.kind == "GROUND":
+            return np.array([0.0, 0.0, 1.0]), 0.0
+        return np.array(p.normal), float(p.offset)
 
 
 def _labels_lamp(self: Caster, faces: np.ndarray) -> np.ndarray:
@@ -449,7 +472,7 @@ def render_arrays(scene: Scene, request: RenderRequest, grow: dict[int, float] |
     timings = {
         "build_seconds": t1 - t0,
         "trace_seconds": t2 - t1,
-        "faces": len(model.face_labels),
+        "faces": len(model.local.face_labels),
         "rays": tr.rays,
         "shadow_rays": tr.shadow_rays,
         "occt_calls": shader.caster.calls,

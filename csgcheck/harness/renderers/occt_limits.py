@@ -9,14 +9,24 @@ for its adapter (``occt.py``) and the judge. Sources: OpenCASCADE 8.0.1 (tag of 
   invalid. The renderer then fails (exit 3), never draws a picture.
 - **Fuzzy tolerance.** Faces, edges and vertices closer than the fuzzy value are one
   (BOPAlgo_Options.hxx:31: "additional tolerance for the operation to detect touching or
-  coinciding cases"); the builder gives the reference's own fp64 CSG tolerance
-  (``brep.fuzzy_value``: 1e-9 of the scene's size plus 64 ulps of its coordinates), and
-  OpenCASCADE raises anything smaller to ``Precision::Confusion()`` = 1e-7
-  (BOPAlgo_Options.cxx:105-107). Precision.hxx:125-165: the tolerance is an absolute length
-  "tuned essentially with mechanical design applications, on the basis of the millimeter":
-  on a scene under about 100 units across it is coarser than the reference's relative one
-  (a scene 0.03 across, the x1e-4 scale: 3e-6 of its size), which :data:`RELATIVE_PRECISION`
-  does not cover and :func:`absolute_tolerance_share` states per scene.
+  coinciding cases"), and OpenCASCADE raises any smaller value to ``Precision::Confusion()``
+  = 1e-7 (BOPAlgo_Options.cxx:105-107), an absolute length "tuned essentially with
+  mechanical design applications, on the basis of the millimeter" (Precision.hxx:125-165).
+  So the builder works in a frame where the scene, its eye and lamps are 100 units across
+  (``brep.Frame``): there 1e-7 is 1e-9 of the scene, the reference's own fp64 CSG tolerance
+  (``brep.fuzzy_value``), whatever the scene's scale or offset. Measured without the frame:
+  the ground clipped to a box 3e9 across failed (``BOPAlgo_AlertBuilderFailed``), 3e10 across
+  came back with twice its volume and no error (goruntu1 x1e4 drew the ground everywhere).
+  Coincident faces closer than 1e-9 of the scene are one face to OpenCASCADE as to the
+  reference; an edge or face smaller than that cannot be built.
+- **Boolean robustness.** Measured on 36 trees of a sphere, a sheared box, a tilted cylinder
+  and cone, a PLANE and the ground (tests/test_occt.py's shapes, four cone positions, every
+  operator in every place), built in the frame: 2 came out invalid (``BRepCheck_Analyzer``,
+  warning ``BOPAlgo_AlertFaceBuilderUnusedEdges``), both the PLANE united with
+  ``(sphere + box) - (cylinder + cone)``; built in scene units (no frame) 4 did, with
+  ``BOPAlgo_AlertTooSmallEdge`` and ``BOPAlgo_AlertAcquiredSelfIntersection``. The renderer
+  fails there (exit 3, the CSG line and the alerts), as it must, rather than draw an
+  invalid solid; the judge has nothing to predict.
 - **Cost per primitive.** ``IntCurvesFace_ShapeIntersector::PerformNearest`` tries every face
   of the shape for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110, no hierarchy, the
   faces reordered by past hits), so a ray costs time linear in the faces; the adapter casts
@@ -34,7 +44,7 @@ for its adapter (``occt.py``) and the judge. Sources: OpenCASCADE 8.0.1 (tag of 
   face's edge tolerance of its boundary counts as on it (IntCurvesFace_Intersector.cxx:
   235-290: the 2-D classification tolerance is the larger of :data:`CLASSIFY_TOLERANCE` and
   the edges' own, ``Precision::Confusion()`` or the Boolean's fuzzy value), so a silhouette
-  may move by that absolute length.
+  may move by that: 1e-9 of the scene in the frame.
 """
 
 from __future__ import annotations
@@ -42,9 +52,10 @@ from __future__ import annotations
 from csgcheck.scenes import Scene
 from csgcheck.scenes.geometry import scene_extent
 
-#: Relative precision of a surface's position: float64 analytic intersection, a few ulps
-#: of the coordinates (as POV-Ray's, povray_limits.RELATIVE_PRECISION); the absolute
-#: tolerances come on top of it on small scenes (:func:`absolute_tolerance_share`).
+#: Relative precision of a surface's position: float64 analytic intersection in the frame,
+#: a few ulps of the coordinates (as POV-Ray's, povray_limits.RELATIVE_PRECISION); a hit
+#: within a face's edge tolerance (1e-9 of the scene in the frame) of its boundary counts as
+#: on the face, which moves a silhouette by at most that.
 RELATIVE_PRECISION = 2.0**-50
 #: The 2-D classification tolerance given to ``IntCurvesFace_ShapeIntersector::Load``
 #: (the edges' own tolerance is used where larger: IntCurvesFace_Intersector.cxx:235-248).
@@ -64,13 +75,6 @@ PREDICTORS: tuple = ()
 
 def self_hit_distance(scene: Scene) -> float:
     """The distance along a secondary ray within which a hit is its origin's own surface:
-    :data:`SELF_HIT_RELATIVE` of the scene's size, at least ``Precision::Confusion()``
-    (the faces' own tolerance)."""
-    return max(SELF_HIT_RELATIVE * scene_extent(scene)[0], CONFUSION)
-
-
-def absolute_tolerance_share(scene: Scene) -> float:
-    """``Precision::Confusion()`` as a share of the scene's size: above the reference's
-    relative CSG tolerance (1e-9) on scenes under 100 units across, where OpenCASCADE's
-    fuzzy Booleans merge more than the reference does."""
-    return CONFUSION / scene_extent(scene)[0]
+    :data:`SELF_HIT_RELATIVE` of the scene's size (in the frame, ``Precision::Confusion()``:
+    the faces' own tolerance)."""
+    return SELF_HIT_RELATIVE * scene_extent(scene)[0]
