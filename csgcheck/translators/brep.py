@@ -553,15 +553,17 @@ def _status(op) -> str:
 
 def _boolean(kind, a, b, fuzzy: float, what: str):
     """``a kind b`` by ``BOPAlgo_BOP`` (the algorithm behind ``BRepAlgoAPI_Fuse/Common/Cut``,
-    whose OCP binding lacks ``HasErrors``); returns the result and the algorithm (its
-    history). Raises :class:`BrepError` naming ``what`` when it fails: errors reported, no
-    result, or a result ``BRepCheck_Analyzer`` finds invalid."""
+    whose OCP binding lacks ``HasErrors``); ``b`` may be a list of tools, taken as their
+    union (a CUT: ``a`` minus every tool; a FUSE: the union of all). Returns the result and
+    the algorithm (its history). Raises :class:`BrepError` naming ``what`` when it fails:
+    errors reported, no result, or a result ``BRepCheck_Analyzer`` finds invalid."""
     from OCP.BOPAlgo import BOPAlgo_BOP
     from OCP.BRepCheck import BRepCheck_Analyzer
 
     op = BOPAlgo_BOP()
     op.AddArgument(a)
-    op.AddTool(b)
+    for tool in b if isinstance(b, list) else [b]:
+        op.AddTool(tool)
     op.SetOperation(kind)
     op.SetFuzzyValue(fuzzy)
     op.SetRunParallel(False)
@@ -659,11 +661,10 @@ def build(scene: Scene, grow: dict[int, float] | None = None, fuse_roots: bool =
             leaves[node.index] = (shape, [(f, (node.index, s)) for f, s in faces])
         return leaves[node.index]
 
-    def combine(node: csg.Node, a, b):
-        k = line_of[node.name]
-        kind = getattr(BOPAlgo, _OPS[node.op])
-        shape, op = _boolean(kind, a[0], b[0], fuzzy, _line_text(scene.csg[k], k))
-        return shape, _follow(op, a[1] + b[1])
+    def combine(group: Group, base, tools: list):
+        kind = getattr(BOPAlgo, _OPS[group.op])
+        shape, op = _boolean(kind, base[0], [t[0] for t in tools], fuzzy, group.text(scene, line_of))
+        return shape, _follow(op, base[1] + [f for t in tools for f in t[1]])
 
     solids: dict[str, object] = {}
     parts, polygons = [], []
@@ -671,13 +672,76 @@ def build(scene: Scene, grow: dict[int, float] | None = None, fuse_roots: bool =
         if isinstance(tree, csg.Leaf) and isinstance(scene.primitives[tree.index], Polygon):
             polygons.append(leaf(tree))
             continue
-        part = csg.fold(tree, leaf, combine)
+        part = _evaluate(tree, leaf, combine)
         solids[tree.name] = part[0]
         parts.append(part)
     shape, labelled = _union(parts, fuzzy) if fuse_roots else _compound(parts)
     if polygons:
         shape, labelled = _compound([(shape, labelled), *polygons])
     return Brep(Local(shape, _labels(shape, labelled), bounds, fuzzy, solids), frame)
+
+
+@dataclass(frozen=True)
+class Group:
+    """Nodes of one operator that OpenCASCADE builds in one Boolean: a chain of differences
+    ``((A - B1) - B2) - ...`` as ``A`` minus the tools ``B1, B2, ...`` (their union), the
+    operands of nested unions as one FUSE. Same set (``A - B - C = A - (B + C)``), one
+    General Fuse of all operands instead of one Boolean per line on an ever larger shape:
+    the 600-deep difference chain csgcheck/scenes/own/flake_chain.rt took over 600 s line by
+    line. Intersections stay binary (a COMMON's tools are also their union:
+    BOPAlgo_BOP.hxx, "the group of Tools")."""
+
+    op: str
+    nodes: tuple  # the CSG nodes it builds, the top first
+    operands: tuple  # the base then the tools (trees)
+
+    def text(self, scene: Scene, line_of: dict[str, int]) -> str:
+        ks = sorted(line_of[n.name] for n in self.nodes)
+        if len(ks) == 1:
+            return _line_text(scene.csg[ks[0]], ks[0])
+        first, last = _line_text(scene.csg[ks[0]], ks[0]), _line_text(scene.csg[ks[-1]], ks[-1])
+        return f"{len(ks)} CSG lines of '{self.op}' built as one Boolean, {first} to {last}"
+
+
+def _group(node: csg.Node) -> Group:
+    """The :class:`Group` topped by ``node`` (iteratively: chains of thousands are fine)."""
+    if node.op == "-":
+        chain, n = [], node
+        while isinstance(n, csg.Node) and n.op == "-":
+            chain.append(n)
+            n = n.left
+        return Group("-", tuple(chain), (n, *(c.right for c in reversed(chain))))
+    if node.op == "+":
+        nodes, operands, stack = [], [], [node]
+        while stack:
+            n = stack.pop()
+            if isinstance(n, csg.Node) and n.op == "+":
+                nodes.append(n)
+                stack += [n.right, n.left]
+            else:
+                operands.append(n)
+        return Group("+", tuple(nodes), tuple(operands))
+    return Group(node.op, (node,), (node.left, node.right))
+
+
+def _evaluate(tree: csg.Tree, leaf, combine):
+    """``tree`` built bottom-up, each :class:`Group` by one ``combine(group, base, tools)``,
+    leaves by ``leaf`` (an explicit stack: trees of any depth)."""
+    values: dict[int, object] = {}
+    stack: list[tuple[csg.Tree, Group | None]] = [(tree, None)]
+    while stack:
+        node, group = stack.pop()
+        if isinstance(node, csg.Leaf):
+            values[id(node)] = leaf(node)
+            continue
+        if group is None:
+            group = _group(node)
+            stack.append((node, group))
+            stack += [(o, None) for o in reversed(group.operands) if id(o) not in values]
+            continue
+        base, *tools = (values.pop(id(o)) for o in group.operands)
+        values[id(node)] = combine(group, base, tools)
+    return values[id(tree)]
 
 
 def _union(parts: list, fuzzy: float):
