@@ -43,73 +43,108 @@ def version() -> str:
 
 # ------------------------------------------------------------------------ ray casting
 class Caster:
-    """Nearest hits of rays with a shape's faces by ``IntCurvesFace_ShapeIntersector``
-    (exact: planes and quadrics are intersected analytically, IntCurvesFace_Intersector.cxx:
-    142-146), with each face's outward normal from its surface and orientation.
+    """Nearest hits of rays with a shape's faces, each face by its own
+    ``IntCurvesFace_Intersector`` (exact: planes and quadrics are intersected analytically,
+    IntCurvesFace_Intersector.cxx:142-146), with each face's outward normal from its surface
+    and orientation.
 
-    A ray is given to OpenCASCADE only where it meets the shape's bounding box
-    (``BRepBndLib``; a numpy slab test over all rays first): OpenCASCADE's own search tries
-    every face of the shape for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110).
+    OpenCASCADE's own ``IntCurvesFace_ShapeIntersector::PerformNearest`` tries every face
+    for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110): linear in the faces, 5 ms a
+    ray on the 612 faces of flake_chain. Here a numpy slab test of every ray against every
+    face's box (``BRepBndLib``) picks the faces a ray can meet, and they are tried nearest
+    box first until the next box starts beyond the nearest hit: the same hit (the least
+    parameter over the faces), a few faces a ray.
 
     The shape lies in OpenCASCADE's frame (``brep.Frame``); rays, distances and planes are
     given and returned in scene units, mapped here."""
 
-    def __init__(self, shape, labels: brep.FaceLabels | None, frame: brep.Frame):
+    #: Rays per numpy slab test of every face (memory: rays x faces x 8 bytes per array).
+    CHUNK = 512
+
+    def __init__(self, shape, labels: brep.FaceLabels, frame: brep.Frame):
         from OCP.Bnd import Bnd_Box
         from OCP.BRepBndLib import BRepBndLib
-        from OCP.IntCurvesFace import IntCurvesFace_ShapeIntersector
+        from OCP.IntCurvesFace import IntCurvesFace_Intersector
 
         self.labels = labels
         self.frame = frame
-        self.empty = shape.IsNull() or not brep.faces_of(shape)
-        self.it = IntCurvesFace_ShapeIntersector()
-        if not self.empty:
-            self.it.Load(shape, occt_limits.CLASSIFY_TOLERANCE)
+        self.inters, lo, hi = [], [], []
+        for k in range(len(labels)):
+            face = labels.face(k)
+            self.inters.append(IntCurvesFace_Intersector(face, occt_limits.CLASSIFY_TOLERANCE))
             box = Bnd_Box()
-            BRepBndLib.Add_s(shape, box, False)
-            lo, hi = box.CornerMin(), box.CornerMax()
-            self.box = frame.to_scene([lo.X(), lo.Y(), lo.Z()]), frame.to_scene([hi.X(), hi.Y(), hi.Z()])
+            BRepBndLib.Add_s(face, box, False)
+            a, b = box.CornerMin(), box.CornerMax()
+            lo.append((a.X(), a.Y(), a.Z()))
+            hi.append((b.X(), b.Y(), b.Z()))
+        self.empty = not self.inters
+        self.lo = np.array(lo, float).reshape(-1, 3)
+        self.hi = np.array(hi, float).reshape(-1, 3)
         self._faces: dict[int, tuple] = {}
         self.calls = 0
 
-    def meets_box(self, o: np.ndarray, d: np.ndarray, t_max: np.ndarray) -> np.ndarray:
-        """Which rays ``o + t d``, ``0 <= t <= t_max``, meet the shape's bounding box."""
-        if self.empty:
-            return np.zeros(len(d), bool)
-        lo, hi = self.box
+    def _slabs(self, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Entry and exit parameters ``(rays, faces)`` of rays ``o + t d`` (frame units)
+        through every face's box (entry > exit: missed)."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            ta, tb = (lo - o) / d, (hi - o) / d
-        t0 = np.where(d == 0, np.where((o >= lo) & (o <= hi), -np.inf, np.inf), np.minimum(ta, tb)).max(axis=1)
-        t1 = np.where(d == 0, np.where((o >= lo) & (o <= hi), np.inf, -np.inf), np.maximum(ta, tb)).min(axis=1)
-        return (t0 <= t1) & (t1 >= 0) & (t0 <= t_max)
+            inv = 1.0 / d
+            ta = (self.lo[None, :, :] - o[:, None, :]) * inv[:, None, :]
+            tb = (self.hi[None, :, :] - o[:, None, :]) * inv[:, None, :]
+        inside = (o[:, None, :] >= self.lo[None]) & (o[:, None, :] <= self.hi[None])
+        flat = (d == 0)[:, None, :]
+        t0 = np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb)).max(axis=2)
+        t1 = np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb)).min(axis=2)
+        return t0, t1
 
-    def nearest(self, o: np.ndarray, d: np.ndarray, t_min: float, t_max: np.ndarray | None = None):
+    def nearest(self, o: np.ndarray, d: np.ndarray, t_min: float, t_max=None, any_hit: bool = False):
         """Per ray: distance (inf for none), face index in :attr:`labels` (-1), parameters
-        ``(u, v)`` on it."""
+        ``(u, v)`` on it, of the nearest hit at ``t_min < t < t_max`` (scene units); with
+        ``any_hit`` the first found, not the nearest."""
         from OCP.gp import gp_Dir, gp_Lin, gp_Pnt
 
         n = len(d)
         t = np.full(n, np.inf)
         face = np.full(n, -1, np.int64)
         uv = np.zeros((n, 2))
-        far = np.full(n, np.inf) if t_max is None else np.asarray(t_max, float)
-        k_scale = self.frame.scale
-        local = self.frame.to_local(o)
-        for k in np.flatnonzero(self.meets_box(o, d, far)):
-            self.calls += 1
-            top = float(far[k]) * k_scale if np.isfinite(far[k]) else 1e300
-            self.it.PerformNearest(gp_Lin(gp_Pnt(*local[k]), gp_Dir(*d[k])), t_min * k_scale, top)
-            if not self.it.IsDone():
-                raise brep.BrepError("IntCurvesFace_ShapeIntersector::PerformNearest failed (not done)")
-            if self.it.NbPnt():
-                t[k] = self.it.WParameter(1) / k_scale
-                face[k] = self.labels.index(self.it.Face(1)) if self.labels is not None else 0
-                uv[k] = self.it.UParameter(1), self.it.VParameter(1)
+        if self.empty or not n:
+            return t, face, uv
+        scale = self.frame.scale
+        far = np.full(n, np.inf) if t_max is None else np.asarray(t_max, float) * scale
+        local, lmin = self.frame.to_local(o), t_min * scale
+        for c0 in range(0, n, self.CHUNK):
+            rows = slice(c0, min(c0 + self.CHUNK, n))
+            t0, t1 = self._slabs(local[rows], d[rows])
+            meet = (t0 <= t1) & (t1 >= lmin) & (t0 <= far[rows, None])
+            for r in np.flatnonzero(meet.any(axis=1)):
+                k = c0 + r
+                cand = np.flatnonzero(meet[r])
+                entry = t0[r, cand]
+                order = np.argsort(entry, kind="stable")
+                best, top = -1, float(far[k]) if np.isfinite(far[k]) else 1e300
+                line = gp_Lin(gp_Pnt(*local[k]), gp_Dir(*d[k]))
+                for j in order:
+                    if entry[j] > top:
+                        break
+                    f = int(cand[j])
+                    it = self.inters[f]
+                    self.calls += 1
+                    it.Perform(line, lmin, top)
+                    if not it.IsDone():
+                        raise brep.BrepError("IntCurvesFace_Intersector::Perform failed (not done)")
+                    for i in range(1, it.NbPnt() + 1):
+                        w = it.WParameter(i)
+                        if w < top:
+                            top, best = w, f
+                            uv[k] = it.UParameter(i), it.VParameter(i)
+                    if any_hit and best >= 0:
+                        break
+                if best >= 0:
+                    t[k], face[k] = top / scale, best
         return t, face, uv
 
     def blocked(self, o: np.ndarray, d: np.ndarray, t_min: float, t_max: np.ndarray) -> np.ndarray:
         """Per ray: whether any face lies at ``t_min < t < t_max``."""
-        t, _, _ = self.nearest(o, d, t_min, t_max)
+        t, _, _ = self.nearest(o, d, t_min, t_max, any_hit=True)
         return np.isfinite(t) & (t < t_max)
 
     def normal(self, k: int, uv: tuple[float, float]) -> np.ndarray:
@@ -201,6 +236,7 @@ class Shader:
         self.frame = model.frame
         self.local_scene = model.frame.scene_in(scene)
         self.shape = model.local.shape
+        self.solids = list(model.local.solids.values())
         self.caster = Caster(model.local.shape, model.local.face_labels, model.frame)
         self.lamps_drawn = bool(scene.lamps) and Term.LAMPS not in request.terms_off
         if self.lamps_drawn:
@@ -236,19 +272,29 @@ class Shader:
 
     def _lamp_clear(self, k: int) -> bool:
         """Whether lamp k's sphere lies outside every solid (its centre outside, and farther
-        from the shape than its radius): then a feeler that crosses no face ends outside
+        from the solid than its radius): then a feeler that crosses no face ends outside
         every solid and is not blocked. Else a feeler that crosses none is classified at its
-        end (the reference blocks a feeler by any solid it runs through: csg.cl MODE_ANY)."""
+        end (the reference blocks a feeler by any solid it runs through: csg.cl MODE_ANY).
+        A solid whose bounding box the lamp's sphere misses is clear without asking
+        OpenCASCADE (its distance computation took 7 s on flake_chain's 612 faces)."""
+        from OCP.Bnd import Bnd_Box
+        from OCP.BRepBndLib import BRepBndLib
         from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
         from OCP.BRepExtrema import BRepExtrema_DistShapeShape
 
-        if self.caster.empty:
-            return True
         lp = self.local_scene.lamps[k]
-        vertex = BRepBuilderAPI_MakeVertex(brep._pnt(lp.loc)).Vertex()
-        dist = BRepExtrema_DistShapeShape(vertex, self.shape)
-        outside = brep.classify(self.shape, np.array([lp.loc]))[0] < 0
-        return bool(dist.IsDone() and dist.Value() > lp.radius and outside)
+        centre = np.array(lp.loc, float)
+        for solid in self.solids:
+            box = Bnd_Box()
+            BRepBndLib.Add_s(solid, box, False)
+            lo, hi = box.CornerMin(), box.CornerMax()
+            gap = np.maximum(np.array([lo.X(), lo.Y(), lo.Z()]) - centre, centre - np.array([hi.X(), hi.Y(), hi.Z()]))
+            if float(np.linalg.norm(np.maximum(gap, 0.0))) > lp.radius:
+                continue
+            dist = BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(brep._pnt(lp.loc)).Vertex(), solid)
+            if not (dist.IsDone() and dist.Value() > lp.radius and brep.classify(solid, centre[None])[0] < 0):
+                return False
+        return True
 
     def tile_colour(self, prim: np.ndarray, p: np.ndarray, err: np.ndarray) -> np.ndarray:
         """TILE1 or TILE2 (3-D checker of cubes of side 1/TILE, TILE1 where the index sum
