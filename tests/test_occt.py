@@ -202,3 +202,36 @@ def test_a_planted_fault_in_the_geometry_is_caught():
 def test_missing_extra_is_named():
     assert "csgcheck[occt]" in brep.MISSING
     assert brep.version().startswith("OpenCASCADE 8.0.")
+
+
+def test_deep_trees_build_one_boolean_per_group():
+    """A 40-deep chain of differences (one Boolean: the box minus 40 spheres) and a
+    12-deep tree whose operator changes at every level (12 Booleans) are the scenes'
+    solids (tools/make_occt_scenes.py's deep tree, smaller)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "make_occt", Path(__file__).parent.parent / "tools" / "make_occt_scenes.py"
+    )
+    make = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make)
+    slab = Box((-100.0, -100.0, 0.0), (200.0, 0.0, 0.0), (0.0, 200.0, 0.0), (0.0, 0.0, 40.0), M, "SLAB")
+    balls = [Sphere((-90.0 + 30.0 * (i % 7), -90.0 + 30.0 * (i // 7), 40.0), 9.0, M, f"S{i}") for i in range(40)]
+    lines = [
+        _line("SLAB" if i == 0 else f"C{i - 1}", "P" if i == 0 else "C", f"S{i}", "P", "-", f"C{i}") for i in range(40)
+    ]
+    chain = _scene([slab, *balls], lines)
+    groups = [brep._group(node) for node in csg.postorder(csg.forest(chain)[0]) if isinstance(node, csg.Node)]
+    assert max(len(g.operands) for g in groups) == 41
+    _agree(chain, 600)
+    mixed = make.deep_mixed(12)
+    model = brep.build(mixed)
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-70.0, 70.0, (300, 3)) + np.array([0.0, 0.0, 70.0])
+    pts = pts * 1e4 + np.array([3e7, -2e7, 0.0])
+    near = np.min([surface_distance(p, pts) for p in mixed.primitives], axis=0) < 1e4 * 0.3
+    pts = pts[~near]
+    want = inside_scene(mixed, pts)
+    assert want.sum() > 10 and (~want).sum() > 10
+    assert np.array_equal(brep.classify(model.shape, pts, 1e-3) > 0, want)

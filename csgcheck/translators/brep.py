@@ -168,8 +168,8 @@ class FaceLabels:
     an ``IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher`` of the shape's faces; the
     labels list is parallel to the map (index ``k`` of the map is ``labels[k - 1]``).
     Where coincident faces of two operands were fused into one, ``sources`` holds every
-    label it came from, the left operand's first (the reference's tie rule, csg.cl
-    ``combine``: A first on ties).
+    label it came from, the one the reference shows first (csg.cl ``combine``, A first on
+    ties: a union's left operand, an intersection's or a difference's right one).
     """
 
     faces: object  # IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher
@@ -579,6 +579,26 @@ def _boolean(kind, a, b, fuzzy: float, what: str):
     return result, op
 
 
+def shapes_in(items) -> list:
+    """The shapes of an OCP ``List_TopoDS_Shape``, without Python's iteration over it: that
+    costs 0.6 ms a list even when empty (measured, OCP 8.0.1), which over every face of every
+    Boolean was most of a deep tree's build (17 s of 64 s)."""
+    from OCP.OCP.collections import List_TopoDS_Shape
+
+    n = items.Size()
+    if n == 0:
+        return []
+    if n == 1:
+        return [items.First()]
+    rest = List_TopoDS_Shape()
+    rest.Assign(items)
+    out = []
+    while not rest.IsEmpty():
+        out.append(rest.First())
+        rest.RemoveFirst()
+    return out
+
+
 def _follow(op, labelled: list) -> list:
     """The labelled faces of the operands carried into the result of ``op``: a face deleted
     is dropped, a face modified is replaced by its images, others stay as they are."""
@@ -588,7 +608,7 @@ def _follow(op, labelled: list) -> list:
     for face, label in labelled:
         if op.IsDeleted(face):
             continue
-        images = [s for s in op.Modified(face) if s.ShapeType() == TopAbs_FACE]
+        images = [s for s in shapes_in(op.Modified(face)) if s.ShapeType() == TopAbs_FACE]
         out += [(s, label) for s in images] if images else [(face, label)]
     return out
 
@@ -664,7 +684,12 @@ def build(scene: Scene, grow: dict[int, float] | None = None, fuse_roots: bool =
     def combine(group: Group, base, tools: list):
         kind = getattr(BOPAlgo, _OPS[group.op])
         shape, op = _boolean(kind, base[0], [t[0] for t in tools], fuzzy, group.text(scene, line_of))
-        return shape, _follow(op, base[1] + [f for t in tools for f in t[1]])
+        # a face both operands bring (coincident) keeps the label the reference shows there
+        # from outside (csg.cl combine, A first on ties): the left operand's for a union
+        # (entering A sets the state), the right one's for an intersection (entering B
+        # sets it) and a difference (leaving B does)
+        tool_faces = [f for t in tools for f in t[1]]
+        return shape, _follow(op, base[1] + tool_faces if group.op == "+" else tool_faces + base[1])
 
     solids: dict[str, object] = {}
     parts, polygons = [], []
