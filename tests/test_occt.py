@@ -235,3 +235,12 @@ def test_deep_trees_build_one_boolean_per_group():
     want = inside_scene(mixed, pts)
     assert want.sum() > 10 and (~want).sum() > 10
     assert np.array_equal(brep.classify(model.shape, pts, 1e-3) > 0, want)
+
+
+def test_without_ocp_the_render_fails_saying_which_extra_to_install(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "OCP", None)  # as if the extra were not installed
+    assert brep.version() == brep.MISSING
+    out = builtin("occt").render(scenes.load("goruntu2"), RenderRequest(size=(24, 15)))
+    assert not out.ok and "pip install 'csgcheck[occt]'" in out.failure
