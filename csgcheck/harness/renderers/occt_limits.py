@@ -27,11 +27,21 @@ for its adapter (``occt.py``) and the judge. Sources: OpenCASCADE 8.0.1 (tag of 
   ``BOPAlgo_AlertTooSmallEdge`` and ``BOPAlgo_AlertAcquiredSelfIntersection``. The renderer
   fails there (exit 3, the CSG line and the alerts), as it must, rather than draw an
   invalid solid; the judge has nothing to predict.
-- **Cost per primitive.** ``IntCurvesFace_ShapeIntersector::PerformNearest`` tries every face
-  of the shape for every ray (IntCurvesFace_ShapeIntersector.cxx:58-110, no hierarchy, the
-  faces reordered by past hits), so a ray costs time linear in the faces; the adapter casts
-  only rays that meet the shape's bounding box. Measured (one core, 96x60 = 5760 primary
-  rays): 0.26-0.71 s over 18-36 faces on the bundled scenes, 45-125 us a ray.
+- **Cost per primitive.** Building: one ``BOPAlgo_BOP`` per CSG line (a chain of differences
+  or nested unions as one, ``brep.Group``), each on the shape built so far, then checked by
+  ``BRepCheck_Analyzer`` (half of the Boolean's own time): measured 0.04-0.09 s for the
+  bundled scenes, 1.1 s for flake_chain (a slab minus 600 spheres, one Boolean), 16 s for
+  tests/occt_scenes/deep_mixed_1e4.rt (120 Booleans of changing operators on a shape of up
+  to 427 faces, about 0.13 s each). Casting: ``IntCurvesFace_ShapeIntersector::
+  PerformNearest`` tries every face of the shape for every ray (IntCurvesFace_Shape
+  Intersector.cxx:58-110, no hierarchy); the adapter tries only the faces whose box the ray
+  meets (``occt.Caster``), nearest first. Measured on primary rays at 96x60 (5760 rays, one
+  core, same distances all three): goruntu1 0.15 s shape intersector, 0.12 s culled,
+  0.44 s ``BRepIntCurveSurface_Inter`` (it lists every intersection); flake_chain (612
+  faces) 4.9 s, 2.5 s, 52 s. A face with many holes costs more per ray (its 2-D
+  classification runs over every wire: 0.3 ms a ray on flake_chain's slab). Whole renders
+  at 96x60 with shadows: 0.2-0.5 s for the bundled scenes, 2 s for flake_flat's 821
+  spheres, 4.4 s for flake_chain.
 - **Half-spaces clipped.** A GROUND or PLANE is a half-space in common with one box about
   the finite primitives, the eye and the lamps, grown by ``brep.CLIP_MARGIN`` = 1000 scene
   sizes: beyond it the stand-in ends. The adapter hands the box to the judge as each
