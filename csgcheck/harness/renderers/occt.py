@@ -58,8 +58,8 @@ class Caster:
     The shape lies in OpenCASCADE's frame (``brep.Frame``); rays, distances and planes are
     given and returned in scene units, mapped here."""
 
-    #: Rays per numpy slab test of every face (memory: rays x faces x 8 bytes per array).
-    CHUNK = 512
+    #: Most ray-face pairs per numpy slab test (a few arrays of 8 bytes each: tens of MB).
+    PAIRS = 1 << 19
 
     def __init__(self, shape, labels: brep.FaceLabels, frame: brep.Frame):
         from OCP.Bnd import Bnd_Box
@@ -111,8 +111,9 @@ class Caster:
         scale = self.frame.scale
         far = np.full(n, np.inf) if t_max is None else np.asarray(t_max, float) * scale
         local, lmin = self.frame.to_local(o), t_min * scale
-        for c0 in range(0, n, self.CHUNK):
-            rows = slice(c0, min(c0 + self.CHUNK, n))
+        chunk = max(1, self.PAIRS // len(self.inters))
+        for c0 in range(0, n, chunk):
+            rows = slice(c0, min(c0 + chunk, n))
             t0, t1 = self._slabs(local[rows], d[rows])
             meet = (t0 <= t1) & (t1 >= lmin) & (t0 <= far[rows, None])
             for r in np.flatnonzero(meet.any(axis=1)):
