@@ -9,6 +9,7 @@ name        module                                          what it gives
 ``scad``    :mod:`.openscad` (preview under ``xvfb-run``)   colour and IDs
 ``mesh``    :mod:`.mesh` (manifold3d mesh, Embree)          IDs, depth, normal
 ``mitsuba`` :mod:`.mitsuba` (manifold3d mesh, Mitsuba 3)    colour and IDs
+``occt``    :mod:`.occt` (exact B-rep, OpenCASCADE)         colour, IDs and AOVs
 any other   :mod:`.external` (a user's program)             colour, IDs if written
 ==========  ==============================================  =====================
 
@@ -32,6 +33,7 @@ from csgcheck.harness.renderers.interface import UNDECIDED, Renderer, RenderOutp
 from csgcheck.harness.renderers.mesh import MeshCaster
 from csgcheck.harness.renderers.mitsuba import Mitsuba
 from csgcheck.harness.renderers.model import FULL, ModelError, RendererModel, SpecularModel, toml_text
+from csgcheck.harness.renderers.occt import OpenCascade
 from csgcheck.harness.renderers.openscad import OpenScad
 from csgcheck.harness.renderers.povray import PovRay
 from csgcheck.harness.renderers.reference import Reference
@@ -39,9 +41,10 @@ from csgcheck.scenes.rt_reader import quote
 
 #: The built-in renderers, the reference first.
 BUILTIN = ("ref", "pov", "scad", "mesh")
-#: Built-in renderers named only on request (``--renderers ...,mitsuba``): an optional extra
-#: (``csgcheck[mitsuba]``), not in the default set.
-OPTIONAL = ("mitsuba",)
+#: Built-in renderers run only when named (``--renderers ...,occt,mitsuba``), not in the
+#: default set :data:`BUILTIN`: the second witnesses, each an optional extra
+#: (``csgcheck[occt]``, ``csgcheck[mitsuba]``).
+OPTIONAL = ("occt", "mitsuba")
 #: The file the commands read renderer declarations from when it is in the current folder.
 CONFIG_NAME = "csgcheck.toml"
 #: Keys of a ``[renderers.NAME]`` table.
@@ -58,6 +61,7 @@ _KIND = {
 
 __all__ = [
     "BUILTIN",
+    "OPTIONAL",
     "UNDECIDED",
     "ColourEncoding",
     "ContractError",
@@ -68,7 +72,7 @@ __all__ = [
     "SpecularModel",
     "MeshCaster",
     "Mitsuba",
-    "OPTIONAL",
+    "OpenCascade",
     "OpenScad",
     "PovRay",
     "Reference",
@@ -87,7 +91,7 @@ def builtin(name: str, max_memory: int | None = None, device: str | None = None)
     """The built-in renderer ``name`` (``max_memory`` and ``device`` are the reference's)."""
     if name == "ref":
         return Reference(device, max_memory)
-    makers = {"pov": PovRay, "scad": OpenScad, "mesh": MeshCaster, "mitsuba": Mitsuba}
+    makers = {"pov": PovRay, "scad": OpenScad, "mesh": MeshCaster, "occt": OpenCascade, "mitsuba": Mitsuba}
     if name not in makers:
         raise ContractError(f"unknown renderer '{name}', expected one of {', '.join(BUILTIN + OPTIONAL)}")
     return makers[name]()
