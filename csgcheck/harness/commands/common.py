@@ -309,14 +309,15 @@ def renderers_arg(text: str) -> list[str]:
 def add_renderer_options(parser: argparse.ArgumentParser) -> None:
     """``--renderers``, ``--renderer NAME=COMMAND`` and ``--config FILE``: which renderers to
     compare, a user's own among them (csgcheck/harness/renderers/external.py)."""
-    from csgcheck.harness.renderers import BUILTIN, CONFIG_NAME
+    from csgcheck.harness.renderers import BUILTIN, CONFIG_NAME, OPTIONAL
 
     parser.add_argument(
         "--renderers",
         type=renderers_arg,
         default=None,
-        help=f"comma-separated renderers: some of {','.join(BUILTIN)} and any declared with --renderer or in "
-        f"{CONFIG_NAME} (the reference is always included; default the built-in ones and every declared one)",
+        help=f"comma-separated renderers: some of {','.join(BUILTIN)}, the second witnesses {','.join(OPTIONAL)} "
+        f"(optional extras: pip install 'csgcheck[occt]', 'csgcheck[mitsuba]') and any declared with --renderer "
+        f"or in {CONFIG_NAME} (the reference is always included; default {','.join(BUILTIN)} and every declared one)",
     )
     parser.add_argument(
         "--renderer",
