@@ -1,0 +1,627 @@
+"""``.RT`` scene to an exact OpenCASCADE B-rep (``OCP``, ``pip install 'csgcheck[occt]'``).
+
+Every primitive is built exactly as the reference reads it (``docs/thesis.md`` §2 and §5;
+``reference_renderer/kernels/*.cl``), and the CSG tree's ``+ * -`` become OpenCASCADE's
+Boolean operations (``BOPAlgo_BOP``: FUSE, COMMON, CUT) with a fuzzy tolerance:
+
+- SPHERE: ``BRepPrimAPI_MakeSphere`` (one face, surface 0).
+- BOX: the parallelepiped ``{LOC + a V1 + b V2 + c V3 : a, b, c in [0, 1]}``: the unit cube
+  through ``BRepBuilderAPI_GTransform`` (the affine map ``[V1 V2 V3 | LOC]``); the face
+  ``a_i = 0`` is surface ``2i``, ``a_i = 1`` surface ``2i + 1`` (box.cl).
+- CYLINDER: base disc at LOC, top at ``LOC + HEIGHT axis``; side 0, base 1, top 2 (cylinder.cl).
+- CONE: apex at LOC, base disc of RADIUS at ``LOC - HEIGHT axis``; side 0, base 1 (cone.cl).
+- GROUND (``z <= 0``) and PLANE (``n . p + d <= 0``): a half-space is infinite, a B-rep
+  solid is not: each is the half-space made by ``BRepPrimAPI_MakeHalfSpace`` in common with
+  one clipping box (:class:`Bounds`, :data:`CLIP_MARGIN`), its face on the plane surface 0,
+  the clipping box's faces :data:`CLIP_SURFACE`.
+- POLYGON: a surface, not a solid (model.py; the reference keeps it out of the CSG): one
+  planar face bounded by its outline (a simple outline's even-odd inside is its interior).
+
+Each face of the result carries the primitive (index in ``Scene.primitives``) and the
+surface of it that it lies on (:class:`FaceLabels`), followed through every Boolean's
+history (``Modified``/``IsDeleted``). A Boolean that fails raises :class:`BrepError`
+naming the CSG line and OpenCASCADE's status. The scene is the union of its top-level
+solids (``csg.forest``: every CSG root and every primitive no CSG line uses, thesis.md §4),
+fused the same way, in a compound with the polygons' faces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from csgcheck.scenes import Scene, csg
+from csgcheck.scenes.geometry import axial_frame, primitive_bounds, scene_extent
+from csgcheck.scenes.model import Box, Cone, CsgLine, Cylinder, Ground, Plane, Polygon, Primitive, Sphere
+
+#: The pinned binding (pyproject.toml's ``occt`` extra).
+OCP_PACKAGE = "cadquery-ocp-novtk"
+MISSING = "OpenCASCADE missing (pip install 'csgcheck[occt]')"
+
+#: The surface index of a clipping box's face (a half-space's finite stand-in ends there).
+CLIP_SURFACE = -1
+
+#: Margin of the clipping box about the finite primitives, the eye and the lamps, in
+#: scene sizes. Why so much: a half-space's visible part runs to the horizon, and the judge
+#: marks the pixels whose ray passes through what the box leaves out
+#: (``harness/judge/regions.slab_band``), so the box should leave out only what lies near
+#: the horizon: a plane ``h`` below the eye, cut ``1000 * size`` away, ends ``h / (1000 size)``
+#: radians below the horizon, 0.1 pixel at 96x60 for ``h = size`` (FLENGTH 3.5).
+#: Why not more: OpenCASCADE's tolerances are absolute (Precision.hxx:125-165, "tuned
+#: essentially ... on the basis of the millimeter"), and a box 2000 sizes across keeps
+#: every coordinate within 1e4 sizes, where float64 carries 2e-12 of a size of rounding,
+#: far below the fuzzy value (:func:`fuzzy_value`).
+CLIP_MARGIN = 1000.0
+
+#: The reference's CSG tolerance in fp64 relative to the scene's size
+#: (``reference_renderer.program.DEFAULT_RELATIVE_TOLERANCE["fp64"]``) and its rounding term.
+FUZZY_RELATIVE = 1e-9
+FUZZY_NOISE_ULPS = 64
+
+
+class BrepError(ValueError):
+    """The scene cannot be made an OpenCASCADE solid: a Boolean failed (the CSG line and
+    OpenCASCADE's status), a primitive could not be built, or OCP is not installed."""
+
+
+def version() -> str:
+    """``OpenCASCADE 8.0.x (cadquery-ocp-novtk 8.0.1.1.0)`` or :data:`MISSING`."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as package_version
+
+    try:
+        import OCP  # noqa: F401
+
+        return f"OpenCASCADE {_occt_version()} ({OCP_PACKAGE} {package_version(OCP_PACKAGE)})"
+    except (ImportError, PackageNotFoundError):
+        return MISSING
+
+
+def _occt_version() -> str:
+    """OpenCASCADE's own version: the soname of the TKernel library the wheel bundles
+    (``libTKernel-<hash>.so.8.0.1``; OCP binds no ``Standard_Version``), else the first
+    three parts of ``OCP.__version__`` (OCP's versions follow OpenCASCADE's)."""
+    import re
+    from pathlib import Path
+
+    import OCP
+
+    libs = Path(OCP.__file__).resolve().parent.parent / f"{OCP_PACKAGE.replace('-', '_')}.libs"
+    for lib in sorted(libs.glob("libTKernel*.so.*")) if libs.is_dir() else []:
+        m = re.search(r"\.so\.(\d+\.\d+\.\d+)$", lib.name)
+        if m:
+            return m.group(1)
+    return ".".join(str(getattr(OCP, "__version__", "?")).split(".")[:3])
+
+
+def require_ocp() -> None:
+    """Raise :class:`BrepError` saying which extra to install when OCP cannot be imported."""
+    try:
+        import OCP  # noqa: F401
+        from OCP.BOPAlgo import BOPAlgo_BOP  # noqa: F401
+    except ImportError as exc:
+        raise BrepError(f"{MISSING}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The axis-aligned clipping box of the half-spaces: ``lo`` and ``hi`` corners."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+    def slab(self):
+        """The box as the judge's finite stand-in of a half-space (``translators.mesh.Slab``,
+        read by ``judge.regions.slab_band``)."""
+        from csgcheck.translators.mesh import Slab
+
+        lo, hi = np.array(self.lo), np.array(self.hi)
+        e = hi - lo
+        return Slab(tuple(lo), (float(e[0]), 0.0, 0.0), (0.0, float(e[1]), 0.0), (0.0, 0.0, float(e[2])))
+
+    def contains(self, pts: np.ndarray) -> np.ndarray:
+        """Which of the ``(N, 3)`` points lie in the box."""
+        pts = np.asarray(pts, float)
+        return np.all((pts >= np.array(self.lo)) & (pts <= np.array(self.hi)), axis=1)
+
+
+def clip_bounds(scene: Scene) -> Bounds:
+    """The clipping box: the finite primitives, the eye and the lamps' spheres, grown by
+    :data:`CLIP_MARGIN` scene sizes on every side."""
+    pts = [np.array(scene.observer.obspos, float)]
+    for p in scene.primitives:
+        b = primitive_bounds(p)
+        if np.all(np.isfinite(b)):
+            pts += [b[:3], b[3:]]
+    for lp in scene.lamps:
+        pts += [np.array(lp.loc) - lp.radius, np.array(lp.loc) + lp.radius]
+    arr = np.array(pts)
+    lo, hi = arr.min(axis=0), arr.max(axis=0)
+    size = max(scene_extent(scene)[0], float(np.linalg.norm(hi - lo)))
+    grow = CLIP_MARGIN * size
+    return Bounds(tuple(float(x) for x in lo - grow), tuple(float(x) for x in hi + grow))  # type: ignore[arg-type]
+
+
+def fuzzy_value(scene: Scene) -> float:
+    """The Booleans' fuzzy tolerance: the reference's own CSG tolerance in fp64, ``1e-9``
+    of the scene's size plus 64 ulps of its coordinates (``program.csg_tolerance``), so that
+    faces the reference fuses as coincident OpenCASCADE fuses too. OpenCASCADE raises any
+    smaller value to ``Precision::Confusion()`` = 1e-7 (BOPAlgo_Options.cxx:105-107, the
+    "additional tolerance ... to detect touching or coinciding cases", BOPAlgo_Options.hxx:31):
+    on scenes under about 100 units across its fuzzy tolerance is coarser than the reference's."""
+    size, magnitude = scene_extent(scene)
+    return max(FUZZY_RELATIVE * size + FUZZY_NOISE_ULPS * 2.0**-52 * (magnitude + size), 1e-7)
+
+
+@dataclass(frozen=True)
+class FaceLabels:
+    """Which primitive and which surface of it each face of a shape comes from.
+
+    Faces are looked up by ``IsSame`` (the face itself, whatever its orientation) through
+    an ``IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher`` of the shape's faces; the
+    labels list is parallel to the map (index ``k`` of the map is ``labels[k - 1]``).
+    Where coincident faces of two operands were fused into one, ``sources`` holds every
+    label it came from, the left operand's first (the reference's tie rule, csg.cl
+    ``combine``: A first on ties).
+    """
+
+    faces: object  # IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher
+    labels: tuple[tuple[int, int], ...]
+    sources: tuple[tuple[tuple[int, int], ...], ...]
+
+    def index(self, face) -> int:
+        """0-based index of ``face`` in :attr:`labels`, -1 when not a face of the shape."""
+        return int(self.faces.FindIndex(face)) - 1
+
+    def get(self, face, default=None) -> tuple[int, int] | None:
+        k = self.index(face)
+        return self.labels[k] if k >= 0 else default
+
+    def __getitem__(self, face) -> tuple[int, int]:
+        k = self.index(face)
+        if k < 0:
+            raise KeyError("not a face of this shape")
+        return self.labels[k]
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def face(self, k: int):
+        """The face of 0-based index ``k``."""
+        return self.faces.FindKey(k + 1)
+
+
+@dataclass(frozen=True)
+class Brep:
+    """The scene as one OpenCASCADE shape.
+
+    Attributes
+    ----------
+    shape : TopoDS_Shape
+        The union of the scene's top-level solids (a solid, or a compound of solids where
+        they are apart), in a compound with the polygons' faces where there are any.
+    face_labels : FaceLabels
+        ``(primitive index, surface index)`` of every face of :attr:`shape`.
+    bounds : Bounds
+        The clipping box of the half-spaces.
+    fuzzy : float
+        The fuzzy value the Booleans were given (:func:`fuzzy_value`).
+    solids : dict
+        Per top-level solid (by its name: the CSG root's ``NAME3`` or the primitive's
+        ``NAME``), its shape before the final union.
+    """
+
+    shape: object
+    face_labels: FaceLabels
+    bounds: Bounds
+    fuzzy: float
+    solids: dict[str, object] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- primitives
+def _pnt(v):
+    from OCP.gp import gp_Pnt
+
+    return gp_Pnt(float(v[0]), float(v[1]), float(v[2]))
+
+
+def _dir(v):
+    from OCP.gp import gp_Dir
+
+    return gp_Dir(float(v[0]), float(v[1]), float(v[2]))
+
+
+def faces_of(shape) -> list:
+    """The faces of ``shape``, each once (``TopExp::MapShapes``)."""
+    from OCP.OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+
+    m = IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, m)
+    return [TopoDS.Face(m.FindKey(k)) for k in range(1, m.Size() + 1)]
+
+
+def face_point(face) -> np.ndarray:
+    """A point inside ``face``: its area centroid where that lies on it (planar faces are
+    convex here), else the surface point at the middle of its parameter range."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepTools import BRepTools
+
+    s = BRepAdaptor_Surface(face)
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    p = s.Value((u0 + u1) / 2, (v0 + v1) / 2)
+    return np.array([p.X(), p.Y(), p.Z()])
+
+
+def _surface_kind(face) -> str:
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Plane, GeomAbs_Sphere
+
+    t = BRepAdaptor_Surface(face).GetType()
+    return {GeomAbs_Plane: "plane", GeomAbs_Sphere: "sphere", GeomAbs_Cylinder: "cylinder", GeomAbs_Cone: "cone"}.get(
+        t, "other"
+    )
+
+
+def _solid_of(shape):
+    """A solid's volume sign fixed: an affine map with a negative determinant turns the unit
+    cube inside out (its faces keep their orientation while space is mirrored)."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props)
+    return shape.Reversed() if props.Mass() < 0 else shape
+
+
+def _box(p: Box):
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_GTrsf, gp_Mat, gp_XYZ
+
+    m = np.array([p.v1, p.v2, p.v3], float).T  # columns V1, V2, V3
+    if abs(np.linalg.det(m)) <= 1e-300:
+        raise BrepError(f"BOX {p.name}: V1, V2, V3 span no volume")
+    cube = BRepPrimAPI_MakeBox(_pnt((0, 0, 0)), 1.0, 1.0, 1.0).Shape()
+    g = gp_GTrsf()
+    g.SetVectorialPart(gp_Mat(*(float(x) for x in m.ravel())))
+    g.SetTranslationPart(gp_XYZ(*(float(x) for x in p.loc)))
+    op = BRepBuilderAPI_GTransform(cube, g, True)
+    if not op.IsDone():
+        raise BrepError(f"BOX {p.name}: BRepBuilderAPI_GTransform failed")
+    shape = _solid_of(op.Shape())
+    inv = np.linalg.inv(m)
+    labels = []
+    for f in faces_of(shape):
+        abc = inv @ (face_point(f) - np.array(p.loc))
+        i = int(np.argmin(np.minimum(np.abs(abc), np.abs(abc - 1))))
+        labels.append((f, 2 * i + (1 if abs(abc[i] - 1) < abs(abc[i]) else 0)))
+    return shape, labels
+
+
+def _axial(p: Cone | Cylinder):
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax2
+
+    base, u, _, w = axial_frame(p)
+    ax = gp_Ax2(_pnt(base), _dir(w), _dir(u))
+    if isinstance(p, Cylinder):
+        shape = BRepPrimAPI_MakeCylinder(ax, float(p.radius), float(p.height)).Shape()
+    else:
+        shape = BRepPrimAPI_MakeCone(ax, float(p.radius), 0.0, float(p.height)).Shape()
+    labels = []
+    for f in faces_of(shape):
+        if _surface_kind(f) != "plane":
+            labels.append((f, 0))
+            continue
+        z = float((face_point(f) - base) @ w)
+        labels.append((f, 1 if abs(z) < abs(z - p.height) else 2))
+    return shape, labels
+
+
+def _half_space(p: Ground | Plane, bounds: Bounds):
+    """The half-space ``n . x + d <= 0`` in common with the clipping box."""
+    from OCP.BOPAlgo import BOPAlgo_COMMON
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeHalfSpace
+    from OCP.gp import gp_Pln
+
+    n = np.array([0.0, 0.0, 1.0]) if isinstance(p, Ground) else np.array(p.normal)
+    d = 0.0 if isinstance(p, Ground) else p.offset
+    foot = -d * n
+    plane_face = BRepBuilderAPI_MakeFace(gp_Pln(_pnt(foot), _dir(n))).Face()
+    half = BRepPrimAPI_MakeHalfSpace(plane_face, _pnt(foot - n)).Solid()
+    box = BRepPrimAPI_MakeBox(_pnt(bounds.lo), _pnt(bounds.hi)).Shape()
+    shape = _boolean(BOPAlgo_COMMON, box, half, 0.0, f"{p.kind} {p.name} clipped to its box")[0]
+    labels = []
+    size = float(np.linalg.norm(np.array(bounds.hi) - np.array(bounds.lo)))
+    for f in faces_of(shape):
+        on_plane = _surface_kind(f) == "plane" and abs(float(face_point(f) @ n + d)) <= 1e-9 * size
+        labels.append((f, 0 if on_plane else CLIP_SURFACE))
+    return shape, labels
+
+
+def _polygon(p: Polygon):
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
+
+    verts = np.array(p.vertices, float)
+    if not _simple(verts):
+        raise BrepError(
+            f"POLYGON {p.name}: its outline crosses itself; one B-rep face cannot hold the even-odd "
+            "rule's inside of a self-crossing outline"
+        )
+    mp = BRepBuilderAPI_MakePolygon()
+    for v in verts:
+        mp.Add(_pnt(v))
+    mp.Close()
+    mf = BRepBuilderAPI_MakeFace(mp.Wire(), True)
+    if not mf.IsDone():
+        raise BrepError(f"POLYGON {p.name}: BRepBuilderAPI_MakeFace failed (status {int(mf.Error())})")
+    face = mf.Face()
+    return face, [(face, 0)]
+
+
+def _simple(verts: np.ndarray) -> bool:
+    """Whether the closed outline ``verts`` crosses itself nowhere (edges that do not share a
+    vertex meet nowhere), in the plane of its Newell normal."""
+    n = np.zeros(3)
+    for a, b in zip(verts, np.roll(verts, -1, axis=0), strict=True):
+        n += np.cross(a, b)
+    drop = int(np.argmax(np.abs(n)))
+    q = np.delete(verts, drop, axis=1)
+    k = len(q)
+    edges = [(q[i], q[(i + 1) % k]) for i in range(k)]
+
+    def orient(a, b, c) -> float:
+        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    for i in range(k):
+        for j in range(i + 1, k):
+            if j == i + 1 or (i == 0 and j == k - 1):
+                continue
+            (a, b), (c, d) = edges[i], edges[j]
+            if orient(a, b, c) * orient(a, b, d) <= 0 and orient(c, d, a) * orient(c, d, b) <= 0:
+                return False
+    return True
+
+
+def primitive(scene: Scene, index: int, bounds: Bounds | None = None):
+    """The shape of ``scene.primitives[index]`` and ``[(face, surface index)]`` of its faces."""
+    p: Primitive = scene.primitives[index]
+    if isinstance(p, Sphere):
+        from OCP.BRepPrimAPI import BRepPrimAPI_MakeSphere
+
+        shape = BRepPrimAPI_MakeSphere(_pnt(p.loc), float(p.radius)).Shape()
+        return shape, [(f, 0) for f in faces_of(shape)]
+    if isinstance(p, Box):
+        return _box(p)
+    if isinstance(p, (Cone, Cylinder)):
+        return _axial(p)
+    if isinstance(p, (Ground, Plane)):
+        return _half_space(p, bounds or clip_bounds(scene))
+    if isinstance(p, Polygon):
+        return _polygon(p)
+    raise BrepError(f"unknown primitive {p!r}")
+
+
+# ------------------------------------------------------------------------------- Booleans
+def _status(op) -> str:
+    """OpenCASCADE's report of a Boolean: the names of its error alerts (``BOPAlgo_Alert*``)."""
+    from OCP.Message import Message_Gravity
+
+    names = []
+    try:
+        report = op.GetReport()
+        for alert in report.GetAlerts(Message_Gravity.Message_Fail):
+            names.append(alert.DynamicType().Name())
+    except Exception:  # pragma: no cover - a binding without the report: say so
+        return "no report"
+    return ", ".join(dict.fromkeys(names)) or "no alert"
+
+
+def _boolean(kind, a, b, fuzzy: float, what: str):
+    """``a kind b`` by ``BOPAlgo_BOP`` (the algorithm behind ``BRepAlgoAPI_Fuse/Common/Cut``,
+    whose OCP binding lacks ``HasErrors``); returns the result and the algorithm (its
+    history). Raises :class:`BrepError` naming ``what`` when it fails: errors reported, no
+    result, or a result ``BRepCheck_Analyzer`` finds invalid."""
+    from OCP.BOPAlgo import BOPAlgo_BOP
+    from OCP.BRepCheck import BRepCheck_Analyzer
+
+    op = BOPAlgo_BOP()
+    op.AddArgument(a)
+    op.AddTool(b)
+    op.SetOperation(kind)
+    op.SetFuzzyValue(fuzzy)
+    op.SetRunParallel(False)
+    op.SetToFillHistory(True)
+    op.Perform()
+    if op.HasErrors():
+        raise BrepError(f"{what}: OpenCASCADE's Boolean failed ({_status(op)})")
+    result = op.Shape()
+    if result.IsNull():
+        raise BrepError(f"{what}: OpenCASCADE's Boolean gave no shape ({_status(op)})")
+    if not BRepCheck_Analyzer(result).IsValid():
+        raise BrepError(f"{what}: OpenCASCADE's Boolean gave an invalid shape (BRepCheck_Analyzer)")
+    return result, op
+
+
+def _follow(op, labelled: list) -> list:
+    """The labelled faces of the operands carried into the result of ``op``: a face deleted
+    is dropped, a face modified is replaced by its images, others stay as they are."""
+    from OCP.TopAbs import TopAbs_FACE
+
+    out = []
+    for face, label in labelled:
+        if op.IsDeleted(face):
+            continue
+        images = [s for s in op.Modified(face) if s.ShapeType() == TopAbs_FACE]
+        out += [(s, label) for s in images] if images else [(face, label)]
+    return out
+
+
+_OPS = {"+": "BOPAlgo_FUSE", "*": "BOPAlgo_COMMON", "-": "BOPAlgo_CUT"}
+
+
+def _line_text(line: CsgLine | None, k: int) -> str:
+    if line is None:
+        return "the union of the top-level solids"
+    return f"CSG line {k + 1} '{line.left} {line.left_class} {line.right} {line.right_class} {line.op} {line.result}'"
+
+
+def _labels(shape, labelled: list) -> FaceLabels:
+    """The :class:`FaceLabels` of ``shape`` from its faces' labels (the first of each face's
+    sources is its label)."""
+    from OCP.OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp
+
+    m = IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, m)
+    sources: list[list[tuple[int, int]]] = [[] for _ in range(m.Size())]
+    for face, label in labelled:
+        k = m.FindIndex(face)
+        if k > 0 and label not in sources[k - 1]:
+            sources[k - 1].append(label)
+    missing = [k for k, s in enumerate(sources) if not s]
+    if missing:
+        raise BrepError(f"{len(missing)} face(s) of the result came from no primitive in the Booleans' history")
+    return FaceLabels(m, tuple(s[0] for s in sources), tuple(tuple(s) for s in sources))
+
+
+def build(scene: Scene, grow: dict[int, float] | None = None) -> Brep:
+    """The exact B-rep of ``scene`` (see the module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+    grow : dict, optional
+        Per primitive index, a factor on its size about its centre (a sphere's radius):
+        a planted fault for the self-tests, never for a real render.
+
+    Raises
+    ------
+    BrepError
+        OCP missing, a primitive that cannot be built, a Boolean that fails.
+    """
+    require_ocp()
+    from OCP import BOPAlgo
+
+    if grow:
+        scene = _grown(scene, grow)
+    bounds = clip_bounds(scene)
+    fuzzy = fuzzy_value(scene)
+    line_of = {line.result: k for k, line in enumerate(scene.csg)}
+    leaves: dict[int, tuple] = {}
+
+    def leaf(node: csg.Leaf):
+        if node.index not in leaves:
+            shape, faces = primitive(scene, node.index, bounds)
+            leaves[node.index] = (shape, [(f, (node.index, s)) for f, s in faces])
+        return leaves[node.index]
+
+    def combine(node: csg.Node, a, b):
+        k = line_of[node.name]
+        kind = getattr(BOPAlgo, _OPS[node.op])
+        shape, op = _boolean(kind, a[0], b[0], fuzzy, _line_text(scene.csg[k], k))
+        return shape, _follow(op, a[1] + b[1])
+
+    solids: dict[str, object] = {}
+    parts, polygons = [], []
+    for tree in csg.forest(scene):
+        if isinstance(tree, csg.Leaf) and isinstance(scene.primitives[tree.index], Polygon):
+            polygons.append(leaf(tree))
+            continue
+        part = csg.fold(tree, leaf, combine)
+        solids[tree.name] = part[0]
+        parts.append(part)
+    shape, labelled = _union(parts, fuzzy)
+    if polygons:
+        shape, labelled = _compound([(shape, labelled), *polygons])
+    return Brep(shape, _labels(shape, labelled), bounds, fuzzy, solids)
+
+
+def _union(parts: list, fuzzy: float):
+    """The union of the top-level solids, fused one by one (their faces' labels followed)."""
+    from OCP.BOPAlgo import BOPAlgo_FUSE
+
+    if not parts:
+        return _compound([])
+    shape, labelled = parts[0]
+    for other in parts[1:]:
+        shape, op = _boolean(BOPAlgo_FUSE, shape, other[0], fuzzy, _line_text(None, 0))
+        labelled = _follow(op, labelled + other[1])
+    return shape, labelled
+
+
+def _compound(parts: list):
+    from OCP.BRep import BRep_Builder
+    from OCP.TopoDS import TopoDS_Compound
+
+    comp = TopoDS_Compound()
+    builder = BRep_Builder()
+    builder.MakeCompound(comp)
+    labelled = []
+    for shape, faces in parts:
+        if not shape.IsNull():
+            builder.Add(comp, shape)
+        labelled += faces
+    return comp, labelled
+
+
+def _grown(scene: Scene, grow: dict[int, float]) -> Scene:
+    """``scene`` with primitive ``i`` scaled by ``grow[i]`` about its centre (spheres: the
+    radius; other kinds: not supported, a test's fault is a sphere)."""
+    import dataclasses
+
+    prims = list(scene.primitives)
+    for i, f in grow.items():
+        p = prims[i]
+        if not isinstance(p, Sphere):
+            raise BrepError(f"grow: primitive {i} is a {p.kind}; only spheres can be grown")
+        prims[i] = dataclasses.replace(p, radius=p.radius * f)
+    return dataclasses.replace(scene, primitives=tuple(prims))
+
+
+def volume(shape) -> float:
+    """The volume of ``shape`` (``BRepGProp::VolumeProperties``)."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props)
+    return float(props.Mass())
+
+
+def classify(shape, pts: np.ndarray, tol: float = 1e-7) -> np.ndarray:
+    """Per point of ``pts`` ``(N, 3)``: 1 inside, 0 on the boundary (within ``tol``), -1
+    outside ``shape`` (``BRepClass3d_SolidClassifier``)."""
+    from OCP.BRepClass3d import BRepClass3d_SolidClassifier
+    from OCP.TopAbs import TopAbs_IN, TopAbs_ON
+
+    cls = BRepClass3d_SolidClassifier(shape)
+    out = np.empty(len(pts), np.int8)
+    for k, q in enumerate(np.asarray(pts, float)):
+        cls.Perform(_pnt(q), tol)
+        state = cls.State()
+        out[k] = 1 if state == TopAbs_IN else 0 if state == TopAbs_ON else -1
+    return out
+
+
+__all__ = [
+    "CLIP_MARGIN",
+    "CLIP_SURFACE",
+    "MISSING",
+    "Bounds",
+    "Brep",
+    "BrepError",
+    "FaceLabels",
+    "build",
+    "classify",
+    "clip_bounds",
+    "fuzzy_value",
+    "version",
+    "volume",
+]
