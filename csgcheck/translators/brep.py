@@ -5,8 +5,8 @@ Every primitive is built exactly as the reference reads it (``docs/thesis.md`` Â
 Boolean operations (``BOPAlgo_BOP``: FUSE, COMMON, CUT) with a fuzzy tolerance:
 
 - SPHERE: ``BRepPrimAPI_MakeSphere`` (one face, surface 0).
-- BOX: the parallelepiped ``{LOC + a V1 + b V2 + c V3 : a, b, c in [0, 1]}``: the unit cube
-  through ``BRepBuilderAPI_GTransform`` (the affine map ``[V1 V2 V3 | LOC]``); the face
+- BOX: the parallelepiped ``{LOC + a V1 + b V2 + c V3 : a, b, c in [0, 1]}``: its V1, V2
+  face swept along V3 (``BRepPrimAPI_MakePrism``: exact planes, see :func:`_box`); the face
   ``a_i = 0`` is surface ``2i``, ``a_i = 1`` surface ``2i + 1`` (box.cl).
 - CYLINDER: base disc at LOC, top at ``LOC + HEIGHT axis``; side 0, base 1, top 2 (cylinder.cl).
 - CONE: apex at LOC, base disc of RADIUS at ``LOC - HEIGHT axis``; side 0, base 1 (cone.cl).
@@ -200,7 +200,8 @@ class Brep:
     ----------
     shape : TopoDS_Shape
         The union of the scene's top-level solids (a solid, or a compound of solids where
-        they are apart), in a compound with the polygons' faces where there are any.
+        they are apart; or the solids unfused in a compound: ``build(fuse_roots=False)``),
+        in a compound with the polygons' faces where there are any.
     face_labels : FaceLabels
         ``(primitive index, surface index)`` of every face of :attr:`shape`.
     bounds : Bounds
@@ -267,8 +268,7 @@ def _surface_kind(face) -> str:
 
 
 def _solid_of(shape):
-    """A solid's volume sign fixed: an affine map with a negative determinant turns the unit
-    cube inside out (its faces keep their orientation while space is mirrored)."""
+    """``shape`` turned outside in where its volume is negative (a solid inside out)."""
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
 
@@ -278,25 +278,39 @@ def _solid_of(shape):
 
 
 def _box(p: Box):
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform
-    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
-    from OCP.gp import gp_GTrsf, gp_Mat, gp_XYZ
+    """The parallelepiped: the parallelogram ``LOC, LOC + V1, LOC + V1 + V2, LOC + V2`` swept
+    along V3 (``BRepPrimAPI_MakePrism``), six exact planes. Not the unit cube through
+    ``BRepBuilderAPI_GTransform``: that converts every face to a B-spline surface first
+    (BRepBuilderAPI_GTransform.cxx:49, ``BRepBuilderAPI_NurbsConvert``; measured: all six
+    faces ``GeomAbs_BSplineSurface`` even for a diagonal matrix), which OpenCASCADE then
+    intersects by a polyhedral approximation refined numerically
+    (IntCurvesFace_Intersector.cxx:142-146 treats only planes, quadrics and tori
+    analytically) and classifies points in 10-20 times slower (goruntu1: 20 ms a point)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Vec
 
     m = np.array([p.v1, p.v2, p.v3], float).T  # columns V1, V2, V3
-    if abs(np.linalg.det(m)) <= 1e-300:
+    if not abs(np.linalg.det(m)) > 0:
         raise BrepError(f"BOX {p.name}: V1, V2, V3 span no volume")
-    cube = BRepPrimAPI_MakeBox(_pnt((0, 0, 0)), 1.0, 1.0, 1.0).Shape()
-    g = gp_GTrsf()
-    g.SetVectorialPart(gp_Mat(*(float(x) for x in m.ravel())))
-    g.SetTranslationPart(gp_XYZ(*(float(x) for x in p.loc)))
-    op = BRepBuilderAPI_GTransform(cube, g, True)
-    if not op.IsDone():
-        raise BrepError(f"BOX {p.name}: BRepBuilderAPI_GTransform failed")
-    shape = _solid_of(op.Shape())
+    loc, v1, v2 = np.array(p.loc, float), m[:, 0], m[:, 1]
+    outline = BRepBuilderAPI_MakePolygon()
+    for q in (loc, loc + v1, loc + v1 + v2, loc + v2):
+        outline.Add(_pnt(q))
+    outline.Close()
+    base = BRepBuilderAPI_MakeFace(outline.Wire(), True)
+    if not base.IsDone():
+        raise BrepError(
+            f"BOX {p.name}: its V1 x V2 face could not be made (BRepBuilderAPI_MakeFace {int(base.Error())})"
+        )
+    prism = BRepPrimAPI_MakePrism(base.Face(), gp_Vec(*(float(x) for x in p.v3)))
+    if not prism.IsDone():
+        raise BrepError(f"BOX {p.name}: BRepPrimAPI_MakePrism failed")
+    shape = _solid_of(prism.Shape())
     inv = np.linalg.inv(m)
     labels = []
     for f in faces_of(shape):
-        abc = inv @ (face_point(f) - np.array(p.loc))
+        abc = inv @ (face_point(f) - loc)
         i = int(np.argmin(np.minimum(np.abs(abc), np.abs(abc - 1))))
         labels.append((f, 2 * i + (1 if abs(abc[i] - 1) < abs(abc[i]) else 0)))
     return shape, labels
@@ -491,7 +505,7 @@ def _labels(shape, labelled: list) -> FaceLabels:
     return FaceLabels(m, tuple(s[0] for s in sources), tuple(tuple(s) for s in sources))
 
 
-def build(scene: Scene, grow: dict[int, float] | None = None) -> Brep:
+def build(scene: Scene, grow: dict[int, float] | None = None, fuse_roots: bool = True) -> Brep:
     """The exact B-rep of ``scene`` (see the module docstring).
 
     Parameters
@@ -500,6 +514,12 @@ def build(scene: Scene, grow: dict[int, float] | None = None) -> Brep:
     grow : dict, optional
         Per primitive index, a factor on its size about its centre (a sphere's radius):
         a planted fault for the self-tests, never for a real render.
+    fuse_roots : bool
+        Fuse the top-level solids into one (the scene's solid, default), or keep them apart
+        in one compound, as the reference traces them: the nearest span end over each
+        top-level solid on its own (csg.cl ``trace_scene``). The two differ only for rays
+        that run inside a solid (the eye inside one): there the reference, and the compound,
+        show another top-level solid's surface inside it.
 
     Raises
     ------
@@ -537,7 +557,7 @@ def build(scene: Scene, grow: dict[int, float] | None = None) -> Brep:
         part = csg.fold(tree, leaf, combine)
         solids[tree.name] = part[0]
         parts.append(part)
-    shape, labelled = _union(parts, fuzzy)
+    shape, labelled = _union(parts, fuzzy) if fuse_roots else _compound(parts)
     if polygons:
         shape, labelled = _compound([(shape, labelled), *polygons])
     return Brep(shape, _labels(shape, labelled), bounds, fuzzy, solids)
