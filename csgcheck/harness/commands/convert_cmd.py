@@ -1,5 +1,5 @@
-"""``csgcheck convert SCENE --to FORMAT``: a scene as POV-Ray SDL, an OpenSCAD program or a
-manifold3d mesh, optionally rendered by the real tool.
+"""``csgcheck convert SCENE --to FORMAT``: a scene as POV-Ray SDL, an OpenSCAD program, a
+manifold3d mesh or a STEP file, optionally rendered by the real tool.
 
 ``--to scad`` writes, by default, the scene's solids in OpenSCAD's own primitives
 (``csgcheck.translators.scad_native``: ``sphere``, ``cylinder``, ``cube`` under ``multmatrix``, a
@@ -8,12 +8,19 @@ the program the OpenSCAD adapter previews (``csgcheck.translators.scad``: sphere
 polyhedra manifold3d makes, a colour per primitive that names it, lamps), which is what the
 judge compares. ``--render`` writes ``OUTPUT.png`` beside ``OUTPUT`` (``g2.pov.png``,
 ``g2.scad.png``): the POV-Ray and the OpenSCAD picture of one scene do not overwrite each other.
+
+``--to step`` writes the scene's exact B-rep (``csgcheck.translators.brep``, OpenCASCADE) as
+ISO 10303-21 (``csgcheck.translators.step``), one scene unit as one millimetre; a half-space
+is written clipped to the builder's box, said in one warning line (and a deviation: ``--strict``
+refuses it). ``--check`` reads the file's bytes back with OpenCASCADE and compares volumes and
+a point sample with the scene itself (``csgcheck.translators.step_check``) before writing.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from csgcheck.harness.commands.common import check_aspect, check_output_file, finite_float, load_scene, say, size_arg
@@ -25,7 +32,7 @@ from csgcheck.scenes.request import RenderRequest
 from csgcheck.translators import escape, mesh, palette, pov, scad, scad_native
 from csgcheck.translators.tessellation import tessellate
 
-FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS)
+FORMATS = ("pov", "scad", *mesh.EXPORT_FORMATS, "step")
 #: ``--scad-style``: OpenSCAD's own primitives (the default), or the adapter's preview program.
 SCAD_STYLES = ("native", "preview")
 #: Largest --nudge: operands grown by a tenth of the scene's size.
@@ -40,12 +47,18 @@ def run(args: argparse.Namespace) -> int:
     """Convert a scene; its numbers written for a person to read (``escape.readable_numbers``):
     the file, and the picture ``--render`` makes of it."""
     with escape.readable_numbers():
-        return _convert(args)
+        try:
+            return _convert(args)
+        except StepCheckError as exc:
+            say(f"csgcheck: error: {exc}; nothing written", file=sys.stderr)
+            return 1
 
 
 def _convert(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     fmt = args.to
+    if args.check and fmt != "step":
+        raise UsageError(f"--check reads a STEP file back; it is for --to step, not --to {fmt}")
     out = check_output_file(args.output if args.output else f"{scene.name}.{fmt}", "-o")
     size = args.size or (scene.resolution.xres, scene.resolution.yres)
     report: dict[str, object] = {"scene": scene.name, "format": fmt, "output": str(out), "size": list(size)}
@@ -78,6 +91,10 @@ def _convert(args: argparse.Namespace) -> int:
             png = _picture_path(out)
             images.write(png, picture)
             report.update(rendered=str(png))
+    elif fmt == "step":
+        data = _step(scene, args, report)
+        rendered = None
+        images.write_bytes_atomic(out, data)
     else:
         ms = mesh.build(scene, args.tolerance_px, size)
         tm = mesh.triangles(ms)
@@ -91,9 +108,64 @@ def _convert(args: argparse.Namespace) -> int:
         extra = f"; rendered {report['rendered']}" if "rendered" in report else ""
         devs = report.get("deviations") or []
         say(f"{out}: {scene.name} as {fmt}" + (f", {len(devs)} deviation(s)" if devs else "") + extra)
-        for d in devs:
+        for d in devs if fmt != "step" else ():  # step: its one deviation was the warning line
             say(f"  deviation: {d}")
+        if "check" in report:
+            say(f"  check: {report['check']}")
     return 0
+
+
+def _step(scene: Scene, args: argparse.Namespace, report: dict[str, object]) -> bytes:
+    """The STEP file's bytes of the scene (nudged as ``--nudge`` asks); its deviation, a
+    half-space clipped to the builder's box, goes into ``report`` (``--strict`` refuses it) and
+    is said in one warning line on stderr.
+    With ``--check``, the bytes read back are compared with the scene first. Everything that
+    can fail fails here, before anything is written: OCP missing or a Boolean failing
+    (UsageError, exit 2), a round trip that disagrees (:class:`StepCheckError`, exit 1)."""
+    from csgcheck.scenes import transform
+    from csgcheck.scenes.geometry import scene_extent
+
+    if args.render:
+        raise UsageError("--render: no renderer draws a STEP file here; open it in a CAD tool")
+    try:
+        from csgcheck.translators import brep, step, step_check
+
+        brep.require_ocp()
+        if args.nudge:
+            scene = transform.nudge(scene, args.nudge, scene_extent(scene)[0])
+        built = brep.build(scene)
+    except ImportError as exc:  # OCP, or a library of it, missing
+        raise UsageError(f"{_MISSING_OCCT}: {exc}") from None
+    except brep.BrepError as exc:
+        raise UsageError(f"{scene.name}: {str(exc).splitlines()[0]}; nothing written") from None
+    clipped = [f"{p.kind} '{p.name}'" for p in scene.primitives if p.kind in ("GROUND", "PLANE")]
+    deviations, notes = [], []
+    if clipped:
+        box = " to ".join(f"({', '.join(escape.number(x) for x in c)})" for c in (built.bounds.lo, built.bounds.hi))
+        deviations.append(f"clipped: {', '.join(clipped)} written clipped to the box {box} (STEP holds finite solids)")
+        notes.append(f"half-spaces {', '.join(clipped)} clipped to the box {box}")
+    _refuse_if_strict(args, deviations)
+    if deviations:
+        say(f"csgcheck: warning: {deviations[0].split(': ', 1)[1]}", file=sys.stderr)
+    try:
+        data = step.to_bytes(built, scene.name, notes)
+        checked = step_check.check(scene, step.read_bytes(data), built.bounds) if args.check else None
+    except step.StepError as exc:
+        raise UsageError(f"{scene.name}: {exc}; nothing written") from None
+    report.update(unit=step.UNIT_NAME, deviations=deviations, opencascade=brep.version())
+    if checked is not None:
+        report.update(check=checked.summary(), check_ok=checked.ok)
+        if not checked.ok:
+            raise StepCheckError(f"--check: the STEP read back is not the scene: {checked.problems()[0]}")
+    return data
+
+
+class StepCheckError(Exception):
+    """``--check`` found the STEP read back unlike the scene (exit 1, nothing written)."""
+
+
+#: What to install for ``--to step`` (the ``occt`` extra of pyproject.toml).
+_MISSING_OCCT = "--to step needs OpenCASCADE (pip install 'csgcheck[occt]')"
 
 
 def _picture_path(out: Path) -> Path:
@@ -188,11 +260,14 @@ def _refuse_if_strict(args: argparse.Namespace, deviations: list[str]) -> None:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "convert",
-        help="translate a scene to POV-Ray, OpenSCAD or a mesh",
-        description="Translate SCENE to POV-Ray SDL (pov), an OpenSCAD program (scad) or a manifold3d mesh "
-        "(stl, obj, glb, 3mf). Deviations (what the target cannot express) are listed; "
-        "--strict refuses them.",
-        epilog="example: csgcheck convert goruntu2 --to pov -o g2.pov --render",
+        help="translate a scene to POV-Ray, OpenSCAD, a mesh or STEP",
+        description="Translate SCENE to POV-Ray SDL (pov), an OpenSCAD program (scad), a manifold3d mesh "
+        "(stl, obj, glb, 3mf) or STEP (step: the exact B-rep by OpenCASCADE, ISO 10303-21 AP214, one scene "
+        "unit written as 1 mm; GROUND and PLANE clipped to a box, said in a warning). Deviations (what the "
+        "target cannot express) are listed; --strict refuses them. Exit 0 written, 1 --check failed "
+        "(nothing written), 2 usage or a failed Boolean (nothing written).",
+        epilog="examples: csgcheck convert goruntu2 --to pov -o g2.pov --render; "
+        "csgcheck convert goruntu1 --to step -o g1.step --check (needs pip install 'csgcheck[occt]')",
     )
     p.add_argument("scene", metavar="SCENE")
     p.add_argument("--to", required=True, choices=FORMATS)
@@ -224,6 +299,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--render",
         action="store_true",
         help="also run the tool (or the mesh caster) and write OUTPUT.png beside OUTPUT",
+    )
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="step: read the file back with OpenCASCADE and compare its volume and a point sample with the "
+        "scene before writing it",
     )
     p.add_argument("--json", action="store_true", help="print what was done as JSON")
     p.add_argument("--strict", action="store_true", help="refuse to write a translation with deviations")
