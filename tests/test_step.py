@@ -17,7 +17,7 @@ import pytest
 from csgcheck import scenes
 from csgcheck.harness import cli
 from csgcheck.scenes import transform
-from csgcheck.scenes.model import Box, Cone, CsgLine, Cylinder, Ground, Plane, Sphere
+from csgcheck.scenes.model import Box, Cone, CsgLine, Cylinder, Ground, Plane, Polygon, Sphere
 from csgcheck.translators import brep, step, step_check
 from tests.strategies import simple_scene
 
@@ -200,6 +200,17 @@ def test_header_names_the_scene_csgcheck_and_opencascade_and_the_unit():
     assert step_check.shape_volume(step.read_bytes(data))[0] == pytest.approx(4 / 3 * math.pi, rel=1e-9)
 
 
+def test_write_then_read_a_file_and_a_damaged_file_is_one_quiet_error(tmp_path, capfd):
+    scene = simple_scene([Sphere((0.0, 0.0, 0.0), 2.0, "M", "S")])
+    path = tmp_path / "s.step"
+    step.write(brep.build(scene), path, "s")
+    assert step_check.shape_volume(step.read(path))[0] == pytest.approx(4 / 3 * math.pi * 8, rel=1e-9)
+    path.write_bytes(path.read_bytes()[:400])  # cut short in the DATA section
+    with pytest.raises(step.StepError, match=r"s\.step: OpenCASCADE's STEP reader refused the file"):
+        step.read(path)
+    assert capfd.readouterr().out == ""
+
+
 def test_time_stamp_follows_source_date_epoch(monkeypatch):
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "86400")
     assert step.time_stamp() == "1970-01-02T00:00:00"
@@ -239,16 +250,20 @@ def test_strict_refuses_the_clipped_ground(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_boolean_failure_is_one_line_exit_2_nothing_written(monkeypatch, tmp_path, capsys):
-    def failing(scene, **_):
-        raise brep.BrepError("CSG line 1 'A P B P - C': OpenCASCADE's Boolean failed (BOPAlgo_AlertBOPNotAllowed)")
-
-    monkeypatch.setattr(brep, "build", failing)
-    out = tmp_path / "g2.step"
+def test_builder_failure_is_one_line_exit_2_nothing_written(tmp_path, capsys):
+    """The builder's BrepError (a failed Boolean names its CSG line and OpenCASCADE's alerts;
+    here, really raised, a POLYGON whose outline crosses itself, which no B-rep face holds)."""
+    bow = Polygon(((0.0, 0.0, 2.0), (3.0, 2.0, 2.0), (3.0, 0.0, 2.0), (0.0, 1.0, 2.0)), "M", "BOW")
+    src = tmp_path / "bow.rt"
+    scenes.write(simple_scene([Sphere((0.0, 0.0, 0.0), 1.0, "M", "S"), bow]), src)
+    out = tmp_path / "bow.step"
     out.write_bytes(b"before")
-    assert cli.main(["convert", "goruntu2", "--to", "step", "-o", str(out)]) == 2
-    (line,) = capsys.readouterr().err.strip().splitlines()
-    assert line.startswith("csgcheck: error: goruntu2: CSG line 1") and line.endswith("nothing written")
+    assert cli.main(["convert", str(src), "--to", "step", "-o", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    (line,) = captured.err.splitlines()
+    assert line.startswith("csgcheck: error: bow: POLYGON BOW: its outline crosses itself")
+    assert line.endswith("; nothing written")
     assert out.read_bytes() == b"before"
 
 
