@@ -27,6 +27,7 @@ fused the same way, in a compound with the polygons' faces.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,10 +49,10 @@ CLIP_SURFACE = -1
 #: (``harness/judge/regions.slab_band``), so the box should leave out only what lies near
 #: the horizon: a plane ``h`` below the eye, cut ``1000 * size`` away, ends ``h / (1000 size)``
 #: radians below the horizon, 0.1 pixel at 96x60 for ``h = size`` (FLENGTH 3.5).
-#: Why not more: OpenCASCADE's tolerances are absolute (Precision.hxx:125-165, "tuned
-#: essentially ... on the basis of the millimeter"), and a box 2000 sizes across keeps
-#: every coordinate within 1e4 sizes, where float64 carries 2e-12 of a size of rounding,
-#: far below the fuzzy value (:func:`fuzzy_value`).
+#: Why not more: the box is built in OpenCASCADE's frame (:class:`Frame`, the scene
+#: :data:`UNIT` = 100 across), where 1000 sizes keep every coordinate under 2e5 and its ulp
+#: (3e-11) far below ``Precision::Confusion()`` (1e-7, Precision.hxx:165); measured, a box
+#: 3e9 across already fails (``BOPAlgo_AlertBuilderFailed``).
 CLIP_MARGIN = 1000.0
 
 #: The reference's CSG tolerance in fp64 relative to the scene's size
@@ -126,9 +127,8 @@ class Bounds:
         return np.all((pts >= np.array(self.lo)) & (pts <= np.array(self.hi)), axis=1)
 
 
-def clip_bounds(scene: Scene) -> Bounds:
-    """The clipping box: the finite primitives, the eye and the lamps' spheres, grown by
-    :data:`CLIP_MARGIN` scene sizes on every side."""
+def _extent_box(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The box about the finite primitives, the eye and the lamps' spheres."""
     pts = [np.array(scene.observer.obspos, float)]
     for p in scene.primitives:
         b = primitive_bounds(p)
@@ -137,7 +137,13 @@ def clip_bounds(scene: Scene) -> Bounds:
     for lp in scene.lamps:
         pts += [np.array(lp.loc) - lp.radius, np.array(lp.loc) + lp.radius]
     arr = np.array(pts)
-    lo, hi = arr.min(axis=0), arr.max(axis=0)
+    return arr.min(axis=0), arr.max(axis=0)
+
+
+def clip_bounds(scene: Scene) -> Bounds:
+    """The clipping box: the finite primitives, the eye and the lamps' spheres, grown by
+    :data:`CLIP_MARGIN` scene sizes on every side."""
+    lo, hi = _extent_box(scene)
     size = max(scene_extent(scene)[0], float(np.linalg.norm(hi - lo)))
     grow = CLIP_MARGIN * size
     return Bounds(tuple(float(x) for x in lo - grow), tuple(float(x) for x in hi + grow))  # type: ignore[arg-type]
@@ -146,10 +152,10 @@ def clip_bounds(scene: Scene) -> Bounds:
 def fuzzy_value(scene: Scene) -> float:
     """The Booleans' fuzzy tolerance: the reference's own CSG tolerance in fp64, ``1e-9``
     of the scene's size plus 64 ulps of its coordinates (``program.csg_tolerance``), so that
-    faces the reference fuses as coincident OpenCASCADE fuses too. OpenCASCADE raises any
-    smaller value to ``Precision::Confusion()`` = 1e-7 (BOPAlgo_Options.cxx:105-107, the
-    "additional tolerance ... to detect touching or coinciding cases", BOPAlgo_Options.hxx:31):
-    on scenes under about 100 units across its fuzzy tolerance is coarser than the reference's."""
+    faces the reference fuses as coincident OpenCASCADE fuses too ("additional tolerance ...
+    to detect touching or coinciding cases", BOPAlgo_Options.hxx:31). OpenCASCADE raises any
+    smaller value to ``Precision::Confusion()`` = 1e-7 (BOPAlgo_Options.cxx:105-107): in its
+    frame (:class:`Frame`, the scene 100 across) that is 1e-9 of the scene, the same value."""
     size, magnitude = scene_extent(scene)
     return max(FUZZY_RELATIVE * size + FUZZY_NOISE_ULPS * 2.0**-52 * (magnitude + size), 1e-7)
 
@@ -189,7 +195,79 @@ class FaceLabels:
 
     def face(self, k: int):
         """The face of 0-based index ``k``."""
-        return self.faces.FindKey(k + 1)
+        from OCP.TopoDS import TopoDS
+
+        return TopoDS.Face(self.faces.FindKey(k + 1))
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Where OpenCASCADE works: scene coordinates moved to ``centre`` and scaled by
+    ``scale``, ``local = (x - centre) * scale``, so that the scene, its eye and lamps are
+    :data:`UNIT` units across about the origin.
+
+    Why: OpenCASCADE's tolerances are absolute lengths tuned for millimetres
+    (Precision.hxx:125-165; ``Precision::Confusion()`` = 1e-7, the least fuzzy value,
+    BOPAlgo_Options.cxx:105-107). In scene units a scene far from that size breaks them:
+    measured, the ground clipped to a box 3e9 across fails (``BOPAlgo_AlertBuilderFailed``)
+    and one 3e10 across comes back wrong without an error (twice the volume: goruntu1 scaled
+    by 1e4 drew the ground over the whole picture), where the ulp of a coordinate passes the
+    tolerance; and at 1e-4 scale the tolerance is 3e-6 of the scene. In the frame every
+    tolerance is the same share of the scene whatever its scale or offset."""
+
+    centre: tuple[float, float, float]
+    scale: float
+
+    def to_local(self, pts: np.ndarray) -> np.ndarray:
+        return (np.asarray(pts, float) - np.array(self.centre)) * self.scale
+
+    def to_scene(self, pts: np.ndarray) -> np.ndarray:
+        return np.asarray(pts, float) / self.scale + np.array(self.centre)
+
+    def scene_in(self, scene: Scene) -> Scene:
+        """``scene`` in this frame (``transform.similarity``; its checker tiles do not
+        matter here: the frame is for geometry, the renderer shades in scene units)."""
+        from csgcheck.scenes import transform
+
+        shift = tuple(-self.scale * c for c in self.centre)
+        return transform.similarity(scene, self.scale, shift)
+
+    def trsf(self):
+        """The ``gp_Trsf`` from this frame back to scene coordinates."""
+        from OCP.gp import gp_Trsf, gp_Vec
+
+        back, move = gp_Trsf(), gp_Trsf()
+        back.SetScale(_pnt((0.0, 0.0, 0.0)), 1.0 / self.scale)
+        move.SetTranslation(gp_Vec(*(float(c) for c in self.centre)))
+        return move.Multiplied(back)
+
+
+#: The size of the scene, its eye and its lamps in OpenCASCADE's frame (:class:`Frame`):
+#: of the order of the millimetres OpenCASCADE is tuned for, so that its least tolerance
+#: ``Precision::Confusion()`` is 1e-9 of the scene, the reference's own relative CSG
+#: tolerance, and the clipping box (``CLIP_MARGIN`` sizes about it) keeps every coordinate
+#: under 2e5, where a float64 ulp (3e-11) stays far below that tolerance.
+UNIT = 100.0
+
+
+def frame_of(scene: Scene) -> Frame:
+    """The frame whose box of the finite primitives, the eye and the lamps is centred on the
+    origin and :data:`UNIT` across (its diagonal)."""
+    lo, hi = _extent_box(scene)
+    size = float(np.linalg.norm(hi - lo)) or max(1.0, float(np.abs(lo).max()))
+    return Frame(tuple(float(x) for x in (lo + hi) / 2), UNIT / size)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Local:
+    """The B-rep as OpenCASCADE built it, in the :class:`Frame`: ``shape``, ``face_labels``,
+    the clipping box ``bounds``, the Booleans' ``fuzzy`` value and each top-level solid."""
+
+    shape: object
+    face_labels: FaceLabels
+    bounds: Bounds
+    fuzzy: float
+    solids: dict[str, object] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -199,25 +277,58 @@ class Brep:
     Attributes
     ----------
     shape : TopoDS_Shape
-        The union of the scene's top-level solids (a solid, or a compound of solids where
-        they are apart; or the solids unfused in a compound: ``build(fuse_roots=False)``),
-        in a compound with the polygons' faces where there are any.
+        In scene coordinates: the union of the scene's top-level solids (a solid, or a
+        compound of solids where they are apart; or the solids unfused in a compound:
+        ``build(fuse_roots=False)``), in a compound with the polygons' faces where there are
+        any. Mapped back from :attr:`local` on first use (``BRepBuilderAPI_Transform``).
     face_labels : FaceLabels
         ``(primitive index, surface index)`` of every face of :attr:`shape`.
     bounds : Bounds
-        The clipping box of the half-spaces.
+        The clipping box of the half-spaces, in scene coordinates.
     fuzzy : float
-        The fuzzy value the Booleans were given (:func:`fuzzy_value`).
+        The Booleans' fuzzy value in scene units (:func:`fuzzy_value` in the frame).
     solids : dict
         Per top-level solid (by its name: the CSG root's ``NAME3`` or the primitive's
-        ``NAME``), its shape before the final union.
+        ``NAME``), its shape before the final union, in scene coordinates.
+    local : Local
+        The same in OpenCASCADE's frame, where it was built (:class:`Frame`).
+    frame : Frame
     """
 
-    shape: object
-    face_labels: FaceLabels
-    bounds: Bounds
-    fuzzy: float
-    solids: dict[str, object] = field(default_factory=dict)
+    local: Local
+    frame: Frame
+
+    @functools.cached_property
+    def _back(self) -> tuple:
+        from OCP.BRepBuilderAPI import BRepBuilderAPI_Transform
+
+        op = BRepBuilderAPI_Transform(self.local.shape, self.frame.trsf(), True)
+        shape = op.Shape()
+        labels = self.local.face_labels
+        labelled = [(op.ModifiedShape(labels.face(k)), labels.labels[k]) for k in range(len(labels))]
+        solids = {n: BRepBuilderAPI_Transform(v, self.frame.trsf(), True).Shape() for n, v in self.local.solids.items()}
+        return shape, _labels(shape, labelled), solids
+
+    @property
+    def shape(self):
+        return self._back[0]
+
+    @property
+    def face_labels(self) -> FaceLabels:
+        return self._back[1]
+
+    @property
+    def solids(self) -> dict[str, object]:
+        return self._back[2]
+
+    @property
+    def bounds(self) -> Bounds:
+        lo, hi = self.frame.to_scene(self.local.bounds.lo), self.frame.to_scene(self.local.bounds.hi)
+        return Bounds(tuple(float(x) for x in lo), tuple(float(x) for x in hi))  # type: ignore[arg-type]
+
+    @property
+    def fuzzy(self) -> float:
+        return self.local.fuzzy / self.frame.scale
 
 
 # ----------------------------------------------------------------------------- primitives
@@ -423,17 +534,21 @@ def primitive(scene: Scene, index: int, bounds: Bounds | None = None):
 
 # ------------------------------------------------------------------------------- Booleans
 def _status(op) -> str:
-    """OpenCASCADE's report of a Boolean: the names of its error alerts (``BOPAlgo_Alert*``)."""
+    """OpenCASCADE's report of a Boolean: the names of its alerts (``BOPAlgo_Alert*``), errors
+    first, then warnings (an invalid result comes with warnings only, e.g.
+    ``BOPAlgo_AlertAcquiredSelfIntersection``)."""
     from OCP.Message import Message_Gravity
 
-    names = []
+    parts = []
     try:
         report = op.GetReport()
-        for alert in report.GetAlerts(Message_Gravity.Message_Fail):
-            names.append(alert.DynamicType().Name())
+        for gravity, word in ((Message_Gravity.Message_Fail, "errors"), (Message_Gravity.Message_Warning, "warnings")):
+            names = dict.fromkeys(a.DynamicType().Name() for a in report.GetAlerts(gravity))
+            if names:
+                parts.append(f"{word}: {', '.join(names)}")
     except Exception:  # pragma: no cover - a binding without the report: say so
         return "no report"
-    return ", ".join(dict.fromkeys(names)) or "no alert"
+    return "; ".join(parts) or "no alert"
 
 
 def _boolean(kind, a, b, fuzzy: float, what: str):
@@ -458,7 +573,7 @@ def _boolean(kind, a, b, fuzzy: float, what: str):
     if result.IsNull():
         raise BrepError(f"{what}: OpenCASCADE's Boolean gave no shape ({_status(op)})")
     if not BRepCheck_Analyzer(result).IsValid():
-        raise BrepError(f"{what}: OpenCASCADE's Boolean gave an invalid shape (BRepCheck_Analyzer)")
+        raise BrepError(f"{what}: OpenCASCADE's Boolean gave an invalid shape (BRepCheck_Analyzer; {_status(op)})")
     return result, op
 
 
@@ -531,6 +646,8 @@ def build(scene: Scene, grow: dict[int, float] | None = None, fuse_roots: bool =
 
     if grow:
         scene = _grown(scene, grow)
+    frame = frame_of(scene)
+    scene = frame.scene_in(scene)
     bounds = clip_bounds(scene)
     fuzzy = fuzzy_value(scene)
     line_of = {line.result: k for k, line in enumerate(scene.csg)}
@@ -560,7 +677,7 @@ def build(scene: Scene, grow: dict[int, float] | None = None, fuse_roots: bool =
     shape, labelled = _union(parts, fuzzy) if fuse_roots else _compound(parts)
     if polygons:
         shape, labelled = _compound([(shape, labelled), *polygons])
-    return Brep(shape, _labels(shape, labelled), bounds, fuzzy, solids)
+    return Brep(Local(shape, _labels(shape, labelled), bounds, fuzzy, solids), frame)
 
 
 def _union(parts: list, fuzzy: float):
@@ -636,6 +753,9 @@ __all__ = [
     "MISSING",
     "Bounds",
     "Brep",
+    "Frame",
+    "Local",
+    "UNIT",
     "BrepError",
     "FaceLabels",
     "build",
