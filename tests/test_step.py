@@ -124,13 +124,11 @@ def test_scene_a_thousand_times_larger_round_trips():
 
 
 def test_scene_a_thousand_times_smaller_round_trips():
-    """At 1e-3 OpenCASCADE's absolute tolerances (1e-7 to 1e-5 on the edges the STEP reader
-    makes) are up to 0.8 % of a primitive, within the check's 1 %. A cone cut by a sphere is
-    left out: there the builder's Boolean comes back with a tolerance of 1e-3, its volume
-    10 % off, and the file's 4e-5 is 2.8 % of the cone, which the check refuses (the next
-    test shows the refusal)."""
+    """At 1e-3 the STEP reader's edges come back with tolerances up to 1e-5 (its healing,
+    ``BRepLib::SameParameter``'s default), 0.5 % of a primitive here, within the check's 1 %.
+    (At 1e-5 that is half a primitive: the check refuses it, as the next test shows.)"""
     _assert_ok(_round_trip(transform.similarity(_half_space_scene("GROUND", "-", 0), 1e-3)))
-    _assert_ok(_round_trip(transform.similarity(_pair_scene(("SPHERE", "BOX", "CYLINDER"), "-"), 1e-3)))
+    _assert_ok(_round_trip(transform.similarity(_pair_scene(("SPHERE", "BOX", "CONE", "CYLINDER"), "-"), 1e-3)))
 
 
 def test_a_tolerance_coarse_for_the_smallest_primitive_fails_the_check():

@@ -44,11 +44,13 @@ the rounding of STEP's numbers, which OpenCASCADE writes with 13 significant dig
 (``1.E-03``, ``6.123233995737E-20``), 1e-12 of the scene's magnitude, whichever is largest.
 
 **Resolution.** The allowed distance comes from the file, and OpenCASCADE's tolerances are
-absolute (``Precision::Confusion`` is 1e-7 whatever the scene's size; its Booleans and the
-STEP reader leave 1e-7 to 1e-5 on edges): on a scene a thousandth of a unit across they are as
-large as its primitives and would excuse anything. So the allowed distance must stay below
-:data:`RESOLUTION` of the smallest bounded primitive's size, or the check fails, saying the
-file is too coarse to be checked at that scale.
+absolute: ``Precision::Confusion`` is 1e-7 whatever the scene's size, and the STEP reader
+heals the edges of curved faces cut by Booleans to 1e-5 (``BRepLib::SameParameter``'s default
+tolerance; measured: 1e-5 on a cylinder or sphere cut by a sphere, at every scale). On a scene
+at 1e-5 of the bundled ones' size that is half a primitive and would excuse anything. So the
+allowed distance must stay below :data:`RESOLUTION` of the smallest bounded primitive's size,
+or the check fails, saying the file is too coarse to be checked at that scale (at 1e-3 the
+1e-5 is 0.5 % of a primitive of 2e-3; at 1e-5 it is 49 %: refused).
 
 Seeds are fixed, so a check gives the same answer every run.
 """
