@@ -271,8 +271,7 @@ def test_opencascade_missing_is_one_line_naming_the_extra(tmp_path, monkeypatch,
     assert cli.main(["convert", "goruntu2", "--to", "step", "-o", str(out)]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
-    (line,) = captured.err.splitlines()
-    assert "pip install 'csgcheck[occt]'" in line
+    assert captured.err == "csgcheck: error: --to step needs OpenCASCADE (pip install 'csgcheck[occt]')\n"
     assert not out.exists()
 
 

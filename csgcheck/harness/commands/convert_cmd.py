@@ -127,15 +127,16 @@ def _step(scene: Scene, args: argparse.Namespace, report: dict[str, object]) -> 
 
     if args.render:
         raise UsageError("--render: no renderer draws a STEP file here; open it in a CAD tool")
-    try:
-        from csgcheck.translators import brep, step, step_check
+    from csgcheck.translators import brep, step, step_check
 
+    try:
         brep.require_ocp()
-        if args.nudge:
-            scene = transform.nudge(scene, args.nudge, scene_extent(scene)[0])
+    except brep.BrepError:  # OCP, or a library of it, missing
+        raise UsageError(_MISSING_OCCT) from None
+    if args.nudge:
+        scene = transform.nudge(scene, args.nudge, scene_extent(scene)[0])
+    try:
         built = brep.build(scene)
-    except ImportError as exc:  # OCP, or a library of it, missing
-        raise UsageError(f"{_MISSING_OCCT}: {exc}") from None
     except brep.BrepError as exc:
         raise UsageError(f"{scene.name}: {str(exc).splitlines()[0]}; nothing written") from None
     clipped = [f"{p.kind} '{p.name}'" for p in scene.primitives if p.kind in ("GROUND", "PLANE")]
