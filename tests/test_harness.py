@@ -183,12 +183,12 @@ def test_report_opens_in_chromium_with_every_image(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert [s["scene"] for s in summary["scenes"]] == ["goruntu1", "goruntu2"] and summary["exit_code"] == 0
     for page in (out / "index.html", out / "goruntu1" / "index.html"):
-        prof = tmp_path / f"profile-{page.parent.name}"
-        dom = _chromium(page.as_uri(), f"--user-data-dir={prof}", "--dump-dom").stdout
+        prof, shot = tmp_path / f"profile-{page.parent.name}", tmp_path / f"{page.parent.name}.png"
+        # one Chromium run both dumps the DOM and takes the screenshot (headless handles each
+        # command it is given, after the same virtual time budget): one start less per page
+        dom = _chromium(page.as_uri(), f"--user-data-dir={prof}", "--dump-dom", f"--screenshot={shot}").stdout
         n = int(re.search(r'data-images="(\d+)"', dom).group(1))
         assert n >= 2 and 'data-broken-images="0"' in dom, page
-        shot = tmp_path / f"{page.parent.name}.png"
-        _chromium(page.as_uri(), f"--user-data-dir={prof}", f"--screenshot={shot}")
         img = np.asarray(Image.open(shot).convert("RGB"))
         assert img.shape[0] > 500 and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
     page = (out / "goruntu1" / "index.html").read_text()
