@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -27,14 +28,29 @@ def _entry_ok(path: Path) -> bool:
     return len(data) > 32 and hashlib.sha256(data[32:]).digest() == data[:32]
 
 
-@pytest.mark.parametrize("damage", ["truncated", "flipped", "empty"])
-def test_damaged_cache_entry_is_rebuilt(tmp_path, damage):
-    cache = tmp_path / "cache"
-    binaries = {"CSGCHECK_KERNEL_BINARIES": "1"}  # binaries, as on a platform that keeps no builds
-    first = _render(cache, tmp_path / "a.png", **binaries)
+#: Binaries in the cache, as on a platform that keeps no builds.
+BINARIES = {"CSGCHECK_KERNEL_BINARIES": "1"}
+
+
+@pytest.fixture(scope="module")
+def built_binary(tmp_path_factory) -> tuple[Path, Path]:
+    """A cache that one render has filled with its program's binary, and that render's
+    picture: built once for the module, each damage test damages a copy (a build costs
+    seconds)."""
+    folder = tmp_path_factory.mktemp("built-binary")
+    first = _render(folder / "cache", folder / "a.png", **BINARIES)
     assert first.returncode == 0, first.stderr
-    (entry,) = cache.glob("*.bin")
+    (entry,) = (folder / "cache").glob("*.bin")
     assert _entry_ok(entry)
+    return folder / "cache", folder / "a.png"
+
+
+@pytest.mark.parametrize("damage", ["truncated", "flipped", "empty"])
+def test_damaged_cache_entry_is_rebuilt(tmp_path, damage, built_binary):
+    cache = tmp_path / "cache"
+    shutil.copytree(built_binary[0], cache, symlinks=True)
+    shutil.copy(built_binary[1], tmp_path / "a.png")
+    (entry,) = cache.glob("*.bin")
     data = entry.read_bytes()
     if damage == "truncated":
         entry.write_bytes(data[: len(data) // 2])
@@ -42,13 +58,13 @@ def test_damaged_cache_entry_is_rebuilt(tmp_path, damage):
         entry.write_bytes(data[:-100] + bytes(b ^ 0xFF for b in data[-100:]))
     else:
         entry.write_bytes(b"")
-    second = _render(cache, tmp_path / "b.png", **binaries)
+    second = _render(cache, tmp_path / "b.png", **BINARIES)
     assert second.returncode == 0, second.stderr
     assert "Traceback" not in second.stderr
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert _entry_ok(entry), "the damaged entry should have been replaced by a good one"
     assert "build cached" not in second.stdout, "a damaged entry must not count as a cache hit"
-    third = _render(cache, tmp_path / "c.png", **binaries)
+    third = _render(cache, tmp_path / "c.png", **BINARIES)
     assert third.returncode == 0 and "build cached" in third.stdout
 
 
@@ -66,14 +82,10 @@ def test_on_pocl_the_cache_records_builds_and_pocl_keeps_them(tmp_path):
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty"])
-def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, damage):
-    """Issue 23: a ``program.bc`` cut short in PoCL's cache made every later render abort
-    (pocl_llvm_build.cc:638, exit 134) until deleted by hand. csgcheck owns that cache (in
-    its own folder: $POCL_CACHE_DIR unset) and checks a recorded entry before PoCL reads it."""
-    cache = tmp_path / "cache"
+def _render_owning_pocl(cache: Path, out: Path) -> subprocess.CompletedProcess:
+    """A render with ``cache`` as csgcheck's cache and PoCL's in it ($POCL_CACHE_DIR unset)."""
     env = {k: v for k, v in os.environ.items() if k != "POCL_CACHE_DIR"}
-    run = lambda out: subprocess.run(  # noqa: E731
+    return subprocess.run(
         [sys.executable, "-m", "csgcheck", "render", "goruntu2", "--size", "40x25", "-o", str(out)],
         env={**env, "CSGCHECK_CACHE": str(cache)},
         capture_output=True,
@@ -81,8 +93,27 @@ def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, da
         timeout=300,
         cwd=ROOT,
     )
-    first = run(tmp_path / "a.png")
+
+
+@pytest.fixture(scope="module")
+def built_owning_pocl(tmp_path_factory) -> tuple[Path, Path]:
+    """A cache (PoCL's in it) that one render has built, and that render's picture: built
+    once for the module, each damage test damages a copy."""
+    folder = tmp_path_factory.mktemp("built-pocl")
+    first = _render_owning_pocl(folder / "cache", folder / "a.png")
     assert first.returncode == 0, first.stderr
+    return folder / "cache", folder / "a.png"
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty"])
+def test_a_damaged_entry_of_pocl_s_own_cache_is_removed_and_rebuilt(tmp_path, damage, built_owning_pocl):
+    """Issue 23: a ``program.bc`` cut short in PoCL's cache made every later render abort
+    (pocl_llvm_build.cc:638, exit 134) until deleted by hand. csgcheck owns that cache (in
+    its own folder: $POCL_CACHE_DIR unset) and checks a recorded entry before PoCL reads it."""
+    cache = tmp_path / "cache"
+    shutil.copytree(built_owning_pocl[0], cache, symlinks=True)
+    shutil.copy(built_owning_pocl[1], tmp_path / "a.png")
+    run = lambda out: _render_owning_pocl(cache, out)  # noqa: E731
     (bitcode,) = (cache / "pocl").rglob("program.bc")
     whole = bitcode.read_bytes()
     bitcode.write_bytes(whole[: len(whole) // 3] if damage == "truncated" else b"")
