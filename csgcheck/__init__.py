@@ -17,6 +17,20 @@ compare`` and ``csgcheck report`` run: the same flags, verdicts and diagnoses.
 
 from __future__ import annotations
 
-from ._api import Check, CheckError, check, renderers
+from typing import TYPE_CHECKING
 
 __all__ = ["Check", "CheckError", "check", "renderers"]
+
+if TYPE_CHECKING:
+    from ._api import Check, CheckError, check, renderers
+
+
+def __getattr__(name: str):
+    """The API from :mod:`._api` on first use (PEP 562): ``import csgcheck`` alone, which every
+    ``python -m csgcheck`` and every import of a submodule does first, then costs nothing of the
+    judge's imports (scipy, matplotlib: about 1 CPU-second a process)."""
+    if name in __all__:
+        from . import _api
+
+        return getattr(_api, name)
+    raise AttributeError(f"module 'csgcheck' has no attribute {name!r}")

@@ -17,7 +17,7 @@ import threading
 from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
-from csgcheck.harness.commands import COMMANDS
+from csgcheck.harness import commands
 from csgcheck.harness.errors import Terminated, UsageError, reset_stop, stop_handler
 from csgcheck.harness.renderers.process import ToolError
 from csgcheck.harness.report.log_text import log_line
@@ -31,14 +31,15 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help' for the usage)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every registered subcommand."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every registered subcommand, or with ``command``'s alone
+    (``main`` knows which one is run before it parses: only its module is imported)."""
     parser = Parser(
         prog="csgcheck",
         description="Cross-check CSG ray casting: the thesis reference renderer, POV-Ray and OpenSCAD.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in COMMANDS:
+    for module in commands.modules(command):
         module.add_parser(sub)
     return parser
 
@@ -99,7 +100,8 @@ def _fail(message: str) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``csgcheck`` with ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv[0] if argv else None)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)

@@ -212,10 +212,12 @@ def scheduler_arg(text: str) -> str:
 def load_scene(spec: str) -> Scene:
     """A scene from a path or a bundled name, or an OpenSCAD model (``.scad``, ``.csg``)
     imported as meant; SceneError for bad files."""
-    from csgcheck.harness.renderers import openscad
+    suffix = Path(spec).suffix.lower()
+    if suffix not in ("", ".rt"):  # a bundled name or a scene file: no OpenSCAD adapter imported
+        from csgcheck.harness.renderers import openscad
 
-    if Path(spec).suffix.lower() in openscad.MODEL_SUFFIXES:
-        return openscad.scene_and_witnesses(spec)[0]
+        if suffix in openscad.MODEL_SUFFIXES:
+            return openscad.scene_and_witnesses(spec)[0]
     return scenes.resolve(spec)
 
 

@@ -21,23 +21,53 @@ Outside programs are started only by :mod:`.process`, through the renderer modul
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import re
 import shlex
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from csgcheck.harness.renderers.cache import RenderCache
-from csgcheck.harness.renderers.external import ColourEncoding, ContractError, ExternalRenderer
-from csgcheck.harness.renderers.interface import UNDECIDED, Renderer, RenderOutput
-from csgcheck.harness.renderers.mesh import MeshCaster
-from csgcheck.harness.renderers.mitsuba import Mitsuba
+from csgcheck.harness.renderers.errors import ContractError
 from csgcheck.harness.renderers.model import FULL, ModelError, RendererModel, SpecularModel, toml_text
-from csgcheck.harness.renderers.occt import OpenCascade
-from csgcheck.harness.renderers.openscad import OpenScad
-from csgcheck.harness.renderers.povray import PovRay
-from csgcheck.harness.renderers.reference import Reference
+from csgcheck.scenes.ids import UNDECIDED
 from csgcheck.scenes.rt_reader import quote
+
+if TYPE_CHECKING:
+    from csgcheck.harness.renderers.cache import RenderCache
+    from csgcheck.harness.renderers.external import ColourEncoding, ExternalRenderer
+    from csgcheck.harness.renderers.interface import Renderer, RenderOutput
+    from csgcheck.harness.renderers.mesh import MeshCaster
+    from csgcheck.harness.renderers.mitsuba import Mitsuba
+    from csgcheck.harness.renderers.occt import OpenCascade
+    from csgcheck.harness.renderers.openscad import OpenScad
+    from csgcheck.harness.renderers.povray import PovRay
+    from csgcheck.harness.renderers.reference import Reference
+
+#: The names this package gives from its modules, imported on first use (PEP 562): a process
+#: that only names or declares renderers (``csgcheck render``, the CLI's argument checks) then
+#: imports no adapter, nor the judge and scipy behind them (0.6 CPU-seconds a process).
+_LAZY = {
+    "RenderCache": "cache",
+    "ColourEncoding": "external",
+    "ExternalRenderer": "external",
+    "Renderer": "interface",
+    "RenderOutput": "interface",
+    "MeshCaster": "mesh",
+    "Mitsuba": "mitsuba",
+    "OpenCascade": "occt",
+    "OpenScad": "openscad",
+    "PovRay": "povray",
+    "Reference": "reference",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: The built-in renderers, the reference first.
 BUILTIN = ("ref", "pov", "scad", "mesh")
@@ -90,11 +120,11 @@ __all__ = [
 def builtin(name: str, max_memory: int | None = None, device: str | None = None) -> Renderer:
     """The built-in renderer ``name`` (``max_memory`` and ``device`` are the reference's)."""
     if name == "ref":
-        return Reference(device, max_memory)
-    makers = {"pov": PovRay, "scad": OpenScad, "mesh": MeshCaster, "occt": OpenCascade, "mitsuba": Mitsuba}
+        return __getattr__("Reference")(device, max_memory)
+    makers = {"pov": "PovRay", "scad": "OpenScad", "mesh": "MeshCaster", "occt": "OpenCascade", "mitsuba": "Mitsuba"}
     if name not in makers:
         raise ContractError(f"unknown renderer '{name}', expected one of {', '.join(BUILTIN + OPTIONAL)}")
-    return makers[name]()
+    return __getattr__(makers[name])()
 
 
 def parse_declaration(text: str) -> ExternalRenderer:
@@ -108,6 +138,8 @@ def parse_declaration(text: str) -> ExternalRenderer:
         argv = tuple(shlex.split(template))
     except ValueError as exc:
         raise ContractError(f"renderer {quote(name, '')}: cannot split the command ({exc})") from None
+    from csgcheck.harness.renderers.external import ColourEncoding, ExternalRenderer
+
     return ExternalRenderer(name, argv, encoding or ColourEncoding.SRGB, folder=str(Path.cwd()))
 
 
@@ -160,6 +192,8 @@ def load_config(path: str | Path) -> dict[str, ExternalRenderer]:
 
     Raises :class:`ContractError` as ``FILE:LINE:COLUMN: message``.
     """
+    from csgcheck.harness.renderers.external import ExternalRenderer
+
     path = Path(path)
     try:
         text = path.read_text()

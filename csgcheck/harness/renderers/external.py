@@ -57,6 +57,7 @@ import numpy as np
 
 from csgcheck import scenes
 from csgcheck.harness.renderers import hints, process, scratch
+from csgcheck.harness.renderers.errors import ContractError
 from csgcheck.harness.renderers.interface import RenderOutput, attempt
 from csgcheck.harness.renderers.model import FULL, RendererModel
 from csgcheck.harness.renderers.predictor import CoincidentShadowRays
@@ -79,10 +80,6 @@ class ColourEncoding(StrEnum):
 
     LINEAR = "linear"
     SRGB = "srgb"
-
-
-class ContractError(ValueError):
-    """A renderer declaration that breaks the contract (a bad name, template or encoding)."""
 
 
 def _values(scene_file, size: tuple[int, int], out, nudge: float = 0.0) -> dict[str, object]:

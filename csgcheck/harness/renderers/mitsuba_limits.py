@@ -89,7 +89,7 @@ def back_faces(cmp: Judged) -> np.ndarray:
 
 
 def sliver_cast(scene: Scene, request) -> tuple[np.ndarray, np.ndarray, int]:
-    """On Mitsuba's mesh (``mitsuba.build_tolerance``), the pixels whose ray meets, in
+    """On Mitsuba's mesh (``mitsuba_mesh.build_tolerance``), the pixels whose ray meets, in
     float64, a triangle whose hit distance a float32 test may get wrong by more than the
     mesh's precision (``mesh.t_error_bound`` over ``mesh.ILL_CONDITIONED``: slivers of a
     half-space's slab cut by a box, or a slab's far triangles seen from inside it), widened
@@ -98,7 +98,7 @@ def sliver_cast(scene: Scene, request) -> tuple[np.ndarray, np.ndarray, int]:
     tests/fuzz_cases/mesh_solids_inside_plane.rt, 153 pixels of background where the mesh
     caster, on the same mesh, shows the PLANE)."""
     from csgcheck.harness.renderers import mesh as caster
-    from csgcheck.harness.renderers.mitsuba import build_tolerance
+    from csgcheck.harness.renderers.mitsuba_mesh import build_tolerance
 
     request = request.resolved(scene)
     cam = Camera.from_scene(scene, request.size)
@@ -166,9 +166,9 @@ class DocumentedRegions(Predictor):
 def facet_angles(scene: Scene, meshes: dict[int, tuple[np.ndarray, np.ndarray]]) -> dict[int, float]:
     """Per curved primitive of ``meshes`` (its own mesh as drawn, ``RenderOutput.meshes``),
     the largest angle in radians between a facet's geometric normal and the primitive's
-    exact normal at the facet's corners (``mitsuba.corner_normals``; a cone's apex, which has
+    exact normal at the facet's corners (``mitsuba_mesh.corner_normals``; a cone's apex, which has
     none, left out): how far a facet may face away from the surface it stands for."""
-    from csgcheck.harness.renderers.mitsuba import corner_normals
+    from csgcheck.harness.renderers.mitsuba_mesh import corner_normals
 
     out = {}
     for i, (verts, tris) in meshes.items():
