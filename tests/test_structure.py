@@ -244,3 +244,29 @@ def test_outside_programs_start_in_one_module_and_povray_in_one_renderer():
     assert openscad == ["csgcheck.harness.renderers.openscad"]
     translators = {n: ts for n, ts in _graph().items() if n.startswith("csgcheck.translators")}
     assert translators and not any(".renderers" in t for ts in translators.values() for t in ts)
+
+
+def test_csgcheck_render_imports_neither_the_judge_nor_the_adapters(tmp_path):
+    """``csgcheck render`` is what a user's renderer contract and the self-test start hundreds
+    of times: it imports its own subcommand's module only (``commands.modules``), and the
+    renderers' package gives its adapters on first use, so none of the judge (scipy,
+    matplotlib: 0.6 CPU-seconds a process) is imported."""
+    import subprocess
+    import sys
+
+    from csgcheck.harness.commands import render_cmd
+    from csgcheck.harness.renderers import external
+
+    proc = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "csgcheck", "render", "goruntu2", "--size", "16x12"]
+        + ["-o", str(tmp_path / "g.png")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    imported = {line.split("|")[-1].strip() for line in proc.stderr.splitlines() if line.startswith("import time")}
+    assert "csgcheck.harness.commands.render_cmd" in imported
+    heavy = {"scipy", "matplotlib", "csgcheck.harness.judge.compare", "csgcheck.harness.renderers.povray"}
+    assert not heavy & imported
+    assert render_cmd.LAMP_ID == external.LAMP_ID  # the contract's value, written without importing it
