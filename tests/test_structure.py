@@ -266,7 +266,7 @@ def test_csgcheck_render_imports_neither_the_judge_nor_the_adapters(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     imported = {line.split("|")[-1].strip() for line in proc.stderr.splitlines() if line.startswith("import time")}
-    assert "csgcheck.harness.commands.render_cmd" in imported
+    assert "csgcheck.reference_renderer.raycast" in imported  # what it does need
     heavy = {"scipy", "matplotlib", "csgcheck.harness.judge.compare", "csgcheck.harness.renderers.povray"}
     assert not heavy & imported
     assert render_cmd.LAMP_ID == external.LAMP_ID  # the contract's value, written without importing it
