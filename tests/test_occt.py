@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,6 +128,63 @@ def test_half_spaces_are_clipped_to_the_box():
     assert np.all(lo <= eye - margin) and np.all(hi >= eye + margin)
     clipped = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (0.0 - lo[2])
     assert brep.volume(model.shape) == pytest.approx(clipped + 4 / 3 * math.pi * SPHERE.radius**3, rel=1e-9)
+
+
+FUZZ = Path(__file__).resolve().parent / "fuzz_cases"
+
+
+def test_a_clipping_box_face_is_never_the_planes_surface():
+    """tiny_scene_eye_inside_plane's PLANE cuts the clipping box's corners into right
+    triangles, the middle of whose parameter range lies on the cut: a box face labelled by
+    that point was the PLANE's surface 0. Every face labelled 0 lies on the plane (normal
+    along it), every clipping face off it."""
+    scene = scenes.read(FUZZ / "tiny_scene_eye_inside_plane.rt")
+    model = brep.build(scene, fuse_roots=False)
+    labels = model.local.face_labels
+    plane = np.array(scene.primitives[0].normal)
+    for k, (prim, surf) in enumerate(labels.labels):
+        if prim != 0:
+            continue
+        n = occt.Caster(model.local.shape, labels, model.frame).normal(k, (0.0, 0.0))
+        assert (abs(float(n @ plane)) > 1 - 1e-9) == (surf == 0), (k, surf, n)
+
+
+def test_a_ray_leaving_the_clipping_box_inside_a_half_space_is_a_miss():
+    """From inside PLANE - GROUND, along the wedge's recession direction, the reference's
+    span never ends (halfspace.cl: BIG, NO_SURFACE): background, black. OpenCASCADE's solid
+    ends at the clipping box, whose face is no surface of the scene."""
+    scene = scenes.read(FUZZ / "tiny_scene_eye_inside_plane.rt")
+    request = RenderRequest(size=(8, 5)).resolved(scene)
+    shader = occt.Shader(scene, brep.build(scene, fuse_roots=False), request)
+    eye = np.array(scene.observer.obspos)
+    assert inside_scene(scene, eye[None])[0]
+    d = -np.array(scene.primitives[0].normal)  # into the plane's half-space, upwards
+    assert d[2] > 0
+    tr = shader.trace(eye, d[None])
+    assert tr.ids[0] == -1 and not tr.colour.any()
+
+
+def test_feelers_from_inside_overlapping_solids_are_shadowed():
+    """slab_sliver_triangle: the ground (its own top-level solid) seen from inside BOX +
+    PLANE, whose half-space holds all three lamps: the reference blocks every feeler that
+    starts inside a solid (csg.cl MODE_ANY), so the ground shows ambient only. The feelers
+    cross no face; their ends are classified per top-level solid: on the compound of the
+    overlapping solids OpenCASCADE's classifier found some outside, lighting half the
+    ground."""
+    scene = scenes.read(FUZZ / "slab_sliver_triangle.rt")
+    size = (48, 30)
+    request = RenderRequest(size=size).resolved(scene)
+    shader = occt.Shader(scene, brep.build(scene, fuse_roots=False), request)
+    ends = np.array([lp.loc for lp in scene.lamps]) - np.array([[3.0, 0.0, 3.0]])
+    assert inside_scene(scene, ends).all()
+    assert shader.inside_any(shader.frame.to_local(ends)).all()
+    out = occt.render_arrays(scene, request)
+    ground = out.ids == 3
+    ambient = np.array(scene.ambient.intens) * np.array(scene.material("M2").ambrfl)
+    assert ground.sum() > 300
+    tiles = np.array([scene.material("M2").check.tile1, scene.material("M2").check.tile2])
+    lit = out.colour[ground] > 0.8 * ambient * tiles.max(axis=0) + 1e-6
+    assert not lit.any(axis=1).any()
 
 
 def test_renderer_agrees_with_the_reference_on_a_bundled_scene():

@@ -464,9 +464,26 @@ def _half_space(p: Ground | Plane, bounds: Bounds):
     labels = []
     size = float(np.linalg.norm(np.array(bounds.hi) - np.array(bounds.lo)))
     for f in faces_of(shape):
-        on_plane = _surface_kind(f) == "plane" and abs(float(face_point(f) @ n + d)) <= 1e-9 * size
-        labels.append((f, 0 if on_plane else CLIP_SURFACE))
+        labels.append((f, 0 if _on_plane(f, n, d, 1e-9 * size) else CLIP_SURFACE))
     return shape, labels
+
+
+def _on_plane(face, n: np.ndarray, d: float, tol: float) -> bool:
+    """Whether ``face`` lies on the plane ``n . x + d = 0``: its surface a plane with
+    normal along ``n`` through a point on it. Not by one point of the face: the middle of
+    its parameter range (:func:`face_point`) of a box face cut into a right triangle lies on
+    the cut, the plane (fuzz case tiny_scene_eye_inside_plane: a clipping box's corner
+    labelled the PLANE's surface, so rays leaving the box were shaded there)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Plane
+
+    surf = BRepAdaptor_Surface(face)
+    if surf.GetType() != GeomAbs_Plane:
+        return False
+    pln = surf.Plane()
+    a, loc = pln.Axis().Direction(), pln.Location()
+    along = abs(float(np.array([a.X(), a.Y(), a.Z()]) @ n))
+    return along > 1.0 - 1e-12 and abs(float(np.array([loc.X(), loc.Y(), loc.Z()]) @ n + d)) <= tol
 
 
 def _polygon(p: Polygon):

@@ -297,6 +297,23 @@ class Shader:
                 return False
         return True
 
+    def inside_any(self, pts: np.ndarray) -> np.ndarray:
+        """Which points (OpenCASCADE's frame) lie in or on a top-level solid, each solid
+        classified on its own. Not the compound of them all: the top-level solids overlap
+        (a ground under a union; the reference traces them apart, csg.cl ``trace_scene``),
+        and ``BRepClass3d_SolidClassifier`` classifies a point in one solid, from the faces a
+        line from the point meets: on the compound of overlapping solids it took the faces
+        of both, and points inside both came out outside (measured on fuzz case
+        slab_sliver_triangle: its ground seen from inside a PLANE's union, lit by lamps
+        inside that union, which the reference shadows: csg.cl MODE_ANY)."""
+        out = np.zeros(len(pts), bool)
+        for solid in self.solids:
+            todo = np.flatnonzero(~out)
+            if not len(todo):
+                break
+            out[todo] = brep.classify(solid, pts[todo]) >= 0
+        return out
+
     def tile_colour(self, prim: np.ndarray, p: np.ndarray, err: np.ndarray) -> np.ndarray:
         """TILE1 or TILE2 (3-D checker of cubes of side 1/TILE, TILE1 where the index sum
         is even, the + side within ``err`` of a boundary: shade.cl ``tile_colour``), white
@@ -338,7 +355,7 @@ class Shader:
                         free = np.flatnonzero(ok)[~blocked[ok]]
                         if len(free):
                             ends = origin[sel[free]] + (reach[free, None]) * (towards[free] / length[free, None])
-                            blocked[free] = brep.classify(self.shape, self.frame.to_local(ends)) >= 0
+                            blocked[free] = self.inside_any(self.frame.to_local(ends))
                 lit[sel] &= ~blocked
             h = lvec - d
             h /= np.linalg.norm(h, axis=1, keepdims=True)
@@ -377,6 +394,11 @@ class Shader:
                 break
             t_min = 0.0 if level == 1 else self.self_hit
             t, face, uv = self.caster.nearest(o, d, t_min)
+            # a clipping box's face is no surface of the scene: a ray that meets it runs on
+            # inside a half-space to where the reference's span ends (BIG, NO_SURFACE:
+            # halfspace.cl, csg.cl root_span), a miss
+            beyond = (face >= 0) & (self.surf[np.maximum(face, 0)] == brep.CLIP_SURFACE)
+            t, face = np.where(beyond, np.inf, t), np.where(beyond, -1, face)
             rays += len(pix)
             lamp = np.full(len(pix), -1)
             if self.lamps_drawn:
