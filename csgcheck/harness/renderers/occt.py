@@ -255,6 +255,7 @@ class Shader:
         self.polygon = np.array([isinstance(scene.primitives[p], Polygon) for p in self.prim], bool)
         self._materials()
         self.lamp_clear = [self._lamp_clear(k) for k in range(len(scene.lamps))]
+        self.lamp_inside = [not clear and self._lamp_inside(k) for k, clear in enumerate(self.lamp_clear)]
 
     def _materials(self) -> None:
         sc = self.scene
@@ -296,6 +297,26 @@ class Shader:
             if not (dist.IsDone() and dist.Value() > lp.radius and brep.classify(solid, centre[None])[0] < 0):
                 return False
         return True
+
+    def _lamp_inside(self, k: int) -> bool:
+        """Whether lamp k's sphere lies wholly inside one top-level solid (its centre inside,
+        farther from the solid's faces than its radius): then a feeler towards it that
+        crosses no face ends inside that solid, blocked (csg.cl MODE_ANY), with no point to
+        classify and no feeler to cast (casting and classifying them was most of
+        slab_sliver_triangle's render: 8.6 s of 11, its three lamps inside a PLANE's
+        half-space)."""
+        from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+        from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+
+        lp = self.local_scene.lamps[k]
+        centre = np.array(lp.loc, float)[None]
+        for solid in self.solids:
+            if brep.classify(solid, centre)[0] <= 0:
+                continue
+            dist = BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(brep._pnt(lp.loc)).Vertex(), solid)
+            if dist.IsDone() and dist.Value() > lp.radius:
+                return True
+        return False
 
     def inside_any(self, pts: np.ndarray) -> np.ndarray:
         """Which points (OpenCASCADE's frame) lie in or on a top-level solid, each solid
@@ -346,7 +367,10 @@ class Shader:
                 reach = length - self.lamp_r[k]
                 ok = reach > 0
                 blocked = np.zeros(len(sel), bool)
-                if ok.any():
+                if ok.any() and self.lamp_inside[k]:
+                    # every feeler ends inside the solid round the lamp: blocked, cast or not
+                    blocked[ok] = True
+                elif ok.any():
                     s2 = sel[ok]
                     dirs = towards[ok] / length[ok, None]
                     blocked[ok] = self.caster.blocked(origin[s2], dirs, self.self_hit, reach[ok])
