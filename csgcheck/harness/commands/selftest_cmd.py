@@ -6,7 +6,14 @@ import argparse
 import json
 
 from csgcheck import scenes
-from csgcheck.harness.commands.common import load_scene, require, say, size_arg
+from csgcheck.harness.commands.common import (
+    add_renderer_options,
+    chosen_renderers,
+    load_scene,
+    require,
+    say,
+    size_arg,
+)
 from csgcheck.harness.renderers import RenderCache
 from csgcheck.harness.report.log_text import log_json
 from csgcheck.harness.studies import pipeline, selftest
@@ -31,6 +38,9 @@ def run(args: argparse.Namespace) -> int:
     rows, stage_rows = [], []
     reference = [f for f in args.faults if f in selftest.ALL_FAULTS]
     stages = [pipeline.BY_NAME[f] for f in args.faults if f in pipeline.BY_NAME]
+    # the reference's faults are judged against these (--renderers: the second witnesses
+    # occt and mitsuba among them); the pipeline's each against its own stage's renderer
+    renderers = chosen_renderers(args)
     for scene in loaded:
         cache = RenderCache()
         if reference:
@@ -41,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
                 args.precision,
                 cache=cache,
                 progress=None if args.json else lambda row: say(selftest.describe(row), flush=True),
+                renderers=renderers,
             )
         if stages:
             stage_rows += pipeline.run(
@@ -96,4 +107,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=size_arg, default=(320, 200), help="WxH (default 320x200)")
     p.add_argument("--precision", choices=("fp32", "fp64"), default="fp64")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
+    add_renderer_options(p)
     p.set_defaults(run=run)
