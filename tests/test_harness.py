@@ -107,6 +107,18 @@ def test_selftest_command(capsys):
     assert "expected a comma-separated list of" in capsys.readouterr().err
 
 
+def test_selftest_takes_renderers_and_occt_witnesses_shadows_at_any_scale(capsys):
+    """``selftest --renderers``: in a scene 1e7 across POV-Ray loses the shadows to its
+    absolute tolerances, so the reference without them agrees with it (missed, exit 1);
+    with OpenCASCADE's exact shadows among the renderers the fault is caught (exit 0)."""
+    case = str(Path(__file__).resolve().parent / "fuzz_cases" / "pov_huge_scene_rescaled.rt")
+    args = ["selftest", case, "--faults", "no-shadows", "--size", "96x60", "--renderers"]
+    assert main([*args, "ref,pov"]) == 1
+    assert "MISSED" in capsys.readouterr().out
+    assert main([*args, "ref,pov,occt"]) == 0
+    assert "1 of 1 planted faults caught" in capsys.readouterr().out
+
+
 def test_metamorphic_checks_pass_and_have_teeth():
     s = scenes.load("goruntu2")
     results = metamorphic.check(s, RenderRequest(size=(160, 100)))
