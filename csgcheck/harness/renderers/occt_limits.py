@@ -47,7 +47,11 @@ for its adapter (``occt.py``) and the judge. Sources: OpenCASCADE 8.0.1 (tag of 
   sizes: beyond it the stand-in ends. The adapter hands the box to the judge as each
   half-space's slab (``RenderOutput.slabs``), whose ``regions.slab_band`` marks the pixels
   whose ray passes through what the box leaves out (a ground seen to 1000 sizes ends 0.1
-  pixel under the horizon at 96x60 for an eye one size above it).
+  pixel under the horizon at 96x60 for an eye one size above it). The box's faces are no
+  surface of the scene: a ray (primary or reflected) that reaches one, from inside a
+  half-space, is a miss, as the reference's span that ends at infinity (halfspace.cl); a
+  plane such a ray would cross beyond the box, over 1000 sizes away, is not seen: for a
+  primary ray the slab band marks it, for a reflected one nothing does yet.
 - **Precision.** Planes and quadrics (every primitive's surface) are intersected
   analytically in float64 (IntCurvesFace_Intersector.cxx:142-146; others by a polyhedral
   approximation): a surface is placed to a few ulps of its coordinates. A hit within a
