@@ -13,7 +13,7 @@ from csgcheck.harness.judge import limits
 from csgcheck.harness.judge.compare import compare
 from csgcheck.harness.judge.flags import Diagnosis, Kind
 from csgcheck.harness.judge.regions import edge_band, light_path_band
-from csgcheck.harness.renderers import Reference, openscad_limits, povray_limits
+from csgcheck.harness.renderers import BUILTIN, Reference, openscad_limits, povray_limits
 from csgcheck.harness.studies import selftest
 from csgcheck.reference_renderer.raycast import Program
 from csgcheck.scenes import Camera, csg
@@ -576,20 +576,20 @@ NEARBY_FAULTS = (
 
 
 #: Cases whose feature no planted fault changes where a renderer can see it, and why (the
-#: test checks that none does).
+#: test checks that none does). scad_tiny_polygon left it with OpenCASCADE in the pairing:
+#: no-ambient changes 363 pixels there that no renderer witnessed before (explained for
+#: each), and occt's colour witnesses and catches it.
 NOTHING_SHOWS = {
     "edge_on_polygon": "the polygon covers no pixel centre, so no fault of it shows; the rest is sky",
-    "scad_tiny_polygon": "one polygon 1e-4 across, a few pixels: no fault changes a region of 3 pixels",
 }
 #: Blind spots these tests found (issue 22), open: the fault shows and is not caught, and the
-#: test checks that it still is not, so that a fix is noticed.
-KNOWN_MISSES = {
-    # POV-Ray, the only renderer compared in colour, loses the same shadows to its absolute
-    # tolerances at this scale: the faulty reference agrees with it; its render of the
-    # rescaled scene, which has them, is used to explain, not yet to witness
-    ("pov_huge_scene_rescaled", "no-shadows"),
-    ("pov_tiny_inside_plane", "no-shadows"),
-}
+#: test checks that it still is not, so that a fix is noticed. Empty since OpenCASCADE
+#: witnesses in colour (issue 42): the two it held, no-shadows in pov_huge_scene_rescaled and
+#: pov_tiny_inside_plane, where POV-Ray loses the same shadows to its absolute tolerances so
+#: that the faulty reference agreed with it, are caught by occt's exact shadows at any scale.
+KNOWN_MISSES: set[tuple[str, str]] = set()
+#: The pairing's renderers: the built-in ones and OpenCASCADE, the exact witness in colour.
+PAIRING = [REF, *(r for r in BUILTIN if r != "ref"), "occt"]
 
 
 @pytest.mark.parametrize("path", sorted(CASES.glob("*.rt")), ids=lambda p: p.stem)
@@ -600,7 +600,7 @@ def test_every_finding_keeps_a_fault_near_its_feature_caught(path):
     the picture, and at least one of them does (issue 22: a clean result earns nothing by
     explaining everything)."""
     from csgcheck.harness.judge.flags import Verdict
-    from csgcheck.harness.renderers import BUILTIN, RenderCache
+    from csgcheck.harness.renderers import RenderCache
 
     scene = scenes.read(path)
     cache = RenderCache()
@@ -609,7 +609,7 @@ def test_every_finding_keeps_a_fault_near_its_feature_caught(path):
     # per fault for every case: REF)
     scale = max(1, min(4, 192 // scene.resolution.xres))
     size = (scale * scene.resolution.xres, scale * scene.resolution.yres)
-    renderers = [REF, *(r for r in BUILTIN if r != "ref")]
+    renderers = PAIRING
     clean = compare(scene, RenderRequest(size=size), renderers, cache=cache)
     kinds = {f.diagnosis for f in clean.flags if f.verdict is Verdict.EXPLAINED}
     faults = dict.fromkeys(f for kind in kinds for f in selftest.GUARDS[kind])
