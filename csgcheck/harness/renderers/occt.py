@@ -116,27 +116,36 @@ class Caster:
             rows = slice(c0, min(c0 + chunk, n))
             t0, t1 = self._slabs(local[rows], d[rows])
             meet = (t0 <= t1) & (t1 >= lmin) & (t0 <= far[rows, None])
-            for r in np.flatnonzero(meet.any(axis=1)):
+            hit_rows = np.flatnonzero(meet.any(axis=1))
+            if not len(hit_rows):
+                continue
+            # each ray's candidate faces nearest box first, sorted for the whole chunk at
+            # once (a sort and two index lists per ray in numpy were 2 s of a 7 s render)
+            key = np.where(meet[hit_rows], t0[hit_rows], np.inf)
+            order = np.argsort(key, axis=1, kind="stable")
+            counts = meet[hit_rows].sum(axis=1).tolist()
+            width = max(counts)
+            entries = np.take_along_axis(key, order[:, :width], axis=1).tolist()
+            faces = order[:, :width].tolist()
+            starts, dirs = local[rows][hit_rows].tolist(), d[rows][hit_rows].tolist()
+            for i, r in enumerate(hit_rows.tolist()):
                 k = c0 + r
-                cand = np.flatnonzero(meet[r])
-                entry = t0[r, cand]
-                order = np.argsort(entry, kind="stable")
                 best, top = -1, float(far[k]) if np.isfinite(far[k]) else 1e300
-                line = gp_Lin(gp_Pnt(*local[k]), gp_Dir(*d[k]))
-                for j in order:
-                    if entry[j] > top:
+                line = gp_Lin(gp_Pnt(*starts[i]), gp_Dir(*dirs[i]))
+                for j in range(counts[i]):
+                    if entries[i][j] > top:
                         break
-                    f = int(cand[j])
+                    f = faces[i][j]
                     it = self.inters[f]
                     self.calls += 1
                     it.Perform(line, lmin, top)
                     if not it.IsDone():
                         raise brep.BrepError("IntCurvesFace_Intersector::Perform failed (not done)")
-                    for i in range(1, it.NbPnt() + 1):
-                        w = it.WParameter(i)
+                    for q in range(1, it.NbPnt() + 1):
+                        w = it.WParameter(q)
                         if w < top:
                             top, best = w, f
-                            uv[k] = it.UParameter(i), it.VParameter(i)
+                            uv[k] = it.UParameter(q), it.VParameter(q)
                     if any_hit and best >= 0:
                         break
                 if best >= 0:
