@@ -116,27 +116,36 @@ class Caster:
             rows = slice(c0, min(c0 + chunk, n))
             t0, t1 = self._slabs(local[rows], d[rows])
             meet = (t0 <= t1) & (t1 >= lmin) & (t0 <= far[rows, None])
-            for r in np.flatnonzero(meet.any(axis=1)):
+            hit_rows = np.flatnonzero(meet.any(axis=1))
+            if not len(hit_rows):
+                continue
+            # each ray's candidate faces nearest box first, sorted for the whole chunk at
+            # once (a sort and two index lists per ray in numpy were 2 s of a 7 s render)
+            key = np.where(meet[hit_rows], t0[hit_rows], np.inf)
+            order = np.argsort(key, axis=1, kind="stable")
+            counts = meet[hit_rows].sum(axis=1).tolist()
+            width = max(counts)
+            entries = np.take_along_axis(key, order[:, :width], axis=1).tolist()
+            faces = order[:, :width].tolist()
+            starts, dirs = local[rows][hit_rows].tolist(), d[rows][hit_rows].tolist()
+            for i, r in enumerate(hit_rows.tolist()):
                 k = c0 + r
-                cand = np.flatnonzero(meet[r])
-                entry = t0[r, cand]
-                order = np.argsort(entry, kind="stable")
                 best, top = -1, float(far[k]) if np.isfinite(far[k]) else 1e300
-                line = gp_Lin(gp_Pnt(*local[k]), gp_Dir(*d[k]))
-                for j in order:
-                    if entry[j] > top:
+                line = gp_Lin(gp_Pnt(*starts[i]), gp_Dir(*dirs[i]))
+                for j in range(counts[i]):
+                    if entries[i][j] > top:
                         break
-                    f = int(cand[j])
+                    f = faces[i][j]
                     it = self.inters[f]
                     self.calls += 1
                     it.Perform(line, lmin, top)
                     if not it.IsDone():
                         raise brep.BrepError("IntCurvesFace_Intersector::Perform failed (not done)")
-                    for i in range(1, it.NbPnt() + 1):
-                        w = it.WParameter(i)
+                    for q in range(1, it.NbPnt() + 1):
+                        w = it.WParameter(q)
                         if w < top:
                             top, best = w, f
-                            uv[k] = it.UParameter(i), it.VParameter(i)
+                            uv[k] = it.UParameter(q), it.VParameter(q)
                     if any_hit and best >= 0:
                         break
                 if best >= 0:
@@ -255,6 +264,7 @@ class Shader:
         self.polygon = np.array([isinstance(scene.primitives[p], Polygon) for p in self.prim], bool)
         self._materials()
         self.lamp_clear = [self._lamp_clear(k) for k in range(len(scene.lamps))]
+        self.lamp_inside = [not clear and self._lamp_inside(k) for k, clear in enumerate(self.lamp_clear)]
 
     def _materials(self) -> None:
         sc = self.scene
@@ -297,6 +307,43 @@ class Shader:
                 return False
         return True
 
+    def _lamp_inside(self, k: int) -> bool:
+        """Whether lamp k's sphere lies wholly inside one top-level solid (its centre inside,
+        farther from the solid's faces than its radius): then a feeler towards it that
+        crosses no face ends inside that solid, blocked (csg.cl MODE_ANY), with no point to
+        classify and no feeler to cast (casting and classifying them was most of
+        slab_sliver_triangle's render: 8.6 s of 11, its three lamps inside a PLANE's
+        half-space)."""
+        from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+        from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+
+        lp = self.local_scene.lamps[k]
+        centre = np.array(lp.loc, float)[None]
+        for solid in self.solids:
+            if brep.classify(solid, centre)[0] <= 0:
+                continue
+            dist = BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(brep._pnt(lp.loc)).Vertex(), solid)
+            if dist.IsDone() and dist.Value() > lp.radius:
+                return True
+        return False
+
+    def inside_any(self, pts: np.ndarray) -> np.ndarray:
+        """Which points (OpenCASCADE's frame) lie in or on a top-level solid, each solid
+        classified on its own. Not the compound of them all: the top-level solids overlap
+        (a ground under a union; the reference traces them apart, csg.cl ``trace_scene``),
+        and ``BRepClass3d_SolidClassifier`` classifies a point in one solid, from the faces a
+        line from the point meets: on the compound of overlapping solids it took the faces
+        of both, and points inside both came out outside (measured on fuzz case
+        slab_sliver_triangle: its ground seen from inside a PLANE's union, lit by lamps
+        inside that union, which the reference shadows: csg.cl MODE_ANY)."""
+        out = np.zeros(len(pts), bool)
+        for solid in self.solids:
+            todo = np.flatnonzero(~out)
+            if not len(todo):
+                break
+            out[todo] = brep.classify(solid, pts[todo]) >= 0
+        return out
+
     def tile_colour(self, prim: np.ndarray, p: np.ndarray, err: np.ndarray) -> np.ndarray:
         """TILE1 or TILE2 (3-D checker of cubes of side 1/TILE, TILE1 where the index sum
         is even, the + side within ``err`` of a boundary: shade.cl ``tile_colour``), white
@@ -329,7 +376,10 @@ class Shader:
                 reach = length - self.lamp_r[k]
                 ok = reach > 0
                 blocked = np.zeros(len(sel), bool)
-                if ok.any():
+                if ok.any() and self.lamp_inside[k]:
+                    # every feeler ends inside the solid round the lamp: blocked, cast or not
+                    blocked[ok] = True
+                elif ok.any():
                     s2 = sel[ok]
                     dirs = towards[ok] / length[ok, None]
                     blocked[ok] = self.caster.blocked(origin[s2], dirs, self.self_hit, reach[ok])
@@ -338,7 +388,7 @@ class Shader:
                         free = np.flatnonzero(ok)[~blocked[ok]]
                         if len(free):
                             ends = origin[sel[free]] + (reach[free, None]) * (towards[free] / length[free, None])
-                            blocked[free] = brep.classify(self.shape, self.frame.to_local(ends)) >= 0
+                            blocked[free] = self.inside_any(self.frame.to_local(ends))
                 lit[sel] &= ~blocked
             h = lvec - d
             h /= np.linalg.norm(h, axis=1, keepdims=True)
@@ -377,6 +427,11 @@ class Shader:
                 break
             t_min = 0.0 if level == 1 else self.self_hit
             t, face, uv = self.caster.nearest(o, d, t_min)
+            # a clipping box's face is no surface of the scene: a ray that meets it runs on
+            # inside a half-space to where the reference's span ends (BIG, NO_SURFACE:
+            # halfspace.cl, csg.cl root_span), a miss
+            beyond = (face >= 0) & (self.surf[np.maximum(face, 0)] == brep.CLIP_SURFACE)
+            t, face = np.where(beyond, np.inf, t), np.where(beyond, -1, face)
             rays += len(pix)
             lamp = np.full(len(pix), -1)
             if self.lamps_drawn:
