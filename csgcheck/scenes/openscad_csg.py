@@ -52,6 +52,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from csgcheck.scenes import openscad_meshes as meshes
 from csgcheck.scenes import openscad_polyhedra as polyhedra
 from csgcheck.scenes import rt_reader
 from csgcheck.scenes.errors import SceneError
@@ -81,6 +82,9 @@ UNIONS = frozenset({"group", "union", "render"})
 PRIMITIVES = frozenset({"cube", "sphere", "cylinder"})
 #: Nodes that are CSG geometry or structure, mapped by :func:`_solid`.
 SUPPORTED = UNIONS | {"difference", "intersection", "multmatrix", "color"} | PRIMITIVES
+#: Polyhedral nodes read as unions of convex PLANE cells (:mod:`csgcheck.scenes.openscad_meshes`):
+#: ``polyhedron`` in both readings, exactly.
+POLYHEDRA = frozenset({"polyhedron"})
 #: The default colour of OpenSCAD's CGAL faces (#f9d72c, src/colormap.cc "Cornfield"),
 #: for primitives under no ``color()``.
 DEFAULT_COLOUR = (0.976, 0.843, 0.173)
@@ -292,7 +296,10 @@ class Reading(enum.Enum):
         """What the reading makes of the primitives, for the ``.rt`` file's header."""
         if self is Reading.MEANT:
             return "its primitives as meant"
-        return "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs)"
+        return (
+            "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs), a polyhedron "
+            "and every other solid as convex cells of PLANEs (the others' from OpenSCAD's mesh)"
+        )
 
 
 #: Faults the self-test and ``compare --import-fault`` plant in the importer (issue 39): every
@@ -373,6 +380,11 @@ class _Build:
     point_origins: list[tuple[int, int]] = field(default_factory=list)
     #: planted faults (:data:`IMPORT_FAULTS`)
     faults: frozenset[str] = frozenset()
+    #: in the meshed reading, what meshes a subtree through OpenSCAD (``openscad_meshes.Mesher``;
+    #: None: such a subtree is refused)
+    mesher: object = None
+    #: the folder the model's relative file names resolve in (``import``, ``surface``)
+    folder: str | None = None
 
     def combine(self, op: str, operands: list[tuple[str, str]]) -> tuple[str, str] | None:
         """``operands`` folded left by ``op`` into CSG lines; the last result (None: none)."""
@@ -697,10 +709,14 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
         if "%" in node.modifiers or "*" in node.modifiers:
             continue
         build.node = node
+        if node.name in POLYHEDRA:
+            slots[k] = meshes.polyhedron(node, build, mat, colour)
+            continue
         if node.name not in SUPPORTED:
-            raise _unsupported(
-                node, build, "not a solid .RT can hold (its CSG holds boxes, spheres, cylinders, cones and planes)"
-            )
+            if build.reading is Reading.MESHED and build.mesher is not None:
+                slots[k] = meshes.meshed(node, build, mat, colour, meshes.scad_text)
+                continue
+            raise _unsupported(node, build, _NOT_HELD[build.reading is Reading.MESHED])
         if node.name in PRIMITIVES:
             if node.children:
                 raise _unsupported(node, build, "a primitive with children")
@@ -721,6 +737,14 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
     for node, own, slots, k in reversed(frames):
         slots[k] = _operator(node, own, build)
     return top[0]
+
+
+#: The refusal of a node neither reading holds: as meant, and meshed without OpenSCAD at hand.
+_NOT_HELD = (
+    "not a solid .RT can hold as meant (its CSG holds boxes, spheres, cylinders, cones and planes; "
+    "--reading meshed takes it through OpenSCAD's mesh of it)",
+    "not a solid .RT can hold without OpenSCAD's mesh of it (read a .scad or .csg through csgcheck import)",
+)
 
 
 def _operator(node: Node, operands: list, build: _Build) -> tuple[str, str] | None:
@@ -762,11 +786,13 @@ class Imported:
         return f"{name} ({self.path}:{line}:{column})" if line else name
 
 
-def read_text(text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT) -> Scene:
+def read_text(
+    text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT, **kwargs
+) -> Scene:
     """The scene of OpenSCAD CSG ``text`` in ``reading`` (see the module docstring), with a
     camera, a lamp and materials that frame it (:func:`framed`). Raises SceneError
     (path:line:column) for text that is no ``.csg`` and for a node ``.RT`` cannot hold."""
-    return read_model(text, path, name, reading).scene
+    return read_model(text, path, name, reading, **kwargs).scene
 
 
 def read_model(
@@ -775,16 +801,20 @@ def read_model(
     name: str | None = None,
     reading: Reading = Reading.MEANT,
     faults: frozenset[str] = frozenset(),
+    mesher=None,
+    folder: str | None = None,
 ) -> Imported:
     """:func:`read_text`'s scene with each primitive's node and OpenSCAD's own deviation;
-    ``faults`` planted (:data:`IMPORT_FAULTS`)."""
+    ``faults`` planted (:data:`IMPORT_FAULTS`). ``mesher`` (``openscad_meshes.Mesher``): in the
+    meshed reading, how a subtree no other node reading holds is meshed by OpenSCAD, its
+    relative file names resolved in ``folder``."""
     unknown = set(faults) - set(IMPORT_FAULTS)
     if unknown:
         raise ValueError(f"import faults {sorted(unknown)}, expected some of {sorted(IMPORT_FAULTS)}")
     nodes = parse(text, path)
     if any("!" in n.modifiers for n in nodes):
         nodes = [n for n in nodes if "!" in n.modifiers]
-    build = _Build(path, reading=reading, faults=frozenset(faults))
+    build = _Build(path, reading=reading, faults=frozenset(faults), mesher=mesher, folder=folder)
     with np.errstate(all="ignore"):  # overflows are found by the checks (_check_primitive), not warned of
         top = [op for n in nodes if (op := _solid(n, build)) is not None]
     build.combine("+", top)

@@ -174,7 +174,15 @@ def import_model(model: Path, reading=None, faults: frozenset[str] = frozenset()
 
     text, where = text or model_text(model)
     reading = reading or openscad_csg.Reading.MEANT
-    return openscad_csg.read_model(text, where, name=model.stem, reading=reading, faults=faults)
+    return openscad_csg.read_model(
+        text,
+        where,
+        name=model.stem,
+        reading=reading,
+        faults=faults,
+        mesher=mesher(),
+        folder=str(model.absolute().parent),
+    )
 
 
 def export_mesh(model: Path, timeout: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -187,6 +195,49 @@ def export_mesh(model: Path, timeout: float | None = None) -> tuple[np.ndarray, 
         return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
 
     return _export(model, ".stl", read, timeout)
+
+
+def mesher(cache: dict | None = None):
+    """A mesher for the meshed reading (``scenes.openscad_meshes.Mesher``): OpenSCAD's own OFF
+    export of one subtree's code (``openscad -o sub.off sub.scad``, its CGAL render), read as
+    vertices and faces. ``cache``: per code text, its mesh (a model repeats subtrees)."""
+    cache = {} if cache is None else cache
+
+    def mesh(code: str, folder: str | None) -> tuple[np.ndarray, list[list[int]]]:
+        if code not in cache:
+            cache[code] = _mesh_code(code)
+        return cache[code]
+
+    return mesh
+
+
+def _mesh_code(code: str) -> tuple[np.ndarray, list[list[int]]]:
+    """OpenSCAD's OFF mesh of ``code``: no faces where it renders nothing ("Current top level
+    object is empty.", exit 1, no file: src/export.cc), MeshError where it renders no 3D solid
+    (a 2D one: "Current top level object is not a 3D object.") or fails."""
+    from csgcheck.scenes.convex_cells import MeshError
+    from csgcheck.scenes.openscad_meshes import read_off
+
+    exe = process.find("openscad")
+    with scratch.folder("scad") as tmp:
+        Path(tmp, "sub.scad").write_text(code)
+        try:
+            proc, _ = process.run(
+                [exe, "-o", "sub.off", "sub.scad"], "openscad", "subtree", process.default_timeout(), tmp
+            )
+        except process.ToolError as exc:  # a timeout, a tool that would not start
+            raise MeshError(f"OpenSCAD's mesh of it failed ({str(exc).splitlines()[0]})") from None
+        out = Path(tmp, "sub.off")
+        said = [s.strip() for s in proc.stderr.splitlines() if s.strip()]
+        error = next((s for s in said if s.startswith("ERROR:")), None)
+        if error is not None:
+            raise MeshError(f"OpenSCAD's mesh of it failed ({error})")
+        if any(s.startswith("Current top level object is empty") for s in said):
+            return np.zeros((0, 3)), []
+        if proc.returncode != 0 or not out.is_file():
+            why = next((s for s in said if "top level object" in s), f"exit code {proc.returncode}")
+            raise MeshError(f"OpenSCAD makes no 3D solid of it ({why.rstrip('.')})")
+        return read_off(out.read_bytes(), "OpenSCAD's OFF export")
 
 
 class ModelWitness:
