@@ -74,16 +74,20 @@ validate: setup
 	$(PY) -m csgcheck fuzz --seed $(VALIDATION_SEED) --count $(VALIDATION_COUNT) --workers $(JOBS) -o reports/validation
 
 # The corpus (issue 26): every example OpenSCAD ships imported as meant (csgcheck import),
-# then one report of all that import. Each one the importer refuses is one line of
-# $(CORPUS)/unsupported.txt, its reason in the importer's words. Table: docs/corpus.md.
+# and where that reading cannot hold it (an extrusion, a hull: issue 44) as OpenSCAD meshes it
+# (--reading meshed, its name ending in _meshed), then one report of all that import. The as-meant
+# refusals the meshed reading took are $(CORPUS)/meshed.txt; each model neither reading holds is
+# one line of $(CORPUS)/unsupported.txt, its reason in the importer's words. Table: docs/corpus.md.
 OPENSCAD_EXAMPLES ?= /usr/share/openscad/examples
 CORPUS ?= reports/corpus
 corpus: setup
-	@rm -rf $(CORPUS)/scenes && mkdir -p $(CORPUS)/scenes && : > $(CORPUS)/unsupported.txt
+	@rm -rf $(CORPUS)/scenes && mkdir -p $(CORPUS)/scenes && : > $(CORPUS)/unsupported.txt && : > $(CORPUS)/meshed.txt
 	@for f in $$(cd $(OPENSCAD_EXAMPLES) && find . -name '*.scad' | sort); do \
 	  f=$${f#./}; name=$$(echo "$${f%.scad}" | tr / _); \
 	  $(PY) -m csgcheck import "$(OPENSCAD_EXAMPLES)/$$f" -o "$(CORPUS)/scenes/$$name.rt" \
-	    2>>$(CORPUS)/unsupported.txt || true; \
-	done
-	@echo "$$(ls $(CORPUS)/scenes | wc -l) imported, $$(wc -l < $(CORPUS)/unsupported.txt) not: $(CORPUS)/unsupported.txt"
+	    2>$(CORPUS)/meant.err || { cat $(CORPUS)/meant.err >> $(CORPUS)/meshed.txt; \
+	  $(PY) -m csgcheck import "$(OPENSCAD_EXAMPLES)/$$f" --reading meshed -o "$(CORPUS)/scenes/$${name}_meshed.rt" \
+	    2>>$(CORPUS)/unsupported.txt; } || true; \
+	done; rm -f $(CORPUS)/meant.err
+	@echo "$$(ls $(CORPUS)/scenes | wc -l) imported ($$(ls $(CORPUS)/scenes | grep -c _meshed) meshed), $$(wc -l < $(CORPUS)/unsupported.txt) not: $(CORPUS)/unsupported.txt"
 	$(PY) -m csgcheck report $(CORPUS)/scenes/*.rt -o $(CORPUS) --jobs $(JOBS)

@@ -137,7 +137,6 @@ def test_colours_become_materials_and_difference_keeps_its_first_operand():
 
 
 NOT_RT = {
-    "polyhedron": "polyhedron(points=[[0,0,0],[1,0,0],[0,1,0],[0,0,1]], faces=[[0,1,2],[0,3,1],[0,2,3],[1,3,2]]);",
     "linear_extrude": "linear_extrude(height=2) square(1);",
     "rotate_extrude": "rotate_extrude() translate([2,0]) circle(1);",
     "hull": "hull() { cube(1); translate([3,0,0]) sphere(1); }",
