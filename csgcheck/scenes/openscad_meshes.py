@@ -68,8 +68,26 @@ def meshed(node, build, mat: np.ndarray, colour, text_of: Callable[[object, str 
         raise build.refused(str(exc)) from None
     if not len(faces):
         return None  # OpenSCAD makes nothing of it
-    verts = np.asarray(verts, float) @ mat[:3, :3].T + mat[:3, 3]
+    verts, faces = merged(np.asarray(verts, float), faces)
+    verts = verts @ mat[:3, :3].T + mat[:3, 3]
     return _solid_of(build, verts, faces, colour, "OpenSCAD's mesh of it")
+
+
+def merged(verts: np.ndarray, faces) -> tuple[np.ndarray, list[list[int]]]:
+    """The mesh with each point written twice one vertex: OpenSCAD exports a lone primitive's
+    mesh (a ``linear_extrude`` with ``scale``, not through CGAL) with its top ring written once
+    per face that meets it (measured: ``linear_extrude(10, scale = 0.01) square(5)`` writes 12
+    vertices, 8 points), so its faces share no edge by index. A face's repeated vertex in a row
+    is one; a face left with fewer than 3 is dropped (it had no area)."""
+    unique, index = np.unique(verts, axis=0, return_inverse=True)
+    index = index.reshape(-1)
+    out = []
+    for face in faces:
+        f = [int(index[i]) for i in face]
+        f = [v for k, v in enumerate(f) if v != f[k - 1]] if len(f) > 1 else f
+        if len(set(f)) >= 3:
+            out.append(f)
+    return unique, out
 
 
 def _solid_of(build, verts: np.ndarray, faces, colour, what: str) -> tuple[str, str] | None:
@@ -243,7 +261,8 @@ def read_mesh(verts: np.ndarray, faces, path: str, name: str = "mesh"):
     build = oc._Build(path)
     build.node = oc.Node("mesh", {})
     with np.errstate(all="ignore"):
-        _solid_of(build, np.asarray(verts, float), faces, oc.DEFAULT_COLOUR, "the mesh")
+        verts, faces = merged(np.asarray(verts, float), faces)
+        _solid_of(build, verts, faces, oc.DEFAULT_COLOUR, "the mesh")
     if not build.primitives:
         raise oc.SceneError("the mesh has no solid", path, 1, 1)
     materials = tuple(oc._material(n, c) for c, n in build.colours.items())
