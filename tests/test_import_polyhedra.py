@@ -132,6 +132,8 @@ MESHED = {
     "holed_extrusion": "linear_extrude(height = 2) difference() { square(4, center = true); square(1); }",
     "hull_of_spheres": "hull() { sphere(1, $fn = 12); translate([3, 0, 0]) sphere(0.5, $fn = 10); }",
     "minkowski": "minkowski() { cube([2, 1, 1]); sphere(0.3, $fn = 8); }",
+    # a lone primitive's OFF repeats points (its top ring once per face): merged into one vertex
+    "scaled_extrusion": "linear_extrude(height = 3, scale = 0.2) square(2, center = true);",
     "turned_extrusion": "difference() { cube(3); rotate([0, 0, 30]) linear_extrude(4, twist = 40, slices = 3) "
     "square([1, 0.5]); }",
 }
