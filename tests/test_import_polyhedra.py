@@ -196,10 +196,10 @@ def test_a_mesh_file_that_is_no_solid_is_one_line_and_nothing_is_written(tmp_pat
         assert name in err
 
 
-def test_pov_bounds_on_a_cells_planes_change_no_pixel(tmp_path):
-    """The star prism's cells drawn by POV-Ray with and without the per-face ``bounded_by``
-    (translators/pov.py ``cell_bounds``) are the same picture, ID for ID; bounds on the ``*``
-    nodes lost whole faces (the reason they are on planes alone)."""
+def test_pov_bounds_on_the_cells_change_no_pixel(tmp_path):
+    """The star prism's cells drawn by POV-Ray with and without their ``bounded_by`` boxes
+    (translators/pov.py ``cell_bounds``) are the same picture, ID for ID (boxes on each ``*``
+    node of a cell, its faces' box, lost whole faces: that is why only the cells have them)."""
     from csgcheck.translators import pov
 
     ring = [[(1.5 if i % 2 == 0 else 0.6) * np.cos(np.radians(36 * i)), (1.5 if i % 2 == 0 else 0.6) *
@@ -212,7 +212,9 @@ def test_pov_bounds_on_a_cells_planes_change_no_pixel(tmp_path):
     assert code == 0
     scene = read(out)
     text = pov.translate(scene, "id").text
-    assert text.count("bounded_by") == len(scene.primitives)
+    from csgcheck.translators import polyhedra
+
+    assert text.count("bounded_by") == len(polyhedra.find(scene)) > 1  # a box per cell
     pictures = []
     for name, source in (
         ("bounded", text),

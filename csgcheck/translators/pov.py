@@ -298,54 +298,42 @@ def _lights(scene: Scene, mode: str) -> list[str]:
     return out
 
 
-#: A bounding box is its faces' box grown by this share of the cell's size and of its reach
+#: A cell's bounding box is its vertices' box grown by this share of its size and of its reach
 #: from the origin, on every side: POV-Ray keeps its bounding boxes in float (``BBoxScalar``,
 #: source/core/bounding/boundingbox.h), 6e-8 of a coordinate, and a box that rounding shrinks
-#: inside its face would drop that face's edge pixels.
+#: inside the cell would drop its edge pixels.
 BOUND_MARGIN = 1e-5
 
 
 def cell_bounds(scene: Scene, trees=None) -> dict[int, tuple[tuple[float, ...], tuple[float, ...]]]:
-    """Per PLANE leaf (``id`` of its CSG node) of a bounded intersection of PLANEs (a convex
-    cell, ``translators.polyhedra.find``), the box of the cell's face in that plane, for the
-    plane's ``bounded_by``.
+    """Per convex cell (``id`` of the root of a bounded intersection of PLANEs,
+    ``translators.polyhedra.find``) that is not subtracted, the box of its vertices, for its
+    ``bounded_by``.
 
     Why: POV-Ray gives a plane an infinite bounding box ("it's always infinite",
     source/core/shape/plane.cpp ``Plane::Compute_BBox``) and an intersection the intersection of
     its children's (source/core/shape/csg.cpp ``CSG::Compute_BBox``): an intersection of planes
-    stays unbounded and every ray, shadow feelers too, meets every plane of every cell and
-    tests each hit against the other planes. ``CSGIntersection::All_Intersections`` (csg.cpp)
-    skips a child whose ``bounded_by`` the ray misses (``Ray_In_Bound``), and on a plane that is
-    exact: of a plane's hits the cell keeps only those on its face in that plane, inside the
-    box, so a ray that misses the box has none to keep. The plane's own bounding box stays
-    infinite (``Plane::Compute_BBox`` reads ``clipped_by``, not ``bounded_by``), so tests of
-    whether a point is inside it are unchanged, and the bounds of an object inside a CSG are
-    never removed as unnecessary (only a top-level object's are, ``Remove_Bounds``). Not on the
-    ``*`` nodes: a CSG's ``bounded_by`` becomes its bounding box, which the inside tests of its
-    siblings' hits then use, and a node's faces' box does not hold the node's half-spaces
-    (measured: 604 of 4240 pixels of a star prism's cells lost). A plane holding no face of its
-    cell has no box. ``trees``: the forest whose nodes the ids are of (``csg.forest(scene)``,
-    built anew when not given)."""
+    stays unbounded, and every ray, shadow feelers too, meets every plane of every cell. With a
+    ``bounded_by`` box the cell's bounding box is that box, and a ray that misses it skips the
+    cell (``Ray_In_Bound`` before ``All_Intersections``, csg.cpp; POV-Ray 3.7 reference,
+    "Bounded_By"). The box holds the whole cell (it is convex: its vertices' box), so the inside
+    tests that use the bounding box are exact too, and ``bounded_by`` does not clip: the picture
+    is the same (tests/test_import_polyhedra.py). Measured and not done: a box per plane (its
+    face's) costs more than it saves, the ray's box test dearer than the plane's own (Basics/logo
+    meshed, 80x60, one thread: 12.9 s of CPU against 8.6 s); a box per ``*`` node of a cell's
+    tree (its faces' box) loses pixels, since that box does not hold the node's half-spaces and
+    POV-Ray rejects inside tests by it (604 of 4720 pixels of a star prism). A subtracted cell
+    (inverted by ``difference``) is left as it is. ``trees``: the forest whose nodes the ids are
+    of (``csg.forest(scene)``, built anew when not given)."""
     from csgcheck.translators import polyhedra
 
     out: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
     for root, poly in polyhedra.find(scene, trees).items():
-        if poly.empty:
+        if poly.empty or poly.subtracted:
             continue
         v = poly.vertices
         pad = BOUND_MARGIN * (float(np.ptp(v, axis=0).max()) + float(np.abs(v).max()))
-        face_box: dict[int, np.ndarray] = {}
-        for face, prim in zip(poly.faces, poly.face_plane.tolist(), strict=True):
-            pts = v[list(face)]
-            box = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
-            old = face_box.get(prim)
-            face_box[prim] = (
-                box if old is None else np.concatenate([np.minimum(old[:3], box[:3]), np.maximum(old[3:], box[3:])])
-            )
-        for leaf in csg.leaves(root):
-            box = face_box.get(leaf.index)
-            if box is not None:
-                out[id(leaf)] = (tuple(float(x) for x in box[:3] - pad), tuple(float(x) for x in box[3:] + pad))
+        out[id(root)] = (tuple(float(x) for x in v.min(axis=0) - pad), tuple(float(x) for x in v.max(axis=0) + pad))
     return out
 
 
@@ -365,9 +353,10 @@ def _object(scene: Scene, tree: csg.Tree, mode: str, union: str = "union", bound
         if isinstance(node, csg.Leaf):
             p = scene.primitives[node.index]
             tex = shaded_texture(scene, scene.material(p.matl)) if mode == "shaded" else id_texture(node.index + 1)
-            bound = f"\n{_bound_text(bounds[id(node)])}" if id(node) in bounds else ""
-            text[id(node)] = f"{_shape(p)} // {comment_text(p.name)}{bound}\n{tex}\n}}"
+            text[id(node)] = f"{_shape(p)} // {comment_text(p.name)}\n{tex}\n}}"
         else:
             body = text.pop(id(node.left)) + "\n" + text.pop(id(node.right))
+            if id(node) in bounds:
+                body += "\n" + _bound_text(bounds[id(node)])
             text[id(node)] = f"{words[node.op]} {{ // {comment_text(node.name)}\n{body}\n}}"
     return text[id(tree)]
