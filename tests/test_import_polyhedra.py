@@ -143,13 +143,29 @@ MESHED = {
 def test_a_meshed_subtree_is_openscads_own_solid_at_sampled_points(tmp_path, case):
     code, out = _import(tmp_path, MESHED[case] + "\n", "--reading", "meshed")
     assert code == 0
-    scene = read(out)
-    verts, tris = openscad.export_mesh(tmp_path / "model.scad")
+    _agrees_with_openscad(read(out), tmp_path / "model.scad")
+
+
+#: Shipped examples (light ones: each OpenSCAD render takes seconds) checked the same way in the
+#: reading ``make corpus`` imports them in: a polyhedron as meant; text and an imported DXF meshed.
+CORPUS = {"Old/example011.scad": "meant", "Basics/LetterBlock.scad": "meshed", "Old/example008.scad": "meshed"}
+
+
+@pytest.mark.parametrize("example", sorted(CORPUS))
+def test_a_corpus_model_is_openscads_own_solid_at_sampled_points(tmp_path, example):
+    model = Path("/usr/share/openscad/examples") / example
+    out = tmp_path / "x.rt"
+    assert main(["import", str(model), "-o", str(out), "--reading", CORPUS[example]]) == 0
+    _agrees_with_openscad(read(out), model)
+
+
+def _agrees_with_openscad(scene, model: Path) -> None:
+    """No sampled point off the surface is inside ``scene`` and outside OpenSCAD's own STL of
+    ``model``, or the other way round."""
+    verts, tris = openscad.export_mesh(model)
     stl = trimesh.Trimesh(verts, tris, process=True)
-    lo, hi = verts.min(axis=0), verts.max(axis=0)
-    p = _points(lo, hi)
-    tol = ON_SURFACE * float(np.abs(verts).max())
-    off = _decided(p, stl.contains, tol)
+    p = _points(verts.min(axis=0), verts.max(axis=0))
+    off = _decided(p, stl.contains, ON_SURFACE * float(np.abs(verts).max()))
     assert off.sum() > SAMPLES * 0.8
     disagree = np.flatnonzero(inside_scene(scene, p[off]) != stl.contains(p[off]))
     assert len(disagree) == 0, f"{len(disagree)} of {off.sum()} points disagree, e.g. {p[off][disagree[:3]]}"
