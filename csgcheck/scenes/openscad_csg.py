@@ -710,11 +710,12 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
             continue
         build.node = node
         if node.name in POLYHEDRA:
-            slots[k] = meshes.polyhedron(node, build, mat, colour)
+            slots[k] = _polyhedral(build, *meshes.polyhedron(node, build, mat), colour)
             continue
         if node.name not in SUPPORTED:
             if build.reading is Reading.MESHED and build.mesher is not None:
-                slots[k] = meshes.meshed(node, build, mat, colour, meshes.scad_text)
+                mesh = meshes.meshed(node, build, mat)
+                slots[k] = None if mesh is None else _polyhedral(build, *mesh, colour)
                 continue
             raise _unsupported(node, build, _NOT_HELD[build.reading is Reading.MESHED])
         if node.name in PRIMITIVES:
@@ -737,6 +738,46 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
     for node, own, slots, k in reversed(frames):
         slots[k] = _operator(node, own, build)
     return top[0]
+
+
+def _polyhedral(build: _Build, verts: np.ndarray, faces, what: str, colour) -> tuple[str, str] | None:
+    """A closed polyhedral mesh (a ``polyhedron()``, OpenSCAD's mesh of a subtree) as the union
+    (``+``) of its convex cells (:mod:`csgcheck.scenes.convex_cells`), each the PLANEs of its
+    faces joined by ``*`` (balanced trees); None for no cell. ``what`` names the mesh in a
+    refusal (one that is not closed, at the node being read)."""
+    from csgcheck.scenes import convex_cells
+
+    _check_vertices(verts, build)
+    try:
+        tris = convex_cells.closed_triangles(verts, faces, what)
+        cells = convex_cells.convex_cells(verts, tris, what)
+    except convex_cells.MeshError as exc:
+        raise build.refused(str(exc)) from None
+    matl = build.material(colour)
+    operands = []
+    for cell in cells:
+        cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in cell.planes]
+        operands.append(_balanced(build, "*", cuts))
+        build.points.append(cell.vertices)
+        build.point_origins.append((build.node.line, build.node.column))
+    return _balanced(build, "+", operands) if operands else None
+
+
+def read_mesh(verts: np.ndarray, faces, path: str, name: str = "mesh") -> Scene:
+    """The scene of one closed mesh (a mesh file's: ``openscad_meshes.load_mesh``) as its convex
+    PLANE cells, framed as an imported model is (:func:`framed`). Raises SceneError (one line at
+    ``path``) for a mesh that is no closed solid or that ``.RT`` cannot hold."""
+    build = _Build(path)
+    build.node = Node("mesh", {})
+    with np.errstate(all="ignore"):
+        verts, faces = meshes.merged(np.asarray(verts, float), faces)
+        _polyhedral(build, verts, faces, "the mesh", DEFAULT_COLOUR)
+    if not build.primitives:
+        raise SceneError("the mesh has no solid", path, 1, 1)
+    materials = tuple(_material(n, c) for c, n in build.colours.items())
+    scene = framed(tuple(build.primitives), tuple(build.csg), materials, name, build.points)
+    _check_framing(scene, build)
+    return scene
 
 
 #: The refusal of a node neither reading holds: as meant, and meshed without OpenSCAD at hand.

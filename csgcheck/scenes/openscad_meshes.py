@@ -22,7 +22,6 @@ from collections.abc import Callable
 import numpy as np
 
 from csgcheck.scenes import convex_cells
-from csgcheck.scenes.model import Plane
 
 #: A mesher: OpenSCAD code of one solid and the folder its relative file names resolve in, to
 #: that solid's mesh ``(vertices (V, 3), faces: lists of vertex indices)``. Raises
@@ -41,9 +40,11 @@ MESHED_NODES = frozenset(
 )  # fmt: skip
 
 
-def polyhedron(node, build, mat: np.ndarray, colour) -> tuple[str, str] | None:
-    """``polyhedron(points, faces)`` under the frame ``mat`` as convex PLANE cells, exactly (its
-    faces' winding checked as OpenSCAD checks it: :func:`convex_cells.closed_triangles`)."""
+def polyhedron(node, build, mat: np.ndarray) -> tuple[np.ndarray, list[list[int]], str]:
+    """``polyhedron(points, faces)`` under the frame ``mat``: its vertices, faces and their name
+    for messages, checked to be numbers and indices (``build.refused`` words a refusal); the
+    caller makes its convex PLANE cells, its faces' winding checked as OpenSCAD checks it
+    (:func:`convex_cells.closed_triangles`)."""
     points, faces = node.args.get("points"), node.args.get("faces", node.args.get("triangles"))
     if not (isinstance(points, list) and all(_point(p) for p in points) and len(points) >= 4):
         raise build.refused(f"points = {_short(points)}, expected a list of 4 or more [x, y, z] numbers")
@@ -53,15 +54,16 @@ def polyhedron(node, build, mat: np.ndarray, colour) -> tuple[str, str] | None:
         raise build.refused("its frame flattens it (a singular matrix)")
     local = np.array(points, float)
     verts = local @ mat[:3, :3].T + mat[:3, 3]
-    return _solid_of(build, verts, [[int(i) for i in f] for f in faces], colour, "its faces")
+    return verts, [[int(i) for i in f] for f in faces], "its faces"
 
 
-def meshed(node, build, mat: np.ndarray, colour, text_of: Callable[[object, str | None], str]):
-    """A subtree as OpenSCAD meshes it (``build.mesher``), under the frame ``mat``, as convex
-    PLANE cells; ``text_of(node, folder)`` writes the subtree back as OpenSCAD code."""
+def meshed(node, build, mat: np.ndarray) -> tuple[np.ndarray, list[list[int]], str] | None:
+    """A subtree as OpenSCAD meshes it (``build.mesher``, its code :func:`scad_text`), under the
+    frame ``mat``: vertices, faces and their name for messages; None where OpenSCAD makes
+    nothing of it. The caller makes its convex PLANE cells."""
     if np.linalg.det(mat[:3, :3]) == 0.0:
         raise build.refused("its frame flattens it (a singular matrix)")
-    code = text_of(node, build.folder)
+    code = scad_text(node, build.folder)
     try:
         verts, faces = build.mesher(code, build.folder)
     except convex_cells.MeshError as exc:
@@ -69,8 +71,7 @@ def meshed(node, build, mat: np.ndarray, colour, text_of: Callable[[object, str 
     if not len(faces):
         return None  # OpenSCAD makes nothing of it
     verts, faces = merged(np.asarray(verts, float), faces)
-    verts = verts @ mat[:3, :3].T + mat[:3, 3]
-    return _solid_of(build, verts, faces, colour, "OpenSCAD's mesh of it")
+    return verts @ mat[:3, :3].T + mat[:3, 3], faces, "OpenSCAD's mesh of it"
 
 
 def merged(verts: np.ndarray, faces) -> tuple[np.ndarray, list[list[int]]]:
@@ -88,27 +89,6 @@ def merged(verts: np.ndarray, faces) -> tuple[np.ndarray, list[list[int]]]:
         if len(set(f)) >= 3:
             out.append(f)
     return unique, out
-
-
-def _solid_of(build, verts: np.ndarray, faces, colour, what: str) -> tuple[str, str] | None:
-    from csgcheck.scenes.openscad_csg import _balanced, _check_vertices
-
-    _check_vertices(verts, build)
-    try:
-        tris = convex_cells.closed_triangles(verts, faces, what)
-        cells = convex_cells.convex_cells(verts, tris, what)
-    except convex_cells.MeshError as exc:
-        raise build.refused(str(exc)) from None
-    if not cells:
-        return None
-    matl = build.material(colour)
-    operands = []
-    for cell in cells:
-        cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in cell.planes]
-        operands.append(_balanced(build, "*", cuts))
-        build.points.append(cell.vertices)
-        build.point_origins.append((build.node.line, build.node.column))
-    return _balanced(build, "+", operands)
 
 
 def _point(p) -> bool:
@@ -250,22 +230,3 @@ def load_mesh(path, where: str) -> tuple[np.ndarray, list[list[int]]]:
 
 #: The largest mesh file read: as large as the largest ``.csg`` (``openscad_csg.MAX_MODEL_BYTES``).
 MAX_MESH_BYTES = 32 << 20
-
-
-def read_mesh(verts: np.ndarray, faces, path: str, name: str = "mesh"):
-    """The scene of one closed mesh (its convex PLANE cells, framed as an imported model is:
-    ``openscad_csg.framed``). Raises SceneError (one line at ``path``) for a mesh that is no
-    closed solid or that ``.RT`` cannot hold."""
-    from csgcheck.scenes import openscad_csg as oc
-
-    build = oc._Build(path)
-    build.node = oc.Node("mesh", {})
-    with np.errstate(all="ignore"):
-        verts, faces = merged(np.asarray(verts, float), faces)
-        _solid_of(build, verts, faces, oc.DEFAULT_COLOUR, "the mesh")
-    if not build.primitives:
-        raise oc.SceneError("the mesh has no solid", path, 1, 1)
-    materials = tuple(oc._material(n, c) for c, n in build.colours.items())
-    scene = oc.framed(tuple(build.primitives), tuple(build.csg), materials, name, build.points)
-    oc._check_framing(scene, build)
-    return scene

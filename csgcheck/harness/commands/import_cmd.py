@@ -61,7 +61,7 @@ def _mesh(model: Path, out: Path) -> int:
 
     where = _shown_path(model)
     verts, faces = openscad_meshes.load_mesh(model, where)
-    scene = openscad_meshes.read_mesh(verts, faces, where, name=model.stem)
+    scene = openscad_csg.read_mesh(verts, faces, where, name=model.stem)
     header = f"imported by csgcheck from {_shown_path(model.name)}, a mesh as convex cells of PLANEs\n"
     rt_writer.write(scene, out, header=header)
     say(
