@@ -19,10 +19,15 @@ docs/openscad-csg-export.md. The mapping:
 - the ``%`` modifier's subtree is left out (OpenSCAD's render and export leave it out too),
   ``#`` is kept (it only highlights).
 
-Anything else (``polyhedron``, ``linear_extrude``, ``rotate_extrude``, ``hull``,
-``minkowski``, ``import``, ``text``, ``surface``, ``projection``, 2D nodes, ``resize``, as
-meant a sphere or cylinder under a frame that deforms it) is a :class:`SceneError` naming the
-node and its line and column in the ``.csg``.
+- ``polyhedron(points, faces)`` is the union (``+``) of its convex cells, each the PLANEs of
+  its faces joined by ``*``, exactly, in both readings (issue 44,
+  :mod:`csgcheck.scenes.convex_cells`; its winding checked as OpenSCAD checks it).
+
+Anything else (``linear_extrude``, ``rotate_extrude``, ``hull``, ``minkowski``, ``import``,
+``text``, ``surface``, ``projection``, 2D nodes, ``resize``, as meant a sphere or cylinder under
+a frame that deforms it) is, as meant, a :class:`SceneError` naming the node and its line and
+column in the ``.csg``; in the meshed reading with a mesher at hand (``csgcheck import``), its
+subtree is OpenSCAD's own mesh of it, as convex PLANE cells (:mod:`csgcheck.scenes.openscad_meshes`).
 
 That is the reading *as meant* (:attr:`Reading.MEANT`). The reading *as OpenSCAD meshes it*
 (:attr:`Reading.MESHED`, ``csgcheck import --reading meshed``) differs only in spheres and
