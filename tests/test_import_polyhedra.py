@@ -185,11 +185,11 @@ def test_a_2d_model_is_one_line_in_the_meshed_reading_and_nothing_is_written(tmp
     assert "square():" in err and "not a 3D object" in err
 
 
-def test_stl_and_off_meshes_import_directly(tmp_path):
+def test_stl_off_and_3mf_meshes_import_directly(tmp_path):
     mesh = trimesh.Trimesh(np.array(L_POINTS, float), convex_cells.closed_triangles(np.array(L_POINTS, float), L_FACES))
     p = _points((0, 0, 0), (2, 2, 1))
     off = _decided(p, _in_l, 1e-6)
-    for suffix in ("stl", "off"):
+    for suffix in ("stl", "off", "3mf"):
         path = tmp_path / f"l.{suffix}"
         mesh.export(str(path))
         out = tmp_path / f"l_{suffix}.rt"
