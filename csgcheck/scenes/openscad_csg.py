@@ -19,10 +19,15 @@ docs/openscad-csg-export.md. The mapping:
 - the ``%`` modifier's subtree is left out (OpenSCAD's render and export leave it out too),
   ``#`` is kept (it only highlights).
 
-Anything else (``polyhedron``, ``linear_extrude``, ``rotate_extrude``, ``hull``,
-``minkowski``, ``import``, ``text``, ``surface``, ``projection``, 2D nodes, ``resize``, as
-meant a sphere or cylinder under a frame that deforms it) is a :class:`SceneError` naming the
-node and its line and column in the ``.csg``.
+- ``polyhedron(points, faces)`` is the union (``+``) of its convex cells, each the PLANEs of
+  its faces joined by ``*``, exactly, in both readings (issue 44,
+  :mod:`csgcheck.scenes.convex_cells`; its winding checked as OpenSCAD checks it).
+
+Anything else (``linear_extrude``, ``rotate_extrude``, ``hull``, ``minkowski``, ``import``,
+``text``, ``surface``, ``projection``, 2D nodes, ``resize``, as meant a sphere or cylinder under
+a frame that deforms it) is, as meant, a :class:`SceneError` naming the node and its line and
+column in the ``.csg``; in the meshed reading with a mesher at hand (``csgcheck import``), its
+subtree is OpenSCAD's own mesh of it, as convex PLANE cells (:mod:`csgcheck.scenes.openscad_meshes`).
 
 That is the reading *as meant* (:attr:`Reading.MEANT`). The reading *as OpenSCAD meshes it*
 (:attr:`Reading.MESHED`, ``csgcheck import --reading meshed``) differs only in spheres and
@@ -52,6 +57,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from csgcheck.scenes import openscad_meshes as meshes
 from csgcheck.scenes import openscad_polyhedra as polyhedra
 from csgcheck.scenes import rt_reader
 from csgcheck.scenes.errors import SceneError
@@ -82,6 +88,9 @@ UNIONS = frozenset({"group", "union", "render"})
 PRIMITIVES = frozenset({"cube", "sphere", "cylinder"})
 #: Nodes that are CSG geometry or structure, mapped by :func:`_solid`.
 SUPPORTED = UNIONS | {"difference", "intersection", "multmatrix", "color"} | PRIMITIVES
+#: Polyhedral nodes read as unions of convex PLANE cells (:mod:`csgcheck.scenes.openscad_meshes`):
+#: ``polyhedron`` in both readings, exactly.
+POLYHEDRA = frozenset({"polyhedron"})
 #: The default colour of OpenSCAD's CGAL faces (#f9d72c, src/colormap.cc "Cornfield"),
 #: for primitives under no ``color()``.
 DEFAULT_COLOUR = (0.976, 0.843, 0.173)
@@ -293,7 +302,10 @@ class Reading(enum.Enum):
         """What the reading makes of the primitives, for the ``.rt`` file's header."""
         if self is Reading.MEANT:
             return "its primitives as meant"
-        return "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs)"
+        return (
+            "its spheres and cylinders as OpenSCAD meshes them (convex polyhedra of PLANEs), a polyhedron "
+            "and every other solid as convex cells of PLANEs (the others' from OpenSCAD's mesh)"
+        )
 
 
 #: Faults the self-test and ``compare --import-fault`` plant in the importer (issue 39): every
@@ -385,6 +397,11 @@ class _Build:
     warnings: list[str] = field(default_factory=list)
     #: the first empty primitive's node, where a model of nothing else is refused
     first_empty: Node | None = None
+    #: in the meshed reading, what meshes a subtree through OpenSCAD (``openscad_meshes.Mesher``;
+    #: None: such a subtree is refused)
+    mesher: object = None
+    #: the folder the model's relative file names resolve in (``import``, ``surface``)
+    folder: str | None = None
 
     def combine(self, op: str, operands: list[tuple[str, str]]) -> tuple[str, str] | None:
         """``operands`` folded left by ``op`` into CSG lines; the last result (None: none)."""
@@ -769,10 +786,15 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
         if "%" in node.modifiers or "*" in node.modifiers:
             continue
         build.node = node
+        if node.name in POLYHEDRA:
+            slots[k] = _polyhedral(build, *meshes.polyhedron(node, build, mat), colour)
+            continue
         if node.name not in SUPPORTED:
-            raise _unsupported(
-                node, build, "not a solid .RT can hold (its CSG holds boxes, spheres, cylinders, cones and planes)"
-            )
+            if build.reading is Reading.MESHED and build.mesher is not None:
+                mesh = meshes.meshed(node, build, mat)
+                slots[k] = None if mesh is None else _polyhedral(build, *mesh, colour)
+                continue
+            raise _unsupported(node, build, _NOT_HELD[build.reading is Reading.MESHED])
         if node.name in PRIMITIVES:
             if node.children:
                 raise _unsupported(node, build, "a primitive with children")
@@ -797,6 +819,56 @@ def _solid(root: Node, build: _Build) -> tuple[str, str] | None:
     for node, own, slots, k in reversed(frames):
         slots[k] = _operator(node, own, build)
     return top[0]
+
+
+def _polyhedral(build: _Build, verts: np.ndarray, faces, what: str, colour) -> tuple[str, str] | None:
+    """A closed polyhedral mesh (a ``polyhedron()``, OpenSCAD's mesh of a subtree) as the union
+    (``+``) of its convex cells (:mod:`csgcheck.scenes.convex_cells`), each the PLANEs of its
+    faces joined by ``*`` (balanced trees); None for no cell. ``what`` names the mesh in a
+    refusal (one that is not closed, at the node being read)."""
+    from csgcheck.scenes import convex_cells
+
+    _check_vertices(verts, build)
+    try:
+        tris = convex_cells.closed_triangles(verts, faces, what)
+        cells = convex_cells.convex_cells(verts, tris, what)
+    except convex_cells.MeshError as exc:
+        raise build.refused(str(exc)) from None
+    matl = build.material(colour)
+    operands = []
+    for cell in cells:
+        cuts = [build.add(lambda name, c=c: Plane(tuple(float(x) for x in c), matl, name), "F") for c in cell.planes]
+        # the cell lies in its vertices' box (its PLANEs' overlap is all of space): what the camera frames
+        lo, hi = np.min(cell.vertices, axis=0), np.max(cell.vertices, axis=0)
+        operands.append(build.bound(_balanced(build, "*", cuts), lo, hi))
+        build.points.append(cell.vertices)
+        build.point_origins.append((build.node.line, build.node.column))
+    return _balanced(build, "+", operands) if operands else None
+
+
+def read_mesh(verts: np.ndarray, faces, path: str, name: str = "mesh") -> Scene:
+    """The scene of one closed mesh (a mesh file's: ``openscad_meshes.load_mesh``) as its convex
+    PLANE cells, framed as an imported model is (:func:`framed`). Raises SceneError (one line at
+    ``path``) for a mesh that is no closed solid or that ``.RT`` cannot hold."""
+    build = _Build(path)
+    build.node = Node("mesh", {})
+    with np.errstate(all="ignore"):
+        verts, faces = meshes.merged(np.asarray(verts, float), faces)
+        _polyhedral(build, verts, faces, "the mesh", DEFAULT_COLOUR)
+    if not build.primitives:
+        raise SceneError("the mesh has no solid", path, 1, 1)
+    materials = tuple(_material(n, c) for c, n in build.colours.items())
+    scene = framed(tuple(build.primitives), tuple(build.csg), materials, name, build.points)
+    _check_framing(scene, build)
+    return scene
+
+
+#: The refusal of a node neither reading holds: as meant, and meshed without OpenSCAD at hand.
+_NOT_HELD = (
+    "not a solid .RT can hold as meant (its CSG holds boxes, spheres, cylinders, cones and planes; "
+    "--reading meshed takes it through OpenSCAD's mesh of it)",
+    "not a solid .RT can hold without OpenSCAD's mesh of it (read a .scad or .csg through csgcheck import)",
+)
 
 
 def _operator(node: Node, operands: list, build: _Build) -> tuple[str, str] | None:
@@ -842,11 +914,13 @@ class Imported:
         return f"{name} ({self.path}:{line}:{column})" if line else name
 
 
-def read_text(text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT) -> Scene:
+def read_text(
+    text: str, path: str = "<string>", name: str | None = None, reading: Reading = Reading.MEANT, **kwargs
+) -> Scene:
     """The scene of OpenSCAD CSG ``text`` in ``reading`` (see the module docstring), with a
     camera, a lamp and materials that frame it (:func:`framed`). Raises SceneError
     (path:line:column) for text that is no ``.csg`` and for a node ``.RT`` cannot hold."""
-    return read_model(text, path, name, reading).scene
+    return read_model(text, path, name, reading, **kwargs).scene
 
 
 def read_model(
@@ -855,16 +929,20 @@ def read_model(
     name: str | None = None,
     reading: Reading = Reading.MEANT,
     faults: frozenset[str] = frozenset(),
+    mesher=None,
+    folder: str | None = None,
 ) -> Imported:
     """:func:`read_text`'s scene with each primitive's node and OpenSCAD's own deviation;
-    ``faults`` planted (:data:`IMPORT_FAULTS`)."""
+    ``faults`` planted (:data:`IMPORT_FAULTS`). ``mesher`` (``openscad_meshes.Mesher``): in the
+    meshed reading, how a subtree no other node reading holds is meshed by OpenSCAD, its
+    relative file names resolved in ``folder``."""
     unknown = set(faults) - set(IMPORT_FAULTS)
     if unknown:
         raise ValueError(f"import faults {sorted(unknown)}, expected some of {sorted(IMPORT_FAULTS)}")
     nodes = parse(text, path)
     if any("!" in n.modifiers for n in nodes):
         nodes = [n for n in nodes if "!" in n.modifiers]
-    build = _Build(path, reading=reading, faults=frozenset(faults))
+    build = _Build(path, reading=reading, faults=frozenset(faults), mesher=mesher, folder=folder)
     with np.errstate(all="ignore"):  # overflows are found by the checks (_check_primitive), not warned of
         top = [op for n in nodes if (op := _solid(n, build)) is not None]
     root = build.combine("+", top)

@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from csgcheck.scenes import Scene, csg, transform
 from csgcheck.scenes.ids import BACKGROUND, LAMP
 from csgcheck.scenes.model import Box, Cone, Cylinder, Ground, Material, Plane, Polygon, Primitive, Sphere
@@ -266,8 +268,10 @@ def translate(
     ]
     lines += _lights(scene, mode)
     union = "merge" if eye_inside(scene) else "union"
-    for tree in csg.forest(scene):
-        lines.append(_object(scene, tree, mode, union))
+    trees = csg.forest(scene)
+    bounds = cell_bounds(scene, trees)
+    for tree in trees:
+        lines.append(_object(scene, tree, mode, union, bounds))
     return Translation("\n".join(lines) + "\n", mode, deviations, notes)
 
 
@@ -294,9 +298,55 @@ def _lights(scene: Scene, mode: str) -> list[str]:
     return out
 
 
-def _object(scene: Scene, tree: csg.Tree, mode: str, union: str = "union") -> str:
+#: A cell's bounding box is its vertices' box grown by this share of its size and of its reach
+#: from the origin, on every side: POV-Ray keeps its bounding boxes in float (``BBoxScalar``,
+#: source/core/bounding/boundingbox.h), 6e-8 of a coordinate, and a box that rounding shrinks
+#: inside the cell would drop its edge pixels.
+BOUND_MARGIN = 1e-5
+
+
+def cell_bounds(scene: Scene, trees=None) -> dict[int, tuple[tuple[float, ...], tuple[float, ...]]]:
+    """Per convex cell (``id`` of the root of a bounded intersection of PLANEs,
+    ``translators.polyhedra.find``) that is not subtracted, the box of its vertices, for its
+    ``bounded_by``.
+
+    Why: POV-Ray gives a plane an infinite bounding box ("it's always infinite",
+    source/core/shape/plane.cpp ``Plane::Compute_BBox``) and an intersection the intersection of
+    its children's (source/core/shape/csg.cpp ``CSG::Compute_BBox``): an intersection of planes
+    stays unbounded, and every ray, shadow feelers too, meets every plane of every cell. With a
+    ``bounded_by`` box the cell's bounding box is that box, and a ray that misses it skips the
+    cell (``Ray_In_Bound`` before ``All_Intersections``, csg.cpp; POV-Ray 3.7 reference,
+    "Bounded_By"). The box holds the whole cell (it is convex: its vertices' box), so the inside
+    tests that use the bounding box are exact too, and ``bounded_by`` does not clip: the picture
+    is the same (tests/test_import_polyhedra.py). Measured and not done: a box per plane (its
+    face's) costs more than it saves, the ray's box test dearer than the plane's own (Basics/logo
+    meshed, 80x60, one thread: 12.9 s of CPU against 8.6 s); a box per ``*`` node of a cell's
+    tree (its faces' box) loses pixels, since that box does not hold the node's half-spaces and
+    POV-Ray rejects inside tests by it (604 of 4720 pixels of a star prism). A subtracted cell
+    (inverted by ``difference``) is left as it is. ``trees``: the forest whose nodes the ids are
+    of (``csg.forest(scene)``, built anew when not given)."""
+    from csgcheck.translators import polyhedra
+
+    out: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+    for root, poly in polyhedra.find(scene, trees).items():
+        if poly.empty or poly.subtracted:
+            continue
+        v = poly.vertices
+        pad = BOUND_MARGIN * (float(np.ptp(v, axis=0).max()) + float(np.abs(v).max()))
+        out[id(root)] = (tuple(float(x) for x in v.min(axis=0) - pad), tuple(float(x) for x in v.max(axis=0) + pad))
+    return out
+
+
+def _bound_text(box) -> str:
+    lo, hi = box
+    return f"bounded_by {{ box {{ {vector(lo)}, {vector(hi)} }} }}"
+
+
+def _object(scene: Scene, tree: csg.Tree, mode: str, union: str = "union", bounds=None) -> str:
     """A top-level solid as nested SDL (iteratively built, any depth); ``union`` is the
-    word for ``+`` (``merge`` where the eye lies inside a solid: :func:`eye_inside`)."""
+    word for ``+`` (``merge`` where the eye lies inside a solid: :func:`eye_inside`);
+    ``bounds`` (:func:`cell_bounds`): a ``bounded_by`` box per convex cell of PLANEs."""
+    bounds = bounds or {}
     words = {"+": union, "*": "intersection", "-": "difference"}
     text: dict[int, str] = {}
     for node in csg.postorder(tree):
@@ -306,5 +356,7 @@ def _object(scene: Scene, tree: csg.Tree, mode: str, union: str = "union") -> st
             text[id(node)] = f"{_shape(p)} // {comment_text(p.name)}\n{tex}\n}}"
         else:
             body = text.pop(id(node.left)) + "\n" + text.pop(id(node.right))
+            if id(node) in bounds:
+                body += "\n" + _bound_text(bounds[id(node)])
             text[id(node)] = f"{words[node.op]} {{ // {comment_text(node.name)}\n{body}\n}}"
     return text[id(tree)]
