@@ -246,3 +246,25 @@ def test_pov_bounds_on_the_cells_change_no_pixel(tmp_path):
         pictures.append(np.asarray(Image.open(tmp_path / f"{name}.png")))
     assert (pictures[1].sum(axis=-1) > 0).sum() > 1000  # the star is in the picture
     assert np.array_equal(pictures[0], pictures[1])
+
+
+def test_an_imported_polyhedron_is_framed_and_compared_with_its_witness(tmp_path, capsys):
+    """A polyhedron away from the origin is framed by its cells' vertices (its PLANEs' overlap is
+    all of space), and ``compare`` of the imported scene judges it against OpenSCAD's own mesh
+    of the model: the witness's allowance for an unbounded PLANE is taken where the model is
+    (before: NaN pixels and a traceback)."""
+    source = f"translate([30, 40, 5]) scale(10) {_polyhedron(L_POINTS, L_FACES)}"
+    code, out = _import(tmp_path, source)
+    assert code == 0
+    capsys.readouterr()
+    assert main(["compare", str(out), "--size", "48x30", "--renderers", "ref,pov"]) == 0
+    said = capsys.readouterr()
+    assert " agree" in said.out.splitlines()[0] and "Traceback" not in said.err and "Warning" not in said.err
+    assert np.mean(_shown(out)) > 0.1  # framed: the model fills a good part of the picture
+
+
+def _shown(scene_file: Path) -> np.ndarray:
+    from csgcheck.reference_renderer import render
+    from csgcheck.scenes.request import RenderRequest
+
+    return render(read(scene_file), RenderRequest(size=(48, 30))).ids >= 0

@@ -267,7 +267,7 @@ class ModelWitness:
     def witness(self, scene: Scene, request: RenderRequest) -> WitnessOutput:
         from csgcheck.harness.renderers.mesh import cast
         from csgcheck.scenes import Camera
-        from csgcheck.scenes.geometry import bounding_sphere
+        from csgcheck.scenes.geometry import bounding_sphere, primitive_bounds
         from csgcheck.translators.mesh import TriangleMesh
         from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
 
@@ -288,12 +288,27 @@ class ModelWitness:
         out = WitnessOutput(hit, depth)
         # the STL's float32 vertices: each moved by up to sqrt(3) STL_ROUNDING of the largest coordinate
         rounding = math.sqrt(3.0) * STL_ROUNDING * float(np.abs(verts).max()) if len(verts) else 0.0
+        # an unbounded primitive (a polyhedron's PLANEs) is seen where the model is: the
+        # witness mesh's own bounding sphere, whose nearest point gives the most pixels a unit
+        model_sphere = _sphere_about(verts) if len(verts) else None
         for i, p in enumerate(scene.primitives):
             out.nodes[i] = self.imported.node(p.name)
             if p.name in self.imported.deviations or rounding > 0:
                 d = out.deviation[i] = self.imported.deviations.get(p.name, 0.0) + rounding
-                out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, *bounding_sphere(p)))
+                if np.all(np.isfinite(primitive_bounds(p))):
+                    sphere = bounding_sphere(p)
+                elif model_sphere is not None:
+                    sphere = model_sphere
+                else:
+                    continue
+                out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, *sphere))
         return out
+
+
+def _sphere_about(verts: np.ndarray) -> tuple[tuple[float, float, float], float]:
+    """The centre and radius of the sphere about the box of ``verts``."""
+    lo, hi = np.min(verts, axis=0), np.max(verts, axis=0)
+    return tuple(float(x) for x in (lo + hi) / 2), float(np.linalg.norm(hi - lo)) / 2  # type: ignore[return-value]
 
 
 #: The ``.rt`` header line ``csgcheck import`` writes naming the model (relative to the scene's
