@@ -321,4 +321,7 @@ def test_shadow_and_reflection_edges_moved_a_pixel_or_two_are_caught():
     rows = selftest.run(scene, EDGE_FAULTS, SIZE, renderers=["ref", "pov"])
     assert [selftest.describe(r) for r in rows if not (r.relevant and r.caught)] == []
     table = selftest.guards(rows)
-    assert {g.kind for g in table} == {Diagnosis.LIGHT_PATH_EDGE} and all(g.ok for g in table)
+    # the kinds that could hide these faults: the light-path edge, and Mitsuba's shadow
+    # terminator (selftest.GUARDS, issue 42), which guards the same shadow-edge faults
+    assert {g.kind for g in table} == {Diagnosis.LIGHT_PATH_EDGE, Diagnosis.SHADOW_TERMINATOR}
+    assert all(g.ok for g in table)

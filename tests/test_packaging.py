@@ -63,8 +63,13 @@ def _distributions(modules: dict[str, str]) -> dict[str, str]:
     return out
 
 
+#: The optional extras (issue 42's second witnesses): what they import is theirs to declare.
+EXTRAS = ("occt", "mitsuba")
+
+
 def test_what_the_runtime_imports_is_a_runtime_dependency():
-    runtime = {_name(r) for r in PROJECT["dependencies"]}
+    extras = [r for extra in EXTRAS for r in PROJECT["optional-dependencies"][extra]]
+    runtime = {_name(r) for r in PROJECT["dependencies"] + extras}
     used = _distributions(_imports(RUNTIME))
     used.pop("pytest", None)  # csgcheck/pytest_plugin.py: loaded by pytest only
     missing = {d: where for d, where in used.items() if d not in runtime}
@@ -72,7 +77,8 @@ def test_what_the_runtime_imports_is_a_runtime_dependency():
 
 
 def test_what_tests_and_tools_import_is_declared_and_every_dependency_is_locked():
-    declared = {_name(r) for r in PROJECT["dependencies"] + PROJECT["optional-dependencies"]["dev"]}
+    extras = [r for extra in (*EXTRAS, "dev") for r in PROJECT["optional-dependencies"][extra]]
+    declared = {_name(r) for r in PROJECT["dependencies"] + extras}
     used = _distributions(_imports(["tests", "tools", "benchmarks", "examples"]))
     missing = {d: where for d, where in used.items() if d not in declared}
     assert not missing, f"imported but not declared (dependencies or dev): {missing}"

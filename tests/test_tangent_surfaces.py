@@ -154,7 +154,9 @@ def test_openscad_example022_imported_is_explained(tmp_path):
     cmp = compare(scenes.read(out), RenderRequest(), ["ref", "scad", "mesh"])
     assert not cmp.unexplained, [f.detail for f in cmp.unexplained]
     united = [f for f in cmp.flags if f.diagnosis is Diagnosis.UNITED_SURFACES]
-    assert len(united) == 5 and all(f.explained for f in united)  # scad 3, mesh 2 (POV-Ray's 2 not compared here)
+    # scad 6, mesh 4 since issue 44 framed imports by the solid as evaluated (5 before: the
+    # camera framed the primitives as written, the model smaller in the picture)
+    assert len(united) == 10 and all(f.explained for f in united)
     within = [f for f in cmp.flags if f.diagnosis is Diagnosis.WITHIN_DEVIATIONS]
     assert len(within) == 8 and {f.renderer for f in within} == {"scad", "mesh"}
     assert _assert_evidence(cmp) == 8
