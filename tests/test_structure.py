@@ -269,4 +269,4 @@ def test_csgcheck_render_imports_neither_the_judge_nor_the_adapters(tmp_path):
     assert "csgcheck.reference_renderer.raycast" in imported  # what it does need
     heavy = {"scipy", "matplotlib", "csgcheck.harness.judge.compare", "csgcheck.harness.renderers.povray"}
     assert not heavy & imported
-    assert render_cmd.LAMP_ID == external.LAMP_ID  # the contract's value, written without importing it
+    assert render_cmd.LAMP_PNG == external.LAMP_ID  # the contract's value, from scenes/ids.py for both

@@ -57,7 +57,13 @@ def primitive_bounds(p) -> np.ndarray:
 def bounding_sphere(p) -> tuple[tuple[float, float, float], float]:
     """The centre and radius of the sphere about :func:`primitive_bounds` (a bounded primitive)."""
     b = primitive_bounds(p)
-    return tuple(float(x) for x in (b[:3] + b[3:]) / 2), float(np.linalg.norm(b[3:] - b[:3])) / 2  # type: ignore[return-value]
+    return box_sphere(b[:3], b[3:])
+
+
+def box_sphere(lo, hi) -> tuple[tuple[float, float, float], float]:
+    """The centre and radius of the sphere about the box ``lo``-``hi``."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return tuple(float(x) for x in (lo + hi) / 2), float(np.linalg.norm(hi - lo)) / 2  # type: ignore[return-value]
 
 
 def scene_extent(scene: Scene) -> tuple[float, float]:

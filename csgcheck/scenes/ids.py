@@ -15,3 +15,6 @@ BACKGROUND = -1
 LAMP = -2
 #: A pixel whose colour names no primitive for sure (left out of comparisons).
 UNDECIDED = -3
+#: A lamp in the renderer contract's 16-bit ``ids.png``, which holds each index + 1 (0 the
+#: background): what ``csgcheck render --ids`` writes and ``renderers/external.py`` reads.
+LAMP_PNG = 65535

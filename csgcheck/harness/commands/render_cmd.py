@@ -26,11 +26,8 @@ from csgcheck.reference_renderer.build import BuildError, OpenCLUnavailableError
 from csgcheck.reference_renderer.program import ProgramError
 from csgcheck.reference_renderer.raycast import Program
 from csgcheck.scenes import images
+from csgcheck.scenes.ids import LAMP, LAMP_PNG
 from csgcheck.scenes.request import RenderRequest
-
-#: ``ids.png``'s value of a lamp in the renderer contract (``renderers/external.py``, which
-#: this command's output satisfies; not imported, as it brings the judge along)
-LAMP_ID = 65535
 
 
 def default_output(scene) -> Path:
@@ -79,7 +76,7 @@ def save_ids(path: Path, prim: np.ndarray) -> None:
         with images.atomic_output(path) as f:
             np.save(f, prim.astype(np.int32))
         return
-    ids = np.where(prim == -2, LAMP_ID, prim + 1).astype(np.uint16)
+    ids = np.where(prim == LAMP, LAMP_PNG, prim + 1).astype(np.uint16)
     images.write(path, ids)
 
 
@@ -92,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.ids, "--ids")
         require(Path(args.ids).suffix.lower() in (".png", ".npy"), f"--ids {args.ids}: expected a .png or .npy file")
         require(
-            Path(args.ids).suffix.lower() == ".npy" or len(scene.primitives) < LAMP_ID - 1,
+            Path(args.ids).suffix.lower() == ".npy" or len(scene.primitives) < LAMP_PNG - 1,
             f"--ids {args.ids}: {len(scene.primitives)} primitives do not fit a 16-bit PNG; write a .npy",
         )
     size = args.size or (scene.resolution.xres, scene.resolution.yres)

@@ -63,7 +63,7 @@ from csgcheck.harness.renderers.model import FULL, RendererModel
 from csgcheck.harness.renderers.predictor import CoincidentShadowRays
 from csgcheck.scenes import Scene, transform
 from csgcheck.scenes.geometry import scene_extent
-from csgcheck.scenes.ids import LAMP
+from csgcheck.scenes.ids import LAMP, LAMP_PNG
 from csgcheck.scenes.request import RenderRequest
 from csgcheck.scenes.rt_reader import quote
 
@@ -71,8 +71,8 @@ from csgcheck.scenes.rt_reader import quote
 PLACEHOLDERS = ("scene", "width", "height", "out", "nudge")
 #: A renderer's name: what ``--renderers`` and the report call it.
 NAME = re.compile(r"[a-z][a-z0-9_-]{0,31}")
-#: ID value of a lamp in ``ids.png``.
-LAMP_ID = 65535
+#: ID value of a lamp in ``ids.png`` (one definition, for this reader and the writer, ``csgcheck render``).
+LAMP_ID = LAMP_PNG
 
 
 class ColourEncoding(StrEnum):

@@ -267,7 +267,7 @@ class ModelWitness:
     def witness(self, scene: Scene, request: RenderRequest) -> WitnessOutput:
         from csgcheck.harness.renderers.mesh import cast
         from csgcheck.scenes import Camera
-        from csgcheck.scenes.geometry import bounding_sphere, primitive_bounds
+        from csgcheck.scenes.geometry import bounding_sphere, box_sphere, primitive_bounds
         from csgcheck.translators.mesh import TriangleMesh
         from csgcheck.translators.tessellation import nearest_distance, pixels_per_unit
 
@@ -290,7 +290,7 @@ class ModelWitness:
         rounding = math.sqrt(3.0) * STL_ROUNDING * float(np.abs(verts).max()) if len(verts) else 0.0
         # an unbounded primitive (a polyhedron's PLANEs) is seen where the model is: the
         # witness mesh's own bounding sphere, whose nearest point gives the most pixels a unit
-        model_sphere = _sphere_about(verts) if len(verts) else None
+        model_sphere = box_sphere(verts.min(axis=0), verts.max(axis=0)) if len(verts) else None
         for i, p in enumerate(scene.primitives):
             out.nodes[i] = self.imported.node(p.name)
             if p.name in self.imported.deviations or rounding > 0:
@@ -303,12 +303,6 @@ class ModelWitness:
                     continue
                 out.deviation_px[i] = d * pixels_per_unit(cam, nearest_distance(cam, *sphere))
         return out
-
-
-def _sphere_about(verts: np.ndarray) -> tuple[tuple[float, float, float], float]:
-    """The centre and radius of the sphere about the box of ``verts``."""
-    lo, hi = np.min(verts, axis=0), np.max(verts, axis=0)
-    return tuple(float(x) for x in (lo + hi) / 2), float(np.linalg.norm(hi - lo)) / 2  # type: ignore[return-value]
 
 
 #: The ``.rt`` header line ``csgcheck import`` writes naming the model (relative to the scene's
