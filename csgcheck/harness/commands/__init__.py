@@ -33,9 +33,3 @@ def modules(command: str | None = None) -> list[ModuleType]:
     that is none: the parser then lists them all and says what is wrong)."""
     names = [MODULES[command]] if command in MODULES else list(dict.fromkeys(MODULES.values()))
     return [importlib.import_module(f"{__name__}.{name}") for name in names]
-
-
-def __getattr__(name: str):
-    if name == "COMMANDS":  # every subcommand's module (tests, docs)
-        return tuple(modules())
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

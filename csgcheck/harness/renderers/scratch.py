@@ -17,6 +17,7 @@ contents without following a link in them (its fd-based walk, Python 3.11 shutil
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import re
 import shutil
@@ -41,6 +42,12 @@ def _start(pid: int) -> int | None:
         return round(psutil.Process(pid).create_time() * 100)
     except (psutil.NoSuchProcess, psutil.AccessDenied, ProcessLookupError):
         return None
+
+
+@functools.cache
+def _stamp(pid: int) -> str:
+    """``PID.START`` of this process (keyed by its id: a forked child stamps its own)."""
+    return f"{pid}.{_start(pid)}"
 
 
 def _kind(text: str) -> str:
@@ -90,6 +97,5 @@ def folder(kind: str) -> Iterator[str]:
     if not _swept.is_set():
         _swept.set()
         sweep()
-    stamp = f"{os.getpid()}.{_start(os.getpid())}"
-    with tempfile.TemporaryDirectory(prefix=f"csgcheck-{_kind(kind)}-{stamp}-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"csgcheck-{_kind(kind)}-{_stamp(os.getpid())}-") as tmp:
         yield tmp
